@@ -1,0 +1,61 @@
+"""The ``antid`` command line.
+
+Each command lives in its own module of this package with two functions:
+``register(subparsers)`` adds its parser (and sets ``func=run``), ``run(args) -> int``
+does the work. Errors a user can cause derive from ``ValueError`` and end as one
+line ``error: ...`` on stderr with exit status 2 (design.md), never a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+# Command modules, in the order ``antid --help`` lists them.
+COMMANDS = ("inspect", "import_", "model", "simulate", "study", "identify", "validate", "serve", "demo")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that exits 2 with a one-line ``error:`` (its default prints usage too)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        sys.stderr.write(f"error: {self.prog}: {message}\n")
+        raise SystemExit(2)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="antid", description="System identification of antenna servo axes from MCAP field logs.")
+    from .. import __version__
+    parser.add_argument("--version", action="version", version=f"antid {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f"{__name__}.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"{__name__}.{name}":
+                continue  # command not built yet
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except ValueError as exc:  # FieldLogError, AntidError: the user's input
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        sys.stderr.write(f"error: {msg}\n")
+        return 2
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        sys.stderr.write(f"error: {where}{exc.strerror or exc}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("error: interrupted\n")
+        return 130
