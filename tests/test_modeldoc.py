@@ -1,0 +1,48 @@
+"""The antid.model/1 document: round trip, schema, frequency response against python-control."""
+import json
+
+import numpy as np
+import pytest
+import control
+
+from antid.errors import AntidError
+from antid.modeldoc import Mode, ModelDocument, Param, StateSpaceMatrices
+
+
+def _doc() -> ModelDocument:
+    A = np.array([[1.0, 0.01], [-0.2, 0.97]])
+    return ModelDocument(
+        kind="identified", input_selector="/az/rate_cmd", output_selector="/az/encoder",
+        sample_time_s=0.005, discrete=StateSpaceMatrices(A, [[0.0], [0.01]], [[1.0, 0.0]], [[0.0]]),
+        modes=[Mode(2.1, 0.02, hankel_singular_value=0.4, ci95={"frequency_hz": [2.0, 2.2], "damping": [0.01, 0.03]})],
+        drive={"k_g": Param(1.6e6, [1.5e6, 1.7e6], 1.7e6, True, "N m/rad")},
+        validation={"fit_percent": np.float64(93.0), "bad": float("nan")}, antenna="DSS-26", axis="azimuth")
+
+
+def test_round_trip_and_schema(validate_model_document, tmp_path):
+    doc = _doc()
+    d = doc.to_dict()
+    validate_model_document(d)
+    path = tmp_path / "m.json"
+    doc.save(path)
+    back = ModelDocument.load(path)
+    assert back.to_dict() == json.loads(path.read_text())
+    assert back.validation["bad"] is None  # NaN is not JSON
+    np.testing.assert_array_equal(back.discrete.A, doc.discrete.A)
+
+
+def test_frequency_response_matches_scipy():
+    doc = _doc()
+    f = np.linspace(0.1, 50, 200)
+    sys = control.ss(doc.discrete.A, doc.discrete.B, doc.discrete.C, doc.discrete.D, doc.sample_time_s)
+    h = sys(np.exp(2j * np.pi * f * doc.sample_time_s))
+    np.testing.assert_allclose(doc.frequency_response(f), np.ravel(h), rtol=1e-10)
+
+
+@pytest.mark.parametrize("text", ["{}", "[1]", '{"schema": "antid.model/1", "kind": "identified"}', "nope"])
+def test_bad_documents_raise_one_line_errors(tmp_path, text):
+    path = tmp_path / "bad.json"
+    path.write_text(text)
+    with pytest.raises(AntidError) as err:
+        ModelDocument.load(path)
+    assert "\n" not in str(err.value) and str(path) in str(err.value)
