@@ -7,6 +7,10 @@ from pathlib import Path
 
 import pytest
 
+# The suite's arrays are small (tens of states); threaded BLAS only spins against the
+# other core, and made the validation tests 5x slower on a loaded 2-core machine.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 REPO = Path(__file__).resolve().parents[1]
 
 
