@@ -1,0 +1,200 @@
+"""Nonparametric frequency response: H1 / H2 / Hv by Welch averaging, or period-synchronous.
+
+All estimators work on the output *difference* Δy[n] = y[n] − y[n−1] and divide by
+(1 − e^{−jωΔt}) afterwards. The identity Y = Δ̂Y / (1 − z⁻¹) is exact on every line but
+DC, and it removes the random-walk drift that a rigid-body integrator (rate command →
+encoder angle, antenna-model.md 2.23–2.32, ω_i = 0) puts into y: without it each Welch
+window of y would leak its start–end jump over all low lines.
+
+Welch (scipy.signal.csd / welch, Hann, 50 % overlap):
+    H1 = S_yu / S_uu,   H2 = S_yy / S_uy,   Hv = H1 / γ  (geometric mean of H1 and H2),
+    γ² = |S_yu|² / (S_uu S_yy),   S_vv = S_yy (1 − γ²)  (output noise PSD),
+    std(H) ≈ |H| √((1 − γ²) / (2 n_avg γ²))  (Bendat & Piersol, 9.90).
+Spectra of several logs or segments are averaged weighted by their window counts.
+
+Period-synchronous (``period`` samples, a multisine): drop the first period as transient,
+DFT each remaining period p = 1..P, H = Ȳ/Ū at the excited lines (no leakage),
+std(H) = std_p(Y_p/U_p)/√P from the period-to-period variation,
+γ² = |Ȳ|² / mean_p |Y_p|² (coherent over total output power).
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import signal
+
+from .errors import IdentificationError
+
+ArrayOrList = np.ndarray | Sequence[np.ndarray]
+
+
+@dataclass
+class FRF:
+    """A measured frequency response of one input to one output."""
+
+    f: np.ndarray                 # Hz, lines (DC excluded)
+    H: np.ndarray                 # complex response y/u
+    coherence: np.ndarray         # γ², 0..1
+    H_std: np.ndarray             # standard deviation of H per line
+    noise_var: np.ndarray         # output noise PSD S_vv per line (units of y² / Hz)
+    Suu: np.ndarray               # input PSD (one-sided, /Hz)
+    n_averages: int               # Welch windows or periods averaged
+    band: tuple[float, float]     # excited band (Hz): input PSD above the floor
+    poor_coherence: list[tuple[float, float]] = field(default_factory=list)  # ranges in band, γ² < threshold
+    fs: float = 1.0
+    method: str = "H1"
+
+    def in_band(self) -> np.ndarray:
+        """Mask of lines inside the excited band."""
+        return (self.f >= self.band[0]) & (self.f <= self.band[1])
+
+
+def _as_list(x: ArrayOrList) -> list[np.ndarray]:
+    if isinstance(x, np.ndarray) and x.ndim == 1:
+        return [x]
+    return [np.asarray(a, dtype=float).ravel() for a in x]
+
+
+def _pieces(u: ArrayOrList, y: ArrayOrList, segments: Sequence[tuple[int, int]] | None
+            ) -> list[tuple[np.ndarray, np.ndarray]]:
+    us, ys = _as_list(u), _as_list(y)
+    if len(us) != len(ys) or any(len(a) != len(b) for a, b in zip(us, ys)):
+        raise IdentificationError("input and output records differ in length")
+    if segments is not None:
+        if len(us) != 1:
+            raise IdentificationError("segments= applies to one record, not a list of records")
+        us = [us[0][a:b] for a, b in segments]
+        ys = [ys[0][a:b] for a, b in segments]
+    return [(np.asarray(a, float), np.asarray(b, float)) for a, b in zip(us, ys)]
+
+
+def _check_signal(u: np.ndarray, y: np.ndarray) -> None:
+    if not (np.all(np.isfinite(u)) and np.all(np.isfinite(y))):
+        raise IdentificationError("input or output holds NaN or infinite samples")
+    if np.ptp(u) == 0:
+        raise IdentificationError("the input is constant: no excitation")
+    if np.ptp(y) == 0:
+        raise IdentificationError("the output is constant")
+
+
+def _band(f: np.ndarray, Suu: np.ndarray, floor_db: float) -> tuple[float, float]:
+    """Excited band: lines whose input PSD is within ``floor_db`` of the typical excited level."""
+    level = np.percentile(Suu, 95)
+    on = Suu >= level * 10 ** (-floor_db / 10)
+    if not np.any(on) or level <= 0:
+        raise IdentificationError("no excitation: the input has no power at any frequency")
+    return float(f[on][0]), float(f[on][-1])
+
+
+def _ranges_below(f: np.ndarray, x: np.ndarray, thr: float, band: tuple[float, float]) -> list[tuple[float, float]]:
+    """Contiguous frequency ranges inside ``band`` where x < thr."""
+    m = (x < thr) & (f >= band[0]) & (f <= band[1])
+    edges = np.flatnonzero(np.diff(np.r_[0, m.astype(int), 0]))
+    return [(float(f[a]), float(f[b - 1])) for a, b in zip(edges[::2], edges[1::2])]
+
+
+def _welch(pieces: list[tuple[np.ndarray, np.ndarray]], fs: float, nperseg: int | None, window: str,
+           overlap: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+    if nperseg is None:
+        n = max(len(u) for u, _ in pieces)
+        nperseg = int(2 ** np.floor(np.log2(max(n / 8, 256))))
+    used = [(u, y) for u, y in pieces if len(u) >= nperseg + 1]
+    if not used:
+        raise IdentificationError(f"records too short for the FRF: need {nperseg + 1} samples, "
+                                  f"longest has {max(len(u) for u, _ in pieces)}")
+    noverlap = int(round(overlap * nperseg))
+    step = nperseg - noverlap
+    acc = None
+    total = 0
+    for u, y in used:
+        dy = np.diff(y)
+        u1 = u[1:]
+        kw = dict(fs=fs, window=window, nperseg=nperseg, noverlap=noverlap, detrend="constant")
+        f, Suu = signal.welch(u1, **kw)
+        _, Syy = signal.welch(dy, **kw)
+        _, Syu = signal.csd(u1, dy, **kw)     # scipy: conj(U) Y -> S_uy in the y/u sense
+        k = 1 + (len(u1) - nperseg) // step
+        s = np.array([Suu, Syy, Syu]) * k
+        acc = s if acc is None else acc + s
+        total += k
+    Suu, Syy, Syu = acc / total
+    return f, Suu.real, Syy.real, Syu, total
+
+
+def estimate_frf(u: ArrayOrList, y: ArrayOrList, fs: float, *, method: str = "H1", nperseg: int | None = None,
+                 window: str = "hann", overlap: float = 0.5, period: int | None = None,
+                 segments: Sequence[tuple[int, int]] | None = None, coherence_threshold: float = 0.5,
+                 band_floor_db: float = 20.0) -> FRF:
+    """Estimate the FRF of y/u.
+
+    Parameters
+    ----------
+    u, y : array, or a list of arrays (several logs / segments of one axis: their spectra are averaged)
+    fs : sample rate, Hz
+    method : "H1" (noise on y), "H2" (noise on u) or "Hv" (both)
+    nperseg : Welch window length; default the largest power of 2 ≤ N/8 (at least 256)
+    period : samples per period of a periodic excitation: period-synchronous averaging instead of Welch
+    segments : [start, stop) index ranges into a single (u, y) record (e.g. ``Recording.segments``)
+    coherence_threshold : γ² below which a range is reported in ``poor_coherence``
+    band_floor_db : the excited band is where S_uu is within this many dB of its 95th percentile
+
+    Returns
+    -------
+    FRF, lines from the first non-DC line to Nyquist.
+    """
+    if method not in ("H1", "H2", "Hv"):
+        raise IdentificationError(f"unknown FRF method {method!r} (H1, H2 or Hv)")
+    pieces = _pieces(u, y, segments)
+    for a, b in pieces:
+        _check_signal(a, b)
+    if period is not None:
+        return _periodic(pieces, fs, int(period), coherence_threshold)
+    f, Suu, Syy, Syu, navg = _welch(pieces, fs, nperseg, window, overlap)
+    f, Suu, Syy, Syu = f[1:], Suu[1:], Syy[1:], Syu[1:]
+    diff = 1 - np.exp(-2j * np.pi * f / fs)           # Δy = (1 − z⁻¹) y
+    with np.errstate(divide="ignore", invalid="ignore"):
+        coh = np.clip(np.abs(Syu) ** 2 / (Suu * Syy), 0.0, 1.0)
+        H1 = Syu / Suu
+        H = {"H1": H1, "H2": Syy / np.conj(Syu), "Hv": H1 / np.sqrt(coh)}[method] / diff
+        Svv = Syy * (1 - coh) / np.abs(diff) ** 2
+        Hstd = np.abs(H) * np.sqrt((1 - coh) / (2 * navg * coh))
+    coh = np.nan_to_num(coh)
+    band = _band(f, Suu, band_floor_db)
+    return FRF(f=f, H=H, coherence=coh, H_std=Hstd, noise_var=Svv, Suu=Suu, n_averages=navg, band=band,
+               poor_coherence=_ranges_below(f, coh, coherence_threshold, band), fs=fs, method=method)
+
+
+def _periodic(pieces: list[tuple[np.ndarray, np.ndarray]], fs: float, period: int, thr: float) -> FRF:
+    Us, Ys = [], []
+    for u, y in pieces:
+        dy = np.diff(y, prepend=y[0])
+        n_per = len(u) // period - 1                  # the first period is the transient
+        if n_per < 1:
+            continue
+        sl = slice(period, period * (n_per + 1))
+        Us.append(np.fft.rfft(u[sl].reshape(n_per, period), axis=1))
+        Ys.append(np.fft.rfft(dy[sl].reshape(n_per, period), axis=1))
+    if not Us:
+        raise IdentificationError(f"records too short for period-synchronous averaging: "
+                                  f"need at least 2 periods of {period} samples")
+    U, Y = np.vstack(Us)[:, 1:], np.vstack(Ys)[:, 1:]
+    P = U.shape[0]
+    f = np.fft.rfftfreq(period, 1 / fs)[1:]
+    diff = 1 - np.exp(-2j * np.pi * f / fs)
+    Ub, Yb = U.mean(0), Y.mean(0)
+    scale = 2 / (fs * period)                          # |DFT|² -> one-sided PSD of one period
+    Suu = np.abs(Ub) ** 2 * scale
+    band = _band(f, Suu, 20.0)
+    excited = Suu >= np.percentile(Suu, 95) * 1e-2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        H = np.where(excited, Yb / Ub / diff, np.nan)
+        Hp = Y / U / diff
+        Hstd = np.where(excited, np.std(Hp, axis=0, ddof=1) / np.sqrt(P) if P > 1 else np.inf, np.nan)
+        coh = np.where(excited, np.abs(Yb) ** 2 / np.mean(np.abs(Y) ** 2, axis=0), 0.0)
+        Svv = (np.var(Y, axis=0, ddof=1) if P > 1 else np.full(len(f), np.inf)) * scale / np.abs(diff) ** 2
+    keep = excited
+    return FRF(f=f[keep], H=H[keep], coherence=np.clip(coh[keep], 0, 1), H_std=Hstd[keep],
+               noise_var=Svv[keep], Suu=Suu[keep], n_averages=P, band=band,
+               poor_coherence=_ranges_below(f[keep], coh[keep], thr, band), fs=fs, method="H1")

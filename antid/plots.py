@@ -1,0 +1,136 @@
+"""Diagnostic plots for antid (matplotlib, Agg backend — no display needed).
+
+Every function draws onto a figure or axes and writes PNG files; none of them
+computes the quantities it shows (those come from antid.frf, antid.kalman and
+antid.validate), so plots never disagree with the numbers in a report.
+"""
+import matplotlib
+
+matplotlib.use("Agg")
+
+
+def plot_study(curves, path, *, title: str = "") -> None:
+    """Overlaid Bode magnitudes of a drive parameter study (like the reference's Figs. 2.11-2.14).
+
+    ``curves`` is a sequence of ``(label, f_hz, magnitude)``: frequency in Hz and the
+    rate_cmd -> encoder-rate magnitude (linear, 1 at DC), drawn in dB on a log axis.
+    """
+    import numpy as np
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7, 4.5))
+    ax = fig.add_subplot()
+    for label, f, mag in curves:
+        ax.semilogx(f, 20 * np.log10(np.maximum(mag, 1e-12)), label=label)
+    ax.axhline(-3.0, color="0.6", lw=0.8, ls="--")
+    ax.set_xlabel("frequency, Hz")
+    ax.set_ylabel("rate_cmd → encoder rate, dB")
+    ax.set_ylim(bottom=max(ax.get_ylim()[0], -60.0))
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def plot_bode_overlay(ax_mag, ax_phase, f, H_measured, coherence, models, band=None):
+    """Measured magnitude (dB) and phase (deg) with coherence shading, and model responses.
+
+    ``models`` is a sequence of (label, H on ``f``). The measured curve is drawn with alpha
+    = γ² per line segment (faint where the noise dominates) and the coherence γ² itself on a
+    twin axis of the magnitude plot; ``band`` (Hz) shades the excited band.
+    """
+    import numpy as np
+    from matplotlib.collections import LineCollection
+
+    f = np.asarray(f)
+    mag = 20 * np.log10(np.abs(H_measured))
+    ph = np.degrees(np.unwrap(np.angle(H_measured)))
+    for ax, val in ((ax_mag, mag), (ax_phase, ph)):
+        pts = np.column_stack([f, val])
+        seg = np.stack([pts[:-1], pts[1:]], axis=1)
+        colors = np.zeros((len(seg), 4))
+        colors[:, 3] = np.clip(0.15 + 0.85 * np.asarray(coherence)[1:], 0, 1)
+        ax.add_collection(LineCollection(seg, colors=colors, linewidths=1.2, label="measured"))
+        for label, H in models:
+            H = np.asarray(H)
+            y = 20 * np.log10(np.abs(H)) if ax is ax_mag else np.degrees(np.unwrap(np.angle(H)))
+            if ax is ax_phase:  # same branch as the measured phase at the first line
+                y = y - 360 * np.round((y[0] - ph[0]) / 360)
+            ax.plot(f, y, lw=1.0, label=label)
+        ax.set_xscale("log")
+        ax.set_xlim(f[0], f[-1])
+        ax.autoscale_view(scalex=False)
+        ax.grid(True, which="both", alpha=0.3)
+        if band is not None:
+            ax.axvspan(*band, color="0.9", zorder=0)
+    ax_mag.set_ylabel("magnitude (dB)")
+    ax_phase.set_ylabel("phase (deg)")
+    ax_phase.set_xlabel("frequency (Hz)")
+    ax_mag.legend(loc="lower left", fontsize="small")
+    coh_ax = ax_mag.twinx()
+    coh_ax.plot(f, coherence, color="tab:gray", lw=0.6, alpha=0.6)
+    coh_ax.set_ylim(0, 1.05)
+    coh_ax.set_ylabel("coherence γ²", color="tab:gray")
+    return coh_ax
+
+
+def plot_innovation_autocorr(ax, r, n_samples, xcorr=None):
+    """Innovation autocorrelation r(τ), τ = 1..M (of r = r(0..M)), with the ±1.96/√N band; and, if
+    given, the input–innovation cross-correlation (τ = -M..M) with its ±2.58/√N band."""
+    import numpy as np
+
+    lags = np.arange(1, len(r))  # r(0) = 1 by definition
+    ax.stem(lags, r[1:], basefmt=" ", label="innovation autocorrelation")
+    band = 1.96 / np.sqrt(n_samples)
+    ax.axhspan(-band, band, color="tab:blue", alpha=0.15, label="±1.96/√N")
+    if xcorr is not None:
+        M = (len(xcorr) - 1) // 2
+        ax.plot(np.arange(-M, M + 1), xcorr, "o-", ms=3, lw=0.8, color="tab:orange",
+                label="input-innovation cross-correlation")
+        ax.axhline(2.58 / np.sqrt(n_samples), color="tab:orange", ls="--", lw=0.8)
+        ax.axhline(-2.58 / np.sqrt(n_samples), color="tab:orange", ls="--", lw=0.8)
+    ax.set_xlabel("lag (samples)")
+    ax.set_ylabel("correlation")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small")
+
+
+def plot_residuals(ax, t, y, y_sim, innovation=None):
+    """Measured output, simulated output (x0 estimated) and the residual y - ŷ, and the
+    one-step innovation if given, against time."""
+    ax.plot(t, y, lw=0.8, label="measured")
+    ax.plot(t, y_sim, lw=0.8, label="simulated")
+    ax.plot(t, y - y_sim, lw=0.6, label="residual y - ŷ")
+    if innovation is not None:
+        ax.plot(t, innovation, lw=0.6, label="innovation")
+    ax.set_xlabel("time in validation record (s)")
+    ax.set_ylabel("output")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small", loc="upper left")
+
+
+def plot_validation(report, path) -> None:
+    """One PNG: Bode overlay (magnitude, phase), correlations, residuals and the verdict."""
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(11, 10), layout="constrained")
+    gs = fig.add_gridspec(4, 1, height_ratios=[2, 1.3, 1.3, 1.3])
+    ax_mag = fig.add_subplot(gs[0])
+    ax_ph = fig.add_subplot(gs[1], sharex=ax_mag)
+    frf = report.frf
+    lo, hi = frf.band
+    keep = (frf.f >= lo / 1.5) & (frf.f <= hi * 1.5)  # out of band the estimate is noise
+    plot_bode_overlay(ax_mag, ax_ph, frf.f[keep], frf.H[keep], frf.coherence[keep],
+                      [("model", report.frf_model[keep])])
+    for b in report.bands:
+        ax_mag.axvspan(b.f_lo, b.f_hi, color="tab:green" if b.passed else "tab:red", alpha=0.08, zorder=0)
+    verdict = "CONSISTENT" if report.consistent else "NOT consistent"
+    ax_mag.set_title(f"{verdict} — fit {report.fit_percent:.1f} %, whiteness p = "
+                     f"{report.innovation_whiteness_p:.2g}, NIS {report.nis_mean:.2f} ({report.split})")
+    plot_innovation_autocorr(fig.add_subplot(gs[2]), report.autocorr, report.n_validation, report.xcorr)
+    s = report.series
+    plot_residuals(fig.add_subplot(gs[3]), s["t"], s["y"], s["y_sim"], s["innovation"])
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

@@ -1,0 +1,291 @@
+"""Frequency-domain maximum-likelihood refinement of a discrete modal model.
+
+Model (exact for a ZOH-sampled modal system, antenna-model.md 2.33–2.42; the partial
+fraction of each mode has a first-order numerator after ZOH):
+
+    G(z) = D + k/(z − 1) + Σ_i (b_i1 z + b_i0)/(z² − 2 e^{−ζ_iω_iΔt} cos(ω_d,iΔt) z + e^{−2ζ_iω_iΔt})
+             + Σ_j r_j/(z − e^{−a_jΔt}),        ω_d,i = ω_i √(1 − ζ_i²)
+
+k/(z − 1) is the rigid-body integrator, exact (pole fixed at z = 1). The data relation
+on the full-record DFT lines z_k = e^{j2πk/N} of each record s is exact, with no leakage
+(Pintelon & Schoukens, System Identification, 2nd ed., 6.3):
+
+    Y_s(k) = G(z_k) U_s(k) + T_s(z_k) + V_s(k),
+
+where the transient T_s(z) = z C (zI − A)⁻¹ (x_0 − x_N) has the same poles, so it is the
+same basis with its own real coefficients (plus a constant). Given the poles (f_i, ζ_i,
+a_j) everything else is linear: variable projection solves it by least squares inside
+the residual, and ``scipy.optimize.least_squares`` moves only the poles (log f, log ζ,
+log a, so they stay positive). Residuals are weighted by the noise standard deviation
+per line: first from the Welch S_vv of ``antid.frf``, then re-estimated once from the
+smoothed residual power (the weighting of frequency-domain ML).
+
+Uncertainty: cov(α) = σ̂² (JᵀJ)⁻¹ with J the Jacobian of the weighted projected residual
+at the optimum and σ̂² = ‖r‖² / (2L − p) (L complex lines, p all real parameters);
+95 % intervals f ± 1.96 σ_f, ζ ± 1.96 σ_ζ by the delta method from the log parameters.
+
+Order: modes and real poles are chosen by the Bayesian information criterion,
+BIC = ‖r‖²/σ̂₀² + p ln(2L): candidates from subspace are pruned one at a time while BIC
+falls, and a mode is added at the frequency of the largest excess of smoothed residual
+power while that lowers BIC. Written by hand here (no library does variable projection
+on this basis); scipy does the optimisation and linear algebra.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import linalg, optimize
+from scipy.ndimage import uniform_filter1d
+
+from .errors import IdentificationError
+
+Z95 = 1.959963984540054
+
+
+@dataclass
+class LineData:
+    """Full-record DFT lines of one record in the fitting band."""
+
+    z: np.ndarray       # e^{jω_kΔt}
+    f: np.ndarray       # Hz
+    U: np.ndarray
+    Y: np.ndarray
+    sigma: np.ndarray   # noise std of Y per line
+
+
+@dataclass
+class ModalFit:
+    """The refined model: poles, linear coefficients, their uncertainty and the fit."""
+
+    dt: float
+    freq_hz: np.ndarray
+    damping: np.ndarray
+    real_rates: np.ndarray            # a_j, 1/s (real poles e^{−a_jΔt})
+    theta: np.ndarray                 # [D, k, (b_i1, b_i0)..., r_j...]
+    ci_freq: np.ndarray               # (m, 2)
+    ci_damping: np.ndarray            # (m, 2)
+    cost: float                       # weighted ‖r‖²
+    n_lines: int
+    n_params: int
+    history: list[str] = field(default_factory=list)
+
+    def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Discrete (A, B, C, D) at dt: integrator, modes (companion 2 × 2 blocks), real poles."""
+        m, r = len(self.freq_hz), len(self.real_rates)
+        n = 1 + 2 * m + r
+        A, B, C = np.zeros((n, n)), np.zeros((n, 1)), np.zeros((1, n))
+        A[0, 0], B[0, 0], C[0, 0] = 1.0, 1.0, self.theta[1]
+        for i, (a1, a2) in enumerate(_den(self.freq_hz, self.damping, self.dt)):
+            k = 1 + 2 * i
+            A[k:k + 2, k:k + 2] = [[0.0, 1.0], [-a2, -a1]]
+            B[k + 1, 0] = 1.0
+            C[0, k:k + 2] = [self.theta[3 + 2 * i], self.theta[2 + 2 * i]]   # b0, b1
+        for j, a in enumerate(self.real_rates):
+            k = 1 + 2 * m + j
+            A[k, k], B[k, 0], C[0, k] = np.exp(-a * self.dt), 1.0, self.theta[2 + 2 * m + j]
+        return A, B, C, np.array([[self.theta[0]]])
+
+    def response(self, f_hz: np.ndarray) -> np.ndarray:
+        z = np.exp(2j * np.pi * np.asarray(f_hz) * self.dt)
+        return _basis(z, self.freq_hz, self.damping, self.real_rates, self.dt) @ self.theta
+
+
+def _den(f: np.ndarray, zeta: np.ndarray, dt: float) -> np.ndarray:
+    """(a1, a2) of z² + a1 z + a2 for each mode (2.35–2.36 poles)."""
+    w = 2 * np.pi * np.asarray(f)
+    zeta = np.asarray(zeta)
+    rho = np.exp(-zeta * w * dt)
+    wd = w * np.sqrt(np.clip(1 - zeta ** 2, 0, None))
+    return np.column_stack([-2 * rho * np.cos(wd * dt), rho ** 2]) if len(w) else np.zeros((0, 2))
+
+
+def _basis(z: np.ndarray, f, zeta, rates, dt) -> np.ndarray:
+    """Columns [1, 1/(z−1), z/den_i, 1/den_i ..., 1/(z−p_j) ...] at the lines z."""
+    cols = [np.ones_like(z), 1.0 / (z - 1.0)]
+    for a1, a2 in _den(f, zeta, dt):
+        d = z * z + a1 * z + a2
+        cols += [z / d, 1.0 / d]
+    for a in np.asarray(rates):
+        cols.append(1.0 / (z - np.exp(-a * dt)))
+    return np.column_stack(cols)
+
+
+def line_data(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, band: tuple[float, float],
+              noise_psd: Callable[[np.ndarray], np.ndarray]) -> list[LineData]:
+    """DFT lines of each full record in ``band``; σ from the output-noise PSD (|DFT|² = N fs S/2)."""
+    out = []
+    for u, y in pieces:
+        N = len(u)
+        f = np.fft.rfftfreq(N, 1 / fs)
+        k = (f >= band[0]) & (f <= band[1])
+        U, Y = np.fft.rfft(u)[k], np.fft.rfft(y)[k]
+        sig = np.sqrt(np.maximum(noise_psd(f[k]) * N * fs / 2, 1e-300))
+        out.append(LineData(np.exp(2j * np.pi * f[k] / fs), f[k], U, Y, sig))
+    return out
+
+
+class _Problem:
+    def __init__(self, data: list[LineData], dt: float):
+        self.data, self.dt = data, dt
+        self.L = sum(len(d.z) for d in data)
+
+    def split(self, alpha: np.ndarray, m: int):
+        return np.exp(alpha[:m]), np.exp(alpha[m:2 * m]), np.exp(alpha[2 * m:])
+
+    def design(self, f, zeta, rates):
+        """Weighted real design matrix (shared G columns, per-record transient columns) and rhs."""
+        blocks, rhs, ns = [], [], len(self.data)
+        for s, d in enumerate(self.data):
+            Phi = _basis(d.z, f, zeta, rates, self.dt) / d.sigma[:, None]
+            p = Phi.shape[1]
+            M = np.zeros((len(d.z), p * (1 + ns)), complex)
+            M[:, :p] = Phi * d.U[:, None]
+            M[:, p * (1 + s):p * (2 + s)] = Phi
+            blocks.append(M)
+            rhs.append(d.Y / d.sigma)
+        M, b = np.vstack(blocks), np.concatenate(rhs)
+        return np.vstack([M.real, M.imag]), np.concatenate([b.real, b.imag]), p
+
+    def solve(self, alpha: np.ndarray, m: int):
+        f, zeta, rates = self.split(alpha, m)
+        M, b, p = self.design(f, zeta, rates)
+        scale = np.linalg.norm(M, axis=0)
+        scale[scale == 0] = 1.0
+        th = linalg.lstsq(M / scale, b, check_finite=False, lapack_driver="gelsy")[0] / scale
+        return b - M @ th, th, p
+
+    def residual(self, alpha: np.ndarray, m: int) -> np.ndarray:
+        return self.solve(alpha, m)[0]
+
+
+def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60):
+    m = len(f0)
+    alpha0 = np.log(np.concatenate([f0, np.clip(z0, 1e-4, 0.9), a0]))
+    lo = np.concatenate([np.full(m, np.log(1e-3)), np.full(m, np.log(1e-5)), np.full(len(a0), np.log(1e-3))])
+    hi = np.concatenate([np.full(m, np.log(0.5 / prob.dt)), np.full(m, np.log(0.95)),
+                         np.full(len(a0), np.log(20 / prob.dt))])
+    alpha0 = np.clip(alpha0, lo + 1e-9, hi - 1e-9)
+    if len(alpha0) == 0:
+        return alpha0, float(np.sum(prob.residual(alpha0, 0) ** 2)), None
+    res = optimize.least_squares(prob.residual, alpha0, args=(m,), bounds=(lo, hi), x_scale="jac",
+                                 max_nfev=max_nfev, method="trf")
+    return res.x, float(2 * res.cost), res.jac
+
+
+def _bic(cost: float, sigma0: float, p: int, L: int) -> float:
+    return cost / sigma0 + p * np.log(2 * L)
+
+
+def _n_params(prob: _Problem, m: int, r: int) -> int:
+    return 2 * m + r + (2 + 2 * m + r) * (1 + len(prob.data))
+
+
+def refine_modal(data: list[LineData], dt: float, freq0: Sequence[float], damp0: Sequence[float],
+                 rates0: Sequence[float] = (), *, select: bool = True, max_add: int = 4,
+                 progress: Callable[[float, str], None] | None = None) -> ModalFit:
+    """Fit the modal model to the DFT lines, starting from poles (Hz, damping, real rates 1/s).
+
+    ``select`` runs the BIC pruning/adding described in the module docstring; otherwise the
+    given number of modes and real poles is kept (a forced order).
+    """
+    prob = _Problem(data, dt)
+    if prob.L < 10:
+        raise IdentificationError(f"only {prob.L} frequency lines in the fitting band: record too short")
+    f, z, a = (np.asarray(x, float) for x in (freq0, damp0, rates0))
+    order = np.argsort(f)
+    f, z = f[order], z[order]
+    history: list[str] = []
+    alpha, cost, _ = _fit(prob, f, z, a)
+
+    def unpack(al, m):
+        return prob.split(al, m)
+
+    m = len(f)
+    f, z, a = unpack(alpha, m)
+    if select:
+        # reweight once from the residual power, smoothed over ~1 % of the lines
+        _reweight(prob, alpha, m)
+        alpha, cost, _ = _fit(prob, f, z, a)
+        f, z, a = unpack(alpha, m)
+        sigma0 = cost / max(2 * prob.L - _n_params(prob, m, len(a)), 1)
+        bic = _bic(cost, sigma0, _n_params(prob, m, len(a)), prob.L)
+        history.append(f"start: {m} modes, {len(a)} real poles, BIC {bic:.1f}")
+        improved = True
+        while improved and (m + len(a)) > 0:
+            improved = False
+            best = None
+            for k in range(m + len(a)):
+                if k < m:
+                    cand = (np.delete(f, k), np.delete(z, k), a)
+                else:
+                    cand = (f, z, np.delete(a, k - m))
+                al, c, _ = _fit(prob, *cand, max_nfev=20)
+                mm = len(cand[0])
+                b = _bic(c, sigma0, _n_params(prob, mm, len(cand[2])), prob.L)
+                if best is None or b < best[0]:
+                    best = (b, al, c, mm, k)
+            if best and best[0] < bic:
+                bic, alpha, cost, m = best[0], best[1], best[2], best[3]
+                f, z, a = unpack(alpha, m)
+                history.append(f"removed pole {best[4]}: BIC {bic:.1f}")
+                improved = True
+        for _ in range(max_add):
+            fa = _largest_excess(prob, alpha, m)
+            if fa is None:
+                break
+            al, c, _ = _fit(prob, np.append(f, fa), np.append(z, 0.02), a)
+            b = _bic(c, sigma0, _n_params(prob, m + 1, len(a)), prob.L)
+            if b >= bic:
+                break
+            bic, alpha, cost, m = b, al, c, m + 1
+            f, z, a = unpack(alpha, m)
+            history.append(f"added mode near {fa:.3f} Hz: BIC {bic:.1f}")
+        # polish the selected model to convergence
+        alpha, cost, _ = _fit(prob, f, z, a, max_nfev=200)
+        f, z, a = unpack(alpha, m)
+    if progress:
+        progress(0.9, "refine: uncertainty")
+    r, theta, p = prob.solve(alpha, m)
+    n_par = _n_params(prob, m, len(a))
+    dof = max(2 * prob.L - n_par, 1)
+    s2 = float(r @ r) / dof
+    J = optimize.approx_fprime(alpha, lambda al: prob.residual(al, m), 1e-7) if len(alpha) else np.zeros((len(r), 0))
+    cov = s2 * linalg.pinv(J.T @ J) if len(alpha) else np.zeros((0, 0))
+    sd = np.sqrt(np.clip(np.diag(cov), 0, None))
+    sd_f, sd_z = f * sd[:m], z * sd[m:2 * m]
+    idx = np.argsort(f)
+    ci_f = np.column_stack([f - Z95 * sd_f, f + Z95 * sd_f])[idx]
+    ci_z = np.column_stack([z - Z95 * sd_z, z + Z95 * sd_z])[idx]
+    # θ for a sorted modal order
+    perm = np.concatenate([[0, 1], np.ravel([[2 + 2 * i, 3 + 2 * i] for i in idx]).astype(int),
+                           2 + 2 * m + np.arange(len(a))]).astype(int)
+    return ModalFit(dt, f[idx], z[idx], a, theta[:p][perm], ci_f, ci_z, float(r @ r), prob.L, n_par, history)
+
+
+def _smoothed_power(prob: _Problem, alpha: np.ndarray, m: int) -> list[np.ndarray]:
+    r = prob.residual(alpha, m)
+    half = len(r) // 2
+    e = r[:half] ** 2 + r[half:] ** 2
+    out, i = [], 0
+    for d in prob.data:
+        n = len(d.z)
+        out.append(uniform_filter1d(e[i:i + n], size=max(5, n // 100), mode="nearest") / 2)
+        i += n
+    return out
+
+
+def _reweight(prob: _Problem, alpha: np.ndarray, m: int) -> None:
+    for d, pw in zip(prob.data, _smoothed_power(prob, alpha, m)):
+        d.sigma = d.sigma * np.sqrt(np.maximum(pw, 1e-6))
+
+
+def _largest_excess(prob: _Problem, alpha: np.ndarray, m: int, threshold: float = 4.0) -> float | None:
+    """Frequency where the smoothed normalised residual power is largest, if above ``threshold``."""
+    best = (threshold, None)
+    for d, pw in zip(prob.data, _smoothed_power(prob, alpha, m)):
+        k = int(np.argmax(pw))
+        if pw[k] > best[0]:
+            best = (pw[k], float(d.f[k]))
+    return best[1]

@@ -1,0 +1,424 @@
+"""Simulated field tests of an antenna axis's velocity loop, written as field logs.
+
+A test drives the closed velocity loop (``antid.loop.velocity_loop``: inputs
+``rate_cmd``, ``wind_torque``; outputs ``encoder``, ``tachometer``, ``current``) with an
+excitation at the rate command and a wind-gust torque, and records the outputs with
+sensor noise and encoder quantisation:
+
+    x[k+1] = A_d x[k] + B_d [r[k], w[k]]ᵀ,   y[k] = C x[k] + D [r[k], w[k]]ᵀ      (2.33–2.35)
+    encoder[k] = q · round((y_enc[k] + e_enc[k]) / q),  q = 2π / 2^bits
+    tachometer[k] = y_tach[k] + e_tach[k],  current[k] = y_cur[k] + e_cur[k]
+
+with A_d, B_d the exact zero-order-hold discretisation at the log rate
+(``antid.modal.discretize``, matrix exponential) and e_* white Gaussian noise. The
+wind torque w is stationary Gaussian noise with a gust spectrum flat below its corner
+and falling as f⁻⁴ above it (:func:`wind_gust`).
+
+Defaults describe a calm-day test of a 34-m antenna: 0.02 rad/s RMS white noise at the
+rate command over 0.05–20 Hz, 0.5 µrad encoder noise and 24-bit quantisation, 1 kN·m RMS
+wind torque. With them the dsn34 encoder response stays at least 10 dB above noise and
+wind at every frequency of 0.1–15 Hz (checked in tests/test_simulate.py).
+
+Every random stream (excitation, wind, each sensor) comes from its own child of
+``numpy.random.SeedSequence(seed)``: one seed gives the same test bit for bit, and
+changing one option (say the excitation) leaves the other realisations unchanged.
+"""
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import control
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+from . import __version__
+from .errors import AntidError
+from .excitation import Excitation, ExcitationSignal, shaped_noise
+from .modal import discretize
+
+if TYPE_CHECKING:
+    from .antennas import AntennaConfig
+
+Progress = Callable[[float, str], None]
+
+#: 2026-01-01T00:00:00Z: a fixed start time keeps the written log deterministic.
+DEFAULT_T0_NS = 1_767_225_600 * 10**9
+#: Excitation amplitude at the rate command (rad/s; RMS or peak, see antid.excitation).
+DEFAULT_AMPLITUDE = 0.02
+DEFAULT_BAND = (0.05, 20.0)
+DEFAULT_ENCODER_BITS = 24
+#: Wind-gust torque at the axis: RMS (N·m) and corner frequency (Hz) of the shaping filter.
+DEFAULT_WIND_RMS = 1.0e3
+DEFAULT_WIND_CORNER_HZ = 0.1
+_AXIS_PREFIX = {"azimuth": "az", "elevation": "el", "az": "az", "el": "el"}
+_AXIS_JOINT = {"az": "azimuth", "el": "elevation"}
+OUTPUTS = ("encoder", "tachometer", "current")
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """Standard deviations of the white measurement noise of each sensor (SI units)."""
+
+    encoder_rad: float = 0.5e-6
+    tachometer_rad_s: float = 2.0e-5
+    current_a: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name in ("encoder_rad", "tachometer_rad_s", "current_a"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise AntidError(f"noise {name} must be a finite number >= 0, got {value}")
+
+    def std(self, output: str) -> float:
+        """The noise standard deviation of ``output`` (one of :data:`OUTPUTS`)."""
+        return {"encoder": self.encoder_rad, "tachometer": self.tachometer_rad_s,
+                "current": self.current_a}[output]
+
+
+@dataclass
+class SimulatedTest:
+    """A simulated field test: the logged signals, the noiseless outputs and the true model.
+
+    ``signals`` holds what the log records (``rate_cmd``, ``encoder``, ``tachometer``,
+    ``current``), ``clean`` the noiseless, unquantised loop outputs, ``wind_torque`` the
+    disturbance that was applied. ``discrete`` is the true model at the log's sample time
+    (inputs rate_cmd, wind_torque); ``continuous`` the loop it was sampled from.
+    """
+
+    antenna: str
+    axis: str
+    rate_hz: float
+    period_ns: int
+    t0_ns: int
+    excitation: Excitation
+    excitation_period: int | None
+    excitation_lines: np.ndarray | None
+    signals: dict[str, np.ndarray]
+    clean: dict[str, np.ndarray]
+    wind_torque: np.ndarray
+    continuous: control.StateSpace
+    discrete: control.StateSpace
+    metadata: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def prefix(self) -> str:
+        """Topic prefix of the axis: ``/az`` or ``/el``."""
+        return "/" + _AXIS_PREFIX[self.axis]
+
+    @property
+    def n_samples(self) -> int:
+        return self.signals["rate_cmd"].size
+
+    @property
+    def duration_s(self) -> float:
+        return self.n_samples * self.period_ns * 1e-9
+
+    def topics(self) -> dict[str, np.ndarray]:
+        """Logged signals by field-log topic (``/az/rate_cmd``, ``/az/encoder``, ...)."""
+        return {f"{self.prefix}/{name}": values for name, values in self.signals.items()}
+
+
+#: Bound on the condition number of the block-diagonalising transformation (accuracy ~ cond · eps).
+_CONDMAX = 1.0e6
+
+
+def _triangular_form(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A = Q T Q⁻¹ with T upper triangular and block diagonal; returns T, Q, Q⁻¹, block end of each row.
+
+    ``control.bdschur`` (SLICOT MB03RD) splits A into diagonal blocks of well-separated
+    eigenvalues through a transformation of condition number at most :data:`_CONDMAX`;
+    each block's complex Schur form (unitary) makes it triangular. Clustered, nearly
+    defective eigenvalues stay together in one block, so nothing ill-conditioned is inverted.
+    """
+    amodal, tmodal, sizes = control.bdschur(A, condmax=_CONDMAX)
+    n = A.shape[0]
+    T = np.zeros((n, n), dtype=complex)
+    U = np.zeros((n, n), dtype=complex)
+    block_end = np.empty(n, dtype=int)
+    start = 0
+    for size in np.asarray(sizes, dtype=int):
+        sl = slice(start, start + size)
+        T[sl, sl], U[sl, sl] = scipy.linalg.schur(amodal[sl, sl], output="complex")
+        block_end[sl] = start + size
+        start += size
+    Q = tmodal @ U
+    Q_inv = U.conj().T @ np.linalg.inv(tmodal)
+    return T, Q, Q_inv, block_end
+
+
+def simulate_discrete(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, u: np.ndarray,
+                      x0: np.ndarray | None = None, *, block: int = 1 << 16,
+                      progress: Progress | None = None) -> np.ndarray:
+    """Response y (N × p) of x[k+1] = A x[k] + B u[k], y[k] = C x[k] + D u[k] to u (N × m).
+
+    ``scipy.signal.dlsim`` and ``control.forced_response`` step the recursion in Python
+    and keep every state; diagonalising A is ill-conditioned for the clustered,
+    nearly defective poles near z = 1 of a loop sampled fast. Instead A = Q T Q⁻¹ with
+    T triangular and block diagonal (:func:`_triangular_form`), and the recursion for
+    s = Q⁻¹ x is solved bottom-up, one state at a time, by the compiled first-order
+    filter ``scipy.signal.lfilter``:
+
+        s_i[k+1] = T_ii s_i[k] + ( (Q⁻¹ B u)_i[k] + Σ_{i<j<end(i)} T_ij s_j[k] ),
+
+    in blocks of ``block`` samples (states carried across blocks), so memory stays
+    O(N (m + p) + n · block) and the work O(N Σ b²) over the diagonal blocks b.
+    """
+    A, B, C, D = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, C, D))
+    u = np.asarray(u, dtype=float).reshape(len(u), -1)
+    n, N = A.shape[0], u.shape[0]
+    T, Q, Q_inv, block_end = _triangular_form(A)
+    Bs, Cs = Q_inv @ B, C @ Q
+    s = np.zeros(n, dtype=complex) if x0 is None else Q_inv @ np.asarray(x0, dtype=float)
+    y = np.empty((N, C.shape[0]))
+    states = np.empty((n, min(block, N)), dtype=complex)
+    for start in range(0, N, block):
+        ub = u[start:start + block]
+        drive = Bs @ ub.T
+        S = states[:, :len(ub)]
+        for i in range(n - 1, -1, -1):
+            end = block_end[i]
+            w = drive[i] + T[i, i + 1:end] @ S[i + 1:end] if end > i + 1 else drive[i]
+            S[i], zf = scipy.signal.lfilter([0.0, 1.0], [1.0, -T[i, i]], w, zi=[s[i]])
+            s[i] = zf[0]
+        y[start:start + len(ub)] = (Cs @ S).real.T + ub @ D.T
+        if progress is not None:
+            progress(min(1.0, (start + len(ub)) / N), "simulating")
+    return y
+
+
+def wind_gust(n: int, fs: float, rms: float, corner_hz: float, rng: np.random.Generator) -> np.ndarray:
+    """Wind-gust torque at the axis: Gaussian, RMS ``rms``, power spectrum ∝ 1 / (1 + (f / f_c)²)².
+
+    Flat below the corner f_c and falling as f⁻⁴ above it: the gust spectrum (Davenport's
+    falls as f^(-5/3)) seen through a large dish's aerodynamic admittance, which averages
+    out gusts shorter than the dish (f_c ≈ wind speed / diameter, ~0.1 Hz for a 34-m dish
+    in light wind). Shaped on the DFT lines by :func:`antid.excitation.shaped_noise`.
+    """
+    if rms == 0:
+        return np.zeros(n)
+    return shaped_noise(n, fs, amplitude=rms, rng=rng, gain=lambda f: 1.0 / (1.0 + (f / corner_hz) ** 2))
+
+
+def quantise(x: np.ndarray, bits: int | None) -> np.ndarray:
+    """Round to the encoder's resolution q = 2π / 2^bits (no-op for ``bits`` None)."""
+    if bits is None:
+        return x
+    q = 2.0 * math.pi / 2.0**bits
+    return np.round(x / q) * q
+
+
+def _validate_options(duration_s: float, rate_hz: float, encoder_bits: int | None, wind: float,
+                      wind_corner_hz: float) -> tuple[int, int]:
+    if not (math.isfinite(rate_hz) and rate_hz > 0):
+        raise AntidError(f"sample rate must be a positive number of Hz, got {rate_hz}")
+    period_ns = round(1e9 / rate_hz)
+    if period_ns < 1:
+        raise AntidError(f"sample rate {rate_hz} Hz is above 1 GHz")
+    if not (math.isfinite(duration_s) and duration_s > 0):
+        raise AntidError(f"duration must be a positive number of seconds, got {duration_s}")
+    n = round(duration_s * 1e9 / period_ns)
+    if n < 16:
+        raise AntidError(f"duration {duration_s} s at {rate_hz} Hz gives {n} samples; need at least 16")
+    if encoder_bits is not None and not 8 <= encoder_bits <= 52:
+        raise AntidError(f"encoder bits must be 8..52, got {encoder_bits}")
+    if not (math.isfinite(wind) and wind >= 0):
+        raise AntidError(f"wind torque RMS must be >= 0 N·m, got {wind}")
+    if not (math.isfinite(wind_corner_hz) and 0 < wind_corner_hz < rate_hz / 2):
+        raise AntidError(f"wind corner frequency must lie in (0, {rate_hz / 2}) Hz, got {wind_corner_hz}")
+    return period_ns, n
+
+
+def simulate_loop(system: control.StateSpace, *, antenna: str, axis: str,
+                  excitation: str | Excitation = "white_noise", amplitude: float | None = None,
+                  duration_s: float = 300.0, rate_hz: float = 200.0, seed: int = 0,
+                  band: tuple[float, float] = DEFAULT_BAND,
+                  encoder_bits: int | None = DEFAULT_ENCODER_BITS, noise: SensorNoise | None = None,
+                  wind: float = DEFAULT_WIND_RMS, wind_corner_hz: float = DEFAULT_WIND_CORNER_HZ,
+                  t0_ns: int = DEFAULT_T0_NS, progress: Progress | None = None) -> SimulatedTest:
+    """Simulate a field test of the continuous velocity loop ``system``.
+
+    ``system`` has inputs ``rate_cmd``, ``wind_torque`` and outputs ``encoder``,
+    ``tachometer``, ``current`` (the ``antid.loop.velocity_loop`` contract). The log's
+    sample period is ``round(1e9 / rate_hz)`` ns and the loop is discretised at exactly
+    that period, so the log's time stamps and the true model agree. ``excitation`` is a
+    kind (``white_noise``, ``chirp``, ``multisine``, ``prbs``; then ``amplitude``, default
+    :data:`DEFAULT_AMPLITUDE` rad/s, and ``band`` in Hz apply) or a ready
+    :class:`~antid.excitation.Excitation`. ``noise`` None means :class:`SensorNoise`'s
+    defaults; ``encoder_bits`` None disables quantisation; ``wind`` is the gust torque's
+    RMS in N·m (0 for none).
+    """
+    if axis not in _AXIS_PREFIX:
+        raise AntidError(f"unknown axis {axis!r}; expected azimuth or elevation")
+    try:
+        i_cmd, i_wind = (system.input_labels.index(name) for name in ("rate_cmd", "wind_torque"))
+        outputs = [system.output_labels.index(name) for name in OUTPUTS]
+    except ValueError:
+        raise AntidError(f"velocity loop must have inputs rate_cmd, wind_torque and outputs {', '.join(OUTPUTS)}; "
+                         f"got {system.input_labels} -> {system.output_labels}") from None
+    if not system.isctime(strict=True):
+        raise AntidError("the velocity loop to simulate must be a continuous-time system")
+    period_ns, n = _validate_options(duration_s, rate_hz, encoder_bits, wind, wind_corner_hz)
+    noise = SensorNoise() if noise is None else noise
+    if isinstance(excitation, str):
+        excitation = Excitation(excitation, DEFAULT_AMPLITUDE if amplitude is None else amplitude, *band)
+    elif amplitude is not None:
+        excitation = replace(excitation, amplitude=amplitude)
+    dt = period_ns * 1e-9
+    fs = 1.0 / dt
+    streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2 + len(OUTPUTS))]
+
+    sig: ExcitationSignal = excitation.generate(n, fs, streams[0])
+    wind_torque = wind_gust(n, fs, wind, wind_corner_hz, streams[1])
+    sub = system[outputs, [i_cmd, i_wind]]
+    discrete = discretize(sub, dt)
+    report = None if progress is None else (lambda f, msg: progress(0.95 * f, msg))
+    y = simulate_discrete(discrete.A, discrete.B, discrete.C, discrete.D,
+                          np.column_stack([sig.u, wind_torque]), block=1 << 16, progress=report)
+    clean = {name: np.ascontiguousarray(y[:, j]) for j, name in enumerate(OUTPUTS)}
+    del y
+    signals = {"rate_cmd": sig.u}
+    for name, rng in zip(OUTPUTS, streams[2:]):
+        measured = clean[name] + noise.std(name) * rng.standard_normal(n)
+        signals[name] = quantise(measured, encoder_bits) if name == "encoder" else measured
+
+    test = SimulatedTest(antenna=antenna, axis=_AXIS_JOINT[_AXIS_PREFIX[axis]], rate_hz=rate_hz,
+                         period_ns=period_ns, t0_ns=t0_ns, excitation=excitation,
+                         excitation_period=sig.period, excitation_lines=sig.lines, signals=signals,
+                         clean=clean, wind_torque=wind_torque, continuous=sub, discrete=discrete)
+    test.metadata = _metadata(test, seed=seed, noise=noise, encoder_bits=encoder_bits, wind=wind,
+                              wind_corner_hz=wind_corner_hz)
+    if progress is not None:
+        progress(1.0, "simulated")
+    return test
+
+
+def simulate_test(cfg: AntennaConfig, *, rate_hz: float | None = None, **options) -> SimulatedTest:
+    """Simulate a field test of the velocity loop of antenna ``cfg``.
+
+    The loop is ``antid.loop.velocity_loop(cfg)``, sampled at ``rate_hz`` (default
+    ``cfg.sample_rate_hz``); ``options`` are those of :func:`simulate_loop` (excitation,
+    amplitude, duration_s, seed, band, encoder_bits, noise, wind, wind_corner_hz, t0_ns,
+    progress).
+    """
+    from .loop import velocity_loop
+
+    rate = cfg.sample_rate_hz if rate_hz is None else rate_hz
+    return simulate_loop(velocity_loop(cfg), antenna=cfg.name, axis=cfg.axis, rate_hz=rate, **options)
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.12g}"
+
+
+def _metadata(test: SimulatedTest, *, seed: int, noise: SensorNoise, encoder_bits: int | None,
+              wind: float, wind_corner_hz: float) -> dict[str, str]:
+    """The ``antid.test`` record (fieldlogs-format.md) plus what a reader needs to redo the test."""
+    exc = test.excitation
+    meta = {
+        "antenna": test.antenna,
+        "axis": test.axis,
+        "loop": "velocity",
+        "excitation": exc.kind,
+        "input": f"{test.prefix}/rate_cmd",
+        "output": f"{test.prefix}/encoder",
+        "sample_rate_hz": _fmt(test.rate_hz),
+        "simulated": "true",
+        "simulator": f"antid {__version__}",
+        "seed": str(seed),
+        "duration_s": _fmt(test.duration_s),
+        "excitation_amplitude": _fmt(exc.amplitude),
+        "excitation_amplitude_kind": "peak" if exc.kind in ("chirp", "prbs") else "rms",
+        "excitation_band_hz": f"{_fmt(exc.f_lo)},{_fmt(exc.f_hi)}",
+        "noise_encoder_rad": _fmt(noise.encoder_rad),
+        "noise_tachometer_rad_s": _fmt(noise.tachometer_rad_s),
+        "noise_current_a": _fmt(noise.current_a),
+        "encoder_bits": "none" if encoder_bits is None else str(encoder_bits),
+        "wind_torque_rms_nm": _fmt(wind),
+        "wind_corner_hz": _fmt(wind_corner_hz),
+    }
+    if test.excitation_period is not None:
+        meta["excitation_period_samples"] = str(test.excitation_period)
+    if test.excitation_lines is not None:
+        # Contiguous lines k0..k1 of the period grid (line k at k * rate / period Hz).
+        meta["excitation_lines"] = f"{int(test.excitation_lines[0])}-{int(test.excitation_lines[-1])}"
+    return meta
+
+
+_ROS2_JOINT_STATE = """std_msgs/Header header
+string[] name
+float64[] position
+float64[] velocity
+float64[] effort
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+"""
+
+
+def write_test(test: SimulatedTest, path: str | os.PathLike, compression: str = "zstd", ros2: bool = False,
+               *, block: int = 100, progress: Progress | None = None) -> None:
+    """Write ``test`` as a field log at ``path`` (replaced whole: written aside, then renamed).
+
+    Native (default): one ``antid.SampleBlock`` channel per signal, ``/<ax>/rate_cmd``,
+    ``/<ax>/encoder``, ``/<ax>/tachometer``, ``/<ax>/current``, ``block`` samples a message,
+    through ``fieldlogs.write_log``. ``ros2``: a ``std_msgs/msg/Float64`` topic
+    ``/<ax>/rate_cmd`` and a ``sensor_msgs/msg/JointState`` topic ``/joint_states`` (joint
+    ``azimuth``/``elevation``: position = encoder, velocity = tachometer, effort =
+    current), one message per sample; the metadata's output selector then reads
+    ``/joint_states:position[<joint>]``. ``compression``: ``zstd``, ``lz4`` or ``none``.
+    """
+    if compression not in ("zstd", "lz4", "none"):
+        raise AntidError(f"unknown compression {compression!r}; choose zstd, lz4 or none")
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        if ros2:
+            _write_ros2(test, tmp, compression, progress)
+        else:
+            from fieldlogs import write_log
+
+            channels = {topic: (test.t0_ns, test.period_ns, values) for topic, values in test.topics().items()}
+            write_log(tmp, channels, metadata=test.metadata, compression=compression, block=block)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _write_ros2(test: SimulatedTest, path: Path, compression: str, progress: Progress | None) -> None:
+    from mcap.writer import CompressionType
+    from mcap_ros2.writer import Writer
+
+    kind = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
+    joint = test.axis
+    cmd_topic = f"{test.prefix}/rate_cmd"
+    meta = dict(test.metadata, output=f"/joint_states:position[{joint}]")
+    sig = test.signals
+    times = test.t0_ns + test.period_ns * np.arange(test.n_samples, dtype=np.int64)
+    with open(path, "wb") as f:
+        writer = Writer(f, compression=kind)
+        float64 = writer.register_msgdef("std_msgs/msg/Float64", "float64 data\n")
+        joint_state = writer.register_msgdef("sensor_msgs/msg/JointState", _ROS2_JOINT_STATE)
+        writer.add_metadata("antid.test", meta)
+        step = max(1, test.n_samples // 100)
+        for k, (t, r, p, v, e) in enumerate(zip(times.tolist(), sig["rate_cmd"].tolist(), sig["encoder"].tolist(),
+                                                sig["tachometer"].tolist(), sig["current"].tolist())):
+            writer.write_message(cmd_topic, float64, {"data": r}, log_time=t, publish_time=t, sequence=k)
+            stamp = {"sec": t // 10**9, "nanosec": t % 10**9}
+            writer.write_message("/joint_states", joint_state,
+                                 {"header": {"stamp": stamp, "frame_id": ""}, "name": [joint],
+                                  "position": [p], "velocity": [v], "effort": [e]},
+                                 log_time=t, publish_time=t, sequence=k)
+            if progress is not None and k % step == 0:
+                progress(k / test.n_samples, "writing ROS 2 messages")
+        writer.finish()

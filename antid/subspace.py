@@ -1,0 +1,260 @@
+"""Subspace identification (PO-MOESP), discrete time, with the rigid-body integrator exact.
+
+Why not at the loop rate: at 200–1000 Hz with modes at 1–12 Hz every pole sits near z = 1
+and the extended observability matrix is ill-conditioned (design.md, "What the peers do").
+So the data are first decimated (``scipy.signal.decimate``, FIR anti-alias, zero phase) to
+a rate ``fs_d`` of about 5× the top of the band of interest.
+
+Why Δy: rate command → encoder angle has an exact pole at z = 1 (antenna-model.md 2.23–2.32,
+rigid-body mode). Subspace methods estimate it with a bias that leaks into the flexible poles
+(damping ×2.5 in the peers). We identify u → Δy, Δy[k] = y[k] − y[k−1] = (1 − z⁻¹) y[k],
+which cancels the integrator, and put it back exactly: with x_I[k] = y[k−1],
+
+    x[k+1]   = A x[k] + B u[k]
+    x_I[k+1] = C x[k] + x_I[k] + D u[k]          A_aug = [[A, 0], [C, 1]], B_aug = [B; D]
+    y[k]     = C x[k] + x_I[k] + D u[k]          C_aug = [C, 1],           D_aug = D
+
+Algorithm (Verhaegen's PO-MOESP, past inputs and outputs as instruments, so coloured
+output noise such as wind does not bias it): rows of the block Hankel matrix
+[U_f; U_p; Y_p; Y_f] (i block rows each) are built chunk by chunk with
+``numpy.lib.stride_tricks.sliding_window_view`` and reduced by a tall-skinny QR of the
+transpose (the R factor of the stack of chunk R factors is Lᵀ of the LQ factorisation), so
+memory is O(chunk · i), never O(N²). The SVD of L₃₂ (Y_f on the past, U_f removed) gives the
+extended observability matrix Γ = U₁ S₁^{1/2}; C = Γ[0], A = Γ↑⁺ Γ↓ (least squares, no
+explicit inverse); B, D by linear least squares on the simulated state-to-output regressors.
+Written by hand here: the Hankel/TSQR reduction, PO-MOESP and the stabilisation diagram;
+numpy/scipy do the linear algebra and the decimation.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from scipy import linalg, signal
+
+from .errors import IdentificationError
+
+_CHUNK = 20000
+
+
+@dataclass
+class StabilisationDiagram:
+    """Continuous-time poles per model order and whether each is stable against the order before."""
+
+    orders: list[int]
+    freq_hz: list[np.ndarray]
+    damping: list[np.ndarray]
+    stable: list[np.ndarray]          # bool per pole: frequency within tol_f and damping within tol_z
+    singular_values: np.ndarray
+    f_max: float                      # Hz, top of the band the poles are trusted in
+
+    def stable_modes(self, min_fraction: float = 0.4, tol_f: float = 0.01) -> list[tuple[float, float]]:
+        """Clusters of stable poles: (frequency Hz, damping) medians, each found stable in at least
+        ``min_fraction`` of the orders from its first appearance to the top order."""
+        pts = [(f, z, n) for n, fs, zs, st in zip(self.orders, self.freq_hz, self.damping, self.stable)
+               for f, z, s in zip(fs, zs, st) if s and 0 < f < self.f_max]
+        pts.sort()
+        clusters: list[list[tuple[float, float, int]]] = []
+        for p in pts:
+            if clusters and p[0] - clusters[-1][-1][0] <= tol_f * p[0] / 2:
+                clusters[-1].append(p)
+            else:
+                clusters.append([p])
+        out = []
+        for c in clusters:
+            first = min(n for _, _, n in c)
+            span = sum(1 for n in self.orders if n >= first)
+            if len({n for _, _, n in c}) >= max(2, min_fraction * span):
+                out.append((float(np.median([f for f, _, _ in c])), float(np.median([z for _, z, _ in c]))))
+        return out
+
+
+@dataclass
+class SubspaceResult:
+    """A discrete model at ``dt`` (the decimated rate), integrator included when ``integrator``."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    dt: float
+    order: int                        # flexible/lag states, without the integrator
+    integrator: bool
+    decimation: int
+    stabilisation: StabilisationDiagram
+
+
+def decimation_factor(fs: float, f_top: float, ratio: float = 5.0) -> int:
+    """Largest integer q with fs/q ≥ ratio · f_top (at least 1)."""
+    return max(1, int(np.floor(fs / (ratio * f_top))))
+
+
+def _decimate(x: np.ndarray, q: int) -> np.ndarray:
+    if q == 1:
+        return x
+    # stepwise (≤ 10 per stage) as scipy.signal.decimate recommends
+    while q > 1:
+        step = next(s for s in range(min(q, 10), 0, -1) if q % s == 0) if q % 10 else 10
+        step = step if step > 1 else q
+        x = signal.decimate(x, step, ftype="fir", zero_phase=True)
+        q //= step
+    return x
+
+
+def prepare(pieces: Sequence[tuple[np.ndarray, np.ndarray]], q: int, integrator: bool
+            ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Decimate each (u, y) record by q and difference y when ``integrator``.
+
+    y is referred to its first sample before filtering and the filter's edge transients
+    (30 decimated samples at each end) are dropped.
+    """
+    out = []
+    trim = 30 if q > 1 else 0
+    for u, y in pieces:
+        ud = _decimate(np.asarray(u, float) - np.mean(u), q)
+        yd = _decimate(np.asarray(y, float) - y[0], q)
+        if trim:
+            ud, yd = ud[trim:-trim], yd[trim:-trim]
+        if integrator:
+            ud, yd = ud[1:], np.diff(yd)
+        out.append((ud, yd))
+    return out
+
+
+def _lq_r(pieces: Sequence[tuple[np.ndarray, np.ndarray]], i: int) -> np.ndarray:
+    """R (4i × 4i) of the QR of the transposed block Hankel matrix [U_f; U_p; Y_p; Y_f]ᵀ."""
+    R = np.zeros((0, 4 * i))
+    for u, y in pieces:
+        if len(u) < 2 * i + 4 * i:
+            continue
+        Wu, Wy = sliding_window_view(u, 2 * i), sliding_window_view(y, 2 * i)
+        for a in range(0, len(Wu), _CHUNK):
+            wu, wy = Wu[a:a + _CHUNK], Wy[a:a + _CHUNK]
+            block = np.hstack([wu[:, i:], wu[:, :i], wy[:, :i], wy[:, i:]])
+            R = linalg.qr(np.vstack([R, block]), mode="r", overwrite_a=True, check_finite=False)[0][:4 * i]
+    if R.shape[0] < 4 * i:
+        raise IdentificationError(f"too few samples for subspace identification with {i} block rows")
+    return R
+
+
+def _ac(U1: np.ndarray, s: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    G = U1[:, :n] * np.sqrt(s[:n])
+    A = linalg.lstsq(G[:-1], G[1:], check_finite=False)[0]
+    return A, G[:1]
+
+
+def _poles(A: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Frequency (Hz) and damping of the continuous poles s = log(z)/dt, one per conjugate pair."""
+    z = linalg.eigvals(A)
+    z = z[z.imag >= 0]
+    s = np.log(z.astype(complex)) / dt
+    w = np.abs(s)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        zeta = np.where(w > 0, -s.real / w, 1.0)
+    f = np.where(np.abs(z.imag) > 0, w / (2 * np.pi), 0.0)
+    return f, zeta
+
+
+def _stable_flags(f, z, fp, zp, tol_f, tol_z):
+    if len(fp) == 0:
+        return np.zeros(len(f), bool)
+    out = np.zeros(len(f), bool)
+    for k, (fk, zk) in enumerate(zip(f, z)):
+        if fk <= 0 or not (0 < zk < 0.5):
+            continue
+        j = np.argmin(np.abs(fp - fk))
+        out[k] = abs(fp[j] - fk) <= tol_f * fk and abs(zp[j] - zk) <= tol_z * zk
+    return out
+
+
+def _bd(pieces, A: np.ndarray, C: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """B, D (and the initial states, discarded) by least squares: y = Φ B + D u + C Aᵏ x₀.
+
+    Φ[k] = C (zI − A)⁻¹ e_j u, simulated as the transposed system x̃⁺ = Aᵀ x̃ + Cᵀ u.
+    """
+    n = A.shape[0]
+    blocks, rhs, nseg = [], [], len(pieces)
+    for s, (u, y) in enumerate(pieces):
+        Phi = signal.dlsim((A.T, C.T, np.eye(n), np.zeros((n, 1)), dt), u)[1]
+        Psi = np.zeros((len(u), n))
+        x = C.ravel().copy()
+        for k in range(min(len(u), 20 * n + 200)):   # C Aᵏ decays; stop once negligible
+            Psi[k] = x
+            x = x @ A
+        init = np.zeros((len(u), n * nseg))
+        init[:, s * n:(s + 1) * n] = Psi
+        blocks.append(np.hstack([Phi, u[:, None], init]))
+        rhs.append(y)
+    theta = linalg.lstsq(np.vstack(blocks), np.concatenate(rhs), check_finite=False)[0]
+    return theta[:n, None], theta[n:n + 1, None]
+
+
+def augment_integrator(A, B, C, D) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Put the integrator back on a u → Δy model (module docstring): A_aug, B_aug, C_aug, D_aug."""
+    n = A.shape[0]
+    Aa = np.block([[A, np.zeros((n, 1))], [C, np.ones((1, 1))]])
+    Ba = np.vstack([B, D])
+    Ca = np.hstack([C, np.ones((1, 1))])
+    return Aa, Ba, Ca, D.copy()
+
+
+def n4sid(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: float, order: int | None = None,
+          n_max: int = 30, n_min: int = 2, integrator: bool = True, block_rows: int | None = None,
+          tol_f: float = 0.01, tol_z: float = 0.1,
+          progress: Callable[[float, str], None] | None = None) -> SubspaceResult:
+    """PO-MOESP on decimated data, with the stabilisation diagram over orders n_min..n_max.
+
+    Parameters
+    ----------
+    pieces : (u, y) records at ``fs`` (several segments or logs of one axis)
+    f_top : Hz, top of the band of interest; decimation brings fs to about 5 f_top
+    order : force the model order (states without the integrator); default automatic:
+        the smallest order whose poles contain every stable mode of the diagram
+    integrator : identify u → Δy and augment (module docstring)
+
+    Returns
+    -------
+    SubspaceResult at dt = q / fs.
+    """
+    q = decimation_factor(fs, f_top)
+    data = prepare(pieces, q, integrator)
+    dt = q / fs
+    top = max(n_max, order or 0)
+    i = block_rows or top + 6
+    nsamp = sum(len(u) for u, _ in data)
+    if nsamp < 10 * 4 * i:
+        raise IdentificationError(f"too few samples for order {top}: {nsamp} after decimation by {q}, "
+                                  f"need {40 * i}")
+    R = _lq_r(data, i)
+    L = R.T
+    L32 = L[3 * i:, i:3 * i]
+    U1, s, _ = linalg.svd(L32, full_matrices=False, check_finite=False)
+    if progress:
+        progress(0.5, "subspace: stabilisation diagram")
+    orders = list(range(n_min, top + 1))
+    fs_, zs_, st_ = [], [], []
+    for n in orders:
+        A, _ = _ac(U1, s, n)
+        f, z = _poles(A, dt)
+        st_.append(_stable_flags(f, z, fs_[-1] if fs_ else np.array([]), zs_[-1] if zs_ else np.array([]),
+                                 tol_f, tol_z))
+        fs_.append(f)
+        zs_.append(z)
+    diag = StabilisationDiagram(orders, fs_, zs_, st_, s, f_max=min(f_top, 0.45 / dt))
+    n = order if order is not None else _auto_order(diag, tol_f)
+    A, C = _ac(U1, s, n)
+    B, D = _bd(data, A, C, dt)
+    if integrator:
+        A, B, C, D = augment_integrator(A, B, C, D)
+    return SubspaceResult(A, B, C, D, dt, n, integrator, q, diag)
+
+
+def _auto_order(diag: StabilisationDiagram, tol_f: float) -> int:
+    """Smallest order whose poles include every stable mode (within 2 tol_f in frequency)."""
+    modes = diag.stable_modes(tol_f=tol_f)
+    for n, f in zip(diag.orders, diag.freq_hz):
+        if all(np.any(np.abs(f - fm) <= 2 * tol_f * fm) for fm, _ in modes):
+            return n
+    return diag.orders[-1]

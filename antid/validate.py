@@ -1,0 +1,500 @@
+"""Validation of a model (analytical or identified) against a field log: metrics and verdict.
+
+The data are split into a training part (only the Kalman filter's noise covariances are
+estimated on it, :func:`antid.kalman.estimate_noise`) and a held-out validation part on
+which every metric is computed:
+
+- ``fit_percent``: simulation fit, NRMSE as MATLAB ``compare``,
+  ``100 (1 - ‖y - ŷ‖ / ‖y - mean(y)‖)``, with ŷ the model's response to u from an initial
+  state estimated by least squares on each validation record (``compare``'s default for
+  ``InitialCondition``). That removes the arbitrary encoder offset of a model with an
+  integrator; the drift the integrator makes of the disturbance stays in y - ŷ.
+- ``rate_fit_percent``: the same fit on the first differences Δy, Δŷ — free of the
+  integrator's drift, it weights the modes' band as the FRF does.
+- ``prediction_fit_percent``: NRMSE of the Kalman filter's one-step prediction ŷ[k|k-1].
+  At servo rates (200 Hz) an encoder hardly moves in one step, so this is near 100 % for any
+  sensible model; it is reported for comparison with MATLAB, not judged.
+- innovation whiteness: normalised autocorrelation r_ee(τ), τ = 1..M (M = 25, as MATLAB
+  ``resid``), its ±1.96/√N band and the Ljung–Box statistic Q = N(N+2) Σ r_ee(τ)²/(N-τ),
+  p = P(χ²_M > Q) (``scipy.stats.chi2``).
+- input–innovation cross-correlation r_ue(τ), τ = -M..M, with the ±2.58/√N (99 %) band of
+  ``resid``; the test statistic uses τ = 0..M (a model error shows at τ ≥ 0) and the input's
+  own autocorrelation Toeplitz matrix R_uu, as lags are correlated when u is coloured
+  (Söderström & Stoica, *System Identification*, 1989, §11.2):
+  N r_ueᵀ R_uu⁻¹ r_ue ~ χ²_{M+1} for innovations white and independent of u.
+- normalised innovation squared NIS = eᵀ S⁻¹ e (mean ≈ p for a consistent filter), with the
+  two-sided χ²_{Np} test of N·mean(NIS).
+- measured FRF (``antid.frf.estimate_frf``, H1, Welch) against the model's FRF, per band
+  (default 0.1–1, 1–3, 3–6, 6–15 Hz, clipped to the excited band): the coherence-weighted RMS
+  error in dB, the measured FRF's own 1σ in dB from its coherence, and a test of whether the
+  difference exceeds what the noise explains — see :func:`band_errors`.
+- per mode, model against measured frequency and damping (a local rational fit of the
+  measured FRF around each model mode, :func:`fit_local_modes`, or an identified model's
+  modes when one is given).
+
+Verdict (``consistent``, exit status 0 of ``antid validate``; else 1): every excited band
+passes, where a band fails when its misfit is both significant (band p-value below
+``Thresholds.band_p``, 1e-3) and larger than ``Thresholds.band_tol_db`` (1 dB). The band
+test is relative to the measured FRF's own uncertainty, so it scales with the noise: with
+good SNR a mode moved by 5 % fails it, with poor SNR nothing the data cannot resolve does;
+and it holds whatever the colour of the disturbance. The time-domain tests do not decide:
+whiteness and NIS judge the Kalman filter's *noise model* (input-referred disturbance +
+white measurement noise; the wind torque of a real test enters elsewhere) as much as the
+plant model, and the χ² statistic of the input–innovation cross-correlation assumes white
+innovations, so with coloured ones (any mis-specified noise model) it rejects true models
+too (measured on simulated dsn34 logs: p < 1e-3 for the true model).
+
+antenna-model.md has no validation equations; the numbers above cite the literature.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+import scipy.stats
+
+from .errors import AntidError
+from .frf import FRF, estimate_frf
+from .kalman import SteadyStateKalman, estimate_initial_state, estimate_noise
+from .modeldoc import ModelDocument, StateSpaceMatrices
+from .simulate import simulate_discrete
+
+Progress = Callable[[float, str], None]
+Pieces = list[tuple[np.ndarray, np.ndarray]]
+
+DEFAULT_BANDS: tuple[tuple[float, float], ...] = ((0.1, 1.0), (1.0, 3.0), (3.0, 6.0), (6.0, 15.0))
+#: Lags of the correlation tests (MATLAB ``resid``'s default).
+N_LAGS = 25
+#: Modes more damped than this (the drive's pole pairs) are not compared: no peak to fit.
+MAX_COMPARED_DAMPING = 0.2
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """What the verdict requires (module docstring)."""
+
+    band_p: float = 1e-3
+    band_tol_db: float = 1.0
+
+
+@dataclass
+class BandError:
+    """FRF misfit in one frequency band of the validation data."""
+
+    f_lo: float
+    f_hi: float
+    n_lines: int          # independent lines tested (every other Welch line)
+    error_db: float       # coherence-weighted RMS of 20 log10 |H_model / H_measured|
+    sigma_db: float       # the measured FRF's own 1σ in dB (coherence-based), RMS over the band
+    p_value: float        # P(misfit at least this large | model right), from the residual's coherence
+    passed: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+@dataclass
+class ModeComparison:
+    model_hz: float
+    model_damping: float
+    measured_hz: float | None
+    measured_damping: float | None
+
+    @property
+    def frequency_error_percent(self) -> float | None:
+        return None if self.measured_hz is None else 100 * (self.model_hz / self.measured_hz - 1)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__, frequency_error_percent=self.frequency_error_percent)
+
+
+@dataclass
+class ValidationReport:
+    fit_percent: float
+    rate_fit_percent: float
+    prediction_fit_percent: float
+    innovation_whiteness_p: float
+    input_innovation_xcorr_p: float
+    input_innovation_xcorr_max: float     # max |r_ue(τ)| √N over τ = -M..M (99 % band: 2.58)
+    nis_mean: float
+    nis_p: float                          # two-sided χ² consistency of the NIS
+    bands: list[BandError]
+    modes: list[ModeComparison]
+    split: str
+    noise: dict[str, Any]
+    n_validation: int
+    thresholds: Thresholds
+    checks: dict[str, bool]
+    consistent: bool
+    # arrays for the plots (not in to_dict)
+    frf: FRF | None = None
+    frf_model: np.ndarray | None = None
+    autocorr: np.ndarray | None = None    # r_ee(τ), τ = 0..M
+    xcorr: np.ndarray | None = None       # r_ue(τ), τ = -M..M
+    series: dict[str, np.ndarray] = field(default_factory=dict)  # t, y, y_sim, innovation of one record
+
+    def to_dict(self) -> dict[str, Any]:
+        """The model document's ``validation`` section."""
+        return {
+            "fit_percent": self.fit_percent,
+            "rate_fit_percent": self.rate_fit_percent,
+            "prediction_fit_percent": self.prediction_fit_percent,
+            "innovation_whiteness_p": self.innovation_whiteness_p,
+            "input_innovation_xcorr_p": self.input_innovation_xcorr_p,
+            "input_innovation_xcorr_max": self.input_innovation_xcorr_max,
+            "nis_mean": self.nis_mean,
+            "nis_p": self.nis_p,
+            "lags": N_LAGS,
+            "frf_bands": [b.to_dict() for b in self.bands],
+            "modes": [m.to_dict() for m in self.modes],
+            "split": self.split,
+            "n_validation_samples": self.n_validation,
+            "noise": self.noise,
+            "thresholds": dict(self.thresholds.__dict__),
+            "checks": dict(self.checks),
+            "consistent": self.consistent,
+        }
+
+    def table(self) -> str:
+        """Plain-text summary: metrics, FRF error per band, modes, verdict."""
+        lines = [f"validation data: {self.split} ({self.n_validation} samples)",
+                 f"  simulation fit        {self.fit_percent:8.2f} %   (x0 estimated)",
+                 f"  rate (Δy) fit         {self.rate_fit_percent:8.2f} %",
+                 f"  1-step prediction fit {self.prediction_fit_percent:8.2f} %",
+                 f"  innovation whiteness  p = {self.innovation_whiteness_p:.3g}  (Ljung-Box, {N_LAGS} lags)",
+                 f"  input-innovation xcorr p = {self.input_innovation_xcorr_p:.3g}  "
+                 f"(max |r|·√N = {self.input_innovation_xcorr_max:.2f}, 99 % band 2.58)",
+                 f"  NIS mean              {self.nis_mean:8.3f}   (χ² p = {self.nis_p:.3g})",
+                 "",
+                 "FRF error per band      lines  error dB  1σ dB   p        ok"]
+        for b in self.bands:
+            lines.append(f"  {b.f_lo:5.2f}-{b.f_hi:5.2f} Hz     {b.n_lines:5d}  {b.error_db:8.2f}  {b.sigma_db:6.2f}"
+                         f"  {b.p_value:8.2g}  {'yes' if b.passed else 'NO'}")
+        if self.modes:
+            lines += ["", "mode   model Hz  measured Hz  error %   model ζ  measured ζ"]
+            for i, m in enumerate(self.modes, 1):
+                if m.measured_hz is None:
+                    lines.append(f"  {i:2d}  {m.model_hz:9.3f}  {'-':>11}  {'-':>7}  {m.model_damping:8.4f}  {'-':>10}")
+                else:
+                    lines.append(f"  {i:2d}  {m.model_hz:9.3f}  {m.measured_hz:11.3f}  {m.frequency_error_percent:7.2f}"
+                                 f"  {m.model_damping:8.4f}  {m.measured_damping:10.4f}")
+        failed = [k for k, ok in self.checks.items() if not ok]
+        lines += ["", "verdict: " + ("CONSISTENT" if self.consistent else "NOT consistent (" + ", ".join(failed) + ")")]
+        return "\n".join(lines)
+
+
+# --- metrics: pure functions on arrays -------------------------------------------------
+
+def nrmse_fit(y: Sequence[np.ndarray], yhat: Sequence[np.ndarray]) -> float:
+    """MATLAB ``compare`` fit, 100 (1 - ‖y - ŷ‖ / ‖y - mean(y)‖), pooled over records (each its own mean)."""
+    num = sum(float(np.sum((a - b) ** 2)) for a, b in zip(y, yhat))
+    den = sum(float(np.sum((a - np.mean(a)) ** 2)) for a in y)
+    return 100.0 * (1.0 - np.sqrt(num / den)) if den > 0 else float("nan")
+
+
+def _xcov(a: Sequence[np.ndarray], b: Sequence[np.ndarray], lags: np.ndarray) -> np.ndarray:
+    """Σ a[k] b[k+τ] / N per lag, records pooled, means removed per record."""
+    out = np.zeros(len(lags))
+    n = 0
+    for x, y in zip(a, b):
+        x, y = x - x.mean(), y - y.mean()
+        N = len(x)
+        n += N
+        for i, t in enumerate(lags):
+            out[i] += x[:N - t] @ y[t:] if t >= 0 else x[-t:] @ y[:N + t]
+    return out / n
+
+
+def autocorrelation(e: Sequence[np.ndarray], n_lags: int = N_LAGS) -> np.ndarray:
+    """Normalised autocorrelation r(τ) = c(τ)/c(0), τ = 0..n_lags."""
+    c = _xcov(e, e, np.arange(n_lags + 1))
+    return c / c[0]
+
+
+def ljung_box(e: Sequence[np.ndarray], n_lags: int = N_LAGS) -> float:
+    """Ljung–Box p-value of the whiteness of e (records pooled)."""
+    N = sum(len(x) for x in e)
+    r = autocorrelation(e, n_lags)[1:]
+    Q = N * (N + 2) * np.sum(r ** 2 / (N - np.arange(1, n_lags + 1)))
+    return float(scipy.stats.chi2.sf(Q, n_lags))
+
+
+def cross_correlation_test(u: Sequence[np.ndarray], e: Sequence[np.ndarray], n_lags: int = N_LAGS
+                           ) -> tuple[np.ndarray, float]:
+    """r_ue(τ) for τ = -M..M, and the p-value of N r_ueᵀ R_uu⁻¹ r_ue ~ χ²_{M+1} over τ = 0..M."""
+    N = sum(len(x) for x in e)
+    lags = np.arange(-n_lags, n_lags + 1)
+    cu = _xcov(u, u, np.arange(n_lags + 1))
+    ce = _xcov(e, e, np.array([0]))[0]
+    r = _xcov(u, e, lags) / np.sqrt(cu[0] * ce)
+    Ruu = scipy.linalg.toeplitz(cu / cu[0])
+    rp = r[n_lags:]
+    stat = N * rp @ np.linalg.lstsq(Ruu, rp, rcond=1e-10)[0]
+    return r, float(scipy.stats.chi2.sf(stat, n_lags + 1))
+
+
+def nis_test(nis: np.ndarray, p: int) -> tuple[float, float]:
+    """Mean NIS and the two-sided p-value of Σ NIS ~ χ²_{N p}."""
+    total, dof = float(np.sum(nis)), len(nis) * p
+    return total / len(nis), float(2 * min(scipy.stats.chi2.cdf(total, dof), scipy.stats.chi2.sf(total, dof)))
+
+
+def band_errors(measured: FRF, residual: FRF, H_model: np.ndarray, bands: Sequence[tuple[float, float]],
+                thresholds: Thresholds) -> list[BandError]:
+    """FRF error per band, judged against the measured FRF's noise.
+
+    ``measured``: FRF u -> y; ``residual``: FRF u -> r of the simulation residual r = y - ŷ on
+    the same lines, estimated with non-overlapping windows so its n_d window averages are
+    independent. Whatever part of r the input explains is the model error as the estimator
+    sees it (window leakage included, so a true model is not failed for the estimator's own
+    bias near a sharp resonance), and under "model right" r is independent of u: its
+    estimated coherence with u is then Beta(1, n_d - 1) distributed on each line
+    (Bendat & Piersol, 9.3), i.e. -2 (n_d - 1) ln(1 - γ²) ~ χ²₂. Summed over every other line
+    of the band (adjacent Hann lines are correlated) that is χ²_{2M}: the band's p-value.
+    The dB numbers are descriptive: coherence-weighted RMS of 20 log10 |H_model/H|, and the
+    measured FRF's 1σ in dB, 20 log10(e)·√((1 - γ²)/(2 n_avg γ²)).
+    """
+    f, coh = measured.f, measured.coherence
+    lo, hi = measured.band
+    out = []
+    for b_lo, b_hi in bands:
+        a, b = max(b_lo, lo), min(b_hi, hi)
+        sel = np.flatnonzero((f >= a) & (f <= b) & (coh > 0))[::2]
+        if a >= b or sel.size < 2:
+            continue
+        w = coh[sel]
+        err = 20 * np.log10(np.abs(H_model[sel]) / np.abs(measured.H[sel]))
+        error_db = float(np.sqrt(np.sum(w * err ** 2) / np.sum(w)))
+        sigma_db = float(np.sqrt(np.mean((20 / np.log(10) * measured.H_std[sel] / np.abs(measured.H[sel])) ** 2)))
+        g2 = np.clip(np.interp(f[sel], residual.f, residual.coherence), 0, 1 - 1e-15)
+        stat = float(np.sum(-2 * (residual.n_averages - 1) * np.log1p(-g2)))
+        p = float(scipy.stats.chi2.sf(stat, 2 * sel.size))
+        out.append(BandError(a, b, int(sel.size), error_db, sigma_db, p,
+                             bool(p >= thresholds.band_p or error_db <= thresholds.band_tol_db)))
+    return out
+
+
+def fit_local_modes(frf: FRF, frequencies_hz: Sequence[float], dampings: Sequence[float],
+                    iterations: int = 5) -> list[tuple[float, float] | None]:
+    """Frequency and damping of the measured FRF's mode nearest each given mode.
+
+    Around each f_i a window of ±max(10 %, 4 ζ_i) holds k model modes; there the measured H
+    is fitted by N(s)/D(s), D monic of degree 2k, N of degree 2k (the rest of the FRF — the
+    integrator, other modes — is smooth there), by the Sanathanan–Koerner iteration
+    (linear least squares with weights γ² / |D_prev|), s scaled by the window's centre.
+    Written by hand (a few lines of ``numpy.linalg.lstsq``); None where the window holds
+    too few lines or no complex pole.
+    """
+    f, H, coh = frf.f, frf.H, frf.coherence
+    fr = np.asarray(frequencies_hz, dtype=float)
+    out: list[tuple[float, float] | None] = []
+    for fi, zi in zip(fr, dampings):
+        w = max(0.1, 4 * zi)
+        sel = (f >= fi * (1 - w)) & (f <= fi * (1 + w)) & (coh > 0)
+        k = max(1, int(np.sum((fr >= fi * (1 - w)) & (fr <= fi * (1 + w)))))
+        nd = 2 * k
+        if np.sum(sel) < 2 * nd + 2:
+            out.append(None)
+            continue
+        s = 2j * np.pi * f[sel] / (2 * np.pi * fi)
+        h = H[sel]
+        weight = coh[sel]
+        Dprev = np.ones(len(s))
+        for _ in range(iterations):
+            # unknowns: a_0..a_{nd-1} (D = s^nd + Σ a_j s^j), b_0..b_nd (N = Σ b_j s^j)
+            Vs = s[:, None] ** np.arange(nd + 1)
+            M = np.hstack([h[:, None] * Vs[:, :nd], -Vs])
+            rhs = -h * s ** nd
+            sc = (weight / np.abs(Dprev))[:, None]
+            Mr = np.vstack([(sc * M).real, (sc * M).imag])
+            rr = np.concatenate([(sc[:, 0] * rhs).real, (sc[:, 0] * rhs).imag])
+            theta = np.linalg.lstsq(Mr, rr, rcond=None)[0]
+            a = np.r_[theta[:nd], 1.0]
+            Dprev = np.polyval(a[::-1], s)
+        poles = np.roots(a[::-1]) * 2 * np.pi * fi
+        poles = poles[(poles.imag > 0) & (poles.real < 0)]
+        if poles.size == 0:
+            out.append(None)
+            continue
+        pole = poles[np.argmin(np.abs(np.abs(poles) / (2 * np.pi) - fi))]
+        out.append((float(np.abs(pole) / (2 * np.pi)), float(-pole.real / np.abs(pole))))
+    return out
+
+
+# --- data handling ------------------------------------------------------------------------
+
+def split_pieces(pieces: Pieces, split: float, mode: str, blocks: int = 10, min_len: int = 256
+                 ) -> tuple[Pieces, Pieces, str]:
+    """Training and validation records from ``pieces`` (records in time order).
+
+    ``tail``: the first ``split`` of all samples train, the rest validate. ``interleaved``:
+    the timeline is cut into ``blocks`` equal blocks, the first ``split`` of each trains and
+    the rest validates — for swept (chirp) tests, where a tail would hold only the top of
+    the band. Parts shorter than ``min_len`` samples are dropped.
+    """
+    if not 0 < split < 1:
+        raise AntidError(f"split must be a fraction between 0 and 1, got {split}")
+    if mode not in ("tail", "interleaved"):
+        raise AntidError(f"unknown split mode {mode!r}; choose tail or interleaved")
+    total = sum(len(u) for u, _ in pieces)
+    nb = 1 if mode == "tail" else blocks
+    edges = np.linspace(0, total, nb + 1)
+    starts = np.concatenate([np.arange(edges[i], edges[i] + split * (edges[i + 1] - edges[i])) for i in range(nb)])
+    is_val = np.ones(total, dtype=bool)
+    is_val[starts.astype(int)] = False
+    train: Pieces = []
+    val: Pieces = []
+    offset = 0
+    for u, y in pieces:
+        m = is_val[offset:offset + len(u)]
+        cuts = np.flatnonzero(np.diff(m.astype(int))) + 1
+        for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(u)]):
+            if b - a >= min_len:
+                (val if m[a] else train).append((u[a:b], y[a:b]))
+        offset += len(u)
+    desc = (f"last {100 * (1 - split):.0f} % of the log" if mode == "tail"
+            else f"interleaved: last {100 * (1 - split):.0f} % of each of {blocks} blocks")
+    if not train or not val:
+        raise AntidError(f"log too short to split ({total} samples): no {'training' if not train else 'validation'} "
+                         f"record of at least {min_len} samples")
+    return train, val, desc
+
+
+def _model_at_rate(model: ModelDocument, fs: float) -> StateSpaceMatrices:
+    """The model's discrete matrices at the log's rate (re-sampled from ``continuous`` if needed)."""
+    dt = 1.0 / fs
+    if abs(model.sample_time_s - dt) <= 1e-6 * dt:
+        return model.discrete
+    if model.continuous is None:
+        raise AntidError(f"model sample time {model.sample_time_s:g} s does not match the log's rate {fs:g} Hz "
+                         f"and the model has no continuous matrices to re-sample")
+    import control
+
+    c = model.continuous
+    d = control.c2d(control.ss(c.A, c.B, c.C, c.D), dt, method="zoh")
+    return StateSpaceMatrices(d.A, d.B, d.C, d.D)
+
+
+def _siso(ss: StateSpaceMatrices) -> StateSpaceMatrices:
+    """First input to first output (the document's input and output signals)."""
+    return StateSpaceMatrices(ss.A, ss.B[:, :1], ss.C[:1], ss.D[:1, :1])
+
+
+def validate_arrays(model: ModelDocument, train: Pieces, val: Pieces, fs: float, *, split: str = "given",
+                    bands: Sequence[tuple[float, float]] = DEFAULT_BANDS, thresholds: Thresholds = Thresholds(),
+                    measured_modes: Sequence[tuple[float, float] | None] | None = None,
+                    progress: Progress | None = None) -> ValidationReport:
+    """Validate ``model`` on (u, y) records sampled at ``fs`` Hz: noise covariances from
+    ``train``, every metric on ``val`` (module docstring). ``measured_modes`` (frequency Hz,
+    damping) per flexible model mode, e.g. from an identified model, replaces the local fit.
+    """
+    def step(x: float, msg: str) -> None:
+        if progress is not None:
+            progress(x, msg)
+
+    ss = _siso(_model_at_rate(model, fs))
+    step(0.05, "estimating noise covariances")
+    noise = estimate_noise(ss, [u for u, _ in train], [y for _, y in train])
+    kf = SteadyStateKalman.design(ss, noise.Q, noise.R)
+    step(0.4, "filtering")
+    us, ys, ysim, es, nis = [], [], [], [], []
+    for u, y in val:
+        x0 = estimate_initial_state(ss.A, ss.B, ss.C, ss.D, u, y)
+        us.append(u)
+        ys.append(y)
+        ysim.append(simulate_discrete(ss.A, ss.B, ss.C, ss.D, u[:, None], x0)[:, 0])
+        res = kf.filter(u, y, x0="estimate")
+        es.append(res.innovations[:, 0])
+        nis.append(res.nis)
+    N = sum(len(y) for y in ys)
+    fit = nrmse_fit(ys, ysim)
+    rate_fit = nrmse_fit([np.diff(y) for y in ys], [np.diff(y) for y in ysim])
+    pred_fit = nrmse_fit(ys, [y - e for y, e in zip(ys, es)])
+    white_p = ljung_box(es)
+    xcorr, xcorr_p = cross_correlation_test(us, es)
+    nis_mean, nis_p = nis_test(np.concatenate(nis), 1)
+
+    step(0.7, "frequency responses")
+    nperseg = _nperseg(ys)
+    measured = estimate_frf(us, ys, fs, nperseg=nperseg)
+    resid = [y - s for y, s in zip(ys, ysim)]
+    residual = estimate_frf(us, resid, fs, nperseg=nperseg, overlap=0.0)
+    H_model = ss.frequency_response(measured.f, 1.0 / fs)
+    band_list = band_errors(measured, residual, H_model, bands, thresholds)
+
+    # heavily damped pole pairs (the drive's) make no peak to compare
+    flexible = [m for m in model.modes if m.kind == "flexible" and m.damping < MAX_COMPARED_DAMPING
+                and measured.band[0] <= m.frequency_hz <= measured.band[1]]
+    if measured_modes is None:
+        step(0.85, "fitting measured modes")
+        everything = train + val
+        whole = estimate_frf([u for u, _ in everything], [y for _, y in everything], fs,
+                             nperseg=_nperseg([y for _, y in everything]))
+        measured_modes = fit_local_modes(whole, [m.frequency_hz for m in flexible], [m.damping for m in flexible])
+    modes = [ModeComparison(m.frequency_hz, m.damping, *(mm if mm is not None else (None, None)))
+             for m, mm in zip(flexible, measured_modes)]
+
+    checks = {f"frf {b.f_lo:g}-{b.f_hi:g} Hz": b.passed for b in band_list}
+    if not checks:
+        raise AntidError("the validation data excite none of the FRF bands "
+                         f"{', '.join(f'{a:g}-{b:g} Hz' for a, b in bands)} (excited: "
+                         f"{measured.band[0]:.3g}-{measured.band[1]:.3g} Hz)")
+    longest = int(np.argmax([len(y) for y in ys]))
+    series = {"t": np.arange(len(ys[longest])) / fs, "y": ys[longest], "y_sim": ysim[longest],
+              "innovation": es[longest]}
+    step(1.0, "validated")
+    return ValidationReport(
+        fit_percent=fit, rate_fit_percent=rate_fit, prediction_fit_percent=pred_fit,
+        innovation_whiteness_p=white_p, input_innovation_xcorr_p=xcorr_p,
+        input_innovation_xcorr_max=float(np.max(np.abs(xcorr)) * np.sqrt(N)),
+        nis_mean=nis_mean, nis_p=nis_p, bands=band_list, modes=modes, split=split,
+        noise={"method": noise.method, "Q_w": np.diag(noise.Q_w).tolist(), "R": np.diag(noise.R).tolist()},
+        n_validation=N, thresholds=thresholds, checks=checks, consistent=all(checks.values()),
+        frf=measured, frf_model=H_model, autocorr=autocorrelation(es), xcorr=xcorr, series=series)
+
+
+def _nperseg(records: Sequence[np.ndarray]) -> int:
+    """Welch window: the largest power of 2 giving 4 windows of the longest record (≥ 256)."""
+    return int(2 ** np.floor(np.log2(max(max(len(r) for r in records) / 4, 256))))
+
+
+def _pieces(recordings: Sequence, input: str, output: str, min_len: int) -> Pieces:
+    pieces: Pieces = []
+    for rec in recordings:
+        for seg in rec.segment_arrays(min_len):
+            pieces.append((np.asarray(seg[input], dtype=float), np.asarray(seg[output], dtype=float)))
+    if not pieces:
+        raise AntidError(f"{recordings[0].path}: no gap-free segment of at least {min_len} samples "
+                         f"of {input} and {output}")
+    return pieces
+
+
+def validate(model: ModelDocument, recordings: Sequence, input: str, output: str, *, split: float = 0.7,
+             split_mode: str = "auto", validation_recordings: Sequence | None = None,
+             bands: Sequence[tuple[float, float]] = DEFAULT_BANDS, thresholds: Thresholds = Thresholds(),
+             progress: Progress | None = None) -> ValidationReport:
+    """Validate ``model`` on ``fieldlogs.Recording`` s (signals ``input`` -> ``output``).
+
+    With ``validation_recordings`` (a second log of the same axis) those validate and all of
+    ``recordings`` trains; otherwise ``split`` of the data trains, by ``split_mode``: ``tail``,
+    ``interleaved``, or ``auto`` (interleaved for a chirp test, per the log's metadata, else tail).
+    """
+    fs = float(recordings[0].rate_hz)
+    min_len = 256
+    pieces = _pieces(recordings, input, output, min_len)
+    if validation_recordings:
+        train, val = pieces, _pieces(validation_recordings, input, output, min_len)
+        desc = f"second log {validation_recordings[0].path}"
+    else:
+        if split_mode == "auto":
+            split_mode = "interleaved" if recordings[0].metadata.get("excitation") == "chirp" else "tail"
+        train, val, desc = split_pieces(pieces, split, split_mode, min_len=min_len)
+    return validate_arrays(model, train, val, fs, split=desc, bands=bands, thresholds=thresholds, progress=progress)
+
+
+def validation_section(model: ModelDocument, recordings: Sequence, input: str, output: str) -> dict[str, Any]:
+    """The ``validation`` section of an identified model document (defaults of :func:`validate`)."""
+    return validate(model, recordings, input, output).to_dict()

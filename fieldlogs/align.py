@@ -1,0 +1,222 @@
+"""Signals onto one uniform time grid; gaps, NaN/inf runs and the segments between them.
+
+The grid
+--------
+Grid sample ``k`` is at ``t0_ns + k * period_ns`` with ``period_ns = round(1e9 / rate_hz)``:
+MCAP times are whole nanoseconds, so a grid on whole nanoseconds lands exactly on the
+samples of a recorder that wrote ``period_ns`` (1 kHz, 200 Hz, 2.5 kHz are exact).
+``t0_ns`` is the earliest first sample of the selected signals; the grid runs to the
+latest last sample.
+
+Placing a signal (linear interpolation within segments)
+-------------------------------------------------------
+A signal's *nominal period* is the median spacing of its samples.  Two consecutive
+samples are *joined* when both are finite and at most 2 nominal periods apart; a grid
+point between joined samples gets the linear interpolation of the two (``numpy.interp``),
+a grid point on a finite sample gets that sample exactly, and every other grid point is
+NaN: never interpolated across a gap or a NaN/inf sample.  Jittered timestamps are thus
+resampled by linear interpolation (not snapped to the nearest grid point, which would
+shift the phase by up to half a period).  Samples already on the grid at the grid rate
+are copied, not interpolated (same result, less memory).
+"""
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import FieldLogError
+from .reader import Series, scan_log
+from .selectors import parse_selector
+
+GAP_PERIODS = 2.0  # a spacing above this many nominal periods is a gap (fieldlogs-format.md)
+MIN_SAMPLES = 3    # fewer finite samples than this is no signal to align
+
+
+@dataclass
+class Recording:
+    """Signals of one log on one uniform grid (see the module docstring)."""
+
+    path: str
+    rate_hz: float
+    t0_ns: int
+    signals: dict[str, np.ndarray]
+    segments: list[tuple[int, int]]
+    metadata: dict[str, str]
+    issues: list[str] = field(default_factory=list)
+
+    def segment_arrays(self, min_samples: int) -> list[dict[str, np.ndarray]]:
+        """The signals of each segment of at least ``min_samples`` grid samples (views).
+
+        Raises
+        ------
+        FieldLogError
+            If no segment is that long (the message gives the longest one).
+        """
+        out = [{k: v[a:b] for k, v in self.signals.items()} for a, b in self.segments if b - a >= min_samples]
+        if not out:
+            longest = max(self.segments, key=lambda s: s[1] - s[0], default=(0, 0))
+            n = longest[1] - longest[0]
+            where = f" (at t={longest[0] / self.rate_hz:.3f} s)" if n else ""
+            raise FieldLogError(f"{self.path}: too few samples: no segment of {', '.join(self.signals)} without "
+                                f"gaps or NaN has {min_samples} samples; the longest has {n}{where}")
+        return out
+
+
+def nominal_period_ns(t_ns: np.ndarray) -> float:
+    """Median sample spacing (ns) of ascending times; 0 for fewer than 2 samples."""
+    return float(np.median(np.diff(t_ns))) if t_ns.size > 1 else 0.0  # median: robust to gaps and jitter
+
+
+def find_gaps(t_ns: np.ndarray, period_ns: float) -> np.ndarray:
+    """Indices ``j`` where samples ``j`` and ``j + 1`` are more than GAP_PERIODS periods apart."""
+    return np.flatnonzero(np.diff(t_ns) > GAP_PERIODS * period_ns)
+
+
+def nonfinite_runs(values: np.ndarray) -> list[tuple[int, int]]:
+    """``[start, stop)`` index ranges of consecutive NaN/inf samples."""
+    return _runs(~np.isfinite(values))
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """``[start, stop)`` ranges where a boolean array is True."""
+    edges = np.flatnonzero(np.diff(np.concatenate(([False], mask, [False])).view(np.int8)))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
+
+
+def series_issues(where: str, s: Series, t0_ns: int, limit: int = 20) -> list[str]:
+    """One line per gap and per NaN/inf run of a signal (at most ``limit`` of each, then a
+    count of the rest); times in s from ``t0_ns``."""
+    def at(t: int) -> str:
+        return f"{(t - t0_ns) / 1e9:.6g}"
+
+    def capped(lines: list[str], what: str) -> list[str]:
+        return lines[:limit] + ([f"{where}: ... and {len(lines) - limit} more {what}"] if len(lines) > limit else [])
+
+    gaps = find_gaps(s.t_ns, nominal_period_ns(s.t_ns)).tolist()
+    out = capped([f"{where}: gap of {(s.t_ns[j + 1] - s.t_ns[j]) / 1e9:.6g} s without samples from "
+                  f"t={at(s.t_ns[j])} s to t={at(s.t_ns[j + 1])} s (segments split there)" for j in gaps], "gaps")
+    out += capped([f"{where}: {b - a} NaN/inf sample{'s' if b - a > 1 else ''} from t={at(s.t_ns[a])} s to "
+                   f"t={at(s.t_ns[b - 1])} s (excluded)" for a, b in nonfinite_runs(s.values)], "NaN/inf runs")
+    return out
+
+
+def place_on_grid(s: Series, t0_ns: int, period_ns: int, n: int) -> np.ndarray:
+    """One signal on the grid ``t0_ns + k * period_ns``, ``k < n``; NaN where it has no data."""
+    rel = s.t_ns - t0_ns
+    step = np.diff(rel)
+    finite = np.isfinite(s.values)
+    joined = (step <= GAP_PERIODS * np.median(step)) & finite[:-1] & finite[1:]
+    out = np.full(n, np.nan)
+    if not np.any(rel % period_ns) and np.all(step[joined] == period_ns):
+        # On the grid at the grid rate: nothing between samples to interpolate.
+        out[rel // period_ns] = s.values
+        out[~np.isfinite(out)] = np.nan
+        return out
+    x = rel / period_ns  # exact for times on the grid (integers below 2**53)
+    lo = np.ceil(x[:-1][joined]).astype(np.int64)
+    hi = np.floor(x[1:][joined]).astype(np.int64) + 1
+    cover = np.cumsum(np.bincount(lo, minlength=n + 1)[:n + 1] - np.bincount(hi, minlength=n + 1)[:n + 1])[:n] > 0
+    on = finite & (x == np.round(x))
+    cover[x[on].astype(np.int64)] = True
+    k = np.flatnonzero(cover)
+    out[k] = np.interp(k, x[finite], s.values[finite])
+    return out
+
+
+def align(path: str, series: dict[str, Series], rate_hz: float, metadata: dict[str, str] | None = None) -> Recording:
+    """Put recorded signals on one grid at ``rate_hz`` (module docstring); consumes ``series``.
+
+    Raises
+    ------
+    FieldLogError
+        For a signal with fewer than MIN_SAMPLES finite samples or without variance, and
+        for a grid far denser than the signals.
+    """
+    if not (np.isfinite(rate_hz) and rate_hz > 0):
+        raise FieldLogError(f"{path}: sample rate must be a positive number of Hz, not {rate_hz!r}")
+    period = max(int(round(1e9 / rate_hz)), 1)
+    for name, s in series.items():
+        good = s.values[np.isfinite(s.values)]
+        if good.size < MIN_SAMPLES:
+            raise FieldLogError(f"{path}: {name}: too few samples ({good.size} finite of {s.values.size})")
+        if good.min() == good.max():
+            raise FieldLogError(f"{path}: {name}: constant signal (every sample is {good[0]:g} from "
+                                f"t_ns={s.t_ns[0]} to t_ns={s.t_ns[-1]}): no variance to identify from")
+    t0 = min(int(s.t_ns[0]) for s in series.values())
+    n = (max(int(s.t_ns[-1]) for s in series.values()) - t0) // period + 1
+    most = max(s.t_ns.size for s in series.values())
+    if n > 4 * most + 16:
+        raise FieldLogError(f"{path}: a {rate_hz:g} Hz grid from t_ns={t0} needs {n} samples for signals of at "
+                            f"most {most}: the rate is far above the signals' rate, or a time is far off")
+    signals, issues = {}, []
+    for name in list(series):
+        s = series.pop(name)  # free each recorded signal once it is on the grid
+        issues += series_issues(f"{path}: {name}", s, t0)
+        signals[name] = place_on_grid(s, t0, period, n)
+    usable = np.logical_and.reduce([np.isfinite(v) for v in signals.values()])
+    return Recording(path, 1e9 / period, t0, signals, _runs(usable), dict(metadata or {}), issues)
+
+
+def read_signals(path: str | os.PathLike, selectors: Sequence[str], rate_hz: float | None = None, *,
+                 progress: Callable[[float, str], None] | None = None) -> Recording:
+    """Read signals of a field log onto one uniform grid.
+
+    Parameters
+    ----------
+    path
+        The MCAP file.
+    selectors
+        ``TOPIC``, ``TOPIC:FIELD`` or ``TOPIC:FIELD[NAME]``; the first is the input signal.
+        ``Recording.signals`` is keyed by their canonical text (``str(parse_selector(s))``).
+    rate_hz
+        Grid rate; ``None`` takes the metadata's ``sample_rate_hz``, else the first
+        signal's median sample rate.
+    progress
+        Called with (fraction done, stage).
+
+    Raises
+    ------
+    FieldLogError
+        Damaged file, selector naming no signal (the message lists the topics), constant
+        or too short signal, bad ``sample_rate_hz``.
+    """
+    path = os.fspath(path)
+    sels = list(dict.fromkeys(parse_selector(s) for s in selectors))
+    if not sels:
+        raise FieldLogError(f"{path}: no signals selected")
+    scan = scan_log(path, sels, progress=None if progress is None else lambda f, stage: progress(0.9 * f, stage))
+    series = {}
+    for sel in sels:
+        key = str(sel)
+        if key not in scan.series:
+            topics = {c.topic for c in scan.channels.values()}
+            if sel.topic in scan.undecoded:
+                why = scan.undecoded[sel.topic]
+            elif sel.topic in topics:
+                why = f"topic {sel.topic} has no messages"
+            else:
+                why = f"no topic {sel.topic}; topics: {scan.topics()}"
+            raise FieldLogError(f"{path}: selector '{key}' names no signal: {why}")
+        series[key] = scan.series.pop(key)
+    if rate_hz is None and "sample_rate_hz" in scan.metadata:
+        text = scan.metadata["sample_rate_hz"]
+        try:
+            rate_hz = float(text)
+        except ValueError:
+            raise FieldLogError(f"{path}: metadata sample_rate_hz={text!r} is not a number") from None
+    if rate_hz is None:
+        first = series[str(sels[0])]
+        period = nominal_period_ns(first.t_ns)
+        if period <= 0:
+            raise FieldLogError(f"{path}: {sels[0]}: cannot tell its rate from {first.t_ns.size} samples "
+                                f"(median spacing {period:g} ns); give the rate")
+        rate_hz = 1e9 / period
+    if progress is not None:
+        progress(0.9, "aligning")
+    rec = align(path, series, rate_hz, scan.metadata)
+    if progress is not None:
+        progress(1.0, "done")
+    return rec

@@ -1,0 +1,88 @@
+"""What a field log holds: channels, counts, rates, duration, gaps, NaN, metadata."""
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .align import find_gaps, nominal_period_ns, series_issues
+from .reader import scan_log
+
+
+@dataclass
+class SignalInfo:
+    """One scalar signal (selector) of a log, as recorded (not resampled)."""
+
+    selector: str
+    samples: int
+    rate_hz: float | None      # 1 / median sample spacing; None for fewer than 2 samples
+    start_ns: int | None
+    end_ns: int | None
+    gaps: int                  # spacings above 2 nominal periods
+    gap_s: float               # time inside those gaps
+    nonfinite: int             # NaN / inf samples
+
+
+@dataclass
+class ChannelSummary:
+    topic: str
+    message_encoding: str
+    schema_name: str
+    message_count: int
+    decoded: bool
+
+
+@dataclass
+class LogInfo:
+    """Result of :func:`inspect_log`; ``to_dict()`` is ``antid inspect --json``."""
+
+    path: str
+    size_bytes: int
+    has_summary: bool
+    compression: list[str]
+    start_ns: int | None
+    end_ns: int | None
+    duration_s: float
+    channels: list[ChannelSummary]
+    signals: list[SignalInfo]
+    metadata: dict[str, str]
+    issues: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def inspect_log(path: str | os.PathLike, progress: Callable[[float, str], None] | None = None) -> LogInfo:
+    """Describe a field log, decoding every channel it can (files without summary by streaming).
+
+    Raises
+    ------
+    FieldLogError
+        For an empty, truncated, corrupt or non-MCAP file.  Gaps, NaN and channels it
+        cannot decode are reported, not raised.
+    """
+    scan = scan_log(path, None, progress)
+    starts = [int(s.t_ns[0]) for s in scan.series.values() if s.t_ns.size]
+    ends = [int(s.t_ns[-1]) for s in scan.series.values() if s.t_ns.size]
+    t0 = min(starts) if starts else None
+    signals, issues = [], []
+    for name, s in scan.series.items():
+        period = nominal_period_ns(s.t_ns)
+        gaps = find_gaps(s.t_ns, period)
+        signals.append(SignalInfo(
+            selector=name, samples=int(s.values.size),
+            rate_hz=1e9 / period if period > 0 else None,
+            start_ns=int(s.t_ns[0]) if s.t_ns.size else None, end_ns=int(s.t_ns[-1]) if s.t_ns.size else None,
+            gaps=int(gaps.size), gap_s=float(np.sum(s.t_ns[gaps + 1] - s.t_ns[gaps])) / 1e9,
+            nonfinite=int(np.count_nonzero(~np.isfinite(s.values)))))
+        if s.t_ns.size:
+            issues += series_issues(f"{scan.path}: {name}", s, t0)
+    issues += [f"{scan.path}: {topic}: not decoded: {why}" for topic, why in scan.undecoded.items()]
+    channels = [ChannelSummary(c.topic, c.message_encoding, c.schema_name, c.message_count,
+                               c.topic not in scan.undecoded) for c in scan.channels.values()]
+    return LogInfo(path=scan.path, size_bytes=scan.size, has_summary=scan.has_summary,
+                   compression=sorted(scan.compressions), start_ns=t0, end_ns=max(ends) if ends else None,
+                   duration_s=(max(ends) - t0) / 1e9 if starts else 0.0, channels=channels, signals=signals,
+                   metadata=scan.metadata, issues=issues)

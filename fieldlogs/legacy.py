@@ -1,0 +1,151 @@
+"""Legacy measurements (CSV, whitespace tables, MATLAB .mat v5) into the native field log.
+
+Table forms
+-----------
+* ``.mat`` (MATLAB v4/v5/v7, read by ``scipy.io.loadmat``): every real numeric variable
+  of N x 1 or 1 x N samples is a column; N is the length of the input variable.  Other
+  variables are left out, except 1 x 1 real scalars, which go into the metadata as
+  ``mat:<name>`` (e.g. a gain stored beside the data).  MATLAB v7.3 (HDF5) is refused.
+* Text (``.csv``, ``.txt``, ``.dat``, anything else, read by ``numpy.loadtxt``): one row per
+  sample; the delimiter is ``,`` or ``;`` if the first line has one, else runs of white
+  space (tabs included).  Without ``columns`` the first line is the header naming the columns;
+  with ``columns`` (``antid import --columns u,y``) the file has no header and the names
+  are given in column order.
+
+Every column ``NAME`` becomes topic ``/NAME`` of the log, sampled at ``rate_hz`` from
+``t0_ns``; the ``antid.test`` metadata gets ``input`` / ``output`` selectors and
+``sample_rate_hz``.
+"""
+from __future__ import annotations
+
+import os
+import re
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import scipy.io
+
+from .errors import FieldLogError
+from .writer import write_log
+
+_NAME = re.compile(r"^[^\s:\[\]]+$")  # a name that makes topic /NAME a plain selector
+
+
+def _mat_columns(path: str) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    try:
+        data = scipy.io.loadmat(path)
+    except NotImplementedError:
+        raise FieldLogError(f"{path}: MATLAB v7.3 (HDF5) files are not supported; save with -v7") from None
+    except (ValueError, TypeError, OSError, EOFError, KeyError, IndexError, OverflowError) as exc:
+        raise FieldLogError(f"{path}: not a readable MATLAB .mat file: {exc}") from None
+    columns, scalars = {}, {}
+    for name, value in data.items():
+        if name.startswith("__") or not isinstance(value, np.ndarray) or value.dtype.kind not in "biuf":
+            continue
+        if value.size == 1:
+            scalars[f"mat:{name}"] = repr(float(value.ravel()[0]))
+        elif value.ndim == 2 and 1 in value.shape:
+            columns[name] = value.ravel().astype(np.float64)
+    return columns, scalars
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _text_columns(path: str, columns: Sequence[str] | None) -> dict[str, np.ndarray]:
+    try:
+        with open(path, encoding="utf-8-sig") as f:
+            first = f.readline()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise FieldLogError(f"{path}: cannot read as text: {exc}") from None
+    delimiter = next((d for d in (",", ";") if d in first), None)
+    names = list(columns) if columns else [h.strip().strip('"') for h in (first.split(delimiter) if delimiter else first.split())]
+    if not columns and all(_is_float(h) for h in names):
+        raise FieldLogError(f"{path}: the first line holds numbers, not column names: name the columns (--columns u,y)")
+    try:
+        table = np.loadtxt(path, delimiter=delimiter, skiprows=0 if columns else 1, ndmin=2, encoding="utf-8-sig")
+    except ValueError as exc:
+        hint = " (with --columns the file has no header line)" if columns else ""
+        raise FieldLogError(f"{path}: not a numeric table{hint}: {exc}") from None
+    if table.shape[1] != len(names):
+        raise FieldLogError(f"{path}: {table.shape[1]} columns but {len(names)} names ({', '.join(names)})")
+    return {name: table[:, k].copy() for k, name in enumerate(names)}
+
+
+def load_table(path: str | os.PathLike, columns: Sequence[str] | None = None) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """Columns of a legacy file (module docstring) and the metadata it carries.
+
+    Returns
+    -------
+    columns : dict
+        Column name -> float64 samples, in file order.
+    metadata : dict
+        ``mat:<name>`` for scalars of a .mat file; empty for text.
+    """
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise FieldLogError(f"{path}: no such file")
+    if Path(path).suffix.lower() == ".mat":
+        if columns:
+            raise FieldLogError(f"{path}: --columns is for headerless text tables; .mat variables have names")
+        return _mat_columns(path)
+    return _text_columns(path, columns), {}
+
+
+def import_legacy(src: str | os.PathLike, dest: str | os.PathLike, *, rate_hz: float, input: str, output: str,
+                  signals: Sequence[str] | None = None, columns: Sequence[str] | None = None,
+                  metadata: Mapping[str, str] | None = None, t0_ns: int = 0, compression: str = "zstd"
+                  ) -> dict[str, np.ndarray]:
+    """Write a legacy file's columns as a native field log.
+
+    Parameters
+    ----------
+    src, dest
+        Legacy file; MCAP file to write.
+    rate_hz
+        Sample rate of the rows (the file has no times the import trusts).
+    input, output
+        Column names of the excitation and the response: metadata ``input=/INPUT``,
+        ``output=/OUTPUT``.
+    signals
+        Further columns to write; ``None`` writes every column.
+    columns
+        Names of a headerless text table's columns, in order.
+    metadata
+        Further ``antid.test`` entries (they override the file's ``mat:`` scalars).
+    t0_ns
+        Time of the first row.
+
+    Returns
+    -------
+    dict
+        The columns written, name -> samples.
+    """
+    if not (np.isfinite(rate_hz) and rate_hz > 0):
+        raise FieldLogError(f"--rate must be a positive number of Hz, not {rate_hz!r}")
+    table, found = load_table(src, columns)
+    wanted = list(dict.fromkeys([input, output, *(table if signals is None else signals)]))
+    missing = [w for w in wanted if w not in table]
+    if missing:
+        raise FieldLogError(f"{os.fspath(src)}: no column {missing[0]!r}; columns: {', '.join(table) or 'none'}")
+    n = table[input].size
+    chosen = {}
+    for name in wanted:
+        if table[name].size != n:
+            if signals is None and name not in (input, output):
+                continue  # a variable of another length (a .mat's reference period, say) is no column
+            raise FieldLogError(f"{os.fspath(src)}: column {name!r} has {table[name].size} samples, {input!r} has {n}")
+        if not _NAME.match(name):
+            raise FieldLogError(f"{os.fspath(src)}: column name {name!r} cannot be a topic (no spaces, ':' or '[]'); "
+                                f"name the columns with --columns")
+        chosen[name] = table[name]
+    period = int(round(1e9 / rate_hz))
+    meta = {**found, "input": f"/{input}", "output": f"/{output}", "sample_rate_hz": f"{rate_hz:g}", **(metadata or {})}
+    write_log(dest, {f"/{name}": (int(t0_ns), period, v) for name, v in chosen.items()}, meta, compression=compression)
+    return chosen

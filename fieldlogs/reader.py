@@ -1,0 +1,503 @@
+"""MCAP field logs -> per-signal sample times and values, as recorded.
+
+One streaming pass (``mcap.stream_reader.StreamReader``) reads every variant of
+fieldlogs-format.md alike: with or without a summary section, chunks uncompressed / lz4 /
+zstd.  A file with a summary is not read through its index because the data of a field
+test's channels are interleaved in every chunk: the index could skip nothing, and the
+streaming pass also checks the whole data section's CRCs.
+
+Only chunks are decompressed and only the requested channels' messages are decoded;
+other topics' messages are skipped by channel id without touching their payload.
+
+Decoding
+--------
+* ``json`` / ``antid.SampleBlock``: sample ``i`` of a block is at ``t0_ns + i * period_ns``.
+  Parsed with orjson (4x faster than :mod:`json` on float arrays, measured in
+  bench/bench_ingest.py); blocks with the non-standard ``NaN`` / ``Infinity`` literals
+  that Python's json writes fall back to :mod:`json`.  ``null`` reads as NaN.
+* other ``json`` messages (``antid.Sample`` and any flat JSON object): time = ``log_time``.
+* ``cdr`` with a ``ros2msg`` schema (``std_msgs/msg/Float64``, ``sensor_msgs/msg/JointState``,
+  ...): decoded by mcap-ros2-support's decoder factory; time = ``header.stamp`` when the
+  message has one, else ``log_time``.
+
+Robustness
+----------
+Whatever mcap, zstd, lz4, orjson or the CDR decoder raise on a damaged file is turned
+into one :class:`FieldLogError` naming the file and byte offset here, at the boundary.
+A file must end with the MCAP magic right after its footer: data after the end magic
+(a concatenation or a garbage tail) is rejected with the offset where it starts, rather
+than read in part, because a tail means the file is not what its writer produced.
+"""
+from __future__ import annotations
+
+import io
+import json
+import mmap
+import os
+import struct
+import zlib
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import lz4.frame
+import numpy as np
+import orjson
+import zstandard
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import McapError
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap_ros2.decoder import DecoderFactory
+
+from .errors import FieldLogError
+from .selectors import Selector
+
+MAGIC = b"\x89MCAP0\r\n"
+METADATA_NAME = "antid.test"
+BLOCK_SCHEMA = "antid.SampleBlock"
+# The number a one-number-per-sample message carries, by schema name.
+SCALAR_FIELD = {"antid.Sample": "value", "std_msgs/msg/Float64": "data"}
+
+# What mcap and its codecs raise on damaged input (RuntimeError: lz4; ZstdError: zstd;
+# ValueError covers UnicodeDecodeError, JSON errors and mcap's CRCValidationError).
+_DAMAGE = (McapError, struct.error, EOFError, KeyError, IndexError, ValueError, TypeError,
+           AttributeError, OverflowError, MemoryError, RuntimeError, zstandard.ZstdError)
+
+Progress = Callable[[float, str], None]
+_RECORD = struct.Struct("<BQ")     # opcode, length: every MCAP record
+_MESSAGE = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time; then data
+
+
+@dataclass
+class ChannelInfo:
+    """One MCAP channel as found in the file."""
+
+    topic: str
+    message_encoding: str
+    schema_name: str
+    message_count: int = 0
+
+
+class Series:
+    """One signal as recorded: times ``t_ns`` (int64 ns, ascending) and ``values`` (float64, may hold NaN).
+
+    A block channel keeps each block's (t0_ns, period_ns, count) and builds ``t_ns`` on
+    first use: built eagerly, a log's times would double the memory of its values.
+    """
+
+    def __init__(self, t_ns: np.ndarray | None, values: np.ndarray,
+                 blocks: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> None:
+        self.values = values
+        self._t = t_ns
+        self._blocks = blocks
+
+    @property
+    def t_ns(self) -> np.ndarray:
+        if self._t is None:
+            t0, period, count = self._blocks
+            # t = t0 + (i - start) * period for sample i of each block, built in place.
+            t = np.arange(self.values.size, dtype=np.int64)
+            t -= np.repeat(np.cumsum(count) - count, count)
+            t *= np.repeat(period, count)
+            t += np.repeat(t0, count)
+            self._t = t
+        return self._t
+
+    def is_sorted(self) -> bool:
+        if self._t is None:
+            t0, period, count = self._blocks
+            return bool(np.all(t0[1:] >= (t0 + (count - 1) * period)[:-1]))
+        return bool(np.all(self._t[1:] >= self._t[:-1]))
+
+
+@dataclass
+class LogScan:
+    """Everything one pass over a log found."""
+
+    path: str
+    size: int
+    has_summary: bool
+    compressions: set[str]
+    channels: dict[int, ChannelInfo]
+    metadata: dict[str, str]
+    series: dict[str, Series]
+    undecoded: dict[str, str] = field(default_factory=dict)  # topic -> why it was not decoded
+
+    def topics(self) -> str:
+        """``/a (antid.SampleBlock), /b (...)`` for error messages."""
+        return ", ".join(sorted({f"{c.topic} ({c.schema_name or c.message_encoding})" for c in self.channels.values()})) or "none"
+
+
+def _loads_json(data: bytes) -> Any:
+    try:
+        return orjson.loads(data)
+    except orjson.JSONDecodeError:
+        return json.loads(data)  # NaN / Infinity literals, which orjson rejects
+
+
+class _BlockSink:
+    """``antid.SampleBlock`` messages of one channel."""
+
+    def __init__(self, where: str) -> None:
+        self.where = where
+        self.t0: list[int] = []
+        self.period: list[int] = []
+        self.count: list[int] = []
+        self.pending: list[float] = []
+        self.parts: list[np.ndarray] = []
+
+    def add(self, log_time: int, data: bytes) -> None:
+        try:
+            block = _loads_json(data)
+            values = block["values"]
+            self.t0.append(int(block["t0_ns"]))
+            self.period.append(int(block["period_ns"]))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise FieldLogError(f"{self.where}: bad {BLOCK_SCHEMA} message at log_time {log_time} ns: "
+                                f"{type(exc).__name__}: {exc}") from None
+        self.count.append(len(values))
+        self.pending.extend(values)
+
+    def flush(self) -> None:
+        # Called per chunk: Python floats take 4x the memory of the array they become.
+        if self.pending:
+            try:
+                self.parts.append(np.array(self.pending, dtype=np.float64))
+            except (TypeError, ValueError) as exc:
+                raise FieldLogError(f"{self.where}: non-numeric sample value near t0_ns {self.t0[-1]}: {exc}") from None
+            self.pending = []
+
+    def series(self) -> dict[str, Series]:
+        self.flush()
+        count = np.array(self.count, dtype=np.int64)
+        period = np.array(self.period, dtype=np.int64)
+        if np.any(period <= 0):
+            raise FieldLogError(f"{self.where}: {BLOCK_SCHEMA} with period_ns <= 0 at t0_ns {self.t0[int(np.argmax(period <= 0))]}")
+        values = np.concatenate(self.parts) if self.parts else np.empty(0)
+        self.parts = []
+        keep = count > 0
+        return {"": Series(None, values, (np.array(self.t0, dtype=np.int64)[keep], period[keep], count[keep]))}
+
+
+class _ObjectSink:
+    """Messages decoded to objects (JSON dicts or ROS 2 messages) of one channel.
+
+    ``wanted`` None means every numeric signal the first message shows (for inspect):
+    then a message lacking one of them gives NaN instead of an error.
+    """
+
+    def __init__(self, where: str, topic: str, schema_name: str, decode: Callable[[bytes], Any],
+                 wanted: Sequence[Selector] | None) -> None:
+        self.where, self.topic, self.schema_name, self.decode = where, topic, schema_name, decode
+        self.lenient = wanted is None
+        self.wanted = list(wanted) if wanted is not None else None
+        self.times: list[int] = []
+        self.values: dict[Selector, list[float]] = {}
+
+    def _available(self, fields: dict[str, Any]) -> list[Selector]:
+        """The scalar signals in one decoded message."""
+        scalar = SCALAR_FIELD.get(self.schema_name)
+        names = fields.get("name")
+        out = []
+        for key, value in fields.items():
+            if _is_number(value):
+                out.append(Selector(self.topic) if key == scalar or len(fields) == 1 else Selector(self.topic, key))
+            elif isinstance(value, (list, tuple)) and value and all(_is_number(v) for v in value):
+                if isinstance(names, (list, tuple)) and len(names) == len(value):
+                    out.extend(Selector(self.topic, key, str(n)) for n in names)
+                else:
+                    out.append(Selector(self.topic, key))
+        return out
+
+    def _extract(self, fields: dict[str, Any], sel: Selector) -> float:
+        if sel.field is None:
+            key = SCALAR_FIELD.get(self.schema_name) or (next(iter(fields)) if len(fields) == 1 else None)
+            if key is None:
+                raise KeyError(f"{self.topic} is not a one-number message: give a field")
+            value = fields[key]
+        else:
+            value = fields[sel.field]
+            if isinstance(value, (list, tuple)):
+                value = value[0 if sel.name is None else list(fields.get("name") or ()).index(sel.name)]
+        if not _is_number(value):
+            raise TypeError(str(sel))
+        return np.nan if value is None else float(value)
+
+    def add(self, log_time: int, data: bytes) -> None:
+        try:
+            obj = self.decode(data)
+        except _DAMAGE as exc:
+            raise FieldLogError(f"{self.where}: undecodable {self.schema_name or 'message'} at log_time "
+                                f"{log_time} ns: {type(exc).__name__}: {exc}") from None
+        fields = _fields(obj)
+        if self.wanted is None:
+            self.wanted = self._available(fields)
+            self.values = {sel: [] for sel in self.wanted}
+        elif not self.values:
+            self.values = {sel: [] for sel in self.wanted}
+        self.times.append(_stamp(fields, log_time))
+        for sel, out in self.values.items():
+            try:
+                out.append(self._extract(fields, sel))
+            except (KeyError, ValueError, IndexError, TypeError, AttributeError):
+                if self.lenient:
+                    out.append(np.nan)
+                    continue
+                signals = ", ".join(map(str, self._available(fields))) or "none"
+                raise FieldLogError(f"{self.where}: selector '{sel}' names no number in the "
+                                    f"{self.schema_name or 'message'} at t={self.times[-1]} ns "
+                                    f"(signals there: {signals})") from None
+
+    def flush(self) -> None:
+        """Per-sample lists stay lists (one float per message is no worse than the message)."""
+
+    def series(self) -> dict[str, Series]:
+        t = np.array(self.times, dtype=np.int64)
+        return {str(sel): Series(t, np.array(v, dtype=np.float64)) for sel, v in self.values.items()}
+
+
+def _fields(obj: Any) -> dict[str, Any]:
+    if isinstance(obj, dict):
+        return obj
+    slots = getattr(obj, "__slots__", None)
+    return {k: getattr(obj, k) for k in slots} if slots is not None else dict(getattr(obj, "__dict__", {}))
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) or value is None
+
+
+def _stamp(fields: dict[str, Any], log_time: int) -> int:
+    """``header.stamp`` (ROS 2 sec + nanosec) when the message has one, else ``log_time``."""
+    stamp = getattr(fields.get("header"), "stamp", None)
+    if stamp is None:
+        return log_time
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+class _Scan:
+    """State of one pass: channels, sinks, metadata."""
+
+    def __init__(self, path: str, size: int, selectors: Sequence[Selector] | None) -> None:
+        self.path, self.size = path, size
+        self.all = selectors is None
+        self.by_topic: dict[str, list[Selector]] = {}
+        for sel in selectors or ():
+            self.by_topic.setdefault(sel.topic, []).append(sel)
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, ChannelInfo] = {}
+        self.sinks: dict[int, _BlockSink | _ObjectSink] = {}
+        self.undecoded: dict[str, str] = {}
+        self.metadata: dict[str, str] = {}
+        self.compressions: set[str] = set()
+        self.has_summary = False
+        self.ros2 = DecoderFactory()
+
+    def channel(self, ch: Channel) -> None:
+        if ch.id in self.channels:
+            return  # repeated in the summary or in another chunk
+        schema = self.schemas.get(ch.schema_id)
+        info = ChannelInfo(ch.topic, ch.message_encoding, schema.name if schema else "")
+        self.channels[ch.id] = info
+        if not (self.all or ch.topic in self.by_topic):
+            return
+        where = f"{self.path}: {ch.topic}"
+        wanted = None if self.all else self.by_topic[ch.topic]
+        if ch.message_encoding == "json" and info.schema_name == BLOCK_SCHEMA:
+            bad = [s for s in wanted or () if s.name is not None or s.field not in (None, "values")]
+            if bad:
+                raise FieldLogError(f"{self.path}: selector '{bad[0]}': {ch.topic} carries one number per "
+                                    f"sample ({BLOCK_SCHEMA}); select it as '{ch.topic}'")
+            self.sinks[ch.id] = _BlockSink(where)
+            return
+        decode = None
+        if ch.message_encoding == "json":
+            decode = _loads_json
+        elif ch.message_encoding == "cdr" and schema is not None:
+            try:
+                decode = self.ros2.decoder_for(ch.message_encoding, schema)
+            except _DAMAGE as exc:
+                raise FieldLogError(f"{where}: cannot parse schema {schema.name!r}: {exc}") from None
+        if decode is None:
+            self.undecoded[ch.topic] = f"message encoding {ch.message_encoding!r} with schema " \
+                                       f"{info.schema_name!r} is not one fieldlogs decodes"
+            return
+        self.sinks[ch.id] = _ObjectSink(where, ch.topic, info.schema_name, decode, wanted)
+
+    def message(self, channel_id: int, log_time: int, data: bytes) -> None:
+        info = self.channels.get(channel_id)
+        if info is None:
+            raise FieldLogError(f"{self.path}: message for unknown channel id {channel_id} at log_time {log_time} ns")
+        info.message_count += 1
+        sink = self.sinks.get(channel_id)
+        if sink is not None:
+            sink.add(log_time, data)
+
+    def chunk(self, chunk: Chunk) -> None:
+        """The records of one chunk.
+
+        Message records are unpacked here rather than by ``mcap.stream_reader.breakup_chunk``,
+        which builds a record object per message of every channel: this skips unwanted
+        messages by channel id and halves the time per message (bench/bench_ingest.py).
+        Other records in chunks (schemas, channels) go through mcap's record classes.
+        """
+        data = _decompress(self.path, chunk)
+        pos, end = 0, len(data)
+        while pos < end:
+            opcode, length = _RECORD.unpack_from(data, pos)
+            pos += _RECORD.size
+            if pos + length > end:
+                raise FieldLogError(f"{self.path}: corrupt chunk (record of {length} bytes runs past its end) "
+                                    f"with messages from log_time {chunk.message_start_time} ns")
+            if opcode == Opcode.MESSAGE:
+                channel_id, _, log_time, _ = _MESSAGE.unpack_from(data, pos)
+                self.message(channel_id, log_time, data[pos + _MESSAGE.size:pos + length])
+            elif opcode == Opcode.SCHEMA:
+                self.schema(Schema.read(ReadDataStream(io.BytesIO(data[pos:pos + length]))))
+            elif opcode == Opcode.CHANNEL:
+                self.channel(Channel.read(ReadDataStream(io.BytesIO(data[pos:pos + length]))))
+            pos += length
+        for sink in self.sinks.values():
+            sink.flush()
+
+    def schema(self, schema: Schema) -> None:
+        self.schemas.setdefault(schema.id, schema)
+
+    def records(self, records) -> None:
+        for record in records:
+            kind = type(record)
+            if kind is Chunk:
+                self.compressions.add(record.compression or "none")
+                if self.sinks or self.all or self.by_topic:
+                    self.chunk(record)
+            elif kind is Message:
+                self.message(record.channel_id, record.log_time, record.data)
+            elif kind is Schema:
+                self.schema(record)
+            elif kind is Channel:
+                self.channel(record)
+            elif kind is Metadata:
+                if record.name == METADATA_NAME:
+                    self.metadata.update({str(k): str(v) for k, v in record.metadata.items()})
+            elif kind is Footer:
+                self.has_summary = record.summary_start != 0
+
+
+def _decompress(path: str, chunk: Chunk) -> bytes:
+    """A chunk's records, CRC-checked (as mcap's ``get_chunk_data_stream``, returning bytes)."""
+    if chunk.compression == "zstd":
+        data = zstandard.decompress(chunk.data, chunk.uncompressed_size)
+    elif chunk.compression == "lz4":
+        data = lz4.frame.decompress(chunk.data)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:
+        raise FieldLogError(f"{path}: chunk compression {chunk.compression!r} is not one of zstd, lz4, none")
+    if len(data) != chunk.uncompressed_size or (chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc):
+        raise FieldLogError(f"{path}: corrupt chunk (size or CRC mismatch) with messages from "
+                            f"log_time {chunk.message_start_time} ns")
+    return data
+
+
+def _check_frame(path: str, f) -> int:
+    """Size of a file that starts and ends with the MCAP magic; else a FieldLogError saying why."""
+    size = os.fstat(f.fileno()).st_size
+    if size == 0:
+        raise FieldLogError(f"{path}: empty file")
+    head = f.read(len(MAGIC))
+    if head != MAGIC:
+        raise FieldLogError(f"{path}: not an MCAP file (starts with {head[:8]!r})")
+    f.seek(max(size - len(MAGIC), 0))
+    if size >= 2 * len(MAGIC) and f.read(len(MAGIC)) == MAGIC:
+        f.seek(0)
+        return size
+    # Tell a truncated file from one with bytes after its end: a footer record (opcode
+    # 0x02, length 20) right before an end magic marks where a complete file ended.
+    footer = b"\x02" + struct.pack("<Q", 20)
+    with mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as m:
+        pos = m.rfind(MAGIC, len(MAGIC))
+        while pos >= len(MAGIC) + 29 and m[pos - 29:pos - 20] != footer:
+            pos = m.rfind(MAGIC, len(MAGIC), pos)
+    if pos >= len(MAGIC) + 29:
+        raise FieldLogError(f"{path}: {size - pos - len(MAGIC)} bytes after the end of the MCAP data "
+                            f"(end magic at byte offset {pos}); refusing a file with a garbage tail")
+    raise FieldLogError(f"{path}: truncated MCAP file: no end magic ({size} bytes)")
+
+
+def _collect(scan: _Scan) -> dict[str, Series]:
+    """The sinks' signals by selector, each in time order."""
+    series: dict[str, Series] = {}
+    for cid, sink in scan.sinks.items():
+        topic = scan.channels[cid].topic
+        for key, s in sink.series().items():
+            name = key or topic
+            if name in series:  # the same topic on two channels
+                s = Series(np.concatenate([series[name].t_ns, s.t_ns]), np.concatenate([series[name].values, s.values]))
+            series[name] = s
+    for name, s in series.items():
+        if not s.is_sorted():
+            order = np.argsort(s.t_ns, kind="stable")
+            series[name] = Series(s.t_ns[order], s.values[order])
+    return series
+
+
+def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
+             progress: Progress | None = None) -> LogScan:
+    """Read a field log in one pass.
+
+    Parameters
+    ----------
+    path
+        The MCAP file.
+    selectors
+        Signals to decode; ``[]`` decodes none (structure and metadata only, chunks are not
+        decompressed); ``None`` decodes every numeric signal of every channel (inspect).
+    progress
+        Called with (fraction of the file read, "reading") after each chunk.
+
+    Raises
+    ------
+    FieldLogError
+        For any damaged file and for selectors that name no signal; nothing else escapes.
+    """
+    path = os.fspath(path)
+    try:
+        f = open(path, "rb")
+    except OSError as exc:
+        raise FieldLogError(f"{path}: cannot open: {exc.strerror or exc}") from None
+    with f:
+        size = _check_frame(path, f)
+        scan = _Scan(path, size, selectors)
+        reader = StreamReader(f, emit_chunks=True, validate_crcs=True, record_size_limit=size)
+
+        def records():
+            for record in reader.records:
+                yield record
+                if progress is not None and type(record) is Chunk:
+                    progress(f.tell() / size, "reading")
+
+        try:
+            scan.records(records())
+            end = f.tell()
+        except FieldLogError:
+            raise
+        except _DAMAGE as exc:
+            detail = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+            raise FieldLogError(f"{path}: corrupt or truncated MCAP data near byte offset {f.tell()}: {detail}") from None
+        if end != size:
+            raise FieldLogError(f"{path}: {size - end} bytes after the end of the MCAP data at byte offset {end}; "
+                                f"refusing a file with a garbage tail")
+    try:
+        series = _collect(scan)
+    except (OverflowError, ValueError, TypeError) as exc:
+        raise FieldLogError(f"{path}: sample times outside the int64 nanosecond range: {exc}") from None
+    if progress is not None:
+        progress(1.0, "reading")
+    return LogScan(path, size, scan.has_summary, scan.compressions, scan.channels, scan.metadata, series, scan.undecoded)
+
+
+def read_metadata(path: str | os.PathLike) -> dict[str, str]:
+    """The ``antid.test`` metadata record of a log (``{}`` when it has none)."""
+    return scan_log(path, []).metadata

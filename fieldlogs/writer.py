@@ -1,0 +1,75 @@
+"""Writing the native field-log format: ``json`` / ``antid.SampleBlock`` messages."""
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping
+
+import numpy as np
+from mcap.writer import CompressionType, IndexType, Writer
+
+from .errors import FieldLogError
+from .reader import BLOCK_SCHEMA, METADATA_NAME
+
+_COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+BLOCK_JSONSCHEMA = json.dumps({
+    "type": "object", "required": ["t0_ns", "period_ns", "values"],
+    "properties": {"t0_ns": {"type": "integer"}, "period_ns": {"type": "integer", "minimum": 1},
+                   "values": {"type": "array", "items": {"type": "number"}}},
+}).encode()
+
+
+def write_log(path: str | os.PathLike, channels: Mapping[str, tuple[int, int, np.ndarray]],
+              metadata: Mapping[str, str] | None = None, *, compression: str = "zstd", block: int = 100,
+              summary: bool = True) -> None:
+    """Write uniformly sampled signals as a field log.
+
+    Parameters
+    ----------
+    path
+        Output MCAP file (overwritten).
+    channels
+        ``topic -> (t0_ns, period_ns, values)``: sample ``i`` of a topic is at
+        ``t0_ns + i * period_ns``.  Non-finite values are written as the JSON literals
+        ``NaN`` / ``Infinity`` (what Python's json reads and writes).
+    metadata
+        The ``antid.test`` record (values are converted to strings); none when ``None``.
+    compression
+        ``"zstd"``, ``"lz4"`` or ``"none"``.
+    block
+        Samples per message; the last block of a topic may be shorter.
+    summary
+        ``False`` writes what a streaming recorder writes: no summary section, no indexes.
+
+    Messages of all topics are written in time order, so the channels interleave in
+    every chunk, as a recorder writes them.
+    """
+    if compression not in _COMPRESSION:
+        raise FieldLogError(f"unknown compression {compression!r} (use one of {', '.join(_COMPRESSION)})")
+    if block < 1:
+        raise FieldLogError(f"block size must be >= 1, not {block}")
+    blocks = []  # (t0_ns, topic index, start)
+    arrays = []
+    for k, (topic, (t0, period, values)) in enumerate(channels.items()):
+        values = np.asarray(values, dtype=np.float64).ravel()
+        if int(period) < 1:
+            raise FieldLogError(f"{topic}: period_ns must be >= 1, not {period}")
+        arrays.append((topic, int(t0), int(period), values))
+        blocks.extend((int(t0) + start * int(period), k, start) for start in range(0, values.size, block))
+    blocks.sort()
+    options = {} if summary else dict(index_types=IndexType.NONE, repeat_channels=False, repeat_schemas=False,
+                                       use_statistics=False, use_summary_offsets=False)
+    with open(path, "wb") as f:
+        # The data-section CRC lets a reader detect damage outside chunks too (metadata).
+        writer = Writer(f, compression=_COMPRESSION[compression], enable_data_crcs=True, **options)
+        writer.start(profile="", library="antid-fieldlogs")
+        schema = writer.register_schema(BLOCK_SCHEMA, "jsonschema", BLOCK_JSONSCHEMA)
+        ids = [writer.register_channel(topic, "json", schema) for topic, *_ in arrays]
+        if metadata is not None:
+            writer.add_metadata(METADATA_NAME, {str(k): str(v) for k, v in metadata.items()})
+        for t0, k, start in blocks:
+            _, _, period, values = arrays[k]
+            data = json.dumps({"t0_ns": t0, "period_ns": period, "values": values[start:start + block].tolist()},
+                              separators=(",", ":")).encode()
+            writer.add_message(ids[k], log_time=t0, data=data, publish_time=t0)
+        writer.finish()

@@ -1,0 +1,96 @@
+"""``antid inspect`` and ``antid import`` through ``antid.cli.main``."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from antid.cli import main
+from fieldlogs import write_log
+
+T0 = 1_700_000_000_000_000_000
+
+
+@pytest.fixture
+def log(tmp_path):
+    path = tmp_path / "dss26.mcap"
+    y = np.cumsum(np.random.default_rng(0).standard_normal(2000))
+    y[500:510] = np.nan
+    write_log(path, {"/az/rate_cmd": (T0, 5_000_000, np.sin(np.arange(2000.0))), "/az/encoder": (T0, 5_000_000, y)},
+              {"antenna": "DSS-26", "axis": "azimuth", "sample_rate_hz": "200", "input": "/az/rate_cmd",
+               "output": "/az/encoder"}, block=64)
+    return path
+
+
+def test_inspect_table(log, capsys):
+    assert main(["inspect", str(log)]) == 0
+    out = capsys.readouterr().out
+    assert "antenna=DSS-26" in out and "duration 9.995 s" in out and "summary yes" in out
+    rows = [line.split() for line in out.splitlines() if line.startswith("  /az/")]
+    assert ["/az/encoder", "json", "antid.SampleBlock", "32"] in rows  # channel table
+    assert ["/az/encoder", "2000", "200", "0", "0", "10"] in rows      # signal table: samples, rate, gaps, NaN
+    assert "/az/encoder: 10 NaN/inf samples from t=2.5 s to t=2.545 s" in out
+
+
+def test_inspect_json(log, capsys):
+    assert main(["inspect", str(log), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["metadata"]["axis"] == "azimuth" and info["duration_s"] == pytest.approx(9.995)
+    assert {c["topic"]: c["message_count"] for c in info["channels"]} == {"/az/rate_cmd": 32, "/az/encoder": 32}
+    sig = {s["selector"]: s for s in info["signals"]}
+    assert sig["/az/encoder"]["nonfinite"] == 10 and sig["/az/encoder"]["rate_hz"] == 200
+    assert sig["/az/rate_cmd"]["samples"] == 2000 and sig["/az/rate_cmd"]["start_ns"] == T0
+
+
+@pytest.mark.parametrize("content, words", [(b"", "empty file"), (b"hello world", "not an MCAP file"), (None, "truncated")])
+def test_inspect_bad_files_exit_2_one_line(tmp_path, log, capsys, content, words):
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(log.read_bytes()[:700] if content is None else content)
+    assert main(["inspect", str(bad)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    (line,) = captured.err.splitlines()
+    assert line.startswith(f"error: {bad}: ") and words in line
+
+
+def test_import_csv_then_inspect(tmp_path, capsys):
+    rng = np.random.default_rng(1)
+    u, y = rng.standard_normal((2, 300))
+    src = tmp_path / "bench.csv"
+    src.write_text("cmd,enc\n" + "".join(f"{a!r},{b!r}\n" for a, b in zip(u.tolist(), y.tolist())))
+    out = tmp_path / "bench.mcap"
+    assert main(["import", str(src), "--rate", "250", "--input", "cmd", "--output", "enc", "--meta", "antenna=lab",
+                 "--meta", "unit:/enc=mdeg", "-o", str(out)]) == 0
+    assert "2 signals" in capsys.readouterr().out
+    assert main(["inspect", str(out), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["metadata"] == {"input": "/cmd", "output": "/enc", "sample_rate_hz": "250", "antenna": "lab",
+                                "unit:/enc": "mdeg"}
+    assert [(s["selector"], s["samples"], s["rate_hz"]) for s in info["signals"]] == [("/cmd", 300, 250), ("/enc", 300, 250)]
+
+
+def test_import_daisy_with_columns(tmp_path, realdata_dir, capsys):
+    out = tmp_path / "arm.mcap"
+    assert main(["import", str(realdata_dir / "daisy-robot-arm/robot_arm.dat"), "--rate", "100", "--columns", "u,y",
+                 "--input", "u", "--output", "y", "-o", str(out)]) == 0
+    assert "1024 samples at 100 Hz" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("extra, words", [(["--input", "nope"], "no column 'nope'; columns: cmd, enc"),
+                                          (["--meta", "novalue"], "--meta wants key=value"),
+                                          (["--rate", "-5"], "--rate must be a positive")])
+def test_import_errors_exit_2_one_line(tmp_path, capsys, extra, words):
+    src = tmp_path / "x.csv"
+    src.write_text("cmd,enc\n1,2\n2,3\n3,5\n")
+    args = {"--rate": "10", "--input": "cmd", "--output": "enc"}
+    for k in range(0, len(extra), 2):
+        args[extra[k]] = extra[k + 1]
+    argv = ["import", str(src), "-o", str(tmp_path / "x.mcap")] + [a for kv in args.items() for a in kv]
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse's own errors
+        code = exc.code
+    assert code == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith("error: ") and words in line

@@ -1,0 +1,100 @@
+"""Kalman fast path against filterpy, and the ALS noise covariances against known noise."""
+from __future__ import annotations
+
+import control
+import numpy as np
+import pytest
+
+from antid.errors import AntidError
+from antid.kalman import (SteadyStateKalman, estimate_initial_state, estimate_noise, filter_filterpy,
+                          kalman_from_data)
+from antid.modeldoc import StateSpaceMatrices
+from antid.simulate import simulate_discrete
+
+DT = 0.005
+
+
+def _plant(f_hz=2.0, zeta=0.02) -> StateSpaceMatrices:
+    """Rate command -> angle: integrator times one lightly damped mode, ZOH at 200 Hz."""
+    s = control.tf("s")
+    w = 2 * np.pi * f_hz
+    d = control.c2d(control.ss(w ** 2 / (s * (s ** 2 + 2 * zeta * w * s + w ** 2))), DT)
+    return StateSpaceMatrices(d.A, d.B, d.C, d.D)
+
+
+def _data(ss, n, q, r, seed=0, x0=None):
+    """y = model(u + w) + v with w ~ N(0, q), v ~ N(0, r): the estimator's own noise model."""
+    rng = np.random.default_rng(seed)
+    u = rng.standard_normal(n)
+    w = np.sqrt(q) * rng.standard_normal(n)
+    y = simulate_discrete(ss.A, ss.B, ss.C, ss.D, (u + w)[:, None], x0)[:, 0] + np.sqrt(r) * rng.standard_normal(n)
+    return u, y
+
+
+def test_fast_filter_matches_filterpy_from_steady_state():
+    ss = _plant()
+    u, y = _data(ss, 3000, q=0.05, r=1e-6)
+    kf = SteadyStateKalman.design(ss, 0.05 * ss.B @ ss.B.T, np.array([[1e-6]]))
+    fast = kf.filter(u, y)
+    ref, K = filter_filterpy(kf, u, y)
+    assert np.allclose(K, kf.K, rtol=1e-10, atol=0)
+    for a, b in ((fast.innovations, ref.innovations), (fast.states, ref.states)):
+        assert np.max(np.abs(a - b)) <= 1e-8 * np.max(np.abs(b))
+
+
+def test_fast_filter_matches_filterpy_after_gain_convergence():
+    ss = _plant()
+    u, y = _data(ss, 4000, q=1.0, r=1e-6, seed=1)
+    kf = SteadyStateKalman.design(ss, ss.B @ ss.B.T, np.array([[1e-6]]))
+    # filterpy starts from a large, wrong covariance and zero state; its gain converges to kf.K
+    ref, K = filter_filterpy(kf, u, y, P0=1e3 * np.eye(3))
+    assert np.allclose(K, kf.K, rtol=1e-9, atol=0)
+    fast = kf.filter(u, y)
+    # the start-up difference decays with the filter's poles; compare the second half
+    half = slice(2000, None)
+    for a, b in ((fast.innovations, ref.innovations), (fast.states, ref.states)):
+        assert np.max(np.abs(a[half] - b[half])) <= 1e-8 * np.max(np.abs(b[half]))
+
+
+def test_feedthrough_is_handled_like_filterpy_on_y_minus_Du():
+    ss = _plant()
+    ss = StateSpaceMatrices(ss.A, ss.B, ss.C, [[0.3]])
+    u, y = _data(ss, 1000, q=0.05, r=1e-4, seed=2)
+    kf = SteadyStateKalman.design(ss, 0.05 * ss.B @ ss.B.T, np.array([[1e-4]]))
+    fast, (ref, _) = kf.filter(u, y), filter_filterpy(kf, u, y)
+    assert np.max(np.abs(fast.innovations - ref.innovations)) <= 1e-8 * np.max(np.abs(ref.innovations))
+
+
+def test_als_recovers_known_noise_covariances():
+    ss = _plant()
+    q, r = 0.04, 1e-6
+    u, y = _data(ss, 20000, q, r, seed=3)
+    noise = estimate_noise(ss, u, y)
+    assert noise.Q_w[0, 0] == pytest.approx(q, rel=0.15)
+    assert noise.R[0, 0] == pytest.approx(r, rel=0.15)
+    assert np.allclose(noise.Q, noise.Q_w[0, 0] * ss.B @ ss.B.T)
+
+
+def test_output_error_data_give_tiny_process_noise_and_consistent_nis():
+    ss = _plant()
+    u, y = _data(ss, 20000, q=0.0, r=1e-6, seed=4, x0=np.array([0.3, 0.1, -0.2]))
+    kf, noise = kalman_from_data(ss, u[:14000], y[:14000])
+    assert noise.R[0, 0] == pytest.approx(1e-6, rel=0.05)
+    assert noise.Q_w[0, 0] < 1e-3 * 0.04      # far below any real disturbance
+    res = kf.filter(u[14000:], y[14000:], x0="estimate")
+    assert res.nis.mean() == pytest.approx(1.0, abs=0.05)   # χ²₁ per sample
+
+
+def test_initial_state_estimate_recovers_the_true_state():
+    ss = _plant()
+    x0 = np.array([0.3, -0.1, 0.2])
+    rng = np.random.default_rng(5)
+    u = rng.standard_normal(500)
+    y = simulate_discrete(ss.A, ss.B, ss.C, ss.D, u[:, None], x0)[:, 0]
+    assert np.allclose(estimate_initial_state(ss.A, ss.B, ss.C, ss.D, u, y), x0, rtol=1e-6, atol=1e-9)
+
+
+def test_too_short_data_is_a_user_error():
+    ss = _plant()
+    with pytest.raises(AntidError, match="too few samples"):
+        estimate_noise(ss, np.ones(30), np.ones(30))

@@ -1,0 +1,42 @@
+"""The validation plots: non-empty PNGs with the expected axes."""
+from __future__ import annotations
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from antid.antennas import load_antenna
+from antid.loop import analytical_document
+from antid.plots import plot_bode_overlay, plot_innovation_autocorr, plot_residuals, plot_validation
+from antid.simulate import simulate_test
+from antid.validate import split_pieces, validate_arrays
+
+
+def test_plot_validation_writes_one_png_with_five_axes(tmp_path, monkeypatch):
+    cfg = load_antenna("dsn34")
+    test = simulate_test(cfg, excitation="white_noise", duration_s=120, amplitude=0.05, wind=2000, seed=2)
+    train, val, desc = split_pieces([(test.signals["rate_cmd"], test.signals["encoder"])], 0.7, "tail")
+    report = validate_arrays(analytical_document(cfg), train, val, 200.0, split=desc)
+    closed = []
+    monkeypatch.setattr(plt, "close", closed.append)   # keep the figure to count its axes
+    path = tmp_path / "v.png"
+    plot_validation(report, path)
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+    assert len(closed[0].axes) == 5      # magnitude + coherence twin, phase, correlations, residuals
+    img = plt.imread(path)
+    assert img.shape[0] > 500 and np.std(img[..., :3]) > 0.05  # drawn, not blank
+
+
+def test_component_plots_draw_their_axes(tmp_path):
+    f = np.linspace(0.1, 10, 200)
+    H = 1 / (2j * np.pi * f * (1 + 1j * f / 3))
+    fig, (a1, a2, a3, a4) = plt.subplots(4, 1)
+    coh_ax = plot_bode_overlay(a1, a2, f, H, np.full(200, 0.9), [("model", 1.1 * H)])
+    assert len(a1.collections) == 1 and len(a1.lines) == 1 and len(coh_ax.lines) == 1
+    plot_innovation_autocorr(a3, np.r_[1.0, np.zeros(25)], 1000, xcorr=np.zeros(51))
+    plot_residuals(a4, np.arange(100.0), np.ones(100), np.zeros(100), np.zeros(100))
+    assert len(a4.lines) == 4
+    assert len(fig.axes) == 5          # four panels and the coherence twin axis
+    fig.savefig(tmp_path / "c.png")
+    plt.close(fig)
+    assert (tmp_path / "c.png").stat().st_size > 5_000
