@@ -151,7 +151,7 @@ def fit_drive(frf: FRF, cfg: AntennaConfig, parameters: Sequence[str] = DEFAULT_
         progress(0.0, "drive fit")
     fit = fit_log_parameters(lambda t: loop_response(with_parameters(cfg, t), f, dt), H,
                              frf_weight(H, frf.H_std[keep]), prior, parameters)
-    params = {n: Param(fit.values[n], list(fit.ci95[n]) if fit.ci95[n] else None, prior[n],
+    params = {n: Param(fit.values[n], [float(x) for x in fit.ci95[n]] if fit.ci95[n] else None, prior[n],
                        fit.identifiable[n], unit(n)) for n in parameters}
     fitted = with_parameters(cfg, {n: fit.values[n] for n in fit.free})
     if progress:

@@ -7,7 +7,7 @@ and generates it.
 
 Amplitude convention: ``amplitude`` is the RMS value for the random-like signals
 (white noise, multisine), whose peak depends on the realisation, and the peak value
-for the constant-envelope ones (chirp: ``A sin``, PRBS: ``±A``).
+for the constant-envelope ones (chirp: ``A cos φ(t)``, PRBS: ``±A``).
 
 Written by hand here: the FFT noise shaping, the multisine line grid and its phases,
 and the PRBS hold/tiling; ``scipy.signal.chirp`` and ``scipy.signal.max_len_seq``

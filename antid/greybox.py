@@ -20,7 +20,9 @@ model error, so the intervals widen honestly). A parameter is reported
 undetermined: a flat cost direction (singular value of the scaled Jacobian below
 ``rcond`` times the largest), a 95 % interval wider than the value itself
 (``1.96 std(log theta) > log 2``, i.e. a factor-2 interval), or a correlation with an
-identifiable parameter of ``|rho| > max_corr``; the rest are then fitted again.
+identifiable parameter of ``|rho| > max_corr``; the rest are then fitted again. Exactly
+flat directions are already screened out at the start (central-difference Jacobian at
+the prior), so the optimiser never wanders along them.
 
 The optimiser is ``scipy.optimize.least_squares`` (trust-region reflective, 2-point
 Jacobian); only the residual, the covariance and the identifiability test are written
@@ -47,7 +49,7 @@ class GreyBoxFit:
     (lo, hi), None where not identifiable; identifiable: name -> bool; cov_log:
     covariance of ``log(theta)`` over the identifiable names (``free`` order);
     cost: ``0.5 sum r^2`` at the solution; s2: residual variance per degree of
-    freedom; singular_values: of the scaled Jacobian over all names at the first fit.
+    freedom; singular_values: of the scaled Jacobian over all names at the start (prior).
     """
 
     values: dict[str, float]
@@ -107,15 +109,16 @@ def fit_log_parameters(model: Callable[[Mapping[str, float]], np.ndarray], H: np
         raise IdentificationError(f"{H.size} frequency lines cannot determine {len(names)} parameters")
 
     theta = dict(prior)
-    free = list(names)
-    first_sv: np.ndarray | None = None
-    while True:
+    # exactly flat directions at the start (a parameter the response does not depend on)
+    # would only make the optimiser wander: leave them out before the first fit
+    J0 = _central_jacobian(_residual(model, H, weight, theta, list(names)), np.log([prior[n] for n in names]))
+    first_sv = np.linalg.svd(J0, compute_uv=False)
+    flat0 = _flat(J0, list(names), rcond)
+    free = [n for n in names if n not in flat0]
+    while free:
         res = _solve(model, H, weight, theta, free, bounds_factor)
         theta.update(zip(free, np.exp(res.x)))
         J = res.jac
-        sv = np.linalg.svd(J, compute_uv=False)
-        if first_sv is None:
-            first_sv = sv
         dof = max(m - len(free), 1)
         s2 = float(2 * res.cost / dof)
         cov = s2 * np.linalg.pinv(J.T @ J, rcond=rcond ** 2)
@@ -125,12 +128,10 @@ def fit_log_parameters(model: Callable[[Mapping[str, float]], np.ndarray], H: np
         for n in drop:  # back to the analytical value: the data do not say otherwise
             theta[n] = prior[n]
         free = [n for n in free if n not in drop]
-        if not free:
-            cov = np.zeros((0, 0))
-            s2 = float(2 * _cost(model, H, weight, theta) / m)
-            res = None
-            break
-    cost = float(res.cost) if res is not None else _cost(model, H, weight, theta)
+    if not free:
+        cov = np.zeros((0, 0))
+        s2 = float(2 * _cost(model, H, weight, theta) / m)
+    cost = _cost(model, H, weight, theta)
     std = np.sqrt(np.diag(cov))
     ci: dict[str, tuple[float, float] | None] = {n: None for n in names}
     for n, s in zip(free, std):
@@ -164,15 +165,25 @@ def _solve(model, H, weight, theta, free, bounds_factor):
                                         method="trf", xtol=1e-12, ftol=1e-12, gtol=1e-12)
 
 
+def _central_jacobian(fun, p: np.ndarray, h: float = 1e-4) -> np.ndarray:
+    # central, not forward: a flat combination must come out flat to O(h^2), well below rcond
+    return np.column_stack([(fun(p + h * e) - fun(p - h * e)) / (2 * h) for e in np.eye(p.size)])
+
+
+def _flat(J: np.ndarray, free: list[str], rcond: float) -> set[str]:
+    """Parameters that load most on right-singular vectors with singular value < rcond * max."""
+    _, s, Vt = np.linalg.svd(J, full_matrices=False)
+    if not s.size or s[0] == 0:
+        return set(free)
+    return {free[int(np.argmax(np.abs(v)))] for sv, v in zip(s, Vt) if sv < rcond * s[0]}
+
+
 def _unidentifiable(J: np.ndarray, cov: np.ndarray, free: list[str], rcond: float,
                     max_corr: float) -> list[str]:
     """Names the data leave undetermined (at most the worst of a correlated group per pass)."""
     std = np.sqrt(np.diag(cov))
-    # flat directions: the parameters that load most on right-singular vectors with tiny values
-    _, s, Vt = np.linalg.svd(J, full_matrices=False)
-    flat = {free[int(np.argmax(np.abs(v)))] for sv, v in zip(s, Vt) if sv < rcond * s[0]}
     wide = {n for n, sd in zip(free, std) if Z95 * sd > np.log(2.0)}
-    drop = flat | wide
+    drop = _flat(J, free, rcond) | wide
     if drop:
         return sorted(drop, key=free.index)
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -42,7 +42,7 @@ import scipy.signal
 
 from .errors import AntidError
 from .modeldoc import StateSpaceMatrices
-from .simulate import simulate_discrete
+from .lti import simulate_discrete
 
 def _as_2d(x: np.ndarray, name: str) -> np.ndarray:
     x = np.asarray(x, dtype=float)

@@ -5,7 +5,7 @@ A test drives the closed velocity loop (``antid.loop.velocity_loop``: inputs
 excitation at the rate command and a wind-gust torque, and records the outputs with
 sensor noise and encoder quantisation:
 
-    x[k+1] = A_d x[k] + B_d [r[k], w[k]]ᵀ,   y[k] = C x[k] + D [r[k], w[k]]ᵀ      (2.33–2.35)
+    x[k+1] = A_d x[k] + B_d [r[k], w[k]]ᵀ,   y[k] = C x[k] + D [r[k], w[k]]ᵀ      (2.33–2.36)
     encoder[k] = q · round((y_enc[k] + e_enc[k]) / q),  q = 2π / 2^bits
     tachometer[k] = y_tach[k] + e_tach[k],  current[k] = y_cur[k] + e_cur[k]
 
@@ -27,25 +27,24 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import control
 import numpy as np
-import scipy.linalg
-import scipy.signal
+from mcap.writer import CompressionType
+from mcap_ros2.writer import Writer as Ros2Writer
+
+from fieldlogs import write_log
 
 from . import __version__
+from .antennas import AXES, AntennaConfig
 from .errors import AntidError
 from .excitation import Excitation, ExcitationSignal, shaped_noise
+from .lti import Progress, simulate_discrete
+from .loop import velocity_loop
 from .modal import discretize
 
-if TYPE_CHECKING:
-    from .antennas import AntennaConfig
-
-Progress = Callable[[float, str], None]
 
 #: 2026-01-01T00:00:00Z: a fixed start time keeps the written log deterministic.
 DEFAULT_T0_NS = 1_767_225_600 * 10**9
@@ -56,8 +55,6 @@ DEFAULT_ENCODER_BITS = 24
 #: Wind-gust torque at the axis: RMS (N·m) and corner frequency (Hz) of the shaping filter.
 DEFAULT_WIND_RMS = 1.0e3
 DEFAULT_WIND_CORNER_HZ = 0.1
-_AXIS_PREFIX = {"azimuth": "az", "elevation": "el", "az": "az", "el": "el"}
-_AXIS_JOINT = {"az": "azimuth", "el": "elevation"}
 OUTPUTS = ("encoder", "tachometer", "current")
 
 
@@ -109,7 +106,7 @@ class SimulatedTest:
     @property
     def prefix(self) -> str:
         """Topic prefix of the axis: ``/az`` or ``/el``."""
-        return "/" + _AXIS_PREFIX[self.axis]
+        return "/" + AXES[self.axis]
 
     @property
     def n_samples(self) -> int:
@@ -122,74 +119,6 @@ class SimulatedTest:
     def topics(self) -> dict[str, np.ndarray]:
         """Logged signals by field-log topic (``/az/rate_cmd``, ``/az/encoder``, ...)."""
         return {f"{self.prefix}/{name}": values for name, values in self.signals.items()}
-
-
-#: Bound on the condition number of the block-diagonalising transformation (accuracy ~ cond · eps).
-_CONDMAX = 1.0e6
-
-
-def _triangular_form(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """A = Q T Q⁻¹ with T upper triangular and block diagonal; returns T, Q, Q⁻¹, block end of each row.
-
-    ``control.bdschur`` (SLICOT MB03RD) splits A into diagonal blocks of well-separated
-    eigenvalues through a transformation of condition number at most :data:`_CONDMAX`;
-    each block's complex Schur form (unitary) makes it triangular. Clustered, nearly
-    defective eigenvalues stay together in one block, so nothing ill-conditioned is inverted.
-    """
-    amodal, tmodal, sizes = control.bdschur(A, condmax=_CONDMAX)
-    n = A.shape[0]
-    T = np.zeros((n, n), dtype=complex)
-    U = np.zeros((n, n), dtype=complex)
-    block_end = np.empty(n, dtype=int)
-    start = 0
-    for size in np.asarray(sizes, dtype=int):
-        sl = slice(start, start + size)
-        T[sl, sl], U[sl, sl] = scipy.linalg.schur(amodal[sl, sl], output="complex")
-        block_end[sl] = start + size
-        start += size
-    Q = tmodal @ U
-    Q_inv = U.conj().T @ np.linalg.inv(tmodal)
-    return T, Q, Q_inv, block_end
-
-
-def simulate_discrete(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, u: np.ndarray,
-                      x0: np.ndarray | None = None, *, block: int = 1 << 16,
-                      progress: Progress | None = None) -> np.ndarray:
-    """Response y (N × p) of x[k+1] = A x[k] + B u[k], y[k] = C x[k] + D u[k] to u (N × m).
-
-    ``scipy.signal.dlsim`` and ``control.forced_response`` step the recursion in Python
-    and keep every state; diagonalising A is ill-conditioned for the clustered,
-    nearly defective poles near z = 1 of a loop sampled fast. Instead A = Q T Q⁻¹ with
-    T triangular and block diagonal (:func:`_triangular_form`), and the recursion for
-    s = Q⁻¹ x is solved bottom-up, one state at a time, by the compiled first-order
-    filter ``scipy.signal.lfilter``:
-
-        s_i[k+1] = T_ii s_i[k] + ( (Q⁻¹ B u)_i[k] + Σ_{i<j<end(i)} T_ij s_j[k] ),
-
-    in blocks of ``block`` samples (states carried across blocks), so memory stays
-    O(N (m + p) + n · block) and the work O(N Σ b²) over the diagonal blocks b.
-    """
-    A, B, C, D = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, C, D))
-    u = np.asarray(u, dtype=float).reshape(len(u), -1)
-    n, N = A.shape[0], u.shape[0]
-    T, Q, Q_inv, block_end = _triangular_form(A)
-    Bs, Cs = Q_inv @ B, C @ Q
-    s = np.zeros(n, dtype=complex) if x0 is None else Q_inv @ np.asarray(x0, dtype=float)
-    y = np.empty((N, C.shape[0]))
-    states = np.empty((n, min(block, N)), dtype=complex)
-    for start in range(0, N, block):
-        ub = u[start:start + block]
-        drive = Bs @ ub.T
-        S = states[:, :len(ub)]
-        for i in range(n - 1, -1, -1):
-            end = block_end[i]
-            w = drive[i] + T[i, i + 1:end] @ S[i + 1:end] if end > i + 1 else drive[i]
-            S[i], zf = scipy.signal.lfilter([0.0, 1.0], [1.0, -T[i, i]], w, zi=[s[i]])
-            s[i] = zf[0]
-        y[start:start + len(ub)] = (Cs @ S).real.T + ub @ D.T
-        if progress is not None:
-            progress(min(1.0, (start + len(ub)) / N), "simulating")
-    return y
 
 
 def wind_gust(n: int, fs: float, rms: float, corner_hz: float, rng: np.random.Generator) -> np.ndarray:
@@ -249,11 +178,11 @@ def simulate_loop(system: control.StateSpace, *, antenna: str, axis: str,
     that period, so the log's time stamps and the true model agree. ``excitation`` is a
     kind (``white_noise``, ``chirp``, ``multisine``, ``prbs``; then ``amplitude``, default
     :data:`DEFAULT_AMPLITUDE` rad/s, and ``band`` in Hz apply) or a ready
-    :class:`~antid.excitation.Excitation`. ``noise`` None means :class:`SensorNoise`'s
+    :class:`~antid.excitation.Excitation`, used as it is. ``noise`` None means :class:`SensorNoise`'s
     defaults; ``encoder_bits`` None disables quantisation; ``wind`` is the gust torque's
     RMS in N·m (0 for none).
     """
-    if axis not in _AXIS_PREFIX:
+    if axis not in AXES:
         raise AntidError(f"unknown axis {axis!r}; expected azimuth or elevation")
     try:
         i_cmd, i_wind = (system.input_labels.index(name) for name in ("rate_cmd", "wind_torque"))
@@ -267,8 +196,6 @@ def simulate_loop(system: control.StateSpace, *, antenna: str, axis: str,
     noise = SensorNoise() if noise is None else noise
     if isinstance(excitation, str):
         excitation = Excitation(excitation, DEFAULT_AMPLITUDE if amplitude is None else amplitude, *band)
-    elif amplitude is not None:
-        excitation = replace(excitation, amplitude=amplitude)
     dt = period_ns * 1e-9
     fs = 1.0 / dt
     streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2 + len(OUTPUTS))]
@@ -279,7 +206,7 @@ def simulate_loop(system: control.StateSpace, *, antenna: str, axis: str,
     discrete = discretize(sub, dt)
     report = None if progress is None else (lambda f, msg: progress(0.95 * f, msg))
     y = simulate_discrete(discrete.A, discrete.B, discrete.C, discrete.D,
-                          np.column_stack([sig.u, wind_torque]), block=1 << 16, progress=report)
+                          np.column_stack([sig.u, wind_torque]), progress=report)
     clean = {name: np.ascontiguousarray(y[:, j]) for j, name in enumerate(OUTPUTS)}
     del y
     signals = {"rate_cmd": sig.u}
@@ -287,7 +214,7 @@ def simulate_loop(system: control.StateSpace, *, antenna: str, axis: str,
         measured = clean[name] + noise.std(name) * rng.standard_normal(n)
         signals[name] = quantise(measured, encoder_bits) if name == "encoder" else measured
 
-    test = SimulatedTest(antenna=antenna, axis=_AXIS_JOINT[_AXIS_PREFIX[axis]], rate_hz=rate_hz,
+    test = SimulatedTest(antenna=antenna, axis=axis, rate_hz=rate_hz,
                          period_ns=period_ns, t0_ns=t0_ns, excitation=excitation,
                          excitation_period=sig.period, excitation_lines=sig.lines, signals=signals,
                          clean=clean, wind_torque=wind_torque, continuous=sub, discrete=discrete)
@@ -306,8 +233,6 @@ def simulate_test(cfg: AntennaConfig, *, rate_hz: float | None = None, **options
     amplitude, duration_s, seed, band, encoder_bits, noise, wind, wind_corner_hz, t0_ns,
     progress).
     """
-    from .loop import velocity_loop
-
     rate = cfg.sample_rate_hz if rate_hz is None else rate_hz
     return simulate_loop(velocity_loop(cfg), antenna=cfg.name, axis=cfg.axis, rate_hz=rate, **options)
 
@@ -386,8 +311,6 @@ def write_test(test: SimulatedTest, path: str | os.PathLike, compression: str = 
         if ros2:
             _write_ros2(test, tmp, compression, progress)
         else:
-            from fieldlogs import write_log
-
             channels = {topic: (test.t0_ns, test.period_ns, values) for topic, values in test.topics().items()}
             write_log(tmp, channels, metadata=test.metadata, compression=compression, block=block)
         os.replace(tmp, path)
@@ -396,9 +319,6 @@ def write_test(test: SimulatedTest, path: str | os.PathLike, compression: str = 
 
 
 def _write_ros2(test: SimulatedTest, path: Path, compression: str, progress: Progress | None) -> None:
-    from mcap.writer import CompressionType
-    from mcap_ros2.writer import Writer
-
     kind = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
     joint = test.axis
     cmd_topic = f"{test.prefix}/rate_cmd"
@@ -406,7 +326,7 @@ def _write_ros2(test: SimulatedTest, path: Path, compression: str, progress: Pro
     sig = test.signals
     times = test.t0_ns + test.period_ns * np.arange(test.n_samples, dtype=np.int64)
     with open(path, "wb") as f:
-        writer = Writer(f, compression=kind)
+        writer = Ros2Writer(f, compression=kind)
         float64 = writer.register_msgdef("std_msgs/msg/Float64", "float64 data\n")
         joint_state = writer.register_msgdef("sensor_msgs/msg/JointState", _ROS2_JOINT_STATE)
         writer.add_metadata("antid.test", meta)

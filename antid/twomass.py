@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import IdentificationError
-from .greybox import GreyBoxFit, fit_log_parameters, frf_weight
+from .greybox import Z95, GreyBoxFit, fit_log_parameters, frf_weight
 from .modeldoc import Param
 
 UNITS = {"J_M": "A*s^2/rad", "J_L": "A*s^2/rad", "c": "A*s/rad", "k": "A/rad", "b_M": "A*s/rad",
@@ -121,31 +121,39 @@ def fit_two_mass(f_hz: np.ndarray, H: np.ndarray, H_std: np.ndarray | None = Non
     return TwoMassFit(params=_params(fit), fit=fit)
 
 
+# derived quantities (TM2-TM4 and the damping ratios of the two second-order factors of
+# (TM1) without friction), each with the parameters it depends on
+_DERIVED = {
+    "J_L/J_M": (lambda t: t["J_L"] / t["J_M"], ("J_M", "J_L")),
+    "f_antires": (lambda t: np.sqrt(t["k"] / t["J_L"]) / (2 * np.pi), ("k", "J_L")),
+    "f_res": (lambda t: np.sqrt(t["k"] * (t["J_M"] + t["J_L"]) / (t["J_M"] * t["J_L"])) / (2 * np.pi),
+              ("k", "J_M", "J_L")),
+    "zeta_antires": (lambda t: t["c"] / (2 * np.sqrt(t["k"] * t["J_L"])), ("c", "k", "J_L")),
+    "zeta_res": (lambda t: t["c"] * np.sqrt((t["J_M"] + t["J_L"]) / (t["J_M"] * t["J_L"] * t["k"])) / 2,
+                 ("c", "k", "J_M", "J_L")),
+}
+
+
 def _params(fit: GreyBoxFit) -> dict[str, Param]:
     v = fit.values
-    out = {n: Param(v[n], list(fit.ci95[n]) if fit.ci95[n] else None, None, fit.identifiable[n], UNITS[n])
-           for n in fit.values}
-    # derived quantities as functions of log-parameters; CIs by the delta method on cov_log
-    derived = {
-        "J_L/J_M": lambda t: t["J_L"] / t["J_M"],
-        "f_antires": lambda t: np.sqrt(t["k"] / t["J_L"]) / (2 * np.pi),
-        "f_res": lambda t: np.sqrt(t["k"] * (t["J_M"] + t["J_L"]) / (t["J_M"] * t["J_L"])) / (2 * np.pi),
-        "zeta_antires": lambda t: t["c"] / (2 * np.sqrt(t["k"] * t["J_L"])),
-        "zeta_res": lambda t: t["c"] * np.sqrt((t["J_M"] + t["J_L"]) / (t["J_M"] * t["J_L"] * t["k"])) / 2,
-    }
-    for name, g in derived.items():
-        out[name] = _derived(g, v, fit, name)
+    out = {n: Param(v[n], [float(x) for x in fit.ci95[n]] if fit.ci95[n] else None, None,
+                    fit.identifiable[n], UNITS[n]) for n in v}
+    for name, (g, deps) in _DERIVED.items():
+        out[name] = _derived(g, v, fit, all(fit.identifiable[d] for d in deps), UNITS[name])
     return out
 
 
-def _derived(g, values: dict[str, float], fit: GreyBoxFit, name: str) -> Param:
-    """Value and 95 % CI of ``g(theta)``: gradient in log-parameters by central differences."""
+def _derived(g, values: dict[str, float], fit: GreyBoxFit, identifiable: bool, unit: str) -> Param:
+    """Value and 95 % CI of ``g(theta)``: gradient in log-parameters by central differences
+    (delta method on ``fit.cov_log``); no CI when a parameter it depends on is not identifiable."""
     g0 = float(g(values))
+    if not identifiable:
+        return Param(g0, None, None, False, unit)
+    h = 1e-6
     grad = np.empty(len(fit.free))
     for i, n in enumerate(fit.free):
-        h = 1e-6
         up, dn = dict(values), dict(values)
         up[n], dn[n] = values[n] * np.exp(h), values[n] * np.exp(-h)
         grad[i] = (np.log(g(up)) - np.log(g(dn))) / (2 * h)
-    sd = float(np.sqrt(grad @ fit.cov_log @ grad)) if fit.free else 0.0
-    return Param(g0, [g0 * np.exp(-1.959964 * sd), g0 * np.exp(1.959964 * sd)], None, True, UNITS[name])
+    sd = float(np.sqrt(grad @ fit.cov_log @ grad))
+    return Param(g0, [g0 * float(np.exp(-Z95 * sd)), g0 * float(np.exp(Z95 * sd))], None, True, unit)

@@ -60,7 +60,7 @@ from .errors import AntidError
 from .frf import FRF, estimate_frf
 from .kalman import SteadyStateKalman, estimate_initial_state, estimate_noise
 from .modeldoc import ModelDocument, StateSpaceMatrices
-from .simulate import simulate_discrete
+from .lti import simulate_discrete
 
 Progress = Callable[[float, str], None]
 Pieces = list[tuple[np.ndarray, np.ndarray]]

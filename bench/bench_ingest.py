@@ -12,11 +12,14 @@ Two logs are generated in a temporary directory:
 For each, the bare loop is what a user would write with the mcap library alone:
 ``make_reader(f).iter_messages(topics)`` (or ``iter_decoded_messages`` with the ROS 2
 decoder factory) and ``json.loads`` of every message, collecting the values.  Reported:
-samples/s of both, their ratio, and the peak memory of ``read_signals`` in a fresh
-subprocess (``ru_maxrss`` growth over the interpreter with everything imported) against
-the size of the final arrays.  Targets (issue 2): block logs >= 5 M samples/s on one core,
-within 1.5x of the bare loop, peak memory <= 3x the final arrays (tracemalloc peak:
-every Python and numpy allocation; RSS growth is printed beside it).
+samples per CPU second of both (CPU time of this process: the machine may be shared),
+their ratio, and the peak memory of ``read_signals`` in a fresh subprocess (tracemalloc
+peak, and the growth of the peak RSS over the interpreter with everything imported)
+against the size of the final arrays.
+
+Targets (issue 2): block logs >= 5 M samples/s on one core, within 1.5x of the bare
+loop, peak memory <= 3x the final arrays (tracemalloc peak: every Python and numpy
+allocation; the RSS growth, printed beside it, also holds glibc's heap slack).
 """
 from __future__ import annotations
 
@@ -99,21 +102,26 @@ def bare_ros(path: str) -> int:
 
 
 def timed(fn, *args) -> tuple[float, object]:
-    t = time.perf_counter()
+    """(CPU seconds of this process, result): on a shared machine CPU time, not wall time,
+    says what one core does."""
+    t = time.process_time()
     result = fn(*args)
-    return time.perf_counter() - t, result
+    return time.process_time() - t, result
 
 
 _MEMORY_CHILD = """
-import json, resource, sys, tracemalloc
+import json, sys, tracemalloc
 from fieldlogs import read_signals
-rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
+def hwm_kib():  # VmHWM, not ru_maxrss: that one keeps the parent's peak across fork + exec
+    return next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmHWM"))
+
+rss0 = hwm_kib()
 if sys.argv[1] == "tracemalloc":
     tracemalloc.start()
 rec = read_signals(sys.argv[2], sys.argv[3:])
 peak = tracemalloc.get_traced_memory()[1] if tracemalloc.is_tracing() else 0
-rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss0
-print(json.dumps({"traced": peak, "rss_kib": rss, "arrays": sum(v.nbytes for v in rec.signals.values())}))
+print(json.dumps({"traced": peak, "rss_kib": hwm_kib() - rss0, "arrays": sum(v.nbytes for v in rec.signals.values())}))
 """
 
 
@@ -121,7 +129,7 @@ def peak_memory(path: str, selectors: list[str]) -> tuple[float, float, float]:
     """(tracemalloc peak, ru_maxrss growth, final arrays) in MB, each run in a fresh interpreter.
 
     tracemalloc sees every Python and numpy allocation; the RSS growth (a run without
-    tracemalloc) is only meaningful for logs much larger than the import-time peak.
+    tracemalloc) also counts allocator slack and file buffers.
     """
     def child(mode: str) -> dict:
         out = subprocess.run([sys.executable, "-c", _MEMORY_CHILD, mode, path, *selectors], check=True,
@@ -138,8 +146,8 @@ def report(name: str, path: str, n: int, bare, selectors: list[str], targets: bo
     assert n_bare == n and sum(v.size for v in rec.signals.values()) == n
     peak, rss, arrays = peak_memory(path, selectors)
     print(f"{name}: {n:,} samples, file {os.path.getsize(path) / 2**20:.1f} MB")
-    print(f"  bare mcap loop + decode : {t_bare:7.2f} s  {n / t_bare / 1e6:6.2f} M samples/s")
-    print(f"  fieldlogs.read_signals  : {t_ours:7.2f} s  {n / t_ours / 1e6:6.2f} M samples/s"
+    print(f"  bare mcap loop + decode : {t_bare:7.2f} CPU s  {n / t_bare / 1e6:6.2f} M samples/s")
+    print(f"  fieldlogs.read_signals  : {t_ours:7.2f} CPU s  {n / t_ours / 1e6:6.2f} M samples/s"
           f"  ({t_ours / t_bare:.2f}x the bare loop's time)")
     print(f"  peak memory (tracemalloc): {peak:6.1f} MB for {arrays:.1f} MB of final arrays ({peak / arrays:.2f}x);"
           f" RSS growth {rss:.1f} MB ({rss / arrays:.2f}x)")
@@ -156,10 +164,10 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         block, ros = os.path.join(tmp, "blocks.mcap"), os.path.join(tmp, "ros2.mcap")
         t, n = timed(make_block_log, block, 300 if args.quick else 3600)
-        print(f"wrote block log in {t:.1f} s (write_log: {n / t / 1e6:.2f} M samples/s)")
+        print(f"wrote block log in {t:.1f} CPU s (write_log: {n / t / 1e6:.2f} M samples/s)")
         report("block log, 4 x 1 kHz, 100-sample blocks, zstd", block, n, bare_blocks, TOPICS, True)
         t, n = timed(make_ros_log, ros, 60 if args.quick else 600)
-        print(f"wrote ROS 2 log in {t:.1f} s")
+        print(f"wrote ROS 2 log in {t:.1f} CPU s")
         report("ROS 2 JointState log, 1 kHz, one message per sample", ros, n, bare_ros, ROS_SELECTORS, False)
 
 

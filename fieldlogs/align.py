@@ -48,31 +48,26 @@ class Recording:
     issues: list[str] = field(default_factory=list)
 
     def segment_arrays(self, min_samples: int) -> list[dict[str, np.ndarray]]:
-        """The signals of each segment of at least ``min_samples`` grid samples (views).
-
-        Raises
-        ------
-        FieldLogError
-            If no segment is that long (the message gives the longest one).
-        """
-        out = [{k: v[a:b] for k, v in self.signals.items()} for a, b in self.segments if b - a >= min_samples]
-        if not out:
-            longest = max(self.segments, key=lambda s: s[1] - s[0], default=(0, 0))
-            n = longest[1] - longest[0]
-            where = f" (at t={longest[0] / self.rate_hz:.3f} s)" if n else ""
-            raise FieldLogError(f"{self.path}: too few samples: no segment of {', '.join(self.signals)} without "
-                                f"gaps or NaN has {min_samples} samples; the longest has {n}{where}")
-        return out
+        """The signals of each segment of at least ``min_samples`` grid samples (views);
+        ``[]`` when none is that long (the caller names what it needed)."""
+        return [{k: v[a:b] for k, v in self.signals.items()} for a, b in self.segments if b - a >= min_samples]
 
 
-def nominal_period_ns(t_ns: np.ndarray) -> float:
-    """Median sample spacing (ns) of ascending times; 0 for fewer than 2 samples."""
-    return float(np.median(np.diff(t_ns))) if t_ns.size > 1 else 0.0  # median: robust to gaps and jitter
+def spacing(t_ns: np.ndarray) -> tuple[float, np.ndarray]:
+    """Nominal period (ns) of ascending sample times and the gaps.
 
-
-def find_gaps(t_ns: np.ndarray, period_ns: float) -> np.ndarray:
-    """Indices ``j`` where samples ``j`` and ``j + 1`` are more than GAP_PERIODS periods apart."""
-    return np.flatnonzero(np.diff(t_ns) > GAP_PERIODS * period_ns)
+    Returns
+    -------
+    period : float
+        Median sample spacing (robust to gaps and jitter); 0 for fewer than 2 samples.
+    gaps : ndarray
+        Indices ``j`` where samples ``j`` and ``j + 1`` are more than GAP_PERIODS periods apart.
+    """
+    if t_ns.size < 2:
+        return 0.0, np.empty(0, dtype=np.int64)
+    step = np.diff(t_ns)
+    period = float(np.median(step))
+    return period, np.flatnonzero(step > GAP_PERIODS * period)
 
 
 def nonfinite_runs(values: np.ndarray) -> list[tuple[int, int]]:
@@ -86,7 +81,8 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
 
 
-def series_issues(where: str, s: Series, t0_ns: int, limit: int = 20) -> list[str]:
+def series_issues(where: str, t_ns: np.ndarray, values: np.ndarray, gaps: np.ndarray, t0_ns: int,
+                  limit: int = 20) -> list[str]:
     """One line per gap and per NaN/inf run of a signal (at most ``limit`` of each, then a
     count of the rest); times in s from ``t0_ns``."""
     def at(t: int) -> str:
@@ -95,25 +91,32 @@ def series_issues(where: str, s: Series, t0_ns: int, limit: int = 20) -> list[st
     def capped(lines: list[str], what: str) -> list[str]:
         return lines[:limit] + ([f"{where}: ... and {len(lines) - limit} more {what}"] if len(lines) > limit else [])
 
-    gaps = find_gaps(s.t_ns, nominal_period_ns(s.t_ns)).tolist()
-    out = capped([f"{where}: gap of {(s.t_ns[j + 1] - s.t_ns[j]) / 1e9:.6g} s without samples from "
-                  f"t={at(s.t_ns[j])} s to t={at(s.t_ns[j + 1])} s (segments split there)" for j in gaps], "gaps")
-    out += capped([f"{where}: {b - a} NaN/inf sample{'s' if b - a > 1 else ''} from t={at(s.t_ns[a])} s to "
-                   f"t={at(s.t_ns[b - 1])} s (excluded)" for a, b in nonfinite_runs(s.values)], "NaN/inf runs")
+    out = capped([f"{where}: gap of {(t_ns[j + 1] - t_ns[j]) / 1e9:.6g} s without samples from "
+                  f"t={at(t_ns[j])} s to t={at(t_ns[j + 1])} s (segments split there)" for j in gaps.tolist()], "gaps")
+    out += capped([f"{where}: {b - a} NaN/inf sample{'s' if b - a > 1 else ''} from t={at(t_ns[a])} s to "
+                   f"t={at(t_ns[b - 1])} s (excluded)" for a, b in nonfinite_runs(values)], "NaN/inf runs")
     return out
 
 
-def place_on_grid(s: Series, t0_ns: int, period_ns: int, n: int) -> np.ndarray:
-    """One signal on the grid ``t0_ns + k * period_ns``, ``k < n``; NaN where it has no data."""
-    rel = s.t_ns - t0_ns
+def place_on_grid(t_ns: np.ndarray, values: np.ndarray, nominal_ns: float, t0_ns: int, period_ns: int,
+                  n: int) -> np.ndarray:
+    """One signal on the grid ``t0_ns + k * period_ns``, ``k < n``; NaN where it has no data.
+
+    ``nominal_ns`` is the signal's own nominal period (``spacing``): samples further apart
+    than GAP_PERIODS of it are not joined.
+    """
+    rel = t_ns - t0_ns
+    finite = np.isfinite(values)
     step = np.diff(rel)
-    finite = np.isfinite(s.values)
-    joined = (step <= GAP_PERIODS * np.median(step)) & finite[:-1] & finite[1:]
+    joined = (step <= GAP_PERIODS * nominal_ns) & finite[:-1] & finite[1:]
+    on_rate = rel[0] % period_ns == 0 and not np.any(step % period_ns) and np.all(step[joined] == period_ns)
+    del step  # memory: one signal's temporaries at a time
     out = np.full(n, np.nan)
-    if not np.any(rel % period_ns) and np.all(step[joined] == period_ns):
+    if on_rate:
         # On the grid at the grid rate: nothing between samples to interpolate.
-        out[rel // period_ns] = s.values
-        out[~np.isfinite(out)] = np.nan
+        rel //= period_ns
+        out[rel] = values
+        out[rel[~finite]] = np.nan  # inf is no data either
         return out
     x = rel / period_ns  # exact for times on the grid (integers below 2**53)
     lo = np.ceil(x[:-1][joined]).astype(np.int64)
@@ -122,7 +125,7 @@ def place_on_grid(s: Series, t0_ns: int, period_ns: int, n: int) -> np.ndarray:
     on = finite & (x == np.round(x))
     cover[x[on].astype(np.int64)] = True
     k = np.flatnonzero(cover)
-    out[k] = np.interp(k, x[finite], s.values[finite])
+    out[k] = np.interp(k, x[finite], values[finite])
     return out
 
 
@@ -139,23 +142,29 @@ def align(path: str, series: dict[str, Series], rate_hz: float, metadata: dict[s
         raise FieldLogError(f"{path}: sample rate must be a positive number of Hz, not {rate_hz!r}")
     period = max(int(round(1e9 / rate_hz)), 1)
     for name, s in series.items():
-        good = s.values[np.isfinite(s.values)]
-        if good.size < MIN_SAMPLES:
-            raise FieldLogError(f"{path}: {name}: too few samples ({good.size} finite of {s.values.size})")
-        if good.min() == good.max():
-            raise FieldLogError(f"{path}: {name}: constant signal (every sample is {good[0]:g} from "
-                                f"t_ns={s.t_ns[0]} to t_ns={s.t_ns[-1]}): no variance to identify from")
-    t0 = min(int(s.t_ns[0]) for s in series.values())
-    n = (max(int(s.t_ns[-1]) for s in series.values()) - t0) // period + 1
-    most = max(s.t_ns.size for s in series.values())
+        finite = np.isfinite(s.values)
+        count = int(np.count_nonzero(finite))
+        if count < MIN_SAMPLES:
+            raise FieldLogError(f"{path}: {name}: too few samples ({count} finite of {s.values.size})")
+        low = np.min(s.values, where=finite, initial=np.inf)
+        if low == np.max(s.values, where=finite, initial=-np.inf):
+            first, last = s.span()
+            raise FieldLogError(f"{path}: {name}: constant signal (every sample is {low:g} from "
+                                f"t_ns={first} to t_ns={last}): no variance to identify from")
+    t0 = min(s.span()[0] for s in series.values())
+    n = (max(s.span()[1] for s in series.values()) - t0) // period + 1
+    most = max(s.values.size for s in series.values())
     if n > 4 * most + 16:
         raise FieldLogError(f"{path}: a {rate_hz:g} Hz grid from t_ns={t0} needs {n} samples for signals of at "
                             f"most {most}: the rate is far above the signals' rate, or a time is far off")
     signals, issues = {}, []
     for name in list(series):
-        s = series.pop(name)  # free each recorded signal once it is on the grid
-        issues += series_issues(f"{path}: {name}", s, t0)
-        signals[name] = place_on_grid(s, t0, period, n)
+        s = series.pop(name)  # free each recorded signal (and its times) once it is on the grid
+        t = s.t_ns
+        nominal, gaps = spacing(t)
+        issues += series_issues(f"{path}: {name}", t, s.values, gaps, t0)
+        signals[name] = place_on_grid(t, s.values, nominal, t0, period, n)
+        del s, t
     usable = np.logical_and.reduce([np.isfinite(v) for v in signals.values()])
     return Recording(path, 1e9 / period, t0, signals, _runs(usable), dict(metadata or {}), issues)
 
@@ -209,7 +218,7 @@ def read_signals(path: str | os.PathLike, selectors: Sequence[str], rate_hz: flo
             raise FieldLogError(f"{path}: metadata sample_rate_hz={text!r} is not a number") from None
     if rate_hz is None:
         first = series[str(sels[0])]
-        period = nominal_period_ns(first.t_ns)
+        period, _ = spacing(first.t_ns)
         if period <= 0:
             raise FieldLogError(f"{path}: {sels[0]}: cannot tell its rate from {first.t_ns.size} samples "
                                 f"(median spacing {period:g} ns); give the rate")

@@ -7,7 +7,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .align import find_gaps, nominal_period_ns, series_issues
+from .align import series_issues, spacing
 from .reader import scan_log
 
 
@@ -69,8 +69,7 @@ def inspect_log(path: str | os.PathLike, progress: Callable[[float, str], None] 
     t0 = min(starts) if starts else None
     signals, issues = [], []
     for name, s in scan.series.items():
-        period = nominal_period_ns(s.t_ns)
-        gaps = find_gaps(s.t_ns, period)
+        period, gaps = spacing(s.t_ns)
         signals.append(SignalInfo(
             selector=name, samples=int(s.values.size),
             rate_hz=1e9 / period if period > 0 else None,
@@ -78,7 +77,7 @@ def inspect_log(path: str | os.PathLike, progress: Callable[[float, str], None] 
             gaps=int(gaps.size), gap_s=float(np.sum(s.t_ns[gaps + 1] - s.t_ns[gaps])) / 1e9,
             nonfinite=int(np.count_nonzero(~np.isfinite(s.values)))))
         if s.t_ns.size:
-            issues += series_issues(f"{scan.path}: {name}", s, t0)
+            issues += series_issues(f"{scan.path}: {name}", s.t_ns, s.values, gaps, t0)
     issues += [f"{scan.path}: {topic}: not decoded: {why}" for topic, why in scan.undecoded.items()]
     channels = [ChannelSummary(c.topic, c.message_encoding, c.schema_name, c.message_count,
                                c.topic not in scan.undecoded) for c in scan.channels.values()]

@@ -105,6 +105,13 @@ class Series:
             self._t = t
         return self._t
 
+    def span(self) -> tuple[int, int]:
+        """First and last sample time (ns) of a sorted series, without building ``t_ns``."""
+        if self._t is None:
+            t0, period, count = self._blocks
+            return int(t0[0]), int(t0[-1] + (count[-1] - 1) * period[-1])
+        return int(self._t[0]), int(self._t[-1])
+
     def is_sorted(self) -> bool:
         if self._t is None:
             t0, period, count = self._blocks
@@ -192,9 +199,10 @@ class _ObjectSink:
                  wanted: Sequence[Selector] | None) -> None:
         self.where, self.topic, self.schema_name, self.decode = where, topic, schema_name, decode
         self.lenient = wanted is None
-        self.wanted = list(wanted) if wanted is not None else None
         self.times: list[int] = []
-        self.values: dict[Selector, list[float]] = {}
+        self.values: dict[Selector, list[float]] | None = None if wanted is None else {sel: [] for sel in wanted}
+        self.time_parts: list[np.ndarray] = []
+        self.value_parts: dict[Selector, list[np.ndarray]] = {}
 
     def _available(self, fields: dict[str, Any]) -> list[Selector]:
         """The scalar signals in one decoded message."""
@@ -232,11 +240,8 @@ class _ObjectSink:
             raise FieldLogError(f"{self.where}: undecodable {self.schema_name or 'message'} at log_time "
                                 f"{log_time} ns: {type(exc).__name__}: {exc}") from None
         fields = _fields(obj)
-        if self.wanted is None:
-            self.wanted = self._available(fields)
-            self.values = {sel: [] for sel in self.wanted}
-        elif not self.values:
-            self.values = {sel: [] for sel in self.wanted}
+        if self.values is None:  # inspect: the signals the first message shows
+            self.values = {sel: [] for sel in self._available(fields)}
         self.times.append(_stamp(fields, log_time))
         for sel, out in self.values.items():
             try:
@@ -251,11 +256,18 @@ class _ObjectSink:
                                     f"(signals there: {signals})") from None
 
     def flush(self) -> None:
-        """Per-sample lists stay lists (one float per message is no worse than the message)."""
+        """Per chunk, the lists become arrays (Python ints and floats take 4x the memory)."""
+        if self.times:
+            self.time_parts.append(np.array(self.times, dtype=np.int64))
+            self.times = []
+            for sel, v in self.values.items():
+                self.value_parts.setdefault(sel, []).append(np.array(v, dtype=np.float64))
+                v.clear()
 
     def series(self) -> dict[str, Series]:
-        t = np.array(self.times, dtype=np.int64)
-        return {str(sel): Series(t, np.array(v, dtype=np.float64)) for sel, v in self.values.items()}
+        self.flush()
+        t = np.concatenate(self.time_parts) if self.time_parts else np.empty(0, dtype=np.int64)
+        return {str(sel): Series(t, np.concatenate(parts)) for sel, parts in self.value_parts.items()}
 
 
 def _fields(obj: Any) -> dict[str, Any]:

@@ -6,6 +6,7 @@ import os
 from collections.abc import Mapping
 
 import numpy as np
+import orjson
 from mcap.writer import CompressionType, IndexType, Writer
 
 from .errors import FieldLogError
@@ -69,7 +70,11 @@ def write_log(path: str | os.PathLike, channels: Mapping[str, tuple[int, int, np
             writer.add_metadata(METADATA_NAME, {str(k): str(v) for k, v in metadata.items()})
         for t0, k, start in blocks:
             _, _, period, values = arrays[k]
-            data = json.dumps({"t0_ns": t0, "period_ns": period, "values": values[start:start + block].tolist()},
-                              separators=(",", ":")).encode()
+            part = values[start:start + block]
+            message = {"t0_ns": t0, "period_ns": period, "values": part}
+            if np.isfinite(part).all():  # orjson: ~10x faster, shortest round-trip floats
+                data = orjson.dumps(message, option=orjson.OPT_SERIALIZE_NUMPY)
+            else:  # orjson would write null for NaN and inf alike
+                data = json.dumps({**message, "values": part.tolist()}, separators=(",", ":")).encode()
             writer.add_message(ids[k], log_time=t0, data=data, publish_time=t0)
         writer.finish()

@@ -8,10 +8,11 @@ and ``antid.identify.identify_logs`` (in the worker processes).
 from __future__ import annotations
 
 import hmac
+import json
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, Depends, FastAPI, HTTPException, Query, Request
@@ -51,15 +52,19 @@ UPLOAD_BODY = {"requestBody": {"required": True, "content": {
 }}}
 
 
+MODEL_CACHE_SIZE = 1024  # serialised documents kept in memory; a model never changes once written
+
+
 @dataclass
 class Services:
     settings: Settings
     db: Database
     store: BlobStore
     runner: JobRunner
+    model_json: dict[str, bytes] = field(default_factory=dict)  # model id -> its document, serialised
 
 
-def services(request: Request) -> Services:
+async def services(request: Request) -> Services:  # async: trivial dependencies skip the thread pool
     return request.app.state.services
 
 
@@ -67,8 +72,8 @@ Svc = Annotated[Services, Depends(services)]
 _bearer = HTTPBearer(auto_error=False, description="the server's token (ANTID_TOKEN or --token-file)")
 
 
-def require_token(request: Request,
-                  credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]) -> None:
+async def require_token(request: Request,
+                        credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]) -> None:
     token = request.app.state.services.settings.token
     if token is None:
         return
@@ -85,7 +90,7 @@ def _log_out(row: LogRow) -> LogOut:
 
 def _job_out(row: JobRow) -> JobOut:
     return JobOut(id=row.id, log=row.log_id, state=row.state, progress=min(max(row.progress, 0.0), 1.0),
-                  model=row.model_id, error=row.error, message=row.message, params=row.params,
+                  model=row.model_id, error=row.error, message=row.message, attempt=row.attempt, params=row.params,
                   created_at=row.created_at, started_at=row.started_at, finished_at=row.finished_at)
 
 
@@ -218,9 +223,20 @@ def list_models(svc: Svc, antenna: str | None = None, axis: str | None = None, l
 @v1.get("/models/{model_id}", responses={200: {"description": "the antid.model/1 document",
                                                 "content": {"application/json": {"schema": {"type": "object"}}}},
                                            404: ERRORS[404]})
-def get_model(model_id: str, svc: Svc) -> JSONResponse:
+async def get_model(model_id: str, svc: Svc) -> Response:
+    body = svc.model_json.get(model_id)
+    if body is None:
+        body = await run_in_threadpool(_load_model_json, svc, model_id)
+    return Response(body, media_type="application/json")
+
+
+def _load_model_json(svc: Services, model_id: str) -> bytes:
     with svc.db.read() as s:
-        return JSONResponse(_get(s, ModelRow, model_id, "model").document)
+        body = json.dumps(_get(s, ModelRow, model_id, "model").document, separators=(",", ":")).encode()
+    if len(svc.model_json) >= MODEL_CACHE_SIZE:
+        svc.model_json.pop(next(iter(svc.model_json)), None)  # oldest first: good enough for immutable rows
+    svc.model_json[model_id] = body
+    return body
 
 
 FreqQuery = Annotated[float | None, Query(gt=0, le=1e6, description="Hz")]

@@ -55,6 +55,7 @@ class JobOut(BaseModel):
     model: str | None = None
     error: str | None = None
     message: str | None = None
+    attempt: int = Field(description="1, +1 each time the job was re-queued after an interruption")
     params: dict[str, Any]
     created_at: datetime
     started_at: datetime | None = None

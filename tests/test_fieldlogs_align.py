@@ -48,8 +48,7 @@ def test_gap_splits_segments_is_reported_and_never_interpolated(tmp_path):
     assert [len(p["/y"]) for p in parts] == [1000, 1500]
     np.testing.assert_array_equal(parts[1]["/u"], u2)
     assert [len(p["/u"]) for p in rec.segment_arrays(1200)] == [1500]
-    with pytest.raises(FieldLogError, match=r"gap\.mcap: too few samples: .*2000 samples; the longest has 1500"):
-        rec.segment_arrays(2000)
+    assert rec.segment_arrays(1501) == []
 
 
 def test_one_missing_sample_is_no_gap_and_is_interpolated(tmp_path):

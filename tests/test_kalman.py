@@ -9,7 +9,7 @@ from antid.errors import AntidError
 from antid.kalman import (SteadyStateKalman, estimate_initial_state, estimate_noise, filter_filterpy,
                           kalman_from_data)
 from antid.modeldoc import StateSpaceMatrices
-from antid.simulate import simulate_discrete
+from antid.lti import simulate_discrete
 
 DT = 0.005
 

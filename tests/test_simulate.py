@@ -11,7 +11,8 @@ import scipy.signal
 
 from antid.errors import AntidError
 from antid.excitation import Excitation
-from antid.simulate import SensorNoise, simulate_discrete, simulate_loop, simulate_test, write_test
+from antid.lti import simulate_discrete
+from antid.simulate import SensorNoise, simulate_loop, simulate_test, write_test
 
 QUIET = SensorNoise(0.0, 0.0, 0.0)
 
@@ -42,18 +43,40 @@ def run(**options):
     return simulate_loop(small_loop(), antenna="TEST-1", axis="azimuth", **options)
 
 
-def test_simulate_discrete_matches_dlsim_across_blocks():
-    rng = np.random.default_rng(0)
-    n = 7
+def _random_system(rng, n):
     A = rng.normal(size=(n, n))
     A *= 0.98 / np.abs(np.linalg.eigvals(A)).max()
     A[0] = 0.0
     A[0, 0] = 1.0  # an integrator, as in rate command -> encoder angle
+    return A
+
+
+def _defective_system(rng, n):
+    # A double integrator (Jordan block at z = 1) and a repeated, lightly damped pair, mixed by
+    # a random similarity: eigenvalues that no eigenvector basis separates.
+    r, w = 0.999, 0.05
+    rot = r * np.array([[np.cos(w), -np.sin(w)], [np.sin(w), np.cos(w)]])
+    J = np.zeros((n, n))
+    J[:2, :2] = [[1.0, 1.0], [0.0, 1.0]]
+    J[2:4, 2:4] = J[4:6, 4:6] = rot
+    J[2:4, 4:6] = np.eye(2)
+    J[6:, 6:] = np.diag(rng.uniform(-0.9, 0.9, n - 6))
+    V = rng.normal(size=(n, n))
+    return V @ J @ np.linalg.inv(V)
+
+
+# The lifted recursion forms A^j explicitly: for the defective, non-normal system the
+# rounding of those powers (~ L eps cond(V)^2) is ~4e-9 of a quadratically growing output.
+@pytest.mark.parametrize("make, rtol", [(_random_system, 1e-9), (_defective_system, 1e-8)])
+def test_simulate_discrete_matches_dlsim_across_blocks(make, rtol):
+    rng = np.random.default_rng(0)
+    n = 8
+    A = make(rng, n)
     B, C, D = rng.normal(size=(n, 2)), rng.normal(size=(3, n)), rng.normal(size=(3, 2))
     u, x0 = rng.normal(size=(3000, 2)), rng.normal(size=n)
     _, y_ref, _ = scipy.signal.dlsim((A, B, C, D, 1.0), u, x0=x0)
     y = simulate_discrete(A, B, C, D, u, x0, block=97)  # many blocks: states carried across
-    assert np.max(np.abs(y - y_ref)) < 1e-9 * np.max(np.abs(y_ref))
+    assert np.max(np.abs(y - y_ref)) < rtol * np.max(np.abs(y_ref))
 
 
 def test_noiseless_outputs_match_an_independent_zoh_simulation():

@@ -1,0 +1,78 @@
+"""Fast response of a discrete linear time-invariant system to long input records.
+
+Used by the simulator (plant response), the Kalman filter (the steady-state filter is
+itself an LTI system in (u, y)) and validation (simulation fit).
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+Progress = Callable[[float, str], None]
+
+
+def simulate_discrete(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, u: np.ndarray,
+                      x0: np.ndarray | None = None, *, block: int = 64,
+                      progress: Progress | None = None) -> np.ndarray:
+    r"""Response y (N × p) of x[k+1] = A x[k] + B u[k], y[k] = C x[k] + D u[k] to u (N × m).
+
+    ``scipy.signal.dlsim`` and ``control.forced_response`` step the recursion in Python
+    (≈ 10 µs a sample), and a modal/diagonal form is ill-conditioned for the clustered,
+    nearly defective poles near z = 1 of a loop sampled fast. Instead the recursion is
+    *lifted* over chunks of L = ``block`` samples. With x_c the state at the start of
+    chunk c and U_c the chunk's stacked inputs,
+
+    .. math::
+
+        Y_c = \mathcal{O} x_c + \mathcal{T} U_c, \qquad
+        x_{c+1} = A^L x_c + \mathcal{R} U_c,
+
+    where :math:`\mathcal{O}` stacks C A^j, :math:`\mathcal{T}` is the block-Toeplitz
+    matrix of the Markov parameters D, C A^{j-1-i} B and :math:`\mathcal{R}` stacks
+    A^{L-1-i} B. All chunks' forced parts are two matrix products over the whole record;
+    only the N / L chunk-start states are stepped in Python. Nothing is inverted, so the
+    result is as accurate as the direct recursion (1e-11 relative on the 17-state dsn34
+    loop) for stable and marginally stable A (poles on |z| = 1, Jordan blocks included).
+    Work O(N L m p + N n p), memory O(N (m + p) + L² m p).
+    """
+    A, B, C, D = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, C, D))
+    u = np.asarray(u, dtype=float).reshape(len(u), -1)
+    n, N, m, p = A.shape[0], u.shape[0], u.shape[1], C.shape[0]
+    L = max(1, min(int(block), N))
+    powers = np.empty((L + 1, n, n))
+    powers[0] = np.eye(n)
+    for j in range(1, L + 1):
+        powers[j] = A @ powers[j - 1]
+    obs = C @ powers[:L]                                    # (L, p, n): C A^j
+    markov = obs @ B                                        # (L, p, m): C A^j B
+    toeplitz = np.zeros((L, p, L, m))
+    toeplitz[np.arange(L), :, np.arange(L), :] = D
+    for lag in range(1, L):
+        toeplitz[np.arange(lag, L), :, np.arange(L - lag), :] = markov[lag - 1]
+    reach = np.concatenate(list(powers[L - 1::-1] @ B), axis=1)  # (n, L m): A^{L-1-i} B
+
+    n_chunks = -(-N // L)
+    U = np.zeros((n_chunks * L, m))
+    U[:N] = u
+    U = U.reshape(n_chunks, L * m)
+    forced_end = U @ reach.T                                # (chunks, n)
+    starts = np.empty((n_chunks, n))
+    x = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).reshape(n)
+    AL = powers[L]
+    report = max(1, n_chunks // 50)
+    for c in range(n_chunks):
+        starts[c] = x
+        x = AL @ x + forced_end[c]
+        if progress is not None and c % report == 0:
+            progress(c / n_chunks, "simulating")
+    # Output in row blocks: no record-sized temporaries beyond y itself.
+    y = np.empty((n_chunks, L * p))
+    T_t, O_t = toeplitz.reshape(L * p, L * m).T, obs.reshape(L * p, n).T
+    rows = max(1, (1 << 20) // (L * p))
+    for r in range(0, n_chunks, rows):
+        np.matmul(U[r:r + rows], T_t, out=y[r:r + rows])
+        y[r:r + rows] += starts[r:r + rows] @ O_t
+    if progress is not None:
+        progress(1.0, "simulating")
+    return y.reshape(n_chunks * L, p)[:N]

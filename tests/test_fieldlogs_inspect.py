@@ -1,0 +1,79 @@
+"""inspect_log on ROS 2 logs, undecodable channels, gaps (truth from what was written)."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from mcap.writer import Writer
+from mcap_ros2.writer import Writer as Ros2Writer
+
+from fieldlogs import FieldLogError, inspect_log, read_signals
+
+T0 = 1_700_000_000_000_000_000
+JOINT_STATE = """std_msgs/Header header
+string[] name
+float64[] position
+float64[] velocity
+float64[] effort
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+"""
+
+
+def test_inspect_ros2_log(tmp_path):
+    path = tmp_path / "ros.mcap"
+    with open(path, "wb") as f:
+        w = Ros2Writer(f)
+        s64 = w.register_msgdef("std_msgs/msg/Float64", "float64 data")
+        sjs = w.register_msgdef("sensor_msgs/msg/JointState", JOINT_STATE)
+        for k in range(400):
+            t = T0 + k * 2_500_000
+            w.write_message("/cmd", s64, {"data": float(np.sin(k))}, log_time=t)
+            if k % 2 == 0:
+                w.write_message("/joint_states", sjs, {
+                    "header": {"stamp": {"sec": t // 10**9, "nanosec": t % 10**9}, "frame_id": ""},
+                    "name": ["az", "el"], "position": [float(k), -float(k)], "velocity": [1.0, float(k % 3)],
+                    "effort": []}, log_time=t + 1)
+        w.finish()
+    info = inspect_log(path)
+    assert {c.topic: (c.message_encoding, c.schema_name, c.message_count) for c in info.channels} == {
+        "/cmd": ("cdr", "std_msgs/msg/Float64", 400), "/joint_states": ("cdr", "sensor_msgs/msg/JointState", 200)}
+    sig = {s.selector: s for s in info.signals}
+    assert set(sig) == {"/cmd", "/joint_states:position[az]", "/joint_states:position[el]",
+                        "/joint_states:velocity[az]", "/joint_states:velocity[el]"}
+    assert sig["/cmd"].rate_hz == 400 and sig["/joint_states:position[el]"].rate_hz == 200
+    assert sig["/joint_states:velocity[el]"].samples == 200 and info.issues == []
+    assert info.duration_s == pytest.approx(399 * 2.5e-3) and info.has_summary
+    rec = read_signals(path, ["/joint_states:velocity[el]", "/joint_states:position[az]"])
+    np.testing.assert_array_equal(rec.signals["/joint_states:position[az]"], np.arange(0, 400, 2.0))
+
+
+def test_inspect_reports_undecodable_channel_and_gaps(tmp_path):
+    path = tmp_path / "mixed.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start()
+        pb = w.register_schema("foo.Bar", "protobuf", b"\x00")
+        sb = w.register_schema("antid.SampleBlock", "jsonschema", b"{}")
+        cpb, cy = w.register_channel("/pb", "protobuf", pb), w.register_channel("/y", "json", sb)
+        for k, t0 in enumerate([T0, T0 + 100_000_000, T0 + 700_000_000]):  # a 0.5 s hole after 0.2 s
+            w.add_message(cy, log_time=t0, publish_time=t0, data=json.dumps(
+                {"t0_ns": t0, "period_ns": 1_000_000, "values": [float(k * 100 + i) for i in range(100)]}).encode())
+            w.add_message(cpb, log_time=t0, publish_time=t0, data=b"\x08\x01")
+        w.finish()
+    info = inspect_log(path)
+    assert [(c.topic, c.decoded, c.message_count) for c in info.channels] == [("/pb", False, 3), ("/y", True, 3)]
+    (y,) = info.signals
+    assert (y.selector, y.samples, y.gaps, y.gap_s) == ("/y", 300, 1, pytest.approx(0.501))
+    assert any("/pb: not decoded: message encoding 'protobuf'" in i for i in info.issues)
+    assert any("/y: gap of 0.501 s" in i for i in info.issues)
+    json.dumps(info.to_dict())  # JSON-serialisable as the CLI prints it
+    with pytest.raises(FieldLogError, match=r"selector '/pb' names no signal: message encoding 'protobuf'"):
+        read_signals(path, ["/y", "/pb"])

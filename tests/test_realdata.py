@@ -1,0 +1,156 @@
+"""Identification on real measured data nobody on the project wrote (shared/realdata).
+
+Each test imports the legacy file into the field-log format (``fieldlogs.import_legacy``,
+what ``antid import`` runs) and reads it back with ``fieldlogs.read_signals``, so the
+whole chain legacy file -> MCAP -> aligned arrays -> antid is exercised; the numbers are
+checked against the published ones (shared/realdata/README.md).
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import scipy.signal
+
+from antid.frf import estimate_frf
+from antid.inverse_dynamics import fit_inverse_dynamics
+from antid.twomass import fit_two_mass
+from fieldlogs import import_legacy, read_signals
+
+
+def _imported(src, tmp_path, rate_hz: float, input: str, output: str, columns=None):
+    """Legacy file -> field log -> Recording; returns (recording, input array, output array)."""
+    dest = tmp_path / (src.stem + ".mcap")
+    import_legacy(src, dest, rate_hz=rate_hz, input=input, output=output, columns=columns)
+    rec = read_signals(dest, [f"/{input}", f"/{output}"])
+    assert rec.rate_hz == pytest.approx(rate_hz)
+    assert rec.segments == [(0, len(rec.signals[f"/{input}"]))]  # a clean legacy record: no gaps
+    return rec, rec.signals[f"/{input}"], rec.signals[f"/{output}"]
+
+
+# --- two-mass motor bench (HoriFujimotoLab FdiTools, MultisineTypeA.mat) -------------------
+
+TWOMASS_FS = 2500.0
+TWOMASS_PERIOD = 2500  # samples: 1 Hz grid, excited lines 11-250 Hz
+
+
+@pytest.fixture(scope="module")
+def twomass(realdata_dir, tmp_path_factory):
+    src = realdata_dir / "twomass-motorbench" / "MultisineTypeA.mat"
+    return _imported(src, tmp_path_factory.mktemp("twomass"), TWOMASS_FS, "iq_adx", "theta_mx")
+
+
+@pytest.fixture(scope="module")
+def twomass_frf(twomass):
+    _, u, y = twomass
+    frf = estimate_frf(u, y, TWOMASS_FS, period=TWOMASS_PERIOD)  # first period dropped
+    keep = (frf.f >= 11) & (frf.f <= 250)
+    return frf.f[keep], frf.H[keep], frf.H_std[keep]
+
+
+def _extremum(f: np.ndarray, v: np.ndarray, i: int) -> float:
+    """Vertex of the parabola through the three lines around index i (sub-line location)."""
+    a, b, _ = np.polyfit(f[i - 1:i + 2], v[i - 1:i + 2], 2)
+    return float(-b / (2 * a))
+
+
+def test_twomass_resonance_antiresonance_inertias_stiffness(twomass_frf):
+    f, H, _ = twomass_frf
+    assert f.size == 240 and np.all(np.diff(f) == 1.0)
+    # the real bench's model error dominates its noise (19 averaged periods), so the
+    # lines are weighed alike in log-magnitude and phase (antid.twomass.fit_two_mass)
+    fit = fit_two_mass(f, H)
+    p = fit.params
+    assert 75.0 <= p["f_res"].value <= 77.0
+    assert 53.0 <= p["f_antires"].value <= 55.0
+    for name in ("J_M", "J_L", "k", "c", "f_res", "f_antires", "J_L/J_M"):
+        assert p[name].identifiable, name
+        assert p[name].ci95[0] < p[name].value < p[name].ci95[1]
+    # independent of the fit: peak and dip of the measured |H| w^2 (double integrator
+    # flattened), located between the 1 Hz lines
+    lm = np.log(np.abs(H) * (2 * np.pi * f) ** 2)
+    f_ar = _extremum(f, lm, int(np.argmin(lm)))
+    f_r = _extremum(f, -lm, int(np.argmax(lm)))
+    assert p["f_antires"].value == pytest.approx(f_ar, abs=1.0)
+    assert p["f_res"].value == pytest.approx(f_r, abs=1.0)
+    # two-mass relations (TM4) with the measured frequencies: J_L/J_M = (f_r/f_ar)^2 - 1 and
+    # k = J_L (2 pi f_ar)^2; 7 %: the 1 Hz grid locates a 1.7 Hz-wide dip to ~0.5 Hz
+    assert p["J_L/J_M"].value == pytest.approx((f_r / f_ar) ** 2 - 1, rel=0.07)
+    assert p["k"].value == pytest.approx(p["J_L"].value * (2 * np.pi * f_ar) ** 2, rel=0.07)
+    # the fitted model follows the measurement: rms log-magnitude error below 1 dB
+    err_db = 20 * np.log10(np.abs(fit.response(f) / H))
+    assert np.sqrt(np.mean(err_db**2)) < 1.0
+
+
+def test_twomass_noise_weighted_fit_agrees(twomass_frf):
+    # weights from the period-to-period scatter: same physics within a few percent
+    f, H, H_std = twomass_frf
+    a, b = fit_two_mass(f, H).params, fit_two_mass(f, H, H_std).params
+    for name in ("f_res", "f_antires", "J_M", "J_L/J_M"):
+        assert b[name].value == pytest.approx(a[name].value, rel=0.03), name
+
+
+def test_twomass_general_identification_shows_both(twomass):
+    # antid.identify (FRF, subspace poles, ML refinement) knows nothing of two masses; its
+    # model must still put the resonance and the anti-resonance where the bench has them.
+    # Periods 2-6: the first period is the transient, and 5 periods keep the run short.
+    identify = pytest.importorskip("antid.identify").identify
+    rec, _, _ = twomass
+    span = slice(TWOMASS_PERIOD, 6 * TWOMASS_PERIOD)
+    rec = dataclasses.replace(rec, signals={k: v[span] for k, v in rec.signals.items()},
+                              segments=[(0, 5 * TWOMASS_PERIOD)])
+    doc = identify([rec], "/iq_adx", "/theta_mx")
+    assert any(75.0 <= m.frequency_hz <= 77.0 for m in doc.modes), doc.modes
+    f = np.arange(11.0, 251.0, 0.25)
+    lm = np.log(np.abs(doc.frequency_response(f)) * (2 * np.pi * f) ** 2)
+    assert 75.0 <= f[np.argmax(lm)] <= 77.0
+    assert 53.0 <= f[np.argmin(lm)] <= 55.0
+
+
+# --- EMPS (Janot, Gautier, Brunot 2019) ------------------------------------------------------
+
+EMPS_PUBLISHED = {"M": 95.1089, "Fv": 203.5034, "Fc": 20.3935, "offset": -3.1648}
+
+
+def _emps(realdata_dir, tmp_path, name: str):
+    rec, vir, qm = _imported(realdata_dir / "emps" / name, tmp_path, 1000.0, "vir", "qm")
+    gtau = float(rec.metadata["mat:gtau"])  # the .mat's scalar, carried in the log's metadata
+    assert gtau == pytest.approx(35.15, abs=0.01)
+    return qm, gtau * vir
+
+
+def test_emps_inverse_dynamic_model(realdata_dir, tmp_path):
+    q, tau = _emps(realdata_dir, tmp_path, "DATA_EMPS.mat")
+    fit = fit_inverse_dynamics(q, tau, 1000.0)
+    for k in ("M", "Fv", "Fc"):
+        assert fit.values[k] == pytest.approx(EMPS_PUBLISHED[k], rel=0.02), k
+    assert fit.values["offset"] == pytest.approx(EMPS_PUBLISHED["offset"], rel=0.05)
+    assert fit.relative_error == pytest.approx(0.0408, abs=0.003)
+    # validation on the second experiment (force pulses added)
+    qv, tauv = _emps(realdata_dir, tmp_path, "DATA_EMPS_PULSES.mat")
+    assert fit.relative_error_on(qv, tauv) == pytest.approx(0.0598, abs=0.003)
+
+
+# --- DaISy 96-009 flexible robot arm ----------------------------------------------------------
+
+def test_daisy_robot_arm_low_order_model_validates(realdata_dir, tmp_path):
+    subspace = pytest.importorskip("antid.subspace")
+    src = realdata_dir / "daisy-robot-arm" / "robot_arm.dat"
+    dt = 0.01  # not given by DaISy; a discrete model does not depend on it
+    _, u, y = _imported(src, tmp_path, 1 / dt, "torque", "accel", columns=["torque", "accel"])
+    assert u.size == 1024
+    half = u.size // 2
+
+    def nrmse_fit(order: int) -> float:
+        # first half estimates; the model is simulated over the whole record (no state
+        # taken from the validation data) and scored on the second half
+        r = subspace.n4sid([(u[:half], y[:half])], 1 / dt, f_top=0.2 / dt, order=order,
+                           n_max=order, integrator=False, block_rows=8)
+        _, ys, _ = scipy.signal.dlsim((r.A, r.B, r.C, r.D, r.dt), u)
+        yv, ys = y[half:], ys[half:, 0]
+        return 100 * (1 - np.linalg.norm(yv - ys) / np.linalg.norm(yv - yv.mean()))
+
+    fits = {n: nrmse_fit(n) for n in (4, 6)}
+    assert fits[4] > 70.0, fits
+    assert fits[6] > 70.0, fits

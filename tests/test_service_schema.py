@@ -1,0 +1,66 @@
+"""Schemathesis against the live server's OpenAPI document: generated requests, no 5xx,
+and responses that match the document (status codes, content types, bodies).
+
+Path ids are fixed to a real log, job and model so that the generated query strings and
+bodies reach the handlers instead of stopping at 404.
+"""
+from __future__ import annotations
+
+import pytest
+import schemathesis
+from hypothesis import HealthCheck, given, settings
+from hypothesis.errors import Unsatisfiable
+from schemathesis import checks
+from schemathesis.generation import GenerationMode
+
+from _service_server import Server, make_log, wait_job
+from test_service import BACKENDS, database
+
+TOKEN = "schema-token"
+CHECKS = [checks.not_a_server_error, checks.status_code_conformance, checks.content_type_conformance,
+          checks.response_schema_conformance]
+
+
+@pytest.fixture(scope="module", params=BACKENDS)
+def live(request, tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("schema")
+    with database(request.param) as db:
+        server = Server(tmp / "store", db, token=TOKEN, max_upload="1MB")
+        try:
+            server.start()
+            with server.client() as c:
+                log_id = c.post("/v1/logs", content=make_log(tmp / "a.mcap", seed=11).read_bytes()).json()["id"]
+                job = wait_job(c, c.post(f"/v1/logs/{log_id}/identify", json={}).json()["job"])[-1]
+            assert job["state"] == "done", job
+            ids = {"log_id": log_id, "job_id": job["id"], "model_id": job["model"]}
+            yield server, schemathesis.openapi.from_url(server.url + "/openapi.json"), ids
+        finally:
+            server.stop()
+
+
+def test_generated_requests_get_no_server_error(live):
+    server, schema, ids = live
+    headers = {"Authorization": f"Bearer {TOKEN}"}
+    operations = [result.ok() for result in schema.get_all_operations()]
+    assert {op.label for op in operations} == {  # design.md, "HTTP API"
+        "GET /healthz", "POST /v1/logs", "GET /v1/logs", "GET /v1/logs/{log_id}", "POST /v1/logs/{log_id}/identify",
+        "GET /v1/jobs/{job_id}", "GET /v1/models", "GET /v1/models/{model_id}", "GET /v1/models/{model_id}/frf",
+        "GET /v1/models/{model_id}/bode.png"}
+    for op in operations:
+        path_ids = {p: ids[p] for p in ids if "{" + p + "}" in op.path}
+        # every generated identify request that is valid starts a real job: keep those few
+        examples = 4 if op.path.endswith("/identify") else 12
+        for mode in (GenerationMode.POSITIVE, GenerationMode.NEGATIVE):
+            strategy = op.as_strategy(generation_mode=mode, path_parameters=path_ids or None)
+
+            @settings(max_examples=examples, deadline=None, derandomize=True, database=None,
+                      suppress_health_check=list(HealthCheck))
+            @given(case=strategy)
+            def check(case):
+                case.call_and_validate(base_url=server.url, headers=headers,
+                                       checks=CHECKS if mode is GenerationMode.POSITIVE else CHECKS[:1])
+
+            try:
+                check()
+            except Unsatisfiable:
+                assert mode is GenerationMode.NEGATIVE, op.label  # nothing to get wrong (GET /healthz)
