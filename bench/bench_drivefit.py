@@ -17,7 +17,6 @@ import os
 import time
 from pathlib import Path
 
-import numpy as np
 import scipy.io
 
 from antid.antennas import load_antenna
