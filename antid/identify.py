@@ -21,6 +21,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
+from scipy.ndimage import median_filter
 
 from . import __version__
 from .errors import IdentificationError
@@ -134,7 +135,8 @@ def identify(recordings: Sequence, input: str, output: str, *, order: int | None
             raise IdentificationError(f"order must be >= 0, got {order}")
         cands = sorted(cands, key=lambda c: -c[1] ** -1)[:order] if len(cands) >= order else cands
     _say(progress, 0.5, "refine")
-    noise = lambda f: np.interp(f, frf.f, np.maximum(frf.noise_var, 1e-300))  # noqa: E731
+    svv = median_filter(np.maximum(frf.noise_var, 1e-300), size=5, mode="nearest")  # no single-line spikes
+    noise = lambda f: np.interp(f, frf.f, svv)  # noqa: E731
     data = line_data(pieces, fs, band, noise)
     fit = refine_modal(data, 1 / fs, [f for f, _ in cands], [z for _, z in cands], [band[1] / 2 * 2 * np.pi],
                        select=order is None, progress=progress)

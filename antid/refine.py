@@ -17,8 +17,8 @@ same basis with its own real coefficients (plus a constant). Given the poles (f_
 a_j) everything else is linear: variable projection solves it by least squares inside
 the residual, and ``scipy.optimize.least_squares`` moves only the poles (log f, log ζ,
 log a, so they stay positive). Residuals are weighted by the noise standard deviation
-per line: first from the Welch S_vv of ``antid.frf``, then re-estimated once from the
-smoothed residual power (the weighting of frequency-domain ML).
+per line, from the Welch output-noise PSD S_vv = S_yy (1 − γ²) of ``antid.frf`` (measured
+from the data, independent of the model, so that residual power above 1 means model error).
 
 Uncertainty: cov(α) = σ̂² (JᵀJ)⁻¹ with J the Jacobian of the weighted projected residual
 at the optimum and σ̂² = ‖r‖² / (2L − p) (L complex lines, p all real parameters);
@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import linalg, optimize
 from scipy.ndimage import uniform_filter1d
+from threadpoolctl import threadpool_limits
 
 from .errors import IdentificationError
 
@@ -190,6 +191,12 @@ def refine_modal(data: list[LineData], dt: float, freq0: Sequence[float], damp0:
     ``select`` runs the BIC pruning/adding described in the module docstring; otherwise the
     given number of modes and real poles is kept (a forced order).
     """
+    # thousands of small least-squares solves: BLAS threads only add contention
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _refine(data, dt, freq0, damp0, rates0, select, max_add, progress)
+
+
+def _refine(data, dt, freq0, damp0, rates0, select, max_add, progress) -> ModalFit:
     prob = _Problem(data, dt)
     if prob.L < 10:
         raise IdentificationError(f"only {prob.L} frequency lines in the fitting band: record too short")
@@ -205,10 +212,6 @@ def refine_modal(data: list[LineData], dt: float, freq0: Sequence[float], damp0:
     m = len(f)
     f, z, a = unpack(alpha, m)
     if select:
-        # reweight once from the residual power, smoothed over ~1 % of the lines
-        _reweight(prob, alpha, m)
-        alpha, cost, _ = _fit(prob, f, z, a)
-        f, z, a = unpack(alpha, m)
         sigma0 = cost / max(2 * prob.L - _n_params(prob, m, len(a)), 1)
         bic = _bic(cost, sigma0, _n_params(prob, m, len(a)), prob.L)
         history.append(f"start: {m} modes, {len(a)} real poles, BIC {bic:.1f}")
@@ -274,11 +277,6 @@ def _smoothed_power(prob: _Problem, alpha: np.ndarray, m: int) -> list[np.ndarra
         out.append(uniform_filter1d(e[i:i + n], size=max(5, n // 100), mode="nearest") / 2)
         i += n
     return out
-
-
-def _reweight(prob: _Problem, alpha: np.ndarray, m: int) -> None:
-    for d, pw in zip(prob.data, _smoothed_power(prob, alpha, m)):
-        d.sigma = d.sigma * np.sqrt(np.maximum(pw, 1e-6))
 
 
 def _largest_excess(prob: _Problem, alpha: np.ndarray, m: int, threshold: float = 4.0) -> float | None:

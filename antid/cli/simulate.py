@@ -3,13 +3,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 
 from ..antennas import load_antenna
 from ..errors import AntidError
 from ..excitation import KINDS
 from ..simulate import (DEFAULT_AMPLITUDE, DEFAULT_BAND, DEFAULT_ENCODER_BITS, DEFAULT_WIND_RMS, SensorNoise,
                         simulate_test, write_test)
+from .progress import progress_bar
 
 _DEFAULT_NOISE = SensorNoise()
 _NOISE_KEYS = {"encoder": "encoder_rad", "tachometer": "tachometer_rad_s", "current": "current_a"}
@@ -78,21 +78,6 @@ def _parse_bits(text: str) -> int | None:
         raise AntidError(f"--encoder-bits must be an integer or 'none', got {text!r}") from None
 
 
-def _progress_bar():
-    """A one-line stderr bar when stderr is a terminal, else None (no output in pipes and CI)."""
-    if not sys.stderr.isatty():
-        return None
-
-    def show(fraction: float, message: str) -> None:
-        filled = int(30 * fraction)
-        sys.stderr.write(f"\r[{'#' * filled}{'.' * (30 - filled)}] {100 * fraction:5.1f}% {message:<24}")
-        if fraction >= 1.0:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-
-    return show
-
-
 def run(args: argparse.Namespace) -> int:
     options = dict(excitation=args.excitation, duration_s=args.duration, rate_hz=args.rate, seed=args.seed)
     if args.amplitude is not None:
@@ -106,12 +91,8 @@ def run(args: argparse.Namespace) -> int:
     if args.wind is not None:
         options["wind"] = args.wind
     cfg = load_antenna(args.antenna)
-    bar = _progress_bar()
-    test = simulate_test(cfg, progress=(lambda f, m: bar(0.5 * f, m)) if bar else None, **options)
-    write_test(test, args.output, compression=args.compression, ros2=args.ros2,
-               progress=(lambda f, m: bar(0.5 + 0.5 * f, m)) if bar else None)
-    if bar:
-        bar(1.0, "written")
+    test = simulate_test(cfg, progress=progress_bar(0.0, 0.5), **options)
+    write_test(test, args.output, compression=args.compression, ros2=args.ros2, progress=progress_bar(0.5, 1.0))
     exc = test.excitation
     kind = "peak" if exc.kind in ("chirp", "prbs") else "RMS"
     size = os.path.getsize(args.output)

@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from .progress import progress_bar
 
 
 def register(subparsers) -> None:
@@ -30,20 +31,13 @@ def _factors(text: str) -> list[float]:
         raise AntidError(f"--factors must be comma-separated numbers, got {text!r}") from None
 
 
-def _progress(frac: float, what: str) -> None:
-    if sys.stderr.isatty():
-        bar = "#" * int(30 * frac)
-        sys.stderr.write(f"\r[{bar:<30s}] {what:<20s}" + ("\n" if frac >= 1 else ""))
-        sys.stderr.flush()
-
-
 def run(args: argparse.Namespace) -> int:
     from ..antennas import load_antenna
     from ..study import drive_study, study_curves
 
     cfg = load_antenna(args.antenna)
     factors = _factors(args.factors)
-    rows = drive_study(cfg, args.parameter, factors, progress=_progress)
+    rows = drive_study(cfg, args.parameter, factors, progress=progress_bar())
     if args.plot:
         from ..plots import plot_study
 

@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 
 from ..errors import AntidError
+from .progress import progress_bar
 
 
 def register(subparsers) -> None:
@@ -31,13 +31,6 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _progress(frac: float, what: str) -> None:
-    sys.stderr.write(f"\r[{'#' * int(30 * frac):<30}] {100 * frac:3.0f} % {what:<32}")
-    if frac >= 1:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
-
-
 def _read(path: str, input: str | None, output: str | None):
     from fieldlogs import read_metadata, read_signals
 
@@ -59,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     if args.validation_log:
         val = [_read(args.validation_log, inp, out)[0]]
     report = validate(model, [rec], inp, out, split=args.split, split_mode=args.split_mode,
-                      validation_recordings=val, progress=_progress if sys.stderr.isatty() else None)
+                      validation_recordings=val, progress=progress_bar())
     if args.plot:
         from ..plots import plot_validation
 
