@@ -8,7 +8,7 @@ window of y would leak its start–end jump over all low lines.
 
 Welch (scipy.signal.csd / welch, Hann, 50 % overlap):
     H1 = S_yu / S_uu,   H2 = S_yy / S_uy,   Hv = H1 / γ  (geometric mean of H1 and H2),
-    γ² = |S_yu|² / (S_uu S_yy),   S_vv = S_yy (1 − γ²)  (output noise PSD),
+    γ² = |S_yu|² / (S_uu S_yy),   S_vv = S_yy max(1 − γ², 1/n_avg)  (output noise PSD),
     std(H) ≈ |H| √((1 − γ²) / (2 n_avg γ²))  (Bendat & Piersol, 9.90).
 Spectra of several logs or segments are averaged weighted by their window counts.
 
@@ -158,7 +158,8 @@ def estimate_frf(u: ArrayOrList, y: ArrayOrList, fs: float, *, method: str = "H1
         coh = np.clip(np.abs(Syu) ** 2 / (Suu * Syy), 0.0, 1.0)
         H1 = Syu / Suu
         H = {"H1": H1, "H2": Syy / np.conj(Syu), "Hv": H1 / np.sqrt(coh)}[method] / diff
-        Svv = Syy * (1 - coh) / np.abs(diff) ** 2
+        # 1 − γ̂² cannot resolve below ~1/n_avg: floor it there so no line gets infinite weight
+        Svv = Syy * np.maximum(1 - coh, 1.0 / navg) / np.abs(diff) ** 2
         Hstd = np.abs(H) * np.sqrt((1 - coh) / (2 * navg * coh))
     coh = np.nan_to_num(coh)
     band = _band(f, Suu, band_floor_db)

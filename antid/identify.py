@@ -5,7 +5,7 @@
 2. Poles (``antid.subspace``): PO-MOESP on u → Δy, the integrator put back exactly, at a
    ladder of decimated rates fs_d ≈ 5 f_top with f_top = f_hi, f_hi/2.5, f_hi/6.25, so that
    every mode is seen at 4–10× oversampling by at least one rung; the stable modes of the
-   stabilisation diagrams are pooled (duplicates within 1 % merged).
+   stabilisation diagrams are pooled (duplicates within 2 % merged; the 2.88/2.99 Hz pair is 3.8 % apart).
 3. Refinement (``antid.refine``): frequency-domain ML on the full-record DFT lines of each
    segment (integrator exact, transient terms per segment), modes pruned and added by BIC,
    95 % CIs from the Jacobian covariance.
@@ -68,7 +68,7 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress) -> tupl
             break
         top = top or r
         for f, z in r.stabilisation.stable_modes():
-            if f <= 0.8 * f_top and not any(abs(f - g) <= 0.01 * f for g, _ in cands):
+            if f <= 0.8 * f_top and not any(abs(f - g) <= 0.02 * f for g, _ in cands):
                 cands.append((f, z))
         rungs += 1
         f_top /= 2.5

@@ -131,6 +131,9 @@ class _Problem:
     def __init__(self, data: list[LineData], dt: float):
         self.data, self.dt = data, dt
         self.L = sum(len(d.z) for d in data)
+        # modes are only identifiable inside the fitted lines
+        self.f_lo = min(d.f[0] for d in data if len(d.f)) if self.L else 1e-3
+        self.f_hi = max(d.f[-1] for d in data if len(d.f)) if self.L else 0.5 / dt
 
     def split(self, alpha: np.ndarray, m: int):
         return np.exp(alpha[:m]), np.exp(alpha[m:2 * m]), np.exp(alpha[2 * m:])
@@ -164,8 +167,8 @@ class _Problem:
 def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60):
     m = len(f0)
     alpha0 = np.log(np.concatenate([f0, np.clip(z0, 1e-4, 0.9), a0]))
-    lo = np.concatenate([np.full(m, np.log(1e-3)), np.full(m, np.log(1e-5)), np.full(len(a0), np.log(1e-3))])
-    hi = np.concatenate([np.full(m, np.log(0.5 / prob.dt)), np.full(m, np.log(0.95)),
+    lo = np.concatenate([np.full(m, np.log(prob.f_lo)), np.full(m, np.log(1e-5)), np.full(len(a0), np.log(1e-3))])
+    hi = np.concatenate([np.full(m, np.log(prob.f_hi)), np.full(m, np.log(0.95)),
                          np.full(len(a0), np.log(20 / prob.dt))])
     alpha0 = np.clip(alpha0, lo + 1e-9, hi - 1e-9)
     if len(alpha0) == 0:
@@ -205,35 +208,31 @@ def _refine(data, dt, freq0, damp0, rates0, select, max_add, progress) -> ModalF
     f, z = f[order], z[order]
     history: list[str] = []
     alpha, cost, _ = _fit(prob, f, z, a)
-
-    def unpack(al, m):
-        return prob.split(al, m)
-
     m = len(f)
-    f, z, a = unpack(alpha, m)
+    f, z, a = prob.split(alpha, m)
     if select:
         sigma0 = cost / max(2 * prob.L - _n_params(prob, m, len(a)), 1)
         bic = _bic(cost, sigma0, _n_params(prob, m, len(a)), prob.L)
         history.append(f"start: {m} modes, {len(a)} real poles, BIC {bic:.1f}")
-        improved = True
-        while improved and (m + len(a)) > 0:
-            improved = False
-            best = None
+        while m + len(a) > 0:
+            # rank removals by the cost with the other poles held (one linear solve each),
+            # then refit only the most dispensable one
+            costs = []
             for k in range(m + len(a)):
-                if k < m:
-                    cand = (np.delete(f, k), np.delete(z, k), a)
-                else:
-                    cand = (f, z, np.delete(a, k - m))
-                al, c, _ = _fit(prob, *cand, max_nfev=20)
-                mm = len(cand[0])
-                b = _bic(c, sigma0, _n_params(prob, mm, len(cand[2])), prob.L)
-                if best is None or b < best[0]:
-                    best = (b, al, c, mm, k)
-            if best and best[0] < bic:
-                bic, alpha, cost, m = best[0], best[1], best[2], best[3]
-                f, z, a = unpack(alpha, m)
-                history.append(f"removed pole {best[4]}: BIC {bic:.1f}")
-                improved = True
+                keep = np.delete(np.arange(len(alpha)), [k, m + k] if k < m else [m + k])
+                mm = m - (k < m)
+                r = prob.residual(alpha[keep], mm)
+                costs.append((float(r @ r) + _n_params(prob, mm, len(alpha) - 2 * mm) * np.log(2 * prob.L) * sigma0,
+                              k, keep, mm))
+            _, k, keep, mm = min(costs, key=lambda t: t[0])
+            al, c, _ = _fit(prob, *prob.split(alpha[keep], mm), max_nfev=30)
+            b = _bic(c, sigma0, _n_params(prob, mm, len(al) - 2 * mm), prob.L)
+            if b >= bic:
+                break
+            what = f"mode at {f[k]:.3f} Hz" if k < m else f"real pole at {a[k - m] / (2 * np.pi):.3f} Hz"
+            bic, alpha, cost, m = b, al, c, mm
+            f, z, a = prob.split(alpha, m)
+            history.append(f"removed {what}: BIC {bic:.1f}")
         for _ in range(max_add):
             fa = _largest_excess(prob, alpha, m)
             if fa is None:
@@ -243,11 +242,17 @@ def _refine(data, dt, freq0, damp0, rates0, select, max_add, progress) -> ModalF
             if b >= bic:
                 break
             bic, alpha, cost, m = b, al, c, m + 1
-            f, z, a = unpack(alpha, m)
+            f, z, a = prob.split(alpha, m)
             history.append(f"added mode near {fa:.3f} Hz: BIC {bic:.1f}")
-        # polish the selected model to convergence
-        alpha, cost, _ = _fit(prob, f, z, a, max_nfev=200)
-        f, z, a = unpack(alpha, m)
+        # polish the selected model to convergence; a mode pinned at the band edge is not identified
+        for _ in range(3):
+            alpha, cost, _ = _fit(prob, f, z, a, max_nfev=200)
+            f, z, a = prob.split(alpha, m)
+            edge = (f > prob.f_hi * 0.98) | (f < prob.f_lo * 1.02)
+            if not np.any(edge):
+                break
+            history.append("dropped mode(s) at the band edge: " + ", ".join(f"{x:.3f} Hz" for x in f[edge]))
+            f, z, m = f[~edge], z[~edge], int(np.sum(~edge))
     if progress:
         progress(0.9, "refine: uncertainty")
     r, theta, p = prob.solve(alpha, m)

@@ -81,20 +81,73 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
 
 
-def series_issues(where: str, t_ns: np.ndarray, values: np.ndarray, gaps: np.ndarray, t0_ns: int,
-                  limit: int = 20) -> list[str]:
-    """One line per gap and per NaN/inf run of a signal (at most ``limit`` of each, then a
-    count of the rest); times in s from ``t0_ns``."""
+def _report(where: str, gaps: list[tuple[int, int]], nonfinite: list[tuple[int, int, int]], t0_ns: int,
+            limit: int = 20) -> list[str]:
+    """Issue lines for gaps (time before, time after) and NaN/inf runs (count, first, last time):
+    at most ``limit`` of each, then a count of the rest; times in s from ``t0_ns``."""
     def at(t: int) -> str:
         return f"{(t - t0_ns) / 1e9:.6g}"
 
     def capped(lines: list[str], what: str) -> list[str]:
         return lines[:limit] + ([f"{where}: ... and {len(lines) - limit} more {what}"] if len(lines) > limit else [])
 
-    out = capped([f"{where}: gap of {(t_ns[j + 1] - t_ns[j]) / 1e9:.6g} s without samples from "
-                  f"t={at(t_ns[j])} s to t={at(t_ns[j + 1])} s (segments split there)" for j in gaps.tolist()], "gaps")
-    out += capped([f"{where}: {b - a} NaN/inf sample{'s' if b - a > 1 else ''} from t={at(t_ns[a])} s to "
-                   f"t={at(t_ns[b - 1])} s (excluded)" for a, b in nonfinite_runs(values)], "NaN/inf runs")
+    return (capped([f"{where}: gap of {(b - a) / 1e9:.6g} s without samples from t={at(a)} s to t={at(b)} s "
+                    f"(segments split there)" for a, b in gaps], "gaps")
+            + capped([f"{where}: {k} NaN/inf sample{'s' if k > 1 else ''} from t={at(a)} s to t={at(b)} s (excluded)"
+                      for k, a, b in nonfinite], "NaN/inf runs"))
+
+
+def series_issues(where: str, t_ns: np.ndarray, values: np.ndarray, gaps: np.ndarray, t0_ns: int) -> list[str]:
+    """Issue lines for a signal's gaps (indices from ``spacing``) and NaN/inf runs."""
+    return _report(where, [(int(t_ns[j]), int(t_ns[j + 1])) for j in gaps.tolist()],
+                   [(b - a, int(t_ns[a]), int(t_ns[b - 1])) for a, b in nonfinite_runs(values)], t0_ns)
+
+
+@dataclass
+class _Runs:
+    """A block signal as stretches of samples exactly ``period`` apart, separated by gaps."""
+
+    period: int
+    t_start: np.ndarray  # time of each stretch's first sample
+    i_start: np.ndarray  # its index in the values
+    length: np.ndarray
+
+    def time_of(self, i: int) -> int:
+        r = int(np.searchsorted(self.i_start, i, side="right")) - 1
+        return int(self.t_start[r] + (i - self.i_start[r]) * self.period)
+
+
+def _block_runs(s: Series) -> _Runs | None:
+    """The stretches of a block signal of one period whose blocks either continue each other
+    exactly or leave a gap (> GAP_PERIODS periods), and whose nominal period (median
+    spacing) is that period; ``None`` for anything else (overlaps, single missing samples,
+    mixed periods, per-sample signals), which then takes the general path."""
+    if s.blocks is None or s.blocks[0].size == 0:
+        return None
+    t0, period, count = s.blocks
+    p = int(period[0])
+    if np.any(period != p):
+        return None
+    between = t0[1:] - (t0[:-1] + (count[:-1] - 1) * p)  # last sample of a block -> first of the next
+    if np.any((between != p) & (between <= GAP_PERIODS * p)):
+        return None
+    breaks = np.flatnonzero(between != p)
+    first = np.concatenate(([0], breaks + 1))
+    last = np.concatenate((breaks, [count.size - 1]))
+    start = np.cumsum(count) - count
+    runs = _Runs(p, t0[first], start[first], start[last] + count[last] - start[first])
+    if (runs.length - 1).sum() <= runs.length.size - 1:  # then the median spacing is not p
+        return None
+    return runs
+
+
+def _place_runs(runs: _Runs, values: np.ndarray, t0_ns: int, n: int) -> np.ndarray:
+    """``place_on_grid`` for stretches on the grid at the grid rate: slice copies, no times."""
+    out = np.full(n, np.nan)
+    for k, i, length in zip(((runs.t_start - t0_ns) // runs.period).tolist(), runs.i_start.tolist(),
+                            runs.length.tolist()):
+        out[k:k + length] = values[i:i + length]
+    out[np.isinf(out)] = np.nan  # inf is no data either
     return out
 
 
@@ -160,9 +213,18 @@ def align(path: str, series: dict[str, Series], rate_hz: float, metadata: dict[s
     signals, issues = {}, []
     for name in list(series):
         s = series.pop(name)  # free each recorded signal (and its times) once it is on the grid
+        where = f"{path}: {name}"
+        runs = _block_runs(s)
+        if runs is not None and runs.period == period and not np.any((runs.t_start - t0) % period):
+            # The native format's usual case: no sample times needed (speed and memory).
+            ends = runs.t_start + (runs.length - 1) * period
+            issues += _report(where, list(zip(ends[:-1].tolist(), runs.t_start[1:].tolist())),
+                              [(b - a, runs.time_of(a), runs.time_of(b - 1)) for a, b in nonfinite_runs(s.values)], t0)
+            signals[name] = _place_runs(runs, s.values, t0, n)
+            continue
         t = s.t_ns
         nominal, gaps = spacing(t)
-        issues += series_issues(f"{path}: {name}", t, s.values, gaps, t0)
+        issues += series_issues(where, t, s.values, gaps, t0)
         signals[name] = place_on_grid(t, s.values, nominal, t0, period, n)
         del s, t
     usable = np.logical_and.reduce([np.isfinite(v) for v in signals.values()])

@@ -26,15 +26,16 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 import fieldlogs
 from antid import __version__
+from antid.errors import AntidError
 from antid.modeldoc import ModelDocument
 
 from .config import Settings
 from .db import Database, JobRow, LogRow, ModelRow
 from .jobs import JobRunner
 from .response import bode_png, frequency_grid, frf_payload
-from .schemas import ErrorOut, FrfOut, IdentifyIn, JobCreated, JobOut, LogOut, ModelSummary
 from .labels import one_line, relabel
-from .store import BlobStore
+from .schemas import ErrorOut, FrfOut, IdentifyIn, JobCreated, JobOut, LogOut, ModelSummary
+from .store import BlobStore, TempBlob
 from .uploads import BadUpload, UploadTooLarge, receive_upload
 
 log = logging.getLogger("antid.service")
@@ -107,6 +108,27 @@ def _inspect(path: str, name: str) -> dict[str, Any]:
     return relabel(info, {path: name})
 
 
+def _store_log(svc: Services, blob: TempBlob, filename: str | None) -> LogOut:
+    """Finish a received upload: known bytes give the known log; new ones are validated
+    by the reader, made durable in the store, and only then recorded."""
+    sha = blob.finish()
+    with svc.db.read() as s:
+        existing = s.scalar(select(LogRow).where(LogRow.sha256 == sha))
+        if existing is not None:
+            return _log_out(existing)
+    info = _inspect(str(blob.path), filename or "upload")
+    blob.commit()
+    row = LogRow(id=sha[:32], sha256=sha, size=blob.size, channels=info.get("channels") or [],
+                 duration_s=info.get("duration_s"), meta=info.get("metadata") or {}, info=info, filename=filename)
+    try:
+        with svc.db.write() as s:
+            s.add(row)
+    except IntegrityError:  # a concurrent upload of the same bytes committed first
+        with svc.db.read() as s:
+            row = s.scalar(select(LogRow).where(LogRow.sha256 == sha))
+    return _log_out(row)
+
+
 def _get(session, row_type, row_id: str, what: str):
     row = session.get(row_type, row_id)
     if row is None:
@@ -135,24 +157,7 @@ async def upload_log(request: Request, svc: Svc) -> LogOut:
             raise HTTPException(413, f"upload larger than the limit of {svc.settings.max_upload} bytes") from None
         except BadUpload as exc:
             raise HTTPException(422, str(exc)) from None
-        sha = await run_in_threadpool(blob.finish)
-        with svc.db.read() as s:
-            existing = s.scalar(select(LogRow).where(LogRow.sha256 == sha))
-            if existing is not None:
-                return _log_out(existing)
-        name = filename or "upload"
-        info = await run_in_threadpool(_inspect, str(blob.path), name)
-        await run_in_threadpool(blob.commit)  # bytes are safe on disk before the row exists
-        row = LogRow(id=sha[:32], sha256=sha, size=blob.size, channels=info.get("channels") or [],
-                     duration_s=info.get("duration_s"), meta=info.get("metadata") or {}, info=info,
-                     filename=filename)
-        try:
-            with svc.db.write() as s:
-                s.add(row)
-        except IntegrityError:  # a concurrent upload of the same bytes committed first
-            with svc.db.read() as s:
-                row = s.scalar(select(LogRow).where(LogRow.sha256 == sha))
-        return _log_out(row)
+        return await run_in_threadpool(_store_log, svc, blob, filename)
     finally:
         await run_in_threadpool(blob.discard)  # no-op once committed
 
@@ -296,9 +301,12 @@ def create_app(settings: Settings) -> FastAPI:
     async def _on_validation(_request: Request, exc: RequestValidationError) -> JSONResponse:
         return JSONResponse({"detail": _validation_detail(exc)}, status_code=422)
 
-    @app.exception_handler(ValueError)  # AntidError / FieldLogError from the science: the client's input
-    async def _on_value_error(_request: Request, exc: ValueError) -> JSONResponse:
+    async def _on_user_error(_request: Request, exc: Exception) -> JSONResponse:
         return JSONResponse({"detail": one_line(exc, {})}, status_code=422)
+
+    # the science's errors a client can cause (bad selector, parameters outside a model's range)
+    app.add_exception_handler(AntidError, _on_user_error)
+    app.add_exception_handler(fieldlogs.FieldLogError, _on_user_error)
 
     @app.exception_handler(StarletteHTTPException)
     async def _on_http(_request: Request, exc: StarletteHTTPException) -> JSONResponse:
@@ -309,7 +317,7 @@ def create_app(settings: Settings) -> FastAPI:
         return JSONResponse({"detail": f"internal error: {type(exc).__name__}"}, status_code=500)
 
     @app.get("/healthz", tags=["health"])
-    def healthz() -> dict[str, str]:
+    async def healthz() -> dict[str, str]:
         return {"status": "ok", "version": __version__}
 
     app.include_router(v1)

@@ -8,6 +8,7 @@ killed outright leaves its job ``running``, which the server then marks ``failed
 """
 from __future__ import annotations
 
+import importlib
 import os
 import signal
 import sys
@@ -45,7 +46,7 @@ def init_worker(db_url: str) -> None:
 
 def warm() -> None:
     """Import the science now, so that the first job does not wait for it (submitted at startup)."""
-    import antid.identify  # noqa: F401
+    importlib.import_module("antid.identify")
 
 
 def _on_sigterm(_signum, _frame) -> None:

@@ -134,3 +134,26 @@ def test_many_nan_runs_are_reported_capped(tmp_path):
     rec = read_signals(path, ["/y"])
     assert len(rec.segments) == 100 and all(b - a == 9 for a, b in rec.segments)
     assert len(rec.issues) == 21 and rec.issues[-1] == f"{path}: /y: ... and 80 more NaN/inf runs"
+
+
+def test_block_fast_path_equals_per_sample_path(tmp_path):
+    """The same samples as blocks (placed by slices) and as antid.Sample messages (placed
+    from their times) give the same grid, segments and issues."""
+    rng = np.random.default_rng(6)
+    v = rng.standard_normal(900)
+    v[100:104], v[555] = np.nan, -np.inf
+    t = T0 + MS * np.concatenate([np.arange(300), np.arange(310, 610), np.arange(700, 1000)])
+    blocks = [(int(t[a]), MS, v[a:a + 50]) for a in range(0, 900, 50)]
+    blocks_log(tmp_path / "b.mcap", {"/y": blocks}, {"sample_rate_hz": "1000"})
+    with open(tmp_path / "s.mcap", "wb") as f:
+        w = Writer(f)
+        w.start()
+        cid = w.register_channel("/y", "json", w.register_schema("antid.Sample", "jsonschema", b"{}"))
+        w.add_metadata("antid.test", {"sample_rate_hz": "1000"})
+        for tk, x in zip(t.tolist(), v.tolist()):
+            w.add_message(cid, log_time=tk, publish_time=tk, data=json.dumps({"value": x}).encode())
+        w.finish()
+    a, b = read_signals(tmp_path / "b.mcap", ["/y"]), read_signals(tmp_path / "s.mcap", ["/y"])
+    np.testing.assert_array_equal(a.signals["/y"], b.signals["/y"])
+    assert a.segments == b.segments == [(0, 100), (104, 300), (310, 565), (566, 610), (700, 1000)]
+    assert [i.split(": ", 1)[1] for i in a.issues] == [i.split(": ", 1)[1] for i in b.issues] and len(a.issues) == 4

@@ -170,9 +170,8 @@ def test_upload_identify_fetch_and_restart(tmp_path, shared, validate_model_docu
         assert c.post("/v1/logs", content=data).json()["id"] == log["id"]
 
 
-# 20 identifications take 1-2 minutes on a busy 2-core machine: the default run does 4.
-@pytest.mark.parametrize("n", [4, pytest.param(20, marks=pytest.mark.slow)])
-def test_concurrent_uploads_and_identifications(tmp_path, shared, n):
+def test_concurrent_uploads_and_identifications(tmp_path, shared):
+    n = 20
     modes = [1.6 + 0.2 * i for i in range(n)]
     logs = [make_log(tmp_path / f"l{i}.mcap", mode_hz=f, seed=100 + i).read_bytes() for i, f in enumerate(modes)]
     twin = make_log(tmp_path / "twin.mcap", mode_hz=4.0, seed=7).read_bytes()
@@ -290,4 +289,31 @@ def test_killed_worker_and_crashed_server_never_leave_jobs_running(tmp_path, db_
             assert job["attempt"] == 2 and job["state"] in ("queued", "running"), job  # re-queued at startup
             assert c.get(f"/v1/jobs/{victim}").json()["state"] == "failed"
     finally:
-        server.stop()
+        server.stop(signal.SIGKILL)  # not waiting for the re-queued 600 s identification
+
+
+@pytest.mark.slow
+def test_job_on_a_surviving_worker_is_requeued_not_failed(tmp_path, db_url):
+    """Two jobs run on two workers; one worker is killed: its job fails, the other job
+    (whose worker the broken pool stops with SIGTERM) goes back to the queue and completes."""
+    logs = [make_log(tmp_path / f"s{i}.mcap", mode_hz=f, seed=seed, duration_s=600).read_bytes()
+            for i, (f, seed) in enumerate([(2.2, 5), (2.5, 1)])]
+    server = Server(tmp_path / "store", db_url, workers=2).start()
+    try:
+        with server.client() as c:
+            jobs = [c.post(f"/v1/logs/{c.post('/v1/logs', content=b).json()['id']}/identify", json={}).json()["job"]
+                    for b in logs]
+            for j in jobs:
+                _wait_running(c, j)
+            pids = server.children()
+            assert len(pids) == 2
+            os.kill(pids[0], signal.SIGKILL)
+            final = [wait_job(c, j, timeout=300)[-1] for j in jobs]
+            states = sorted(f["state"] for f in final)
+            assert states == ["done", "failed"], [(f["state"], f["error"], f["attempt"], f["message"]) for f in final]
+            survivor = next(f for f in final if f["state"] == "done")
+            assert survivor["attempt"] == 2, survivor
+            failed = next(f for f in final if f["state"] == "failed")
+            assert "worker process died" in failed["error"]
+    finally:
+        server.stop(signal.SIGKILL)
