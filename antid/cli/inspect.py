@@ -3,10 +3,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from datetime import datetime, timezone
 
 from fieldlogs import LogInfo, inspect_log
+
+from .progress import progress_bar
 
 
 def register(subparsers) -> None:
@@ -16,14 +17,6 @@ def register(subparsers) -> None:
     p.add_argument("log", metavar="LOG.mcap")
     p.add_argument("--json", action="store_true", help="print the description as JSON")
     p.set_defaults(func=run)
-
-
-def _progress_bar(fraction: float, stage: str) -> None:
-    filled = int(30 * fraction)
-    sys.stderr.write(f"\r{stage:>8} [{'#' * filled}{'.' * (30 - filled)}] {100 * fraction:5.1f}%")
-    if fraction >= 1:
-        sys.stderr.write("\r" + " " * 50 + "\r")
-    sys.stderr.flush()
 
 
 def _table(rows: list[list[str]], header: list[str]) -> list[str]:
@@ -54,6 +47,6 @@ def format_info(info: LogInfo) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    info = inspect_log(args.log, progress=_progress_bar if sys.stderr.isatty() else None)
+    info = inspect_log(args.log, progress=progress_bar())
     print(json.dumps(info.to_dict(), indent=2) if args.json else format_info(info))
     return 0
