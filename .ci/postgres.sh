@@ -1,13 +1,23 @@
 #!/usr/bin/env bash
 # A throwaway PostgreSQL server for the service tests (marker `postgres`).
 #
-#   eval "$(.ci/postgres.sh)"        start; exports ANTID_TEST_POSTGRES_URL (+ _DATA, for stop)
+#   source .ci/postgres.sh           start; exports ANTID_TEST_POSTGRES_URL (+ _DATA, for stop)
+#   eval "$(.ci/postgres.sh)"        the same, run as a command that prints the export lines
 #   .ci/postgres.sh stop [DATADIR]   stop it and delete its files (DATADIR defaults to $ANTID_TEST_POSTGRES_DATA)
 #
 # Installs Debian's `postgresql` package when no server binaries are found (needs root and
 # the Debian mirror), initdb's a cluster in a fresh temp dir owned by an unprivileged user
 # (`postgres` when run as root), starts it on a free loopback port with password auth, and
 # creates a database. Only the export lines go to stdout; progress goes to stderr.
+
+if [[ "${BASH_SOURCE[0]}" != "$0" ]]; then
+    # Sourced: do the work in a child shell (its `set -e` and traps stay out of the
+    # caller's shell) and take over the variables it prints.
+    _antid_pg_env=$(bash "${BASH_SOURCE[0]}" "$@") || return 1
+    eval "$_antid_pg_env"
+    unset _antid_pg_env
+    return 0
+fi
 set -euo pipefail
 
 say() { echo "postgres.sh: $*" >&2; }

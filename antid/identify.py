@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 from scipy.ndimage import median_filter
+from threadpoolctl import threadpool_limits
 
 from . import __version__
 from .errors import IdentificationError
@@ -92,7 +93,7 @@ def _fit_percent(H_model: np.ndarray, frf: FRF, band: tuple[float, float]) -> fl
 
 
 def identify(recordings: Sequence, input: str, output: str, *, order: int | None = None,
-             drive=None, progress: Progress = None) -> ModelDocument:
+             drive=None, progress: Progress = None, diagnostics: dict | None = None) -> ModelDocument:
     """Identify the input → output model of one axis from one or more recordings.
 
     Parameters
@@ -102,11 +103,20 @@ def identify(recordings: Sequence, input: str, output: str, *, order: int | None
     order : number of oscillatory modes to force; None chooses by BIC
     drive : an ``AntennaConfig``: also fit the drive parameters (``antid.drivefit``)
     progress : called with (fraction, stage)
+    diagnostics : if a dict, receives "frf" (FRF), "stabilisation" (StabilisationDiagram) and
+        "fit" (refine.ModalFit) for plots and reports
 
     Returns
     -------
-    ModelDocument of kind "identified"; ``validation`` is left empty for ``antid.validate``.
+    ModelDocument of kind "identified"; ``validation`` is left empty for ``antid.validate``
+    (the hook: ``antid.validate`` fills ``doc.validation`` from a held-out log or segments).
     """
+    # many small dense solves: BLAS threads only contend (measured 40x slower on a loaded 2-core box)
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _identify(recordings, input, output, order, drive, progress, diagnostics)
+
+
+def _identify(recordings, input, output, order, drive, progress, diagnostics) -> ModelDocument:
     if not recordings:
         raise IdentificationError("no recordings to identify")
     fs = float(recordings[0].rate_hz)
@@ -167,6 +177,8 @@ def identify(recordings: Sequence, input: str, output: str, *, order: int | None
         provenance=_provenance(recordings, spans, fs, band, fit, chosen, err_ref, err_sub, sub, frf),
     )
     doc.provenance["fit_percent_frf"] = _fit_percent(doc.frequency_response(frf.f), frf, band)
+    if diagnostics is not None:
+        diagnostics.update(frf=frf, stabilisation=sub.stabilisation, fit=fit)
     if drive is not None:
         _fit_drive(doc, frf, drive)
     _say(progress, 1.0, "done")
@@ -227,7 +239,8 @@ def _provenance(recordings, spans, fs, band, fit: ModalFit, chosen, err_ref, err
 
 
 def identify_logs(paths: Sequence[str | Path], input: str | None = None, output: str | None = None,
-                  order: int | None = None, drive=None, progress: Progress = None) -> ModelDocument:
+                  order: int | None = None, drive=None, progress: Progress = None,
+                  diagnostics: dict | None = None) -> ModelDocument:
     """Read the logs (``fieldlogs.read_signals``) and identify; selectors default to the first log's
     ``antid.test`` metadata. Raises FieldLogError / IdentificationError with one-line messages."""
     from fieldlogs import parse_selector, read_metadata, read_signals
@@ -247,4 +260,4 @@ def identify_logs(paths: Sequence[str | Path], input: str | None = None, output:
         sub = None if progress is None else (lambda f, m, k=k: progress(0.3 * (k + f) / len(paths), f"read {m}"))
         recs.append(read_signals(str(p), [sel_in, sel_out], progress=sub))
     inner = None if progress is None else (lambda f, m: progress(0.3 + 0.7 * f, m))
-    return identify(recs, sel_in, sel_out, order=order, drive=drive, progress=inner)
+    return identify(recs, sel_in, sel_out, order=order, drive=drive, progress=inner, diagnostics=diagnostics)

@@ -134,3 +134,38 @@ def plot_validation(report, path) -> None:
     plot_residuals(fig.add_subplot(gs[3]), s["t"], s["y"], s["y_sim"], s["innovation"])
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def plot_stabilisation(diagram, path, *, frf=None, modes=None, f_max=None) -> None:
+    """Stabilisation diagram: poles per model order (x: frequency Hz, y: order), stable ones
+    (frequency and damping agree with the order below) filled, the measured |H| behind it
+    and the identified modes as vertical lines.
+
+    ``diagram`` is an ``antid.subspace.StabilisationDiagram``, ``frf`` an ``antid.frf.FRF``,
+    ``modes`` a list of ``antid.modeldoc.Mode``.
+    """
+    import numpy as np
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8, 5))
+    ax = fig.add_subplot()
+    top = f_max or diagram.f_max
+    for n, f, st in zip(diagram.orders, diagram.freq_hz, diagram.stable):
+        k = (f > 0) & (f <= top)
+        ax.plot(f[k & ~st], np.full(np.sum(k & ~st), n), "o", ms=3, mfc="none", mec="0.6")
+        ax.plot(f[k & st], np.full(np.sum(k & st), n), "o", ms=4, color="tab:blue")
+    for m in modes or []:
+        if m.kind == "flexible" and m.frequency_hz <= top:
+            ax.axvline(m.frequency_hz, color="tab:red", lw=0.8, alpha=0.7)
+    ax.set_xlabel("frequency, Hz")
+    ax.set_ylabel("model order")
+    ax.set_xlim(0, top)
+    if frf is not None:
+        ax2 = ax.twinx()
+        k = frf.f <= top
+        ax2.plot(frf.f[k], 20 * np.log10(np.abs(frf.H[k])), color="0.3", lw=0.8)
+        ax2.set_ylabel("|H|, dB")
+    ax.set_title("stabilisation diagram (filled: stable in frequency and damping; red: identified modes)",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)

@@ -27,7 +27,7 @@ at the optimum and σ̂² = ‖r‖² / (2L − p) (L complex lines, p all real 
 Order: modes and real poles are chosen by the Bayesian information criterion,
 BIC = ‖r‖²/σ̂₀² + p ln(2L): candidates from subspace are pruned one at a time while BIC
 falls, and a mode is added at the frequency of the largest excess of smoothed residual
-power while that lowers BIC. Written by hand here (no library does variable projection
+power (over 3× its median) while that lowers BIC. Written by hand here (no library does variable projection
 on this basis); scipy does the optimisation and linear algebra.
 """
 from __future__ import annotations
@@ -163,6 +163,43 @@ class _Problem:
     def residual(self, alpha: np.ndarray, m: int) -> np.ndarray:
         return self.solve(alpha, m)[0]
 
+    def jac(self, alpha: np.ndarray, m: int) -> np.ndarray:
+        """Kaufman's variable-projection Jacobian: J_k = −(I − QQᵀ)(∂M/∂α_k) θ.
+
+        Only the basis columns of the pole α_k moves change; their derivative is a forward
+        difference of those columns alone, so one QR replaces p + 1 least-squares solves."""
+        f, zeta, rates = self.split(alpha, m)
+        M, b, p = self.design(f, zeta, rates)
+        scale = np.linalg.norm(M, axis=0)
+        scale[scale == 0] = 1.0
+        Q = linalg.qr(M / scale, mode="economic", check_finite=False)[0]
+        th = linalg.lstsq(M / scale, b, check_finite=False, lapack_driver="gelsy")[0] / scale
+        J = np.empty((len(b), len(alpha)))
+        h = 1e-6
+        for k in range(len(alpha)):
+            if k < 2 * m:
+                i = k % m
+                cols = [2 + 2 * i, 3 + 2 * i]
+                fi, zi = f[i:i + 1].copy(), zeta[i:i + 1].copy()
+                (fi if k < m else zi)[0] *= np.exp(h)
+                pert = lambda z, fi=fi, zi=zi, i=i: (_basis(z, fi, zi, [], self.dt)[:, 2:4]  # noqa: E731
+                                                     - _basis(z, f[i:i + 1], zeta[i:i + 1], [], self.dt)[:, 2:4])
+            else:
+                j = k - 2 * m
+                cols = [2 + 2 * m + j]
+                aj = rates[j:j + 1]
+                pert = lambda z, aj=aj: (_basis(z, [], [], aj * np.exp(h), self.dt)[:, 2:3]  # noqa: E731
+                                         - _basis(z, [], [], aj, self.dt)[:, 2:3])
+            parts = []
+            for s, d in enumerate(self.data):
+                dPhi = pert(d.z) / h
+                coef = th[cols][None, :] * d.U[:, None] + th[[c + p * (1 + s) for c in cols]][None, :]
+                parts.append(np.sum(dPhi * coef, axis=1) / d.sigma)
+            v = np.concatenate(parts)
+            v = np.concatenate([v.real, v.imag])
+            J[:, k] = -(v - Q @ (Q.T @ v))
+        return J
+
 
 def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60):
     m = len(f0)
@@ -173,8 +210,8 @@ def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60):
     alpha0 = np.clip(alpha0, lo + 1e-9, hi - 1e-9)
     if len(alpha0) == 0:
         return alpha0, float(np.sum(prob.residual(alpha0, 0) ** 2)), None
-    res = optimize.least_squares(prob.residual, alpha0, args=(m,), bounds=(lo, hi), x_scale="jac",
-                                 max_nfev=max_nfev, method="trf")
+    res = optimize.least_squares(prob.residual, alpha0, jac=prob.jac, args=(m,), bounds=(lo, hi),
+                                 x_scale="jac", max_nfev=max_nfev, method="trf")
     return res.x, float(2 * res.cost), res.jac
 
 
@@ -259,7 +296,7 @@ def _refine(data, dt, freq0, damp0, rates0, select, max_add, progress) -> ModalF
     n_par = _n_params(prob, m, len(a))
     dof = max(2 * prob.L - n_par, 1)
     s2 = float(r @ r) / dof
-    J = optimize.approx_fprime(alpha, lambda al: prob.residual(al, m), 1e-7) if len(alpha) else np.zeros((len(r), 0))
+    J = prob.jac(alpha, m) if len(alpha) else np.zeros((len(r), 0))
     cov = s2 * linalg.pinv(J.T @ J) if len(alpha) else np.zeros((0, 0))
     sd = np.sqrt(np.clip(np.diag(cov), 0, None))
     sd_f, sd_z = f * sd[:m], z * sd[m:2 * m]
@@ -279,16 +316,18 @@ def _smoothed_power(prob: _Problem, alpha: np.ndarray, m: int) -> list[np.ndarra
     out, i = [], 0
     for d in prob.data:
         n = len(d.z)
-        out.append(uniform_filter1d(e[i:i + n], size=max(5, n // 100), mode="nearest") / 2)
+        out.append(uniform_filter1d(e[i:i + n], size=max(5, n // 400), mode="nearest") / 2)
         i += n
     return out
 
 
-def _largest_excess(prob: _Problem, alpha: np.ndarray, m: int, threshold: float = 4.0) -> float | None:
-    """Frequency where the smoothed normalised residual power is largest, if above ``threshold``."""
+def _largest_excess(prob: _Problem, alpha: np.ndarray, m: int, threshold: float = 3.0) -> float | None:
+    """Frequency where the smoothed weighted residual power is largest, if above ``threshold`` times
+    its median (relative, so a uniformly mis-scaled noise estimate does not matter)."""
     best = (threshold, None)
     for d, pw in zip(prob.data, _smoothed_power(prob, alpha, m)):
         k = int(np.argmax(pw))
-        if pw[k] > best[0]:
-            best = (pw[k], float(d.f[k]))
+        rel = pw[k] / np.median(pw)
+        if rel > best[0]:
+            best = (rel, float(d.f[k]))
     return best[1]

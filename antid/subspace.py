@@ -252,9 +252,10 @@ def n4sid(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: 
 
 
 def _auto_order(diag: StabilisationDiagram, tol_f: float) -> int:
-    """Smallest order whose poles include every stable mode (within 2 tol_f in frequency)."""
+    """Smallest order whose poles include every stable mode (within 2 tol_f in frequency) and
+    that has room for them plus two real poles (2 per mode + 2)."""
     modes = diag.stable_modes(tol_f=tol_f)
     for n, f in zip(diag.orders, diag.freq_hz):
-        if all(np.any(np.abs(f - fm) <= 2 * tol_f * fm) for fm, _ in modes):
+        if n >= 2 * len(modes) + 2 and all(np.any(np.abs(f - fm) <= 2 * tol_f * fm) for fm, _ in modes):
             return n
     return diag.orders[-1]

@@ -1,0 +1,65 @@
+"""``antid identify LOG.mcap [LOG2.mcap ...] [--input SEL --output SEL] [--order N]
+[--drive CONFIG.toml|dsn34] [--plot-stabilisation FILE.png] -o MODEL.json``."""
+from __future__ import annotations
+
+import argparse
+
+from .progress import progress_bar
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("identify", help="identify a modal model of one axis from field logs",
+                              description="Identify the input -> output model (modes, state space, CIs) of one "
+                                          "antenna axis from one or more field logs of it.")
+    p.add_argument("logs", nargs="+", metavar="LOG.mcap")
+    p.add_argument("--input", help="input selector (default: the log's antid.test metadata)")
+    p.add_argument("--output", help="output selector (default: the log's antid.test metadata)")
+    p.add_argument("--order", type=int, help="number of oscillatory modes to fit (default: chosen by BIC)")
+    p.add_argument("--drive", metavar="CONFIG.toml|NAME", help="also fit the drive parameters of this antenna")
+    p.add_argument("--plot-stabilisation", metavar="FILE.png", help="write the stabilisation diagram")
+    p.add_argument("-o", "--out", required=True, metavar="MODEL.json", help="where to write the model")
+    p.set_defaults(func=run)
+
+
+def format_summary(doc, fit_percent: float | None) -> str:
+    """The modes table and the fit printed by ``antid identify``."""
+    rows = [["kind", "f_Hz", "f_ci95", "damping", "damping_ci95", "HSV"]]
+    for m in doc.modes:
+        ci = m.ci95 or {}
+        fci = ci.get("frequency_hz")
+        zci = ci.get("damping")
+        rows.append([m.kind, f"{m.frequency_hz:.4f}",
+                     f"[{fci[0]:.4f}, {fci[1]:.4f}]" if fci else "-", f"{m.damping:.4f}",
+                     f"[{zci[0]:.4f}, {zci[1]:.4f}]" if zci else "-",
+                     "-" if m.hankel_singular_value is None else f"{m.hankel_singular_value:.4g}"])
+    widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
+    lines = [f"model {doc.input_selector} -> {doc.output_selector}, dt {doc.sample_time_s:g} s, "
+             f"{doc.discrete.A.shape[0]} states"]
+    lines += ["  " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows]
+    if fit_percent is not None:
+        band = doc.provenance.get("band_hz", [0, 0])
+        lines.append(f"fit to the measured FRF {band[0]:.3g}-{band[1]:.3g} Hz: {fit_percent:.1f} %")
+    for name, p in doc.drive.items():
+        ci = f" [{p.ci95[0]:.4g}, {p.ci95[1]:.4g}]" if p.ci95 else ""
+        lines.append(f"drive {name} = {p.value:.4g}{ci}")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..identify import identify_logs
+
+    drive = None
+    if args.drive:
+        from ..antennas import load_antenna
+        drive = load_antenna(args.drive)
+    diag: dict = {}
+    doc = identify_logs(args.logs, args.input, args.output, order=args.order, drive=drive,
+                        progress=progress_bar(), diagnostics=diag)
+    doc.save(args.out)
+    if args.plot_stabilisation:
+        from ..plots import plot_stabilisation
+        plot_stabilisation(diag["stabilisation"], args.plot_stabilisation, frf=diag["frf"], modes=doc.modes,
+                           f_max=doc.provenance["band_hz"][1])
+    print(format_summary(doc, doc.provenance.get("fit_percent_frf")))
+    print(f"wrote {args.out}")
+    return 0

@@ -1,0 +1,196 @@
+"""antid identify side by side with nfoursid, SIPPY and sdypy-EMA's LSCF on simulated field tests.
+
+    .venv/bin/python bench/bench_identify.py [--quick] [--scale]
+
+Cases: dsn34 and dsn70, white noise / chirp / multisine, 300 s at 200 Hz, the simulator's
+sensor noise and a 150 N·m wind gust (see tests/test_identify.py for why not the default).
+Every peer is used as its documentation says and is given a fair chance: the data decimated
+to 200/6 ≈ 33 Hz (as design.md found they need), the true model order (the loop's state
+count), and for sdypy-EMA an H1 FRF over 0.1–15 Hz, LSCF to order 40 and oracle pole picking
+(the highest-order pole nearest each true mode: the best it can do). antid gets the raw log.
+Printed per case and method: true modes (oscillatory, ζ < 0.3, 0.1–15 Hz) found within
+1 % / 30 %, worst frequency and damping error over them, median |dB| FRF error against the
+true discrete response on 0.1–15 Hz, wall time and peak traced memory (tracemalloc).
+``--scale``: identify on 1 kHz × 1 h (3.6 M samples), wall time and peak memory.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import tracemalloc
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from antid.antennas import load_antenna  # noqa: E402
+from antid.frf import estimate_frf  # noqa: E402
+from antid.identify import identify  # noqa: E402
+from antid.loop import rate_to_encoder  # noqa: E402
+from antid.modal import discretize  # noqa: E402
+from antid.modeldoc import StateSpaceMatrices  # noqa: E402
+from antid.simulate import simulate_test  # noqa: E402
+from antid.subspace import prepare  # noqa: E402
+from fieldlogs import Recording  # noqa: E402
+
+WIND = 150.0
+FS = 200.0
+Q = 6
+F = np.linspace(0.1, 15, 600)
+
+
+def true_modes(cfg):
+    p = rate_to_encoder(cfg).poles()
+    p = p[p.imag > 0]
+    f, z = np.abs(p) / (2 * np.pi), -p.real / np.abs(p)
+    k = (f > 0.1) & (f < 15) & (z < 0.3)
+    return sorted(zip(f[k], z[k]))
+
+
+def score(modes, truth):
+    """(found, worst |df|/f, worst |dz|/z) over the true modes, nearest identified mode each."""
+    found, wf, wz = 0, 0.0, 0.0
+    for f0, z0 in truth:
+        if not modes:
+            return 0, np.inf, np.inf
+        f, z = min(modes, key=lambda m: abs(m[0] - f0))
+        ef, ez = abs(f - f0) / f0, abs(z - z0) / z0
+        found += ef <= 0.01 and ez <= 0.3
+        wf, wz = max(wf, ef), max(wz, ez)
+    return found, wf, wz
+
+
+def modes_of(A, dt):
+    s = np.log(np.linalg.eigvals(A).astype(complex)) / dt
+    s = s[s.imag > 1e-9]
+    return [(abs(x) / (2 * np.pi), -x.real / abs(x)) for x in s]
+
+
+def frf_err(H, Ht):
+    return float(np.median(np.abs(20 * np.log10(np.abs(H / Ht)))))
+
+
+def run_antid(u, y, cfg, meta):
+    rec = Recording("<memory>", FS, 0, {"u": u, "y": y}, [(0, len(u))], meta)
+    doc = identify([rec], "u", "y")
+    return [(m.frequency_hz, m.damping) for m in doc.modes if m.kind == "flexible"], doc.frequency_response(F)
+
+
+def _decimated(u, y):
+    # the peers get u -> y decimated (they have no integrator handling of their own)
+    (ud, yd), = prepare([(u, y)], Q, integrator=False)
+    return ud, yd, Q / FS
+
+
+def run_sippy(u, y, cfg, meta):
+    from sippy_unipi import system_identification
+    ud, yd, dt = _decimated(u, y)
+    n = rate_to_encoder(cfg).nstates
+    m = system_identification(yd, ud, "N4SID", SS_fixed_order=n, SS_f=30, SS_p=30, tsample=dt)
+    H = StateSpaceMatrices(m.A, m.B, m.C, m.D).frequency_response(F, dt)
+    return modes_of(m.A, dt), H
+
+
+def run_nfoursid(u, y, cfg, meta):
+    import pandas as pd
+    from nfoursid.nfoursid import NFourSID
+    ud, yd, dt = _decimated(u, y)
+    n = rate_to_encoder(cfg).nstates
+    sid = NFourSID(pd.DataFrame({"u": ud, "y": yd}), output_columns=["y"], input_columns=["u"],
+                   num_block_rows=max(n + 2, 20))
+    sid.subspace_identification()
+    ss, _ = sid.system_identification(rank=n)
+    H = StateSpaceMatrices(ss.a, ss.b, ss.c, ss.d).frequency_response(F, dt)
+    return modes_of(ss.a, dt), H
+
+
+def run_lscf(u, y, cfg, meta):
+    from sdypy import EMA
+    frf = estimate_frf(u, y, FS)
+    m = EMA.Model(frf=frf.H[None, :], freq=frf.f, lower=0.1, upper=15, pol_order_high=40, frf_form="receptance")
+    m.get_poles(method="lscf", show_progress=False)
+    # oracle pole picking at the highest order: the nearest pole to each true mode. (sdypy's
+    # select_closest_poles returned all-zero frequencies here: its stabilisation test finds no
+    # stable pole on this FRF.)
+    top = len(m.all_poles) - 1
+    ind = [[top, int(np.argmin(np.abs(m.pole_freq[top] - f) + 1e3 * (m.pole_xi[top] <= 0)))]
+           for f, _ in true_modes(cfg)]
+    m.pole_ind = np.array(ind)
+    m.nat_freq = np.array([m.pole_freq[top][j] for _, j in ind])
+    m.nat_xi = np.array([m.pole_xi[top][j] for _, j in ind])
+    m.get_constants(method="lsfd", whose_poles="own")
+    H = np.interp(F, m.freq, m.H[0].real) + 1j * np.interp(F, m.freq, m.H[0].imag)
+    return list(zip(m.nat_freq, m.nat_xi)), H
+
+
+METHODS = {"antid": run_antid, "sippy": run_sippy, "nfoursid": run_nfoursid, "sdypy-lscf": run_lscf}
+
+
+def bench_case(name, excitation, seed=5):
+    cfg = load_antenna(name)
+    test = simulate_test(cfg, excitation=excitation, duration_s=300, rate_hz=FS, seed=seed, wind=WIND)
+    u, y = test.signals["rate_cmd"], test.signals["encoder"]
+    truth = true_modes(cfg)
+    Ht = discretize(rate_to_encoder(cfg), 1 / FS)(np.exp(2j * np.pi * F / FS))
+    print(f"\n{name} {excitation}: {len(truth)} true modes " + ", ".join(f"{f:.3f}/{z:.3f}" for f, z in truth))
+    print(f"  {'method':<11} {'found':>5} {'worst df %':>10} {'worst dz %':>10} {'FRF dB':>8} {'time s':>7} {'peak MB':>8}")
+    for mname, fn in METHODS.items():
+        tracemalloc.start()
+        t = time.perf_counter()
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                modes, H = fn(u, y, cfg, test.metadata)
+            dt = time.perf_counter() - t
+            found, wf, wz = score(modes, truth)
+            row = f"{found:>3}/{len(truth)} {100 * wf:>10.2f} {100 * wz:>10.1f} {frf_err(H, Ht):>8.2f} {dt:>7.2f}"
+        except Exception as exc:  # a peer failing is a result
+            dt = time.perf_counter() - t
+            row = f"failed: {type(exc).__name__}: {str(exc)[:60]} ({dt:.1f} s)"
+        peak = tracemalloc.get_traced_memory()[1] / 2 ** 20
+        tracemalloc.stop()
+        print(f"  {mname:<11} {row} {peak:>8.0f}" if not row.startswith("failed") else f"  {mname:<11} {row}")
+        sys.stdout.flush()
+
+
+def bench_scale():
+    cfg = load_antenna("dsn34")
+    fs = 1000.0
+    t = time.perf_counter()
+    test = simulate_test(cfg, excitation="white_noise", duration_s=3600, rate_hz=fs, seed=1, wind=WIND)
+    print(f"\nscale: simulated 1 kHz x 1 h ({test.n_samples} samples) in {time.perf_counter() - t:.1f} s")
+    rec = Recording("<memory>", fs, 0, {"u": test.signals["rate_cmd"], "y": test.signals["encoder"]},
+                    [(0, test.n_samples)], test.metadata)
+    del test
+    tracemalloc.start()
+    t = time.perf_counter()
+    doc = identify([rec], "u", "y")
+    dt = time.perf_counter() - t
+    peak = tracemalloc.get_traced_memory()[1] / 2 ** 20
+    tracemalloc.stop()
+    truth = true_modes(cfg)
+    found, wf, wz = score([(m.frequency_hz, m.damping) for m in doc.modes if m.kind == "flexible"], truth)
+    Ht = discretize(rate_to_encoder(cfg), 1 / fs)(np.exp(2j * np.pi * F / fs))
+    print(f"scale: identify {dt:.1f} s, peak traced memory {peak:.0f} MB (input arrays {2 * 3.6e6 * 8 / 2**20:.0f} MB "
+          f"not counted); modes {found}/{len(truth)}, worst df {100 * wf:.3f} %, dz {100 * wz:.1f} %, "
+          f"FRF {frf_err(doc.frequency_response(F), Ht):.3f} dB")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="dsn34 white noise only")
+    ap.add_argument("--scale", action="store_true", help="also the 1 kHz x 1 h scale run")
+    args = ap.parse_args()
+    cases = [("dsn34", "white_noise")] if args.quick else [
+        (a, e) for a in ("dsn34", "dsn70") for e in ("white_noise", "chirp", "multisine")]
+    for a, e in cases:
+        bench_case(a, e)
+    if args.scale:
+        bench_scale()
+
+
+if __name__ == "__main__":
+    main()

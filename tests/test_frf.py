@@ -1,0 +1,94 @@
+"""antid.frf against the exact response of known discrete systems (tests/_identsys.py)."""
+import numpy as np
+import pytest
+
+from _identsys import _filter, make_system, simulate
+from antid.errors import IdentificationError
+from antid.frf import estimate_frf
+
+FS = 200.0
+
+
+@pytest.fixture(scope="module")
+def system():
+    return make_system(FS)
+
+
+def test_h1_matches_exact_response_and_coherence(system):
+    u, y = simulate(system, 300, wind=0.0, seed=1)
+    frf = estimate_frf(u, y, FS)
+    m = (frf.f > 0.1) & (frf.f < 15)
+    err_db = 20 * np.log10(np.abs(frf.H[m] / system.response(frf.f[m])))
+    assert np.median(np.abs(err_db)) < 0.3
+    assert np.median(frf.coherence[m]) > 0.9
+    # the excitation is a 20 Hz low-pass: band found from the input PSD
+    assert frf.band[0] < 0.2 and 15 < frf.band[1] < 30
+    assert frf.n_averages > 10
+
+
+def test_noise_std_predicts_the_actual_error(system):
+    u, y = simulate(system, 300, wind=1.0, noise_rad=2e-5, seed=2)
+    frf = estimate_frf(u, y, FS)
+    m = (frf.f > 0.5) & (frf.f < 15) & (frf.coherence > 0.3)
+    z = np.abs(frf.H[m] - system.response(frf.f[m])) / frf.H_std[m]
+    # |complex error| / std: Rayleigh-like with RMS 1 when H_std is right (per real part 1/sqrt 2)
+    assert 0.5 < np.sqrt(np.mean(z ** 2)) < 2.0
+
+
+def test_h2_and_hv_agree_with_h1_at_high_coherence(system):
+    u, y = simulate(system, 120, wind=0.0, seed=3)
+    h1, h2, hv = (estimate_frf(u, y, FS, method=m) for m in ("H1", "H2", "Hv"))
+    m = (h1.f > 0.2) & (h1.f < 10) & (h1.coherence > 0.98)
+    for other in (h2, hv):
+        assert np.median(np.abs(20 * np.log10(np.abs(other.H[m] / h1.H[m])))) < 0.1
+
+
+def test_segments_and_lists_average_their_spectra(system):
+    u, y = simulate(system, 200, wind=0.0, seed=4)
+    n = len(u) // 2
+    a = estimate_frf([u[:n], u[n:]], [y[:n], y[n:]], FS, nperseg=2048)
+    b = estimate_frf(u, y, FS, nperseg=2048, segments=[(0, n), (n, len(u))])
+    np.testing.assert_allclose(a.H, b.H)
+    assert a.n_averages == b.n_averages == 2 * (1 + (n - 1 - 2048) // 1024)
+
+
+def test_poor_coherence_reported_where_the_input_has_a_notch(system):
+    from scipy import signal
+    u, y = simulate(system, 300, wind=0.0, noise_rad=1e-5, seed=5)
+    sos = signal.butter(4, [7, 9], btype="bandstop", fs=FS, output="sos")
+    u2 = signal.sosfiltfilt(sos, u)
+    y2 = _filter(system.num, system.den, FS, u2) + 1e-5 * np.random.default_rng(0).standard_normal(len(u2))
+    frf = estimate_frf(u2, y2, FS)
+    assert any(lo <= 8.0 <= hi for lo, hi in frf.poor_coherence)
+
+
+def test_period_synchronous_multisine_has_no_leakage(system):
+    u, y = simulate(system, 300, excitation="multisine", wind=0.0, noise_rad=0.0, seed=6)
+    period = int(20 * FS)
+    frf = estimate_frf(u, y, FS, period=period)
+    assert frf.n_averages == len(u) // period - 1
+    m = frf.f < 15
+    err = np.abs(frf.H[m] / system.response(frf.f[m]) - 1)
+    # no noise: what is left is the decay of the transient past the dropped first period
+    assert np.median(err) < 1e-4 and np.max(err) < 3e-3
+    welch = estimate_frf(u, y, FS)
+    mw = (welch.f > frf.f[0]) & (welch.f < 15)
+    assert np.median(np.abs(welch.H[mw] / system.response(welch.f[mw]) - 1)) > 10 * np.median(err)
+    assert np.all(np.diff(frf.f) > 0) and frf.f[0] == pytest.approx(1 / 20)
+
+
+@pytest.mark.parametrize("case", ["constant_input", "constant_output", "nan", "short"])
+def test_bad_input_raises_one_line_error(case):
+    rng = np.random.default_rng(0)
+    u, y = rng.standard_normal(5000), np.cumsum(rng.standard_normal(5000))
+    if case == "constant_input":
+        u = np.ones(5000)
+    elif case == "constant_output":
+        y = np.zeros(5000)
+    elif case == "nan":
+        y[100] = np.nan
+    else:
+        u, y = u[:100], y[:100]
+    with pytest.raises(IdentificationError) as exc:
+        estimate_frf(u, y, FS, nperseg=256 if case != "short" else 512)
+    assert "\n" not in str(exc.value)

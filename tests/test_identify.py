@@ -1,0 +1,124 @@
+"""End-to-end identification on the project's simulator (antid.simulate), against the true loop.
+
+Accuracy target (issue 4): every mode that shapes the FRF in 0.1–15 Hz (oscillatory, ζ < 0.3)
+within 1 % in frequency and 30 % in damping, model FRF within 0.5 dB median of the true one,
+the close pair resolved. The simulator's default wind (20 kN·m RMS against a 0.01 rad/s
+excitation) leaves coherence ~0.02 at every frequency, which no method turns into a 1 % model
+in 5 minutes; these tests use a 150 N·m gust (coherence 0.7–0.97), still dominant below 0.2 Hz.
+"""
+import json
+
+import numpy as np
+import pytest
+
+from antid.antennas import load_antenna
+from antid.cli import main
+from antid.errors import IdentificationError
+from antid.identify import identify_logs
+from antid.loop import rate_to_encoder
+from antid.modal import discretize
+from antid.simulate import simulate_test, write_test
+
+WIND = 150.0
+
+
+def _true_modes(cfg):
+    p = rate_to_encoder(cfg).poles()
+    p = p[p.imag > 0]
+    f, z = np.abs(p) / (2 * np.pi), -p.real / np.abs(p)
+    keep = (f > 0.1) & (f < 15) & (z < 0.3)
+    return sorted(zip(f[keep], z[keep]))
+
+
+def check_accuracy(doc: dict, cfg) -> None:
+    flex = [(m["frequency_hz"], m["damping"]) for m in doc["modes"] if m["kind"] == "flexible"]
+    assert [m["kind"] for m in doc["modes"]].count("rigid") == 1
+    for f0, z0 in _true_modes(cfg):
+        f, z = min(flex, key=lambda m: abs(m[0] - f0))
+        assert abs(f - f0) <= 0.01 * f0, (f0, f)
+        assert abs(z - z0) <= 0.3 * z0, (f0, z0, z)
+    dt = doc["sample_time_s"]
+    d = doc["discrete"]
+    from antid.modeldoc import StateSpaceMatrices
+    f = np.linspace(0.1, 15, 800)
+    H = StateSpaceMatrices.from_dict(d).frequency_response(f, dt)
+    Ht = discretize(rate_to_encoder(cfg), dt)(np.exp(2j * np.pi * f * dt))
+    assert np.median(np.abs(20 * np.log10(np.abs(H / Ht)))) < 0.5
+    # the continuous model is the same system
+    Hc = StateSpaceMatrices.from_dict(doc["continuous"]).frequency_response(f, None)
+    Htc = rate_to_encoder(cfg)(2j * np.pi * f)
+    assert np.median(np.abs(20 * np.log10(np.abs(Hc / Htc)))) < 0.5
+
+
+def _log(tmp_path, name="dsn34", excitation="white_noise", ros2=False, seed=3, duration=300.0):
+    cfg = load_antenna(name)
+    test = simulate_test(cfg, excitation=excitation, duration_s=duration, rate_hz=200.0, seed=seed, wind=WIND)
+    path = tmp_path / f"{name}_{excitation}{'_ros2' if ros2 else ''}_{seed}.mcap"
+    write_test(test, path, ros2=ros2)
+    return cfg, path
+
+
+def test_cli_identify_dsn34_white_noise(tmp_path, capsys, validate_model_document):
+    cfg, log = _log(tmp_path)
+    out, png = tmp_path / "model.json", tmp_path / "stab.png"
+    assert main(["identify", str(log), "-o", str(out), "--plot-stabilisation", str(png)]) == 0
+    text = capsys.readouterr().out
+    assert "flexible" in text and "fit to the measured FRF" in text
+    doc = json.loads(out.read_text())
+    validate_model_document(doc)
+    assert doc["kind"] == "identified" and doc["input"]["selector"] == "/az/rate_cmd"
+    assert doc["provenance"]["software"] == "antid 0.1.0" and len(doc["provenance"]["log_sha256"]) == 64
+    check_accuracy(doc, cfg)
+    # the close pair of the structure (2.88/2.99 Hz -> 2.44/2.93 Hz in the loop) is two modes
+    assert all("ci95" in m for m in doc["modes"] if m["kind"] == "flexible")
+    assert png.stat().st_size > 10_000
+
+
+def test_bad_logs_exit_2_with_one_line(tmp_path, capsys):
+    from fieldlogs import write_log
+    n = 4000
+    rng = np.random.default_rng(0)
+    meta = {"input": "/az/rate_cmd", "output": "/az/encoder", "sample_rate_hz": "200"}
+    const = tmp_path / "const.mcap"
+    write_log(const, {"/az/rate_cmd": (0, 5_000_000, np.zeros(n)),
+                      "/az/encoder": (0, 5_000_000, np.cumsum(rng.standard_normal(n)))}, meta)
+    short = tmp_path / "short.mcap"
+    write_log(short, {"/az/rate_cmd": (0, 5_000_000, rng.standard_normal(300)),
+                      "/az/encoder": (0, 5_000_000, rng.standard_normal(300))}, meta)
+    for log, words in [(const, "constant"), (short, "too few samples"), (tmp_path / "none.mcap", "")]:
+        assert main(["identify", str(log), "-o", str(tmp_path / "m.json")]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and err.count("\n") == 1 and words in err
+    assert not (tmp_path / "m.json").exists()
+
+
+def test_unexcited_output_is_an_identification_error(tmp_path):
+    from fieldlogs import write_log
+    rng = np.random.default_rng(1)
+    n = 20000
+    log = tmp_path / "noise.mcap"    # output independent of the input: no coherent band
+    write_log(log, {"/az/rate_cmd": (0, 5_000_000, rng.standard_normal(n)),
+                    "/az/encoder": (0, 5_000_000, rng.standard_normal(n))},
+              {"input": "/az/rate_cmd", "output": "/az/encoder"})
+    with pytest.raises(IdentificationError, match="coheren"):
+        identify_logs([log])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["dsn34", "dsn70"])
+@pytest.mark.parametrize("excitation", ["white_noise", "chirp", "multisine"])
+@pytest.mark.parametrize("ros2", [False, True])
+def test_accuracy_matrix(tmp_path, name, excitation, ros2, validate_model_document):
+    cfg, log = _log(tmp_path, name, excitation, ros2, seed=7)
+    doc = identify_logs([log]).to_dict()
+    validate_model_document(doc)
+    check_accuracy(doc, cfg)
+
+
+@pytest.mark.slow
+def test_two_logs_of_one_axis_merge(tmp_path):
+    cfg, a = _log(tmp_path, seed=1, duration=150.0)
+    _, b = _log(tmp_path, seed=2, duration=150.0)
+    doc = identify_logs([a, b]).to_dict()
+    assert len(doc["provenance"]["segments_ns"]) == 2
+    check_accuracy(doc, cfg)

@@ -1,0 +1,52 @@
+"""antid.subspace on a known system: modes, the exact integrator, order selection, errors."""
+import numpy as np
+import pytest
+
+from _identsys import DAMPING, MODES_HZ, make_system, simulate
+from antid.errors import IdentificationError
+from antid.modeldoc import StateSpaceMatrices
+from antid.subspace import augment_integrator, decimation_factor, n4sid
+
+FS = 200.0
+
+
+@pytest.fixture(scope="module")
+def data():
+    s = make_system(FS)
+    return s, simulate(s, 300, seed=11)
+
+
+def test_stable_modes_found_and_close_pair_resolved(data):
+    s, (u, y) = data
+    r = n4sid([(u, y)], FS, f_top=6.0, block_rows=40)
+    assert r.decimation == decimation_factor(FS, 6.0) == 6
+    modes = r.stabilisation.stable_modes()
+    for f0, z0 in zip(MODES_HZ, DAMPING):
+        f, z = min(modes, key=lambda m: abs(m[0] - f0))
+        assert abs(f - f0) < 0.01 * f0
+        assert abs(z - z0) < 0.3 * z0
+    # the model keeps the pole at z = 1 exactly
+    assert np.min(np.abs(np.linalg.eigvals(r.A) - 1)) < 1e-12
+    # and its response is the system's in the band it was identified in
+    f = np.linspace(0.3, 2.0, 50)
+    H = StateSpaceMatrices(r.A, r.B, r.C, r.D).frequency_response(f, r.dt)
+    assert np.median(np.abs(20 * np.log10(np.abs(H / s.response(f))))) < 1.0
+
+
+def test_augment_integrator_is_exact():
+    rng = np.random.default_rng(0)
+    A = np.diag([0.9, 0.5])
+    B, C, D = rng.standard_normal((2, 1)), rng.standard_normal((1, 2)), np.array([[0.3]])
+    Aa, Ba, Ca, Da = augment_integrator(A, B, C, D)
+    z = np.exp(2j * np.pi * np.linspace(0.01, 0.4, 20))
+    Gd = StateSpaceMatrices(A, B, C, D).frequency_response(np.linspace(0.01, 0.4, 20), 1.0)
+    Ga = StateSpaceMatrices(Aa, Ba, Ca, Da).frequency_response(np.linspace(0.01, 0.4, 20), 1.0)
+    np.testing.assert_allclose(Ga, Gd * z / (z - 1), rtol=1e-10)
+
+
+def test_forced_order_and_too_short_data(data):
+    _, (u, y) = data
+    r = n4sid([(u, y)], FS, f_top=6.0, order=8, n_max=12, block_rows=20)
+    assert r.order == 8 and r.A.shape == (9, 9)
+    with pytest.raises(IdentificationError, match="too few samples"):
+        n4sid([(u[:500], y[:500])], FS, f_top=6.0, n_max=30)
