@@ -42,6 +42,8 @@ def database(kind: str):
         return
     base = os.environ.get("ANTID_TEST_POSTGRES_URL")
     if not base:
+        if os.environ.get("CI"):  # CI starts a server (.ci/run): a missing one is a failure there
+            pytest.fail("CI is set but ANTID_TEST_POSTGRES_URL is not: .ci/postgres.sh did not run")
         pytest.skip("ANTID_TEST_POSTGRES_URL is not set; start a server with: eval \"$(.ci/postgres.sh)\"")
     import psycopg
 

@@ -24,12 +24,23 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _command_name(module: str) -> str:
+    return module.rstrip("_")
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every command, or of the command ``only`` alone.
+
+    Building one command's parser imports only its module: ``antid serve`` and
+    ``antid inspect`` start without loading the science stack of the other commands.
+    """
     parser = _Parser(prog="antid", description="System identification of antenna servo axes from MCAP field logs.")
     from .. import __version__
     parser.add_argument("--version", action="version", version=f"antid {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in COMMANDS:
+        if only is not None and _command_name(name) != only:
+            continue
         try:
             module = importlib.import_module(f"{__name__}.{name}")
         except ModuleNotFoundError as exc:
@@ -41,7 +52,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    first = next((a for a in argv if not a.startswith("-")), None)
+    known = {_command_name(n) for n in COMMANDS}
+    parser = build_parser(first if first in known and "-h" not in argv[:argv.index(first)] else None)
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
