@@ -1,16 +1,18 @@
 """The identification pipeline: recordings -> ``antid.model/1`` document (kind "identified").
 
 1. FRF (``antid.frf``, H1 Welch over all segments of all logs): the excited band, the
-   coherent band, the output-noise PSD used as the first weighting.
+   significantly coherent band, the output-noise PSD used as the first weighting.
 2. Poles (``antid.subspace``): PO-MOESP on u → Δy, the integrator put back exactly, at a
    ladder of decimated rates fs_d ≈ 5 f_top with f_top = f_hi, f_hi/2.5, f_hi/6.25, so that
    every mode is seen at 4–10× oversampling by at least one rung; the stable modes of the
    stabilisation diagrams are pooled (duplicates within 2 % merged; the 2.88/2.99 Hz pair is 3.8 % apart).
 3. Refinement (``antid.refine``): frequency-domain ML on the full-record DFT lines of each
-   segment (integrator exact, transient terms per segment), modes pruned and added by BIC,
-   95 % CIs from the Jacobian covariance.
+   segment (integrator exact, transient terms per segment), modes pruned and added by BIC on
+   at most SELECT_LINES lines (a prefix of each record, ~10 min at 20 Hz band), then the
+   chosen model refitted on all lines; 95 % CIs from the Jacobian covariance.
 4. The subspace model and the refined one are compared on the H1 FRF (coherence-weighted
-   log-magnitude and phase error); the better one is kept (the refined one, in practice).
+   log-magnitude and phase error, in-sample: held-out validation is ``antid.validate``'s);
+   the better one is kept (the refined one, in practice).
 5. Modal form (``antid.modalform``), continuous model by the exact ZOH inverse (logm).
 ``order`` forces the number of modes (oscillatory pairs) of the refined model.
 """
@@ -27,7 +29,7 @@ from threadpoolctl import threadpool_limits
 from . import __version__
 from .errors import IdentificationError
 from .frf import FRF, estimate_frf
-from .modalform import d2c, modal_form
+from .modalform import c2d, d2c, modal_form
 from .modeldoc import ModelDocument, StateSpaceMatrices
 from .refine import ModalFit, line_data, refine_modal
 from .subspace import SubspaceResult, n4sid
@@ -35,6 +37,7 @@ from .subspace import SubspaceResult, n4sid
 Progress = Callable[[float, str], None] | None
 MIN_SAMPLES = 2000
 F_FLOOR = 0.05      # Hz, lowest line used (the rigid-body integrator dominates below)
+SELECT_LINES = 12000  # frequency lines used for model-order selection
 
 
 def _say(progress: Progress, frac: float, msg: str) -> None:
@@ -42,21 +45,32 @@ def _say(progress: Progress, frac: float, msg: str) -> None:
         progress(frac, msg)
 
 
+def _part(progress: Progress, lo: float, hi: float) -> Progress:
+    """A progress callback mapping 0..1 onto lo..hi of ``progress``."""
+    return None if progress is None else (lambda f, m: progress(lo + (hi - lo) * f, m))
+
+
 def _fit_band(frf: FRF, fs: float, T: float) -> tuple[float, float]:
-    """Lines used: the excited band, above max(F_FLOOR, 3/T), up to the top of the coherent band."""
+    """Lines used: the excited band, above max(F_FLOOR, 3/T), up to the last line whose coherence
+    (smoothed over 9 lines) is significant: above 1 − 0.05^{1/(n_avg−1)}, the 95 % point of γ̂²
+    for uncorrelated signals (Bendat & Piersol 9.71). The ML fit weights by the noise, so it
+    needs coherence to be real, not high: it finds the modes at γ² ≈ 0.05 too."""
     lo = max(frf.band[0], F_FLOOR, 3.0 / T)
+    thr = 1 - 0.05 ** (1 / max(frf.n_averages - 1, 1))
     coh = np.convolve(frf.coherence, np.ones(9) / 9, mode="same")
-    good = (frf.f >= lo) & (frf.f <= frf.band[1]) & (coh >= 0.5)
+    good = (frf.f >= lo) & (frf.f <= frf.band[1]) & (coh >= thr)
     if not np.any(good):
-        raise IdentificationError(f"no coherent band: coherence between input and output is below 0.5 "
-                                  f"everywhere in the excited band {frf.band[0]:.3g}–{frf.band[1]:.3g} Hz")
+        raise IdentificationError(f"no coherent band: the output is uncorrelated with the input (coherence below "
+                                  f"its significance level {thr:.2f}) in the excited band "
+                                  f"{frf.band[0]:.3g}–{frf.band[1]:.3g} Hz")
     hi = min(float(frf.f[good][-1]), 0.4 * fs)
     if hi <= 2 * lo:
         raise IdentificationError(f"coherent band {lo:.3g}–{hi:.3g} Hz too narrow to identify a model")
     return lo, hi
 
 
-def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress) -> tuple[list, SubspaceResult]:
+def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: str
+                     ) -> tuple[list, SubspaceResult]:
     """Stable modes pooled over the decimation ladder; the top rung's result (for its diagram)."""
     cands: list[tuple[float, float]] = []
     top = None
@@ -65,8 +79,8 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress) -> tupl
     while f_top * 5 <= fs and rungs < 3:
         try:
             r = n4sid(pieces, fs, f_top=f_top, n_max=30, block_rows=40)
-        except IdentificationError:
-            break
+        except (IdentificationError, np.linalg.LinAlgError):
+            break                # too few samples at this rate, or a degenerate rung: refine decides
         top = top or r
         for f, z in r.stabilisation.stable_modes():
             if f <= 0.8 * f_top and not any(abs(f - g) <= 0.02 * f for g, _ in cands):
@@ -75,7 +89,9 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress) -> tupl
         f_top /= 2.5
         _say(progress, 0.15 + 0.1 * rungs, f"subspace: decimated rung {rungs}")
     if top is None:
-        raise IdentificationError("too few samples for subspace identification after decimation")
+        n = max(len(u) for u, _ in pieces)
+        raise IdentificationError(f"{where}: too few samples: the longest segment has {n} ({n / fs:.1f} s), "
+                                  f"too short for modes up to {f_hi:.3g} Hz")
     return sorted(cands), top
 
 
@@ -119,6 +135,8 @@ def identify(recordings: Sequence, input: str, output: str, *, order: int | None
 def _identify(recordings, input, output, order, drive, progress, diagnostics) -> ModelDocument:
     if not recordings:
         raise IdentificationError("no recordings to identify")
+    if order is not None and order < 0:
+        raise IdentificationError(f"order must be >= 0, got {order}")
     fs = float(recordings[0].rate_hz)
     if any(abs(r.rate_hz - fs) > 1e-6 * fs for r in recordings):
         raise IdentificationError("recordings have different sample rates: "
@@ -138,18 +156,21 @@ def _identify(recordings, input, output, order, drive, progress, diagnostics) ->
     T = max(len(u) for u, _ in pieces) / fs
     band = _fit_band(frf, fs, T)
     _say(progress, 0.1, "subspace")
-    cands, sub = _pole_candidates(pieces, fs, band[1], progress)
+    cands, sub = _pole_candidates(pieces, fs, band[1], progress, recordings[0].path)
     cands = [c for c in cands if band[0] <= c[0] <= band[1]]
-    if order is not None:
-        if order < 0:
-            raise IdentificationError(f"order must be >= 0, got {order}")
-        cands = sorted(cands, key=lambda c: -c[1] ** -1)[:order] if len(cands) >= order else cands
     _say(progress, 0.5, "refine")
     svv = median_filter(np.maximum(frf.noise_var, 1e-300), size=5, mode="nearest")  # no single-line spikes
     noise = lambda f: np.interp(f, frf.f, svv)  # noqa: E731
-    data = line_data(pieces, fs, band, noise)
-    fit = refine_modal(data, 1 / fs, [f for f, _ in cands], [z for _, z in cands], [band[1] / 2 * 2 * np.pi],
-                       select=order is None, progress=progress)
+    # model selection on at most SELECT_LINES lines (a prefix of each record), then the
+    # selected model refitted on every line: long records cost one fit, not dozens
+    n_sel = int(SELECT_LINES / (band[1] - band[0]) * fs / len(pieces))
+    sel = [(u[:n_sel], y[:n_sel]) for u, y in pieces]
+    fit = refine_modal(line_data(sel, fs, band, noise), 1 / fs, [f for f, _ in cands], [z for _, z in cands],
+                       [band[1] / 2 * 2 * np.pi], n_modes=order, progress=_part(progress, 0.5, 0.8))
+    if any(len(u) > n_sel for u, _ in pieces):
+        _say(progress, 0.8, "refine: all lines")
+        fit = refine_modal(line_data(pieces, fs, band, noise), 1 / fs, fit.freq_hz, fit.damping, fit.real_rates,
+                           select=False, progress=_part(progress, 0.8, 0.95))
     if order is not None and len(fit.freq_hz) < order:
         raise IdentificationError(f"the data support only {len(fit.freq_hz)} modes in {band[0]:.3g}–{band[1]:.3g} Hz, "
                                   f"not the {order} asked for")
@@ -160,7 +181,6 @@ def _identify(recordings, input, output, order, drive, progress, diagnostics) ->
     chosen = "refined"
     if err_sub < err_ref:  # keep whichever fits better (see module docstring)
         chosen = "subspace"
-        from .modalform import c2d
         A, B, C, D = c2d(*d2c(sub.A, sub.B, sub.C, sub.D, sub.dt), 1 / fs)
     _say(progress, 0.95, "modal form")
     mf = modal_form(A, B, C, D, dt=1 / fs)
@@ -204,7 +224,7 @@ def _fit_drive(doc: ModelDocument, frf: FRF, cfg) -> None:
         if exc.name != f"{__package__}.drivefit":
             raise
         raise IdentificationError("drive-parameter fitting (antid.drivefit) is not available in this build") from None
-    doc.drive = fit_drive(frf, cfg)
+    doc.drive = fit_drive(frf, cfg).params
 
 
 def _sha256(path: str) -> str | None:
@@ -230,7 +250,8 @@ def _provenance(recordings, spans, fs, band, fit: ModalFit, chosen, err_ref, err
                    f"augmented exactly, decimated x{sub.decimation} (+coarser rungs), stabilisation diagram; "
                    f"frequency-domain ML (variable projection, full-record DFT, per-segment transient) on "
                    f"{fit.n_lines} lines {band[0]:.3g}-{band[1]:.3g} Hz; modes chosen by BIC; "
-                   f"kept the {chosen} model (FRF log-error refined {err_ref:.4f} vs subspace {err_sub:.4f}); "
+                   f"kept the {chosen} model (coherence-weighted log-error on the in-sample H1 FRF: refined "
+                   f"{err_ref:.4f}, subspace {err_sub:.4f}); "
                    f"ci95 from the NLS Jacobian covariance s^2 (J'J)^-1"),
         "band_hz": list(band),
         "selection": fit.history,

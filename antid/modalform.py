@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import linalg
 
+from .errors import IdentificationError
 from .modeldoc import Mode
 
 RIGID_TOL = 1e-6
@@ -92,7 +93,7 @@ def modal_form(A, B, C, D, dt: float | None = None) -> ModalForm:
     Am = linalg.solve(T, A @ T)
     Bm = linalg.solve(T, B)
     Cm = C @ T
-    blocks, modes, idx = [], [], 0
+    blocks, idx = [], 0
     Tn = np.eye(len(lam))
     for (kind, sk), cl in zip(kinds, cols):
         w = cl.shape[1]
@@ -134,7 +135,7 @@ def modal_form(A, B, C, D, dt: float | None = None) -> ModalForm:
 
 
 def _normalise_pair(b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """Rotation × scale (commutes with [[σ, ω], [−ω, σ]]) that maps b to [0, ‖c‖]ᵀ-ish balance."""
+    """Rotation × scale M (commutes with [[σ, ω], [−ω, σ]]) with M⁻¹ b = [0, β]ᵀ and ‖c M‖ = β."""
     nb, nc = np.hypot(*b), np.hypot(*c)
     if nb == 0 or nc == 0:
         return np.eye(2)
@@ -156,7 +157,6 @@ def d2c(A, B, C, D, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     M[:n, :n], M[:n, n:], M[n:, n:] = A, B, np.eye(m)
     L = linalg.logm(M)
     if np.max(np.abs(np.imag(L))) > 1e-8 * max(1.0, np.max(np.abs(L))):
-        from .errors import IdentificationError
         raise IdentificationError("the discrete model has a pole on the negative real axis: no continuous equivalent")
     L = np.real(L) / dt
     return L[:n, :n], L[:n, n:], C.copy(), D.copy()

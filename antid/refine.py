@@ -225,18 +225,21 @@ def _n_params(prob: _Problem, m: int, r: int) -> int:
 
 def refine_modal(data: list[LineData], dt: float, freq0: Sequence[float], damp0: Sequence[float],
                  rates0: Sequence[float] = (), *, select: bool = True, max_add: int = 4,
+                 n_modes: int | None = None,
                  progress: Callable[[float, str], None] | None = None) -> ModalFit:
     """Fit the modal model to the DFT lines, starting from poles (Hz, damping, real rates 1/s).
 
     ``select`` runs the BIC pruning/adding described in the module docstring; otherwise the
-    given number of modes and real poles is kept (a forced order).
+    given poles are kept. ``n_modes`` forces the number of modes: missing ones are added at
+    the largest residual excess, surplus ones (the most lightly damped kept) dropped.
     """
+    f0, z0 = np.asarray(freq0, float), np.asarray(damp0, float)
     # thousands of small least-squares solves: BLAS threads only add contention
     with threadpool_limits(limits=1, user_api="blas"):
-        return _refine(data, dt, freq0, damp0, rates0, select, max_add, progress)
+        return _refine(data, dt, f0, z0, rates0, select, max_add, progress, n_modes)
 
 
-def _refine(data, dt, freq0, damp0, rates0, select, max_add, progress) -> ModalFit:
+def _refine(data, dt, freq0, damp0, rates0, select, max_add, progress, n_modes=None) -> ModalFit:
     prob = _Problem(data, dt)
     if prob.L < 10:
         raise IdentificationError(f"only {prob.L} frequency lines in the fitting band: record too short")
@@ -247,21 +250,14 @@ def _refine(data, dt, freq0, damp0, rates0, select, max_add, progress) -> ModalF
     alpha, cost, _ = _fit(prob, f, z, a)
     m = len(f)
     f, z, a = prob.split(alpha, m)
-    if select:
+    if select or n_modes is not None:
         sigma0 = cost / max(2 * prob.L - _n_params(prob, m, len(a)), 1)
         bic = _bic(cost, sigma0, _n_params(prob, m, len(a)), prob.L)
         history.append(f"start: {m} modes, {len(a)} real poles, BIC {bic:.1f}")
-        while m + len(a) > 0:
+        while select and m + len(a) > 0:
             # rank removals by the cost with the other poles held (one linear solve each),
             # then refit only the most dispensable one
-            costs = []
-            for k in range(m + len(a)):
-                keep = np.delete(np.arange(len(alpha)), [k, m + k] if k < m else [m + k])
-                mm = m - (k < m)
-                r = prob.residual(alpha[keep], mm)
-                costs.append((float(r @ r) + _n_params(prob, mm, len(alpha) - 2 * mm) * np.log(2 * prob.L) * sigma0,
-                              k, keep, mm))
-            _, k, keep, mm = min(costs, key=lambda t: t[0])
+            k, keep, mm = _cheapest_removal(prob, alpha, m, sigma0, range(m + len(a)))
             al, c, _ = _fit(prob, *prob.split(alpha[keep], mm), max_nfev=30)
             b = _bic(c, sigma0, _n_params(prob, mm, len(al) - 2 * mm), prob.L)
             if b >= bic:
@@ -270,7 +266,7 @@ def _refine(data, dt, freq0, damp0, rates0, select, max_add, progress) -> ModalF
             bic, alpha, cost, m = b, al, c, mm
             f, z, a = prob.split(alpha, m)
             history.append(f"removed {what}: BIC {bic:.1f}")
-        for _ in range(max_add):
+        for _ in range(max_add if select else 0):
             fa = _largest_excess(prob, alpha, m)
             if fa is None:
                 break
@@ -281,12 +277,23 @@ def _refine(data, dt, freq0, damp0, rates0, select, max_add, progress) -> ModalF
             bic, alpha, cost, m = b, al, c, m + 1
             f, z, a = prob.split(alpha, m)
             history.append(f"added mode near {fa:.3f} Hz: BIC {bic:.1f}")
+        while n_modes is not None and m != n_modes:     # a forced number of modes
+            if m > n_modes:
+                k, keep, m = _cheapest_removal(prob, alpha, m, sigma0, range(m))
+                history.append(f"forced order: removed mode at {f[k]:.3f} Hz")
+                alpha = _fit(prob, *prob.split(alpha[keep], m), max_nfev=30)[0]
+            else:
+                fa = _largest_excess(prob, alpha, m, threshold=0.0)
+                history.append(f"forced order: added mode near {fa:.3f} Hz")
+                alpha = _fit(prob, np.append(f, fa), np.append(z, 0.02), a)[0]
+                m += 1
+            f, z, a = prob.split(alpha, m)
         # polish the selected model to convergence; a mode pinned at the band edge is not identified
         for _ in range(3):
             alpha, cost, _ = _fit(prob, f, z, a, max_nfev=200)
             f, z, a = prob.split(alpha, m)
             edge = (f > prob.f_hi * 0.98) | (f < prob.f_lo * 1.02)
-            if not np.any(edge):
+            if not np.any(edge) or n_modes is not None:
                 break
             history.append("dropped mode(s) at the band edge: " + ", ".join(f"{x:.3f} Hz" for x in f[edge]))
             f, z, m = f[~edge], z[~edge], int(np.sum(~edge))
@@ -307,6 +314,20 @@ def _refine(data, dt, freq0, damp0, rates0, select, max_add, progress) -> ModalF
     perm = np.concatenate([[0, 1], np.ravel([[2 + 2 * i, 3 + 2 * i] for i in idx]).astype(int),
                            2 + 2 * m + np.arange(len(a))]).astype(int)
     return ModalFit(dt, f[idx], z[idx], a, theta[:p][perm], ci_f, ci_z, float(r @ r), prob.L, n_par, history)
+
+
+def _cheapest_removal(prob: _Problem, alpha: np.ndarray, m: int, sigma0: float, which) -> tuple:
+    """The pole whose removal raises the penalised cost least, holding the other poles (one linear
+    solve each): (index, kept parameter indices, modes left)."""
+    best = None
+    for k in which:
+        keep = np.delete(np.arange(len(alpha)), [k, m + k] if k < m else [m + k])
+        mm = m - (k < m)
+        r = prob.residual(alpha[keep], mm)
+        c = float(r @ r) + _n_params(prob, mm, len(alpha) - 2 * mm) * np.log(2 * prob.L) * sigma0
+        if best is None or c < best[0]:
+            best = (c, k, keep, mm)
+    return best[1:]
 
 
 def _smoothed_power(prob: _Problem, alpha: np.ndarray, m: int) -> list[np.ndarray]:

@@ -92,12 +92,9 @@ def decimation_factor(fs: float, f_top: float, ratio: float = 5.0) -> int:
 
 
 def _decimate(x: np.ndarray, q: int) -> np.ndarray:
-    if q == 1:
-        return x
-    # stepwise (≤ 10 per stage) as scipy.signal.decimate recommends
+    """Decimate by q in stages of at most 10 where q factors so (scipy.signal.decimate's advice)."""
     while q > 1:
-        step = next(s for s in range(min(q, 10), 0, -1) if q % s == 0) if q % 10 else 10
-        step = step if step > 1 else q
+        step = next((s for s in range(10, 1, -1) if q % s == 0), q)
         x = signal.decimate(x, step, ftype="fir", zero_phase=True)
         q //= step
     return x
@@ -120,6 +117,19 @@ def prepare(pieces: Sequence[tuple[np.ndarray, np.ndarray]], q: int, integrator:
         if integrator:
             ud, yd = ud[1:], np.diff(yd)
         out.append((ud, yd))
+    return out
+
+
+def _first(pieces, n: int | None) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The records cut to n samples in all (the first ones), dropping what is left."""
+    if n is None:
+        return list(pieces)
+    out = []
+    for u, y in pieces:
+        if n <= 0:
+            break
+        out.append((u[:n], y[:n]))
+        n -= len(u)
     return out
 
 
@@ -191,6 +201,17 @@ def _bd(pieces, A: np.ndarray, C: np.ndarray, dt: float) -> tuple[np.ndarray, np
     return theta[:n, None], theta[n:n + 1, None]
 
 
+def _stabilise(A: np.ndarray) -> np.ndarray:
+    """Reflect poles outside the unit circle to 1/z̄ (same frequency, damping sign flipped):
+    a u → Δy model has none (the integrator is removed), and simulating one for B, D diverges."""
+    lam, V = linalg.eig(A)
+    out = np.abs(lam) >= 1
+    if not np.any(out):
+        return A
+    lam = np.where(out, 1 / np.conj(lam) * 0.999, lam)
+    return np.real(V @ np.diag(lam) @ linalg.inv(V))
+
+
 def augment_integrator(A, B, C, D) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Put the integrator back on a u → Δy model (module docstring): A_aug, B_aug, C_aug, D_aug."""
     n = A.shape[0]
@@ -202,7 +223,7 @@ def augment_integrator(A, B, C, D) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
 
 def n4sid(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: float, order: int | None = None,
           n_max: int = 30, n_min: int = 2, integrator: bool = True, block_rows: int | None = None,
-          tol_f: float = 0.01, tol_z: float = 0.1,
+          tol_f: float = 0.01, tol_z: float = 0.1, max_samples: int | None = 100_000,
           progress: Callable[[float, str], None] | None = None) -> SubspaceResult:
     """PO-MOESP on decimated data, with the stabilisation diagram over orders n_min..n_max.
 
@@ -213,13 +234,15 @@ def n4sid(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: 
     order : force the model order (states without the integrator); default automatic:
         the smallest order whose poles contain every stable mode of the diagram
     integrator : identify u → Δy and augment (module docstring)
+    max_samples : use at most this many decimated samples (the first ones): poles for a
+        start need minutes, not hours, of data, and the cost is O(N i²)
 
     Returns
     -------
     SubspaceResult at dt = q / fs.
     """
     q = decimation_factor(fs, f_top)
-    data = prepare(pieces, q, integrator)
+    data = prepare(_first(pieces, None if max_samples is None else max_samples * q), q, integrator)
     dt = q / fs
     top = max(n_max, order or 0)
     i = block_rows or top + 6
@@ -245,6 +268,7 @@ def n4sid(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: 
     diag = StabilisationDiagram(orders, fs_, zs_, st_, s, f_max=min(f_top, 0.45 / dt))
     n = order if order is not None else _auto_order(diag, tol_f)
     A, C = _ac(U1, s, n)
+    A = _stabilise(A)
     B, D = _bd(data, A, C, dt)
     if integrator:
         A, B, C, D = augment_integrator(A, B, C, D)

@@ -3,8 +3,9 @@
 Accuracy target (issue 4): every mode that shapes the FRF in 0.1–15 Hz (oscillatory, ζ < 0.3)
 within 1 % in frequency and 30 % in damping, model FRF within 0.5 dB median of the true one,
 the close pair resolved. The simulator's default wind (20 kN·m RMS against a 0.01 rad/s
-excitation) leaves coherence ~0.02 at every frequency, which no method turns into a 1 % model
-in 5 minutes; these tests use a 150 N·m gust (coherence 0.7–0.97), still dominant below 0.2 Hz.
+excitation) leaves coherence ~0.02: antid still finds every mode (worst 0.5 % in frequency)
+but a damping can miss by ~35 %, so these tests use a 150 N·m gust (coherence 0.7–0.97),
+still dominant below 0.2 Hz; test_default_wind_still_finds_the_modes covers the default.
 """
 import json
 
@@ -58,8 +59,13 @@ def _log(tmp_path, name="dsn34", excitation="white_noise", ros2=False, seed=3, d
     return cfg, path
 
 
-def test_cli_identify_dsn34_white_noise(tmp_path, capsys, validate_model_document):
-    cfg, log = _log(tmp_path)
+@pytest.fixture(scope="module")
+def dsn34_log(tmp_path_factory):
+    return _log(tmp_path_factory.mktemp("dsn34"))
+
+
+def test_cli_identify_dsn34_white_noise(dsn34_log, tmp_path, capsys, validate_model_document):
+    cfg, log = dsn34_log
     out, png = tmp_path / "model.json", tmp_path / "stab.png"
     assert main(["identify", str(log), "-o", str(out), "--plot-stabilisation", str(png)]) == 0
     text = capsys.readouterr().out
@@ -72,6 +78,17 @@ def test_cli_identify_dsn34_white_noise(tmp_path, capsys, validate_model_documen
     # the close pair of the structure (2.88/2.99 Hz -> 2.44/2.93 Hz in the loop) is two modes
     assert all("ci95" in m for m in doc["modes"] if m["kind"] == "flexible")
     assert png.stat().st_size > 10_000
+
+
+def test_forced_order(dsn34_log):
+    cfg, log = dsn34_log
+    p = rate_to_encoder(cfg).poles()
+    n = int(np.sum((p.imag > 0) & (np.abs(p) / (2 * np.pi) < 15)))   # all pairs, the heavily damped one too
+    doc = identify_logs([log], order=n).to_dict()
+    assert sum(m["kind"] == "flexible" for m in doc["modes"]) == n
+    check_accuracy(doc, cfg)
+    doc = identify_logs([log], order=2).to_dict()
+    assert sum(m["kind"] == "flexible" for m in doc["modes"]) == 2
 
 
 def test_bad_logs_exit_2_with_one_line(tmp_path, capsys):
@@ -122,3 +139,25 @@ def test_two_logs_of_one_axis_merge(tmp_path):
     doc = identify_logs([a, b]).to_dict()
     assert len(doc["provenance"]["segments_ns"]) == 2
     check_accuracy(doc, cfg)
+
+
+@pytest.mark.slow
+def test_default_wind_still_finds_the_modes(tmp_path):
+    cfg = load_antenna("dsn34")
+    test = simulate_test(cfg, excitation="white_noise", duration_s=300, rate_hz=200.0, seed=3)
+    write_test(test, tmp_path / "wind.mcap")
+    doc = identify_logs([tmp_path / "wind.mcap"])
+    flex = [(m.frequency_hz, m.damping) for m in doc.modes if m.kind == "flexible"]
+    for f0, z0 in _true_modes(cfg):
+        f, z = min(flex, key=lambda m: abs(m[0] - f0))
+        assert abs(f - f0) <= 0.01 * f0 and abs(z - z0) <= 0.5 * z0
+
+
+@pytest.mark.slow
+def test_drive_parameters_hook(dsn34_log, validate_model_document):
+    cfg, log = dsn34_log
+    doc = identify_logs([log], drive=cfg).to_dict()
+    validate_model_document(doc)
+    for name in ("k_g", "J_m"):
+        p = doc["drive"][name]
+        assert p["ci95"][0] <= p["analytical"] <= p["ci95"][1] or abs(p["value"] / p["analytical"] - 1) < 0.05
