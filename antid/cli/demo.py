@@ -1,8 +1,10 @@
 """``antid demo``: the main job end to end, on defaults.
 
-Simulates a field test of an antenna axis, inspects the log, builds the analytical model,
-identifies the axis from the log and validates both models on held-out data — by running
-the very commands an engineer would type, each echoed before it runs.
+Simulates a field test of an antenna axis as built (``dss26``: a 34-m axis whose gearbox is
+softer and motor heavier than the design), inspects the log, builds the analytical model of
+the design (``dsn34``), identifies the axis with a drive-parameter fit against that design and
+validates both models on held-out data — by running the very commands an engineer would
+type, each echoed before it runs.
 """
 from __future__ import annotations
 
@@ -15,7 +17,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="simulate a field test, identify it and validate the model (the main job)",
                        description=__doc__.splitlines()[0])
     p.add_argument("--dir", default="antid-demo", help="folder for the log, models and plots (default ./antid-demo)")
-    p.add_argument("--antenna", default="dsn34", help="built-in antenna or config file (default dsn34)")
+    p.add_argument("--antenna", default="dss26",
+                   help="the antenna simulated as the field unit: built-in or config file (default dss26)")
+    p.add_argument("--design", default="dsn34",
+                   help="the analytical design model it is compared with (default dsn34)")
     p.add_argument("--excitation", default="white_noise", help="test signal (default white_noise)")
     p.add_argument("--duration", default="300", help="test length in s (default 300)")
     p.add_argument("--seed", default="1", help="random seed (default 1)")
@@ -32,8 +37,8 @@ def run(args: argparse.Namespace) -> int:
         ["simulate", args.antenna, "-o", log, "--excitation", args.excitation, "--duration", args.duration,
          "--seed", args.seed],
         ["inspect", log],
-        ["model", args.antenna, "-o", analytical],
-        ["identify", log, "--drive", args.antenna, "-o", identified,
+        ["model", args.design, "-o", analytical],
+        ["identify", log, "--drive", args.design, "-o", identified,
          "--plot-stabilisation", str(out / "stabilisation.png")],
         ["validate", log, identified, "--plot", str(out / "validation-identified.png")],
         ["validate", log, analytical, "--plot", str(out / "validation-analytical.png")],

@@ -41,7 +41,14 @@ def format_summary(doc, fit_percent: float | None) -> str:
         lines.append(f"fit to the measured FRF {band[0]:.3g}-{band[1]:.3g} Hz: {fit_percent:.1f} %")
     for name, p in doc.drive.items():
         ci = f" [{p.ci95[0]:.4g}, {p.ci95[1]:.4g}]" if p.ci95 else ""
-        lines.append(f"drive {name} = {p.value:.4g}{ci}")
+        unit = f" {p.unit}" if p.unit else ""
+        if p.identifiable is False:
+            lines.append(f"drive {name} = {p.value:.4g}{unit}  not identifiable from these data (analytical value kept)")
+            continue
+        versus = ""
+        if p.analytical:
+            versus = f"  analytical {p.analytical:.4g} ({100 * (p.value / p.analytical - 1):+.1f} %)"
+        lines.append(f"drive {name} = {p.value:.4g}{unit}{ci}{versus}")
     return "\n".join(lines)
 
 
