@@ -10,9 +10,18 @@
    segment (integrator exact, transient terms per segment), modes pruned and added by BIC on
    at most SELECT_LINES lines (a prefix of each record, ~10 min at 20 Hz band), then the
    chosen model refitted on all lines; 95 % CIs from the Jacobian covariance.
-4. The subspace model and the refined one are compared on the H1 FRF (coherence-weighted
-   log-magnitude and phase error, in-sample: held-out validation is ``antid.validate``'s);
-   the better one is kept (the refined one, in practice).
+4. Held-out data (``holdout``, default the last 30 %; interleaved blocks for a chirp test,
+   ``antid.validate.split_pieces``): steps 2–3 run on the estimation part only; the subspace
+   model and the refined one are compared on the held-out part's H1 FRF (coherence-weighted
+   log-magnitude and phase error) and the better one is kept (the refined one, in practice);
+   that model is validated on the held-out part (``antid.validate.validate_arrays``), which
+   gives the document's ``validation`` section. Then the kept refined structure (its modes
+   and real poles, no re-selection) is refitted on all the data: the standard practice —
+   choose and validate with the split, deliver the estimate from all data — because 30 %
+   less data widens every CI by ~20 % for nothing, while the held-out figures stay those of
+   a model that never saw the held-out part. A subspace model, if kept, is delivered as
+   estimated on the estimation part. ``holdout=None`` estimates on everything and leaves
+   ``validation`` empty (``antid.validate`` uses that to identify the measured modes).
 5. Modal form (``antid.modalform``), continuous model by the exact ZOH inverse (logm).
 ``order`` forces the number of modes (oscillatory pairs) of the refined model.
 """
@@ -27,7 +36,7 @@ from scipy.ndimage import median_filter
 from threadpoolctl import threadpool_limits
 
 from . import __version__
-from .errors import IdentificationError
+from .errors import AntidError, IdentificationError
 from .frf import FRF, estimate_frf
 from .modalform import c2d, d2c, modal_form
 from .modeldoc import ModelDocument, StateSpaceMatrices
@@ -69,7 +78,40 @@ def _fit_band(frf: FRF, fs: float, T: float) -> tuple[float, float]:
     return lo, hi
 
 
-def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: str
+def detect_integrators(frf: FRF, band: tuple[float, float], metadata: dict | None = None) -> int:
+    """Number of z = 1 integrators (0, 1, 2) of the data.
+
+    The log's ``integrators`` metadata entry when it has one; else the low-frequency slope of
+    the measured FRF magnitude, −20 dB/decade per integrator: the coherence-weighted
+    least-squares slope of 20 log10|H| against log10 f over the coherent lines in
+    [f_lo, 3 f_lo] (f_lo the bottom of the fitted band, below the structural modes of an
+    axis), in integrators; and the coherence-weighted mean phase there, −90° per integrator
+    (modulo the 180° of a sign inversion). The count is the smaller of the two, rounded and
+    clipped to 0..2: a real loop's lags and delays (a filtered velocity, a current loop)
+    steepen the slope and add phase lag, never the reverse, so the smaller estimate is the
+    less biased one (measured: current → filtered motor velocity of the two-mass bench
+    −32 dB/dec but −126°, one integrator).
+    """
+    meta = (metadata or {}).get("integrators")
+    if meta is not None:
+        try:
+            n = int(meta)
+        except ValueError:
+            raise IdentificationError(f"metadata integrators={meta!r} is not 0, 1 or 2") from None
+        if n not in (0, 1, 2):
+            raise IdentificationError(f"metadata integrators={meta!r} is not 0, 1 or 2")
+        return n
+    m = (frf.f >= band[0]) & (frf.f <= 3 * band[0])
+    if np.sum(m) < 3:
+        m = np.argsort(frf.f)[:3]
+    w = frf.coherence[m]
+    n_slope = -np.polyfit(np.log10(frf.f[m]), 20 * np.log10(np.abs(frf.H[m])), 1, w=np.sqrt(w))[0] / 20
+    n_phase = -np.degrees(np.sum(w * np.unwrap(np.angle(frf.H[m]))) / np.sum(w)) / 90
+    n_phase += 2 * np.round((n_slope - n_phase) / 2)      # a sign inversion is ±180°, not two integrators
+    return int(np.clip(np.round(min(n_slope, n_phase)), 0, 2))
+
+
+def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: str, integrators: int = 1
                      ) -> tuple[list, SubspaceResult]:
     """Stable modes pooled over the decimation ladder; the top rung's result (for its diagram)."""
     cands: list[tuple[float, float]] = []
@@ -78,9 +120,9 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: 
     rungs = 0
     while f_top * 5 <= fs and rungs < 3:
         try:
-            r = n4sid(pieces, fs, f_top=f_top, n_max=30, block_rows=40)
-        except (IdentificationError, np.linalg.LinAlgError):
-            break                # too few samples at this rate, or a degenerate rung: refine decides
+            r = n4sid(pieces, fs, f_top=f_top, n_max=30, block_rows=40, integrator=integrators)
+        except IdentificationError:
+            break                # too few samples at this rate: refine decides
         top = top or r
         for f, z in r.stabilisation.stable_modes():
             if f <= 0.8 * f_top and not any(abs(f - g) <= 0.02 * f for g, _ in cands):
@@ -109,7 +151,8 @@ def _fit_percent(H_model: np.ndarray, frf: FRF, band: tuple[float, float]) -> fl
 
 
 def identify(recordings: Sequence, input: str, output: str, *, order: int | None = None,
-             drive=None, progress: Progress = None, diagnostics: dict | None = None) -> ModelDocument:
+             drive=None, holdout: float | None = 0.3, progress: Progress = None,
+             diagnostics: dict | None = None, integrators: int | None = None) -> ModelDocument:
     """Identify the input → output model of one axis from one or more recordings.
 
     Parameters
@@ -117,24 +160,48 @@ def identify(recordings: Sequence, input: str, output: str, *, order: int | None
     recordings : ``fieldlogs.Recording`` objects of the same axis (same rate)
     input, output : selectors (keys of ``Recording.signals``, canonical text)
     order : number of oscillatory modes to force; None chooses by BIC
+    integrators : z = 1 integrators of the model (0, 1, 2: the rigid-body mode, one ``modes``
+        entry of kind "rigid" when ≥ 1); None detects them (``detect_integrators``)
     drive : an ``AntennaConfig``: also fit the drive parameters (``antid.drivefit``)
+    holdout : fraction of the data held out to choose and validate the model (module
+        docstring, step 4); None: no split, ``validation`` left empty
     progress : called with (fraction, stage)
     diagnostics : if a dict, receives "frf" (FRF), "stabilisation" (StabilisationDiagram) and
         "fit" (refine.ModalFit) for plots and reports
 
     Returns
     -------
-    ModelDocument of kind "identified"; ``validation`` is left empty for ``antid.validate``
-    (the hook: ``antid.validate`` fills ``doc.validation`` from a held-out log or segments).
+    ModelDocument of kind "identified"; ``validation`` holds the held-out validation of the
+    model estimated on the estimation part, and names the split (``split``) and what was
+    estimated on what (``model``); or, when the data cannot be split, why not (``skipped``).
     """
     # many small dense solves: BLAS threads only contend (measured 40x slower on a loaded 2-core box)
     with threadpool_limits(limits=1, user_api="blas"):
-        return _identify(recordings, input, output, order, drive, progress, diagnostics)
+        return _identify(recordings, input, output, order, drive, holdout, progress, diagnostics, integrators)
 
 
-def _identify(recordings, input, output, order, drive, progress, diagnostics) -> ModelDocument:
+def _holdout_split(pieces, metadata: dict, holdout: float | None):
+    """(estimation pieces, held-out pieces or None, description of the split or why there is none)."""
+    from .validate import auto_split_mode, split_pieces
+
+    if holdout is None:
+        return pieces, None, "none asked for"
+    try:
+        est, val, desc = split_pieces(pieces, 1 - holdout, auto_split_mode(metadata))
+    except AntidError as exc:
+        return pieces, None, f"none: {exc}"
+    est = [p for p in est if len(p[0]) >= MIN_SAMPLES]
+    if not est:
+        return pieces, None, f"none: the estimation part ({desc}) has no record of {MIN_SAMPLES} samples"
+    return est, val, desc
+
+
+def _identify(recordings, input, output, order, drive, holdout, progress, diagnostics,
+              integrators=None) -> ModelDocument:
     if not recordings:
         raise IdentificationError("no recordings to identify")
+    if holdout is not None and not 0 < holdout < 1:
+        raise IdentificationError(f"holdout must be a fraction between 0 and 1, got {holdout}")
     if order is not None and order < 0:
         raise IdentificationError(f"order must be >= 0, got {order}")
     fs = float(recordings[0].rate_hz)
@@ -155,33 +222,47 @@ def _identify(recordings, input, output, order, drive, progress, diagnostics) ->
     frf = estimate_frf([u for u, _ in pieces], [y for _, y in pieces], fs)
     T = max(len(u) for u, _ in pieces) / fs
     band = _fit_band(frf, fs, T)
+    if integrators is None:
+        integrators = detect_integrators(frf, band, recordings[0].metadata)
+    elif integrators not in (0, 1, 2):
+        raise IdentificationError(f"integrators must be 0, 1 or 2, got {integrators}")
     _say(progress, 0.1, "subspace")
-    cands, sub = _pole_candidates(pieces, fs, band[1], progress, recordings[0].path)
+    est, val, split = _holdout_split(pieces, recordings[0].metadata, holdout)
+    cands, sub = _pole_candidates(est, fs, band[1], progress, recordings[0].path, integrators)
     cands = [c for c in cands if band[0] <= c[0] <= band[1]]
     _say(progress, 0.5, "refine")
     svv = median_filter(np.maximum(frf.noise_var, 1e-300), size=5, mode="nearest")  # no single-line spikes
     noise = lambda f: np.interp(f, frf.f, svv)  # noqa: E731
     # model selection on at most SELECT_LINES lines (a prefix of each record), then the
     # selected model refitted on every line: long records cost one fit, not dozens
-    n_sel = int(SELECT_LINES / (band[1] - band[0]) * fs / len(pieces))
-    sel = [(u[:n_sel], y[:n_sel]) for u, y in pieces]
+    n_sel = int(SELECT_LINES / (band[1] - band[0]) * fs / len(est))
+    sel = [(u[:n_sel], y[:n_sel]) for u, y in est]
     fit = refine_modal(line_data(sel, fs, band, noise), 1 / fs, [f for f, _ in cands], [z for _, z in cands],
-                       [band[1] / 2 * 2 * np.pi], n_modes=order, progress=_part(progress, 0.5, 0.8))
-    if any(len(u) > n_sel for u, _ in pieces):
-        _say(progress, 0.8, "refine: all lines")
-        fit = refine_modal(line_data(pieces, fs, band, noise), 1 / fs, fit.freq_hz, fit.damping, fit.real_rates,
-                           select=False, progress=_part(progress, 0.8, 0.95))
+                       [band[1] / 2 * 2 * np.pi], n_modes=order, integrators=integrators, progress=_part(progress, 0.5, 0.7))
+    if any(len(u) > n_sel for u, _ in est):
+        _say(progress, 0.7, "refine: all lines")
+        fit = refine_modal(line_data(est, fs, band, noise), 1 / fs, fit.freq_hz, fit.damping, fit.real_rates,
+                           select=False, integrators=integrators, progress=_part(progress, 0.7, 0.8))
     if order is not None and len(fit.freq_hz) < order:
         raise IdentificationError(f"the data support only {len(fit.freq_hz)} modes in {band[0]:.3g}–{band[1]:.3g} Hz, "
                                   f"not the {order} asked for")
-    A, B, C, D = fit.state_space()
-    H_ref = fit.response(frf.f)
-    H_sub = _subspace_response(sub, frf.f)
-    err_ref, err_sub = _frf_error(H_ref, frf, band), _frf_error(H_sub, frf, band)
-    chosen = "refined"
-    if err_sub < err_ref:  # keep whichever fits better (see module docstring)
-        chosen = "subspace"
-        A, B, C, D = c2d(*d2c(sub.A, sub.B, sub.C, sub.D, sub.dt), 1 / fs)
+    # keep whichever fits the held-out data better (in-sample without a split; module docstring)
+    judge = frf if val is None else estimate_frf([u for u, _ in val], [y for _, y in val], fs)
+    err_ref = _frf_error(fit.response(judge.f), judge, band)
+    err_sub = _frf_error(_subspace_response(sub, judge.f), judge, band)
+    chosen = "subspace" if err_sub < err_ref else "refined"
+    A, B, C, D = c2d(*d2c(sub.A, sub.B, sub.C, sub.D, sub.dt), 1 / fs) if chosen == "subspace" else fit.state_space()
+    validation: dict = {}
+    if val is not None:
+        _say(progress, 0.8, "held-out validation")
+        validation = _held_out_validation(StateSpaceMatrices(A, B, C, D), fs, est, val, split, chosen)
+        if chosen == "refined":
+            _say(progress, 0.85, "refine: all data")
+            fit = refine_modal(line_data(pieces, fs, band, noise), 1 / fs, fit.freq_hz, fit.damping,
+                               fit.real_rates, select=False, integrators=integrators, progress=_part(progress, 0.85, 0.95))
+            A, B, C, D = fit.state_space()
+    elif holdout is not None:
+        validation = {"skipped": f"no held-out validation: split {split}"}
     _say(progress, 0.95, "modal form")
     mf = modal_form(A, B, C, D, dt=1 / fs)
     Ac, Bc, Cc, Dc = d2c(mf.A, mf.B, mf.C, mf.D, 1 / fs)
@@ -194,7 +275,9 @@ def _identify(recordings, input, output, order, drive, progress, diagnostics) ->
         discrete=StateSpaceMatrices(mf.A, mf.B, mf.C, mf.D), continuous=StateSpaceMatrices(Ac, Bc, Cc, Dc),
         modes=mf.modes, antenna=meta.get("antenna"), axis=meta.get("axis"),
         input_unit=meta.get(f"unit:{input}"), output_unit=meta.get(f"unit:{output}"),
-        provenance=_provenance(recordings, spans, fs, band, fit, chosen, err_ref, err_sub, sub, frf),
+        validation=validation,
+        provenance=_provenance(recordings, spans, fs, band, fit, chosen, err_ref, err_sub, sub, frf,
+                               "in-sample" if val is None else f"held-out ({split})"),
     )
     doc.provenance["fit_percent_frf"] = _fit_percent(doc.frequency_response(frf.f), frf, band)
     if diagnostics is not None:
@@ -203,6 +286,23 @@ def _identify(recordings, input, output, order, drive, progress, diagnostics) ->
         _fit_drive(doc, frf, drive)
     _say(progress, 1.0, "done")
     return doc
+
+
+def _held_out_validation(ss: StateSpaceMatrices, fs: float, est, val, split: str, chosen: str) -> dict:
+    """``antid.validate`` figures of the model estimated on ``est``, on the held-out ``val``."""
+    from .validate import validate_arrays
+
+    split_doc = ModelDocument(kind="identified", input_selector=None, output_selector=None, sample_time_s=1 / fs,
+                              discrete=ss, modes=[])
+    try:
+        section = validate_arrays(split_doc, est, val, fs, split=split).to_dict()
+    except AntidError as exc:
+        return {"split": split, "skipped": f"held-out validation failed: {exc}"}
+    section["model"] = (f"the {chosen} model estimated on the estimation part only; "
+                        + ("the delivered model is its structure refitted on all the data"
+                           if chosen == "refined" else "delivered as is"))
+    section["modes_source"] = "not compared: the model's modes are the identification's own"
+    return section
 
 
 def _subspace_response(sub: SubspaceResult, f: np.ndarray) -> np.ndarray:
@@ -238,7 +338,7 @@ def _sha256(path: str) -> str | None:
         return None
 
 
-def _provenance(recordings, spans, fs, band, fit: ModalFit, chosen, err_ref, err_sub, sub, frf) -> dict:
+def _provenance(recordings, spans, fs, band, fit: ModalFit, chosen, err_ref, err_sub, sub, frf, judged) -> dict:
     shas = [_sha256(r.path) for r in recordings]
     ranges = [[int(rec.t0_ns + a * 1e9 / fs), int(rec.t0_ns + b * 1e9 / fs)] for rec, a, b in spans]
     return {
@@ -250,7 +350,7 @@ def _provenance(recordings, spans, fs, band, fit: ModalFit, chosen, err_ref, err
                    f"augmented exactly, decimated x{sub.decimation} (+coarser rungs), stabilisation diagram; "
                    f"frequency-domain ML (variable projection, full-record DFT, per-segment transient) on "
                    f"{fit.n_lines} lines {band[0]:.3g}-{band[1]:.3g} Hz; modes chosen by BIC; "
-                   f"kept the {chosen} model (coherence-weighted log-error on the in-sample H1 FRF: refined "
+                   f"kept the {chosen} model (coherence-weighted log-error on the {judged} H1 FRF: refined "
                    f"{err_ref:.4f}, subspace {err_sub:.4f}); "
                    f"ci95 from the NLS Jacobian covariance s^2 (J'J)^-1"),
         "band_hz": list(band),
@@ -261,7 +361,8 @@ def _provenance(recordings, spans, fs, band, fit: ModalFit, chosen, err_ref, err
 
 def identify_logs(paths: Sequence[str | Path], input: str | None = None, output: str | None = None,
                   order: int | None = None, drive=None, progress: Progress = None,
-                  diagnostics: dict | None = None) -> ModelDocument:
+                  diagnostics: dict | None = None, holdout: float | None = 0.3,
+                  integrators: int | None = None) -> ModelDocument:
     """Read the logs (``fieldlogs.read_signals``) and identify; selectors default to the first log's
     ``antid.test`` metadata. Raises FieldLogError / IdentificationError with one-line messages."""
     from fieldlogs import parse_selector, read_metadata, read_signals
@@ -281,4 +382,5 @@ def identify_logs(paths: Sequence[str | Path], input: str | None = None, output:
         sub = None if progress is None else (lambda f, m, k=k: progress(0.3 * (k + f) / len(paths), f"read {m}"))
         recs.append(read_signals(str(p), [sel_in, sel_out], progress=sub))
     inner = None if progress is None else (lambda f, m: progress(0.3 + 0.7 * f, m))
-    return identify(recs, sel_in, sel_out, order=order, drive=drive, progress=inner, diagnostics=diagnostics)
+    return identify(recs, sel_in, sel_out, order=order, drive=drive, holdout=holdout, progress=inner,
+                    diagnostics=diagnostics, integrators=integrators)

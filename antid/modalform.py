@@ -6,7 +6,10 @@ Each block is then rotated and scaled (both commute with the block) so that its 
 column is [0, β]ᵀ with β = ‖C_i‖, as in antenna-model.md (2.23–2.32, B_mi = [0, b_mi]ᵀ).
 Discrete poles map to continuous ones by s = log(z)/Δt; frequency ω = |s|, damping
 ζ = −Re(s)/|s| (2.32: poles −ζω ± jω√(1−ζ²)). A pole at z = 1 (s = 0) is the rigid-body
-mode, reported with kind "rigid" and frequency 0.
+mode, reported with kind "rigid" and frequency 0. Several poles there (a double
+integrator: current → angle) are one rigid-body mode and one block: A has a Jordan block at
+z = 1, no eigenvector basis, so the block is spanned by the Schur vectors of that invariant
+subspace (``scipy.linalg.schur`` ordered to put it first), the other blocks by eigenvectors.
 
 Per-mode Hankel singular value: the largest HSV of the mode's own 2-state subsystem
 (gramians from scipy.linalg.solve_{discrete_,}lyapunov); Gawronski's approximation
@@ -75,8 +78,14 @@ def modal_form(A, B, C, D, dt: float | None = None) -> ModalForm:
     A, B, C, D = (np.atleast_2d(np.asarray(M, float)) for M in (A, B, C, D))
     lam, V = linalg.eig(A)
     s = continuous_poles(lam, dt)
+    tol = RIGID_TOL * (1 if dt is None else 1 / dt)
     order = np.lexsort((np.abs(s.imag) < 1e-12 * np.maximum(1, np.abs(s)), np.abs(s)))
-    cols, kinds, used = [], [], np.zeros(len(lam), bool)
+    cols, kinds, used = [], [], np.abs(s) < tol
+    if np.any(used):
+        _, Z, nr = linalg.schur(A, output="real",
+                                sort=lambda re, im: bool(abs(continuous_poles(re + 1j * im, dt)) < tol))
+        cols.append(Z[:, :nr])
+        kinds.append(("rigid", 0j))
     for k in order:
         if used[k] or lam[k].imag < 0:
             continue
@@ -101,7 +110,7 @@ def modal_form(A, B, C, D, dt: float | None = None) -> ModalForm:
         idx += w
         if kind == "pair":
             Tn[sl, sl] = _normalise_pair(Bm[sl, 0], Cm[0, sl])
-        else:
+        elif w == 1:
             nb, nc = abs(Bm[sl, 0][0]), abs(Cm[0, sl][0])
             Tn[sl, sl] = np.sqrt(nb / nc) if nb > 0 and nc > 0 else 1.0
         blocks.append(sl)
@@ -115,7 +124,7 @@ def modal_form(A, B, C, D, dt: float | None = None) -> ModalForm:
     Am[~mask] = 0.0
     rigid, flex, reals = [], [], []
     for sl, (kind, sk) in zip(blocks, kinds):
-        if abs(sk) < RIGID_TOL * (1 if dt is None else 1 / dt):
+        if kind == "rigid":
             rigid.append((sl, Mode(0.0, 0.0, "rigid", None)))
         elif kind == "pair":
             f, z = pole_to_mode(sk)

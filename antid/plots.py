@@ -34,41 +34,55 @@ def plot_study(curves, path, *, title: str = "") -> None:
     fig.savefig(path, dpi=110)
 
 
-def plot_bode_overlay(ax_mag, ax_phase, f, H_measured, coherence, models, band=None):
-    """Measured magnitude (dB) and phase (deg) with coherence shading, and model responses.
+def plot_bode_overlay(ax_mag, ax_phase, f, models, *, measured=None, coherence=None, band=None, modes=()):
+    """Bode magnitude (dB) and phase (deg) of model responses, over a measured FRF if given.
 
-    ``models`` is a sequence of (label, H on ``f``). The measured curve is drawn with alpha
-    = γ² per line segment (faint where the noise dominates) and the coherence γ² itself on a
-    twin axis of the magnitude plot; ``band`` (Hz) shades the excited band.
+    ``models`` is a sequence of (label, H on ``f``). ``measured`` (H on ``f``) is drawn with
+    alpha = 0.15 + 0.85 γ² per line segment (faint where the noise dominates) and the
+    coherence γ² on a twin axis of the magnitude plot; the models' phases are then put on
+    the measured phase's branch. ``band`` (Hz) shades the excited band, ``modes`` (Hz) are
+    marked by dashed vertical lines. Returns the coherence axis (None without ``measured``).
+    Used by ``antid validate``'s plot and the service's ``/bode.png`` (model only).
     """
     import numpy as np
     from matplotlib.collections import LineCollection
 
     f = np.asarray(f)
-    mag = 20 * np.log10(np.abs(H_measured))
-    ph = np.degrees(np.unwrap(np.angle(H_measured)))
-    for ax, val in ((ax_mag, mag), (ax_phase, ph)):
-        pts = np.column_stack([f, val])
-        seg = np.stack([pts[:-1], pts[1:]], axis=1)
-        colors = np.zeros((len(seg), 4))
-        colors[:, 3] = np.clip(0.15 + 0.85 * np.asarray(coherence)[1:], 0, 1)
-        ax.add_collection(LineCollection(seg, colors=colors, linewidths=1.2, label="measured"))
+    ph_ref = None
+    with np.errstate(divide="ignore"):
+        if measured is not None:
+            H = np.asarray(measured)
+            ph_ref = np.degrees(np.unwrap(np.angle(H)))
+            alpha = np.clip(0.15 + 0.85 * np.asarray(coherence)[1:], 0, 1)
+            for ax, val in ((ax_mag, 20 * np.log10(np.abs(H))), (ax_phase, ph_ref)):
+                pts = np.column_stack([f, val])
+                colors = np.zeros((len(f) - 1, 4))
+                colors[:, 3] = alpha
+                ax.add_collection(LineCollection(np.stack([pts[:-1], pts[1:]], axis=1), colors=colors,
+                                                 linewidths=1.2, label="measured"))
         for label, H in models:
             H = np.asarray(H)
-            y = 20 * np.log10(np.abs(H)) if ax is ax_mag else np.degrees(np.unwrap(np.angle(H)))
-            if ax is ax_phase:  # same branch as the measured phase at the first line
-                y = y - 360 * np.round((y[0] - ph[0]) / 360)
-            ax.plot(f, y, lw=1.0, label=label)
+            ph = np.degrees(np.unwrap(np.angle(H)))
+            if ph_ref is not None:  # same branch as the measured phase at the first line
+                ph = ph - 360 * np.round((ph[0] - ph_ref[0]) / 360)
+            ax_mag.plot(f, 20 * np.log10(np.abs(H)), lw=1.0, label=label)
+            ax_phase.plot(f, ph, lw=1.0, label=label)
+    for ax in (ax_mag, ax_phase):
         ax.set_xscale("log")
         ax.set_xlim(f[0], f[-1])
         ax.autoscale_view(scalex=False)
         ax.grid(True, which="both", alpha=0.3)
         if band is not None:
             ax.axvspan(*band, color="0.9", zorder=0)
+        for fm in modes:
+            if f[0] <= fm <= f[-1]:
+                ax.axvline(fm, color="0.7", lw=0.8, ls="--")
     ax_mag.set_ylabel("magnitude (dB)")
     ax_phase.set_ylabel("phase (deg)")
     ax_phase.set_xlabel("frequency (Hz)")
     ax_mag.legend(loc="lower left", fontsize="small")
+    if measured is None:
+        return None
     coh_ax = ax_mag.twinx()
     coh_ax.plot(f, coherence, color="tab:gray", lw=0.6, alpha=0.6)
     coh_ax.set_ylim(0, 1.05)
@@ -122,13 +136,15 @@ def plot_validation(report, path) -> None:
     frf = report.frf
     lo, hi = frf.band
     keep = (frf.f >= lo / 1.5) & (frf.f <= hi * 1.5)  # out of band the estimate is noise
-    plot_bode_overlay(ax_mag, ax_ph, frf.f[keep], frf.H[keep], frf.coherence[keep],
-                      [("model", report.frf_model[keep])])
+    plot_bode_overlay(ax_mag, ax_ph, frf.f[keep], [("model", report.frf_model[keep])],
+                      measured=frf.H[keep], coherence=frf.coherence[keep])
     for b in report.bands:
         ax_mag.axvspan(b.f_lo, b.f_hi, color="tab:green" if b.passed else "tab:red", alpha=0.08, zorder=0)
     verdict = "CONSISTENT" if report.consistent else "NOT consistent"
-    ax_mag.set_title(f"{verdict} — fit {report.fit_percent:.1f} %, whiteness p = "
-                     f"{report.innovation_whiteness_p:.2g}, NIS {report.nis_mean:.2f} ({report.split})")
+    white = (f"whiteness p = {report.innovation_whiteness_p:.2g}" if report.innovation_whiteness_p >= 1e-3
+             else "innovations coloured (informational)")
+    ax_mag.set_title(f"{verdict} — fit {report.fit_percent:.1f} %, {white}, NIS {report.nis_mean:.2f} "
+                     f"({report.split})")
     plot_innovation_autocorr(fig.add_subplot(gs[2]), report.autocorr, report.n_validation, report.xcorr)
     s = report.series
     plot_residuals(fig.add_subplot(gs[3]), s["t"], s["y"], s["y_sim"], s["innovation"])

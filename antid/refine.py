@@ -3,10 +3,12 @@
 Model (exact for a ZOH-sampled modal system, antenna-model.md 2.33–2.42; the partial
 fraction of each mode has a first-order numerator after ZOH):
 
-    G(z) = D + k/(z − 1) + Σ_i (b_i1 z + b_i0)/(z² − 2 e^{−ζ_iω_iΔt} cos(ω_d,iΔt) z + e^{−2ζ_iω_iΔt})
+    G(z) = D + Σ_{l=1}^{n_I} k_l/(z − 1)^l + Σ_i (b_i1 z + b_i0)/(z² − 2 e^{−ζ_iω_iΔt} cos(ω_d,iΔt) z + e^{−2ζ_iω_iΔt})
              + Σ_j r_j/(z − e^{−a_jΔt}),        ω_d,i = ω_i √(1 − ζ_i²)
 
-k/(z − 1) is the rigid-body integrator, exact (pole fixed at z = 1). The data relation
+The k_l terms are the rigid-body mode, exact (poles fixed at z = 1): n_I = 1 for a single
+integrator (rate → angle), 2 for a double one (torque/current → angle; ZOH of 1/s² is
+Δt²(z + 1)/(2(z − 1)²), which these two terms span), 0 for none. The data relation
 on the full-record DFT lines z_k = e^{j2πk/N} of each record s is exact, with no leakage
 (Pintelon & Schoukens, System Identification, 2nd ed., 6.3):
 
@@ -64,33 +66,41 @@ class ModalFit:
     freq_hz: np.ndarray
     damping: np.ndarray
     real_rates: np.ndarray            # a_j, 1/s (real poles e^{−a_jΔt})
-    theta: np.ndarray                 # [D, k, (b_i1, b_i0)..., r_j...]
+    theta: np.ndarray                 # [D, k_1..k_nI, (b_i1, b_i0)..., r_j...]
     ci_freq: np.ndarray               # (m, 2)
     ci_damping: np.ndarray            # (m, 2)
     cost: float                       # weighted ‖r‖²
     n_lines: int
     n_params: int
     history: list[str] = field(default_factory=list)
+    integrators: int = 1              # n_I, z = 1 poles (module docstring)
 
     def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Discrete (A, B, C, D) at dt: integrator, modes (companion 2 × 2 blocks), real poles."""
-        m, r = len(self.freq_hz), len(self.real_rates)
-        n = 1 + 2 * m + r
+        """Discrete (A, B, C, D) at dt: integrator chain, modes (companion 2 × 2 blocks), real poles.
+
+        The chain x_1⁺ = x_1 + u, x_l⁺ = x_l + x_{l−1} has x_l = u/(z − 1)^l, so C = k_l there."""
+        m, r, nI = len(self.freq_hz), len(self.real_rates), self.integrators
+        n = nI + 2 * m + r
         A, B, C = np.zeros((n, n)), np.zeros((n, 1)), np.zeros((1, n))
-        A[0, 0], B[0, 0], C[0, 0] = 1.0, 1.0, self.theta[1]
+        for l in range(nI):
+            A[l, l], C[0, l] = 1.0, self.theta[1 + l]
+            if l:
+                A[l, l - 1] = 1.0
+        if nI:
+            B[0, 0] = 1.0
         for i, (a1, a2) in enumerate(_den(self.freq_hz, self.damping, self.dt)):
-            k = 1 + 2 * i
+            k = nI + 2 * i
             A[k:k + 2, k:k + 2] = [[0.0, 1.0], [-a2, -a1]]
             B[k + 1, 0] = 1.0
-            C[0, k:k + 2] = [self.theta[3 + 2 * i], self.theta[2 + 2 * i]]   # b0, b1
+            C[0, k:k + 2] = [self.theta[2 + nI + 2 * i], self.theta[1 + nI + 2 * i]]   # b0, b1
         for j, a in enumerate(self.real_rates):
-            k = 1 + 2 * m + j
-            A[k, k], B[k, 0], C[0, k] = np.exp(-a * self.dt), 1.0, self.theta[2 + 2 * m + j]
+            k = nI + 2 * m + j
+            A[k, k], B[k, 0], C[0, k] = np.exp(-a * self.dt), 1.0, self.theta[1 + nI + 2 * m + j]
         return A, B, C, np.array([[self.theta[0]]])
 
     def response(self, f_hz: np.ndarray) -> np.ndarray:
         z = np.exp(2j * np.pi * np.asarray(f_hz) * self.dt)
-        return _basis(z, self.freq_hz, self.damping, self.real_rates, self.dt) @ self.theta
+        return _basis(z, self.freq_hz, self.damping, self.real_rates, self.dt, self.integrators) @ self.theta
 
 
 def _den(f: np.ndarray, zeta: np.ndarray, dt: float) -> np.ndarray:
@@ -102,9 +112,15 @@ def _den(f: np.ndarray, zeta: np.ndarray, dt: float) -> np.ndarray:
     return np.column_stack([-2 * rho * np.cos(wd * dt), rho ** 2]) if len(w) else np.zeros((0, 2))
 
 
-def _basis(z: np.ndarray, f, zeta, rates, dt) -> np.ndarray:
-    """Columns [1, 1/(z−1), z/den_i, 1/den_i ..., 1/(z−p_j) ...] at the lines z."""
-    cols = [np.ones_like(z), 1.0 / (z - 1.0)]
+def _basis(z: np.ndarray, f, zeta, rates, dt, integrators: int = 1) -> np.ndarray:
+    """Columns [1, 1/(z−1)^l (l = 1..n_I), z/den_i, 1/den_i ..., 1/(z−p_j) ...] at the lines z."""
+    return np.column_stack([np.ones_like(z)] + [(z - 1.0) ** -l for l in range(1, integrators + 1)]
+                           + [_pole_columns(z, f, zeta, rates, dt)])
+
+
+def _pole_columns(z: np.ndarray, f, zeta, rates, dt) -> np.ndarray:
+    """The columns of ``_basis`` that move with the poles: z/den_i, 1/den_i ..., 1/(z−p_j) ...."""
+    cols = [np.zeros((len(z), 0))]
     for a1, a2 in _den(f, zeta, dt):
         d = z * z + a1 * z + a2
         cols += [z / d, 1.0 / d]
@@ -128,8 +144,8 @@ def line_data(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, band: 
 
 
 class _Problem:
-    def __init__(self, data: list[LineData], dt: float):
-        self.data, self.dt = data, dt
+    def __init__(self, data: list[LineData], dt: float, integrators: int = 1):
+        self.data, self.dt, self.nI = data, dt, integrators
         self.L = sum(len(d.z) for d in data)
         # modes are only identifiable inside the fitted lines
         self.f_lo = min(d.f[0] for d in data if len(d.f)) if self.L else 1e-3
@@ -142,7 +158,7 @@ class _Problem:
         """Weighted real design matrix (shared G columns, per-record transient columns) and rhs."""
         blocks, rhs, ns = [], [], len(self.data)
         for s, d in enumerate(self.data):
-            Phi = _basis(d.z, f, zeta, rates, self.dt) / d.sigma[:, None]
+            Phi = _basis(d.z, f, zeta, rates, self.dt, self.nI) / d.sigma[:, None]
             p = Phi.shape[1]
             M = np.zeros((len(d.z), p * (1 + ns)), complex)
             M[:, :p] = Phi * d.U[:, None]
@@ -176,20 +192,21 @@ class _Problem:
         th = linalg.lstsq(M / scale, b, check_finite=False, lapack_driver="gelsy")[0] / scale
         J = np.empty((len(b), len(alpha)))
         h = 1e-6
+        c0 = 1 + self.nI          # first pole column
         for k in range(len(alpha)):
             if k < 2 * m:
                 i = k % m
-                cols = [2 + 2 * i, 3 + 2 * i]
+                cols = [c0 + 2 * i, c0 + 1 + 2 * i]
                 fi, zi = f[i:i + 1].copy(), zeta[i:i + 1].copy()
                 (fi if k < m else zi)[0] *= np.exp(h)
-                pert = lambda z, fi=fi, zi=zi, i=i: (_basis(z, fi, zi, [], self.dt)[:, 2:4]  # noqa: E731
-                                                     - _basis(z, f[i:i + 1], zeta[i:i + 1], [], self.dt)[:, 2:4])
+                pert = lambda z, fi=fi, zi=zi, i=i: (_pole_columns(z, fi, zi, [], self.dt)  # noqa: E731
+                                                     - _pole_columns(z, f[i:i + 1], zeta[i:i + 1], [], self.dt))
             else:
                 j = k - 2 * m
-                cols = [2 + 2 * m + j]
+                cols = [c0 + 2 * m + j]
                 aj = rates[j:j + 1]
-                pert = lambda z, aj=aj: (_basis(z, [], [], aj * np.exp(h), self.dt)[:, 2:3]  # noqa: E731
-                                         - _basis(z, [], [], aj, self.dt)[:, 2:3])
+                pert = lambda z, aj=aj: (_pole_columns(z, [], [], aj * np.exp(h), self.dt)  # noqa: E731
+                                         - _pole_columns(z, [], [], aj, self.dt))
             parts = []
             for s, d in enumerate(self.data):
                 dPhi = pert(d.z) / h
@@ -220,27 +237,28 @@ def _bic(cost: float, sigma0: float, p: int, L: int) -> float:
 
 
 def _n_params(prob: _Problem, m: int, r: int) -> int:
-    return 2 * m + r + (2 + 2 * m + r) * (1 + len(prob.data))
+    return 2 * m + r + (1 + prob.nI + 2 * m + r) * (1 + len(prob.data))
 
 
 def refine_modal(data: list[LineData], dt: float, freq0: Sequence[float], damp0: Sequence[float],
                  rates0: Sequence[float] = (), *, select: bool = True, max_add: int = 4,
-                 n_modes: int | None = None,
+                 n_modes: int | None = None, integrators: int = 1,
                  progress: Callable[[float, str], None] | None = None) -> ModalFit:
     """Fit the modal model to the DFT lines, starting from poles (Hz, damping, real rates 1/s).
 
     ``select`` runs the BIC pruning/adding described in the module docstring; otherwise the
     given poles are kept. ``n_modes`` forces the number of modes: missing ones are added at
     the largest residual excess, surplus ones (the most lightly damped kept) dropped.
+    ``integrators`` is n_I, the number of z = 1 poles held fixed (module docstring).
     """
     f0, z0 = np.asarray(freq0, float), np.asarray(damp0, float)
     # thousands of small least-squares solves: BLAS threads only add contention
     with threadpool_limits(limits=1, user_api="blas"):
-        return _refine(data, dt, f0, z0, rates0, select, max_add, progress, n_modes)
+        return _refine(_Problem(data, dt, integrators), f0, z0, rates0, select, max_add, progress, n_modes)
 
 
-def _refine(data, dt, freq0, damp0, rates0, select, max_add, progress, n_modes=None) -> ModalFit:
-    prob = _Problem(data, dt)
+def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_modes) -> ModalFit:
+    dt = prob.dt
     if prob.L < 10:
         raise IdentificationError(f"only {prob.L} frequency lines in the fitting band: record too short")
     f, z, a = (np.asarray(x, float) for x in (freq0, damp0, rates0))
@@ -311,9 +329,11 @@ def _refine(data, dt, freq0, damp0, rates0, select, max_add, progress, n_modes=N
     ci_f = np.column_stack([f - Z95 * sd_f, f + Z95 * sd_f])[idx]
     ci_z = np.column_stack([z - Z95 * sd_z, z + Z95 * sd_z])[idx]
     # θ for a sorted modal order
-    perm = np.concatenate([[0, 1], np.ravel([[2 + 2 * i, 3 + 2 * i] for i in idx]).astype(int),
-                           2 + 2 * m + np.arange(len(a))]).astype(int)
-    return ModalFit(dt, f[idx], z[idx], a, theta[:p][perm], ci_f, ci_z, float(r @ r), prob.L, n_par, history)
+    c0 = 1 + prob.nI
+    perm = np.concatenate([np.arange(c0), np.ravel([[c0 + 2 * i, c0 + 1 + 2 * i] for i in idx]).astype(int),
+                           c0 + 2 * m + np.arange(len(a))]).astype(int)
+    return ModalFit(dt, f[idx], z[idx], a, theta[:p][perm], ci_f, ci_z, float(r @ r), prob.L, n_par, history,
+                    prob.nI)
 
 
 def _cheapest_removal(prob: _Problem, alpha: np.ndarray, m: int, sigma0: float, which) -> tuple:
@@ -352,3 +372,77 @@ def _largest_excess(prob: _Problem, alpha: np.ndarray, m: int, threshold: float 
         if rel > best[0]:
             best = (rel, float(d.f[k]))
     return best[1]
+
+
+def output_error(A, B, C, D, pieces: Sequence[tuple[np.ndarray, np.ndarray]], dt: float, *,
+                 max_nfev: int = 300) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Time-domain output-error refinement (PEM with an output-error noise model) of a discrete model.
+
+    Minimises Σ_s Σ_k (y_s[k] − ŷ_s[k])², ŷ_s the simulation of the model from the input
+    u_s alone (x[k+1] = A x[k] + B u[k], ŷ = C x + D u, its own initial state x_s,0 per record),
+    by ``scipy.optimize.least_squares`` (trf, finite-difference Jacobian). The model is
+    parametrised in the real modal form of ``antid.modalform`` (2.23–2.32): each pole pair
+    as r·[[cos θ, sin θ], [−sin θ, cos θ]] with 0 < r < 1, each real pole λ with |λ| < 1, so
+    every iterate is stable; rigid blocks (z = 1) stay fixed; B, C, D and the x_s,0 are free.
+    This is what MATLAB's ``oe``/``pem`` refine after ``n4sid``: subspace estimates are not
+    the minimum of the simulation error, this is. Meant for records of up to ~10⁵ samples
+    (each residual is one simulation).
+
+    Returns
+    -------
+    (A, B, C, D) of the refined model, in modal form.
+    """
+    from scipy import signal
+
+    from .modalform import modal_form
+
+    mf = modal_form(A, B, C, D, dt=dt)
+    rigid = len(mf.modes) and mf.modes[0].kind == "rigid"
+    blocks = [(sl, "fixed" if (rigid and k == 0) else ("pair" if sl.stop - sl.start == 2 else "real"))
+              for k, sl in enumerate(mf.blocks)]
+    n = mf.A.shape[0]
+    p0, lo, hi = [], [], []
+    for sl, kind in blocks:
+        if kind == "pair":
+            s_, w_ = mf.A[sl.start, sl.start], mf.A[sl.start, sl.start + 1]
+            p0 += [min(np.hypot(s_, w_), 1 - 1e-6), np.arctan2(w_, s_)]
+            lo += [0.0, -np.pi]
+            hi += [1 - 1e-7, np.pi]
+        elif kind == "real":
+            p0.append(float(np.clip(mf.A[sl.start, sl.start], -1 + 1e-6, 1 - 1e-6)))
+            lo.append(-1 + 1e-7)
+            hi.append(1 - 1e-7)
+    na = len(p0)
+    x0 = [np.zeros(n) for _ in pieces]
+    theta0 = np.concatenate([p0, mf.B[:, 0], mf.C[0], mf.D.ravel()[:1], *x0])
+    lo = np.concatenate([lo, np.full(len(theta0) - na, -np.inf)])
+    hi = np.concatenate([hi, np.full(len(theta0) - na, np.inf)])
+
+    def unpack(th):
+        Am = mf.A.copy()
+        i = 0
+        for sl, kind in blocks:
+            if kind == "pair":
+                r, t = th[i:i + 2]
+                Am[sl, sl] = r * np.array([[np.cos(t), np.sin(t)], [-np.sin(t), np.cos(t)]])
+                i += 2
+            elif kind == "real":
+                Am[sl, sl] = th[i]
+                i += 1
+        Bm = th[na:na + n, None]
+        Cm = th[na + n:na + 2 * n][None, :]
+        Dm = th[na + 2 * n:na + 2 * n + 1][None, :]
+        return Am, Bm, Cm, Dm, th[na + 2 * n + 1:].reshape(len(pieces), n)
+
+    def residual(th):
+        Am, Bm, Cm, Dm, X0 = unpack(th)
+        out = []
+        for (u, y), x in zip(pieces, X0):
+            ys = signal.dlsim((Am, Bm, Cm, Dm, dt), u, x0=x)[1][:, 0]
+            out.append(y - ys)
+        return np.concatenate(out)
+
+    theta0 = np.clip(theta0, lo, hi)
+    res = optimize.least_squares(residual, theta0, bounds=(lo, hi), x_scale="jac", max_nfev=max_nfev, method="trf")
+    Am, Bm, Cm, Dm, _ = unpack(res.x)
+    return Am, Bm, Cm, Dm

@@ -36,6 +36,7 @@ from mcap.writer import CompressionType
 from mcap_ros2.writer import Writer as Ros2Writer
 
 from fieldlogs import write_log
+from fieldlogs.ros2 import FLOAT64, JOINT_STATE
 
 from . import __version__
 from .antennas import AXES, AntennaConfig
@@ -275,20 +276,6 @@ def _metadata(test: SimulatedTest, *, seed: int, noise: SensorNoise, encoder_bit
     return meta
 
 
-_ROS2_JOINT_STATE = """std_msgs/Header header
-string[] name
-float64[] position
-float64[] velocity
-float64[] effort
-================================================================================
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-================================================================================
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-"""
 
 
 def write_test(test: SimulatedTest, path: str | os.PathLike, compression: str = "zstd", ros2: bool = False,
@@ -327,8 +314,8 @@ def _write_ros2(test: SimulatedTest, path: Path, compression: str, progress: Pro
     times = test.t0_ns + test.period_ns * np.arange(test.n_samples, dtype=np.int64)
     with open(path, "wb") as f:
         writer = Ros2Writer(f, compression=kind)
-        float64 = writer.register_msgdef("std_msgs/msg/Float64", "float64 data\n")
-        joint_state = writer.register_msgdef("sensor_msgs/msg/JointState", _ROS2_JOINT_STATE)
+        float64 = writer.register_msgdef("std_msgs/msg/Float64", FLOAT64)
+        joint_state = writer.register_msgdef("sensor_msgs/msg/JointState", JOINT_STATE)
         writer.add_metadata("antid.test", meta)
         step = max(1, test.n_samples // 100)
         for k, (t, r, p, v, e) in enumerate(zip(times.tolist(), sig["rate_cmd"].tolist(), sig["encoder"].tolist(),

@@ -73,15 +73,15 @@ class StabilisationDiagram:
 
 @dataclass
 class SubspaceResult:
-    """A discrete model at ``dt`` (the decimated rate), integrator included when ``integrator``."""
+    """A discrete model at ``dt`` (the decimated rate), its ``integrator`` z = 1 poles included."""
 
     A: np.ndarray
     B: np.ndarray
     C: np.ndarray
     D: np.ndarray
     dt: float
-    order: int                        # flexible/lag states, without the integrator
-    integrator: bool
+    order: int                        # flexible/lag states, without the integrators
+    integrator: int                   # z = 1 integrators put back (0, 1, 2)
     decimation: int
     stabilisation: StabilisationDiagram
 
@@ -100,9 +100,9 @@ def _decimate(x: np.ndarray, q: int) -> np.ndarray:
     return x
 
 
-def prepare(pieces: Sequence[tuple[np.ndarray, np.ndarray]], q: int, integrator: bool
+def prepare(pieces: Sequence[tuple[np.ndarray, np.ndarray]], q: int, integrator: int
             ) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Decimate each (u, y) record by q and difference y when ``integrator``.
+    """Decimate each (u, y) record by q and difference y ``integrator`` times (u → Δ^k y).
 
     y is referred to its first sample before filtering and the filter's edge transients
     (30 decimated samples at each end) are dropped.
@@ -115,7 +115,7 @@ def prepare(pieces: Sequence[tuple[np.ndarray, np.ndarray]], q: int, integrator:
         if trim:
             ud, yd = ud[trim:-trim], yd[trim:-trim]
         if integrator:
-            ud, yd = ud[1:], np.diff(yd)
+            ud, yd = ud[int(integrator):], np.diff(yd, n=int(integrator))
         out.append((ud, yd))
     return out
 
@@ -149,9 +149,14 @@ def _lq_r(pieces: Sequence[tuple[np.ndarray, np.ndarray]], i: int) -> np.ndarray
     return R
 
 
-def _ac(U1: np.ndarray, s: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+def _ac(U1: np.ndarray, s: np.ndarray, n: int, stable: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """C = Γ[0], A from Γ↓ = Γ↑ A; ``stable``: Γ A = [Γ↓; 0] instead, whose solution has every
+    pole inside the unit circle (Maciejowski 1995)."""
     G = U1[:, :n] * np.sqrt(s[:n])
-    A = linalg.lstsq(G[:-1], G[1:], check_finite=False)[0]
+    if stable:
+        A = linalg.lstsq(G, np.vstack([G[1:], np.zeros((1, n))]), check_finite=False)[0]
+    else:
+        A = linalg.lstsq(G[:-1], G[1:], check_finite=False)[0]
     return A, G[:1]
 
 
@@ -201,15 +206,29 @@ def _bd(pieces, A: np.ndarray, C: np.ndarray, dt: float) -> tuple[np.ndarray, np
     return theta[:n, None], theta[n:n + 1, None]
 
 
-def _stabilise(A: np.ndarray) -> np.ndarray:
-    """Reflect poles outside the unit circle to 1/z̄ (same frequency, damping sign flipped):
-    a u → Δy model has none (the integrator is removed), and simulating one for B, D diverges."""
+def _stabilise(A: np.ndarray) -> np.ndarray | None:
+    """Reflect poles on or outside the unit circle to 0.999/z̄ (same frequency, damping sign
+    flipped): a u → Δ^k y model has none (the integrators are removed), and simulating one for
+    B, D diverges to inf (LAPACK then stops with "SVD did not converge").
+
+    The reflection is done on the eigendecomposition when it is well conditioned. Near a
+    repeated pole (a Jordan block, e.g. an integrator left in the data when ``integrator`` is
+    too small) V is nearly singular and V Λ V⁻¹ is not A: then the shift-invariance least
+    squares is solved again with a zero block appended to Γ↓, which is stable by construction
+    (Maciejowski, "Guaranteed stability with subspace methods", Syst. Control Lett. 1995):
+    None is returned for the caller to do so."""
     lam, V = linalg.eig(A)
     out = np.abs(lam) >= 1
     if not np.any(out):
         return A
-    lam = np.where(out, 1 / np.conj(lam) * 0.999, lam)
-    return np.real(V @ np.diag(lam) @ linalg.inv(V))
+    if np.linalg.cond(V) < 1e6:
+        # conjugate pairs are reflected together: a pair straddling |z| = 1 by rounding stays a pair
+        partner = np.array([np.argmin(np.abs(lam - np.conj(x))) for x in lam])
+        lam = np.where(out | out[partner], 0.999 / np.conj(lam), lam)
+        As = np.real(V @ np.diag(lam) @ linalg.inv(V))
+        if np.max(np.abs(linalg.eigvals(As))) < 1:
+            return As
+    return None
 
 
 def augment_integrator(A, B, C, D) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -222,7 +241,7 @@ def augment_integrator(A, B, C, D) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
 
 
 def n4sid(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: float, order: int | None = None,
-          n_max: int = 30, n_min: int = 2, integrator: bool = True, block_rows: int | None = None,
+          n_max: int = 30, n_min: int = 2, integrator: int = 1, block_rows: int | None = None,
           tol_f: float = 0.01, tol_z: float = 0.1, max_samples: int | None = 100_000,
           progress: Callable[[float, str], None] | None = None) -> SubspaceResult:
     """PO-MOESP on decimated data, with the stabilisation diagram over orders n_min..n_max.
@@ -233,7 +252,8 @@ def n4sid(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: 
     f_top : Hz, top of the band of interest; decimation brings fs to about 5 f_top
     order : force the model order (states without the integrator); default automatic:
         the smallest order whose poles contain every stable mode of the diagram
-    integrator : identify u → Δy and augment (module docstring)
+    integrator : number k of z = 1 integrators (0, 1, 2; a bool counts as 0/1): identify
+        u → Δ^k y and augment k times (module docstring); 0 identifies u → y as it is
     max_samples : use at most this many decimated samples (the first ones): poles for a
         start need minutes, not hours, of data, and the cost is O(N i²)
 
@@ -269,10 +289,12 @@ def n4sid(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: 
     n = order if order is not None else _auto_order(diag, tol_f)
     A, C = _ac(U1, s, n)
     A = _stabilise(A)
+    if A is None:
+        A = _ac(U1, s, n, stable=True)[0]
     B, D = _bd(data, A, C, dt)
-    if integrator:
+    for _ in range(int(integrator)):
         A, B, C, D = augment_integrator(A, B, C, D)
-    return SubspaceResult(A, B, C, D, dt, n, integrator, q, diag)
+    return SubspaceResult(A, B, C, D, dt, n, int(integrator), q, diag)
 
 
 def _auto_order(diag: StabilisationDiagram, tol_f: float) -> int:

@@ -28,9 +28,12 @@ which every metric is computed:
   (default 0.1–1, 1–3, 3–6, 6–15 Hz, clipped to the excited band): the coherence-weighted RMS
   error in dB, the measured FRF's own 1σ in dB from its coherence, and a test of whether the
   difference exceeds what the noise explains — see :func:`band_errors`.
-- per mode, model against measured frequency and damping (a local rational fit of the
-  measured FRF around each model mode, :func:`fit_local_modes`, or an identified model's
-  modes when one is given).
+- per mode, model against measured frequency and damping with its 95 % CI: the measured
+  modes are those ``antid.identify.identify`` finds on the whole of the validation tool's
+  data (the second log if one is given; :func:`measure_modes`; the identification's frequencies are within 0.1 % where a
+  local rational fit of the FRF was 6 % off on a ζ = 0.08 mode), paired with the model's
+  by nearest frequency (:func:`pair_modes`); modes left without a partner are listed as
+  unmatched. If identification fails on the data the report says so and compares no modes.
 
 Verdict (``consistent``, exit status 0 of ``antid validate``; else 1): every excited band
 passes, where a band fails when its misfit is both significant (band p-value below
@@ -42,7 +45,9 @@ whiteness and NIS judge the Kalman filter's *noise model* (input-referred distur
 white measurement noise; the wind torque of a real test enters elsewhere) as much as the
 plant model, and the χ² statistic of the input–innovation cross-correlation assumes white
 innovations, so with coloured ones (any mis-specified noise model) it rejects true models
-too (measured on simulated dsn34 logs: p < 1e-3 for the true model).
+too (measured on simulated dsn34 logs: p < 1e-3 for the true model). The report says so
+next to those numbers (:attr:`ValidationReport.notes`): on a wind-driven log the Ljung–Box
+p is 0 for every model, because the wind is coloured and the filter's disturbance is white.
 
 antenna-model.md has no validation equations; the numbers above cite the literature.
 """
@@ -59,7 +64,7 @@ import scipy.stats
 from .errors import AntidError
 from .frf import FRF, estimate_frf
 from .kalman import SteadyStateKalman, estimate_initial_state, estimate_noise
-from .modeldoc import ModelDocument, StateSpaceMatrices
+from .modeldoc import Mode, ModelDocument, StateSpaceMatrices
 from .lti import simulate_discrete
 
 Progress = Callable[[float, str], None]
@@ -68,8 +73,12 @@ Pieces = list[tuple[np.ndarray, np.ndarray]]
 DEFAULT_BANDS: tuple[tuple[float, float], ...] = ((0.1, 1.0), (1.0, 3.0), (3.0, 6.0), (6.0, 15.0))
 #: Lags of the correlation tests (MATLAB ``resid``'s default).
 N_LAGS = 25
-#: Modes more damped than this (the drive's pole pairs) are not compared: no peak to fit.
+#: Modes more damped than this (the drive's pole pairs) are not compared: no peak to resolve.
 MAX_COMPARED_DAMPING = 0.2
+#: A model mode and a measured one further apart than this (relative) are different modes.
+MAX_PAIR_DISTANCE = 0.2
+#: Level below which an informational test (whiteness, cross-correlation, NIS) is reported failed.
+INFO_P = 1e-3
 
 
 @dataclass(frozen=True)
@@ -97,15 +106,29 @@ class BandError:
 
 
 @dataclass
+class MeasuredModes:
+    """The flexible modes identified on the validation data, or why there are none."""
+
+    modes: list[Mode]     # with ci95 from the identification
+    source: str           # what was identified, or the identification's error message
+    ok: bool
+
+
+@dataclass
 class ModeComparison:
-    model_hz: float
-    model_damping: float
+    """One model mode and the measured mode paired with it (either side None: unmatched)."""
+
+    model_hz: float | None
+    model_damping: float | None
     measured_hz: float | None
     measured_damping: float | None
+    measured_ci95: dict[str, list[float]] | None = None   # "frequency_hz", "damping"
 
     @property
     def frequency_error_percent(self) -> float | None:
-        return None if self.measured_hz is None else 100 * (self.model_hz / self.measured_hz - 1)
+        if self.model_hz is None or self.measured_hz is None:
+            return None
+        return 100 * (self.model_hz / self.measured_hz - 1)
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.__dict__, frequency_error_percent=self.frequency_error_percent)
@@ -123,6 +146,8 @@ class ValidationReport:
     nis_p: float                          # two-sided χ² consistency of the NIS
     bands: list[BandError]
     modes: list[ModeComparison]
+    modes_source: str                     # where the measured modes come from (or why none)
+    notes: list[str]                      # informational tests that failed, and why they do not decide
     split: str
     noise: dict[str, Any]
     n_validation: int
@@ -150,6 +175,8 @@ class ValidationReport:
             "lags": N_LAGS,
             "frf_bands": [b.to_dict() for b in self.bands],
             "modes": [m.to_dict() for m in self.modes],
+            "modes_source": self.modes_source,
+            "notes": list(self.notes),
             "split": self.split,
             "n_validation_samples": self.n_validation,
             "noise": self.noise,
@@ -164,26 +191,38 @@ class ValidationReport:
                  f"  simulation fit        {self.fit_percent:8.2f} %   (x0 estimated)",
                  f"  rate (Δy) fit         {self.rate_fit_percent:8.2f} %",
                  f"  1-step prediction fit {self.prediction_fit_percent:8.2f} %",
-                 f"  innovation whiteness  p = {self.innovation_whiteness_p:.3g}  (Ljung-Box, {N_LAGS} lags)",
-                 f"  input-innovation xcorr p = {self.input_innovation_xcorr_p:.3g}  "
+                 f"  innovation whiteness  {_p_text(self.innovation_whiteness_p)}  (Ljung-Box, {N_LAGS} lags)",
+                 f"  input-innovation xcorr {_p_text(self.input_innovation_xcorr_p)}  "
                  f"(max |r|·√N = {self.input_innovation_xcorr_max:.2f}, 99 % band 2.58)",
-                 f"  NIS mean              {self.nis_mean:8.3f}   (χ² p = {self.nis_p:.3g})",
-                 "",
+                 f"  NIS mean              {self.nis_mean:8.3f}   (χ² {_p_text(self.nis_p)})"]
+        lines += [f"  note: {n}" for n in self.notes]
+        lines += ["",
                  "FRF error per band      lines  error dB  1σ dB   p        ok"]
         for b in self.bands:
             lines.append(f"  {b.f_lo:5.2f}-{b.f_hi:5.2f} Hz     {b.n_lines:5d}  {b.error_db:8.2f}  {b.sigma_db:6.2f}"
                          f"  {b.p_value:8.2g}  {'yes' if b.passed else 'NO'}")
+        lines += ["", f"modes: measured = {self.modes_source}"]
         if self.modes:
-            lines += ["", "mode   model Hz  measured Hz  error %   model ζ  measured ζ"]
+            lines.append("mode  model Hz  measured Hz [95 % CI]      error %  model ζ  measured ζ [95 % CI]")
             for i, m in enumerate(self.modes, 1):
-                if m.measured_hz is None:
-                    lines.append(f"  {i:2d}  {m.model_hz:9.3f}  {'-':>11}  {'-':>7}  {m.model_damping:8.4f}  {'-':>10}")
-                else:
-                    lines.append(f"  {i:2d}  {m.model_hz:9.3f}  {m.measured_hz:11.3f}  {m.frequency_error_percent:7.2f}"
-                                 f"  {m.model_damping:8.4f}  {m.measured_damping:10.4f}")
+                ci = m.measured_ci95 or {}
+                cf, cz = ci.get("frequency_hz"), ci.get("damping")
+                lines.append(f"  {i:2d}  {_num(m.model_hz, 8, 3)}  {_num(m.measured_hz, 11, 3)} "
+                             f"{f'[{cf[0]:.3f}, {cf[1]:.3f}]' if cf else '':<14}"
+                             f"{_num(m.frequency_error_percent, 7, 2)}  {_num(m.model_damping, 7, 4)}  "
+                             f"{_num(m.measured_damping, 10, 4)} {f'[{cz[0]:.4f}, {cz[1]:.4f}]' if cz else ''}"
+                             + ("   (unmatched)" if m.model_hz is None or m.measured_hz is None else ""))
         failed = [k for k, ok in self.checks.items() if not ok]
         lines += ["", "verdict: " + ("CONSISTENT" if self.consistent else "NOT consistent (" + ", ".join(failed) + ")")]
         return "\n".join(lines)
+
+
+def _p_text(p: float) -> str:
+    return "p < 1e-300" if p == 0 else f"p = {p:.3g}"   # chi2.sf underflows to exactly 0
+
+
+def _num(x: float | None, width: int, digits: int) -> str:
+    return f"{'-':>{width}}" if x is None else f"{x:{width}.{digits}f}"
 
 
 # --- metrics: pure functions on arrays -------------------------------------------------
@@ -277,54 +316,70 @@ def band_errors(measured: FRF, residual: FRF, H_model: np.ndarray, bands: Sequen
     return out
 
 
-def fit_local_modes(frf: FRF, frequencies_hz: Sequence[float], dampings: Sequence[float],
-                    iterations: int = 5) -> list[tuple[float, float] | None]:
-    """Frequency and damping of the measured FRF's mode nearest each given mode.
+def informational_notes(whiteness_p: float, xcorr_p: float, nis_p: float) -> list[str]:
+    """Plain words for the time-domain tests that fail (module docstring: they do not decide)."""
+    notes = []
+    if whiteness_p < INFO_P:
+        notes.append("innovations coloured: the disturbance is not white (e.g. wind), the Kalman filter's "
+                     "noise model assumes it is — informational, not part of the verdict")
+    if xcorr_p < INFO_P:
+        notes.append("input-innovation cross-correlation significant; its χ² assumes white innovations — "
+                     "informational, not part of the verdict")
+    if nis_p < INFO_P:
+        notes.append("NIS inconsistent with χ²₁: the noise model's covariances do not match the data — "
+                     "informational, not part of the verdict")
+    return notes
 
-    Around each f_i a window of ±max(10 %, 4 ζ_i) holds k model modes; there the measured H
-    is fitted by N(s)/D(s), D monic of degree 2k, N of degree 2k (the rest of the FRF — the
-    integrator, other modes — is smooth there), by the Sanathanan–Koerner iteration
-    (linear least squares with weights γ² / |D_prev|), s scaled by the window's centre.
-    Written by hand (a few lines of ``numpy.linalg.lstsq``); None where the window holds
-    too few lines or no complex pole.
-    """
-    f, H, coh = frf.f, frf.H, frf.coherence
-    fr = np.asarray(frequencies_hz, dtype=float)
-    out: list[tuple[float, float] | None] = []
-    for fi, zi in zip(fr, dampings):
-        w = max(0.1, 4 * zi)
-        sel = (f >= fi * (1 - w)) & (f <= fi * (1 + w)) & (coh > 0)
-        k = max(1, int(np.sum((fr >= fi * (1 - w)) & (fr <= fi * (1 + w)))))
-        nd = 2 * k
-        if np.sum(sel) < 2 * nd + 2:
-            out.append(None)
-            continue
-        s = 2j * np.pi * f[sel] / (2 * np.pi * fi)
-        h = H[sel]
-        weight = coh[sel]
-        Dprev = np.ones(len(s))
-        for _ in range(iterations):
-            # unknowns: a_0..a_{nd-1} (D = s^nd + Σ a_j s^j), b_0..b_nd (N = Σ b_j s^j)
-            Vs = s[:, None] ** np.arange(nd + 1)
-            M = np.hstack([h[:, None] * Vs[:, :nd], -Vs])
-            rhs = -h * s ** nd
-            sc = (weight / np.abs(Dprev))[:, None]
-            Mr = np.vstack([(sc * M).real, (sc * M).imag])
-            rr = np.concatenate([(sc[:, 0] * rhs).real, (sc[:, 0] * rhs).imag])
-            theta = np.linalg.lstsq(Mr, rr, rcond=None)[0]
-            a = np.r_[theta[:nd], 1.0]
-            Dprev = np.polyval(a[::-1], s)
-        poles = np.roots(a[::-1]) * 2 * np.pi * fi
-        poles = poles[(poles.imag > 0) & (poles.real < 0)]
-        if poles.size == 0:
-            out.append(None)
-            continue
-        pole = poles[np.argmin(np.abs(np.abs(poles) / (2 * np.pi) - fi))]
-        out.append((float(np.abs(pole) / (2 * np.pi)), float(-pole.real / np.abs(pole))))
-    return out
+
+def comparable(modes: Sequence[Mode], band: tuple[float, float]) -> list[Mode]:
+    """Flexible modes in ``band`` (Hz) lightly damped enough to show a peak (the drive's pole
+    pairs, ζ ≥ MAX_COMPARED_DAMPING, do not)."""
+    return [m for m in modes if m.kind == "flexible" and m.damping < MAX_COMPARED_DAMPING
+            and band[0] <= m.frequency_hz <= band[1]]
+
+
+def pair_modes(model: Sequence[Mode], measured: Sequence[Mode]) -> list[ModeComparison]:
+    """Pair model and measured modes one to one, nearest (relative) frequency first, up to
+    MAX_PAIR_DISTANCE apart; the rest are listed unmatched. Sorted by frequency."""
+    dist = sorted((abs(a.frequency_hz / b.frequency_hz - 1), i, j)
+                  for i, a in enumerate(model) for j, b in enumerate(measured))
+    used_i: set[int] = set()
+    used_j: set[int] = set()
+    out = []
+    for d, i, j in dist:
+        if d <= MAX_PAIR_DISTANCE and i not in used_i and j not in used_j:
+            used_i.add(i)
+            used_j.add(j)
+            out.append(ModeComparison(model[i].frequency_hz, model[i].damping, measured[j].frequency_hz,
+                                      measured[j].damping, measured[j].ci95))
+    out += [ModeComparison(m.frequency_hz, m.damping, None, None) for i, m in enumerate(model) if i not in used_i]
+    out += [ModeComparison(None, None, m.frequency_hz, m.damping, m.ci95)
+            for j, m in enumerate(measured) if j not in used_j]
+    return sorted(out, key=lambda c: c.model_hz if c.model_hz is not None else c.measured_hz)
+
+
+def measure_modes(recordings: Sequence, input: str, output: str, progress: Progress | None = None
+                  ) -> MeasuredModes:
+    """The modes ``antid.identify.identify`` finds on all of ``recordings`` (no held-out split:
+    only the modes are wanted). An identification error is reported, not raised: the other
+    validation figures do not depend on it."""
+    from .identify import identify
+
+    try:
+        doc = identify(recordings, input, output, holdout=None, progress=progress)
+    except AntidError as exc:
+        return MeasuredModes([], f"none: identification failed on the data ({exc})", ok=False)
+    band = doc.provenance["band_hz"]
+    return MeasuredModes(comparable(doc.modes, band), f"identified on all of the data (antid.identify, "
+                         f"{band[0]:.3g}-{band[1]:.3g} Hz)", ok=True)
 
 
 # --- data handling ------------------------------------------------------------------------
+
+def auto_split_mode(metadata: dict[str, str]) -> str:
+    """``interleaved`` for a swept (chirp) test — its tail holds only the top of the band —, else ``tail``."""
+    return "interleaved" if (metadata or {}).get("excitation") == "chirp" else "tail"
+
 
 def split_pieces(pieces: Pieces, split: float, mode: str, blocks: int = 10, min_len: int = 256
                  ) -> tuple[Pieces, Pieces, str]:
@@ -385,11 +440,11 @@ def _siso(ss: StateSpaceMatrices) -> StateSpaceMatrices:
 
 def validate_arrays(model: ModelDocument, train: Pieces, val: Pieces, fs: float, *, split: str = "given",
                     bands: Sequence[tuple[float, float]] = DEFAULT_BANDS, thresholds: Thresholds = Thresholds(),
-                    measured_modes: Sequence[tuple[float, float] | None] | None = None,
+                    measured_modes: MeasuredModes | None = None,
                     progress: Progress | None = None) -> ValidationReport:
     """Validate ``model`` on (u, y) records sampled at ``fs`` Hz: noise covariances from
-    ``train``, every metric on ``val`` (module docstring). ``measured_modes`` (frequency Hz,
-    damping) per flexible model mode, e.g. from an identified model, replaces the local fit.
+    ``train``, every metric on ``val`` (module docstring). ``measured_modes`` (:func:`measure_modes`)
+    gives the modes the model's are compared with; None compares none.
     """
     def step(x: float, msg: str) -> None:
         if progress is not None:
@@ -425,17 +480,11 @@ def validate_arrays(model: ModelDocument, train: Pieces, val: Pieces, fs: float,
     H_model = ss.frequency_response(measured.f, 1.0 / fs)
     band_list = band_errors(measured, residual, H_model, bands, thresholds)
 
-    # heavily damped pole pairs (the drive's) make no peak to compare
-    flexible = [m for m in model.modes if m.kind == "flexible" and m.damping < MAX_COMPARED_DAMPING
-                and measured.band[0] <= m.frequency_hz <= measured.band[1]]
     if measured_modes is None:
-        step(0.85, "fitting measured modes")
-        everything = train + val
-        whole = estimate_frf([u for u, _ in everything], [y for _, y in everything], fs,
-                             nperseg=_nperseg([y for _, y in everything]))
-        measured_modes = fit_local_modes(whole, [m.frequency_hz for m in flexible], [m.damping for m in flexible])
-    modes = [ModeComparison(m.frequency_hz, m.damping, *(mm if mm is not None else (None, None)))
-             for m, mm in zip(flexible, measured_modes)]
+        modes, modes_source = [], "not compared (no measured modes given)"
+    else:
+        modes = pair_modes(comparable(model.modes, measured.band), measured_modes.modes) if measured_modes.ok else []
+        modes_source = measured_modes.source
 
     checks = {f"frf {b.f_lo:g}-{b.f_hi:g} Hz": b.passed for b in band_list}
     if not checks:
@@ -450,7 +499,8 @@ def validate_arrays(model: ModelDocument, train: Pieces, val: Pieces, fs: float,
         fit_percent=fit, rate_fit_percent=rate_fit, prediction_fit_percent=pred_fit,
         innovation_whiteness_p=white_p, input_innovation_xcorr_p=xcorr_p,
         input_innovation_xcorr_max=float(np.max(np.abs(xcorr)) * np.sqrt(N)),
-        nis_mean=nis_mean, nis_p=nis_p, bands=band_list, modes=modes, split=split,
+        nis_mean=nis_mean, nis_p=nis_p, bands=band_list, modes=modes, modes_source=modes_source,
+        notes=informational_notes(white_p, xcorr_p, nis_p), split=split,
         noise={"method": noise.method, "Q_w": np.diag(noise.Q_w).tolist(), "R": np.diag(noise.R).tolist()},
         n_validation=N, thresholds=thresholds, checks=checks, consistent=all(checks.values()),
         frf=measured, frf_model=H_model, autocorr=autocorrelation(es), xcorr=xcorr, series=series)
@@ -480,7 +530,10 @@ def validate(model: ModelDocument, recordings: Sequence, input: str, output: str
 
     With ``validation_recordings`` (a second log of the same axis) those validate and all of
     ``recordings`` trains; otherwise ``split`` of the data trains, by ``split_mode``: ``tail``,
-    ``interleaved``, or ``auto`` (interleaved for a chirp test, per the log's metadata, else tail).
+    ``interleaved``, or ``auto`` (:func:`auto_split_mode`). The measured modes are identified
+    on all of ``validation_recordings`` if given, else of ``recordings`` (:func:`measure_modes`;
+    the first 60 % of the progress). An identified model checked on its own log then meets
+    its own modes (error ~0): for an independent check of the modes give a second log.
     """
     fs = float(recordings[0].rate_hz)
     min_len = 256
@@ -490,11 +543,10 @@ def validate(model: ModelDocument, recordings: Sequence, input: str, output: str
         desc = f"second log {validation_recordings[0].path}"
     else:
         if split_mode == "auto":
-            split_mode = "interleaved" if recordings[0].metadata.get("excitation") == "chirp" else "tail"
+            split_mode = auto_split_mode(recordings[0].metadata)
         train, val, desc = split_pieces(pieces, split, split_mode, min_len=min_len)
-    return validate_arrays(model, train, val, fs, split=desc, bands=bands, thresholds=thresholds, progress=progress)
-
-
-def validation_section(model: ModelDocument, recordings: Sequence, input: str, output: str) -> dict[str, Any]:
-    """The ``validation`` section of an identified model document (defaults of :func:`validate`)."""
-    return validate(model, recordings, input, output).to_dict()
+    part = (lambda lo, hi: None) if progress is None else (lambda lo, hi: lambda f, m: progress(lo + (hi - lo) * f, m))
+    # a second log is independent data: its modes, not those of the log the noise model saw
+    measured = measure_modes(validation_recordings or recordings, input, output, part(0.0, 0.6))
+    return validate_arrays(model, train, val, fs, split=desc, bands=bands, thresholds=thresholds,
+                           measured_modes=measured, progress=part(0.6, 1.0))

@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from antid.antennas import load_antenna  # noqa: E402
 from antid.frf import estimate_frf  # noqa: E402
 from antid.identify import identify  # noqa: E402
-from antid.loop import rate_to_encoder  # noqa: E402
+from antid.loop import oscillatory_modes, rate_to_encoder  # noqa: E402
 from antid.modal import discretize  # noqa: E402
 from antid.modeldoc import StateSpaceMatrices  # noqa: E402
 from antid.simulate import simulate_test  # noqa: E402
@@ -43,11 +43,9 @@ F = np.linspace(0.1, 15, 600)
 
 
 def true_modes(cfg):
-    p = rate_to_encoder(cfg).poles()
-    p = p[p.imag > 0]
-    f, z = np.abs(p) / (2 * np.pi), -p.real / np.abs(p)
-    k = (f > 0.1) & (f < 15) & (z < 0.3)
-    return sorted(zip(f[k], z[k]))
+    """The loop's lightly damped modes (f, zeta) in 0.1-15 Hz: what identification must find."""
+    modes = oscillatory_modes(rate_to_encoder(cfg).poles(), 15.0)
+    return [(m.frequency_hz, m.damping) for m in modes if m.frequency_hz > 0.1 and m.damping < 0.3]
 
 
 def score(modes, truth):

@@ -37,21 +37,8 @@ from mcap_ros2.decoder import DecoderFactory
 from mcap_ros2.writer import Writer as Ros2Writer
 
 from fieldlogs import read_signals, write_log
+from fieldlogs.ros2 import JOINT_STATE
 
-JOINT_STATE = """std_msgs/Header header
-string[] name
-float64[] position
-float64[] velocity
-float64[] effort
-================================================================================
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-================================================================================
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-"""
 T0 = 1_700_000_000_000_000_000
 TOPICS = ["/az/rate_cmd", "/az/encoder", "/az/tachometer", "/az/current"]
 ROS_SELECTORS = ["/joint_states:velocity[azimuth]", "/joint_states:position[azimuth]"]

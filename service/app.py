@@ -181,6 +181,12 @@ def get_log(log_id: str, svc: Svc) -> LogOut:
 def identify(log_id: str, svc: Svc, body: Annotated[IdentifyIn | None, Body()] = None) -> JobCreated:
     """Start identification of a model from the log; poll ``GET /v1/jobs/{job}``."""
     params = (body or IdentifyIn()).model_dump(exclude_none=True)
+    if "drive" in params:
+        from antid.antennas import builtin_names
+
+        if params["drive"] not in builtin_names():
+            raise HTTPException(422, f"drive {params['drive']!r}: no such built-in antenna "
+                                     f"(built-in: {', '.join(builtin_names())})")
     with svc.db.write() as s:
         logrow = _get(s, LogRow, log_id, "log")
         _check_selectors(logrow, params)

@@ -50,28 +50,22 @@ def frf_payload(doc: ModelDocument, model_id: str, f: np.ndarray) -> dict:
 
 
 def bode_png(doc: ModelDocument, model_id: str, f: np.ndarray) -> bytes:
-    """Magnitude and phase of the model (matplotlib's object API, no pyplot state)."""
+    """Magnitude and phase of the model, its modes marked (``antid.plots.plot_bode_overlay``
+    without a measured FRF; matplotlib's object API, no pyplot state)."""
     from matplotlib.figure import Figure
+
+    from antid.plots import plot_bode_overlay
 
     h = frequency_response(doc, f)
     with _plot_lock:
         fig = Figure(figsize=(8, 6), dpi=100)
         ax_mag, ax_ph = fig.subplots(2, 1, sharex=True)
-        with np.errstate(divide="ignore"):
-            ax_mag.semilogx(f, 20 * np.log10(np.abs(h)))
-        ax_ph.semilogx(f, np.degrees(np.unwrap(np.angle(h))))
-        for m in doc.modes:
-            if m.kind != "rigid" and f[0] <= m.frequency_hz <= f[-1]:
-                for ax in (ax_mag, ax_ph):
-                    ax.axvline(m.frequency_hz, color="0.7", lw=0.8, ls="--")
+        plot_bode_overlay(ax_mag, ax_ph, f, [("model", h)],
+                          modes=[m.frequency_hz for m in doc.modes if m.kind != "rigid"])
         unit_in, unit_out = doc.input_unit or "input", doc.output_unit or "output"
         ax_mag.set_ylabel(f"|H| [dB {unit_out}/{unit_in}]")
-        ax_ph.set_ylabel("phase [deg]")
-        ax_ph.set_xlabel("frequency [Hz]")
         title = " ".join(x for x in (doc.antenna, doc.axis, doc.kind, "model", model_id[:8]) if x)
         ax_mag.set_title(f"{title}: {doc.input_selector} -> {doc.output_selector}")
-        for ax in (ax_mag, ax_ph):
-            ax.grid(True, which="both", alpha=0.3)
         buf = io.BytesIO()
         fig.savefig(buf, format="png")
     return buf.getvalue()

@@ -41,6 +41,9 @@ class IdentifyIn(BaseModel):
     input: str | None = Field(None, min_length=1, max_length=500, examples=["/az/rate_cmd"])
     output: str | None = Field(None, min_length=1, max_length=500, examples=["/az/encoder"])
     order: int | None = Field(None, ge=1, le=200, description="model order; automatic when absent")
+    drive: str | None = Field(None, pattern=r"^[a-z0-9_]{1,40}$", examples=["dsn34"],
+                              description="built-in antenna whose drive parameters to fit (`antid identify --drive`); "
+                                          "config files are not read from the server's disk")
 
 
 class JobCreated(BaseModel):

@@ -88,8 +88,13 @@ def run_job(job_id: str, attempt: int, paths: Sequence[str], labels: Mapping[str
             raise _Superseded
 
     try:
+        drive = None
+        if params.get("drive"):  # a built-in name, checked when the job was accepted
+            from antid.antennas import load_antenna
+
+            drive = load_antenna(params["drive"])
         doc = identify_logs(list(paths), input=params.get("input"), output=params.get("output"),
-                            order=params.get("order"), progress=progress)
+                            order=params.get("order"), drive=drive, progress=progress)
         model_id = new_id()
         doc.id = model_id
         document = relabel(doc.to_dict(), labels)

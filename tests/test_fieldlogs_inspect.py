@@ -9,22 +9,9 @@ from mcap.writer import Writer
 from mcap_ros2.writer import Writer as Ros2Writer
 
 from fieldlogs import FieldLogError, inspect_log, read_signals
+from fieldlogs.ros2 import JOINT_STATE
 
 T0 = 1_700_000_000_000_000_000
-JOINT_STATE = """std_msgs/Header header
-string[] name
-float64[] position
-float64[] velocity
-float64[] effort
-================================================================================
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-================================================================================
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-"""
 
 
 def test_inspect_ros2_log(tmp_path):

@@ -11,25 +11,12 @@ from mcap_ros2.writer import Writer as Ros2Writer
 from fieldlogs import FieldLogError, read_metadata, read_signals
 from fieldlogs.reader import scan_log
 from fieldlogs.selectors import parse_selector
+from fieldlogs.ros2 import JOINT_STATE
 
 T0 = 1_700_000_000_000_000_000
 NO_SUMMARY = dict(index_types=IndexType.NONE, repeat_channels=False, repeat_schemas=False,
                   use_statistics=False, use_summary_offsets=False)
 COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
-JOINT_STATE = """std_msgs/Header header
-string[] name
-float64[] position
-float64[] velocity
-float64[] effort
-================================================================================
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-================================================================================
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-"""
 
 
 def mcap_writer(f, compression="zstd", summary=True, **kw) -> Writer:

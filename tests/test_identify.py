@@ -16,7 +16,7 @@ from antid.antennas import load_antenna
 from antid.cli import main
 from antid.errors import IdentificationError
 from antid.identify import identify_logs
-from antid.loop import rate_to_encoder
+from antid.loop import oscillatory_modes, rate_to_encoder
 from antid.modal import discretize
 from antid.simulate import simulate_test, write_test
 
@@ -24,11 +24,9 @@ WIND = 150.0
 
 
 def _true_modes(cfg):
-    p = rate_to_encoder(cfg).poles()
-    p = p[p.imag > 0]
-    f, z = np.abs(p) / (2 * np.pi), -p.real / np.abs(p)
-    keep = (f > 0.1) & (f < 15) & (z < 0.3)
-    return sorted(zip(f[keep], z[keep]))
+    """The loop's lightly damped modes (f, zeta) in 0.1-15 Hz: what identification must find."""
+    modes = oscillatory_modes(rate_to_encoder(cfg).poles(), 15.0)
+    return [(m.frequency_hz, m.damping) for m in modes if m.frequency_hz > 0.1 and m.damping < 0.3]
 
 
 def check_accuracy(doc: dict, cfg) -> None:
@@ -78,6 +76,13 @@ def test_cli_identify_dsn34_white_noise(dsn34_log, tmp_path, capsys, validate_mo
     # the close pair of the structure (2.88/2.99 Hz -> 2.44/2.93 Hz in the loop) is two modes
     assert all("ci95" in m for m in doc["modes"] if m["kind"] == "flexible")
     assert png.stat().st_size > 10_000
+    # held-out validation: the model estimated on the first 70 % checked on the last 30 %
+    v = doc["validation"]
+    assert v["split"] == "last 30 % of the log" and v["consistent"] is True and v["n_validation_samples"] == 18000
+    assert "estimated on the estimation part only" in v["model"] and "refitted on all the data" in v["model"]
+    assert v["fit_percent"] > 90 and all(b["passed"] for b in v["frf_bands"])
+    assert "held-out (last 30 % of the log) H1 FRF" in doc["provenance"]["method"]
+    assert "held-out validation (last 30 % of the log" in text
 
 
 def test_forced_order(dsn34_log):
@@ -121,6 +126,23 @@ def test_unexcited_output_is_an_identification_error(tmp_path):
         identify_logs([log])
 
 
+def test_holdout_split_tail_interleaved_for_chirp_or_none():
+    from antid.identify import MIN_SAMPLES, _holdout_split
+    u = np.arange(60000.0)
+    est, val, desc = _holdout_split([(u, u)], {"excitation": "white_noise"}, 0.3)
+    assert len(est) == len(val) == 1 and len(est[0][0]) == 42000 and "last 30 %" in desc
+    est, val, desc = _holdout_split([(u, u)], {"excitation": "chirp"}, 0.3)
+    assert len(est) == len(val) == 10 and "interleaved" in desc
+    short = np.arange(2 * MIN_SAMPLES, dtype=float)    # interleaved estimation blocks too short to identify
+    est, val, desc = _holdout_split([(short, short)], {"excitation": "chirp"}, 0.3)
+    assert val is None and est[0][0] is short and desc.startswith("none:")
+    from fieldlogs import Recording
+    from antid.identify import identify
+    rec = Recording("x", 200.0, 0, {"u": u, "y": u}, [(0, len(u))], {})
+    with pytest.raises(IdentificationError, match="holdout"):
+        identify([rec], "u", "y", holdout=1.5)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["dsn34", "dsn70"])
 @pytest.mark.parametrize("excitation", ["white_noise", "chirp", "multisine"])
@@ -130,6 +152,8 @@ def test_accuracy_matrix(tmp_path, name, excitation, ros2, validate_model_docume
     doc = identify_logs([log]).to_dict()
     validate_model_document(doc)
     check_accuracy(doc, cfg)
+    v = doc["validation"]
+    assert v["consistent"] is True and ("interleaved" in v["split"]) == (excitation == "chirp")
 
 
 @pytest.mark.slow
@@ -161,3 +185,48 @@ def test_drive_parameters_hook(dsn34_log, validate_model_document):
     for name in ("k_g", "J_m"):
         p = doc["drive"][name]
         assert p["ci95"][0] <= p["analytical"] <= p["ci95"][1] or abs(p["value"] / p["analytical"] - 1) < 0.05
+
+
+def _loop_log(tmp_path, integrators: int, seed: int = 11):
+    """A 200 Hz, 120 s white-noise test of G(s) = (1/s^k) · ω²/(s² + 2ζωs + ω²) · 1/(1 + s/ω_l),
+    3.0 Hz mode, ζ = 0.03, lag 8 Hz, built with python-control (exact ZOH)."""
+    import control
+    from scipy import signal as ss
+
+    from fieldlogs import write_log
+    w, wl = 2 * np.pi * 3.0, 2 * np.pi * 8.0
+    G = control.tf([w**2], [1, 2 * 0.03 * w, w**2]) * control.tf([wl], [1, wl]) * control.tf([1], [1, 0]) ** integrators
+    fs, n = 200.0, 24000
+    d = control.c2d(control.ss(G), 1 / fs)
+    rng = np.random.default_rng(seed)
+    u = ss.sosfilt(ss.butter(4, 20, fs=fs, output="sos"), rng.standard_normal(n))
+    y = ss.dlsim((d.A, d.B, d.C, d.D, 1 / fs), u)[1][:, 0]
+    y = y + 1e-3 * np.std(np.diff(y, n=max(integrators, 1))) * rng.standard_normal(n)
+    path = tmp_path / f"int{integrators}.mcap"
+    write_log(path, {"/x/u": (0, 5_000_000, u), "/x/y": (0, 5_000_000, y)},
+              {"input": "/x/u", "output": "/x/y", "sample_rate_hz": "200"})
+    return path, G
+
+
+@pytest.mark.parametrize("integrators", [0, 1, 2])
+def test_integrator_count_detected_and_modes_accurate(tmp_path, integrators):
+    path, G = _loop_log(tmp_path, integrators)
+    doc = identify_logs([path])
+    kinds = [m.kind for m in doc.modes]
+    assert kinds.count("rigid") == (1 if integrators else 0), doc.modes
+    assert doc.discrete.A.shape[0] >= integrators + 2
+    flex = [m for m in doc.modes if m.kind == "flexible"]
+    m = min(flex, key=lambda m: abs(m.frequency_hz - 3.0))
+    assert m.frequency_hz == pytest.approx(3.0, rel=0.01) and m.damping == pytest.approx(0.03, rel=0.3)
+    f = np.linspace(0.3, 15, 300)
+    err = 20 * np.log10(np.abs(doc.frequency_response(f) / G(2j * np.pi * f)))
+    assert np.median(np.abs(err)) < 0.5
+
+
+def test_integrators_forced_and_rejected(tmp_path, capsys):
+    path, _ = _loop_log(tmp_path, 1)
+    with pytest.raises(IdentificationError, match="integrators"):
+        identify_logs([path], integrators=3)
+    out = tmp_path / "m.json"
+    assert main(["identify", str(path), "--integrators", "1", "-o", str(out)]) == 0
+    assert [m["kind"] for m in json.loads(out.read_text())["modes"]].count("rigid") == 1

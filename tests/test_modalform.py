@@ -72,3 +72,19 @@ def test_d2c_inverts_zoh_exactly_with_the_integrator():
     Ac, Bc, Cc, Dc = d2c(sysd.A, sysd.B, sysd.C, sysd.D, 0.005)
     np.testing.assert_allclose(Ac, mf.A, atol=1e-7 * np.abs(mf.A).max())
     np.testing.assert_allclose(Bc, mf.B, rtol=1e-7, atol=1e-9)
+
+
+def test_double_integrator_is_one_rigid_block():
+    # a Jordan block at z = 1 has no eigenvector basis: one rigid mode, transfer function kept
+    import control
+    w = 2 * np.pi * 75.0
+    G = control.tf([1], [1, 0, 0]) * control.tf([1, 0.2 * w, (w / 1.4) ** 2], [1, 0.04 * w, w**2])
+    dt = 4e-4
+    d = control.c2d(control.ss(G), dt)
+    mf = modal_form(d.A, d.B, d.C, d.D, dt=dt)
+    assert [m.kind for m in mf.modes] == ["rigid", "flexible"]
+    assert mf.blocks[0] == slice(0, 2)
+    assert mf.modes[1].frequency_hz == pytest.approx(75.0, rel=1e-9)
+    z = np.exp(2j * np.pi * np.array([3.0, 40.0, 75.0, 300.0]) * dt)
+    H = [(mf.C @ np.linalg.solve(zk * np.eye(4) - mf.A, mf.B) + mf.D)[0, 0] for zk in z]
+    np.testing.assert_allclose(H, d(z), rtol=1e-9)

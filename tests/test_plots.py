@@ -31,7 +31,7 @@ def test_component_plots_draw_their_axes(tmp_path):
     f = np.linspace(0.1, 10, 200)
     H = 1 / (2j * np.pi * f * (1 + 1j * f / 3))
     fig, (a1, a2, a3, a4) = plt.subplots(4, 1)
-    coh_ax = plot_bode_overlay(a1, a2, f, H, np.full(200, 0.9), [("model", 1.1 * H)])
+    coh_ax = plot_bode_overlay(a1, a2, f, [("model", 1.1 * H)], measured=H, coherence=np.full(200, 0.9))
     assert len(a1.collections) == 1 and len(a1.lines) == 1 and len(coh_ax.lines) == 1
     plot_innovation_autocorr(a3, np.r_[1.0, np.zeros(25)], 1000, xcorr=np.zeros(51))
     plot_residuals(a4, np.arange(100.0), np.ones(100), np.zeros(100), np.zeros(100))
@@ -40,3 +40,16 @@ def test_component_plots_draw_their_axes(tmp_path):
     fig.savefig(tmp_path / "c.png")
     plt.close(fig)
     assert (tmp_path / "c.png").stat().st_size > 5_000
+
+
+def test_model_only_bode_marks_modes_and_keeps_the_models_phase():
+    f = np.geomspace(0.1, 10, 300)
+    H = 1 / (2j * np.pi * f * (1 + 1j * f / 3))
+    fig, (a1, a2) = plt.subplots(2, 1)
+    assert plot_bode_overlay(a1, a2, f, [("model", H)], modes=[2.0, 50.0]) is None
+    assert not a1.collections and len(fig.axes) == 2                     # no measured curve, no coherence axis
+    mag, ph = a1.lines[0].get_ydata(), a2.lines[0].get_ydata()
+    assert np.allclose(mag, 20 * np.log10(np.abs(H))) and np.allclose(ph, np.degrees(np.unwrap(np.angle(H))))
+    assert len(a1.lines) == 2 and a1.lines[1].get_xdata()[0] == 2.0      # the 50 Hz mode is off the axis
+    assert a1.get_xscale() == "log"
+    plt.close(fig)

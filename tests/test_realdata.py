@@ -154,3 +154,45 @@ def test_daisy_robot_arm_low_order_model_validates(realdata_dir, tmp_path):
     fits = {n: nrmse_fit(n) for n in (4, 6)}
     assert fits[4] > 70.0, fits
     assert fits[6] > 70.0, fits
+
+
+def test_twomass_double_integrator_detected(twomass):
+    # current -> motor angle: the integrator count is detected (2), one rigid-body mode, and
+    # the model shows the resonance and anti-resonance of the bench (periods 2-6)
+    from antid.frf import estimate_frf as _frf
+    from antid.identify import _fit_band, detect_integrators, identify
+    rec, u, y = twomass
+    span = slice(TWOMASS_PERIOD, 6 * TWOMASS_PERIOD)
+    frf = _frf(u[span], y[span], TWOMASS_FS)
+    assert detect_integrators(frf, _fit_band(frf, TWOMASS_FS, 5.0)) == 2
+    rec = dataclasses.replace(rec, signals={k: v[span] for k, v in rec.signals.items()},
+                              segments=[(0, 5 * TWOMASS_PERIOD)])
+    doc = identify([rec], "/iq_adx", "/theta_mx", integrators=None, holdout=None)
+    assert [m.kind for m in doc.modes].count("rigid") == 1
+    assert any(75.0 <= m.frequency_hz <= 77.0 for m in doc.modes), doc.modes
+    f = np.arange(11.0, 251.0, 0.25)
+    H = doc.frequency_response(f)
+    lm = np.log(np.abs(H) * (2 * np.pi * f) ** 2)
+    assert 75.0 <= f[np.argmax(lm)] <= 77.0
+    assert 53.0 <= f[np.argmin(lm)] <= 55.0
+    # a double integrator: -40 dB/dec and -180 deg below the anti-resonance
+    assert np.degrees(np.angle(-H[f < 30])) == pytest.approx(0, abs=25)
+
+
+def test_daisy_robot_arm_output_error_beats_sippy(realdata_dir):
+    # n4sid (no integrator) then output-error refinement on the first half; simulated from
+    # zero state over the whole record and scored on the second half, like SIPPY's MOESP
+    from antid.refine import output_error
+    from antid.subspace import n4sid
+    sippy = pytest.importorskip("sippy_unipi")
+    d = np.loadtxt(realdata_dir / "daisy-robot-arm" / "robot_arm.dat")
+    u, y, half, dt = d[:, 0], d[:, 1], 512, 0.01
+
+    def fit(A, B, C, D):
+        ys = scipy.signal.dlsim((A, B, C, D, dt), u)[1][half:, 0]
+        return 100 * (1 - np.linalg.norm(y[half:] - ys) / np.linalg.norm(y[half:] - y[half:].mean()))
+
+    ref = sippy.system_identification(y[:half], u[:half], "MOESP", SS_fixed_order=6)
+    r = n4sid([(u[:half], y[:half])], 1 / dt, f_top=0.2 / dt, order=4, n_max=4, integrator=0, block_rows=10)
+    ours = fit(*output_error(r.A, r.B, r.C, r.D, [(u[:half], y[:half])], r.dt))
+    assert ours >= fit(ref.A, ref.B, ref.C, ref.D) > 80.0

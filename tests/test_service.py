@@ -155,7 +155,8 @@ def test_upload_identify_fetch_and_restart(tmp_path, shared, validate_model_docu
             assert r.status_code == 404 and isinstance(r.json()["detail"], str), (path, r.text)
         assert c.post("/v1/logs/nope/identify", json={}).status_code == 404
         for body, word in (({"order": 0}, "order"), ({"input": "/el/rate_cmd"}, "/el/rate_cmd"),
-                           ({"colour": "red"}, "colour"), ({"input": "bad selector]"}, "selector")):
+                           ({"colour": "red"}, "colour"), ({"input": "bad selector]"}, "selector"),
+                           ({"drive": "nope"}, "built-in")):
             r = c.post(f"/v1/logs/{log['id']}/identify", json=body)
             assert r.status_code == 422 and word in r.json()["detail"], r.text
         r = c.get(f"/v1/models/{job['model']}/frf", params={"fmin": 50, "fmax": 10})

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from _identsys import DAMPING, MODES_HZ, make_system, simulate
+from scipy import signal
 from antid.errors import IdentificationError
 from antid.modeldoc import StateSpaceMatrices
 from antid.subspace import augment_integrator, decimation_factor, n4sid
@@ -50,3 +51,20 @@ def test_forced_order_and_too_short_data(data):
     assert r.order == 8 and r.A.shape == (9, 9)
     with pytest.raises(IdentificationError, match="too few samples"):
         n4sid([(u[:500], y[:500])], FS, f_top=6.0, n_max=30)
+
+
+def test_integrator_left_in_the_data_gives_a_finite_model():
+    # u -> y with a double integrator identified with integrator=0 and 1: the shift-invariance
+    # estimate has poles on/outside |z| = 1 (a Jordan block), which used to make the B, D
+    # simulation overflow ("SVD did not converge in Linear Least Squares")
+    import control
+    w = 2 * np.pi * 3.0
+    d = control.c2d(control.ss(control.tf([w**2], [1, 0.1 * w, w**2]) * control.tf([1], [1, 0, 0])), 1 / FS)
+    rng = np.random.default_rng(4)
+    u = rng.standard_normal(12000)
+    y = signal.dlsim((d.A, d.B, d.C, d.D, 1 / FS), u)[1][:, 0]
+    for k in (0, 1, 2):
+        r = n4sid([(u, y)], FS, f_top=6.0, order=4, n_max=6, integrator=k, block_rows=12)
+        assert np.all(np.isfinite(r.B)) and np.all(np.isfinite(r.D)), k
+        assert r.A.shape == (4 + k, 4 + k) and r.integrator == k
+    assert np.sort(np.abs(np.linalg.eigvals(r.A)))[-2:] == pytest.approx(1.0, abs=1e-9)

@@ -1,4 +1,4 @@
-"""Validation metrics and verdict on simulated field tests of two antennas (antid.simulate)."""
+"""Validation metrics and verdict on simulated field tests of the built-in dsn34 and dsn70 (antid.simulate)."""
 from __future__ import annotations
 
 import dataclasses
@@ -11,21 +11,13 @@ from antid.antennas import load_antenna
 from antid.cli import main
 from antid.errors import AntidError
 from antid.loop import analytical_document
+from antid.modeldoc import Mode
 from antid.simulate import SensorNoise, simulate_test, write_test
-from antid.validate import ljung_box, nrmse_fit, split_pieces, validate_arrays
+from antid.validate import (MeasuredModes, comparable, ljung_box, measure_modes, nrmse_fit, pair_modes,
+                            split_pieces, validate_arrays)
 
 RATE = 200.0
-
-
-def _dsn34():
-    return load_antenna("dsn34")
-
-
-def _other():
-    """A different antenna: stiffer, heavier structure, modes 30 % up, more damping."""
-    cfg = _dsn34()
-    modes = tuple(dataclasses.replace(m, frequency_hz=1.3 * m.frequency_hz, damping=0.03) for m in cfg.modes)
-    return cfg.replace(name="other", modes=modes, inertia=1.5 * cfg.inertia)
+OTHER = {"dsn34": "dsn70", "dsn70": "dsn34"}
 
 
 def _moved(cfg, factor=1.05):
@@ -39,41 +31,101 @@ def _split(test, mode="tail"):
     return split_pieces([(test.signals["rate_cmd"], test.signals["encoder"])], 0.7, mode)
 
 
+def _recording(test):
+    from fieldlogs import Recording
+
+    n = len(test.signals["rate_cmd"])
+    return Recording("simulated", RATE, 0, {"u": test.signals["rate_cmd"], "y": test.signals["encoder"]},
+                     [(0, n)], {})
+
+
 @pytest.mark.parametrize("excitation", ["white_noise", "multisine"])
-@pytest.mark.parametrize("antenna", ["dsn34", "other"])
+@pytest.mark.parametrize("antenna", ["dsn34", "dsn70"])
 def test_true_model_passes_moved_mode_and_other_antenna_fail(antenna, excitation):
-    cfgs = {"dsn34": _dsn34(), "other": _other()}
-    cfg = cfgs[antenna]
-    wrong = cfgs["other" if antenna == "dsn34" else "dsn34"]
+    cfg = load_antenna(antenna)
     test = simulate_test(cfg, excitation=excitation, duration_s=240, amplitude=0.05, wind=2000, seed=7)
     train, val, desc = _split(test)
-    verdicts = {name: validate_arrays(analytical_document(c), train, val, RATE, split=desc)
-                for name, c in (("true", cfg), ("moved", _moved(cfg)), ("wrong", wrong))}
+    models = {"true": analytical_document(cfg), "moved": analytical_document(_moved(cfg)),
+              "other": analytical_document(load_antenna(OTHER[antenna]))}
+    verdicts = {k: validate_arrays(m, train, val, RATE, split=desc) for k, m in models.items()}
     assert verdicts["true"].consistent, verdicts["true"].table()
     assert not verdicts["moved"].consistent, verdicts["moved"].table()
-    assert not verdicts["wrong"].consistent, verdicts["wrong"].table()
-    # the moved mode fails where it lives (2.1 -> 2.2 Hz for dsn34, 2.7 -> 2.9 Hz for the other)
+    assert not verdicts["other"].consistent, verdicts["other"].table()
+    # the moved mode fails where it lives: a failed band holds the loop mode that moved most
+    band = (0.1, 15.0)
+    pairs = pair_modes(comparable(models["true"].modes, band), comparable(models["moved"].modes, band))
+    shifted = max(pairs, key=lambda p: abs(p.frequency_error_percent or 0))
     failed = [b for b in verdicts["moved"].bands if not b.passed]
-    assert any(b.f_lo <= 1.05 * 1.3 ** (antenna == "other") * 2.1 <= b.f_hi for b in failed)
+    assert any(b.f_lo <= shifted.measured_hz <= b.f_hi or b.f_lo <= shifted.model_hz <= b.f_hi for b in failed)
 
 
-@pytest.fixture(scope="module")
-def output_error_test():
+@pytest.mark.parametrize("antenna", ["dsn34", "dsn70"])
+def test_fit_of_true_model_is_the_noise_limited_value(antenna):
     """No wind: white encoder noise of known σ is all that separates y from the true model."""
-    return simulate_test(_dsn34(), excitation="white_noise", duration_s=200, amplitude=0.05, wind=0.0,
-                         encoder_bits=None, noise=SensorNoise(encoder_rad=2e-4), seed=11)
-
-
-def test_fit_of_true_model_is_the_noise_limited_value(output_error_test):
-    train, val, desc = _split(output_error_test)
-    report = validate_arrays(analytical_document(_dsn34()), train, val, RATE, split=desc)
+    sigma = 2e-4
+    cfg = load_antenna(antenna)
+    test = simulate_test(cfg, excitation="white_noise", duration_s=200, amplitude=0.05, wind=0.0,
+                         encoder_bits=None, noise=SensorNoise(encoder_rad=sigma), seed=11)
+    train, val, desc = _split(test)
+    report = validate_arrays(analytical_document(cfg), train, val, RATE, split=desc)
     y = val[0][1]
-    expected = 100 * (1 - 2e-4 / np.std(y))        # closed form for y = y_true + e
+    expected = 100 * (1 - sigma / np.std(y))        # closed form for y = y_true + e
     assert report.fit_percent == pytest.approx(expected, abs=0.3)
     # noise model right (white measurement noise only): innovations white, NIS ~ χ²₁
     assert report.nis_mean == pytest.approx(1.0, abs=0.05)
-    assert report.innovation_whiteness_p > 1e-3
+    assert report.innovation_whiteness_p > 1e-3 and not report.notes
     assert report.consistent
+
+
+def test_wind_colours_the_innovations_and_the_report_says_it_does_not_decide():
+    cfg = load_antenna("dsn34")
+    test = simulate_test(cfg, excitation="white_noise", duration_s=120, amplitude=0.05, wind=2000, seed=3)
+    train, val, desc = _split(test)
+    report = validate_arrays(analytical_document(cfg), train, val, RATE, split=desc)
+    assert report.innovation_whiteness_p < 1e-3 and report.consistent
+    text = report.table()
+    assert "innovations coloured" in text and "not part of the verdict" in text
+    assert any("coloured" in n for n in report.to_dict()["notes"])
+
+
+def test_pair_modes_nearest_first_and_unmatched_on_both_sides():
+    model = [Mode(1.0, 0.02), Mode(2.0, 0.03), Mode(7.0, 0.01)]
+    measured = [Mode(2.15, 0.031, ci95={"frequency_hz": [2.0, 2.2], "damping": [0.02, 0.04]}),
+                Mode(1.95, 0.029), Mode(4.0, 0.05)]
+    pairs = pair_modes(model, measured)
+    by_model = {p.model_hz: p for p in pairs}
+    assert by_model[2.0].measured_hz == 1.95           # nearest wins, 2.15 is left over
+    assert by_model[1.0].measured_hz is None and by_model[7.0].measured_hz is None   # > 20 % away
+    unmatched = sorted(p.measured_hz for p in pairs if p.model_hz is None)
+    assert unmatched == [2.15, 4.0]
+    assert next(p for p in pairs if p.measured_hz == 2.15).measured_ci95["frequency_hz"] == [2.0, 2.2]
+    assert [p.model_hz or p.measured_hz for p in pairs] == sorted(p.model_hz or p.measured_hz for p in pairs)
+
+
+def test_measured_modes_come_from_identification_and_failure_is_reported(tmp_path):
+    rng = np.random.default_rng(1)
+    from fieldlogs import Recording
+    n = 20000
+    noise = Recording("noise", RATE, 0, {"u": rng.standard_normal(n), "y": rng.standard_normal(n)}, [(0, n)], {})
+    mm = measure_modes([noise], "u", "y")
+    assert not mm.ok and mm.modes == [] and "identification failed" in mm.source and "coheren" in mm.source
+    test = simulate_test(load_antenna("dsn34"), excitation="white_noise", duration_s=120, amplitude=0.05,
+                         wind=500, seed=2)
+    train, val, desc = _split(test)
+    report = validate_arrays(analytical_document(load_antenna("dsn34")), train, val, RATE, split=desc,
+                             measured_modes=mm)
+    assert report.modes == [] and "identification failed" in report.table()
+
+
+def test_split_tail_and_interleaved():
+    u = np.arange(10000.0)
+    train, val, desc = split_pieces([(u, u)], 0.7, "tail")
+    assert [len(p[0]) for p in train] == [7000] and val[0][0][0] == 7000 and "last 30 %" in desc
+    train, val, desc = split_pieces([(u, u)], 0.7, "interleaved")
+    assert len(train) == len(val) == 10 and all(len(v[0]) == 300 for v in val)
+    assert np.array_equal(np.sort(np.concatenate([p[0] for p in train + val])), u)
+    with pytest.raises(AntidError, match="split"):
+        split_pieces([(u, u)], 1.5, "tail")
 
 
 def test_nrmse_fit_closed_form_and_ljung_box_on_known_sequences():
@@ -88,47 +140,51 @@ def test_nrmse_fit_closed_form_and_ljung_box_on_known_sequences():
     assert ljung_box([ar]) < 1e-10
 
 
-def test_split_tail_and_interleaved():
-    u = np.arange(10000.0)
-    train, val, desc = split_pieces([(u, u)], 0.7, "tail")
-    assert [len(p[0]) for p in train] == [7000] and val[0][0][0] == 7000 and "last 30 %" in desc
-    train, val, desc = split_pieces([(u, u)], 0.7, "interleaved")
-    assert len(train) == len(val) == 10 and all(len(v[0]) == 300 for v in val)
-    assert np.array_equal(np.sort(np.concatenate([p[0] for p in train + val])), u)
-    with pytest.raises(AntidError, match="split"):
-        split_pieces([(u, u)], 1.5, "tail")
-
-
-def test_report_goes_into_a_model_document(output_error_test, validate_model_document):
-    train, val, desc = _split(output_error_test, "interleaved")
-    doc = analytical_document(_dsn34())
-    doc.validation = validate_arrays(doc, train, val, RATE, split=desc).to_dict()
+def test_report_goes_into_a_model_document(validate_model_document):
+    cfg = load_antenna("dsn70")
+    test = simulate_test(cfg, excitation="multisine", duration_s=120, amplitude=0.05, wind=500, seed=4)
+    train, val, desc = _split(test, "interleaved")
+    doc = analytical_document(cfg)
+    doc.validation = validate_arrays(doc, train, val, RATE, split=desc,
+                                     measured_modes=MeasuredModes([Mode(1.0, 0.05)], "given", ok=True)).to_dict()
     d = json.loads(doc.to_json())
     validate_model_document(d)
     v = d["validation"]
     assert {"fit_percent", "prediction_fit_percent", "innovation_whiteness_p", "nis_mean", "frf_bands",
-            "modes", "consistent"} <= set(v)
+            "modes", "modes_source", "notes", "consistent"} <= set(v)
     assert "interleaved" in v["split"]
+    assert any(m["measured_hz"] == 1.0 and m["model_hz"] is not None for m in v["modes"])
 
 
 @pytest.fixture(scope="module")
 def logs(tmp_path_factory):
     d = tmp_path_factory.mktemp("validate_cli")
-    test = simulate_test(_dsn34(), excitation="white_noise", duration_s=200, amplitude=0.05, wind=2000, seed=5)
+    test = simulate_test(load_antenna("dsn34"), excitation="white_noise", duration_s=150, amplitude=0.05,
+                         wind=500, seed=5)
     write_test(test, d / "dsn34.mcap")
-    analytical_document(_dsn34()).save(d / "dsn34.json")
-    analytical_document(_other()).save(d / "other.json")
+    analytical_document(load_antenna("dsn34")).save(d / "dsn34.json")
+    analytical_document(load_antenna("dsn70")).save(d / "dsn70.json")
     return d
 
 
-def test_cli_exit_codes(logs, capsys, tmp_path):
+def test_cli_validate_measured_modes_and_exit_codes(logs, capsys, tmp_path):
     png = tmp_path / "v.png"
-    assert main(["validate", str(logs / "dsn34.mcap"), str(logs / "dsn34.json"), "--plot", str(png)]) == 0
-    out = capsys.readouterr().out
-    assert "verdict: CONSISTENT" in out and "FRF error per band" in out
+    assert main(["validate", str(logs / "dsn34.mcap"), str(logs / "dsn34.json"), "--plot", str(png), "--json"]) == 0
+    v = json.loads(capsys.readouterr().out)
+    assert v["consistent"] is True and "identified" in v["modes_source"]
+    paired = [m for m in v["modes"] if m["model_hz"] is not None and m["measured_hz"] is not None]
+    # the measured modes (identification on the log) agree with the true model's
+    truth = comparable(analytical_document(load_antenna("dsn34")).modes, (0.1, 15.0))
+    assert len(paired) == len(truth)
+    for m in paired:
+        assert abs(m["frequency_error_percent"]) < 1.0, m
+        assert abs(m["measured_damping"] / m["model_damping"] - 1) < 0.3, m
+        lo, hi = m["measured_ci95"]["frequency_hz"]
+        assert lo < m["measured_hz"] < hi and hi - lo < 0.05 * m["measured_hz"]
     assert png.stat().st_size > 10_000
-    assert main(["validate", str(logs / "dsn34.mcap"), str(logs / "other.json"), "--json"]) == 1
-    assert json.loads(capsys.readouterr().out)["consistent"] is False
+    assert main(["validate", str(logs / "dsn34.mcap"), str(logs / "dsn70.json")]) == 1
+    out = capsys.readouterr().out
+    assert "verdict: NOT consistent" in out and "measured = identified" in out and "[95 % CI]" in out
     assert main(["validate", str(logs / "dsn34.mcap"), str(logs / "dsn34.json"), "--input", "/az/nope"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "/az/nope" in err and len(err.strip().splitlines()) == 1

@@ -39,6 +39,14 @@ def format_summary(doc, fit_percent: float | None) -> str:
     if fit_percent is not None:
         band = doc.provenance.get("band_hz", [0, 0])
         lines.append(f"fit to the measured FRF {band[0]:.3g}-{band[1]:.3g} Hz: {fit_percent:.1f} %")
+    v = doc.validation
+    if "fit_percent" in v:
+        failed = [k for k, ok in v["checks"].items() if not ok]
+        lines.append(f"held-out validation ({v['split']}, model estimated without it): simulation fit "
+                     f"{v['fit_percent']:.1f} %, rate fit {v['rate_fit_percent']:.1f} %, "
+                     + ("consistent" if v["consistent"] else "NOT consistent (" + ", ".join(failed) + ")"))
+    elif "skipped" in v:
+        lines.append(v["skipped"])
     for name, p in doc.drive.items():
         ci = f" [{p.ci95[0]:.4g}, {p.ci95[1]:.4g}]" if p.ci95 else ""
         unit = f" {p.unit}" if p.unit else ""
