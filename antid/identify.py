@@ -2,12 +2,14 @@
 
 1. FRF (``antid.frf``, H1 Welch over all segments of all logs): the excited band, the
    significantly coherent band, the output-noise PSD used as the first weighting.
-2. Poles (``antid.subspace``): PO-MOESP on u → Δy, the integrator put back exactly, at a
+   The number k of z = 1 integrators (0, 1, 2) is given, or taken from the FRF's low-frequency
+   slope and phase (``detect_integrators``; the log's ``integrators`` metadata wins).
+2. Poles (``antid.subspace``): PO-MOESP on u → Δ^k y, the k integrators put back exactly, at a
    ladder of decimated rates fs_d ≈ 5 f_top with f_top = f_hi, f_hi/2.5, f_hi/6.25, so that
    every mode is seen at 4–10× oversampling by at least one rung; the stable modes of the
    stabilisation diagrams are pooled (duplicates within 2 % merged; the 2.88/2.99 Hz pair is 3.8 % apart).
 3. Refinement (``antid.refine``): frequency-domain ML on the full-record DFT lines of each
-   segment (integrator exact, transient terms per segment), modes pruned and added by BIC on
+   segment (the k integrators exact, transient terms per segment), modes pruned and added by BIC on
    at most SELECT_LINES lines (a prefix of each record, ~10 min at 20 Hz band), then the
    chosen model refitted on all lines; 95 % CIs from the Jacobian covariance.
 4. Held-out data (``holdout``, default the last 30 %; interleaved blocks for a chirp test,
@@ -238,11 +240,13 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
     n_sel = int(SELECT_LINES / (band[1] - band[0]) * fs / len(est))
     sel = [(u[:n_sel], y[:n_sel]) for u, y in est]
     fit = refine_modal(line_data(sel, fs, band, noise), 1 / fs, [f for f, _ in cands], [z for _, z in cands],
-                       [band[1] / 2 * 2 * np.pi], n_modes=order, integrators=integrators, progress=_part(progress, 0.5, 0.7))
+                       [band[1] / 2 * 2 * np.pi], n_modes=order, integrators=integrators,
+                       progress=_part(progress, 0.5, 0.7))
     if any(len(u) > n_sel for u, _ in est):
         _say(progress, 0.7, "refine: all lines")
         fit = refine_modal(line_data(est, fs, band, noise), 1 / fs, fit.freq_hz, fit.damping, fit.real_rates,
-                           select=False, integrators=integrators, progress=_part(progress, 0.7, 0.8))
+                           select=False, integrators=integrators,
+                           progress=_part(progress, 0.7, 0.8))
     if order is not None and len(fit.freq_hz) < order:
         raise IdentificationError(f"the data support only {len(fit.freq_hz)} modes in {band[0]:.3g}–{band[1]:.3g} Hz, "
                                   f"not the {order} asked for")
@@ -259,7 +263,8 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
         if chosen == "refined":
             _say(progress, 0.85, "refine: all data")
             fit = refine_modal(line_data(pieces, fs, band, noise), 1 / fs, fit.freq_hz, fit.damping,
-                               fit.real_rates, select=False, integrators=integrators, progress=_part(progress, 0.85, 0.95))
+                               fit.real_rates, select=False, integrators=integrators,
+                               progress=_part(progress, 0.85, 0.95))
             A, B, C, D = fit.state_space()
     elif holdout is not None:
         validation = {"skipped": f"no held-out validation: split {split}"}
@@ -280,6 +285,7 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
                                "in-sample" if val is None else f"held-out ({split})"),
     )
     doc.provenance["fit_percent_frf"] = _fit_percent(doc.frequency_response(frf.f), frf, band)
+    doc.provenance["integrators"] = integrators   # z = 1 poles: given, or detect_integrators' count
     if diagnostics is not None:
         diagnostics.update(frf=frf, stabilisation=sub.stabilisation, fit=fit)
     if drive is not None:

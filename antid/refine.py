@@ -3,7 +3,8 @@
 Model (exact for a ZOH-sampled modal system, antenna-model.md 2.33–2.42; the partial
 fraction of each mode has a first-order numerator after ZOH):
 
-    G(z) = D + Σ_{l=1}^{n_I} k_l/(z − 1)^l + Σ_i (b_i1 z + b_i0)/(z² − 2 e^{−ζ_iω_iΔt} cos(ω_d,iΔt) z + e^{−2ζ_iω_iΔt})
+    G(z) = D + Σ_{l=1}^{n_I} k_l/(z − 1)^l
+             + Σ_i (b_i1 z + b_i0)/(z² − 2 e^{−ζ_iω_iΔt} cos(ω_d,iΔt) z + e^{−2ζ_iω_iΔt})
              + Σ_j r_j/(z − e^{−a_jΔt}),        ω_d,i = ω_i √(1 − ζ_i²)
 
 The k_l terms are the rigid-body mode, exact (poles fixed at z = 1): n_I = 1 for a single

@@ -5,8 +5,9 @@
 Cases: dsn34 and dsn70, white noise / chirp / multisine, 300 s at 200 Hz, the simulator's
 sensor noise and a 150 N·m wind gust (see tests/test_identify.py for why not the default).
 Every peer is used as its documentation says and is given a fair chance: the data decimated
-to 200/6 ≈ 33 Hz (as design.md found they need), the true model order (the loop's state
-count), and for sdypy-EMA an H1 FRF over 0.1–15 Hz, LSCF to order 40 and oracle pole picking
+to 200/6 ≈ 33 Hz (as design.md found they need), and the order either given (``-oracle``: the
+loop's true state count) or chosen as a user must (``-scan``: orders 2–40, the best fit to the
+measured FRF; the time is the whole scan, as antid's includes its own order selection), and for sdypy-EMA an H1 FRF over 0.1–15 Hz, LSCF to order 40 and oracle pole picking
 (the highest-order pole nearest each true mode: the best it can do). antid gets the raw log.
 Printed per case and method: true modes (oscillatory, ζ < 0.3, 0.1–15 Hz) found within
 1 % / 30 %, worst frequency and damping error over them, median |dB| FRF error against the
@@ -83,26 +84,61 @@ def _decimated(u, y):
     return ud, yd, Q / FS
 
 
-def run_sippy(u, y, cfg, meta):
+ORDERS = range(2, 41, 2)
+
+
+def _pick_order(models, u, y):
+    """The peer's order as a user without the truth would choose it: the model (A, B, C, D, dt)
+    whose response best matches the measured H1 FRF (median |dB| over 0.1-15 Hz)."""
+    frf = estimate_frf(u, y, FS)
+    keep = (frf.f >= 0.1) & (frf.f <= 15)
+    best = min(models, key=lambda m: frf_err(StateSpaceMatrices(*m[:4]).frequency_response(frf.f[keep], m[4]),
+                                             frf.H[keep]))
+    return best
+
+
+def _result(m):
+    A, B, C, D, dt = m
+    return modes_of(A, dt), StateSpaceMatrices(A, B, C, D).frequency_response(F, dt)
+
+
+def _sippy(ud, yd, dt, n):
     from sippy_unipi import system_identification
-    ud, yd, dt = _decimated(u, y)
-    n = rate_to_encoder(cfg).nstates
     m = system_identification(yd, ud, "N4SID", SS_fixed_order=n, SS_f=30, SS_p=30, tsample=dt)
-    H = StateSpaceMatrices(m.A, m.B, m.C, m.D).frequency_response(F, dt)
-    return modes_of(m.A, dt), H
+    return m.A, m.B, m.C, m.D, dt
+
+
+def run_sippy(u, y, cfg, meta):
+    ud, yd, dt = _decimated(u, y)
+    return _result(_sippy(ud, yd, dt, rate_to_encoder(cfg).nstates))
+
+
+def run_sippy_scan(u, y, cfg, meta):
+    ud, yd, dt = _decimated(u, y)
+    return _result(_pick_order([_sippy(ud, yd, dt, n) for n in ORDERS], u, y))
+
+
+def _nfoursid(ud, yd, orders):
+    import pandas as pd
+    from nfoursid.nfoursid import NFourSID
+    sid = NFourSID(pd.DataFrame({"u": ud, "y": yd}), output_columns=["y"], input_columns=["u"],
+                   num_block_rows=max(max(orders) + 2, 20))
+    sid.subspace_identification()
+    out = []
+    for n in orders:
+        ss, _ = sid.system_identification(rank=n)
+        out.append((ss.a, ss.b, ss.c, ss.d))
+    return out
 
 
 def run_nfoursid(u, y, cfg, meta):
-    import pandas as pd
-    from nfoursid.nfoursid import NFourSID
     ud, yd, dt = _decimated(u, y)
-    n = rate_to_encoder(cfg).nstates
-    sid = NFourSID(pd.DataFrame({"u": ud, "y": yd}), output_columns=["y"], input_columns=["u"],
-                   num_block_rows=max(n + 2, 20))
-    sid.subspace_identification()
-    ss, _ = sid.system_identification(rank=n)
-    H = StateSpaceMatrices(ss.a, ss.b, ss.c, ss.d).frequency_response(F, dt)
-    return modes_of(ss.a, dt), H
+    return _result((*_nfoursid(ud, yd, [rate_to_encoder(cfg).nstates])[0], dt))
+
+
+def run_nfoursid_scan(u, y, cfg, meta):
+    ud, yd, dt = _decimated(u, y)
+    return _result(_pick_order([(*m, dt) for m in _nfoursid(ud, yd, list(ORDERS))], u, y))
 
 
 def run_lscf(u, y, cfg, meta):
@@ -124,7 +160,11 @@ def run_lscf(u, y, cfg, meta):
     return list(zip(m.nat_freq, m.nat_xi)), H
 
 
-METHODS = {"antid": run_antid, "sippy": run_sippy, "nfoursid": run_nfoursid, "sdypy-lscf": run_lscf}
+# "-oracle": given the true order (the loop's state count); "-scan": orders 2..40, the one whose
+# response fits the measured FRF best kept — what a user without the truth has to do, and
+# what antid does automatically (its time includes its order selection and held-out check).
+METHODS = {"antid": run_antid, "sippy-oracle": run_sippy, "sippy-scan": run_sippy_scan,
+           "nfoursid-oracle": run_nfoursid, "nfoursid-scan": run_nfoursid_scan, "sdypy-lscf": run_lscf}
 
 
 def bench_case(name, excitation, seed=5):
@@ -134,7 +174,7 @@ def bench_case(name, excitation, seed=5):
     truth = true_modes(cfg)
     Ht = discretize(rate_to_encoder(cfg), 1 / FS)(np.exp(2j * np.pi * F / FS))
     print(f"\n{name} {excitation}: {len(truth)} true modes " + ", ".join(f"{f:.3f}/{z:.3f}" for f, z in truth))
-    print(f"  {'method':<11} {'found':>5} {'worst df %':>10} {'worst dz %':>10} {'FRF dB':>8} {'time s':>7} {'peak MB':>8}")
+    print(f"  {'method':<15} {'found':>5} {'worst df %':>10} {'worst dz %':>10} {'FRF dB':>8} {'time s':>7} {'peak MB':>8}")
     for mname, fn in METHODS.items():
         tracemalloc.start()
         t = time.perf_counter()
@@ -150,7 +190,7 @@ def bench_case(name, excitation, seed=5):
             row = f"failed: {type(exc).__name__}: {str(exc)[:60]} ({dt:.1f} s)"
         peak = tracemalloc.get_traced_memory()[1] / 2 ** 20
         tracemalloc.stop()
-        print(f"  {mname:<11} {row} {peak:>8.0f}" if not row.startswith("failed") else f"  {mname:<11} {row}")
+        print(f"  {mname:<15} {row} {peak:>8.0f}" if not row.startswith("failed") else f"  {mname:<15} {row}")
         sys.stdout.flush()
 
 

@@ -230,3 +230,15 @@ def test_integrators_forced_and_rejected(tmp_path, capsys):
     out = tmp_path / "m.json"
     assert main(["identify", str(path), "--integrators", "1", "-o", str(out)]) == 0
     assert [m["kind"] for m in json.loads(out.read_text())["modes"]].count("rigid") == 1
+
+
+def test_integrators_from_metadata(tmp_path):
+    from antid.frf import estimate_frf
+    from antid.identify import detect_integrators
+    rng = np.random.default_rng(2)
+    u = rng.standard_normal(4000)
+    frf = estimate_frf(u, np.cumsum(u), 200.0)                 # one integrator by its FRF
+    assert detect_integrators(frf, (0.5, 20.0)) == 1
+    assert detect_integrators(frf, (0.5, 20.0), {"integrators": "2"}) == 2   # the log's word wins
+    with pytest.raises(IdentificationError, match="integrators"):
+        detect_integrators(frf, (0.5, 20.0), {"integrators": "x"})

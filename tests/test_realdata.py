@@ -159,15 +159,15 @@ def test_daisy_robot_arm_low_order_model_validates(realdata_dir, tmp_path):
 def test_twomass_double_integrator_detected(twomass):
     # current -> motor angle: the integrator count is detected (2), one rigid-body mode, and
     # the model shows the resonance and anti-resonance of the bench (periods 2-6)
-    from antid.frf import estimate_frf as _frf
     from antid.identify import _fit_band, detect_integrators, identify
     rec, u, y = twomass
     span = slice(TWOMASS_PERIOD, 6 * TWOMASS_PERIOD)
-    frf = _frf(u[span], y[span], TWOMASS_FS)
+    frf = estimate_frf(u[span], y[span], TWOMASS_FS)
     assert detect_integrators(frf, _fit_band(frf, TWOMASS_FS, 5.0)) == 2
     rec = dataclasses.replace(rec, signals={k: v[span] for k, v in rec.signals.items()},
                               segments=[(0, 5 * TWOMASS_PERIOD)])
     doc = identify([rec], "/iq_adx", "/theta_mx", integrators=None, holdout=None)
+    assert doc.provenance["integrators"] == 2 and doc.discrete.A.shape[0] >= 6
     assert [m.kind for m in doc.modes].count("rigid") == 1
     assert any(75.0 <= m.frequency_hz <= 77.0 for m in doc.modes), doc.modes
     f = np.arange(11.0, 251.0, 0.25)

@@ -65,3 +65,24 @@ def test_too_few_lines():
     data = line_data([(u, y)], FS, (1.0, 2.0), lambda f: np.ones_like(f))
     with pytest.raises(IdentificationError, match="frequency lines"):
         refine_modal(data, 1 / FS, [1.5], [0.02])
+
+
+def test_output_error_recovers_a_known_system_from_a_poor_start():
+    # noise-free output of a scipy-built 4th-order system; start 5 % off in both pole pairs
+    # and the gains: the simulation-error minimum is the truth
+    from scipy import signal as ss
+
+    from antid.refine import output_error
+    dt = 0.01
+    p = [0.97 * np.exp(1j * 0.3), 0.9 * np.exp(1j * 1.1)]
+    den = np.real(np.poly([p[0], np.conj(p[0]), p[1], np.conj(p[1])]))
+    true = ss.tf2ss([0.2, -0.1, 0.05, 0.02], den)
+    rng = np.random.default_rng(5)
+    u = rng.standard_normal(800)
+    y = ss.dlsim((*true, dt), u)[1][:, 0]
+    q = [0.95 * np.exp(1j * 0.315), 0.92 * np.exp(1j * 1.05)]
+    start = ss.tf2ss([0.21, -0.09, 0.05, 0.02], np.real(np.poly([q[0], np.conj(q[0]), q[1], np.conj(q[1])])))
+    A, B, C, D = output_error(*start, [(u, y)], dt)
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(A)), np.sort_complex(np.roots(den)), atol=1e-6)
+    ys = ss.dlsim((A, B, C, D, dt), u)[1][:, 0]
+    assert np.linalg.norm(y - ys) < 1e-6 * np.linalg.norm(y)

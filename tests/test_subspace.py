@@ -68,3 +68,23 @@ def test_integrator_left_in_the_data_gives_a_finite_model():
         assert np.all(np.isfinite(r.B)) and np.all(np.isfinite(r.D)), k
         assert r.A.shape == (4 + k, 4 + k) and r.integrator == k
     assert np.sort(np.abs(np.linalg.eigvals(r.A)))[-2:] == pytest.approx(1.0, abs=1e-9)
+
+
+def test_unstable_shift_invariance_estimate_is_stabilised(tmp_path):
+    # the service tests' 3.3 Hz loop (240 s, seed 2) at a low rung and a high order: the
+    # shift-invariance A has poles up to |z| ≈ 1.2, whose simulation in the B, D least squares
+    # overflowed (LinAlgError "SVD did not converge in Linear Least Squares")
+    from _service_server import make_log
+    from fieldlogs import read_signals
+    from antid.subspace import _stabilise
+    rec = read_signals(make_log(tmp_path / "l.mcap", mode_hz=3.3, seed=2, duration_s=240),
+                       ["/az/rate_cmd", "/az/encoder"])
+    u, y = rec.signals["/az/rate_cmd"], rec.signals["/az/encoder"]
+    r = n4sid([(u, y)], rec.rate_hz, f_top=3.2, order=20, n_max=20, block_rows=40)
+    assert np.min(r.stabilisation.damping[-1]) < 0          # the raw estimate is unstable
+    assert np.all(np.isfinite(r.B)) and np.all(np.isfinite(r.D))
+    lam = np.abs(np.linalg.eigvals(r.A))
+    assert np.sum(lam > 1 - 1e-9) == 1 and np.sort(lam)[-2] < 1   # the integrator, the rest stable
+    # a near-Jordan block (repeated pole past |z| = 1): the reflection would not be A; the
+    # guaranteed-stable fallback is used instead
+    assert _stabilise(np.array([[1.001, 1.0], [1e-14, 1.001]])) is None

@@ -1,5 +1,5 @@
 """``antid identify LOG.mcap [LOG2.mcap ...] [--input SEL --output SEL] [--order N]
-[--drive CONFIG.toml|dsn34] [--plot-stabilisation FILE.png] -o MODEL.json``."""
+[--integrators 0|1|2|auto] [--drive CONFIG.toml|dsn34] [--plot-stabilisation FILE.png] -o MODEL.json``."""
 from __future__ import annotations
 
 import argparse
@@ -15,6 +15,10 @@ def register(subparsers) -> None:
     p.add_argument("--input", help="input selector (default: the log's antid.test metadata)")
     p.add_argument("--output", help="output selector (default: the log's antid.test metadata)")
     p.add_argument("--order", type=int, help="number of oscillatory modes to fit (default: chosen by BIC)")
+    p.add_argument("--integrators", choices=["0", "1", "2", "auto"], default="auto",
+                   help="z = 1 integrators (rigid-body mode) of the model: 0, 1 (rate -> angle), 2 (torque or "
+                        "current -> angle), or auto: the log's 'integrators' metadata, else the FRF's "
+                        "low-frequency slope and phase (default)")
     p.add_argument("--drive", metavar="CONFIG.toml|NAME", help="also fit the drive parameters of this antenna")
     p.add_argument("--plot-stabilisation", metavar="FILE.png", help="write the stabilisation diagram")
     p.add_argument("-o", "--out", required=True, metavar="MODEL.json", help="where to write the model")
@@ -69,7 +73,8 @@ def run(args: argparse.Namespace) -> int:
         drive = load_antenna(args.drive)
     diag: dict = {}
     doc = identify_logs(args.logs, args.input, args.output, order=args.order, drive=drive,
-                        progress=progress_bar(), diagnostics=diag)
+                        progress=progress_bar(), diagnostics=diag,
+                        integrators=None if args.integrators == "auto" else int(args.integrators))
     doc.save(args.out)
     if args.plot_stabilisation:
         from ..plots import plot_stabilisation
