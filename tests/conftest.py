@@ -23,6 +23,8 @@ def _shared_dir() -> Path:
 def realdata_dir() -> Path:
     d = _shared_dir() / "realdata"
     if not d.is_dir():
+        if os.environ.get("CI"):  # CI has shared/ beside the clone: missing data there is a failure
+            pytest.fail(f"CI is set but the real data are not at {d}")
         pytest.skip(f"real data not found at {d} (set ANTID_SHARED)")
     return d
 
