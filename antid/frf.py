@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import signal
+from scipy.ndimage import median_filter
 
 from .errors import IdentificationError
 
@@ -199,3 +200,37 @@ def _periodic(pieces: list[tuple[np.ndarray, np.ndarray]], fs: float, period: in
     return FRF(f=f[keep], H=H[keep], coherence=np.clip(coh[keep], 0, 1), H_std=Hstd[keep],
                noise_var=Svv[keep], Suu=Suu[keep], n_averages=P, band=band,
                poor_coherence=_ranges_below(f[keep], coh[keep], thr, band), fs=fs, method="H1")
+
+
+def lpm_noise_var(U: np.ndarray, Y: np.ndarray, *, half_width: int = 5, degree: int = 2,
+                  smooth: int = 31) -> np.ndarray:
+    """Noise variance E|V(k)|² of each full-record DFT line, by the local polynomial method.
+
+    Around each line k, over the 2R + 1 lines k + r (r = −R..R, shifted inwards at the ends),
+
+        Y(k + r) = Σ_{s=0}^{d} (g_s U(k + r) + t_s) r^s + V(k + r)
+
+    (G and the leakage transient T smooth over a few lines; Pintelon & Schoukens, System
+    Identification, 2nd ed., 7.2.2), and σ²(k) = ‖residual‖² / (2R + 1 − 2(d + 1)), which is
+    unbiased where the local model holds. The estimates (5 complex degrees of freedom each) are
+    then median-smoothed over ``smooth`` lines: the noise spectrum is smooth, a resonance too
+    sharp for the local polynomial only lifts a few lines. Unlike Welch's S_yy (1 − γ̂²) it
+    does not fall back to a signal-proportional floor where γ̂² ≈ 1 (the 1/n_avg floor of
+    ``estimate_frf``), so it is a weighting by the noise, not by the signal. Written by hand:
+    numpy's stacked QR does the small least-squares problems.
+    """
+    U, Y = np.asarray(U, complex), np.asarray(Y, complex)
+    n, w = len(U), 2 * half_width + 1
+    if n < w:
+        raise IdentificationError(f"only {n} lines: the local noise estimate needs {w}")
+    start = np.clip(np.arange(n) - half_width, 0, n - w)
+    idx = start[:, None] + np.arange(w)[None, :]                  # (n, w) neighbourhood of each line
+    r = (idx - np.arange(n)[:, None]).astype(float) / half_width  # scaled offsets, |r| <= 2
+    powers = r[:, :, None] ** np.arange(degree + 1)               # (n, w, d + 1)
+    A = np.concatenate([powers * U[idx][:, :, None], powers.astype(complex)], axis=2)
+    A /= np.maximum(np.linalg.norm(A, axis=1, keepdims=True), 1e-300)
+    Q = np.linalg.qr(A)[0]
+    y = Y[idx]
+    res = y - np.einsum("kij,kj->ki", Q, np.einsum("kij,ki->kj", Q.conj(), y))
+    var = np.sum(np.abs(res) ** 2, axis=1) / (w - A.shape[2])
+    return median_filter(var, size=min(smooth, n), mode="nearest")

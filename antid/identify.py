@@ -10,7 +10,7 @@
    stabilisation diagrams are pooled (duplicates within 2 % merged; the 2.88/2.99 Hz pair is 3.8 % apart).
 3. Refinement (``antid.refine``): frequency-domain ML on the full-record DFT lines of each
    segment (the k integrators exact, transient terms per segment), modes pruned and added by BIC on
-   at most SELECT_LINES lines (a prefix of each record, ~10 min at 20 Hz band), then the
+   at most SELECT_LINES lines (every k-th line, ``refine.thin_lines``), then the
    chosen model refitted on all lines; 95 % CIs from the Jacobian covariance.
 4. Held-out data (``holdout``, default the last 30 %; interleaved blocks for a chirp test,
    ``antid.validate.split_pieces``): steps 2–3 run on the estimation part only; the subspace
@@ -34,7 +34,6 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
-from scipy.ndimage import median_filter
 from threadpoolctl import threadpool_limits
 
 from . import __version__
@@ -42,13 +41,13 @@ from .errors import AntidError, IdentificationError
 from .frf import FRF, estimate_frf
 from .modalform import c2d, d2c, modal_form
 from .modeldoc import ModelDocument, StateSpaceMatrices
-from .refine import ModalFit, line_data, refine_modal
+from .refine import ModalFit, line_data, refine_modal, thin_lines
 from .subspace import SubspaceResult, n4sid
 
 Progress = Callable[[float, str], None] | None
 MIN_SAMPLES = 2000
 F_FLOOR = 0.05      # Hz, lowest line used (the rigid-body integrator dominates below)
-SELECT_LINES = 12000  # frequency lines used for model-order selection
+SELECT_LINES = 1500   # frequency lines used for model-order selection
 
 
 def _say(progress: Progress, frac: float, msg: str) -> None:
@@ -122,7 +121,7 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: 
     rungs = 0
     while f_top * 5 <= fs and rungs < 3:
         try:
-            r = n4sid(pieces, fs, f_top=f_top, n_max=30, block_rows=40, integrator=integrators)
+            r = n4sid(pieces, fs, f_top=f_top, n_max=30, block_rows=32, integrator=integrators)
         except IdentificationError:
             break                # too few samples at this rate: refine decides
         top = top or r
@@ -233,18 +232,15 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
     cands, sub = _pole_candidates(est, fs, band[1], progress, recordings[0].path, integrators)
     cands = [c for c in cands if band[0] <= c[0] <= band[1]]
     _say(progress, 0.5, "refine")
-    svv = median_filter(np.maximum(frf.noise_var, 1e-300), size=5, mode="nearest")  # no single-line spikes
-    noise = lambda f: np.interp(f, frf.f, svv)  # noqa: E731
-    # model selection on at most SELECT_LINES lines (a prefix of each record), then the
+    # model selection on at most SELECT_LINES lines (every k-th, refine.thin_lines), then the
     # selected model refitted on every line: long records cost one fit, not dozens
-    n_sel = int(SELECT_LINES / (band[1] - band[0]) * fs / len(est))
-    sel = [(u[:n_sel], y[:n_sel]) for u, y in est]
-    fit = refine_modal(line_data(sel, fs, band, noise), 1 / fs, [f for f, _ in cands], [z for _, z in cands],
+    lines = line_data(est, fs, band)
+    fit = refine_modal(thin_lines(lines, SELECT_LINES), 1 / fs, [f for f, _ in cands], [z for _, z in cands],
                        [band[1] / 2 * 2 * np.pi], n_modes=order, integrators=integrators,
                        progress=_part(progress, 0.5, 0.7))
-    if any(len(u) > n_sel for u, _ in est):
+    if sum(len(d.z) for d in lines) > SELECT_LINES:
         _say(progress, 0.7, "refine: all lines")
-        fit = refine_modal(line_data(est, fs, band, noise), 1 / fs, fit.freq_hz, fit.damping, fit.real_rates,
+        fit = refine_modal(lines, 1 / fs, fit.freq_hz, fit.damping, fit.real_rates,
                            select=False, integrators=integrators,
                            progress=_part(progress, 0.7, 0.8))
     if order is not None and len(fit.freq_hz) < order:
@@ -254,15 +250,22 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
     judge = frf if val is None else estimate_frf([u for u, _ in val], [y for _, y in val], fs)
     err_ref = _frf_error(fit.response(judge.f), judge, band)
     err_sub = _frf_error(_subspace_response(sub, judge.f), judge, band)
-    chosen = "subspace" if err_sub < err_ref else "refined"
-    A, B, C, D = c2d(*d2c(sub.A, sub.B, sub.C, sub.D, sub.dt), 1 / fs) if chosen == "subspace" else fit.state_space()
+    # a forced order is the refined model's (the subspace one has its own); a subspace model with
+    # a pole on the negative real axis has no continuous form, so it cannot be delivered either
+    chosen = "subspace" if order is None and err_sub < err_ref else "refined"
+    A, B, C, D = fit.state_space()
+    if chosen == "subspace":
+        try:
+            A, B, C, D = c2d(*d2c(sub.A, sub.B, sub.C, sub.D, sub.dt), 1 / fs)
+        except IdentificationError:
+            chosen = "refined"
     validation: dict = {}
     if val is not None:
         _say(progress, 0.8, "held-out validation")
         validation = _held_out_validation(StateSpaceMatrices(A, B, C, D), fs, est, val, split, chosen)
         if chosen == "refined":
             _say(progress, 0.85, "refine: all data")
-            fit = refine_modal(line_data(pieces, fs, band, noise), 1 / fs, fit.freq_hz, fit.damping,
+            fit = refine_modal(line_data(pieces, fs, band), 1 / fs, fit.freq_hz, fit.damping,
                                fit.real_rates, select=False, integrators=integrators,
                                progress=_part(progress, 0.85, 0.95))
             A, B, C, D = fit.state_space()

@@ -63,21 +63,52 @@ def free_response(F: np.ndarray, H: np.ndarray, n_samples: int) -> np.ndarray:
     return O
 
 
-def estimate_initial_state(F: np.ndarray, G: np.ndarray, H: np.ndarray, J: np.ndarray,
-                           w: np.ndarray, y: np.ndarray, max_samples: int = 20_000) -> np.ndarray:
-    """Initial state minimising Σ‖y[k] - out[k]‖² for x[k+1] = F x[k] + G w[k], out[k] = H x[k] + J w[k].
+@dataclass
+class InitialConditions:
+    """What :func:`estimate_initial_conditions` fits besides the input's response."""
 
-    out = out_zero_state + O x0 is affine in x0, so x0 is the linear least-squares solution
-    (``numpy.linalg.lstsq``), as MATLAB's ``compare(..., 'InitialCondition', 'e')`` but on the
-    first ``max_samples`` samples only (100 s at 200 Hz: the free response of a stable mode
-    has long decayed, an integrator's is constant; the cap bounds time and memory, N·p·n).
+    x0: np.ndarray                  # n: initial state
+    input_offset: np.ndarray        # m: constant added to the input (zeros unless fitted)
+    output_offset: np.ndarray       # p: constant added to the output (zeros unless fitted)
+
+
+def estimate_initial_conditions(F: np.ndarray, G: np.ndarray, H: np.ndarray, J: np.ndarray,
+                                w: np.ndarray, y: np.ndarray, *, offsets: bool = False,
+                                max_samples: int = 200_000) -> InitialConditions:
+    """Initial state (and, with ``offsets``, constant input and output offsets d, c) minimising
+    Σ‖y[k] - out[k]‖² for x[k+1] = F x[k] + G (w[k] + d), out[k] = H x[k] + J (w[k] + d) + c.
+
+    out = out_zero_state(w) + O x0 + S d + c is affine in (x0, d, c), with O[k] = H F^k the
+    free response and S the zero-state response to a unit step of each input, so they are the
+    linear least-squares solution (``numpy.linalg.lstsq``; minimum norm where they are not
+    separable, e.g. c and an integrator's state), as MATLAB's
+    ``compare(..., 'InitialCondition', 'e')`` — which fits x0 only — on the first
+    ``max_samples`` samples (the cap bounds memory, N·p·(n + m + p)).
     """
     w = _as_2d(w, "input")[:max_samples]
     y = _as_2d(y, "output")[:max_samples]
-    resid = y - simulate_discrete(F, G, H, J, w)
-    O = free_response(F, H, len(w))
-    x0, *_ = np.linalg.lstsq(O.reshape(-1, F.shape[0]), resid.reshape(-1), rcond=None)
-    return x0
+    N, m, p, n = len(w), w.shape[1], y.shape[1], F.shape[0]
+    resid = (y - simulate_discrete(F, G, H, J, w)).reshape(-1)
+    cols = [free_response(F, H, N).reshape(-1, n)]
+    if offsets:
+        cols.append(np.stack([simulate_discrete(F, G[:, [i]], H, J[:, [i]], np.ones((N, 1))).reshape(-1)
+                              for i in range(m)], axis=1))
+        cols.append(np.tile(np.eye(p), (N, 1)))
+    X = np.hstack(cols)
+    scale = np.linalg.norm(X, axis=0)   # state, input and output units differ by decades
+    scale[scale == 0] = 1.0
+    theta = np.linalg.lstsq(X / scale, resid, rcond=None)[0] / scale
+    if not offsets:
+        return InitialConditions(theta, np.zeros(m), np.zeros(p))
+    return InitialConditions(theta[:n], theta[n:n + m], theta[n + m:])
+
+
+def estimate_initial_state(F: np.ndarray, G: np.ndarray, H: np.ndarray, J: np.ndarray,
+                           w: np.ndarray, y: np.ndarray, max_samples: int = 20_000) -> np.ndarray:
+    """Initial state minimising Σ‖y[k] - out[k]‖² for x[k+1] = F x[k] + G w[k], out[k] = H x[k] + J w[k]
+    (:func:`estimate_initial_conditions` without offsets) on the first ``max_samples`` samples
+    (100 s at 200 Hz: the free response of a stable mode has long decayed)."""
+    return estimate_initial_conditions(F, G, H, J, w, y, max_samples=max_samples).x0
 
 
 @dataclass

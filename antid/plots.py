@@ -34,48 +34,63 @@ def plot_study(curves, path, *, title: str = "") -> None:
     fig.savefig(path, dpi=110)
 
 
-def plot_bode_overlay(ax_mag, ax_phase, f, models, *, measured=None, coherence=None, band=None, modes=()):
+def plot_bode_overlay(ax_mag, ax_phase, f, models, *, measured=None, coherence=None, band=None, modes=(),
+                      min_coherence: float = 0.5):
     """Bode magnitude (dB) and phase (deg) of model responses, over a measured FRF if given.
 
-    ``models`` is a sequence of (label, H on ``f``). ``measured`` (H on ``f``) is drawn with
-    alpha = 0.15 + 0.85 γ² per line segment (faint where the noise dominates) and the
-    coherence γ² on a twin axis of the magnitude plot; the models' phases are then put on
-    the measured phase's branch. ``band`` (Hz) shades the excited band, ``modes`` (Hz) are
-    marked by dashed vertical lines. Returns the coherence axis (None without ``measured``).
+    ``models`` is a sequence of (label, H on ``f``), each phase unwrapped along ``f``.
+    ``measured`` (H on ``f``) is drawn with alpha = 0.15 + 0.85 γ² per line segment (faint
+    where the noise dominates) and the coherence γ² on a twin axis of the magnitude plot. Its
+    phase is drawn only on the lines with γ² ≥ ``min_coherence`` inside ``band`` (elsewhere
+    the phase of noise is a random angle, and unwrapping through it runs off by thousands of
+    degrees), unwrapped over those lines and moved by a multiple of 360° onto the first
+    model's branch at the first of them. ``band`` (Hz) shades the excited band and limits the
+    frequency axis to it (× 1.5 each side), ``modes`` (Hz) are marked by dashed vertical lines.
+    Returns the coherence axis (None without ``measured``).
     Used by ``antid validate``'s plot and the service's ``/bode.png`` (model only).
     """
     import numpy as np
     from matplotlib.collections import LineCollection
 
     f = np.asarray(f)
-    ph_ref = None
+    phases = [np.degrees(np.unwrap(np.angle(np.asarray(H)))) for _, H in models]
     with np.errstate(divide="ignore"):
         if measured is not None:
             H = np.asarray(measured)
-            ph_ref = np.degrees(np.unwrap(np.angle(H)))
-            alpha = np.clip(0.15 + 0.85 * np.asarray(coherence)[1:], 0, 1)
-            for ax, val in ((ax_mag, 20 * np.log10(np.abs(H))), (ax_phase, ph_ref)):
+            coh = np.asarray(coherence)
+            good = coh >= min_coherence
+            if band is not None:
+                good &= (f >= band[0]) & (f <= band[1])
+            idx = np.flatnonzero(good)
+            ph = np.full(len(f), np.nan)
+            if idx.size:
+                ph[idx] = np.degrees(np.unwrap(np.angle(H[idx])))
+                if phases:
+                    ph += 360 * np.round((phases[0][idx[0]] - ph[idx[0]]) / 360)
+            alpha = np.clip(0.15 + 0.85 * coh[1:], 0, 1)
+            for ax, val in ((ax_mag, 20 * np.log10(np.abs(H))), (ax_phase, ph)):
                 pts = np.column_stack([f, val])
+                segs = np.stack([pts[:-1], pts[1:]], axis=1)
+                drawn = np.all(np.isfinite(segs[:, :, 1]), axis=1)
                 colors = np.zeros((len(f) - 1, 4))
                 colors[:, 3] = alpha
-                ax.add_collection(LineCollection(np.stack([pts[:-1], pts[1:]], axis=1), colors=colors,
-                                                 linewidths=1.2, label="measured"))
-        for label, H in models:
-            H = np.asarray(H)
-            ph = np.degrees(np.unwrap(np.angle(H)))
-            if ph_ref is not None:  # same branch as the measured phase at the first line
-                ph = ph - 360 * np.round((ph[0] - ph_ref[0]) / 360)
-            ax_mag.plot(f, 20 * np.log10(np.abs(H)), lw=1.0, label=label)
-            ax_phase.plot(f, ph, lw=1.0, label=label)
+                ax.add_collection(LineCollection(segs[drawn], colors=colors[drawn], linewidths=1.2,
+                                                 label="measured"))
+        for (label, H), ph_model in zip(models, phases):
+            ax_mag.plot(f, 20 * np.log10(np.abs(np.asarray(H))), lw=1.0, label=label)
+            ax_phase.plot(f, ph_model, lw=1.0, label=label)
+    f_lo, f_hi = f[0], f[-1]
+    if band is not None:
+        f_lo, f_hi = max(f_lo, band[0] / 1.5), min(f_hi, band[1] * 1.5)
     for ax in (ax_mag, ax_phase):
         ax.set_xscale("log")
-        ax.set_xlim(f[0], f[-1])
+        ax.set_xlim(f_lo, f_hi)
         ax.autoscale_view(scalex=False)
         ax.grid(True, which="both", alpha=0.3)
         if band is not None:
             ax.axvspan(*band, color="0.9", zorder=0)
         for fm in modes:
-            if f[0] <= fm <= f[-1]:
+            if f_lo <= fm <= f_hi:
                 ax.axvline(fm, color="0.7", lw=0.8, ls="--")
     ax_mag.set_ylabel("magnitude (dB)")
     ax_phase.set_ylabel("phase (deg)")
@@ -112,7 +127,7 @@ def plot_innovation_autocorr(ax, r, n_samples, xcorr=None):
 
 
 def plot_residuals(ax, t, y, y_sim, innovation=None):
-    """Measured output, simulated output (x0 estimated) and the residual y - ŷ, and the
+    """Measured output, simulated output (x0 and offsets estimated, antid.validate) and the residual y - ŷ, and the
     one-step innovation if given, against time."""
     ax.plot(t, y, lw=0.8, label="measured")
     ax.plot(t, y_sim, lw=0.8, label="simulated")
@@ -137,13 +152,13 @@ def plot_validation(report, path) -> None:
     lo, hi = frf.band
     keep = (frf.f >= lo / 1.5) & (frf.f <= hi * 1.5)  # out of band the estimate is noise
     plot_bode_overlay(ax_mag, ax_ph, frf.f[keep], [("model", report.frf_model[keep])],
-                      measured=frf.H[keep], coherence=frf.coherence[keep])
+                      measured=frf.H[keep], coherence=frf.coherence[keep], band=frf.band)
     for b in report.bands:
         ax_mag.axvspan(b.f_lo, b.f_hi, color="tab:green" if b.passed else "tab:red", alpha=0.08, zorder=0)
     verdict = "CONSISTENT" if report.consistent else "NOT consistent"
     white = (f"whiteness p = {report.innovation_whiteness_p:.2g}" if report.innovation_whiteness_p >= 1e-3
              else "innovations coloured (informational)")
-    ax_mag.set_title(f"{verdict} — fit {report.fit_percent:.1f} %, {white}, NIS {report.nis_mean:.2f} "
+    ax_mag.set_title(f"{verdict} — fit {report.fit_percent:.1f} % (in band {report.band_fit_percent:.1f} %), {white}, NIS {report.nis_mean:.2f} "
                      f"({report.split})")
     plot_innovation_autocorr(fig.add_subplot(gs[2]), report.autocorr, report.n_validation, report.xcorr)
     s = report.series

@@ -44,6 +44,7 @@ from scipy.ndimage import uniform_filter1d
 from threadpoolctl import threadpool_limits
 
 from .errors import IdentificationError
+from .frf import lpm_noise_var
 
 Z95 = 1.959963984540054
 
@@ -131,17 +132,37 @@ def _pole_columns(z: np.ndarray, f, zeta, rates, dt) -> np.ndarray:
 
 
 def line_data(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, band: tuple[float, float],
-              noise_psd: Callable[[np.ndarray], np.ndarray]) -> list[LineData]:
-    """DFT lines of each full record in ``band``; σ from the output-noise PSD (|DFT|² = N fs S/2)."""
+              noise_psd: Callable[[np.ndarray], np.ndarray] | None = None) -> list[LineData]:
+    """DFT lines of each full record in ``band`` and their noise σ.
+
+    σ from ``noise_psd`` (an output-noise PSD, |DFT|² = N fs S/2) when given; by default from
+    the record's own lines by the local polynomial method (``antid.frf.lpm_noise_var``, on the
+    band widened by its half-width so that the band's edge lines have centred neighbourhoods)."""
     out = []
     for u, y in pieces:
         N = len(u)
         f = np.fft.rfftfreq(N, 1 / fs)
-        k = (f >= band[0]) & (f <= band[1])
-        U, Y = np.fft.rfft(u)[k], np.fft.rfft(y)[k]
-        sig = np.sqrt(np.maximum(noise_psd(f[k]) * N * fs / 2, 1e-300))
-        out.append(LineData(np.exp(2j * np.pi * f[k] / fs), f[k], U, Y, sig))
+        k = np.flatnonzero((f >= band[0]) & (f <= band[1]))
+        U, Y = np.fft.rfft(u), np.fft.rfft(y)
+        if noise_psd is not None or not len(k):
+            var = (noise_psd or np.zeros_like)(f[k]) * N * fs / 2
+        else:
+            a, b = max(k[0] - 5, 1), min(k[-1] + 6, len(f))
+            var = lpm_noise_var(U[a:b], Y[a:b], half_width=5)[k - a]
+        sig = np.sqrt(np.maximum(var, 1e-300))
+        out.append(LineData(np.exp(2j * np.pi * f[k] / fs), f[k], U[k], Y[k], sig))
     return out
+
+
+def thin_lines(data: Sequence[LineData], max_lines: int) -> list[LineData]:
+    """Every k-th line of each record, k the smallest stride leaving at most ``max_lines`` in all.
+
+    Each full-record DFT line obeys Y = G U + T exactly (module docstring), so a subset is a
+    valid data set with the same per-line noise: the ML cost and its BIC stay the same
+    criterion on fewer lines, and a lightly damped mode still spans several lines when
+    k/T ≪ ζ f (k = 4 on 300 s: 0.013 Hz spacing against 0.05 Hz half-power width at 2.9 Hz, ζ = 0.017)."""
+    k = max(1, -(-sum(len(d.z) for d in data) // max_lines))
+    return [LineData(d.z[::k], d.f[::k], d.U[::k], d.Y[::k], d.sigma[::k]) for d in data]
 
 
 class _Problem:
@@ -151,6 +172,7 @@ class _Problem:
         # modes are only identifiable inside the fitted lines
         self.f_lo = min(d.f[0] for d in data if len(d.f)) if self.L else 1e-3
         self.f_hi = max(d.f[-1] for d in data if len(d.f)) if self.L else 0.5 / dt
+        self._last = None
 
     def split(self, alpha: np.ndarray, m: int):
         return np.exp(alpha[:m]), np.exp(alpha[m:2 * m]), np.exp(alpha[2 * m:])
@@ -170,12 +192,27 @@ class _Problem:
         return np.vstack([M.real, M.imag]), np.concatenate([b.real, b.imag]), p
 
     def solve(self, alpha: np.ndarray, m: int):
+        """(residual, θ, p, Q): θ the least-squares coefficients at the poles ``alpha``, Q an
+        orthonormal basis of the design's range, from one column-pivoted QR (rank-revealing, as
+        LAPACK's gelsy). ``least_squares`` asks for the Jacobian at the point whose residual it
+        has just computed, so the last factorisation is kept for ``jac``."""
+        key = (m, alpha.tobytes())
+        if self._last is not None and self._last[0] == key:
+            return self._last[1]
         f, zeta, rates = self.split(alpha, m)
         M, b, p = self.design(f, zeta, rates)
         scale = np.linalg.norm(M, axis=0)
         scale[scale == 0] = 1.0
-        th = linalg.lstsq(M / scale, b, check_finite=False, lapack_driver="gelsy")[0] / scale
-        return b - M @ th, th, p
+        Q, R, piv = linalg.qr(M / scale, mode="economic", pivoting=True, check_finite=False)
+        d = np.abs(np.diag(R))
+        rank = int(np.sum(d > d[0] * max(M.shape) * np.finfo(float).eps)) if len(d) else 0
+        Q, R = Q[:, :rank], R[:rank, :rank]
+        c = Q.T @ b
+        th = np.zeros(M.shape[1])
+        th[piv[:rank]] = linalg.solve_triangular(R, c, check_finite=False)
+        out = (b - Q @ c, th / scale, p, Q)
+        self._last = (key, out)
+        return out
 
     def residual(self, alpha: np.ndarray, m: int) -> np.ndarray:
         return self.solve(alpha, m)[0]
@@ -185,13 +222,9 @@ class _Problem:
 
         Only the basis columns of the pole α_k moves change; their derivative is a forward
         difference of those columns alone, so one QR replaces p + 1 least-squares solves."""
+        _, th, p, Q = self.solve(alpha, m)
         f, zeta, rates = self.split(alpha, m)
-        M, b, p = self.design(f, zeta, rates)
-        scale = np.linalg.norm(M, axis=0)
-        scale[scale == 0] = 1.0
-        Q = linalg.qr(M / scale, mode="economic", check_finite=False)[0]
-        th = linalg.lstsq(M / scale, b, check_finite=False, lapack_driver="gelsy")[0] / scale
-        J = np.empty((len(b), len(alpha)))
+        J = np.empty((Q.shape[0], len(alpha)))
         h = 1e-6
         c0 = 1 + self.nI          # first pole column
         for k in range(len(alpha)):
@@ -266,7 +299,7 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
     order = np.argsort(f)
     f, z = f[order], z[order]
     history: list[str] = []
-    alpha, cost, _ = _fit(prob, f, z, a)
+    alpha, cost, _ = _fit(prob, f, z, a, max_nfev=25)
     m = len(f)
     f, z, a = prob.split(alpha, m)
     if select or n_modes is not None:
@@ -318,7 +351,7 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
             f, z, m = f[~edge], z[~edge], int(np.sum(~edge))
     if progress:
         progress(0.9, "refine: uncertainty")
-    r, theta, p = prob.solve(alpha, m)
+    r, theta, p, _ = prob.solve(alpha, m)
     n_par = _n_params(prob, m, len(a))
     dof = max(2 * prob.L - n_par, 1)
     s2 = float(r @ r) / dof

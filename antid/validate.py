@@ -5,12 +5,20 @@ estimated on it, :func:`antid.kalman.estimate_noise`) and a held-out validation 
 which every metric is computed:
 
 - ``fit_percent``: simulation fit, NRMSE as MATLAB ``compare``,
-  ``100 (1 - ‖y - ŷ‖ / ‖y - mean(y)‖)``, with ŷ the model's response to u from an initial
-  state estimated by least squares on each validation record (``compare``'s default for
-  ``InitialCondition``). That removes the arbitrary encoder offset of a model with an
-  integrator; the drift the integrator makes of the disturbance stays in y - ŷ.
-- ``rate_fit_percent``: the same fit on the first differences Δy, Δŷ — free of the
-  integrator's drift, it weights the modes' band as the FRF does.
+  ``100 (1 - ‖y - ŷ‖ / ‖y - mean(y)‖)``, with ŷ the model's response to u + d plus c, where
+  the initial state x0, a constant input offset d and an output offset c are fitted together
+  by one linear least-squares solve over each whole validation record
+  (:func:`simulate_compare`, :func:`antid.kalman.estimate_initial_conditions`). MATLAB
+  ``compare`` fits x0 only (``InitialCondition``); d and c stand in for what its users remove
+  beforehand with ``detrend`` or the data's ``InputOffset``: a drive's current offset makes a
+  t² drift through a double integrator that no initial state follows (two-mass bench:
+  about −1.2·10⁵ % with x0 alone, −233 % with the offsets), and c is the encoder's zero.
+- ``rate_fit_percent``: the same fit on Δ^k y, Δ^k ŷ with k the model's integrators (poles
+  within ``INTEGRATOR_TOL`` of z = 1, :func:`count_integrators`) — free of the integrators'
+  drift, it weights the modes' band as the FRF does; for k = 0 it is the fit of y itself.
+- ``band_fit_percent``: the fit after y and ŷ are both band-passed to the measured FRF's
+  excited band (:func:`band_fit`): what the model explains where the test excited it, without
+  the drift of the unexcited low frequencies.
 - ``prediction_fit_percent``: NRMSE of the Kalman filter's one-step prediction ŷ[k|k-1].
   At servo rates (200 Hz) an encoder hardly moves in one step, so this is near 100 % for any
   sensible model; it is reported for comparison with MATLAB, not judged.
@@ -59,11 +67,12 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
+import scipy.signal
 import scipy.stats
 
 from .errors import AntidError
 from .frf import FRF, estimate_frf
-from .kalman import SteadyStateKalman, estimate_initial_state, estimate_noise
+from .kalman import SteadyStateKalman, estimate_initial_conditions, estimate_noise
 from .modeldoc import Mode, ModelDocument, StateSpaceMatrices
 from .lti import simulate_discrete
 
@@ -79,6 +88,10 @@ MAX_COMPARED_DAMPING = 0.2
 MAX_PAIR_DISTANCE = 0.2
 #: Level below which an informational test (whiteness, cross-correlation, NIS) is reported failed.
 INFO_P = 1e-3
+#: A pole within this of z = 1 is an integrator (as antid.modalform.RIGID_TOL).
+INTEGRATOR_TOL = 1e-6
+#: Order of the Butterworth band-pass of the excited-band fit (applied forward and backward).
+BAND_FILTER_ORDER = 4
 
 
 @dataclass(frozen=True)
@@ -137,7 +150,10 @@ class ModeComparison:
 @dataclass
 class ValidationReport:
     fit_percent: float
-    rate_fit_percent: float
+    rate_fit_percent: float               # fit of Δ^k y, k = integrators (k = 0: = fit_percent)
+    band_fit_percent: float               # fit of y, ŷ band-passed to the excited band
+    integrators: int                      # model poles within INTEGRATOR_TOL of z = 1
+    offsets: dict[str, list[float]]       # "input", "output": fitted offsets d, c, one per validation record
     prediction_fit_percent: float
     innovation_whiteness_p: float
     input_innovation_xcorr_p: float
@@ -166,6 +182,9 @@ class ValidationReport:
         return {
             "fit_percent": self.fit_percent,
             "rate_fit_percent": self.rate_fit_percent,
+            "band_fit_percent": self.band_fit_percent,
+            "integrators": self.integrators,
+            "offsets": {k: list(v) for k, v in self.offsets.items()},
             "prediction_fit_percent": self.prediction_fit_percent,
             "innovation_whiteness_p": self.innovation_whiteness_p,
             "input_innovation_xcorr_p": self.input_innovation_xcorr_p,
@@ -188,8 +207,11 @@ class ValidationReport:
     def table(self) -> str:
         """Plain-text summary: metrics, FRF error per band, modes, verdict."""
         lines = [f"validation data: {self.split} ({self.n_validation} samples)",
-                 f"  simulation fit        {self.fit_percent:8.2f} %   (x0 estimated)",
-                 f"  rate (Δy) fit         {self.rate_fit_percent:8.2f} %",
+                 f"  simulation fit        {self.fit_percent:8.2f} %   (x0, input and output offsets estimated)",
+                 f"  {_rate_label(self.integrators):<21} {self.rate_fit_percent:8.2f} %   "
+                 f"({self.integrators} integrator{'' if self.integrators == 1 else 's'})",
+                 f"  excited-band fit      {self.band_fit_percent:8.2f} %   (y, ŷ band-passed"
+                 + (f" to {self.frf.band[0]:.3g}-{self.frf.band[1]:.3g} Hz)" if self.frf is not None else ")"),
                  f"  1-step prediction fit {self.prediction_fit_percent:8.2f} %",
                  f"  innovation whiteness  {_p_text(self.innovation_whiteness_p)}  (Ljung-Box, {N_LAGS} lags)",
                  f"  input-innovation xcorr {_p_text(self.input_innovation_xcorr_p)}  "
@@ -217,6 +239,10 @@ class ValidationReport:
         return "\n".join(lines)
 
 
+def _rate_label(k: int) -> str:
+    return "output fit" if k == 0 else "rate (Δy) fit" if k == 1 else f"rate (Δ^{k} y) fit"
+
+
 def _p_text(p: float) -> str:
     return "p < 1e-300" if p == 0 else f"p = {p:.3g}"   # chi2.sf underflows to exactly 0
 
@@ -232,6 +258,40 @@ def nrmse_fit(y: Sequence[np.ndarray], yhat: Sequence[np.ndarray]) -> float:
     num = sum(float(np.sum((a - b) ** 2)) for a, b in zip(y, yhat))
     den = sum(float(np.sum((a - np.mean(a)) ** 2)) for a in y)
     return 100.0 * (1.0 - np.sqrt(num / den)) if den > 0 else float("nan")
+
+
+def count_integrators(A: np.ndarray, tol: float = INTEGRATOR_TOL) -> int:
+    """Number of eigenvalues of A within ``tol`` of z = 1 (a k-fold integrator's Jordan block
+    perturbs them by ~eps^(1/k), 1.5e-8 for k = 2)."""
+    return int(np.sum(np.abs(np.linalg.eigvals(A) - 1) < tol))
+
+
+def simulate_compare(ss: StateSpaceMatrices, u: np.ndarray, y: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Simulated output ŷ = model(u + d; x0) + c of one record, x0, d and c fitted together by
+    least squares on the whole record (:func:`antid.kalman.estimate_initial_conditions` with
+    offsets; module docstring). Returns (ŷ, input offset d (m), output offset c (p)); ŷ has
+    the shape of ``y``.
+    """
+    ic = estimate_initial_conditions(ss.A, ss.B, ss.C, ss.D, u, y, offsets=True, max_samples=len(u))
+    u2 = u.reshape(len(u), -1)
+    yhat = simulate_discrete(ss.A, ss.B, ss.C, ss.D, u2 + ic.input_offset, ic.x0) + ic.output_offset
+    return yhat.reshape(np.shape(y)), ic.input_offset, ic.output_offset
+
+
+def band_fit(y: Sequence[np.ndarray], yhat: Sequence[np.ndarray], fs: float, band: tuple[float, float]) -> float:
+    """:func:`nrmse_fit` of y and ŷ both band-passed to ``band`` (Hz), per record.
+
+    Butterworth of order ``BAND_FILTER_ORDER`` run forward and backward (zero phase,
+    ``scipy.signal.sosfiltfilt``); a high-pass where ``band`` reaches the Nyquist frequency.
+    Its s^(2·order) zeros at DC remove a polynomial drift (an integrator's) of lower degree.
+    """
+    lo, hi = band
+    if hi < 0.99 * fs / 2:
+        sos = scipy.signal.butter(BAND_FILTER_ORDER, [lo, hi], btype="bandpass", fs=fs, output="sos")
+    else:
+        sos = scipy.signal.butter(BAND_FILTER_ORDER, lo, btype="highpass", fs=fs, output="sos")
+    return nrmse_fit([scipy.signal.sosfiltfilt(sos, a) for a in y], [scipy.signal.sosfiltfilt(sos, b) for b in yhat])
 
 
 def _xcov(a: Sequence[np.ndarray], b: Sequence[np.ndarray], lags: np.ndarray) -> np.ndarray:
@@ -456,17 +516,21 @@ def validate_arrays(model: ModelDocument, train: Pieces, val: Pieces, fs: float,
     kf = SteadyStateKalman.design(ss, noise.Q, noise.R)
     step(0.4, "filtering")
     us, ys, ysim, es, nis = [], [], [], [], []
+    offsets: dict[str, list[float]] = {"input": [], "output": []}
     for u, y in val:
-        x0 = estimate_initial_state(ss.A, ss.B, ss.C, ss.D, u, y)
+        yhat, d, c = simulate_compare(ss, u, y)
         us.append(u)
         ys.append(y)
-        ysim.append(simulate_discrete(ss.A, ss.B, ss.C, ss.D, u[:, None], x0)[:, 0])
+        ysim.append(yhat)
+        offsets["input"].append(float(d[0]))
+        offsets["output"].append(float(c[0]))
         res = kf.filter(u, y, x0="estimate")
         es.append(res.innovations[:, 0])
         nis.append(res.nis)
     N = sum(len(y) for y in ys)
     fit = nrmse_fit(ys, ysim)
-    rate_fit = nrmse_fit([np.diff(y) for y in ys], [np.diff(y) for y in ysim])
+    k = count_integrators(ss.A)
+    rate_fit = nrmse_fit([np.diff(y, k) for y in ys], [np.diff(y, k) for y in ysim])   # Δ⁰ y = y
     pred_fit = nrmse_fit(ys, [y - e for y, e in zip(ys, es)])
     white_p = ljung_box(es)
     xcorr, xcorr_p = cross_correlation_test(us, es)
@@ -479,6 +543,7 @@ def validate_arrays(model: ModelDocument, train: Pieces, val: Pieces, fs: float,
     residual = estimate_frf(us, resid, fs, nperseg=nperseg, overlap=0.0)
     H_model = ss.frequency_response(measured.f, 1.0 / fs)
     band_list = band_errors(measured, residual, H_model, bands, thresholds)
+    in_band_fit = band_fit(ys, ysim, fs, measured.band)
 
     if measured_modes is None:
         modes, modes_source = [], "not compared (no measured modes given)"
@@ -496,7 +561,8 @@ def validate_arrays(model: ModelDocument, train: Pieces, val: Pieces, fs: float,
               "innovation": es[longest]}
     step(1.0, "validated")
     return ValidationReport(
-        fit_percent=fit, rate_fit_percent=rate_fit, prediction_fit_percent=pred_fit,
+        fit_percent=fit, rate_fit_percent=rate_fit, band_fit_percent=in_band_fit, integrators=k,
+        offsets=offsets, prediction_fit_percent=pred_fit,
         innovation_whiteness_p=white_p, input_innovation_xcorr_p=xcorr_p,
         input_innovation_xcorr_max=float(np.max(np.abs(xcorr)) * np.sqrt(N)),
         nis_mean=nis_mean, nis_p=nis_p, bands=band_list, modes=modes, modes_source=modes_source,

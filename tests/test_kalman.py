@@ -98,3 +98,27 @@ def test_too_short_data_is_a_user_error():
     ss = _plant()
     with pytest.raises(AntidError, match="too few samples"):
         estimate_noise(ss, np.ones(30), np.ones(30))
+
+
+def test_initial_conditions_with_offsets_recover_state_and_offsets_of_a_double_integrator():
+    # x0, a constant input offset d and an output offset c are one linear least squares:
+    # on a double integrator d makes a t² drift that x0 alone cannot follow
+    from antid.kalman import estimate_initial_conditions
+
+    dt = 1e-3
+    A = np.array([[1.0, dt], [0.0, 1.0]])
+    B = np.array([[dt ** 2 / 2], [dt]])
+    C, D = np.array([[1.0, 0.0]]), np.zeros((1, 1))
+    rng = np.random.default_rng(6)
+    u = rng.standard_normal(3000)
+    x0, d, c = np.array([0.4, -2.0]), 0.7, 0.0     # c and x0[0] are not separable here: c = 0
+    y = simulate_discrete(A, B, C, D, u[:, None] + d, x0)[:, 0] + c
+    ic = estimate_initial_conditions(A, B, C, D, u, y, offsets=True)
+    assert ic.input_offset[0] == pytest.approx(d, rel=1e-6)
+    fitted = simulate_discrete(A, B, C, D, u[:, None] + ic.input_offset, ic.x0)[:, 0] + ic.output_offset[0]
+    assert np.max(np.abs(fitted - y)) < 1e-8 * np.max(np.abs(y))
+    assert ic.x0[1] == pytest.approx(x0[1], rel=1e-6)
+    assert ic.x0[0] + ic.output_offset[0] == pytest.approx(x0[0], rel=1e-6)
+    # without offsets the drift is left in the residual
+    x0_only = estimate_initial_state(A, B, C, D, u, y)
+    assert np.max(np.abs(simulate_discrete(A, B, C, D, u[:, None], x0_only)[:, 0] - y)) > 0.01

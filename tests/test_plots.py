@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import matplotlib.pyplot as plt
 import numpy as np
+import pytest
 
 from antid.antennas import load_antenna
 from antid.loop import analytical_document
@@ -52,4 +53,24 @@ def test_model_only_bode_marks_modes_and_keeps_the_models_phase():
     assert np.allclose(mag, 20 * np.log10(np.abs(H))) and np.allclose(ph, np.degrees(np.unwrap(np.angle(H))))
     assert len(a1.lines) == 2 and a1.lines[1].get_xdata()[0] == 2.0      # the 50 Hz mode is off the axis
     assert a1.get_xscale() == "log"
+    plt.close(fig)
+
+
+def test_measured_phase_only_on_coherent_lines_on_the_models_branch():
+    # above the band the "measured" FRF is noise of random phase: its phase is not drawn, the
+    # coherent part is moved by 360° multiples onto the model's (unwrapped) phase, x limited to the band
+    rng = np.random.default_rng(3)
+    f = np.geomspace(0.1, 100, 400)
+    H = np.exp(-2j * np.pi * f * 0.05) / (2j * np.pi * f) ** 2          # double integrator + delay
+    coh = np.where(f <= 10, 0.95, 0.05)
+    meas = H * np.exp(1j * (2 * np.pi * 7)) * np.where(f <= 10, 1.0, np.exp(2j * np.pi * rng.random(400)))
+    fig, (a1, a2) = plt.subplots(2, 1)
+    plot_bode_overlay(a1, a2, f, [("model", H)], measured=meas, coherence=coh, band=(0.2, 10.0))
+    segs = a2.collections[0].get_segments()
+    drawn_f = np.concatenate([s[:, 0] for s in segs])
+    drawn_ph = np.concatenate([s[:, 1] for s in segs])
+    assert drawn_f.min() >= 0.2 and drawn_f.max() <= 10.0
+    model_ph = np.degrees(np.unwrap(np.angle(H)))
+    assert np.allclose(drawn_ph, np.interp(drawn_f, f, model_ph), atol=1e-6)
+    assert a1.get_xlim() == pytest.approx((0.2 / 1.5, 15.0))
     plt.close(fig)

@@ -188,3 +188,74 @@ def test_cli_validate_measured_modes_and_exit_codes(logs, capsys, tmp_path):
     assert main(["validate", str(logs / "dsn34.mcap"), str(logs / "dsn34.json"), "--input", "/az/nope"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "/az/nope" in err and len(err.strip().splitlines()) == 1
+
+
+def _stable_document(dt: float) -> "ModelDocument":
+    """A 0-integrator plant: a 5 Hz mode (ζ = 0.1) and a real pole at 20 Hz, ZOH at dt."""
+    import control
+
+    from antid.modeldoc import ModelDocument, StateSpaceMatrices
+    w = 2 * np.pi * 5.0
+    G = control.tf([w ** 2], [1, 2 * 0.1 * w, w ** 2]) * control.tf([2 * np.pi * 20], [1, 2 * np.pi * 20])
+    d = control.c2d(control.ss(G), dt, method="zoh")
+    return ModelDocument(kind="analytical", input_selector="u", output_selector="y", sample_time_s=dt,
+                         discrete=StateSpaceMatrices(d.A, d.B, d.C, d.D), modes=[])
+
+
+def test_zero_integrator_model_fit_offset_and_rate_fit():
+    # no integrator: the output offset (an encoder zero) is fitted, the "rate" fit is the fit of y
+    # itself (Δ⁰), and the fit of the true model is the noise-limited closed form
+    from antid.lti import simulate_discrete
+    doc = _stable_document(1 / RATE)
+    ss = doc.discrete
+    rng = np.random.default_rng(8)
+    u = rng.standard_normal(40000)
+    sigma = 0.05
+    y = simulate_discrete(ss.A, ss.B, ss.C, ss.D, u[:, None])[:, 0] + 3.0 + sigma * rng.standard_normal(40000)
+    train, val, desc = split_pieces([(u, y)], 0.7, "tail")
+    report = validate_arrays(doc, train, val, RATE, split=desc)
+    yv = val[0][1]
+    expected = 100 * (1 - sigma / np.std(yv))
+    assert report.integrators == 0
+    assert report.fit_percent == pytest.approx(expected, abs=0.5)
+    assert report.rate_fit_percent == report.fit_percent
+    # a constant input and an output offset are one DC offset for a stable plant (DC gain 1 here)
+    assert report.offsets["input"][0] + report.offsets["output"][0] == pytest.approx(3.0, abs=0.01)
+    assert report.consistent and "output fit" in report.table()
+
+
+@pytest.fixture(scope="module")
+def twomass_split(realdata_dir, tmp_path_factory):
+    """The two-mass bench (current -> motor angle, 2 integrators): model identified on periods
+    2-11, validation data periods 12-20 (tests/test_realdata.py imports it the same way)."""
+    from antid.identify import identify
+    from fieldlogs import import_legacy, read_signals
+    P, fs = 2500, 2500.0
+    dest = tmp_path_factory.mktemp("twomass_val") / "tm.mcap"
+    import_legacy(realdata_dir / "twomass-motorbench" / "MultisineTypeA.mat", dest, rate_hz=fs,
+                  input="iq_adx", output="theta_mx")
+    rec = read_signals(dest, ["/iq_adx", "/theta_mx"])
+    u, y = rec.signals["/iq_adx"], rec.signals["/theta_mx"]
+    est = dataclasses.replace(rec, signals={k: v[P:11 * P] for k, v in rec.signals.items()},
+                              segments=[(0, 10 * P)])
+    doc = identify([est], "/iq_adx", "/theta_mx", holdout=None)
+    return doc, [(u[P:11 * P], y[P:11 * P])], [(u[11 * P:], y[11 * P:])], fs
+
+
+def test_twomass_double_integrator_held_out_validation(twomass_split):
+    from antid.kalman import estimate_initial_state
+    from antid.lti import simulate_discrete
+    doc, train, val, fs = twomass_split
+    assert doc.provenance["integrators"] == 2
+    report = validate_arrays(doc, train, val, fs, split="periods 12-20")
+    assert report.integrators == 2 and report.consistent, report.table()
+    # in the excited band (11-250 Hz) the model follows the held-out motor angle
+    assert report.band_fit_percent > 70, report.table()
+    # x0 alone leaves the t² drift of the current offset: offsets make the fit far better
+    u, y = val[0]
+    ss = doc.discrete
+    x0 = estimate_initial_state(ss.A, ss.B, ss.C, ss.D, u, y, max_samples=len(u))
+    x0_only = nrmse_fit([y], [simulate_discrete(ss.A, ss.B, ss.C, ss.D, u[:, None], x0)[:, 0]])
+    assert report.fit_percent > x0_only + 1000
+    assert report.offsets["input"][0] == pytest.approx(-np.mean(u), rel=0.2)   # the current's offset
+    assert "Δ^2 y" in report.table()
