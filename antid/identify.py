@@ -1,7 +1,7 @@
 """The identification pipeline: recordings -> ``antid.model/1`` document (kind "identified").
 
 1. FRF (``antid.frf``, H1 Welch over all segments of all logs): the excited band, the
-   significantly coherent band, the output-noise PSD used as the first weighting.
+   significantly coherent band (the ML weighting is not Welch's: ``refine.line_data``).
    The number k of z = 1 integrators (0, 1, 2) is given, or taken from the FRF's low-frequency
    slope and phase (``detect_integrators``; the log's ``integrators`` metadata wins).
 2. Poles (``antid.subspace``): PO-MOESP on u → Δ^k y, the k integrators put back exactly, at a
@@ -10,7 +10,8 @@
    stabilisation diagrams are pooled (duplicates within 2 % merged; the 2.88/2.99 Hz pair is 3.8 % apart).
 3. Refinement (``antid.refine``): frequency-domain ML on the full-record DFT lines of each
    segment (the k integrators exact, transient terms per segment), modes pruned and added by BIC on
-   at most SELECT_LINES lines (every k-th line, ``refine.thin_lines``), then the
+   at most SELECT_LINES lines (every k-th line, spaced at most SELECT_SPACING_HZ:
+   ``refine.thin_lines``), then the
    chosen model refitted on all lines; 95 % CIs from the Jacobian covariance.
 4. Held-out data (``holdout``, default the last 30 %; interleaved blocks for a chirp test,
    ``antid.validate.split_pieces``): steps 2–3 run on the estimation part only; the subspace
@@ -47,7 +48,8 @@ from .subspace import SubspaceResult, n4sid
 Progress = Callable[[float, str], None] | None
 MIN_SAMPLES = 2000
 F_FLOOR = 0.05      # Hz, lowest line used (the rigid-body integrator dominates below)
-SELECT_LINES = 1500   # frequency lines used for model-order selection
+SELECT_LINES = 1500   # frequency lines used for model-order selection, at most
+SELECT_SPACING_HZ = 0.015  # and at most this line spacing (so modes with ζ f > 0.015 Hz span lines)
 
 
 def _say(progress: Progress, frac: float, msg: str) -> None:
@@ -235,8 +237,8 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
     # model selection on at most SELECT_LINES lines (every k-th, refine.thin_lines), then the
     # selected model refitted on every line: long records cost one fit, not dozens
     lines = line_data(est, fs, band)
-    fit = refine_modal(thin_lines(lines, SELECT_LINES), 1 / fs, [f for f, _ in cands], [z for _, z in cands],
-                       [band[1] / 2 * 2 * np.pi], n_modes=order, integrators=integrators,
+    fit = refine_modal(thin_lines(lines, SELECT_LINES, SELECT_SPACING_HZ), 1 / fs, [f for f, _ in cands],
+                       [z for _, z in cands], [band[1] / 2 * 2 * np.pi], n_modes=order, integrators=integrators,
                        progress=_part(progress, 0.5, 0.7))
     if sum(len(d.z) for d in lines) > SELECT_LINES:
         _say(progress, 0.7, "refine: all lines")

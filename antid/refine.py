@@ -20,8 +20,12 @@ same basis with its own real coefficients (plus a constant). Given the poles (f_
 a_j) everything else is linear: variable projection solves it by least squares inside
 the residual, and ``scipy.optimize.least_squares`` moves only the poles (log f, log ζ,
 log a, so they stay positive). Residuals are weighted by the noise standard deviation
-per line, from the Welch output-noise PSD S_vv = S_yy (1 − γ²) of ``antid.frf`` (measured
-from the data, independent of the model, so that residual power above 1 means model error).
+per line, estimated from each record's own DFT lines by the local polynomial method
+(``antid.frf.lpm_noise_var``: measured from the data, independent of the model, so that
+residual power above 1 means model error). Welch's S_vv = S_yy max(1 − γ², 1/n_avg) is no
+substitute: where γ² ≈ 1 its floor makes σ proportional to the signal, and the lines at the
+top of the excitation band, where the output is small, then outweigh the rest and get a
+spurious lightly damped "mode" fitted to them (issue 4).
 
 Uncertainty: cov(α) = σ̂² (JᵀJ)⁻¹ with J the Jacobian of the weighted projected residual
 at the optimum and σ̂² = ‖r‖² / (2L − p) (L complex lines, p all real parameters);
@@ -144,8 +148,10 @@ def line_data(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, band: 
         f = np.fft.rfftfreq(N, 1 / fs)
         k = np.flatnonzero((f >= band[0]) & (f <= band[1]))
         U, Y = np.fft.rfft(u), np.fft.rfft(y)
-        if noise_psd is not None or not len(k):
-            var = (noise_psd or np.zeros_like)(f[k]) * N * fs / 2
+        if not len(k):
+            var = np.zeros(0)
+        elif noise_psd is not None:
+            var = noise_psd(f[k]) * N * fs / 2
         else:
             a, b = max(k[0] - 5, 1), min(k[-1] + 6, len(f))
             var = lpm_noise_var(U[a:b], Y[a:b], half_width=5)[k - a]
@@ -154,14 +160,18 @@ def line_data(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, band: 
     return out
 
 
-def thin_lines(data: Sequence[LineData], max_lines: int) -> list[LineData]:
-    """Every k-th line of each record, k the smallest stride leaving at most ``max_lines`` in all.
+def thin_lines(data: Sequence[LineData], max_lines: int, max_spacing_hz: float) -> list[LineData]:
+    """Every k-th line of each record: the smallest stride k leaving at most ``max_lines`` in
+    all, but no larger than keeps the line spacing k/T within ``max_spacing_hz``.
 
     Each full-record DFT line obeys Y = G U + T exactly (module docstring), so a subset is a
-    valid data set with the same per-line noise: the ML cost and its BIC stay the same
-    criterion on fewer lines, and a lightly damped mode still spans several lines when
-    k/T ≪ ζ f (k = 4 on 300 s: 0.013 Hz spacing against 0.05 Hz half-power width at 2.9 Hz, ζ = 0.017)."""
-    k = max(1, -(-sum(len(d.z) for d in data) // max_lines))
+    valid data set with the same per-line noise: the ML cost and its BIC are the same
+    criterion on fewer lines, as long as every mode still spans a few lines, i.e. its
+    half-power half-width ζ f is above the spacing (a mode narrower than that would fall
+    between the lines and be pruned)."""
+    df = max((d.f[1] - d.f[0] for d in data if len(d.f) > 1), default=max_spacing_hz)
+    k = min(-(-sum(len(d.z) for d in data) // max_lines), int(max_spacing_hz / df + 1e-9))
+    k = max(k, 1)
     return [LineData(d.z[::k], d.f[::k], d.U[::k], d.Y[::k], d.sigma[::k]) for d in data]
 
 
@@ -177,40 +187,37 @@ class _Problem:
     def split(self, alpha: np.ndarray, m: int):
         return np.exp(alpha[:m]), np.exp(alpha[m:2 * m]), np.exp(alpha[2 * m:])
 
-    def design(self, f, zeta, rates):
-        """Weighted real design matrix (shared G columns, per-record transient columns) and rhs."""
-        blocks, rhs, ns = [], [], len(self.data)
-        for s, d in enumerate(self.data):
-            Phi = _basis(d.z, f, zeta, rates, self.dt, self.nI) / d.sigma[:, None]
-            p = Phi.shape[1]
-            M = np.zeros((len(d.z), p * (1 + ns)), complex)
-            M[:, :p] = Phi * d.U[:, None]
-            M[:, p * (1 + s):p * (2 + s)] = Phi
-            blocks.append(M)
-            rhs.append(d.Y / d.sigma)
-        M, b = np.vstack(blocks), np.concatenate(rhs)
-        return np.vstack([M.real, M.imag]), np.concatenate([b.real, b.imag]), p
-
     def solve(self, alpha: np.ndarray, m: int):
-        """(residual, θ, p, Q): θ the least-squares coefficients at the poles ``alpha``, Q an
-        orthonormal basis of the design's range, from one column-pivoted QR (rank-revealing, as
-        LAPACK's gelsy). ``least_squares`` asks for the Jacobian at the point whose residual it
-        has just computed, so the last factorisation is kept for ``jac``."""
+        """(residual, θ, p, (Q_s..., Q_G)): the least-squares coefficients at the poles ``alpha``.
+
+        θ = [θ_G, t_1, ..., t_S]: the shared G coefficients and each record's transient ones.
+        The transient columns Φ_s of record s touch only its rows, so they are projected out
+        record by record, r_s = (I − P_s)(b_s − (Φ_s U_s) θ_G) with P_s = Q_s Q_sᵀ, and θ_G
+        solves the stacked projected problem (Q_G its range): S small QRs instead of one
+        QR with p (1 + S) columns (exact: the range is that of Φ_s plus (I − P_s) Φ_s U_s).
+        ``least_squares`` asks for the Jacobian at the point whose residual it has just
+        computed, so the last factorisation is kept for ``jac``."""
         key = (m, alpha.tobytes())
         if self._last is not None and self._last[0] == key:
             return self._last[1]
         f, zeta, rates = self.split(alpha, m)
-        M, b, p = self.design(f, zeta, rates)
-        scale = np.linalg.norm(M, axis=0)
-        scale[scale == 0] = 1.0
-        Q, R, piv = linalg.qr(M / scale, mode="economic", pivoting=True, check_finite=False)
-        d = np.abs(np.diag(R))
-        rank = int(np.sum(d > d[0] * max(M.shape) * np.finfo(float).eps)) if len(d) else 0
-        Q, R = Q[:, :rank], R[:rank, :rank]
-        c = Q.T @ b
-        th = np.zeros(M.shape[1])
-        th[piv[:rank]] = linalg.solve_triangular(R, c, check_finite=False)
-        out = (b - Q @ c, th / scale, p, Q)
+        recs, Qs, At, bt = [], [], [], []
+        for d in self.data:
+            Phi = _basis(d.z, f, zeta, rates, self.dt, self.nI) / d.sigma[:, None]
+            T, G, y = _ri(Phi), _ri(Phi * d.U[:, None]), _ri(d.Y / d.sigma)
+            fac = _qr(T)
+            Q = fac[0]
+            Qs.append(Q)
+            At.append(G - Q @ (Q.T @ G))
+            bt.append(y - Q @ (Q.T @ y))
+            recs.append((fac, G, y))
+        A, b = np.vstack(At), np.concatenate(bt)
+        p = A.shape[1]
+        facG = _qr(A)
+        thG = _qr_solve(facG, b)
+        r = b - facG[0] @ (facG[0].T @ b)
+        th = np.concatenate([thG] + [_qr_solve(fac, y - G @ thG) for fac, G, y in recs])
+        out = (r, th, p, (Qs, facG[0]))
         self._last = (key, out)
         return out
 
@@ -218,38 +225,66 @@ class _Problem:
         return self.solve(alpha, m)[0]
 
     def jac(self, alpha: np.ndarray, m: int) -> np.ndarray:
-        """Kaufman's variable-projection Jacobian: J_k = −(I − QQᵀ)(∂M/∂α_k) θ.
+        """Kaufman's variable-projection Jacobian: J_k = −(I − P)(∂M/∂α_k) θ, P the projector on
+        the design's range, applied as in ``solve`` (each record's P_s, then Q_G).
 
-        Only the basis columns of the pole α_k moves change; their derivative is a forward
-        difference of those columns alone, so one QR replaces p + 1 least-squares solves."""
-        _, th, p, Q = self.solve(alpha, m)
+        Analytic: a mode's columns z/d, 1/d (d = z² + a₁z + a₂) carry (b₁z + b₀)/d, whose
+        derivative is −(b₁z + b₀)(z ∂a₁ + ∂a₂)/d², with (2.35–2.36 poles, x = ζωΔt,
+        ρ = e^{−x}, ω_d = ω√(1 − ζ²))
+            ω ∂a₁/∂ω = 2ρ(x cos ω_dΔt + ω_dΔt sin ω_dΔt),
+            ζ ∂a₁/∂ζ = 2ρ(x cos ω_dΔt − ωΔt ζ²/√(1 − ζ²) sin ω_dΔt),
+            ω ∂a₂/∂ω = ζ ∂a₂/∂ζ = −2xρ²;
+        a real pole's column r/(z − p), p = e^{−aΔt}, gives r (a ∂p/∂a)/(z − p)², a ∂p/∂a = −aΔt p.
+        """
+        r, th, p, (Qs, QG) = self.solve(alpha, m)
         f, zeta, rates = self.split(alpha, m)
-        J = np.empty((Q.shape[0], len(alpha)))
-        h = 1e-6
+        w, dt = 2 * np.pi * f, self.dt
+        x, sq = zeta * w * dt, np.sqrt(1 - zeta ** 2)
+        rho, ph = np.exp(-x), w * sq * dt
+        a1, a2 = _den(f, zeta, dt).T
+        da1_f = 2 * rho * (x * np.cos(ph) + ph * np.sin(ph))
+        da1_z = 2 * rho * (x * np.cos(ph) - w * dt * zeta ** 2 / sq * np.sin(ph))
+        da2 = -2 * x * rho ** 2
+        pr = np.exp(-rates * dt)
         c0 = 1 + self.nI          # first pole column
-        for k in range(len(alpha)):
-            if k < 2 * m:
-                i = k % m
-                cols = [c0 + 2 * i, c0 + 1 + 2 * i]
-                fi, zi = f[i:i + 1].copy(), zeta[i:i + 1].copy()
-                (fi if k < m else zi)[0] *= np.exp(h)
-                pert = lambda z, fi=fi, zi=zi, i=i: (_pole_columns(z, fi, zi, [], self.dt)  # noqa: E731
-                                                     - _pole_columns(z, f[i:i + 1], zeta[i:i + 1], [], self.dt))
-            else:
-                j = k - 2 * m
-                cols = [c0 + 2 * m + j]
-                aj = rates[j:j + 1]
-                pert = lambda z, aj=aj: (_pole_columns(z, [], [], aj * np.exp(h), self.dt)  # noqa: E731
-                                         - _pole_columns(z, [], [], aj, self.dt))
-            parts = []
-            for s, d in enumerate(self.data):
-                dPhi = pert(d.z) / h
-                coef = th[cols][None, :] * d.U[:, None] + th[[c + p * (1 + s) for c in cols]][None, :]
-                parts.append(np.sum(dPhi * coef, axis=1) / d.sigma)
-            v = np.concatenate(parts)
-            v = np.concatenate([v.real, v.imag])
-            J[:, k] = -(v - Q @ (Q.T @ v))
-        return J
+        parts = []
+        for s, (d, Q) in enumerate(zip(self.data, Qs)):
+            z, U = d.z[:, None], d.U[:, None]
+            t = p * (1 + s)       # this record's transient coefficients
+            b1 = th[c0:c0 + 2 * m:2] * U + th[t + c0:t + c0 + 2 * m:2]
+            b0 = th[c0 + 1:c0 + 2 * m:2] * U + th[t + c0 + 1:t + c0 + 2 * m:2]
+            num = -(b1 * z + b0) / (z * z + a1 * z + a2) ** 2
+            rr = th[c0 + 2 * m:p] * U + th[t + c0 + 2 * m:t + p]
+            V = np.hstack([num * (z * da1_f + da2), num * (z * da1_z + da2),
+                           rr * (-rates * dt * pr) / (z - pr) ** 2]) / d.sigma[:, None]
+            V = _ri(V)
+            parts.append(V - Q @ (Q.T @ V))
+        V = np.vstack(parts)
+        return -(V - QG @ (QG.T @ V))
+
+
+def _ri(x: np.ndarray) -> np.ndarray:
+    """Complex rows as real ones: [Re x; Im x] (the coefficients are real)."""
+    return np.concatenate([x.real, x.imag])
+
+
+def _qr(M: np.ndarray):
+    """Column-scaled, column-pivoted QR truncated at the numerical rank (as LAPACK's gelsy):
+    (Q, R, pivots, rank, scale)."""
+    scale = np.linalg.norm(M, axis=0)
+    scale[scale == 0] = 1.0
+    Q, R, piv = linalg.qr(M / scale, mode="economic", pivoting=True, check_finite=False)
+    d = np.abs(np.diag(R))
+    rank = int(np.sum(d > d[0] * max(M.shape) * np.finfo(float).eps)) if len(d) else 0
+    return Q[:, :rank], R[:rank, :rank], piv, rank, scale
+
+
+def _qr_solve(fac, b: np.ndarray) -> np.ndarray:
+    """A basic least-squares solution x of M x ≈ b from ``_qr(M)``."""
+    Q, R, piv, rank, scale = fac
+    x = np.zeros(len(scale))
+    x[piv[:rank]] = linalg.solve_triangular(R, Q.T @ b, check_finite=False)
+    return x / scale
 
 
 def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60):
@@ -386,13 +421,12 @@ def _cheapest_removal(prob: _Problem, alpha: np.ndarray, m: int, sigma0: float, 
 
 def _smoothed_power(prob: _Problem, alpha: np.ndarray, m: int) -> list[np.ndarray]:
     r = prob.residual(alpha, m)
-    half = len(r) // 2
-    e = r[:half] ** 2 + r[half:] ** 2
     out, i = [], 0
-    for d in prob.data:
+    for d in prob.data:          # each record's rows: [Re; Im] of its lines (``_Problem.solve``)
         n = len(d.z)
-        out.append(uniform_filter1d(e[i:i + n], size=max(5, n // 400), mode="nearest") / 2)
-        i += n
+        e = r[i:i + n] ** 2 + r[i + n:i + 2 * n] ** 2
+        out.append(uniform_filter1d(e, size=max(5, n // 400), mode="nearest") / 2)
+        i += 2 * n
     return out
 
 

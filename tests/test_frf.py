@@ -92,3 +92,18 @@ def test_bad_input_raises_one_line_error(case):
     with pytest.raises(IdentificationError) as exc:
         estimate_frf(u, y, FS, nperseg=256 if case != "short" else 512)
     assert "\n" not in str(exc.value)
+
+
+def test_lpm_noise_variance_is_the_output_noise(system):
+    # y = G u + white noise of known σ: E|V(k)|² = N σ² on every full-record DFT line, where
+    # the signal is 10⁴ times the noise (the modes) as where it is below it (above 15 Hz)
+    from antid.frf import lpm_noise_var
+    sigma = 3e-5
+    u, y0 = simulate(system, 300, wind=0.0, noise_rad=0.0, seed=4)
+    y = y0 + sigma * np.random.default_rng(9).standard_normal(len(y0))
+    f = np.fft.rfftfreq(len(u), 1 / FS)
+    var = lpm_noise_var(np.fft.rfft(u)[1:], np.fft.rfft(y)[1:])
+    truth = len(u) * sigma ** 2
+    for lo, hi in [(1.5, 4.5), (5, 15), (15, 19)]:
+        m = (f[1:] >= lo) & (f[1:] <= hi)
+        assert 0.85 < np.median(var[m]) / truth < 1.15, (lo, hi, np.median(var[m]) / truth)

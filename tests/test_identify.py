@@ -242,3 +242,16 @@ def test_integrators_from_metadata(tmp_path):
     assert detect_integrators(frf, (0.5, 20.0), {"integrators": "2"}) == 2   # the log's word wins
     with pytest.raises(IdentificationError, match="integrators"):
         detect_integrators(frf, (0.5, 20.0), {"integrators": "x"})
+
+
+@pytest.mark.parametrize("mode_hz,seed", [(1.75, 101), (3.75, 109), (4.25, 111)])
+def test_no_spurious_mode_at_the_top_of_the_band(tmp_path, mode_hz, seed):
+    # service-test loops (one 3 % mode, white noise to 20 Hz, 60 s) on which identification
+    # used to add a ζ ≈ 0.002 "mode" at 19.0–19.6 Hz: the Welch noise floor S_yy/n_avg made the
+    # weighting signal-proportional, so the low-output lines at the band top dominated
+    from _service_server import DAMPING, make_log
+
+    doc = identify_logs([make_log(tmp_path / "l.mcap", mode_hz=mode_hz, seed=seed)])
+    flex = [(m.frequency_hz, m.damping) for m in doc.modes if m.kind == "flexible"]
+    assert len(flex) == 1, flex
+    assert abs(flex[0][0] - mode_hz) <= 0.01 * mode_hz and abs(flex[0][1] - DAMPING) <= 0.3 * DAMPING

@@ -86,3 +86,37 @@ def test_output_error_recovers_a_known_system_from_a_poor_start():
     np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(A)), np.sort_complex(np.roots(den)), atol=1e-6)
     ys = ss.dlsim((A, B, C, D, dt), u)[1][:, 0]
     assert np.linalg.norm(y - ys) < 1e-6 * np.linalg.norm(y)
+
+
+def test_projection_by_record_is_the_full_least_squares():
+    # three records: the fit's residual equals numpy's least squares on the whole design
+    # (shared G columns times U, one block of transient columns per record)
+    from antid.refine import _basis, _Problem
+    s = make_system(FS)
+    u, y = simulate(s, 90, seed=8)
+    pieces = [(u[a:a + 5000], y[a:a + 5000]) for a in (0, 6000, 12000)]
+    data = line_data(pieces, FS, BAND)
+    f, z, a = np.array([2.0, 3.0]), np.array([0.03, 0.02]), np.array([40.0])
+    blocks, rhs = [], []
+    for k, d in enumerate(data):
+        Phi = _basis(d.z, f, z, a, 1 / FS) / d.sigma[:, None]
+        M = np.zeros((len(d.z), Phi.shape[1] * 4), complex)
+        M[:, :Phi.shape[1]] = Phi * d.U[:, None]
+        M[:, Phi.shape[1] * (k + 1):Phi.shape[1] * (k + 2)] = Phi
+        blocks.append(M)
+        rhs.append(d.Y / d.sigma)
+    M, b = np.vstack(blocks), np.concatenate(rhs)
+    M, b = np.vstack([M.real, M.imag]), np.concatenate([b.real, b.imag])
+    r_np = b - M @ np.linalg.lstsq(M, b, rcond=None)[0]
+    r = _Problem(data, 1 / FS).residual(np.log(np.concatenate([f, z, a])), 2)
+    np.testing.assert_allclose(r @ r, r_np @ r_np, rtol=1e-9)
+
+
+def test_thin_lines_stride_bounded_by_count_and_spacing(lines):
+    from antid.refine import thin_lines
+    _, data = lines                              # 300 s: 1/300 Hz apart
+    L = sum(len(d.z) for d in data)
+    few = thin_lines(data, 1000, 1.0)
+    assert sum(len(d.z) for d in few) <= 1000 and np.allclose(few[0].f, data[0].f[::-(-L // 1000)])
+    fine = thin_lines(data, 10, 0.01)            # the spacing wins: every 3rd line
+    np.testing.assert_allclose(np.diff(fine[0].f), 3 / 300, rtol=1e-9)
