@@ -10,7 +10,6 @@ import pytest
 import scipy.signal
 
 from antid.errors import AntidError
-from antid.excitation import Excitation
 from antid.lti import simulate_discrete
 from antid.simulate import SensorNoise, simulate_loop, simulate_test, write_test
 

@@ -11,7 +11,7 @@ from antid.antennas import load_antenna
 from antid.cli import main
 from antid.errors import AntidError
 from antid.loop import analytical_document
-from antid.modeldoc import Mode
+from antid.modeldoc import Mode, ModelDocument, StateSpaceMatrices
 from antid.simulate import SensorNoise, simulate_test, write_test
 from antid.validate import (MeasuredModes, comparable, ljung_box, measure_modes, nrmse_fit, pair_modes,
                             split_pieces, validate_arrays)
@@ -190,11 +190,10 @@ def test_cli_validate_measured_modes_and_exit_codes(logs, capsys, tmp_path):
     assert err.startswith("error: ") and "/az/nope" in err and len(err.strip().splitlines()) == 1
 
 
-def _stable_document(dt: float) -> "ModelDocument":
+def _stable_document(dt: float) -> ModelDocument:
     """A 0-integrator plant: a 5 Hz mode (ζ = 0.1) and a real pole at 20 Hz, ZOH at dt."""
     import control
 
-    from antid.modeldoc import ModelDocument, StateSpaceMatrices
     w = 2 * np.pi * 5.0
     G = control.tf([w ** 2], [1, 2 * 0.1 * w, w ** 2]) * control.tf([2 * np.pi * 20], [1, 2 * np.pi * 20])
     d = control.c2d(control.ss(G), dt, method="zoh")
