@@ -17,6 +17,8 @@
    ``antid.validate.split_pieces``): steps 2–3 run on the estimation part only; the subspace
    model and the refined one are compared on the held-out part's H1 FRF (coherence-weighted
    log-magnitude and phase error) and the better one is kept (the refined one, in practice);
+   on short records (≤ OE_MAX_SAMPLES estimation samples) ``refine.output_error`` polishes of
+   both join them and all are compared by the held-out simulation fit instead (``_scores``);
    that model is validated on the held-out part (``antid.validate.validate_arrays``), which
    gives the document's ``validation`` section. Then the kept refined structure (its modes
    and real poles, no re-selection) is refitted on all the data: the standard practice —
@@ -42,14 +44,26 @@ from .errors import AntidError, IdentificationError
 from .frf import FRF, estimate_frf
 from .modalform import c2d, d2c, modal_form
 from .modeldoc import ModelDocument, StateSpaceMatrices
-from .refine import ModalFit, line_data, refine_modal, thin_lines
-from .subspace import SubspaceResult, n4sid
+from .refine import ModalFit, line_data, output_error, refine_modal, thin_lines
+from .subspace import SAMPLES_PER_BLOCK_ROW, SubspaceResult, n4sid
 
 Progress = Callable[[float, str], None] | None
-MIN_SAMPLES = 2000
+MIN_STATES = 7      # smallest top order of a stabilisation diagram: two modes, two real poles, one spare
+OE_MAX_SAMPLES = 5000   # output-error candidate only up to this many estimation samples (a simulation per residual)
 F_FLOOR = 0.05      # Hz, lowest line used (the rigid-body integrator dominates below)
 SELECT_LINES = 1500   # frequency lines used for model-order selection, at most
 SELECT_SPACING_HZ = 0.015  # and at most this line spacing (so modes with ζ f > 0.015 Hz span lines)
+
+
+def min_samples(order: int | None = None) -> int:
+    """Samples a segment needs: SAMPLES_PER_BLOCK_ROW per block row of the subspace step, whose
+    block rows i must exceed the top order of its diagram, max(MIN_STATES, 2 order + 2) states
+    (``order`` modes and two real poles), at the rate the data have (short records are not
+    decimated: ``_pole_candidates``)."""
+    return SAMPLES_PER_BLOCK_ROW * (max(MIN_STATES, 2 * (order or 0) + 2) + 1)
+
+
+MIN_SAMPLES = min_samples()
 
 
 def _say(progress: Progress, frac: float, msg: str) -> None:
@@ -93,7 +107,11 @@ def detect_integrators(frf: FRF, band: tuple[float, float], metadata: dict | Non
     clipped to 0..2: a real loop's lags and delays (a filtered velocity, a current loop)
     steepen the slope and add phase lag, never the reverse, so the smaller estimate is the
     less biased one (measured: current → filtered motor velocity of the two-mass bench
-    −32 dB/dec but −126°, one integrator).
+    −32 dB/dec but −126°, one integrator). The count must also agree with the phase: within
+    45° of −90° per integrator, modulo 180°; else one fewer. A slope alone is no integrator:
+    below a resonance whose anti-resonance is lower still (torque → acceleration of the DaISy
+    flexible arm: −18 dB/dec but −165°, a sign inversion and no integrator) the magnitude
+    falls while the phase says 0 or 2.
     """
     meta = (metadata or {}).get("integrators")
     if meta is not None:
@@ -111,7 +129,9 @@ def detect_integrators(frf: FRF, band: tuple[float, float], metadata: dict | Non
     n_slope = -np.polyfit(np.log10(frf.f[m]), 20 * np.log10(np.abs(frf.H[m])), 1, w=np.sqrt(w))[0] / 20
     n_phase = -np.degrees(np.sum(w * np.unwrap(np.angle(frf.H[m]))) / np.sum(w)) / 90
     n_phase += 2 * np.round((n_slope - n_phase) / 2)      # a sign inversion is ±180°, not two integrators
-    return int(np.clip(np.round(min(n_slope, n_phase)), 0, 2))
+    n = int(np.clip(np.round(min(n_slope, n_phase)), 0, 2))
+    off = (n_phase - n + 1) % 2 - 1                       # phase error of n integrators, modulo 180°
+    return max(n - 1, 0) if abs(off) > 0.5 else n
 
 
 def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: str, integrators: int = 1
@@ -121,7 +141,9 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: 
     top = None
     f_top = f_hi
     rungs = 0
-    while f_top * 5 <= fs and rungs < 3:
+    # the first rung also when fs < 5 f_hi (no decimation: data already near the band); block rows
+    # and top order shrink to short records (n4sid)
+    while rungs < 3 and (rungs == 0 or f_top * 5 <= fs):
         try:
             r = n4sid(pieces, fs, f_top=f_top, n_max=30, block_rows=32, integrator=integrators)
         except IdentificationError:
@@ -183,7 +205,7 @@ def identify(recordings: Sequence, input: str, output: str, *, order: int | None
         return _identify(recordings, input, output, order, drive, holdout, progress, diagnostics, integrators)
 
 
-def _holdout_split(pieces, metadata: dict, holdout: float | None):
+def _holdout_split(pieces, metadata: dict, holdout: float | None, order: int | None = None):
     """(estimation pieces, held-out pieces or None, description of the split or why there is none)."""
     from .validate import auto_split_mode, split_pieces
 
@@ -193,9 +215,10 @@ def _holdout_split(pieces, metadata: dict, holdout: float | None):
         est, val, desc = split_pieces(pieces, 1 - holdout, auto_split_mode(metadata))
     except AntidError as exc:
         return pieces, None, f"none: {exc}"
-    est = [p for p in est if len(p[0]) >= MIN_SAMPLES]
+    need = min_samples(order)
+    est = [p for p in est if len(p[0]) >= need]
     if not est:
-        return pieces, None, f"none: the estimation part ({desc}) has no record of {MIN_SAMPLES} samples"
+        return pieces, None, f"none: the estimation part ({desc}) has no record of {need} samples"
     return est, val, desc
 
 
@@ -211,16 +234,18 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
     if any(abs(r.rate_hz - fs) > 1e-6 * fs for r in recordings):
         raise IdentificationError("recordings have different sample rates: "
                                   + ", ".join(f"{r.path} {r.rate_hz:g} Hz" for r in recordings))
+    need = min_samples(order)
     pieces, spans = [], []
     for rec in recordings:
         for (a, b) in rec.segments:
-            if b - a >= MIN_SAMPLES:
+            if b - a >= need:
                 pieces.append((rec.signals[input][a:b], rec.signals[output][a:b]))
                 spans.append((rec, a, b))
     if not pieces:
         longest = max((b - a for r in recordings for a, b in r.segments), default=0)
         raise IdentificationError(f"{recordings[0].path}: too few samples: no segment of {input}, {output} has "
-                                  f"{MIN_SAMPLES} samples; the longest has {longest}")
+                                  f"the {need} samples a model of {max(MIN_STATES, 2 * (order or 0) + 2)} states "
+                                  f"needs; the longest has {longest}")
     _say(progress, 0.02, "frf")
     frf = estimate_frf([u for u, _ in pieces], [y for _, y in pieces], fs)
     T = max(len(u) for u, _ in pieces) / fs
@@ -230,7 +255,7 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
     elif integrators not in (0, 1, 2):
         raise IdentificationError(f"integrators must be 0, 1 or 2, got {integrators}")
     _say(progress, 0.1, "subspace")
-    est, val, split = _holdout_split(pieces, recordings[0].metadata, holdout)
+    est, val, split = _holdout_split(pieces, recordings[0].metadata, holdout, order)
     cands, sub = _pole_candidates(est, fs, band[1], progress, recordings[0].path, integrators)
     cands = [c for c in cands if band[0] <= c[0] <= band[1]]
     _say(progress, 0.5, "refine")
@@ -249,18 +274,11 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
         raise IdentificationError(f"the data support only {len(fit.freq_hz)} modes in {band[0]:.3g}–{band[1]:.3g} Hz, "
                                   f"not the {order} asked for")
     # keep whichever fits the held-out data better (in-sample without a split; module docstring)
-    judge = frf if val is None else estimate_frf([u for u, _ in val], [y for _, y in val], fs)
-    err_ref = _frf_error(fit.response(judge.f), judge, band)
-    err_sub = _frf_error(_subspace_response(sub, judge.f), judge, band)
-    # a forced order is the refined model's (the subspace one has its own); a subspace model with
-    # a pole on the negative real axis has no continuous form, so it cannot be delivered either
-    chosen = "subspace" if order is None and err_sub < err_ref else "refined"
-    A, B, C, D = fit.state_space()
-    if chosen == "subspace":
-        try:
-            A, B, C, D = c2d(*d2c(sub.A, sub.B, sub.C, sub.D, sub.dt), 1 / fs)
-        except IdentificationError:
-            chosen = "refined"
+    cands = _candidates(fit, sub, est, fs, order)
+    judged = "in-sample" if val is None else f"held-out ({split})"
+    scores, criterion = _scores(cands, est if val is None else val, fs, band, frf if val is None else None)
+    chosen = min(scores, key=scores.get)
+    A, B, C, D = cands[chosen]
     validation: dict = {}
     if val is not None:
         _say(progress, 0.8, "held-out validation")
@@ -271,6 +289,9 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
                                fit.real_rates, select=False, integrators=integrators,
                                progress=_part(progress, 0.85, 0.95))
             A, B, C, D = fit.state_space()
+        elif chosen.startswith("output-error"):
+            _say(progress, 0.85, "output error: all data")
+            A, B, C, D = output_error(A, B, C, D, _centred(pieces), 1 / fs)
     elif holdout is not None:
         validation = {"skipped": f"no held-out validation: split {split}"}
     _say(progress, 0.95, "modal form")
@@ -286,8 +307,7 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
         modes=mf.modes, antenna=meta.get("antenna"), axis=meta.get("axis"),
         input_unit=meta.get(f"unit:{input}"), output_unit=meta.get(f"unit:{output}"),
         validation=validation,
-        provenance=_provenance(recordings, spans, fs, band, fit, chosen, err_ref, err_sub, sub, frf,
-                               "in-sample" if val is None else f"held-out ({split})"),
+        provenance=_provenance(recordings, spans, fs, band, fit, chosen, scores, criterion, sub, frf, judged),
     )
     doc.provenance["fit_percent_frf"] = _fit_percent(doc.frequency_response(frf.f), frf, band)
     doc.provenance["integrators"] = integrators   # z = 1 poles: given, or detect_integrators' count
@@ -297,6 +317,59 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
         _fit_drive(doc, frf, drive)
     _say(progress, 1.0, "done")
     return doc
+
+
+def _centred(pieces):
+    """(u − mean u, y − mean y) per record: the output-error model has no offsets (an
+    integrator's initial state takes up y's)."""
+    return [(u - np.mean(u), y - np.mean(y)) for u, y in pieces]
+
+
+def _candidates(fit: ModalFit, sub: SubspaceResult, est, fs: float, order: int | None) -> dict:
+    """Models (A, B, C, D at 1/fs) to choose from: the refined one; the subspace one (not with
+    a forced order: it has its own; not with a pole on the negative real axis: no continuous
+    form); on short records (≤ OE_MAX_SAMPLES) each of these polished by ``refine.output_error``
+    (the minimum of the simulation error, where few DFT lines and few Welch averages leave the
+    frequency-domain fit and its judge noisy), kept if it has a continuous form."""
+    cands = {"refined": fit.state_space()}
+    if order is None:
+        try:
+            cands["subspace"] = c2d(*d2c(sub.A, sub.B, sub.C, sub.D, sub.dt), 1 / fs)
+        except IdentificationError:
+            pass
+    if sum(len(u) for u, _ in est) <= OE_MAX_SAMPLES:
+        data = _centred(est)
+        for name, m in list(cands.items()):
+            oe = output_error(*m, data, 1 / fs)
+            try:
+                d2c(*oe, 1 / fs)
+            except IdentificationError:
+                continue
+            cands[f"output-error (from {name})"] = oe
+    return cands
+
+
+def _scores(cands: dict, judge_pieces, fs: float, band: tuple[float, float], frf: FRF | None
+            ) -> tuple[dict, str]:
+    """Error of each candidate on ``judge_pieces`` (lower is better) and the criterion's name.
+
+    With output-error candidates: 100 − the simulation fit (``validate.simulate_compare``,
+    initial state and offsets fitted, ``validate.nrmse_fit``), the criterion output error
+    minimises, on records too short for a trustworthy FRF. Else the coherence-weighted
+    log-error of the candidates' FRFs against the H1 FRF of ``judge_pieces`` (``frf``, their
+    FRF, when given)."""
+    from .validate import nrmse_fit, simulate_compare
+
+    if any(k.startswith("output-error") for k in cands):
+        ys = [y for _, y in judge_pieces]
+        out = {}
+        for name, m in cands.items():
+            ss = StateSpaceMatrices(*m)
+            out[name] = 100 - nrmse_fit(ys, [simulate_compare(ss, u, y)[0] for u, y in judge_pieces])
+        return out, "100 - simulation fit % of"
+    judge = frf or estimate_frf([u for u, _ in judge_pieces], [y for _, y in judge_pieces], fs)
+    return {name: _frf_error(StateSpaceMatrices(*m).frequency_response(judge.f, 1 / fs), judge, band)
+            for name, m in cands.items()}, "coherence-weighted log-error on"
 
 
 def _held_out_validation(ss: StateSpaceMatrices, fs: float, est, val, split: str, chosen: str) -> dict:
@@ -311,13 +384,11 @@ def _held_out_validation(ss: StateSpaceMatrices, fs: float, est, val, split: str
         return {"split": split, "skipped": f"held-out validation failed: {exc}"}
     section["model"] = (f"the {chosen} model estimated on the estimation part only; "
                         + ("the delivered model is its structure refitted on all the data"
-                           if chosen == "refined" else "delivered as is"))
+                           if chosen == "refined" else
+                           "the delivered model is it, output-error refitted on all the data"
+                           if chosen.startswith("output-error") else "delivered as is"))
     section["modes_source"] = "not compared: the model's modes are the identification's own"
     return section
-
-
-def _subspace_response(sub: SubspaceResult, f: np.ndarray) -> np.ndarray:
-    return StateSpaceMatrices(sub.A, sub.B, sub.C, sub.D).frequency_response(f, sub.dt)
 
 
 def _attach_ci(modes, fit: ModalFit) -> None:
@@ -349,7 +420,7 @@ def _sha256(path: str) -> str | None:
         return None
 
 
-def _provenance(recordings, spans, fs, band, fit: ModalFit, chosen, err_ref, err_sub, sub, frf, judged) -> dict:
+def _provenance(recordings, spans, fs, band, fit: ModalFit, chosen, scores, criterion, sub, frf, judged) -> dict:
     shas = [_sha256(r.path) for r in recordings]
     ranges = [[int(rec.t0_ns + a * 1e9 / fs), int(rec.t0_ns + b * 1e9 / fs)] for rec, a, b in spans]
     return {
@@ -361,9 +432,10 @@ def _provenance(recordings, spans, fs, band, fit: ModalFit, chosen, err_ref, err
                    f"augmented exactly, decimated x{sub.decimation} (+coarser rungs), stabilisation diagram; "
                    f"frequency-domain ML (variable projection, full-record DFT, per-segment transient) on "
                    f"{fit.n_lines} lines {band[0]:.3g}-{band[1]:.3g} Hz; modes chosen by BIC; "
-                   f"kept the {chosen} model (coherence-weighted log-error on the {judged} H1 FRF: refined "
-                   f"{err_ref:.4f}, subspace {err_sub:.4f}); "
-                   f"ci95 from the NLS Jacobian covariance s^2 (J'J)^-1"),
+                   f"kept the {chosen} model ({criterion} the {judged} "
+                   f"{'H1 FRF' if criterion.startswith('coherence') else 'data'}: "
+                   + ", ".join(f"{k} {v:.4f}" for k, v in scores.items()) + "); "
+                   + ("ci95 from the NLS Jacobian covariance s^2 (J'J)^-1" if chosen == "refined" else "no ci95")),
         "band_hz": list(band),
         "selection": fit.history,
         "software": f"antid {__version__}",

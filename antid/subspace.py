@@ -37,6 +37,7 @@ from scipy import linalg, signal
 from .errors import IdentificationError
 
 _CHUNK = 20000
+SAMPLES_PER_BLOCK_ROW = 40   # samples per Hankel block row: the LQ of 4i rows wants N ≫ 4i (10× here)
 
 
 @dataclass
@@ -270,6 +271,9 @@ def n4sid(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: 
         the smallest order whose poles contain every stable mode of the diagram
     integrator : number k of z = 1 integrators (0, 1, 2; a bool counts as 0/1): identify
         u → Δ^k y and augment k times (module docstring); 0 identifies u → y as it is
+    n_max, block_rows : top order of the diagram and block rows i (default n_max + 6); both are
+        upper bounds: i ≤ N / SAMPLES_PER_BLOCK_ROW for N decimated samples, n_max ≤ i − 1
+        (but ≥ ``order``); fewer than SAMPLES_PER_BLOCK_ROW · (order + 1) samples raise
     max_samples : use at most this many decimated samples (the first ones): poles for a
         start need minutes, not hours, of data, and the cost is O(N i²)
 
@@ -283,9 +287,14 @@ def n4sid(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: 
     top = max(n_max, order or 0)
     i = block_rows or top + 6
     nsamp = sum(len(u) for u, _ in data)
-    if nsamp < 10 * 4 * i:
-        raise IdentificationError(f"too few samples for order {top}: {nsamp} after decimation by {q}, "
-                                  f"need {40 * i}")
+    # block rows and top order shrink to the data (i ≤ N/SAMPLES_PER_BLOCK_ROW, i ≥ order + 1):
+    # a short record gets a smaller diagram instead of none
+    need = (order or n_min) + 1
+    if nsamp < SAMPLES_PER_BLOCK_ROW * need:
+        raise IdentificationError(f"too few samples for order {order or n_min}: {nsamp} after decimation by {q}, "
+                                  f"need {SAMPLES_PER_BLOCK_ROW * need}")
+    i = min(i, nsamp // SAMPLES_PER_BLOCK_ROW)
+    top = max(order or 0, min(top, i - 1))
     R = _lq_r(data, i)
     L = R.T
     L32 = L[3 * i:, i:3 * i]

@@ -255,3 +255,17 @@ def test_no_spurious_mode_at_the_top_of_the_band(tmp_path, mode_hz, seed):
     flex = [(m.frequency_hz, m.damping) for m in doc.modes if m.kind == "flexible"]
     assert len(flex) == 1, flex
     assert abs(flex[0][0] - mode_hz) <= 0.01 * mode_hz and abs(flex[0][1] - DAMPING) <= 0.3 * DAMPING
+
+
+def test_too_short_record_says_how_many_samples_the_order_needs():
+    from fieldlogs import Recording
+    from antid.identify import MIN_SAMPLES, identify, min_samples
+    from antid.subspace import SAMPLES_PER_BLOCK_ROW
+    # 40 samples per block row, block rows > states: 7 states by default, 2 per mode + 2 real poles
+    assert MIN_SAMPLES == min_samples() == SAMPLES_PER_BLOCK_ROW * 8
+    assert min_samples(5) == SAMPLES_PER_BLOCK_ROW * 13
+    u = np.random.default_rng(4).standard_normal(400)
+    rec = Recording("short.mcap", 100.0, 0, {"u": u, "y": np.cumsum(u)}, [(0, 400)], {})
+    with pytest.raises(IdentificationError, match=r"short\.mcap: too few samples: .* has the 520 samples a "
+                                                  r"model of 12 states needs; the longest has 400"):
+        identify([rec], "u", "y", order=5)

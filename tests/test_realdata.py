@@ -196,3 +196,38 @@ def test_daisy_robot_arm_output_error_beats_sippy(realdata_dir):
     r = n4sid([(u[:half], y[:half])], 1 / dt, f_top=0.2 / dt, order=4, n_max=4, integrator=0, block_rows=10)
     ours = fit(*output_error(r.A, r.B, r.C, r.D, [(u[:half], y[:half])], r.dt))
     assert ours >= fit(ref.A, ref.B, ref.C, ref.D) > 80.0
+
+
+def test_daisy_robot_arm_short_record_through_antid_identify(realdata_dir, tmp_path, capsys):
+    # 512 samples (the first half) through `antid import` + `antid identify`, integrators
+    # detected: a 4-6 state model scored on the second half as in the test above (zero
+    # state, whole record simulated), against SIPPY's MOESP order 6 on the same half
+    import json
+
+    from antid.cli import main
+    from antid.identify import _fit_band, detect_integrators
+    from antid.modeldoc import StateSpaceMatrices
+    sippy = pytest.importorskip("sippy_unipi")
+    d = np.loadtxt(realdata_dir / "daisy-robot-arm" / "robot_arm.dat")
+    u, y, half, dt = d[:, 0], d[:, 1], 512, 0.01
+    first = tmp_path / "arm-first-half.dat"
+    np.savetxt(first, d[:half])
+    log, out = tmp_path / "arm-first-half.mcap", tmp_path / "arm.json"
+    assert main(["import", str(first), "--columns", "u,y", "--rate", "100", "--input", "u", "--output", "y",
+                 "-o", str(log)]) == 0
+    assert main(["identify", str(log), "-o", str(out)]) == 0
+    capsys.readouterr()
+    doc = json.loads(out.read_text())
+    ss = StateSpaceMatrices.from_dict(doc["discrete"])
+    assert doc["provenance"]["integrators"] == 0 and 4 <= ss.A.shape[0] <= 6
+
+    def fit(A, B, C, D):
+        ys = scipy.signal.dlsim((A, B, C, D, dt), u)[1][half:, 0]
+        return 100 * (1 - np.linalg.norm(y[half:] - ys) / np.linalg.norm(y[half:] - y[half:].mean()))
+
+    ref = sippy.system_identification(y[:half], u[:half], "MOESP", SS_fixed_order=6)
+    assert fit(ss.A, ss.B, ss.C, ss.D) >= max(90.0, fit(ref.A, ref.B, ref.C, ref.D))
+    # torque -> acceleration has no integrator: the whole record's FRF falls at -18 dB/dec at its
+    # low end but its phase (-165 deg) says 0 or 2, so none is detected
+    frf = estimate_frf(u, y, 1 / dt)
+    assert detect_integrators(frf, _fit_band(frf, 1 / dt, u.size * dt)) == 0
