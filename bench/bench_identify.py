@@ -11,7 +11,7 @@ measured FRF; the time is the whole scan, as antid's includes its own order sele
 (the highest-order pole nearest each true mode: the best it can do). antid gets the raw log.
 Printed per case and method: true modes (oscillatory, ζ < 0.3, 0.1–15 Hz) found within
 1 % / 30 %, worst frequency and damping error over them, median |dB| FRF error against the
-true discrete response on 0.1–15 Hz, wall time and peak traced memory (tracemalloc).
+true discrete response on 0.1–15 Hz, wall time (untraced run) and peak traced memory (a second run under tracemalloc).
 ``--scale``: identify on 1 kHz × 1 h (3.6 M samples), wall time and peak memory.
 """
 from __future__ import annotations
@@ -176,21 +176,24 @@ def bench_case(name, excitation, seed=5):
     print(f"\n{name} {excitation}: {len(truth)} true modes " + ", ".join(f"{f:.3f}/{z:.3f}" for f, z in truth))
     print(f"  {'method':<15} {'found':>5} {'worst df %':>10} {'worst dz %':>10} {'FRF dB':>8} {'time s':>7} {'peak MB':>8}")
     for mname, fn in METHODS.items():
-        tracemalloc.start()
+        # Timed without tracemalloc (its per-allocation cost would penalise Python-heavy code
+        # unevenly), then run again under tracemalloc for the peak memory.
         t = time.perf_counter()
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 modes, H = fn(u, y, cfg, test.metadata)
-            dt = time.perf_counter() - t
+                dt = time.perf_counter() - t
+                tracemalloc.start()
+                fn(u, y, cfg, test.metadata)
+                peak = tracemalloc.get_traced_memory()[1] / 2 ** 20
+                tracemalloc.stop()
             found, wf, wz = score(modes, truth)
-            row = f"{found:>3}/{len(truth)} {100 * wf:>10.2f} {100 * wz:>10.1f} {frf_err(H, Ht):>8.2f} {dt:>7.2f}"
+            print(f"  {mname:<15} {found:>3}/{len(truth)} {100 * wf:>10.2f} {100 * wz:>10.1f} {frf_err(H, Ht):>8.2f} "
+                  f"{dt:>7.2f} {peak:>8.0f}")
         except Exception as exc:  # a peer failing is a result
-            dt = time.perf_counter() - t
-            row = f"failed: {type(exc).__name__}: {str(exc)[:60]} ({dt:.1f} s)"
-        peak = tracemalloc.get_traced_memory()[1] / 2 ** 20
-        tracemalloc.stop()
-        print(f"  {mname:<15} {row} {peak:>8.0f}" if not row.startswith("failed") else f"  {mname:<15} {row}")
+            tracemalloc.stop()
+            print(f"  {mname:<15} failed: {type(exc).__name__}: {str(exc)[:60]} ({time.perf_counter() - t:.1f} s)")
         sys.stdout.flush()
 
 
