@@ -13,7 +13,9 @@ import numpy as np
 import pytest
 import scipy.signal
 
+from antid import subspace
 from antid.frf import estimate_frf
+from antid.identify import identify
 from antid.inverse_dynamics import fit_inverse_dynamics
 from antid.twomass import fit_two_mass
 from fieldlogs import import_legacy, read_signals
@@ -95,7 +97,6 @@ def test_twomass_general_identification_shows_both(twomass):
     # antid.identify (FRF, subspace poles, ML refinement) knows nothing of two masses; its
     # model must still put the resonance and the anti-resonance where the bench has them.
     # Periods 2-6: the first period is the transient, and 5 periods keep the run short.
-    identify = pytest.importorskip("antid.identify").identify
     rec, _, _ = twomass
     span = slice(TWOMASS_PERIOD, 6 * TWOMASS_PERIOD)
     rec = dataclasses.replace(rec, signals={k: v[span] for k, v in rec.signals.items()},
@@ -135,7 +136,6 @@ def test_emps_inverse_dynamic_model(realdata_dir, tmp_path):
 # --- DaISy 96-009 flexible robot arm ----------------------------------------------------------
 
 def test_daisy_robot_arm_low_order_model_validates(realdata_dir, tmp_path):
-    subspace = pytest.importorskip("antid.subspace")
     src = realdata_dir / "daisy-robot-arm" / "robot_arm.dat"
     dt = 0.01  # not given by DaISy; a discrete model does not depend on it
     _, u, y = _imported(src, tmp_path, 1 / dt, "torque", "accel", columns=["torque", "accel"])
@@ -184,7 +184,7 @@ def test_daisy_robot_arm_output_error_beats_sippy(realdata_dir):
     # zero state over the whole record and scored on the second half, like SIPPY's MOESP
     from antid.refine import output_error
     from antid.subspace import n4sid
-    sippy = pytest.importorskip("sippy_unipi")
+    import sippy_unipi as sippy  # the independent implementation compared with (dev extra)
     d = np.loadtxt(realdata_dir / "daisy-robot-arm" / "robot_arm.dat")
     u, y, half, dt = d[:, 0], d[:, 1], 512, 0.01
 
@@ -207,7 +207,7 @@ def test_daisy_robot_arm_short_record_through_antid_identify(realdata_dir, tmp_p
     from antid.cli import main
     from antid.identify import _fit_band, detect_integrators
     from antid.modeldoc import StateSpaceMatrices
-    sippy = pytest.importorskip("sippy_unipi")
+    import sippy_unipi as sippy  # the independent implementation compared with (dev extra)
     d = np.loadtxt(realdata_dir / "daisy-robot-arm" / "robot_arm.dat")
     u, y, half, dt = d[:, 0], d[:, 1], 512, 0.01
     first = tmp_path / "arm-first-half.dat"
