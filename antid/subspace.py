@@ -35,6 +35,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from scipy import linalg, signal
 
 from .errors import IdentificationError
+from .lti import simulate_discrete
 
 _CHUNK = 20000
 SAMPLES_PER_BLOCK_ROW = 40   # samples per Hankel block row: the LQ of 4i rows wants N ≫ 4i (10× here)
@@ -185,31 +186,17 @@ def _stable_flags(f, z, fp, zp, tol_f, tol_z):
     return out
 
 
-def _state_response(A: np.ndarray, b: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
-    """States x[k] (rows) of x⁺ = A x + b u, x[0] = 0.
-
-    In the eigenbasis A = V Λ V⁻¹ the states decouple into first-order recursions
-    w_i⁺ = λ_i w_i + (V⁻¹ b)_i u, each one ``scipy.signal.lfilter`` call (compiled), and
-    x = V w: about 50× faster than ``scipy.signal.dlsim``'s Python loop over samples. When V
-    is ill-conditioned (near-repeated poles) the decoupling loses accuracy, and dlsim is used."""
-    lam, V = linalg.eig(A)
-    if np.linalg.cond(V) > 1e6:
-        n = len(b)
-        return signal.dlsim((A, b[:, None], np.eye(n), np.zeros((n, 1)), dt), u)[1]
-    g = linalg.solve(V, b.astype(complex))
-    W = np.column_stack([signal.lfilter([0.0, gi], [1.0, -li], u) for li, gi in zip(lam, g)])
-    return (W @ V.T).real
-
-
 def _bd(pieces, A: np.ndarray, C: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """B, D (and the initial states, discarded) by least squares: y = Φ B + D u + C Aᵏ x₀.
 
-    Φ[k] = C (zI − A)⁻¹ e_j u, simulated as the transposed system x̃⁺ = Aᵀ x̃ + Cᵀ u.
+    Φ[k] = C (zI − A)⁻¹ e_j u, simulated as the transposed system x̃⁺ = Aᵀ x̃ + Cᵀ u
+    (``antid.lti.simulate_discrete``: exact also for the near-repeated poles where an
+    eigenbasis would be ill-conditioned).
     """
     n = A.shape[0]
     blocks, rhs, nseg = [], [], len(pieces)
     for s, (u, y) in enumerate(pieces):
-        Phi = _state_response(A.T, C.ravel(), u, dt)
+        Phi = simulate_discrete(A.T, C.reshape(n, 1), np.eye(n), np.zeros((n, 1)), u)
         Psi = np.zeros((len(u), n))
         x = C.ravel().copy()
         for k in range(min(len(u), 20 * n + 200)):   # C Aᵏ decays; stop once negligible
