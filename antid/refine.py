@@ -49,6 +49,7 @@ from threadpoolctl import threadpool_limits
 
 from .errors import IdentificationError
 from .frf import lpm_noise_var
+from .lti import simulate_discrete
 
 Z95 = 1.959963984540054
 
@@ -460,8 +461,6 @@ def output_error(A, B, C, D, pieces: Sequence[tuple[np.ndarray, np.ndarray]], dt
     -------
     (A, B, C, D) of the refined model, in modal form.
     """
-    from scipy import signal
-
     from .modalform import modal_form
 
     mf = modal_form(A, B, C, D, dt=dt)
@@ -506,7 +505,7 @@ def output_error(A, B, C, D, pieces: Sequence[tuple[np.ndarray, np.ndarray]], dt
         Am, Bm, Cm, Dm, X0 = unpack(th)
         out = []
         for (u, y), x in zip(pieces, X0):
-            ys = signal.dlsim((Am, Bm, Cm, Dm, dt), u, x0=x)[1][:, 0]
+            ys = simulate_discrete(Am, Bm, Cm, Dm, u, x)[:, 0]
             out.append(y - ys)
         return np.concatenate(out)
 
