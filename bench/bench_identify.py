@@ -32,6 +32,7 @@ from antid.frf import estimate_frf  # noqa: E402
 from antid.identify import identify  # noqa: E402
 from antid.loop import oscillatory_modes, rate_to_encoder  # noqa: E402
 from antid.modal import discretize  # noqa: E402
+from antid.modalform import continuous_poles  # noqa: E402
 from antid.modeldoc import StateSpaceMatrices  # noqa: E402
 from antid.simulate import simulate_test  # noqa: E402
 from antid.subspace import prepare  # noqa: E402
@@ -63,9 +64,8 @@ def score(modes, truth):
 
 
 def modes_of(A, dt):
-    s = np.log(np.linalg.eigvals(A).astype(complex)) / dt
-    s = s[s.imag > 1e-9]
-    return [(abs(x) / (2 * np.pi), -x.real / abs(x)) for x in s]
+    modes = oscillatory_modes(continuous_poles(np.linalg.eigvals(A), dt))
+    return [(m.frequency_hz, m.damping) for m in modes]
 
 
 def frf_err(H, Ht):
