@@ -45,13 +45,14 @@ from .frf import FRF, estimate_frf
 from .modalform import c2d, d2c, modal_form
 from .modeldoc import ModelDocument, StateSpaceMatrices
 from .refine import ModalFit, line_data, output_error, refine_modal, thin_lines
-from .subspace import SAMPLES_PER_BLOCK_ROW, SubspaceResult, n4sid
+from .subspace import SAMPLES_PER_BLOCK_ROW, SubspaceResult, decimation_factor, n4sid, pole_modes
 
 Progress = Callable[[float, str], None] | None
 MIN_STATES = 7      # smallest top order of a stabilisation diagram: two modes, two real poles, one spare
 OE_MAX_SAMPLES = 5000   # output-error candidate only up to this many estimation samples (a simulation per residual)
 F_FLOOR = 0.05      # Hz, lowest line used (the rigid-body integrator dominates below)
 SELECT_LINES = 1500   # frequency lines used for model-order selection, at most
+RUNG_PERIODS = 250   # periods of its lowest owned mode that bound a rung's record (_pole_candidates)
 SELECT_SPACING_HZ = 0.015  # and at most this line spacing (so modes with ζ f > 0.015 Hz span lines)
 
 
@@ -136,30 +137,53 @@ def detect_integrators(frf: FRF, band: tuple[float, float], metadata: dict | Non
 
 def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: str, integrators: int = 1
                      ) -> tuple[list, SubspaceResult]:
-    """Stable modes pooled over the decimation ladder; the top rung's result (for its diagram)."""
-    cands: list[tuple[float, float]] = []
-    top = None
+    """Modes (Hz, damping) for the refinement to start from, and the top rung's result (for its diagram).
+
+    Rungs f_top = f_hi, f_hi/2.5, f_hi/6.25, at fs_d ≈ 5 f_top (module docstring, step 2).
+    Every rung gives the stable modes of its stabilisation diagram below 0.8 f_top, and the
+    poles (ζ < 0.9) of its model at the automatic order in the band it owns: up to fs_d/4,
+    down to the next rung's fs_d/4 (the last rung: all), where it sees them at ≥ 4×
+    oversampling and no coarser rung does. The model's poles also hold the well-damped and
+    weakly excited modes a diagram's stability test misses (the 2.67 Hz rate-loop mode,
+    ζ ≈ 0.6, of dsn34). Duplicates within 2 % are merged (the 2.88/2.99 Hz pair is 3.8 %
+    apart). A spurious candidate costs the refinement one BIC pruning step; a missed mode
+    costs it a search. A rung above the last only owns modes above the next one's fs_d/4
+    ≈ 0.31 f_top: RUNG_PERIODS periods of that frequency bound its record (the subspace cost
+    is linear in it); the last rung uses all the data (its slowest modes need them)."""
+    rungs: list[tuple[float, SubspaceResult]] = []
     f_top = f_hi
-    rungs = 0
     # the first rung also when fs < 5 f_hi (no decimation: data already near the band); block rows
     # and top order shrink to short records (n4sid)
-    while rungs < 3 and (rungs == 0 or f_top * 5 <= fs):
+    while len(rungs) < 3 and (not rungs or f_top * 5 <= fs):
+        last = len(rungs) == 2 or f_top / 2.5 * 5 > fs
+        # the lowest owned frequency, the next rung's fs_d/4, over RUNG_PERIODS periods at this rung's fs_d
+        cap = {} if last else {"max_samples": int(RUNG_PERIODS * 4 * decimation_factor(fs, f_top / 2.5)
+                                                  / decimation_factor(fs, f_top))}
         try:
-            r = n4sid(pieces, fs, f_top=f_top, n_max=30, block_rows=32, integrator=integrators)
+            r = n4sid(pieces, fs, f_top=f_top, n_max=30, block_rows=32, integrator=integrators, **cap)
         except IdentificationError:
             break                # too few samples at this rate: refine decides
-        top = top or r
-        for f, z in r.stabilisation.stable_modes():
-            if f <= 0.8 * f_top and not any(abs(f - g) <= 0.02 * f for g, _ in cands):
-                cands.append((f, z))
-        rungs += 1
+        rungs.append((f_top, r))
         f_top /= 2.5
-        _say(progress, 0.15 + 0.1 * rungs, f"subspace: decimated rung {rungs}")
-    if top is None:
+        _say(progress, 0.15 + 0.1 * len(rungs), f"subspace: decimated rung {len(rungs)}")
+    if not rungs:
         n = max(len(u) for u, _ in pieces)
         raise IdentificationError(f"{where}: too few samples: the longest segment has {n} ({n / fs:.1f} s), "
                                   f"too short for modes up to {f_hi:.3g} Hz")
-    return sorted(cands), top
+    cands: list[tuple[float, float]] = []
+
+    def add(f: float, z: float) -> None:
+        if not any(abs(f - g) <= 0.02 * f for g, _ in cands):
+            cands.append((f, z))
+
+    for k in reversed(range(len(rungs))):       # coarsest first: its values win the merge
+        f_top, r = rungs[k]
+        lo = 0.25 / rungs[k + 1][1].dt if k + 1 < len(rungs) else 0.0
+        hi = min(0.25 / r.dt, 0.8 * f_hi)
+        for f, z in r.stabilisation.stable_modes() + list(zip(*pole_modes(r.A, r.dt))):
+            if lo < f <= hi and 0 < z < 0.9:
+                add(f, z)
+    return sorted(cands), rungs[0][1]
 
 
 def _frf_error(H_model: np.ndarray, frf: FRF, band: tuple[float, float]) -> float:
@@ -282,7 +306,8 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
     validation: dict = {}
     if val is not None:
         _say(progress, 0.8, "held-out validation")
-        validation = _held_out_validation(StateSpaceMatrices(A, B, C, D), fs, est, val, split, chosen)
+        mf = modal_form(A, B, C, D, dt=1 / fs)     # well-scaled states: the filter's powers of A − KC stay exact
+        validation = _held_out_validation(StateSpaceMatrices(mf.A, mf.B, mf.C, mf.D), fs, est, val, split, chosen)
         if chosen == "refined":
             _say(progress, 0.85, "refine: all data")
             fit = refine_modal(line_data(pieces, fs, band), 1 / fs, fit.freq_hz, fit.damping,

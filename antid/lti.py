@@ -35,6 +35,12 @@ def simulate_discrete(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray
     result is as accurate as the direct recursion (1e-11 relative on the 17-state dsn34
     loop) for stable and marginally stable A (poles on |z| = 1, Jordan blocks included).
     Work O(N L m p + N n p), memory O(N (m + p) + L² m p).
+
+    Except where A^L itself cannot be formed: for a strongly non-normal A (a Kalman predictor
+    A − KC of a badly scaled model, entries 10⁸) the computed A² may already have a spectral
+    radius of 2.4 when A's is 0.99999, and the lifted recursion then diverges where the direct
+    one stays on the trajectory. L is halved until the computed A^L's spectral radius is
+    within 10⁻⁶ of ρ(A)^L (``_trusted_block``), down to L = 1, the direct recursion.
     """
     A, B, C, D = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, C, D))
     u = np.asarray(u, dtype=float).reshape(len(u), -1)
@@ -44,6 +50,7 @@ def simulate_discrete(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray
     powers[0] = np.eye(n)
     for j in range(1, L + 1):
         powers[j] = A @ powers[j - 1]
+    L = _trusted_block(powers, L)
     obs = C @ powers[:L]                                    # (L, p, n): C A^j
     markov = obs @ B                                        # (L, p, m): C A^j B
     toeplitz = np.zeros((L, p, L, m))
@@ -76,3 +83,12 @@ def simulate_discrete(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray
     if progress is not None:
         progress(1.0, "simulating")
     return y.reshape(n_chunks * L, p)[:N]
+
+
+def _trusted_block(powers: np.ndarray, L: int, tol: float = 1e-6) -> int:
+    """The largest L' ≤ L (halving) whose computed power A^L' (``powers[L']``) has a spectral
+    radius within ``tol`` (relative) of ρ(A)^L' (≤ 1 counts as 1): one eigenvalue problem per try."""
+    rho = float(np.max(np.abs(np.linalg.eigvals(powers[1])))) if len(powers) > 1 else 0.0
+    while L > 1 and np.max(np.abs(np.linalg.eigvals(powers[L]))) > max(rho ** L, 1.0) * (1 + tol):
+        L //= 2
+    return L

@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 
 from antid.errors import AntidError
+from pathlib import Path
+
 from antid.kalman import (SteadyStateKalman, estimate_initial_state, estimate_noise, filter_filterpy,
-                          kalman_from_data)
+                          free_response, kalman_from_data)
 from antid.modeldoc import StateSpaceMatrices
 from antid.lti import simulate_discrete
 
@@ -92,6 +94,41 @@ def test_initial_state_estimate_recovers_the_true_state():
     u = rng.standard_normal(500)
     y = simulate_discrete(ss.A, ss.B, ss.C, ss.D, u[:, None], x0)[:, 0]
     assert np.allclose(estimate_initial_state(ss.A, ss.B, ss.C, ss.D, u, y), x0, rtol=1e-6, atol=1e-9)
+
+
+def _direct(F, G, H, u, x0=None):
+    """The recursion stepped one sample at a time: the reference for the lifted runner."""
+    x = np.zeros(F.shape[0]) if x0 is None else x0.copy()
+    out = []
+    for uk in u:
+        out.append(H @ x)
+        x = F @ x + G @ np.atleast_1d(uk)
+    return np.array(out)
+
+
+def test_free_response_is_h_times_powers_of_f():
+    ss = _plant()
+    O = free_response(ss.A, np.vstack([ss.C, 2 * ss.C]), 300)
+    for k in (0, 1, 63, 64, 65, 299):
+        assert np.allclose(O[k], np.vstack([ss.C, 2 * ss.C]) @ np.linalg.matrix_power(ss.A, k), rtol=1e-10, atol=1e-13)
+
+
+def test_non_normal_predictor_is_stepped_exactly():
+    # The Kalman predictor A - KC of the two-mass bench's companion-form model (entries 1e8,
+    # spectral radius 0.99999): its computed square already has spectral radius 2.4, so
+    # lifting the recursion over chunks diverged (inf) where the direct recursion does not.
+    # Its trajectories are so sensitive that two direct recursions differing only in BLAS
+    # summation order differ by 5e-5: that is the accuracy to ask for.
+    d = np.load(Path(__file__).with_name("nonnormal_predictor.npz"))
+    F, H = d["F"], d["H"]
+    rng = np.random.default_rng(0)
+    G, u = rng.standard_normal((F.shape[0], 1)), rng.standard_normal(5000)
+    ref = _direct(F, G, H, u)
+    y = simulate_discrete(F, G, H, np.zeros((1, 1)), u)
+    assert np.max(np.abs(y - ref)) < 1e-3 * np.max(np.abs(ref))
+    O = free_response(F, H, 2000)
+    ref = _direct(F.T, np.zeros((F.shape[0], 1)), np.eye(F.shape[0]), np.zeros(2000), H[0])
+    assert np.max(np.abs(O[:, 0, :] - ref)) < 1e-3 * np.max(np.abs(ref))
 
 
 def test_too_short_data_is_a_user_error():

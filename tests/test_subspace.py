@@ -6,7 +6,8 @@ from _identsys import DAMPING, MODES_HZ, make_system, simulate
 from scipy import signal
 from antid.errors import IdentificationError
 from antid.modeldoc import StateSpaceMatrices
-from antid.subspace import augment_integrator, decimation_factor, n4sid
+from antid import subspace
+from antid.subspace import augment_integrator, decimation_factor, n4sid, prepare
 
 FS = 200.0
 
@@ -88,3 +89,17 @@ def test_unstable_shift_invariance_estimate_is_stabilised(tmp_path):
     # a near-Jordan block (repeated pole past |z| = 1): the reflection would not be A; the
     # guaranteed-stable fallback is used instead
     assert _stabilise(np.array([[1.001, 1.0], [1e-14, 1.001]])) is None
+
+
+def test_gram_cholesky_r_equals_the_qr_r_and_falls_back_when_ill_conditioned(data):
+    s, (u, y) = data
+    i = 16
+    for q, path in ((12, "cholesky"), (1, "qr")):
+        pieces = prepare([(u, y)], q, 1)
+        R, R_qr = subspace._lq_r(pieces, i), subspace._tsqr_r(pieces, i)
+        R, R_qr = R * np.sign(np.diag(R))[:, None], R_qr * np.sign(np.diag(R_qr))[:, None]
+        d = np.abs(np.diag(R_qr))
+        # at 200 Hz the band-limited input's Hankel matrix is too ill-conditioned for the
+        # Gram matrix: the QR is used; decimated, the Cholesky factor agrees with it
+        assert (d.min() / d.max() >= subspace.CHOLESKY_MIN_RCOND) == (path == "cholesky")
+        assert np.allclose(R, R_qr, rtol=0, atol=1e-9 * np.abs(R_qr).max())
