@@ -11,8 +11,9 @@
 3. Refinement (``antid.refine``): frequency-domain ML on the full-record DFT lines of each
    segment (the k integrators exact, transient terms per segment), modes pruned and added by BIC on
    at most SELECT_LINES lines (every k-th line, spaced at most SELECT_SPACING_HZ:
-   ``refine.thin_lines``), then the
-   chosen model refitted on all lines; 95 % CIs from the Jacobian covariance.
+   ``refine.thin_lines``, each a valid data set of its own): that model is the one step 4
+   judges and validates; the delivered one is its structure refitted on every line (step 4);
+   95 % CIs from the Jacobian covariance of that last fit.
 4. Held-out data (``holdout``, default the last 30 %; interleaved blocks for a chirp test,
    ``antid.validate.split_pieces``): steps 2–3 run on the estimation part only; the subspace
    model and the refined one are compared on the held-out part's H1 FRF (coherence-weighted
@@ -286,14 +287,10 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
     # model selection on at most SELECT_LINES lines (every k-th, refine.thin_lines), then the
     # selected model refitted on every line: long records cost one fit, not dozens
     lines = line_data(est, fs, band)
-    fit = refine_modal(thin_lines(lines, SELECT_LINES, SELECT_SPACING_HZ), 1 / fs, [f for f, _ in cands],
+    thinned = thin_lines(lines, SELECT_LINES, SELECT_SPACING_HZ)
+    fit = refine_modal(thinned, 1 / fs, [f for f, _ in cands],
                        [z for _, z in cands], [band[1] / 2 * 2 * np.pi], n_modes=order, integrators=integrators,
-                       progress=_part(progress, 0.5, 0.7))
-    if sum(len(d.z) for d in lines) > SELECT_LINES:
-        _say(progress, 0.7, "refine: all lines")
-        fit = refine_modal(lines, 1 / fs, fit.freq_hz, fit.damping, fit.real_rates,
-                           select=False, integrators=integrators,
-                           progress=_part(progress, 0.7, 0.8))
+                       progress=_part(progress, 0.5, 0.8))
     if order is not None and len(fit.freq_hz) < order:
         raise IdentificationError(f"the data support only {len(fit.freq_hz)} modes in {band[0]:.3g}–{band[1]:.3g} Hz, "
                                   f"not the {order} asked for")
@@ -308,17 +305,18 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
         _say(progress, 0.8, "held-out validation")
         mf = modal_form(A, B, C, D, dt=1 / fs)     # well-scaled states: the filter's powers of A − KC stay exact
         validation = _held_out_validation(StateSpaceMatrices(mf.A, mf.B, mf.C, mf.D), fs, est, val, split, chosen)
-        if chosen == "refined":
-            _say(progress, 0.85, "refine: all data")
-            fit = refine_modal(line_data(pieces, fs, band), 1 / fs, fit.freq_hz, fit.damping,
-                               fit.real_rates, select=False, integrators=integrators,
-                               progress=_part(progress, 0.85, 0.95))
-            A, B, C, D = fit.state_space()
-        elif chosen.startswith("output-error"):
+        if chosen.startswith("output-error"):
             _say(progress, 0.85, "output error: all data")
             A, B, C, D = output_error(A, B, C, D, _centred(pieces), 1 / fs)
     elif holdout is not None:
         validation = {"skipped": f"no held-out validation: split {split}"}
+    if chosen == "refined" and (val is not None or sum(len(d.z) for d in thinned) < sum(len(d.z) for d in lines)):
+        # the selected structure refitted on every line of all the data (module docstring, steps 3-4)
+        _say(progress, 0.85, "refine: all data")
+        fit = refine_modal(lines if val is None else line_data(pieces, fs, band), 1 / fs, fit.freq_hz,
+                           fit.damping, fit.real_rates, select=False, integrators=integrators,
+                           progress=_part(progress, 0.85, 0.95))
+        A, B, C, D = fit.state_space()
     _say(progress, 0.95, "modal form")
     mf = modal_form(A, B, C, D, dt=1 / fs)
     Ac, Bc, Cc, Dc = d2c(mf.A, mf.B, mf.C, mf.D, 1 / fs)

@@ -52,6 +52,13 @@ from .frf import lpm_noise_var
 from .lti import simulate_discrete
 
 Z95 = 1.959963984540054
+# evaluations for a trial fit of one pole fewer or more: the BIC decision needs the cost to
+# fall below the penalty, not the optimum (a capped fit's cost is an upper bound of it, so a
+# trial can only be rejected wrongly, never accepted wrongly); the chosen model is polished
+TRIAL_NFEV = 12
+# relative cost change that ends a fit: the cost is χ²-scaled (residuals over the noise σ), a
+# parameter's 1-σ interval is a cost change of 1, and 10⁻⁶ of a cost of ~10⁴ lines is 0.01
+FTOL = 1e-6
 
 
 @dataclass
@@ -121,19 +128,19 @@ def _den(f: np.ndarray, zeta: np.ndarray, dt: float) -> np.ndarray:
 
 def _basis(z: np.ndarray, f, zeta, rates, dt, integrators: int = 1) -> np.ndarray:
     """Columns [1, 1/(z−1)^l (l = 1..n_I), z/den_i, 1/den_i ..., 1/(z−p_j) ...] at the lines z."""
-    return np.column_stack([np.ones_like(z)] + [(z - 1.0) ** -l for l in range(1, integrators + 1)]
-                           + [_pole_columns(z, f, zeta, rates, dt)])
-
-
-def _pole_columns(z: np.ndarray, f, zeta, rates, dt) -> np.ndarray:
-    """The columns of ``_basis`` that move with the poles: z/den_i, 1/den_i ..., 1/(z−p_j) ...."""
-    cols = [np.zeros((len(z), 0))]
-    for a1, a2 in _den(f, zeta, dt):
-        d = z * z + a1 * z + a2
-        cols += [z / d, 1.0 / d]
-    for a in np.asarray(rates):
-        cols.append(1.0 / (z - np.exp(-a * dt)))
-    return np.column_stack(cols)
+    m, r = len(np.atleast_1d(f)), len(np.atleast_1d(rates))
+    c0 = 1 + integrators
+    out = np.empty((len(z), c0 + 2 * m + r), complex)
+    out[:, 0] = 1.0
+    for l in range(1, integrators + 1):
+        out[:, l] = (z - 1.0) ** -l
+    a1, a2 = _den(np.atleast_1d(f), np.atleast_1d(zeta), dt).T
+    zc = z[:, None]
+    inv = 1.0 / (zc * zc + a1 * zc + a2)
+    out[:, c0:c0 + 2 * m:2] = zc * inv
+    out[:, c0 + 1:c0 + 2 * m:2] = inv
+    out[:, c0 + 2 * m:] = 1.0 / (zc - np.exp(-np.asarray(rates, float) * dt))
+    return out
 
 
 def line_data(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, band: tuple[float, float],
@@ -169,7 +176,9 @@ def thin_lines(data: Sequence[LineData], max_lines: int, max_spacing_hz: float) 
     valid data set with the same per-line noise: the ML cost and its BIC are the same
     criterion on fewer lines, as long as every mode still spans a few lines, i.e. its
     half-power half-width ζ f is above the spacing (a mode narrower than that would fall
-    between the lines and be pruned)."""
+    between the lines and be pruned). Not the excited lines only: the other lines of a block
+    of a chirp test hold the free decay of the modes the sweep has passed (T has the same
+    poles), and without them the BIC dropped one of the dsn34 close pair."""
     df = max((d.f[1] - d.f[0] for d in data if len(d.f) > 1), default=max_spacing_hz)
     k = min(-(-sum(len(d.z) for d in data) // max_lines), int(max_spacing_hz / df + 1e-9))
     k = max(k, 1)
@@ -202,17 +211,18 @@ class _Problem:
         if self._last is not None and self._last[0] == key:
             return self._last[1]
         f, zeta, rates = self.split(alpha, m)
-        recs, Qs, At, bt = [], [], [], []
+        recs, Qs, Gb = [], [], []
         for d in self.data:
             Phi = _basis(d.z, f, zeta, rates, self.dt, self.nI) / d.sigma[:, None]
-            T, G, y = _ri(Phi), _ri(Phi * d.U[:, None]), _ri(d.Y / d.sigma)
+            # [G | y] projected together: one pair of products instead of two
+            T, Gy = _ri(Phi), _ri(np.column_stack([Phi * d.U[:, None], d.Y / d.sigma]))
             fac = _qr(T)
             Q = fac[0]
             Qs.append(Q)
-            At.append(G - Q @ (Q.T @ G))
-            bt.append(y - Q @ (Q.T @ y))
-            recs.append((fac, G, y))
-        A, b = np.vstack(At), np.concatenate(bt)
+            Gb.append(Gy - Q @ (Q.T @ Gy))
+            recs.append((fac, Gy[:, :-1], Gy[:, -1]))
+        Gb = np.vstack(Gb)
+        A, b = Gb[:, :-1], Gb[:, -1]
         p = A.shape[1]
         facG = _qr(A)
         thG = _qr_solve(facG, b)
@@ -272,7 +282,7 @@ def _ri(x: np.ndarray) -> np.ndarray:
 def _qr(M: np.ndarray):
     """Column-scaled, column-pivoted QR truncated at the numerical rank (as LAPACK's gelsy):
     (Q, R, pivots, rank, scale)."""
-    scale = np.linalg.norm(M, axis=0)
+    scale = np.sqrt(np.einsum("ij,ij->j", M, M))
     scale[scale == 0] = 1.0
     Q, R, piv = linalg.qr(M / scale, mode="economic", pivoting=True, check_finite=False)
     d = np.abs(np.diag(R))
@@ -298,7 +308,7 @@ def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60):
     if len(alpha0) == 0:
         return alpha0, float(np.sum(prob.residual(alpha0, 0) ** 2)), None
     res = optimize.least_squares(prob.residual, alpha0, jac=prob.jac, args=(m,), bounds=(lo, hi),
-                                 x_scale="jac", max_nfev=max_nfev, method="trf")
+                                 x_scale="jac", max_nfev=max_nfev, method="trf", ftol=FTOL)
     return res.x, float(2 * res.cost), res.jac
 
 
@@ -346,7 +356,7 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
             # rank removals by the cost with the other poles held (one linear solve each),
             # then refit only the most dispensable one
             k, keep, mm = _cheapest_removal(prob, alpha, m, sigma0, range(m + len(a)))
-            al, c, _ = _fit(prob, *prob.split(alpha[keep], mm), max_nfev=30)
+            al, c, _ = _fit(prob, *prob.split(alpha[keep], mm), max_nfev=TRIAL_NFEV)
             b = _bic(c, sigma0, _n_params(prob, mm, len(al) - 2 * mm), prob.L)
             if b >= bic:
                 break
@@ -358,7 +368,7 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
             fa = _largest_excess(prob, alpha, m)
             if fa is None:
                 break
-            al, c, _ = _fit(prob, np.append(f, fa), np.append(z, 0.02), a)
+            al, c, _ = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, max_nfev=TRIAL_NFEV)
             b = _bic(c, sigma0, _n_params(prob, m + 1, len(a)), prob.L)
             if b >= bic:
                 break

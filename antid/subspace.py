@@ -123,8 +123,8 @@ def prepare(pieces: Sequence[tuple[np.ndarray, np.ndarray]], q: int, integrator:
     return out
 
 
-def _first(pieces, n: int | None) -> list[tuple[np.ndarray, np.ndarray]]:
-    """The records cut to n samples in all (the first ones), dropping what is left."""
+def first_samples(pieces, n: int | None) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The (u, y) records cut to their first n samples in all, dropping what is left (None: all)."""
     if n is None:
         return list(pieces)
     out = []
@@ -302,7 +302,7 @@ def n4sid(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: 
     SubspaceResult at dt = q / fs.
     """
     q = decimation_factor(fs, f_top)
-    data = prepare(_first(pieces, None if max_samples is None else max_samples * q), q, integrator)
+    data = prepare(first_samples(pieces, None if max_samples is None else max_samples * q), q, integrator)
     dt = q / fs
     top = max(n_max, order or 0)
     i = block_rows or top + 6

@@ -1,8 +1,8 @@
 """Validation of a model (analytical or identified) against a field log: metrics and verdict.
 
 The data are split into a training part (only the Kalman filter's noise covariances are
-estimated on it, :func:`antid.kalman.estimate_noise`) and a held-out validation part on
-which every metric is computed:
+estimated on it, :func:`antid.kalman.estimate_noise`, on its first NOISE_MAX_SAMPLES samples)
+and a held-out validation part on which every metric is computed:
 
 - ``fit_percent``: simulation fit, NRMSE as MATLAB ``compare``,
   ``100 (1 - ‖y - ŷ‖ / ‖y - mean(y)‖)``, with ŷ the model's response to u + d plus c, where
@@ -75,6 +75,7 @@ from .frf import FRF, estimate_frf
 from .kalman import SteadyStateKalman, estimate_initial_conditions, estimate_noise
 from .modeldoc import Mode, ModelDocument, StateSpaceMatrices
 from .lti import simulate_discrete
+from .subspace import first_samples
 
 Progress = Callable[[float, str], None]
 Pieces = list[tuple[np.ndarray, np.ndarray]]
@@ -92,6 +93,9 @@ INFO_P = 1e-3
 INTEGRATOR_TOL = 1e-6
 #: Order of the Butterworth band-pass of the excited-band fit (applied forward and backward).
 BAND_FILTER_ORDER = 4
+#: Training samples the noise covariances are estimated on (the first ones): two variances
+#: from ~20 000 samples of innovation autocovariance are within ~1 %; the rest only costs filtering.
+NOISE_MAX_SAMPLES = 20_000
 
 
 @dataclass(frozen=True)
@@ -512,7 +516,8 @@ def validate_arrays(model: ModelDocument, train: Pieces, val: Pieces, fs: float,
 
     ss = _siso(_model_at_rate(model, fs))
     step(0.05, "estimating noise covariances")
-    noise = estimate_noise(ss, [u for u, _ in train], [y for _, y in train])
+    noise_data = first_samples(train, NOISE_MAX_SAMPLES)
+    noise = estimate_noise(ss, [u for u, _ in noise_data], [y for _, y in noise_data])
     kf = SteadyStateKalman.design(ss, noise.Q, noise.R)
     step(0.4, "filtering")
     us, ys, ysim, es, nis = [], [], [], [], []
