@@ -6,17 +6,22 @@ Cases: dsn34 and dsn70, white noise / chirp / multisine, 300 s at 200 Hz, the si
 sensor noise and a 150 N·m wind gust (see tests/test_identify.py for why not the default).
 Every peer is used as its documentation says and is given a fair chance: the data decimated
 to 200/6 ≈ 33 Hz (as design.md found they need), and the order either given (``-oracle``: the
-loop's true state count) or chosen as a user must (``-scan``: orders 2–40, the best fit to the
-measured FRF; the time is the whole scan, as antid's includes its own order selection), and for sdypy-EMA an H1 FRF over 0.1–15 Hz, LSCF to order 40 and oracle pole picking
+loop's true state count), or chosen by the peer's own documented criterion (``sippy-ic``: SIPPY's
+``SS_orders`` with ``IC="BIC"``), or chosen as a user must (``-scan``: orders 2–40, the best fit
+to the measured FRF; the time is the whole scan, as antid's includes its own order selection),
+and for sdypy-EMA an H1 FRF over 0.1–15 Hz, LSCF to order 40 and oracle pole picking
 (the highest-order pole nearest each true mode: the best it can do). antid gets the raw log.
 Printed per case and method: true modes (oscillatory, ζ < 0.3, 0.1–15 Hz) found within
 1 % / 30 %, worst frequency and damping error over them, median |dB| FRF error against the
-true discrete response on 0.1–15 Hz, wall time (untraced run) and peak traced memory (a second run under tracemalloc).
+true discrete response on 0.1–15 Hz, wall time (untraced; the best of up to 3 runs while they
+take under 1 s in all) and peak traced memory (a further run under tracemalloc).
 ``--scale``: identify on 1 kHz × 1 h (3.6 M samples), wall time and peak memory.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import sys
 import time
 import tracemalloc
@@ -102,20 +107,27 @@ def _result(m):
     return modes_of(A, dt), StateSpaceMatrices(A, B, C, D).frequency_response(F, dt)
 
 
-def _sippy(ud, yd, dt, n):
+def _sippy(ud, yd, dt, **order):
     from sippy_unipi import system_identification
-    m = system_identification(yd, ud, "N4SID", SS_fixed_order=n, SS_f=30, SS_p=30, tsample=dt)
+    with contextlib.redirect_stdout(io.StringIO()):     # its warnings and "suggested order" lines
+        m = system_identification(yd, ud, "N4SID", SS_f=30, SS_p=30, tsample=dt, **order)
     return m.A, m.B, m.C, m.D, dt
 
 
 def run_sippy(u, y, cfg, meta):
     ud, yd, dt = _decimated(u, y)
-    return _result(_sippy(ud, yd, dt, rate_to_encoder(cfg).nstates))
+    return _result(_sippy(ud, yd, dt, SS_fixed_order=rate_to_encoder(cfg).nstates))
+
+
+def run_sippy_ic(u, y, cfg, meta):
+    # SIPPY's own automatic order selection, as its documentation shows: orders 2-40 by BIC
+    ud, yd, dt = _decimated(u, y)
+    return _result(_sippy(ud, yd, dt, SS_orders=[2, 40], IC="BIC"))
 
 
 def run_sippy_scan(u, y, cfg, meta):
     ud, yd, dt = _decimated(u, y)
-    return _result(_pick_order([_sippy(ud, yd, dt, n) for n in ORDERS], u, y))
+    return _result(_pick_order([_sippy(ud, yd, dt, SS_fixed_order=n) for n in ORDERS], u, y))
 
 
 def _nfoursid(ud, yd, orders):
@@ -160,10 +172,12 @@ def run_lscf(u, y, cfg, meta):
     return list(zip(m.nat_freq, m.nat_xi)), H
 
 
-# "-oracle": given the true order (the loop's state count); "-scan": orders 2..40, the one whose
-# response fits the measured FRF best kept — what a user without the truth has to do, and
-# what antid does automatically (its time includes its order selection and held-out check).
-METHODS = {"antid": run_antid, "sippy-oracle": run_sippy, "sippy-scan": run_sippy_scan,
+# "-oracle": given the true order (the loop's state count); "-ic": SIPPY's own order selection
+# (information criterion over orders 2..40, as its documentation shows); "-scan": orders 2..40,
+# the one whose response fits the measured FRF best kept — what a user without the truth has
+# to do, and what antid does automatically (its time includes its order selection, held-out
+# check and CIs).
+METHODS = {"antid": run_antid, "sippy-oracle": run_sippy, "sippy-ic": run_sippy_ic, "sippy-scan": run_sippy_scan,
            "nfoursid-oracle": run_nfoursid, "nfoursid-scan": run_nfoursid_scan, "sdypy-lscf": run_lscf}
 
 
@@ -182,8 +196,15 @@ def bench_case(name, excitation, seed=5):
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                modes, H = fn(u, y, cfg, test.metadata)
-                dt = time.perf_counter() - t
+                # best of up to 3 runs (as timeit), for every method alike: a run shorter than a
+                # second is at the mercy of the machine's other work
+                dt = np.inf
+                for _ in range(3):
+                    t0 = time.perf_counter()
+                    modes, H = fn(u, y, cfg, test.metadata)
+                    dt = min(dt, time.perf_counter() - t0)
+                    if time.perf_counter() - t > 1.0:
+                        break
                 tracemalloc.start()
                 fn(u, y, cfg, test.metadata)
                 peak = tracemalloc.get_traced_memory()[1] / 2 ** 20
