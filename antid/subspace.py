@@ -17,12 +17,13 @@ which cancels the integrator, and put it back exactly: with x_I[k] = y[k−1],
 Algorithm (Verhaegen's PO-MOESP, past inputs and outputs as instruments, so coloured
 output noise such as wind does not bias it): rows of the block Hankel matrix
 [U_f; U_p; Y_p; Y_f] (i block rows each) are built chunk by chunk with
-``numpy.lib.stride_tricks.sliding_window_view`` and reduced by a tall-skinny QR of the
-transpose (the R factor of the stack of chunk R factors is Lᵀ of the LQ factorisation), so
-memory is O(chunk · i), never O(N²). The SVD of L₃₂ (Y_f on the past, U_f removed) gives the
+``numpy.lib.stride_tricks.sliding_window_view`` and reduced to Lᵀ of the LQ factorisation:
+by the Cholesky factor of their accumulated Gram matrix where H is well enough conditioned
+for it, else by a tall-skinny QR of the transpose (the R factor of the stack of chunk R
+factors; ``_lq_r``), so memory is O(chunk · i), never O(N²). The SVD of L₃₂ (Y_f on the past, U_f removed) gives the
 extended observability matrix Γ = U₁ S₁^{1/2}; C = Γ[0], A = Γ↑⁺ Γ↓ (least squares, no
 explicit inverse); B, D by linear least squares on the simulated state-to-output regressors.
-Written by hand here: the Hankel/TSQR reduction, PO-MOESP and the stabilisation diagram;
+Written by hand here: the Hankel/Gram/TSQR reduction, PO-MOESP and the stabilisation diagram;
 numpy/scipy do the linear algebra and the decimation.
 """
 from __future__ import annotations
@@ -322,10 +323,14 @@ def n4sid(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: 
     if progress:
         progress(0.5, "subspace: stabilisation diagram")
     orders = list(range(n_min, top + 1))
+    # the shift-invariance least squares of every order from one QR (``_ac`` per order gives
+    # the same poles): with U1↑ = Q R, order n's A is similar to R_n⁻¹ (Qᵀ U1↓)_n, R_n and
+    # (Qᵀ U1↓)_n the leading n × n blocks (the scaling by S^{1/2} changes no eigenvalue)
+    Q, Rw = linalg.qr(U1[:-1, :top], mode="economic", check_finite=False)
+    M = Q.T @ U1[1:, :top]
     fs_, zs_, st_ = [], [], []
     for n in orders:
-        A, _ = _ac(U1, s, n)
-        f, z = pole_modes(A, dt)
+        f, z = pole_modes(linalg.solve_triangular(Rw[:n, :n], M[:n, :n], check_finite=False), dt)
         st_.append(_stable_flags(f, z, fs_[-1] if fs_ else np.array([]), zs_[-1] if zs_ else np.array([]),
                                  tol_f, tol_z))
         fs_.append(f)
