@@ -59,6 +59,7 @@ TRIAL_NFEV = 12
 # relative cost change that ends a fit: the cost is χ²-scaled (residuals over the noise σ), a
 # parameter's 1-σ interval is a cost change of 1, and 10⁻⁶ of a cost of ~10⁴ lines is 0.01
 FTOL = 1e-6
+RATE_MIN, RATE_MAX_DT = 1e-3, 20.0   # bounds of a real pole's rate a: 1/s, and × 1/Δt
 
 
 @dataclass
@@ -301,9 +302,9 @@ def _qr_solve(fac, b: np.ndarray) -> np.ndarray:
 def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60):
     m = len(f0)
     alpha0 = np.log(np.concatenate([f0, np.clip(z0, 1e-4, 0.9), a0]))
-    lo = np.concatenate([np.full(m, np.log(prob.f_lo)), np.full(m, np.log(1e-5)), np.full(len(a0), np.log(1e-3))])
+    lo = np.concatenate([np.full(m, np.log(prob.f_lo)), np.full(m, np.log(1e-5)), np.full(len(a0), np.log(RATE_MIN))])
     hi = np.concatenate([np.full(m, np.log(prob.f_hi)), np.full(m, np.log(0.95)),
-                         np.full(len(a0), np.log(20 / prob.dt))])
+                         np.full(len(a0), np.log(RATE_MAX_DT / prob.dt))])
     alpha0 = np.clip(alpha0, lo + 1e-9, hi - 1e-9)
     if len(alpha0) == 0:
         return alpha0, float(np.sum(prob.residual(alpha0, 0) ** 2)), None
@@ -386,15 +387,22 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
                 alpha = _fit(prob, np.append(f, fa), np.append(z, 0.02), a)[0]
                 m += 1
             f, z, a = prob.split(alpha, m)
-        # polish the selected model to convergence; a mode pinned at the band edge is not identified
+        # polish the selected model to convergence; a mode pinned at the band edge is not
+        # identified, nor a real pole pinned at a rate bound: at RATE_MIN it is a third
+        # integrator in disguise, 1/(z − p) − 1/(z − 1) ≈ (p − 1)/(z − 1)² (the two-mass bench's
+        # friction below its 10 Hz band), which leaves a pole at z = 1 the output barely sees
         for _ in range(3):
             alpha, cost, _ = _fit(prob, f, z, a, max_nfev=200)
             f, z, a = prob.split(alpha, m)
             edge = (f > prob.f_hi * 0.98) | (f < prob.f_lo * 1.02)
-            if not np.any(edge) or n_modes is not None:
+            pinned = (a < RATE_MIN * 1.05) | (a > RATE_MAX_DT / dt / 1.05)
+            if not (np.any(edge) or np.any(pinned)) or n_modes is not None:
                 break
-            history.append("dropped mode(s) at the band edge: " + ", ".join(f"{x:.3f} Hz" for x in f[edge]))
-            f, z, m = f[~edge], z[~edge], int(np.sum(~edge))
+            if np.any(edge):
+                history.append("dropped mode(s) at the band edge: " + ", ".join(f"{x:.3f} Hz" for x in f[edge]))
+            if np.any(pinned):
+                history.append("dropped real pole(s) at a rate bound: " + ", ".join(f"{x:.3g}/s" for x in a[pinned]))
+            f, z, m, a = f[~edge], z[~edge], int(np.sum(~edge)), a[~pinned]
     if progress:
         progress(0.9, "refine: uncertainty")
     r, theta, p, _ = prob.solve(alpha, m)

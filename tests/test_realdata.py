@@ -18,6 +18,7 @@ from antid.frf import estimate_frf
 from antid.identify import identify
 from antid.inverse_dynamics import fit_inverse_dynamics
 from antid.twomass import fit_two_mass
+from antid.validate import count_integrators
 from fieldlogs import import_legacy, read_signals
 
 
@@ -102,6 +103,10 @@ def test_twomass_general_identification_shows_both(twomass):
     rec = dataclasses.replace(rec, signals={k: v[span] for k, v in rec.signals.items()},
                               segments=[(0, 5 * TWOMASS_PERIOD)])
     doc = identify([rec], "/iq_adx", "/theta_mx")
+    # two poles at z = 1 (current -> angle), no third one from a real pole pinned at its rate
+    # bound below the 10 Hz band (refine drops it: it left the Kalman filter's Riccati equation
+    # without a solution, and the held-out validation without a filter)
+    assert count_integrators(doc.discrete.A) == 2
     assert any(75.0 <= m.frequency_hz <= 77.0 for m in doc.modes), doc.modes
     f = np.arange(11.0, 251.0, 0.25)
     lm = np.log(np.abs(doc.frequency_response(f)) * (2 * np.pi * f) ** 2)
