@@ -194,6 +194,9 @@ class _Problem:
         self.f_lo = min(d.f[0] for d in data if len(d.f)) if self.L else 1e-3
         self.f_hi = max(d.f[-1] for d in data if len(d.f)) if self.L else 0.5 / dt
         self._last = None
+        # records with the same lines (equal lengths: the blocks of a split) share the basis
+        # (first such record's index per record)
+        self._leader = [next(k for k in range(s + 1) if np.array_equal(data[k].z, d.z)) for s, d in enumerate(data)]
 
     def split(self, alpha: np.ndarray, m: int):
         return np.exp(alpha[:m]), np.exp(alpha[m:2 * m]), np.exp(alpha[2 * m:])
@@ -212,9 +215,11 @@ class _Problem:
         if self._last is not None and self._last[0] == key:
             return self._last[1]
         f, zeta, rates = self.split(alpha, m)
-        recs, Qs, Gb = [], [], []
-        for d in self.data:
-            Phi = _basis(d.z, f, zeta, rates, self.dt, self.nI) / d.sigma[:, None]
+        recs, Qs, Gb, bases = [], [], [], {}
+        for d, k in zip(self.data, self._leader):
+            if k not in bases:
+                bases[k] = _basis(d.z, f, zeta, rates, self.dt, self.nI)
+            Phi = bases[k] / d.sigma[:, None]
             # [G | y] projected together: one pair of products instead of two
             T, Gy = _ri(Phi), _ri(np.column_stack([Phi * d.U[:, None], d.Y / d.sigma]))
             fac = _qr(T)
@@ -259,16 +264,19 @@ class _Problem:
         da2 = -2 * x * rho ** 2
         pr = np.exp(-rates * dt)
         c0 = 1 + self.nI          # first pole column
-        parts = []
-        for s, (d, Q) in enumerate(zip(self.data, Qs)):
+        parts, shared = [], {}
+        for s, (d, Q, k) in enumerate(zip(self.data, Qs, self._leader)):
             z, U = d.z[:, None], d.U[:, None]
+            if k not in shared:       # what depends on the lines and poles only
+                shared[k] = (1 / (z * z + a1 * z + a2) ** 2, z * da1_f + da2, z * da1_z + da2,
+                             (-rates * dt * pr) / (z - pr) ** 2)
+            inv_d2, dd_f, dd_z, dreal = shared[k]
             t = p * (1 + s)       # this record's transient coefficients
             b1 = th[c0:c0 + 2 * m:2] * U + th[t + c0:t + c0 + 2 * m:2]
             b0 = th[c0 + 1:c0 + 2 * m:2] * U + th[t + c0 + 1:t + c0 + 2 * m:2]
-            num = -(b1 * z + b0) / (z * z + a1 * z + a2) ** 2
+            num = -(b1 * z + b0) * inv_d2
             rr = th[c0 + 2 * m:p] * U + th[t + c0 + 2 * m:t + p]
-            V = np.hstack([num * (z * da1_f + da2), num * (z * da1_z + da2),
-                           rr * (-rates * dt * pr) / (z - pr) ** 2]) / d.sigma[:, None]
+            V = np.hstack([num * dd_f, num * dd_z, rr * dreal]) / d.sigma[:, None]
             V = _ri(V)
             parts.append(V - Q @ (Q.T @ V))
         V = np.vstack(parts)
