@@ -88,6 +88,8 @@ def simulate_discrete(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray
 def _trusted_block(powers: np.ndarray, L: int, tol: float = 1e-6) -> int:
     """The largest L' ≤ L (halving) whose computed power A^L' (``powers[L']``) has a spectral
     radius within ``tol`` (relative) of ρ(A)^L' (≤ 1 counts as 1): one eigenvalue problem per try."""
+    if powers.shape[1] == 0:            # no states: a static gain
+        return L
     rho = float(np.max(np.abs(np.linalg.eigvals(powers[1])))) if len(powers) > 1 else 0.0
     while L > 1 and np.max(np.abs(np.linalg.eigvals(powers[L]))) > max(rho ** L, 1.0) * (1 + tol):
         L //= 2

@@ -159,3 +159,9 @@ def test_initial_conditions_with_offsets_recover_state_and_offsets_of_a_double_i
     # without offsets the drift is left in the residual
     x0_only = estimate_initial_state(A, B, C, D, u, y)
     assert np.max(np.abs(simulate_discrete(A, B, C, D, u[:, None], x0_only)[:, 0] - y)) > 0.01
+
+
+def test_lifted_runner_with_no_states_is_the_feedthrough():
+    u = np.arange(200.0)
+    y = simulate_discrete(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.full((1, 1), 2.0), u)
+    assert np.array_equal(y[:, 0], 2 * u)
