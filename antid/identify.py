@@ -310,7 +310,8 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
             A, B, C, D = output_error(A, B, C, D, _centred(pieces), 1 / fs)
     elif holdout is not None:
         validation = {"skipped": f"no held-out validation: split {split}"}
-    if chosen == "refined" and (val is not None or sum(len(d.z) for d in thinned) < sum(len(d.z) for d in lines)):
+    thinned_some = sum(len(d.z) for d in thinned) < sum(len(d.z) for d in lines)
+    if chosen == "refined" and (val is not None or thinned_some):
         # the selected structure refitted on every line of all the data (module docstring, steps 3-4)
         _say(progress, 0.85, "refine: all data")
         fit = refine_modal(lines if val is None else line_data(pieces, fs, band), 1 / fs, fit.freq_hz,

@@ -20,9 +20,10 @@ output noise such as wind does not bias it): rows of the block Hankel matrix
 ``numpy.lib.stride_tricks.sliding_window_view`` and reduced to Lᵀ of the LQ factorisation:
 by the Cholesky factor of their accumulated Gram matrix where H is well enough conditioned
 for it, else by a tall-skinny QR of the transpose (the R factor of the stack of chunk R
-factors; ``_lq_r``), so memory is O(chunk · i), never O(N²). The SVD of L₃₂ (Y_f on the past, U_f removed) gives the
-extended observability matrix Γ = U₁ S₁^{1/2}; C = Γ[0], A = Γ↑⁺ Γ↓ (least squares, no
-explicit inverse); B, D by linear least squares on the simulated state-to-output regressors.
+factors; ``_lq_r``), so memory is O(chunk · i), never O(N²). The SVD of L₃₂ (Y_f on the
+past, U_f removed) gives the extended observability matrix Γ = U₁ S₁^{1/2}; C = Γ[0],
+A = Γ↑⁺ Γ↓ (least squares, no explicit inverse); B, D by linear least squares on the
+simulated state-to-output regressors.
 Written by hand here: the Hankel/Gram/TSQR reduction, PO-MOESP and the stabilisation diagram;
 numpy/scipy do the linear algebra and the decimation.
 """
@@ -145,8 +146,8 @@ def _lq_r(pieces: Sequence[tuple[np.ndarray, np.ndarray]], i: int) -> np.ndarray
     to unit norm), 17× faster than a QR of Hᵀ at i = 32 (one matrix product instead of
     Householder sweeps). Squaring H squares its condition number: a singular value σ of H
     comes out with an absolute error ≈ ε σ_max²/σ, so when R's diagonal spans more than
-    CHOLESKY_MIN_RCOND (cond H > 10⁵: noise-free data, an input band-limited well below the Nyquist frequency) the
-    tall-skinny QR of Hᵀ (``_tsqr_r``) is used instead, exact to ε σ_max."""
+    CHOLESKY_MIN_RCOND (cond H > 10⁵: noise-free data, an input band-limited well below the
+    Nyquist frequency) the tall-skinny QR of Hᵀ (``_tsqr_r``) is used instead, exact to ε σ_max."""
     G = np.zeros((4 * i, 4 * i))
     for block in _hankel_chunks(pieces, i):
         G += block.T @ block
