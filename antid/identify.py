@@ -6,8 +6,9 @@
    slope and phase (``detect_integrators``; the log's ``integrators`` metadata wins).
 2. Poles (``antid.subspace``): PO-MOESP on u → Δ^k y, the k integrators put back exactly, at a
    ladder of decimated rates fs_d ≈ 5 f_top with f_top = f_hi, f_hi/2.5, f_hi/6.25, so that
-   every mode is seen at 4–10× oversampling by at least one rung; the stable modes of the
-   stabilisation diagrams are pooled (duplicates within 2 % merged; the 2.88/2.99 Hz pair is 3.8 % apart).
+   every mode is seen at 4–10× oversampling by at least one rung; each rung gives the stable
+   modes of its stabilisation diagram and its model's poles in the band it owns
+   (``_pole_candidates``; duplicates within 2 % merged; the 2.88/2.99 Hz pair is 3.8 % apart).
 3. Refinement (``antid.refine``): frequency-domain ML on the full-record DFT lines of each
    segment (the k integrators exact, transient terms per segment), modes pruned and added by BIC on
    at most SELECT_LINES lines (every k-th line, spaced at most SELECT_SPACING_HZ:
@@ -141,9 +142,9 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: 
     """Modes (Hz, damping) for the refinement to start from, and the top rung's result (for its diagram).
 
     Rungs f_top = f_hi, f_hi/2.5, f_hi/6.25, at fs_d ≈ 5 f_top (module docstring, step 2).
-    Every rung gives the stable modes of its stabilisation diagram below 0.8 f_top, and the
-    poles (ζ < 0.9) of its model at the automatic order in the band it owns: up to fs_d/4,
-    down to the next rung's fs_d/4 (the last rung: all), where it sees them at ≥ 4×
+    Every rung gives the stable modes of its stabilisation diagram and the poles of its
+    model at the automatic order (ζ < 0.9 both) in the band it owns: up to fs_d/4 (and
+    0.8 f_hi), down to the next rung's fs_d/4 (the last rung: all), where it sees them at ≥ 4×
     oversampling and no coarser rung does. The model's poles also hold the well-damped and
     weakly excited modes a diagram's stability test misses (the 2.67 Hz rate-loop mode,
     ζ ≈ 0.6, of dsn34). Duplicates within 2 % are merged (the 2.88/2.99 Hz pair is 3.8 %
@@ -284,8 +285,8 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
     cands, sub = _pole_candidates(est, fs, band[1], progress, recordings[0].path, integrators)
     cands = [c for c in cands if band[0] <= c[0] <= band[1]]
     _say(progress, 0.5, "refine")
-    # model selection on at most SELECT_LINES lines (every k-th, refine.thin_lines), then the
-    # selected model refitted on every line: long records cost one fit, not dozens
+    # model selection on at most SELECT_LINES lines (every k-th, refine.thin_lines); the selected
+    # structure is refitted on every line of all the data below: long records cost one fit, not dozens
     lines = line_data(est, fs, band)
     thinned = thin_lines(lines, SELECT_LINES, SELECT_SPACING_HZ)
     fit = refine_modal(thinned, 1 / fs, [f for f, _ in cands],

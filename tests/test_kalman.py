@@ -1,13 +1,13 @@
 """Kalman fast path against filterpy, and the ALS noise covariances against known noise."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import control
 import numpy as np
 import pytest
 
 from antid.errors import AntidError
-from pathlib import Path
-
 from antid.kalman import (SteadyStateKalman, estimate_initial_state, estimate_noise, filter_filterpy,
                           free_response, kalman_from_data)
 from antid.modeldoc import StateSpaceMatrices
