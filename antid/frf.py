@@ -105,23 +105,26 @@ def _welch(pieces: list[tuple[np.ndarray, np.ndarray]], fs: float, nperseg: int 
     if not used:
         raise IdentificationError(f"records too short for the FRF: need {nperseg + 1} samples, "
                                   f"longest has {max(len(u) for u, _ in pieces)}")
-    noverlap = int(round(overlap * nperseg))
-    step = nperseg - noverlap
-    acc = None
-    total = 0
-    for u, y in used:
-        dy = np.diff(y)
-        u1 = u[1:]
-        kw = dict(fs=fs, window=window, nperseg=nperseg, noverlap=noverlap, detrend="constant")
-        f, Suu = signal.welch(u1, **kw)
-        _, Syy = signal.welch(dy, **kw)
-        _, Syu = signal.csd(u1, dy, **kw)     # scipy: conj(U) Y -> S_uy in the y/u sense
-        k = 1 + (len(u1) - nperseg) // step
-        s = np.array([Suu, Syy, Syu]) * k
-        acc = s if acc is None else acc + s
-        total += k
-    Suu, Syy, Syu = acc / total
-    return f, Suu.real, Syy.real, Syu, total
+    step = nperseg - int(round(overlap * nperseg))
+    win = signal.get_window(window, nperseg)
+    # every record's segments in one batch, one FFT of u and one of Δy (scipy's welch and csd
+    # would take one each per spectrum and record): scipy's "density" scaling, mean detrend
+    U, Y = (np.fft.rfft(win * _detrended_segments(x, nperseg, step), axis=1)
+            for x in ([u[1:] for u, _ in used], [np.diff(y) for _, y in used]))
+    scale = np.full(U.shape[1], 2.0 / (fs * np.sum(win ** 2)))
+    scale[0] /= 2
+    if nperseg % 2 == 0:
+        scale[-1] /= 2                                # Nyquist, like DC, is not folded
+    Suu = np.mean(np.abs(U) ** 2, axis=0) * scale
+    Syy = np.mean(np.abs(Y) ** 2, axis=0) * scale
+    Syu = np.mean(np.conj(U) * Y, axis=0) * scale     # S_uy in the y/u sense
+    return np.fft.rfftfreq(nperseg, 1 / fs), Suu, Syy, Syu, U.shape[0]
+
+
+def _detrended_segments(xs: list[np.ndarray], nperseg: int, step: int) -> np.ndarray:
+    """(segments, nperseg): the overlapping windows of every record, each less its mean."""
+    segs = np.vstack([np.lib.stride_tricks.sliding_window_view(x, nperseg)[::step] for x in xs])
+    return segs - segs.mean(axis=1, keepdims=True)
 
 
 def estimate_frf(u: ArrayOrList, y: ArrayOrList, fs: float, *, method: str = "H1", nperseg: int | None = None,

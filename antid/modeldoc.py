@@ -16,6 +16,7 @@ import numpy as np
 from .errors import AntidError
 
 SCHEMA = "antid.model/1"
+EIG_MAX_COND = 1e6   # frequency_response: eigenvector condition up to which the partial fractions are used
 
 
 @dataclass
@@ -51,7 +52,10 @@ class StateSpaceMatrices:
         """Complex response of the first input to the first output at ``f_hz``.
 
         ``dt`` None means continuous time (s = j 2 pi f), else z = exp(j 2 pi f dt).
-        Solved per frequency with ``numpy.linalg.solve`` on the stacked (zI - A).
+        C (λI − A)⁻¹ B + D through the eigenvectors of A, Σ_i (C v_i)(w_i B)/(λ − λ_i), when
+        they are well conditioned (κ(V) ≤ EIG_MAX_COND: relative error ~ κ eps); else (a
+        Jordan block such as a double integrator's) solved per frequency with
+        ``numpy.linalg.solve`` on the stacked (λI − A).
         """
         f = np.atleast_1d(np.asarray(f_hz, dtype=float))
         w = 2j * np.pi * f
@@ -61,6 +65,10 @@ class StateSpaceMatrices:
         c = self.C[:1, :]
         if n == 0:
             return np.full(f.shape, self.D[0, 0], dtype=complex)
+        ev, V = np.linalg.eig(self.A)
+        if np.linalg.cond(V) <= EIG_MAX_COND:
+            r = (c @ V)[0] * np.linalg.solve(V, b)[:, 0]
+            return (1.0 / (lam[:, None] - ev[None, :])) @ r + self.D[0, 0]
         M = lam[:, None, None] * np.eye(n) - self.A[None, :, :]
         x = np.linalg.solve(M, np.broadcast_to(b, (len(f), n, 1)).astype(complex))
         return (c[None, :, :] @ x)[:, 0, 0] + self.D[0, 0]

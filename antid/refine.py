@@ -59,7 +59,8 @@ TRIAL_NFEV = 12
 # relative cost change that ends a fit: the cost is χ²-scaled (residuals over the noise σ), a
 # parameter's 1-σ interval is a cost change of 1, and 10⁻⁶ of a cost of ~10⁴ lines is 0.01
 FTOL = 1e-6
-RATE_MIN, RATE_MAX_DT = 1e-3, 20.0   # bounds of a real pole's rate a: 1/s, and × 1/Δt
+RATE_MIN, RATE_MAX_DT = 1e-3, 20.0
+CHOLQR_MAX_DRIFT = 0.1   # ``_qr``: largest |Q₁ᵀQ₁ − I| entry for which CholeskyQR2 is kept   # bounds of a real pole's rate a: 1/s, and × 1/Δt
 
 
 @dataclass
@@ -188,53 +189,58 @@ def thin_lines(data: Sequence[LineData], max_lines: int, max_spacing_hz: float) 
 
 class _Problem:
     def __init__(self, data: list[LineData], dt: float, integrators: int = 1):
-        self.data, self.dt, self.nI = data, dt, integrators
+        self.dt, self.nI = dt, integrators
         self.L = sum(len(d.z) for d in data)
         # modes are only identifiable inside the fitted lines
         self.f_lo = min(d.f[0] for d in data if len(d.f)) if self.L else 1e-3
         self.f_hi = max(d.f[-1] for d in data if len(d.f)) if self.L else 0.5 / dt
         self._last = None
-        # records with the same lines (equal lengths: the blocks of a split) share the basis
-        # (first such record's index per record)
-        self._leader = [next(k for k in range(s + 1) if np.array_equal(data[k].z, d.z)) for s, d in enumerate(data)]
+        self.data, self._groups, self._sbar, self._c = _pool_noise(data)
 
     def split(self, alpha: np.ndarray, m: int):
         return np.exp(alpha[:m]), np.exp(alpha[m:2 * m]), np.exp(alpha[2 * m:])
 
     def solve(self, alpha: np.ndarray, m: int):
-        """(residual, θ, p, (Q_s..., Q_G)): the least-squares coefficients at the poles ``alpha``.
+        """(residual, θ, p, (Q per group, Q_G)): the least-squares coefficients at the poles ``alpha``.
 
         θ = [θ_G, t_1, ..., t_S]: the shared G coefficients and each record's transient ones.
         The transient columns Φ_s of record s touch only its rows, so they are projected out
         record by record, r_s = (I − P_s)(b_s − (Φ_s U_s) θ_G) with P_s = Q_s Q_sᵀ, and θ_G
         solves the stacked projected problem (Q_G its range): S small QRs instead of one
         QR with p (1 + S) columns (exact: the range is that of Φ_s plus (I − P_s) Φ_s U_s).
-        ``least_squares`` asks for the Jacobian at the point whose residual it has just
-        computed, so the last factorisation is kept for ``jac``."""
+        Records with the same lines have proportional weights (``_pool_noise``), so the same
+        range and one QR per group. ``least_squares`` asks for the Jacobian at the point whose
+        residual it has just computed, so the last factorisation is kept for ``jac``."""
         key = (m, alpha.tobytes())
         if self._last is not None and self._last[0] == key:
             return self._last[1]
         f, zeta, rates = self.split(alpha, m)
-        recs, Qs, Gb, bases = [], [], [], {}
-        for d, k in zip(self.data, self._leader):
-            if k not in bases:
-                bases[k] = _basis(d.z, f, zeta, rates, self.dt, self.nI)
-            Phi = bases[k] / d.sigma[:, None]
-            # [G | y] projected together: one pair of products instead of two
-            T, Gy = _ri(Phi), _ri(np.column_stack([Phi * d.U[:, None], d.Y / d.sigma]))
-            fac = _qr(T)
-            Q = fac[0]
-            Qs.append(Q)
-            Gb.append(Gy - Q @ (Q.T @ Gy))
-            recs.append((fac, Gy[:, :-1], Gy[:, -1]))
+        S = len(self.data)
+        Gb, Gys, facs = [None] * S, [None] * S, []
+        for g in self._groups:
+            Phi = _basis(self.data[g[0]].z, f, zeta, rates, self.dt, self.nI) / self._sbar[g[0]][:, None]
+            fac = _qr(_ri(Phi))
+            facs.append(fac)
+            # [G | y] of every member projected together, each weighted 1/(c_s σ̄)
+            Gy = _ri(np.hstack([np.column_stack([Phi * self.data[s].U[:, None], self.data[s].Y / self._sbar[s]])
+                                / self._c[s] for s in g]))
+            proj = _split_cols(Gy - fac[0] @ (fac[0].T @ Gy), len(g))
+            for s, Gs, Gb_s in zip(g, _split_cols(Gy, len(g)), proj):
+                Gys[s], Gb[s] = Gs, Gb_s
         Gb = np.vstack(Gb)
         A, b = Gb[:, :-1], Gb[:, -1]
         p = A.shape[1]
         facG = _qr(A)
         thG = _qr_solve(facG, b)
         r = b - facG[0] @ (facG[0].T @ b)
-        th = np.concatenate([thG] + [_qr_solve(fac, y - G @ thG) for fac, G, y in recs])
-        out = (r, th, p, (Qs, facG[0]))
+        # each record's transient coefficients: Φ_s = (Φ/σ̄)/c_s, so t_s = c_s × the shared solve
+        ts = [None] * S
+        for g, fac in zip(self._groups, facs):
+            rhs = np.column_stack([(Gys[s][:, -1] - Gys[s][:, :-1] @ thG) * self._c[s] for s in g])
+            for s, t in zip(g, _qr_solve(fac, rhs).T):
+                ts[s] = t
+        th = np.concatenate([thG] + ts)
+        out = (r, th, p, ([fac[0] for fac in facs], facG[0]))
         self._last = (key, out)
         return out
 
@@ -243,7 +249,7 @@ class _Problem:
 
     def jac(self, alpha: np.ndarray, m: int) -> np.ndarray:
         """Kaufman's variable-projection Jacobian: J_k = −(I − P)(∂M/∂α_k) θ, P the projector on
-        the design's range, applied as in ``solve`` (each record's P_s, then Q_G).
+        the design's range, applied as in ``solve`` (each group's P_s, then Q_G).
 
         Analytic: a mode's columns z/d, 1/d (d = z² + a₁z + a₂) carry (b₁z + b₀)/d, whose
         derivative is −(b₁z + b₀)(z ∂a₁ + ∂a₂)/d², with (2.35–2.36 poles, x = ζωΔt,
@@ -264,23 +270,60 @@ class _Problem:
         da2 = -2 * x * rho ** 2
         pr = np.exp(-rates * dt)
         c0 = 1 + self.nI          # first pole column
-        parts, shared = [], {}
-        for s, (d, Q, k) in enumerate(zip(self.data, Qs, self._leader)):
-            z, U = d.z[:, None], d.U[:, None]
-            if k not in shared:       # what depends on the lines and poles only
-                shared[k] = (1 / (z * z + a1 * z + a2) ** 2, z * da1_f + da2, z * da1_z + da2,
-                             (-rates * dt * pr) / (z - pr) ** 2)
-            inv_d2, dd_f, dd_z, dreal = shared[k]
-            t = p * (1 + s)       # this record's transient coefficients
-            b1 = th[c0:c0 + 2 * m:2] * U + th[t + c0:t + c0 + 2 * m:2]
-            b0 = th[c0 + 1:c0 + 2 * m:2] * U + th[t + c0 + 1:t + c0 + 2 * m:2]
-            num = -(b1 * z + b0) * inv_d2
-            rr = th[c0 + 2 * m:p] * U + th[t + c0 + 2 * m:t + p]
-            V = np.hstack([num * dd_f, num * dd_z, rr * dreal]) / d.sigma[:, None]
-            V = _ri(V)
-            parts.append(V - Q @ (Q.T @ V))
+        parts = [None] * len(self.data)
+        for g, Q in zip(self._groups, Qs):
+            z = self.data[g[0]].z[:, None]
+            # what depends on the lines and poles only
+            inv_d2, dd_f, dd_z = 1 / (z * z + a1 * z + a2) ** 2, z * da1_f + da2, z * da1_z + da2
+            dreal = (-rates * dt * pr) / (z - pr) ** 2
+            Vs = []
+            for s in g:
+                U = self.data[s].U[:, None]
+                t = p * (1 + s)       # this record's transient coefficients
+                b1 = th[c0:c0 + 2 * m:2] * U + th[t + c0:t + c0 + 2 * m:2]
+                b0 = th[c0 + 1:c0 + 2 * m:2] * U + th[t + c0 + 1:t + c0 + 2 * m:2]
+                num = -(b1 * z + b0) * inv_d2
+                rr = th[c0 + 2 * m:p] * U + th[t + c0 + 2 * m:t + p]
+                Vs.append(np.hstack([num * dd_f, num * dd_z, rr * dreal]) / self.data[s].sigma[:, None])
+            V = _ri(np.hstack(Vs))
+            for s, Vp in zip(g, _split_cols(V - Q @ (Q.T @ V), len(g))):
+                parts[s] = Vp
         V = np.vstack(parts)
         return -(V - QG @ (QG.T @ V))
+
+
+def _pool_noise(data: list[LineData]):
+    """(data with pooled σ, groups of records with the same lines, σ̄ and c per record).
+
+    Records with the same lines (equal lengths: the blocks of a split) share one noise
+    shape, σ_s = c_s σ̄ with c_s² = mean_k σ_s²(k) / mean over the group, σ̄² the group's
+    mean of σ_s²/c_s²: stationary noise has one spectrum, and the per-record local
+    polynomial estimates (a few degrees of freedom per line) average to a better weighting
+    that keeps each record's level. Proportional weights give each group one transient range,
+    so ``_Problem.solve`` factorises once per group instead of once per record."""
+    groups: list[list[int]] = []
+    for s, d in enumerate(data):
+        g = next((g for g in groups if np.array_equal(data[g[0]].z, d.z)), None)
+        if g is None:
+            groups.append([s])
+        else:
+            g.append(s)
+    sbar, c, out = [None] * len(data), np.ones(len(data)), list(data)
+    for g in groups:
+        v = np.array([data[s].sigma ** 2 for s in g])
+        lev = v.mean(axis=1) if v.shape[1] else np.ones(len(g))
+        lev = np.where(lev > 0, lev / max(lev.mean(), 1e-300), 1.0)
+        shape = np.sqrt(np.mean(v / lev[:, None], axis=0))
+        for s, ls in zip(g, lev):
+            d = data[s]
+            sbar[s], c[s] = shape, np.sqrt(ls)
+            out[s] = LineData(d.z, d.f, d.U, d.Y, c[s] * shape)
+    return out, groups, sbar, c
+
+
+def _split_cols(M: np.ndarray, k: int) -> list[np.ndarray]:
+    """M's columns in k equal consecutive blocks."""
+    return np.split(M, k, axis=1)
 
 
 def _ri(x: np.ndarray) -> np.ndarray:
@@ -289,22 +332,43 @@ def _ri(x: np.ndarray) -> np.ndarray:
 
 
 def _qr(M: np.ndarray):
-    """Column-scaled, column-pivoted QR truncated at the numerical rank (as LAPACK's gelsy):
-    (Q, R, pivots, rank, scale)."""
+    """Column-scaled QR of M (rows ≥ columns): (Q, R, pivots, rank, scale), M/scale = Q R[:, pivots].
+
+    By CholeskyQR2 (R₁ from the Cholesky factor of the Gram matrix, Q₁ = M R₁⁻¹, and the same
+    again on Q₁: two products and two triangular solves, a few times faster than Householder
+    at these shapes), accepted when Q₁ᵀQ₁ is within CHOLQR_MAX_DRIFT of I, which makes the
+    second pass orthogonal to rounding (Fukaya, Nakatsukasa et al., SIAM J. Sci. Comput.
+    2014/2020). Otherwise, near rank deficiency, column-pivoted Householder truncated at the
+    numerical rank, as LAPACK's gelsy."""
     scale = np.sqrt(np.einsum("ij,ij->j", M, M))
     scale[scale == 0] = 1.0
-    Q, R, piv = linalg.qr(M / scale, mode="economic", pivoting=True, check_finite=False)
+    Ms = M / scale
+    n = Ms.shape[1]
+    if 0 < n <= Ms.shape[0]:
+        try:
+            # M R⁻¹ as a product with the small inverse: one matrix product, where a triangular
+            # solve with thousands of right-hand sides is BLAS-2 bound
+            eye = np.eye(n)
+            R1 = linalg.cholesky(Ms.T @ Ms, check_finite=False)
+            Q1 = Ms @ linalg.solve_triangular(R1, eye, check_finite=False)
+            G1 = Q1.T @ Q1
+            if np.max(np.abs(G1 - eye)) < CHOLQR_MAX_DRIFT:
+                R2 = linalg.cholesky(G1, check_finite=False)
+                return Q1 @ linalg.solve_triangular(R2, eye, check_finite=False), R2 @ R1, np.arange(n), n, scale
+        except linalg.LinAlgError:
+            pass
+    Q, R, piv = linalg.qr(Ms, mode="economic", pivoting=True, check_finite=False)
     d = np.abs(np.diag(R))
     rank = int(np.sum(d > d[0] * max(M.shape) * np.finfo(float).eps)) if len(d) else 0
     return Q[:, :rank], R[:rank, :rank], piv, rank, scale
 
 
 def _qr_solve(fac, b: np.ndarray) -> np.ndarray:
-    """A basic least-squares solution x of M x ≈ b from ``_qr(M)``."""
+    """A basic least-squares solution x of M x ≈ b (a vector or columns) from ``_qr(M)``."""
     Q, R, piv, rank, scale = fac
-    x = np.zeros(len(scale))
+    x = np.zeros((len(scale),) + b.shape[1:])
     x[piv[:rank]] = linalg.solve_triangular(R, Q.T @ b, check_finite=False)
-    return x / scale
+    return x / (scale[:, None] if b.ndim == 2 else scale)
 
 
 def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60):

@@ -52,6 +52,26 @@ def test_segments_and_lists_average_their_spectra(system):
     assert a.n_averages == b.n_averages == 2 * (1 + (n - 1 - 2048) // 1024)
 
 
+@pytest.mark.parametrize("nperseg", [1024, 999])
+def test_spectra_are_scipys_welch_and_csd_averaged_over_records(system, nperseg):
+    # the batched Welch against scipy's, record by record, weighted by its segment count
+    from scipy import signal
+    from antid.frf import _welch
+    u, y = simulate(system, 60, wind=0.0, seed=5)
+    pieces = [(u[:5000], y[:5000]), (u[5000:12000], y[5000:12000])]
+    f, Suu, Syy, Syu, navg = _welch(pieces, FS, nperseg, "hann", 0.5)
+    kw = dict(fs=FS, window="hann", nperseg=nperseg, noverlap=nperseg // 2 if nperseg % 2 == 0 else 500)
+    ref, total = 0, 0
+    for a, b in pieces:
+        k = 1 + (len(a) - 1 - nperseg) // (nperseg - kw["noverlap"])
+        spectra = (signal.welch(a[1:], **kw)[1], signal.welch(np.diff(b), **kw)[1], signal.csd(a[1:], np.diff(b), **kw)[1])
+        ref, total = ref + k * np.array(spectra), total + k
+    assert navg == total
+    np.testing.assert_allclose(f, signal.welch(u[1:5000], **kw)[0])
+    for mine, theirs in zip((Suu, Syy, Syu), ref / total):
+        np.testing.assert_allclose(mine, theirs, rtol=1e-10, atol=1e-12 * np.max(np.abs(theirs)))
+
+
 def test_poor_coherence_reported_where_the_input_has_a_notch(system):
     from scipy import signal
     u, y = simulate(system, 300, wind=0.0, noise_rad=1e-5, seed=5)

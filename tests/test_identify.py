@@ -83,6 +83,9 @@ def test_cli_identify_dsn34_white_noise(dsn34_log, tmp_path, capsys, validate_mo
     assert v["fit_percent"] > 90 and all(b["passed"] for b in v["frf_bands"])
     assert "held-out (last 30 % of the log) H1 FRF" in doc["provenance"]["method"]
     assert "held-out validation (last 30 % of the log" in text
+    # the order selection on the estimation part, then the refit of its structure on all the data
+    sel = doc["provenance"]["selection"]
+    assert sel[0].startswith("start:") and sel[-1].startswith("refitted on all the data")
 
 
 def test_forced_order(dsn34_log):

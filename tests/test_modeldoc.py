@@ -39,6 +39,27 @@ def test_frequency_response_matches_scipy():
     np.testing.assert_allclose(doc.frequency_response(f), np.ravel(h), rtol=1e-10)
 
 
+@pytest.mark.parametrize("which", ["dsn34 loop", "double integrator"])
+def test_frequency_response_both_paths_match_python_control(which):
+    # the partial fractions (the 17-state loop, well-conditioned eigenvectors) and the
+    # per-frequency solve (a Jordan block: z = 1 twice) against python-control
+    from antid.antennas import load_antenna
+    from antid.loop import rate_to_encoder
+    from antid.modal import discretize
+    from antid.modeldoc import EIG_MAX_COND, StateSpaceMatrices
+    dt = 0.005
+    if which == "dsn34 loop":
+        d = discretize(rate_to_encoder(load_antenna("dsn34")), dt)
+        A, B, C, D = d.A, d.B, d.C, d.D
+    else:
+        A = np.array([[1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 0.0, 0.9]])
+        B, C, D = np.array([[1.0], [0.0], [1.0]]), np.array([[0.0, dt ** 2, 0.3]]), np.zeros((1, 1))
+    assert (np.linalg.cond(np.linalg.eig(A)[1]) <= EIG_MAX_COND) == (which == "dsn34 loop")
+    f = np.geomspace(0.01, 99, 300)
+    h = control.ss(A, B, C, D, dt)(np.exp(2j * np.pi * f * dt))
+    np.testing.assert_allclose(StateSpaceMatrices(A, B, C, D).frequency_response(f, dt), np.ravel(h), rtol=1e-9)
+
+
 @pytest.mark.parametrize("text", ["{}", "[1]", '{"schema": "antid.model/1", "kind": "identified"}', "nope"])
 def test_bad_documents_raise_one_line_errors(tmp_path, text):
     path = tmp_path / "bad.json"

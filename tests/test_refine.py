@@ -95,7 +95,8 @@ def test_projection_by_record_is_the_full_least_squares():
     s = make_system(FS)
     u, y = simulate(s, 90, seed=8)
     pieces = [(u[a:a + 5000], y[a:a + 5000]) for a in (0, 6000, 12000)]
-    data = line_data(pieces, FS, BAND)
+    prob = _Problem(line_data(pieces, FS, BAND), 1 / FS)
+    data = prob.data                             # weights pooled over the same-line records
     f, z, a = np.array([2.0, 3.0]), np.array([0.03, 0.02]), np.array([40.0])
     blocks, rhs = [], []
     for k, d in enumerate(data):
@@ -108,8 +109,29 @@ def test_projection_by_record_is_the_full_least_squares():
     M, b = np.vstack(blocks), np.concatenate(rhs)
     M, b = np.vstack([M.real, M.imag]), np.concatenate([b.real, b.imag])
     r_np = b - M @ np.linalg.lstsq(M, b, rcond=None)[0]
-    r = _Problem(data, 1 / FS).residual(np.log(np.concatenate([f, z, a])), 2)
+    r = prob.residual(np.log(np.concatenate([f, z, a])), 2)
     np.testing.assert_allclose(r @ r, r_np @ r_np, rtol=1e-9)
+
+
+def test_pooled_noise_keeps_each_record_level():
+    # records with the same lines share one noise shape, scaled to each record's own level
+    # (here white output noise, 3x as large in the second record); records with other lines
+    # keep their own estimate
+    from antid.refine import _Problem
+    rng = np.random.default_rng(3)
+    u = rng.standard_normal(16000)
+    pieces = [(u[a:a + n], k * 1e-3 * rng.standard_normal(n)) for k, a, n in ((1, 0, 5000), (3, 6000, 5000),
+                                                                             (1, 12000, 4000))]
+    raw = line_data(pieces, FS, BAND)
+    pooled = _Problem(raw, 1 / FS).data
+    ratio = pooled[1].sigma / pooled[0].sigma
+    np.testing.assert_allclose(ratio, ratio[0], rtol=1e-12)                # proportional
+    assert 2.5 < ratio[0] < 3.5                                             # 3 ± LPM scatter
+    np.testing.assert_allclose(np.mean(pooled[1].sigma ** 2), np.mean(raw[1].sigma ** 2), rtol=1e-12)
+    np.testing.assert_array_equal(pooled[2].sigma, raw[2].sigma)
+    # the pooled shape is the better estimate of the flat truth, N σ² per line
+    spread = [np.std(d.sigma ** 2) / np.mean(d.sigma ** 2) for d in (raw[0], pooled[0])]
+    assert spread[1] < 0.8 * spread[0]
 
 
 def test_thin_lines_stride_bounded_by_count_and_spacing(lines):
