@@ -22,7 +22,8 @@ the residual, and ``scipy.optimize.least_squares`` moves only the poles (log f, 
 log a, so they stay positive). Residuals are weighted by the noise standard deviation
 per line, estimated from each record's own DFT lines by the local polynomial method
 (``antid.frf.lpm_noise_var``: measured from the data, independent of the model, so that
-residual power above 1 means model error). Welch's S_vv = S_yy max(1 − γ², 1/n_avg) is no
+residual power above 1 means model error); records with the same lines (the blocks of a
+split) pool their estimates into one shape at each record's own level (``_pool_noise``). Welch's S_vv = S_yy max(1 − γ², 1/n_avg) is no
 substitute: where γ² ≈ 1 its floor makes σ proportional to the signal, and the lines at the
 top of the excitation band, where the output is small, then outweigh the rest and get a
 spurious lightly damped "mode" fitted to them (issue 4).
