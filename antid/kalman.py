@@ -22,8 +22,8 @@ the filter is a linear time-invariant system in (u, y) (the *predictor form*)::
 
     x̂[k+1|k] = A(I - K C) x̂[k|k-1] + (B - A K D) u[k] + A K y[k]
 
-which ``antid.simulate.simulate_discrete`` runs without a per-sample Python loop (complex
-Schur form, one compiled ``scipy.signal.lfilter`` pass per state).
+which ``antid.lti.simulate_discrete`` runs without a per-sample Python loop (the lifted,
+chunked recursion).
 
 Noise covariances are estimated from the data by autocovariance least squares (ALS,
 Odelson, Rajamani & Rawlings, Automatica 42 (2006) 303-308) on the innovations of an initial
@@ -32,6 +32,8 @@ the numbers in the docstrings refer to the equations written there.
 """
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -84,8 +86,9 @@ def estimate_initial_conditions(F: np.ndarray, G: np.ndarray, H: np.ndarray, J: 
 
     out = out_zero_state(w) + O x0 + S d + c is affine in (x0, d, c), with O[k] = H F^k the
     free response and S the zero-state response to a unit step of each input, so they are the
-    linear least-squares solution (``numpy.linalg.lstsq``; minimum norm where they are not
-    separable, e.g. c and an integrator's state), as MATLAB's
+    linear least-squares solution (minimum norm where they are not separable, e.g. c and an
+    integrator's state; the design is factorised once per system and length,
+    :func:`_initial_conditions_design`), as MATLAB's
     ``compare(..., 'InitialCondition', 'e')`` — which fits x0 only — on the first
     ``max_samples`` samples (the cap bounds memory, N·p·(n + m + p)).
     """
@@ -93,6 +96,33 @@ def estimate_initial_conditions(F: np.ndarray, G: np.ndarray, H: np.ndarray, J: 
     y = _as_2d(y, "output")[:max_samples]
     N, m, p, n = len(w), w.shape[1], y.shape[1], F.shape[0]
     resid = (y - simulate_discrete(F, G, H, J, w)).reshape(-1)
+    U, s_inv, Vt, scale = _initial_conditions_design(F, G, H, J, N, m, offsets)
+    theta = Vt.T @ (s_inv * (U.T @ resid)) / scale
+    if not offsets:
+        return InitialConditions(theta, np.zeros(m), np.zeros(p))
+    return InitialConditions(theta[:n], theta[n:n + m], theta[n + m:])
+
+
+#: Designs of :func:`estimate_initial_conditions` kept (the equal-length blocks of one split
+#: share one), and the largest kept (entries of the N p × (n + m + p) matrix).
+IC_CACHE_SIZE = 4
+IC_CACHE_MAX_ENTRIES = 2_000_000
+_ic_cache: OrderedDict = OrderedDict()
+_ic_lock = threading.Lock()
+
+
+def _initial_conditions_design(F, G, H, J, N: int, m: int, offsets: bool):
+    """SVD (U, 1/s, Vᵀ, column scale) of the design X = [O, S, 1] of
+    :func:`estimate_initial_conditions`, which depends on the system and N only: the
+    minimum-norm solution of ``numpy.linalg.lstsq`` (its cut-off, eps max(X.shape) s₁), and
+    factorised once for records of the same length."""
+    F, G, H, J = (np.asarray(x, dtype=float) for x in (F, G, H, J))
+    key = (F.tobytes(), G.tobytes(), H.tobytes(), J.tobytes(), F.shape, G.shape, H.shape, N, m, offsets)
+    with _ic_lock:
+        if key in _ic_cache:
+            _ic_cache.move_to_end(key)
+            return _ic_cache[key]
+    p, n = H.shape
     cols = [free_response(F, H, N).reshape(-1, n)]
     if offsets:
         cols.append(np.stack([simulate_discrete(F, G[:, [i]], H, J[:, [i]], np.ones((N, 1))).reshape(-1)
@@ -101,10 +131,15 @@ def estimate_initial_conditions(F: np.ndarray, G: np.ndarray, H: np.ndarray, J: 
     X = np.hstack(cols)
     scale = np.linalg.norm(X, axis=0)   # state, input and output units differ by decades
     scale[scale == 0] = 1.0
-    theta = np.linalg.lstsq(X / scale, resid, rcond=None)[0] / scale
-    if not offsets:
-        return InitialConditions(theta, np.zeros(m), np.zeros(p))
-    return InitialConditions(theta[:n], theta[n:n + m], theta[n + m:])
+    U, sv, Vt = np.linalg.svd(X / scale, full_matrices=False)
+    keep = sv > np.finfo(float).eps * max(X.shape) * (sv[0] if len(sv) else 0.0)
+    design = (U, np.where(keep, 1.0 / np.where(keep, sv, 1.0), 0.0), Vt, scale)
+    if X.size <= IC_CACHE_MAX_ENTRIES:
+        with _ic_lock:
+            _ic_cache[key] = design
+            while len(_ic_cache) > IC_CACHE_SIZE:
+                _ic_cache.popitem(last=False)
+    return design
 
 
 def estimate_initial_state(F: np.ndarray, G: np.ndarray, H: np.ndarray, J: np.ndarray,

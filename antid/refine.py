@@ -197,6 +197,10 @@ class _Problem:
         self.f_hi = max(d.f[-1] for d in data if len(d.f)) if self.L else 0.5 / dt
         self._last = None
         self.data, self._groups, self._sbar, self._c = _pool_noise(data)
+        # per group: the members' weights 1/(c_s σ̄), and U, Y weighted, (members, lines)
+        self._W = [1.0 / np.outer(self._c[g], self._sbar[g[0]]) for g in self._groups]
+        self._UW = [np.array([self.data[s].U for s in g]) * W for g, W in zip(self._groups, self._W)]
+        self._YW = [np.array([self.data[s].Y for s in g]) * W for g, W in zip(self._groups, self._W)]
 
     def split(self, alpha: np.ndarray, m: int):
         return np.exp(alpha[:m]), np.exp(alpha[m:2 * m]), np.exp(alpha[2 * m:])
@@ -218,16 +222,17 @@ class _Problem:
         f, zeta, rates = self.split(alpha, m)
         S = len(self.data)
         Gb, Gys, facs = [None] * S, [None] * S, []
-        for g in self._groups:
-            Phi = _basis(self.data[g[0]].z, f, zeta, rates, self.dt, self.nI) / self._sbar[g[0]][:, None]
-            fac = _qr(_ri(Phi))
+        for g, UW, YW in zip(self._groups, self._UW, self._YW):
+            basis = _basis(self.data[g[0]].z, f, zeta, rates, self.dt, self.nI)
+            fac = _qr(_ri(basis / self._sbar[g[0]][:, None]))
             facs.append(fac)
-            # [G | y] of every member projected together, each weighted 1/(c_s σ̄)
-            Gy = _ri(np.hstack([np.column_stack([Phi * self.data[s].U[:, None], self.data[s].Y / self._sbar[s]])
-                                / self._c[s] for s in g]))
-            proj = _split_cols(Gy - fac[0] @ (fac[0].T @ Gy), len(g))
-            for s, Gs, Gb_s in zip(g, _split_cols(Gy, len(g)), proj):
-                Gys[s], Gb[s] = Gs, Gb_s
+            # [G | y] of every member (lines × members × (p + 1)) projected together
+            Gy = _ri(np.concatenate([basis[:, None, :] * UW.T[:, :, None], YW.T[:, :, None]], axis=2)
+                     .reshape(len(basis), -1))
+            proj = (Gy - fac[0] @ (fac[0].T @ Gy)).reshape(len(Gy), len(g), -1)
+            Gy = Gy.reshape(proj.shape)
+            for k, s in enumerate(g):
+                Gys[s], Gb[s] = Gy[:, k], proj[:, k]
         Gb = np.vstack(Gb)
         A, b = Gb[:, :-1], Gb[:, -1]
         p = A.shape[1]
@@ -237,7 +242,8 @@ class _Problem:
         # each record's transient coefficients: Φ_s = (Φ/σ̄)/c_s, so t_s = c_s × the shared solve
         ts = [None] * S
         for g, fac in zip(self._groups, facs):
-            rhs = np.column_stack([(Gys[s][:, -1] - Gys[s][:, :-1] @ thG) * self._c[s] for s in g])
+            Gy = np.stack([Gys[s] for s in g], axis=1)
+            rhs = (Gy[:, :, -1] - Gy[:, :, :-1] @ thG) * self._c[g]
             for s, t in zip(g, _qr_solve(fac, rhs).T):
                 ts[s] = t
         th = np.concatenate([thG] + ts)
@@ -272,23 +278,23 @@ class _Problem:
         pr = np.exp(-rates * dt)
         c0 = 1 + self.nI          # first pole column
         parts = [None] * len(self.data)
-        for g, Q in zip(self._groups, Qs):
+        thT = th[p:].reshape(len(self.data), p)       # each record's transient coefficients
+        for g, Q, UW, W in zip(self._groups, Qs, self._UW, self._W):
             z = self.data[g[0]].z[:, None]
             # what depends on the lines and poles only
             inv_d2, dd_f, dd_z = 1 / (z * z + a1 * z + a2) ** 2, z * da1_f + da2, z * da1_z + da2
             dreal = (-rates * dt * pr) / (z - pr) ** 2
-            Vs = []
-            for s in g:
-                U = self.data[s].U[:, None]
-                t = p * (1 + s)       # this record's transient coefficients
-                b1 = th[c0:c0 + 2 * m:2] * U + th[t + c0:t + c0 + 2 * m:2]
-                b0 = th[c0 + 1:c0 + 2 * m:2] * U + th[t + c0 + 1:t + c0 + 2 * m:2]
-                num = -(b1 * z + b0) * inv_d2
-                rr = th[c0 + 2 * m:p] * U + th[t + c0 + 2 * m:t + p]
-                Vs.append(np.hstack([num * dd_f, num * dd_z, rr * dreal]) / self.data[s].sigma[:, None])
-            V = _ri(np.hstack(Vs))
-            for s, Vp in zip(g, _split_cols(V - Q @ (Q.T @ V), len(g))):
-                parts[s] = Vp
+            # every member at once, (members, lines, ·), weighted: U W and W for the transient terms
+            U, Wc, t = UW[:, :, None], W[:, :, None], thT[g][:, None, :]
+            b1 = th[c0:c0 + 2 * m:2] * U + t[:, :, c0:c0 + 2 * m:2] * Wc
+            b0 = th[c0 + 1:c0 + 2 * m:2] * U + t[:, :, c0 + 1:c0 + 2 * m:2] * Wc
+            num = -(b1 * z + b0) * inv_d2
+            rr = th[c0 + 2 * m:p] * U + t[:, :, c0 + 2 * m:p] * Wc
+            V3 = np.concatenate([num * dd_f, num * dd_z, rr * dreal], axis=2)
+            V = _ri(np.moveaxis(V3, 0, 1).reshape(len(z), -1))
+            proj = (V - Q @ (Q.T @ V)).reshape(len(V), len(g), -1)
+            for k, s in enumerate(g):
+                parts[s] = proj[:, k]
         V = np.vstack(parts)
         return -(V - QG @ (QG.T @ V))
 

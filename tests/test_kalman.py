@@ -161,6 +161,30 @@ def test_initial_conditions_with_offsets_recover_state_and_offsets_of_a_double_i
     assert np.max(np.abs(simulate_discrete(A, B, C, D, u[:, None], x0_only)[:, 0] - y)) > 0.01
 
 
+def test_initial_conditions_are_numpys_least_squares_and_share_one_design_per_length():
+    # the cached SVD solve is numpy's minimum-norm lstsq on the design [O, S, 1]; equal-length
+    # records of one system reuse its factorisation, another system or length gets its own
+    from antid import kalman
+    ss = _plant()
+    rng = np.random.default_rng(7)
+    kalman._ic_cache.clear()
+    for k in range(3):
+        u, y = rng.standard_normal(800), rng.standard_normal(800)
+        ic = kalman.estimate_initial_conditions(ss.A, ss.B, ss.C, ss.D, u, y, offsets=True)
+        N, n = len(u), ss.A.shape[0]
+        X = np.hstack([kalman.free_response(ss.A, ss.C, N).reshape(-1, n),
+                       simulate_discrete(ss.A, ss.B, ss.C, ss.D, np.ones((N, 1))), np.ones((N, 1))])
+        resid = y - simulate_discrete(ss.A, ss.B, ss.C, ss.D, u[:, None])[:, 0]
+        sc = np.linalg.norm(X, axis=0)
+        ref = np.linalg.lstsq(X / sc, resid, rcond=None)[0] / sc
+        np.testing.assert_allclose(np.concatenate([ic.x0, ic.input_offset, ic.output_offset]), ref,
+                                   rtol=1e-9, atol=1e-12 * np.max(np.abs(ref)))
+        assert len(kalman._ic_cache) == 1
+    kalman.estimate_initial_conditions(ss.A, ss.B, ss.C, ss.D, u[:700], y[:700], offsets=True)
+    kalman.estimate_initial_conditions(0.5 * ss.A, ss.B, ss.C, ss.D, u, y, offsets=True)
+    assert len(kalman._ic_cache) == 3
+
+
 def test_lifted_runner_with_no_states_is_the_feedthrough():
     u = np.arange(200.0)
     y = simulate_discrete(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.full((1, 1), 2.0), u)

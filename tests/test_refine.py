@@ -113,6 +113,28 @@ def test_projection_by_record_is_the_full_least_squares():
     np.testing.assert_allclose(r @ r, r_np @ r_np, rtol=1e-9)
 
 
+def test_jacobian_is_the_derivative_of_the_residual():
+    # noise-free records at the true poles: the residual is ~0, where Kaufman's variable-
+    # projection Jacobian is the exact one; three same-length records (one with 3x the σ: a
+    # pooled group with unequal levels) and one of another length, against central differences
+    from antid.refine import _Problem
+    from _identsys import LAG_HZ
+    s = make_system(FS)
+    u, y = simulate(s, 90, seed=8, noise_rad=0.0, wind=0.0)
+    pieces = [(u[a:a + n], y[a:a + n]) for a, n in ((0, 5000), (6000, 5000), (12000, 5000), (17500, 4000))]
+    data = line_data(pieces, FS, BAND, lambda f: np.full(len(f), 1e-12))
+    data[1].sigma = 3 * data[1].sigma
+    prob = _Problem(data, 1 / FS)
+    alpha = np.log(np.concatenate([MODES_HZ, DAMPING, [2 * np.pi * LAG_HZ]]))
+    r = prob.residual(alpha, 4)
+    assert r @ r < 1e-6 * sum(np.sum(np.abs(d.Y / d.sigma) ** 2) for d in prob.data)
+    J = prob.jac(alpha, 4)
+    h = 1e-6
+    fd = np.column_stack([(prob.residual(alpha + h * e, 4) - prob.residual(alpha - h * e, 4)) / (2 * h)
+                          for e in np.eye(len(alpha))])
+    np.testing.assert_allclose(J, fd, atol=1e-4 * np.max(np.abs(fd)))
+
+
 def test_pooled_noise_keeps_each_record_level():
     # records with the same lines share one noise shape, scaled to each record's own level
     # (here white output noise, 3x as large in the second record); records with other lines
