@@ -23,10 +23,11 @@ log a, so they stay positive). Residuals are weighted by the noise standard devi
 per line, estimated from each record's own DFT lines by the local polynomial method
 (``antid.frf.lpm_noise_var``: measured from the data, independent of the model, so that
 residual power above 1 means model error); records with the same lines (the blocks of a
-split) pool their estimates into one shape at each record's own level (``_pool_noise``). Welch's S_vv = S_yy max(1 − γ², 1/n_avg) is no
-substitute: where γ² ≈ 1 its floor makes σ proportional to the signal, and the lines at the
-top of the excitation band, where the output is small, then outweigh the rest and get a
-spurious lightly damped "mode" fitted to them (issue 4).
+split) pool their estimates into one shape at each record's own level (``_pool_noise``).
+Welch's S_vv = S_yy max(1 − γ², 1/n_avg) is no substitute: where γ² ≈ 1 its floor makes σ
+proportional to the signal, and the lines at the top of the excitation band, where the
+output is small, then outweigh the rest and get a spurious lightly damped "mode" fitted to
+them (issue 4).
 
 Uncertainty: cov(α) = σ̂² (JᵀJ)⁻¹ with J the Jacobian of the weighted projected residual
 at the optimum and σ̂² = ‖r‖² / (2L − p) (L complex lines, p all real parameters);
@@ -60,8 +61,8 @@ TRIAL_NFEV = 12
 # relative cost change that ends a fit: the cost is χ²-scaled (residuals over the noise σ), a
 # parameter's 1-σ interval is a cost change of 1, and 10⁻⁶ of a cost of ~10⁴ lines is 0.01
 FTOL = 1e-6
-RATE_MIN, RATE_MAX_DT = 1e-3, 20.0
-CHOLQR_MAX_DRIFT = 0.1   # ``_qr``: largest |Q₁ᵀQ₁ − I| entry for which CholeskyQR2 is kept   # bounds of a real pole's rate a: 1/s, and × 1/Δt
+RATE_MIN, RATE_MAX_DT = 1e-3, 20.0   # bounds of a real pole's rate a: 1/s, and × 1/Δt
+CHOLQR_MAX_DRIFT = 0.1               # ``_qr``: largest |Q₁ᵀQ₁ − I| entry for which CholeskyQR2 is kept
 
 
 @dataclass
@@ -328,11 +329,6 @@ def _pool_noise(data: list[LineData]):
     return out, groups, sbar, c
 
 
-def _split_cols(M: np.ndarray, k: int) -> list[np.ndarray]:
-    """M's columns in k equal consecutive blocks."""
-    return np.split(M, k, axis=1)
-
-
 def _ri(x: np.ndarray) -> np.ndarray:
     """Complex rows as real ones: [Re x; Im x] (the coefficients are real)."""
     return np.concatenate([x.real, x.imag])
@@ -342,8 +338,8 @@ def _qr(M: np.ndarray):
     """Column-scaled QR of M (rows ≥ columns): (Q, R, pivots, rank, scale), M/scale = Q R[:, pivots].
 
     By CholeskyQR2 (R₁ from the Cholesky factor of the Gram matrix, Q₁ = M R₁⁻¹, and the same
-    again on Q₁: two products and two triangular solves, a few times faster than Householder
-    at these shapes), accepted when Q₁ᵀQ₁ is within CHOLQR_MAX_DRIFT of I, which makes the
+    again on Q₁: Gram products and two small triangular inverses, faster than pivoted
+    Householder at these shapes), accepted when Q₁ᵀQ₁ is within CHOLQR_MAX_DRIFT of I, which makes the
     second pass orthogonal to rounding (Fukaya, Nakatsukasa et al., SIAM J. Sci. Comput.
     2014/2020). Otherwise, near rank deficiency, column-pivoted Householder truncated at the
     numerical rank, as LAPACK's gelsy."""
