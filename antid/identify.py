@@ -228,7 +228,7 @@ def identify(recordings: Sequence, input: str, output: str, *, order: int | None
     estimated on what (``model``); or, when the data cannot be split, why not (``skipped``).
     """
     # many small dense solves: BLAS threads only contend (measured 40x slower on a loaded 2-core box);
-    # the second core runs independent stages instead (_identify_split)
+    # the second core runs independent stages instead (``side`` in _identify)
     with threadpool_limits(limits=1, user_api="blas"):
         return _identify(recordings, input, output, order, drive, holdout, progress, diagnostics, integrators)
 
@@ -284,60 +284,56 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
         raise IdentificationError(f"integrators must be 0, 1 or 2, got {integrators}")
     _say(progress, 0.1, "subspace")
     est, val, split = _holdout_split(pieces, recordings[0].metadata, holdout, order)
+    # ``side``: the second core, for what depends on nothing the main thread is doing
     with ThreadPoolExecutor(max_workers=1) as side:
-        return _identify_split(recordings, input, output, order, drive, progress, diagnostics, integrators, fs,
-                               pieces, spans, frf, band, est, val, split, holdout, side)
-
-
-def _identify_split(recordings, input, output, order, drive, progress, diagnostics, integrators, fs, pieces,
-                    spans, frf, band, est, val, split, holdout, side: ThreadPoolExecutor) -> ModelDocument:
-    # the DFT lines (local polynomial noise estimates) of the estimation part and of all the
-    # data depend on nothing else: computed on the second core while the subspace step runs
-    est_lines = side.submit(line_data, est, fs, band)
-    all_lines = side.submit(line_data, pieces, fs, band) if val is not None else None
-    cands, sub = _pole_candidates(est, fs, band[1], progress, recordings[0].path, integrators)
-    cands = [c for c in cands if band[0] <= c[0] <= band[1]]
-    _say(progress, 0.5, "refine")
-    # model selection on at most SELECT_LINES lines (every k-th, refine.thin_lines); the selected
-    # structure is refitted on every line of all the data below: long records cost one fit, not dozens
-    lines = est_lines.result()
-    thinned = thin_lines(lines, SELECT_LINES, SELECT_SPACING_HZ)
-    fit = refine_modal(thinned, 1 / fs, [f for f, _ in cands],
-                       [z for _, z in cands], [band[1] / 2 * 2 * np.pi], n_modes=order, integrators=integrators,
-                       progress=_part(progress, 0.5, 0.8))
-    if order is not None and len(fit.freq_hz) < order:
-        raise IdentificationError(f"the data support only {len(fit.freq_hz)} modes in {band[0]:.3g}–{band[1]:.3g} Hz, "
-                                  f"not the {order} asked for")
-    # keep whichever fits the held-out data better (in-sample without a split; module docstring)
-    cands = _candidates(fit, sub, est, fs, order)
-    judged = "in-sample" if val is None else f"held-out ({split})"
-    scores, criterion = _scores(cands, est if val is None else val, fs, band, frf if val is None else None)
-    chosen = min(scores, key=scores.get)
-    A, B, C, D = cands[chosen]
-    validation: dict = {}
-    if val is not None:
-        _say(progress, 0.8, "held-out validation")
-        mf = modal_form(A, B, C, D, dt=1 / fs)     # well-scaled states: the filter's powers of A − KC stay exact
-        # on the second core, while the delivered model is refitted on all the data
-        validation = side.submit(_held_out_validation, StateSpaceMatrices(mf.A, mf.B, mf.C, mf.D), fs, est, val,
-                                 split, chosen)
-        if chosen.startswith("output-error"):
-            _say(progress, 0.85, "output error: all data")
-            A, B, C, D = output_error(A, B, C, D, _centred(pieces), 1 / fs)
-    elif holdout is not None:
-        validation = {"skipped": f"no held-out validation: split {split}"}
-    thinned_some = sum(len(d.z) for d in thinned) < sum(len(d.z) for d in lines)
-    if chosen == "refined" and (val is not None or thinned_some):
-        # the selected structure refitted on every line of all the data (module docstring, steps 3-4)
-        _say(progress, 0.85, "refine: all data")
-        selection = fit.history
-        fit = refine_modal(lines if val is None else all_lines.result(), 1 / fs, fit.freq_hz,
-                           fit.damping, fit.real_rates, select=False, integrators=integrators,
-                           progress=_part(progress, 0.85, 0.95))
-        fit.history = selection + [f"refitted on all the data: {fit.n_lines} lines"]
-        A, B, C, D = fit.state_space()
-    if not isinstance(validation, dict):
-        validation = validation.result()
+        # the DFT lines (local polynomial noise estimates) of the estimation part and of all the
+        # data depend on nothing else: computed on the second core while the subspace step runs
+        est_lines = side.submit(line_data, est, fs, band)
+        all_lines = side.submit(line_data, pieces, fs, band) if val is not None else None
+        cands, sub = _pole_candidates(est, fs, band[1], progress, recordings[0].path, integrators)
+        cands = [c for c in cands if band[0] <= c[0] <= band[1]]
+        _say(progress, 0.5, "refine")
+        # model selection on at most SELECT_LINES lines (every k-th, refine.thin_lines); the selected
+        # structure is refitted on every line of all the data below: long records cost one fit, not dozens
+        lines = est_lines.result()
+        thinned = thin_lines(lines, SELECT_LINES, SELECT_SPACING_HZ)
+        fit = refine_modal(thinned, 1 / fs, [f for f, _ in cands],
+                           [z for _, z in cands], [band[1] / 2 * 2 * np.pi], n_modes=order, integrators=integrators,
+                           progress=_part(progress, 0.5, 0.8))
+        if order is not None and len(fit.freq_hz) < order:
+            raise IdentificationError(f"the data support only {len(fit.freq_hz)} modes in "
+                                      f"{band[0]:.3g}–{band[1]:.3g} Hz, not the {order} asked for")
+        # keep whichever fits the held-out data better (in-sample without a split; module docstring)
+        cands = _candidates(fit, sub, est, fs, order)
+        judged = "in-sample" if val is None else f"held-out ({split})"
+        scores, criterion = _scores(cands, est if val is None else val, fs, band, frf if val is None else None)
+        chosen = min(scores, key=scores.get)
+        A, B, C, D = cands[chosen]
+        validation: dict = {}
+        checking = None
+        if val is not None:
+            _say(progress, 0.8, "held-out validation")
+            mf = modal_form(A, B, C, D, dt=1 / fs)     # well-scaled states: the filter's powers of A − KC stay exact
+            # on the second core, while the delivered model is refitted on all the data
+            checking = side.submit(_held_out_validation, StateSpaceMatrices(mf.A, mf.B, mf.C, mf.D), fs, est, val,
+                                   split, chosen)
+            if chosen.startswith("output-error"):
+                _say(progress, 0.85, "output error: all data")
+                A, B, C, D = output_error(A, B, C, D, _centred(pieces), 1 / fs)
+        elif holdout is not None:
+            validation = {"skipped": f"no held-out validation: split {split}"}
+        thinned_some = sum(len(d.z) for d in thinned) < sum(len(d.z) for d in lines)
+        if chosen == "refined" and (val is not None or thinned_some):
+            # the selected structure refitted on every line of all the data (module docstring, steps 3-4)
+            _say(progress, 0.85, "refine: all data")
+            selection = fit.history
+            fit = refine_modal(lines if val is None else all_lines.result(), 1 / fs, fit.freq_hz,
+                               fit.damping, fit.real_rates, select=False, integrators=integrators,
+                               progress=_part(progress, 0.85, 0.95))
+            fit.history = selection + [f"refitted on all the data: {fit.n_lines} lines"]
+            A, B, C, D = fit.state_space()
+        if checking is not None:
+            validation = checking.result()
     _say(progress, 0.95, "modal form")
     mf = modal_form(A, B, C, D, dt=1 / fs)
     Ac, Bc, Cc, Dc = d2c(mf.A, mf.B, mf.C, mf.D, 1 / fs)
