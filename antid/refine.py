@@ -403,8 +403,9 @@ def refine_modal(data: list[LineData], dt: float, freq0: Sequence[float], damp0:
     """Fit the modal model to the DFT lines, starting from poles (Hz, damping, real rates 1/s).
 
     ``select`` runs the BIC pruning/adding described in the module docstring; otherwise the
-    given poles are kept. ``n_modes`` forces the number of modes: missing ones are added at
-    the largest residual excess, surplus ones (the most lightly damped kept) dropped.
+    given poles are kept. ``n_modes`` forces the number of modes (the BIC then chooses the real
+    poles only): missing ones are added at the largest residual excess, surplus ones dropped
+    (each time the one whose removal raises the cost least).
     ``integrators`` is n_I, the number of z = 1 poles held fixed (module docstring).
     """
     f0, z0 = np.asarray(freq0, float), np.asarray(damp0, float)
@@ -428,10 +429,13 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
         sigma0 = cost / max(2 * prob.L - _n_params(prob, m, len(a)), 1)
         bic = _bic(cost, sigma0, _n_params(prob, m, len(a)), prob.L)
         history.append(f"start: {m} modes, {len(a)} real poles, BIC {bic:.1f}")
-        while select and m + len(a) > 0:
+        # with a forced number of modes the BIC chooses the real poles only: the forcing below
+        # sets the modes, and would have to undo a mode the BIC removed or added
+        first = 0 if n_modes is None else m
+        while select and m + len(a) > first:
             # rank removals by the cost with the other poles held (one linear solve each),
             # then refit only the most dispensable one
-            k, keep, mm = _cheapest_removal(prob, alpha, m, sigma0, range(m + len(a)))
+            k, keep, mm = _cheapest_removal(prob, alpha, m, sigma0, range(first, m + len(a)))
             al, c, _ = _fit(prob, *prob.split(alpha[keep], mm), max_nfev=TRIAL_NFEV)
             b = _bic(c, sigma0, _n_params(prob, mm, len(al) - 2 * mm), prob.L)
             if b >= bic:
@@ -440,7 +444,7 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
             bic, alpha, cost, m = b, al, c, mm
             f, z, a = prob.split(alpha, m)
             history.append(f"removed {what}: BIC {bic:.1f}")
-        for _ in range(max_add if select else 0):
+        for _ in range(max_add if select and n_modes is None else 0):
             fa = _largest_excess(prob, alpha, m)
             if fa is None:
                 break

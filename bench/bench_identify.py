@@ -6,11 +6,12 @@ Cases: dsn34 and dsn70, white noise / chirp / multisine, 300 s at 200 Hz, the si
 sensor noise and a 150 N·m wind gust (see tests/test_identify.py for why not the default).
 Every peer is used as its documentation says and is given a fair chance: the data decimated
 to 200/6 ≈ 33 Hz (as design.md found they need), and the order either given (``-oracle``: the
-loop's true state count), or chosen by the peer's own documented criterion (``sippy-ic``: SIPPY's
-``SS_orders`` with ``IC="BIC"``), or chosen as a user must (``-scan``: orders 2–40, the best fit
-to the measured FRF; the time is the whole scan, as antid's includes its own order selection),
-and for sdypy-EMA an H1 FRF over 0.1–15 Hz, LSCF to order 40 and oracle pole picking
-(the highest-order pole nearest each true mode: the best it can do). antid gets the raw log.
+loop's true state count; ``antid-oracle``: antid given its true number of modes in the band),
+or chosen by the peer's own documented criterion (``sippy-ic``: SIPPY's ``SS_orders`` with
+``IC="BIC"``), or chosen as a user must (``-scan``: orders 2–40, the best fit to the measured
+FRF; the time is the whole scan, as antid's includes its own order selection), and for
+sdypy-EMA an H1 FRF over 0.1–15 Hz, LSCF to order 40 and oracle pole picking (the
+highest-order pole nearest each true mode: the best it can do). antid gets the raw log.
 Printed per case and method: true modes (oscillatory, ζ < 0.3, 0.1–15 Hz) found within
 1 % / 30 %, worst frequency and damping error over them, median |dB| FRF error against the
 true discrete response on 0.1–15 Hz, wall time (untraced; the best of up to 3 runs while they
@@ -77,10 +78,17 @@ def frf_err(H, Ht):
     return float(np.median(np.abs(20 * np.log10(np.abs(H / Ht)))))
 
 
-def run_antid(u, y, cfg, meta):
+def run_antid(u, y, cfg, meta, **options):
     rec = Recording("<memory>", FS, 0, {"u": u, "y": y}, [(0, len(u))], meta)
-    doc = identify([rec], "u", "y")
+    doc = identify([rec], "u", "y", **options)
     return [(m.frequency_hz, m.damping) for m in doc.modes if m.kind == "flexible"], doc.frequency_response(F)
+
+
+def run_antid_oracle(u, y, cfg, meta):
+    # given the true order as the -oracle peers are: antid's order counts the loop's oscillatory
+    # pole pairs in its fitted band (the 5 lightly damped modes and the velocity loop's
+    # heavily damped pair, ζ ≈ 0.5); the rest of its run (held-out check, CIs) is unchanged
+    return run_antid(u, y, cfg, meta, order=len(oscillatory_modes(rate_to_encoder(cfg).poles(), 15.0)))
 
 
 def _decimated(u, y):
@@ -172,13 +180,14 @@ def run_lscf(u, y, cfg, meta):
     return list(zip(m.nat_freq, m.nat_xi)), H
 
 
-# "-oracle": given the true order (the loop's state count); "-ic": SIPPY's own order selection
-# (information criterion over orders 2..40, as its documentation shows); "-scan": orders 2..40,
-# the one whose response fits the measured FRF best kept — what a user without the truth has
-# to do, and what antid does automatically (its time includes its order selection, held-out
-# check and CIs).
-METHODS = {"antid": run_antid, "sippy-oracle": run_sippy, "sippy-ic": run_sippy_ic, "sippy-scan": run_sippy_scan,
-           "nfoursid-oracle": run_nfoursid, "nfoursid-scan": run_nfoursid_scan, "sdypy-lscf": run_lscf}
+# "-oracle": given the true order (the peers: the loop's state count; antid: its mode count);
+# "-ic": SIPPY's own order selection (information criterion over orders 2..40, as its
+# documentation shows); "-scan": orders 2..40, the one whose response fits the measured FRF
+# best kept — what a user without the truth has to do, and what antid does automatically (its
+# time includes its order selection, held-out check and CIs).
+METHODS = {"antid": run_antid, "antid-oracle": run_antid_oracle, "sippy-oracle": run_sippy, "sippy-ic": run_sippy_ic,
+           "sippy-scan": run_sippy_scan, "nfoursid-oracle": run_nfoursid, "nfoursid-scan": run_nfoursid_scan,
+           "sdypy-lscf": run_lscf}
 
 
 def bench_case(name, excitation, seed=5):
