@@ -34,9 +34,12 @@
 """
 from __future__ import annotations
 
+import dataclasses
 import hashlib
+import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -53,6 +56,7 @@ from .subspace import SAMPLES_PER_BLOCK_ROW, SubspaceResult, decimation_factor, 
 Progress = Callable[[float, str], None] | None
 MIN_STATES = 7      # smallest top order of a stabilisation diagram: two modes, two real poles, one spare
 OE_MAX_SAMPLES = 5000   # output-error candidate only up to this many estimation samples (a simulation per residual)
+OE_POLE_BOUND = 1 - 1e-6   # |z| above which an output-error pole sits at its bound (refine.output_error: 1 − 1e-7)
 F_FLOOR = 0.05      # Hz, lowest line used (the rigid-body integrator dominates below)
 SELECT_LINES = 1500   # frequency lines used for model-order selection, at most
 RUNG_PERIODS = 250   # periods of its lowest owned mode that bound a rung's record (_pole_candidates)
@@ -319,7 +323,12 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
                                    split, chosen)
             if chosen.startswith("output-error"):
                 _say(progress, 0.85, "output error: all data")
-                A, B, C, D = output_error(A, B, C, D, _centred(pieces), 1 / fs)
+                oe = output_error(A, B, C, D, _centred(pieces), 1 / fs)
+                if _drifts(oe[0], integrators):
+                    fit.history.append("output-error refit on all the data put a pole at its stability bound: "
+                                       "the estimation part's model kept")
+                else:
+                    A, B, C, D = oe
         elif holdout is not None:
             validation = {"skipped": f"no held-out validation: split {split}"}
         thinned_some = sum(len(d.z) for d in thinned) < sum(len(d.z) for d in lines)
@@ -370,7 +379,8 @@ def _candidates(fit: ModalFit, sub: SubspaceResult, est, fs: float, order: int |
     a forced order: it has its own; not with a pole on the negative real axis: no continuous
     form); on short records (≤ OE_MAX_SAMPLES) each of these polished by ``refine.output_error``
     (the minimum of the simulation error, where few DFT lines and few Welch averages leave the
-    frequency-domain fit and its judge noisy), kept if it has a continuous form."""
+    frequency-domain fit and its judge noisy), kept if it has a continuous form and no pole
+    but the integrators at its stability bound."""
     cands = {"refined": fit.state_space()}
     if order is None:
         try:
@@ -381,12 +391,21 @@ def _candidates(fit: ModalFit, sub: SubspaceResult, est, fs: float, order: int |
         data = _centred(est)
         for name, m in list(cands.items()):
             oe = output_error(*m, data, 1 / fs)
+            if _drifts(oe[0], fit.integrators):
+                continue
             try:
                 d2c(*oe, 1 / fs)
             except IdentificationError:
                 continue
             cands[f"output-error (from {name})"] = oe
     return cands
+
+
+def _drifts(A: np.ndarray, integrators: int) -> bool:
+    """Whether an output-error fit pushed a pole beyond the integrators to its stability bound
+    (``refine.output_error``: |z| < 1): such a pole models drift (wind, an offset's walk), not
+    the axis. A 50 Hz test's all-data refit put a 0.08 Hz pair at ζ = 0 and was delivered."""
+    return int(np.sum(np.abs(np.linalg.eigvals(A)) > OE_POLE_BOUND)) > integrators
 
 
 def _scores(cands: dict, judge_pieces, fs: float, band: tuple[float, float], frf: FRF | None
@@ -449,13 +468,21 @@ def _fit_drive(doc: ModelDocument, frf: FRF, cfg) -> None:
     doc.drive = fit_drive(frf, cfg).params
 
 
+@lru_cache(maxsize=64)
+def _sha256_of(path: str, mtime_ns: int, size: int) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for blk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(blk)
+    return h.hexdigest()
+
+
 def _sha256(path: str) -> str | None:
+    """The file's SHA-256 (None if it cannot be read); hashed once per version of the file (the
+    duplicate check of ``identify_logs`` and the provenance both ask)."""
     try:
-        h = hashlib.sha256()
-        with open(path, "rb") as fh:
-            for blk in iter(lambda: fh.read(1 << 20), b""):
-                h.update(blk)
-        return h.hexdigest()
+        st = os.stat(path)
+        return _sha256_of(os.path.realpath(path), st.st_mtime_ns, st.st_size)
     except OSError:
         return None
 
@@ -486,24 +513,43 @@ def identify_logs(paths: Sequence[str | Path], input: str | None = None, output:
                   order: int | None = None, drive=None, progress: Progress = None,
                   diagnostics: dict | None = None, holdout: float | None = 0.3,
                   integrators: int | None = None) -> ModelDocument:
-    """Read the logs (``fieldlogs.read_signals``) and identify; selectors default to the first log's
-    ``antid.test`` metadata. Raises FieldLogError / IdentificationError with one-line messages."""
+    """Read the logs (``fieldlogs.read_signals``) and identify; selectors default to each log's own
+    ``antid.test`` metadata (a ROS 2 log and a native one of the same axis name the encoder
+    differently), and the model is named by the first log's. Raises FieldLogError /
+    IdentificationError with one-line messages."""
     from fieldlogs import parse_selector, read_metadata, read_signals
 
     if not paths:
         raise IdentificationError("no logs given")
-    if input is None or output is None:
-        meta = read_metadata(str(paths[0]))
-        input = input or meta.get("input")
-        output = output or meta.get("output")
-        if not input or not output:
-            raise IdentificationError(f"{paths[0]}: no input/output selectors given and the log has no antid.test "
+    seen: dict[str, str] = {}
+    for p in paths:
+        sha = _sha256(str(p))
+        if sha in seen:
+            raise IdentificationError(f"{p}: the same log as {seen[sha]} (SHA-256 {sha[:12]}…): merging it would "
+                                      f"count its data twice")
+        if sha is not None:
+            seen[sha] = str(p)
+
+    def selectors(p) -> tuple[str, str]:
+        meta = {} if input is not None and output is not None else read_metadata(str(p))
+        i, o = input or meta.get("input"), output or meta.get("output")
+        if not i or not o:
+            raise IdentificationError(f"{p}: no input/output selectors given and the log has no antid.test "
                                       f"metadata naming them (use --input/--output)")
-    sel_in, sel_out = str(parse_selector(input)), str(parse_selector(output))
+        i, o = str(parse_selector(i)), str(parse_selector(o))
+        if i == o:
+            raise IdentificationError(f"{p}: input and output are the same signal {i}: nothing to identify")
+        return i, o
+
+    sels = [selectors(p) for p in paths]
+    sel_in, sel_out = sels[0]
     recs = []
-    for k, p in enumerate(paths):
+    for k, (p, (si, so)) in enumerate(zip(paths, sels)):
         sub = None if progress is None else (lambda f, m, k=k: progress(0.3 * (k + f) / len(paths), f"read {m}"))
-        recs.append(read_signals(str(p), [sel_in, sel_out], progress=sub))
+        rec = read_signals(str(p), [si, so], progress=sub)
+        if (si, so) != (sel_in, sel_out):       # the same signals under the first log's names
+            rec = dataclasses.replace(rec, signals={sel_in: rec.signals[si], sel_out: rec.signals[so]})
+        recs.append(rec)
     inner = None if progress is None else (lambda f, m: progress(0.3 + 0.7 * f, m))
     return identify(recs, sel_in, sel_out, order=order, drive=drive, holdout=holdout, progress=inner,
                     diagnostics=diagnostics, integrators=integrators)

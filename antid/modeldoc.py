@@ -17,6 +17,7 @@ from .errors import AntidError
 
 SCHEMA = "antid.model/1"
 EIG_MAX_COND = 1e6   # frequency_response: eigenvector condition up to which the partial fractions are used
+MAX_ZOH_MISMATCH = 1e-4   # _check: relative response error between the ZOH of ``continuous`` and ``discrete``
 
 
 @dataclass
@@ -177,11 +178,10 @@ class ModelDocument:
         return json.dumps(self.to_dict(), indent=indent, allow_nan=False)
 
     def save(self, path: str | Path) -> None:
-        """Write atomically: a crash never leaves half a document."""
-        path = Path(path)
-        tmp = path.with_name(path.name + ".part")
-        tmp.write_text(self.to_json() + "\n")
-        tmp.replace(path)
+        """Write atomically: a crash never leaves half a document (``fieldlogs.atomic_output``)."""
+        from fieldlogs import atomic_output
+        with atomic_output(path) as tmp:
+            tmp.write_text(self.to_json() + "\n")
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "ModelDocument":
@@ -189,7 +189,7 @@ class ModelDocument:
             raise AntidError(f"not an {SCHEMA} document (schema field is {d.get('schema')!r})"
                              if isinstance(d, dict) else f"not an {SCHEMA} document")
         try:
-            return cls(
+            doc = cls(
                 kind=d["kind"],
                 input_selector=d["input"].get("selector"),
                 output_selector=d["output"].get("selector"),
@@ -206,8 +206,32 @@ class ModelDocument:
                 provenance=d.get("provenance") or {},
                 id=d.get("id"),
             )
-        except (KeyError, TypeError, AttributeError) as exc:
+        except (KeyError, TypeError, AttributeError, ValueError) as exc:
             raise AntidError(f"bad {SCHEMA} document: missing or malformed {exc}") from None
+        doc._check()
+        return doc
+
+    def _check(self) -> None:
+        """What the schema cannot say: finite numbers, a positive sample time, and a continuous
+        model whose ZOH discretisation (2.33–2.34) at ``sample_time_s`` is the discrete one."""
+        dt = self.sample_time_s
+        if not (np.isfinite(dt) and dt > 0):
+            raise AntidError(f"bad {SCHEMA} document: sample_time_s must be positive, got {dt:g}")
+        for name, ss in (("discrete", self.discrete), ("continuous", self.continuous)):
+            if ss is not None and not all(np.all(np.isfinite(getattr(ss, k))) for k in "ABCD"):
+                raise AntidError(f"bad {SCHEMA} document: {name} matrices hold NaN or infinity")
+        if self.continuous is None or self.continuous.A.shape[0] == 0:
+            return
+        from .modalform import c2d
+        # the response, not the matrices: the two may be in different state bases
+        f = np.geomspace(1e-3, 0.4, 16) / dt
+        Hd = self.discrete.frequency_response(f, dt)
+        Hc = StateSpaceMatrices(*c2d(*(getattr(self.continuous, k) for k in "ABCD"), dt)).frequency_response(f, dt)
+        err = np.max(np.abs(Hd - Hc) / np.maximum(np.abs(Hd), np.abs(Hd).max() * 1e-3))
+        if not err <= MAX_ZOH_MISMATCH:
+            raise AntidError(f"bad {SCHEMA} document: the continuous model discretised at sample_time_s "
+                             f"{dt:g} s is not the discrete one (relative response error {err:.2g}): "
+                             f"wrong sample time?")
 
     @classmethod
     def load(cls, path: str | Path) -> "ModelDocument":

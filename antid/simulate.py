@@ -35,7 +35,7 @@ import numpy as np
 from mcap.writer import CompressionType
 from mcap_ros2.writer import Writer as Ros2Writer
 
-from fieldlogs import write_log
+from fieldlogs import atomic_output, write_log
 from fieldlogs.ros2 import FLOAT64, JOINT_STATE
 
 from . import __version__
@@ -292,17 +292,12 @@ def write_test(test: SimulatedTest, path: str | os.PathLike, compression: str = 
     """
     if compression not in ("zstd", "lz4", "none"):
         raise AntidError(f"unknown compression {compression!r}; choose zstd, lz4 or none")
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
+    with atomic_output(path) as tmp:
         if ros2:
             _write_ros2(test, tmp, compression, progress)
         else:
             channels = {topic: (test.t0_ns, test.period_ns, values) for topic, values in test.topics().items()}
             write_log(tmp, channels, metadata=test.metadata, compression=compression, block=block)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
 
 
 def _write_ros2(test: SimulatedTest, path: Path, compression: str, progress: Progress | None) -> None:

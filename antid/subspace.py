@@ -110,7 +110,8 @@ def prepare(pieces: Sequence[tuple[np.ndarray, np.ndarray]], q: int, integrator:
     """Decimate each (u, y) record by q and difference y ``integrator`` times (u → Δ^k y).
 
     y is referred to its first sample before filtering and the filter's edge transients
-    (30 decimated samples at each end) are dropped.
+    (30 decimated samples at each end) are dropped; a record left with no sample is dropped
+    (the short remainder ``first_samples`` can leave of a split's last block).
     """
     out = []
     trim = 30 if q > 1 else 0
@@ -121,7 +122,8 @@ def prepare(pieces: Sequence[tuple[np.ndarray, np.ndarray]], q: int, integrator:
             ud, yd = ud[trim:-trim], yd[trim:-trim]
         if integrator:
             ud, yd = ud[int(integrator):], np.diff(yd, n=int(integrator))
-        out.append((ud, yd))
+        if len(ud):
+            out.append((ud, yd))
     return out
 
 

@@ -11,7 +11,7 @@ from .inspect import LogInfo, inspect_log
 from .legacy import import_legacy, load_table
 from .reader import read_metadata
 from .selectors import Selector, parse_selector
-from .writer import write_log
+from .writer import atomic_output, write_log
 
-__all__ = ["FieldLogError", "LogInfo", "Recording", "Selector", "import_legacy", "inspect_log", "load_table",
-           "parse_selector", "read_metadata", "read_signals", "write_log"]
+__all__ = ["FieldLogError", "LogInfo", "Recording", "Selector", "atomic_output", "import_legacy", "inspect_log",
+           "load_table", "parse_selector", "read_metadata", "read_signals", "write_log"]

@@ -27,7 +27,7 @@ import numpy as np
 import scipy.io
 
 from .errors import FieldLogError
-from .writer import write_log
+from .writer import atomic_output, write_log
 
 _NAME = re.compile(r"^[^\s:\[\]]+$")  # a name that makes topic /NAME a plain selector
 
@@ -147,5 +147,7 @@ def import_legacy(src: str | os.PathLike, dest: str | os.PathLike, *, rate_hz: f
         chosen[name] = table[name]
     period = int(round(1e9 / rate_hz))
     meta = {**found, "input": f"/{input}", "output": f"/{output}", "sample_rate_hz": f"{rate_hz:g}", **(metadata or {})}
-    write_log(dest, {f"/{name}": (int(t0_ns), period, v) for name, v in chosen.items()}, meta, compression=compression)
+    with atomic_output(dest) as tmp:
+        write_log(tmp, {f"/{name}": (int(t0_ns), period, v) for name, v in chosen.items()}, meta,
+                  compression=compression)
     return chosen

@@ -3,7 +3,9 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from pathlib import Path
 
 import numpy as np
 import orjson
@@ -18,6 +20,20 @@ BLOCK_JSONSCHEMA = json.dumps({
     "properties": {"t0_ns": {"type": "integer"}, "period_ns": {"type": "integer", "minimum": 1},
                    "values": {"type": "array", "items": {"type": "number"}}},
 }).encode()
+
+
+@contextmanager
+def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
+    """A temporary path beside ``path`` that replaces it when the block ends without error: a
+    crash or an error never leaves a half-written file. A symbolic link is followed: its target
+    is replaced and the link kept."""
+    final = Path(os.path.realpath(path))
+    tmp = final.with_name(f".{final.name}.{os.getpid()}.tmp")
+    try:
+        yield tmp
+        os.replace(tmp, final)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def write_log(path: str | os.PathLike, channels: Mapping[str, tuple[int, int, np.ndarray]],

@@ -161,11 +161,25 @@ def test_accuracy_matrix(tmp_path, name, excitation, ros2, validate_model_docume
 
 @pytest.mark.slow
 def test_two_logs_of_one_axis_merge(tmp_path):
+    # a native log and a ROS 2 one: each log's own metadata names its signals (the ROS 2 log's
+    # encoder is /joint_states:position[azimuth]); the model is named by the first log's
     cfg, a = _log(tmp_path, seed=1, duration=150.0)
-    _, b = _log(tmp_path, seed=2, duration=150.0)
+    _, b = _log(tmp_path, seed=2, duration=150.0, ros2=True)
     doc = identify_logs([a, b]).to_dict()
     assert len(doc["provenance"]["segments_ns"]) == 2
+    assert (doc["input"]["selector"], doc["output"]["selector"]) == ("/az/rate_cmd", "/az/encoder")
     check_accuracy(doc, cfg)
+
+
+def test_the_same_log_twice_or_input_as_output_is_refused(dsn34_log, tmp_path):
+    _, log = dsn34_log
+    copy = tmp_path / "copy.mcap"
+    copy.write_bytes(log.read_bytes())
+    for logs in ([log, log], [log, copy]):
+        with pytest.raises(IdentificationError, match=r"the same log as .*count its data twice"):
+            identify_logs(logs)
+    with pytest.raises(IdentificationError, match=r"input and output are the same signal /az/rate_cmd"):
+        identify_logs([log], "/az/rate_cmd", "/az/rate_cmd")
 
 
 @pytest.mark.slow

@@ -67,3 +67,27 @@ def test_bad_documents_raise_one_line_errors(tmp_path, text):
     with pytest.raises(AntidError) as err:
         ModelDocument.load(path)
     assert "\n" not in str(err.value) and str(path) in str(err.value)
+
+
+def _analytical(dt: float = 0.005) -> dict:
+    from antid.antennas import load_antenna
+    from antid.loop import analytical_document
+    return analytical_document(load_antenna("dsn34"), dt).to_dict()
+
+
+@pytest.mark.parametrize("break_it, message", [
+    (lambda d: d.update(sample_time_s=0.0), "sample_time_s must be positive"),
+    (lambda d: d["discrete"]["A"][0].__setitem__(0, float("nan")), "discrete matrices hold NaN"),
+    # the discrete matrices of 0.005 s under a document that says 0.01 s: a wrong sample time
+    (lambda d: d.update(sample_time_s=0.01), "is not the discrete one"),
+    (lambda d: d["discrete"].update(A=[[1.0, 2.0]]), "state-space matrices do not fit"),
+])
+def test_inconsistent_documents_are_refused(tmp_path, break_it, message):
+    d = _analytical()
+    assert ModelDocument.from_dict(json.loads(json.dumps(d))).sample_time_s == 0.005   # intact: loads
+    break_it(d)
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(d))
+    with pytest.raises(AntidError, match=message) as err:
+        ModelDocument.load(path)
+    assert "\n" not in str(err.value) and str(path) in str(err.value)

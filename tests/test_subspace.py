@@ -103,3 +103,17 @@ def test_gram_cholesky_r_equals_the_qr_r_and_falls_back_when_ill_conditioned(dat
         # Gram matrix: the QR is used; decimated, the Cholesky factor agrees with it
         assert (d.min() / d.max() >= subspace.CHOLESKY_MIN_RCOND) == (path == "cholesky")
         assert np.allclose(R, R_qr, rtol=0, atol=1e-9 * np.abs(R_qr).max())
+
+
+def test_a_remainder_shorter_than_the_filter_edges_is_dropped(data):
+    # n4sid's sample budget (first_samples) can leave a split's last block a short remainder;
+    # decimated, it loses its 2 × 30 edge samples to nothing. It used to reach the B, D least
+    # squares as an empty record and fail there (a 120 s chirp test, interleaved split).
+    s, (u, y) = data
+    pieces = [(u[:3000], y[:3000]), (u[3000:6000], y[3000:6000])]
+    q = decimation_factor(FS, 6.0)
+    cut = subspace.first_samples(pieces, 510 * q)
+    assert len(cut) == 2 and len(cut[1][0]) == 60
+    assert len(prepare(cut, q, 1)) == 1
+    r = n4sid(pieces, FS, f_top=6.0, max_samples=510)
+    assert np.all(np.isfinite(r.B)) and np.all(np.isfinite(r.D))

@@ -2,8 +2,9 @@
 
 Each command lives in its own module of this package with two functions:
 ``register(subparsers)`` adds its parser (and sets ``func=run``), ``run(args) -> int``
-does the work. Errors a user can cause derive from ``ValueError`` and end as one
-line ``error: ...`` on stderr with exit status 2 (design.md), never a traceback.
+does the work. Errors a user can cause (``AntidError``, ``FieldLogError``) end as one
+line ``error: ...`` on stderr with exit status 2 (design.md), never a traceback; anything
+else is a bug, reported as one line too, with exit status INTERNAL_ERROR.
 """
 from __future__ import annotations
 
@@ -11,6 +12,12 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+
+from fieldlogs.errors import FieldLogError
+
+from ..errors import AntidError
+
+INTERNAL_ERROR = 3   # not bad input (2) nor a model that disagrees with the data (1)
 
 # Command modules, in the order ``antid --help`` lists them.
 COMMANDS = ("inspect", "import_", "model", "simulate", "study", "identify", "validate", "serve", "demo")
@@ -62,9 +69,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return int(args.func(args) or 0)
-    except ValueError as exc:  # FieldLogError, AntidError: the user's input
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        sys.stderr.write(f"error: {msg}\n")
+    except (AntidError, FieldLogError) as exc:  # the user's input
+        sys.stderr.write(f"error: {_first_line(exc)}\n")
         return 2
     except OSError as exc:
         where = f"{exc.filename}: " if exc.filename else ""
@@ -73,3 +79,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("error: interrupted\n")
         return 130
+    except Exception as exc:  # a bug, not the input: said so, still one line
+        sys.stderr.write(f"error: internal error (a bug in antid, please report it with the command): "
+                         f"{type(exc).__name__}: {_first_line(exc)}\n")
+        return INTERNAL_ERROR
+
+
+def _first_line(exc: BaseException) -> str:
+    return str(exc).splitlines()[0] if str(exc) else type(exc).__name__

@@ -66,7 +66,9 @@ def format_summary(doc, fit_percent: float | None) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from ..identify import identify_logs
+    from .paths import check_outputs
 
+    check_outputs([args.out, args.plot_stabilisation], [*args.logs, *([args.drive] if args.drive else [])])
     drive = None
     if args.drive:
         from ..antennas import load_antenna

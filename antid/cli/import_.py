@@ -5,6 +5,8 @@ import argparse
 
 from fieldlogs import FieldLogError, import_legacy
 
+from .paths import check_outputs
+
 
 def _meta(text: str) -> tuple[str, str]:
     key, sep, value = text.partition("=")
@@ -35,6 +37,7 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_outputs([args.out], [args.file])
     columns = [c.strip() for c in args.columns.split(",")] if args.columns else None
     if columns is not None and not all(columns):
         raise FieldLogError(f"--columns {args.columns!r} has an empty name")

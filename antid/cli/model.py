@@ -23,7 +23,9 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import AntidError
     from ..loop import analytical_document, rate_to_encoder
     from ..study import bandwidth_hz
+    from .paths import check_outputs
 
+    check_outputs([args.output], [args.antenna])
     cfg = load_antenna(args.antenna)
     if args.rate is not None and not args.rate > 0:
         raise AntidError(f"--rate must be > 0 Hz, got {args.rate}")

@@ -9,6 +9,7 @@ from ..errors import AntidError
 from ..excitation import KINDS
 from ..simulate import (DEFAULT_AMPLITUDE, DEFAULT_BAND, DEFAULT_ENCODER_BITS, DEFAULT_WIND_RMS, SensorNoise,
                         simulate_test, write_test)
+from .paths import check_outputs
 from .progress import progress_bar
 
 _DEFAULT_NOISE = SensorNoise()
@@ -79,6 +80,7 @@ def _parse_bits(text: str) -> int | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_outputs([args.output], [args.antenna])
     options = dict(excitation=args.excitation, duration_s=args.duration, rate_hz=args.rate, seed=args.seed)
     if args.amplitude is not None:
         options["amplitude"] = args.amplitude

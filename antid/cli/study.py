@@ -34,7 +34,9 @@ def _factors(text: str) -> list[float]:
 def run(args: argparse.Namespace) -> int:
     from ..antennas import load_antenna
     from ..study import drive_study, study_curves
+    from .paths import check_outputs
 
+    check_outputs([args.plot], [args.antenna])
     cfg = load_antenna(args.antenna)
     factors = _factors(args.factors)
     rows = drive_study(cfg, args.parameter, factors, progress=progress_bar())

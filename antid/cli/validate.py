@@ -45,7 +45,9 @@ def _read(path: str, input: str | None, output: str | None):
 def run(args: argparse.Namespace) -> int:
     from ..modeldoc import ModelDocument
     from ..validate import validate
+    from .paths import check_outputs
 
+    check_outputs([args.plot], [args.log, args.model, *([args.validation_log] if args.validation_log else [])])
     model = ModelDocument.load(args.model)
     rec, inp, out = _read(args.log, args.input, args.output)
     val = None
