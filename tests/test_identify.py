@@ -286,3 +286,20 @@ def test_too_short_record_says_how_many_samples_the_order_needs():
     with pytest.raises(IdentificationError, match=r"short\.mcap: too few samples: .* has the 520 samples a "
                                                   r"model of 12 states needs; the longest has 400"):
         identify([rec], "u", "y", order=5)
+
+
+@pytest.mark.slow
+def test_no_pole_at_the_output_error_stability_bound(tmp_path):
+    # a 50 Hz, 120 s test (4 200 estimation samples: output-error candidates join): the
+    # all-data output-error refit put a 0.08 Hz pair at ζ = 0 (|z| at refine.output_error's
+    # bound), which models the wind's drift, not the axis, and it was delivered. Slow: three
+    # output-error fits of a 21-state model, each residual a simulation (~50 s)
+    from antid.identify import OE_POLE_BOUND
+    from antid.validate import count_integrators
+    cfg = load_antenna("dsn34")
+    path = tmp_path / "r50.mcap"
+    write_test(simulate_test(cfg, excitation="white_noise", duration_s=120, rate_hz=50.0, seed=5), path)
+    doc = identify_logs([path])
+    assert doc.provenance["selection"][-1].startswith("output-error refit on all the data put a pole")
+    lam = np.abs(np.linalg.eigvals(doc.discrete.A))
+    assert count_integrators(doc.discrete.A) == 1 and np.sum(lam > OE_POLE_BOUND) == 1
