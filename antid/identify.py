@@ -49,7 +49,7 @@ from . import __version__
 from .errors import AntidError, IdentificationError
 from .frf import FRF, estimate_frf
 from .modalform import c2d, d2c, modal_form
-from .modeldoc import ModelDocument, StateSpaceMatrices
+from .modeldoc import MAX_MODES, ModelDocument, StateSpaceMatrices
 from .refine import ModalFit, line_data, output_error, refine_modal, thin_lines
 from .subspace import SAMPLES_PER_BLOCK_ROW, SubspaceResult, decimation_factor, n4sid, pole_modes
 
@@ -260,8 +260,8 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
         raise IdentificationError("no recordings to identify")
     if holdout is not None and not 0 < holdout < 1:
         raise IdentificationError(f"holdout must be a fraction between 0 and 1, got {holdout}")
-    if order is not None and order < 0:
-        raise IdentificationError(f"order must be >= 0, got {order}")
+    if order is not None and not 0 <= order <= MAX_MODES:
+        raise IdentificationError(f"order must be between 0 and {MAX_MODES} modes, got {order}")
     fs = float(recordings[0].rate_hz)
     if any(abs(r.rate_hz - fs) > 1e-6 * fs for r in recordings):
         raise IdentificationError("recordings have different sample rates: "

@@ -17,6 +17,10 @@ from .errors import AntidError
 
 SCHEMA = "antid.model/1"
 EIG_MAX_COND = 1e6   # frequency_response: eigenvector condition up to which the partial fractions are used
+# most oscillatory modes an identification may be asked for (``identify(order=…)``, the service's
+# ``order``): the subspace diagrams end at 30 states, and each forced mode past them costs a fit
+# (40 modes took 47 s on a 2-minute log)
+MAX_MODES = 30
 MAX_ZOH_MISMATCH = 1e-4   # _check: relative response error between the ZOH of ``continuous`` and ``discrete``
 
 

@@ -54,6 +54,38 @@ UPLOAD_BODY = {"requestBody": {"required": True, "content": {
 
 
 MODEL_CACHE_SIZE = 1024  # serialised documents kept in memory; a model never changes once written
+MAX_OFFSET = 2**53       # list offsets: the databases' integers overflow far above, and no store is near it
+MAX_JSON_BODY = 1 << 16  # bytes of any request body but a log upload: the identify options are a few hundred
+
+
+class _BoundedBodies:
+    """ASGI middleware: a body other than a log upload (``POST /v1/logs``, bounded by
+    ``--max-upload`` in ``service.uploads``) is refused with 413 above MAX_JSON_BODY, by its
+    Content-Length up front or, chunked, as its bytes arrive: never read whole first."""
+
+    def __init__(self, app) -> None:
+        self.app = app
+
+    async def __call__(self, scope, receive, send) -> None:
+        if scope["type"] != "http" or (scope["method"] == "POST" and scope["path"].rstrip("/") == "/v1/logs"):
+            return await self.app(scope, receive, send)
+        length = dict(scope["headers"]).get(b"content-length")
+        if length is not None and length.isdigit() and int(length) > MAX_JSON_BODY:
+            return await JSONResponse(_TOO_LARGE, status_code=413)(scope, receive, send)
+        received = 0
+
+        async def bounded():
+            nonlocal received
+            message = await receive()
+            received += len(message.get("body", b""))
+            if received > MAX_JSON_BODY:
+                raise HTTPException(413, _TOO_LARGE["detail"])
+            return message
+
+        await self.app(scope, bounded, send)
+
+
+_TOO_LARGE = {"detail": f"request body larger than {MAX_JSON_BODY} bytes"}
 
 
 @dataclass
@@ -164,7 +196,7 @@ async def upload_log(request: Request, svc: Svc) -> LogOut:
 
 @v1.get("/logs", response_model=list[LogOut])
 def list_logs(svc: Svc, limit: Annotated[int, Query(ge=1, le=1000)] = 100,
-              offset: Annotated[int, Query(ge=0)] = 0) -> list[LogOut]:
+              offset: Annotated[int, Query(ge=0, le=MAX_OFFSET)] = 0) -> list[LogOut]:
     with svc.db.read() as s:
         rows = s.scalars(select(LogRow).order_by(LogRow.created_at, LogRow.id).limit(limit).offset(offset))
         return [_log_out(r) for r in rows]
@@ -218,7 +250,7 @@ def get_job(job_id: str, svc: Svc) -> JobOut:
 @v1.get("/models", response_model=list[ModelSummary])
 def list_models(svc: Svc, antenna: str | None = None, axis: str | None = None, log_id: Annotated[
         str | None, Query(alias="log")] = None, limit: Annotated[int, Query(ge=1, le=1000)] = 100,
-                offset: Annotated[int, Query(ge=0)] = 0) -> list[ModelSummary]:
+                offset: Annotated[int, Query(ge=0, le=MAX_OFFSET)] = 0) -> list[ModelSummary]:
     q = select(ModelRow).order_by(ModelRow.created_at, ModelRow.id)
     for column, value in ((ModelRow.antenna, antenna), (ModelRow.axis, axis), (ModelRow.log_id, log_id)):
         if value is not None:
@@ -285,12 +317,13 @@ def create_app(settings: Settings) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         store = BlobStore(settings.store)
+        took = store.lock()     # before anything is cleaned or recovered
         removed = store.clean_tmp()
         if removed:
             log.warning("removed %d unfinished upload(s) from %s", removed, store.tmp_dir)
         db = Database(settings.db_url)
         db.create_all()
-        runner = JobRunner(db, store, settings.workers)
+        runner = JobRunner(db, store, settings.workers, settings.shutdown_grace_s)
         app.state.services = Services(settings, db, store, runner)
         runner.start()
         try:
@@ -298,10 +331,13 @@ def create_app(settings: Settings) -> FastAPI:
         finally:
             await run_in_threadpool(runner.shutdown)
             db.dispose()
+            if took:
+                store.unlock()
 
     app = FastAPI(title="antid", version=__version__, lifespan=lifespan,
                   description="System identification of antenna servo axes: upload MCAP field logs, "
                               "run identification jobs, fetch antid.model/1 documents.")
+    app.add_middleware(_BoundedBodies)
 
     @app.exception_handler(RequestValidationError)
     async def _on_validation(_request: Request, exc: RequestValidationError) -> JSONResponse:

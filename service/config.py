@@ -8,6 +8,7 @@ from pathlib import Path
 from antid.errors import AntidError
 
 DEFAULT_MAX_UPLOAD = 2 * 1024**3  # 2 GiB
+DEFAULT_SHUTDOWN_GRACE_S = 10.0   # then running jobs are put back in the queue (service.jobs)
 
 
 def database_url(text: str | None, store: Path) -> str:
@@ -38,6 +39,7 @@ class Settings:
     workers: int = 2
     max_upload: int = DEFAULT_MAX_UPLOAD
     token: str | None = None
+    shutdown_grace_s: float = DEFAULT_SHUTDOWN_GRACE_S   # a stop waits this long for running jobs
 
     def __post_init__(self) -> None:
         self.store = Path(self.store)
@@ -45,6 +47,8 @@ class Settings:
             raise AntidError(f"--workers {self.workers}: need at least one worker")
         if self.max_upload < 1:
             raise AntidError(f"--max-upload {self.max_upload}: must be positive")
+        if not self.shutdown_grace_s >= 0:
+            raise AntidError(f"--shutdown-grace {self.shutdown_grace_s}: must be 0 or more seconds")
         if self.token is not None and not self.token:
             raise AntidError("the token is empty")
 

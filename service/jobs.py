@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import logging
 import multiprocessing
+import os
 import threading
+from concurrent import futures
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
@@ -24,24 +26,27 @@ from .worker import init_worker, run_job, warm
 log = logging.getLogger("antid.service")
 
 MAX_ATTEMPTS = 3  # a job interrupted this often (restarts, pool rebuilds) is failed, not retried
+STOP_TIMEOUT_S = 10.0  # a worker asked to stop gets this long to put its job back
 DIED = "the worker process died while running this job (killed by a signal or out of memory)"
 
 
 class JobRunner:
-    def __init__(self, db: Database, store: BlobStore, workers: int) -> None:
+    def __init__(self, db: Database, store: BlobStore, workers: int, shutdown_grace_s: float) -> None:
         self.db = db
         self.store = store
         self.workers = workers
+        self.shutdown_grace_s = shutdown_grace_s
         self._lock = threading.Lock()
         self._closed = False
         self._executor = self._new_executor()
         # job id -> (executor it went to, attempt): to sort out who was hit when a pool breaks
         self._submitted: dict[str, tuple[ProcessPoolExecutor, int]] = {}
+        self._futures: set[Future] = set()   # of the jobs submitted and not finished
 
     def _new_executor(self) -> ProcessPoolExecutor:
         # spawn, not fork: the server process has threads (event loop, thread pool, DB pool)
         return ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=init_worker, initargs=(self.db.url,))
+                                   initializer=init_worker, initargs=(self.db.url, os.getpid()))
 
     def start(self) -> None:
         """At startup: warm the workers up, then recover the jobs a previous run left.
@@ -86,9 +91,13 @@ class JobRunner:
             except BrokenProcessPool:
                 future = Future()
                 future.set_exception(BrokenProcessPool("pool broken before submission"))
+        with self._lock:
+            self._futures.add(future)
         future.add_done_callback(lambda f: self._finished(job_id, executor, attempt, f))
 
     def _finished(self, job_id: str, executor: ProcessPoolExecutor, attempt: int, future: Future) -> None:
+        with self._lock:
+            self._futures.discard(future)
         if future.cancelled():
             return  # shutdown with the job still queued: the next start submits it
         exc = future.exception()
@@ -142,8 +151,23 @@ class JobRunner:
             self.submit(job_id)
 
     def shutdown(self) -> None:
-        """Let running jobs finish; queued ones stay queued in the DB for the next start."""
+        """Give running jobs ``shutdown_grace_s`` to finish, then stop their workers, which put
+        their jobs back in the queue (``service.worker``'s SIGTERM handler); queued jobs stay
+        queued in the DB. Either way the next start runs them: a stop must not wait for an
+        identification of an hour's log."""
         with self._lock:
             self._closed = True
             executor = self._executor
-        executor.shutdown(wait=True, cancel_futures=True)
+            running = list(self._futures)
+            # the pool has no public way to stop its processes, and forgets them on shutdown
+            procs = list((executor._processes or {}).values())
+        executor.shutdown(wait=False, cancel_futures=True)
+        futures.wait(running, timeout=self.shutdown_grace_s)
+        for proc in procs:
+            if proc.is_alive():
+                proc.terminate()     # SIGTERM: the worker re-queues its job and exits
+        for proc in procs:
+            proc.join(STOP_TIMEOUT_S)    # a long C call delays the handler; past that, SIGKILL
+            if proc.is_alive():
+                proc.kill()
+                proc.join()

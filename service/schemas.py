@@ -6,6 +6,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from antid.modeldoc import MAX_MODES
+
 
 class ErrorOut(BaseModel):
     detail: str
@@ -40,7 +42,8 @@ class IdentifyIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
     input: str | None = Field(None, min_length=1, max_length=500, examples=["/az/rate_cmd"])
     output: str | None = Field(None, min_length=1, max_length=500, examples=["/az/encoder"])
-    order: int | None = Field(None, ge=1, le=200, description="model order; automatic when absent")
+    order: int | None = Field(None, ge=1, le=MAX_MODES,
+                              description="number of oscillatory modes; chosen by BIC when absent")
     drive: str | None = Field(None, pattern=r"^[a-z0-9_]{1,40}$", examples=["dsn34"],
                               description="built-in antenna whose drive parameters to fit (`antid identify --drive`); "
                                           "config files are not read from the server's disk")

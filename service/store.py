@@ -7,10 +7,13 @@ file, which ``clean_tmp`` removes at startup.
 """
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import os
 import tempfile
 from pathlib import Path
+
+from antid.errors import AntidError
 
 
 def _fsync_dir(path: Path) -> None:
@@ -61,6 +64,13 @@ class TempBlob:
         self.path.unlink(missing_ok=True)
 
 
+_HELD: dict[str, int] = {}   # store root -> fd of its lock file, held by this process
+
+
+class StoreInUse(AntidError):
+    """Another process serves this store."""
+
+
 class BlobStore:
     def __init__(self, root: str | Path) -> None:
         self.root = Path(root)
@@ -68,6 +78,31 @@ class BlobStore:
         self.blob_dir = self.root / "blobs"
         self.tmp_dir.mkdir(parents=True, exist_ok=True)
         self.blob_dir.mkdir(parents=True, exist_ok=True)
+
+    def lock(self) -> bool:
+        """Take the store for this process (an exclusive ``flock`` on ``root/lock``), before
+        anything is cleaned or recovered: a second server on the same store would delete the
+        first one's uploads in progress and re-queue its running jobs. True if taken now, False
+        if this process already held it; StoreInUse if another process does."""
+        key = str(self.root.resolve())
+        if key in _HELD:
+            return False
+        fd = os.open(self.root / "lock", os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip()
+            os.close(fd)
+            raise StoreInUse(f"--store {self.root}: in use by another antid serve (pid {holder or '?'})") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        _HELD[key] = fd
+        return True
+
+    def unlock(self) -> None:
+        fd = _HELD.pop(str(self.root.resolve()), None)
+        if fd is not None:
+            os.close(fd)   # closing the descriptor releases the flock
 
     def path(self, sha256: str) -> Path:
         return self.blob_dir / sha256[:2] / sha256

@@ -12,6 +12,7 @@ import importlib
 import os
 import signal
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Mapping, Sequence
@@ -19,10 +20,14 @@ from typing import Any
 
 from sqlalchemy import update
 
+from antid.errors import AntidError
+from fieldlogs import FieldLogError
+
 from .db import Database, JobRow, ModelRow, new_id, utcnow
 from .labels import one_line, relabel
 
 PROGRESS_INTERVAL_S = 0.2  # at most this often a progress row update per job
+PARENT_POLL_S = 1.0        # how often a worker checks that its server is alive
 
 _db: Database | None = None
 _current_job: tuple[str, int] | None = None
@@ -36,12 +41,23 @@ class _Superseded(BaseException):  # not Exception: the pipeline must not swallo
     """The job's attempt changed under us (re-queued elsewhere): stop quietly."""
 
 
-def init_worker(db_url: str) -> None:
-    """Pool initializer: one engine per process, SIGTERM handling."""
+def init_worker(db_url: str, server_pid: int) -> None:
+    """Pool initializer: one engine per process, SIGTERM handling, and an end with the server
+    (``server_pid``: given, not read here, for a server killed while this process starts)."""
     global _db
     _db = Database(db_url)
     signal.signal(signal.SIGTERM, _on_sigterm)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C goes to the server, which shuts the pool down
+    threading.Thread(target=_exit_with_parent, args=(server_pid,), name="parent-watch", daemon=True).start()
+
+
+def _exit_with_parent(parent: int) -> None:
+    """A server killed outright (SIGKILL) cannot stop its pool: the workers, re-parented, would run
+    on (and a job could still be written after the server's end). Its job stays ``running`` and
+    is re-queued at the next start."""
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    os._exit(1)
 
 
 def warm() -> None:
@@ -115,7 +131,7 @@ def run_job(job_id: str, attempt: int, paths: Sequence[str], labels: Mapping[str
         _set(job_id, attempt, only_state="running", state="queued", progress=0.0, worker_pid=None,
              message="interrupted by a pool shutdown; re-queued")
         os._exit(0)
-    except ValueError as exc:  # FieldLogError, AntidError: the user's data or parameters
+    except (AntidError, FieldLogError) as exc:  # the user's data or parameters
         _set(job_id, attempt, state="failed", error=one_line(exc, labels), finished_at=utcnow())
         return "failed"
     except MemoryError:

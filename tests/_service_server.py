@@ -67,8 +67,9 @@ class Server:
     """``antid serve`` over ``store`` (and ``db``), started and stopped by the tests."""
 
     def __init__(self, store: Path, db: str | None = None, *, token: str | None = None, workers: int = 2,
-                 max_upload: str | None = None) -> None:
+                 max_upload: str | None = None, extra: tuple[str, ...] = ()) -> None:
         self.store, self.db, self.token, self.workers, self.max_upload = store, db, token, workers, max_upload
+        self.extra = extra
         self.proc: subprocess.Popen | None = None
         self.port = 0
         self.log_path = store.parent / f"{store.name}-server.log"
@@ -85,6 +86,7 @@ class Server:
             cmd += ["--db", self.db]
         if self.max_upload:
             cmd += ["--max-upload", self.max_upload]
+        cmd += list(self.extra)
         env = {k: v for k, v in os.environ.items() if k != "ANTID_TOKEN"}
         if self.token:
             env["ANTID_TOKEN"] = self.token

@@ -320,3 +320,89 @@ def test_job_on_a_surviving_worker_is_requeued_not_failed(tmp_path, db_url):
             assert "worker process died" in failed["error"]
     finally:
         server.stop(signal.SIGKILL)
+
+
+def test_request_bounds(tmp_path, shared):
+    # bodies other than uploads are small JSON: refused before they are read whole; an order,
+    # an offset beyond what can be meant: 422, not a job that runs for hours or a 500
+    log_id = None
+    with shared.client() as c:
+        log_id = c.post("/v1/logs", content=make_log(tmp_path / "b.mcap", seed=8).read_bytes()).json()["id"]
+        pad = {"input": "/az/rate_cmd", "pad": "x" * 100_000}
+        for r in (c.post(f"/v1/logs/{log_id}/identify", json=pad),
+                  c.post(f"/v1/logs/{log_id}/identify", content=(json.dumps(pad).encode()[i:i + 4096]
+                                                                 for i in range(0, 100_100, 4096)),
+                         headers={"content-type": "application/json"})):
+            assert r.status_code == 413 and "larger than 65536 bytes" in r.json()["detail"], r.text
+        r = c.post(f"/v1/logs/{log_id}/identify", json={"order": 31})
+        assert r.status_code == 422 and "order" in r.json()["detail"], r.text
+        for path in ("/v1/logs", "/v1/models"):
+            r = c.get(path, params={"offset": 2**63})
+            assert r.status_code == 422 and "offset" in r.json()["detail"], r.text
+
+
+def test_a_second_server_on_the_same_store_touches_nothing(tmp_path, shared):
+    # its startup would clean the live server's uploads in progress and re-queue its jobs
+    part = shared.store / "tmp" / "in-progress.part"
+    part.write_bytes(b"an upload being received")
+    try:
+        second = Server(shared.store, shared.db, token=TOKEN)
+        with pytest.raises(RuntimeError, match=r"exited with 2:\nerror: --store .*: in use by another antid "
+                                               rf"serve \(pid {shared.proc.pid}\)\n$"):
+            second.start()
+        assert part.read_bytes() == b"an upload being received"
+        with shared.client() as c:
+            assert c.get("/v1/logs").status_code == 200
+    finally:
+        part.unlink()
+
+
+def test_workers_end_with_a_killed_server(tmp_path):
+    server = Server(tmp_path / "store", workers=1).start()
+    try:
+        deadline = time.monotonic() + 30
+        while not (workers := server.children()) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert workers
+        os.kill(server.proc.pid, signal.SIGKILL)    # the server alone, not its process group
+        server.proc.wait(10)
+        deadline = time.monotonic() + 10
+        while any(os.path.exists(f"/proc/{p}") and "Z" not in _proc_state(p) for p in workers) \
+                and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not any(os.path.exists(f"/proc/{p}") and "Z" not in _proc_state(p) for p in workers)
+    finally:
+        with contextlib.suppress(ProcessLookupError):   # the group's leader is gone already
+            server.stop(signal.SIGKILL)
+
+
+def _proc_state(pid: int) -> str:
+    try:
+        return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return "Z"
+
+
+def test_a_stop_does_not_wait_for_a_long_job(tmp_path):
+    # SIGTERM (what a service manager sends) while an identification runs (30 modes forced on a
+    # one-mode log: ~13 s of fits), with a 1 s grace: the server is gone within seconds, not when
+    # the job ends, and the job runs again at the next start (its worker put it back in the
+    # queue), not lost nor left 'running'
+    slow = make_log(tmp_path / "slow.mcap", mode_hz=2.2, seed=5, duration_s=600).read_bytes()
+    server = Server(tmp_path / "store", workers=1, extra=("--shutdown-grace", "1"))
+    server.start()
+    try:
+        with server.client() as c:
+            log_id = c.post("/v1/logs", content=slow).json()["id"]
+            job_id = c.post(f"/v1/logs/{log_id}/identify", json={"order": 30}).json()["job"]
+            _wait_running(c, job_id)
+        t = time.monotonic()
+        server.stop(signal.SIGTERM, timeout=30)
+        assert time.monotonic() - t < 6
+        server.start()
+        with server.client() as c:
+            job = c.get(f"/v1/jobs/{job_id}").json()
+            assert job["state"] in ("queued", "running") and job["attempt"] == 1, job
+            assert wait_job(c, job_id)[-1]["state"] == "done"
+    finally:
+        server.stop(signal.SIGKILL)

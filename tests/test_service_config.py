@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import socket
 
 import pytest
 
@@ -57,3 +58,10 @@ def test_serve_reports_bad_options_in_one_line(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["serve", "--max-upload", "lots"])
     assert exc.value.code == 2 and "not a size" in capsys.readouterr().err
+    assert main(["serve", "--store", str(tmp_path), "--shutdown-grace", "-1"]) == 2
+    assert "--shutdown-grace -1" in capsys.readouterr().err
+    with socket.create_server(("127.0.0.1", 0)) as busy:
+        port = busy.getsockname()[1]
+        assert main(["serve", "--store", str(tmp_path), "--port", str(port)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"error: --host 127.0.0.1 --port {port}: cannot listen: Address already in use\n"

@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import argparse
+import os
 import re
+import socket
 import sys
 
 from ..errors import AntidError
@@ -17,6 +19,16 @@ def parse_size(text: str) -> int:
     return int(float(m.group(1)) * (1024 if m.group(3) else 1000) ** power)
 
 
+def _check_port(host: str, port: int) -> None:
+    """One line, before the workers start, rather than uvicorn's log and exit status 1."""
+    try:
+        with socket.create_server((host, port)):
+            pass
+    except OSError as exc:
+        raise AntidError(f"--host {host} --port {port}: cannot listen: "
+                         f"{os.strerror(exc.errno) if exc.errno else exc}") from None
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser("serve", help="run the HTTP service",
                               description="Serve the antid HTTP API: upload logs, run identification jobs, "
@@ -28,6 +40,9 @@ def register(subparsers) -> None:
     p.add_argument("--store", default="antid-data", metavar="DIR",
                    help="directory of the log store (default ./antid-data)")
     p.add_argument("--workers", type=int, default=2, help="identification worker processes (default 2)")
+    p.add_argument("--shutdown-grace", type=float, metavar="S",
+                   help="on a stop, seconds to let running jobs finish before they are put back in the queue "
+                        "for the next start (default 10)")
     p.add_argument("--max-upload", type=parse_size, default="2GiB", metavar="SIZE",
                    help="largest accepted log (default 2GiB)")
     p.add_argument("--token-file", metavar="FILE", help="file holding the bearer token (overrides ANTID_TOKEN)")
@@ -41,10 +56,13 @@ def run(args: argparse.Namespace) -> int:
 
     from service import Settings, create_app
     from service.db import Database
+    from service.store import BlobStore
 
+    grace = {} if args.shutdown_grace is None else {"shutdown_grace_s": args.shutdown_grace}
     settings = Settings(store=args.store, db=args.db, workers=args.workers, max_upload=args.max_upload,
-                        token=Settings.token_from(args.token_file))
+                        token=Settings.token_from(args.token_file), **grace)
     settings.store.mkdir(parents=True, exist_ok=True)
+    BlobStore(settings.store).lock()   # held for the process: the app's startup finds it taken by us
     try:  # fail here with one line rather than with a traceback from the app's startup
         db = Database(settings.db_url)
         db.create_all()
@@ -52,6 +70,7 @@ def run(args: argparse.Namespace) -> int:
     except SQLAlchemyError as exc:
         reason = str(getattr(exc, "orig", None) or exc).strip().splitlines()[0]
         raise AntidError(f"--db: cannot open the database: {reason}") from None
+    _check_port(args.host, args.port)
     if settings.token is None and args.host not in ("127.0.0.1", "localhost", "::1"):
         sys.stderr.write(f"warning: serving on {args.host} without a token (set ANTID_TOKEN or --token-file)\n")
     uvicorn.run(create_app(settings), host=args.host, port=args.port, log_level=args.log_level)
