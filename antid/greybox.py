@@ -38,7 +38,7 @@ import scipy.optimize
 
 from .errors import IdentificationError
 
-Z95 = 1.959964
+Z95 = 1.959963984540054   # the 97.5 % point of the standard normal: two-sided 95 % intervals
 
 
 @dataclass

@@ -466,6 +466,11 @@ def _fit_drive(doc: ModelDocument, frf: FRF, cfg) -> None:
             raise
         raise IdentificationError("drive-parameter fitting (antid.drivefit) is not available in this build") from None
     doc.drive = fit_drive(frf, cfg).params
+    if doc.axis and cfg.axis and doc.axis != cfg.axis:
+        # fitted all the same (the user may mean it), but not silently: another axis's drive and
+        # structure can bend to a log they do not describe
+        doc.provenance["drive_warning"] = (f"the log is of the {doc.axis} axis, the drive model "
+                                           f"({cfg.name}) of the {cfg.axis} axis")
 
 
 @lru_cache(maxsize=64)

@@ -31,7 +31,8 @@ them (issue 4).
 
 Uncertainty: cov(α) = σ̂² (JᵀJ)⁻¹ with J the Jacobian of the weighted projected residual
 at the optimum and σ̂² = ‖r‖² / (2L − p) (L complex lines, p all real parameters);
-95 % intervals f ± 1.96 σ_f, ζ ± 1.96 σ_ζ by the delta method from the log parameters.
+95 % intervals exp(ln f ± 1.96 σ_ln f), exp(ln ζ ± 1.96 σ_ln ζ): Wald intervals in the
+parameters fitted, so never below zero (where σ is small, f ± 1.96 f σ_ln f, the delta method).
 
 Order: modes and real poles are chosen by the Bayesian information criterion,
 BIC = ‖r‖²/σ̂₀² + p ln(2L): candidates from subspace are pruned one at a time while BIC
@@ -51,9 +52,9 @@ from threadpoolctl import threadpool_limits
 
 from .errors import IdentificationError
 from .frf import lpm_noise_var
+from .greybox import Z95
 from .lti import simulate_discrete
 
-Z95 = 1.959963984540054
 # evaluations for a trial fit of one pole fewer or more: the BIC decision needs the cost to
 # fall below the penalty, not the optimum (a capped fit's cost is an upper bound of it, so a
 # trial can only be rejected wrongly, never accepted wrongly); the chosen model is polished
@@ -491,10 +492,10 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
     J = prob.jac(alpha, m) if len(alpha) else np.zeros((len(r), 0))
     cov = s2 * linalg.pinv(J.T @ J) if len(alpha) else np.zeros((0, 0))
     sd = np.sqrt(np.clip(np.diag(cov), 0, None))
-    sd_f, sd_z = f * sd[:m], z * sd[m:2 * m]
     idx = np.argsort(f)
-    ci_f = np.column_stack([f - Z95 * sd_f, f + Z95 * sd_f])[idx]
-    ci_z = np.column_stack([z - Z95 * sd_z, z + Z95 * sd_z])[idx]
+    # in the parameters fitted, ln f and ln ζ: positive, and asymmetric where σ is not small
+    ci_f = (f[:, None] * np.exp(np.outer(sd[:m], [-Z95, Z95])))[idx]
+    ci_z = (z[:, None] * np.exp(np.outer(sd[m:2 * m], [-Z95, Z95])))[idx]
     # θ for a sorted modal order
     c0 = 1 + prob.nI
     perm = np.concatenate([np.arange(c0), np.ravel([[c0 + 2 * i, c0 + 1 + 2 * i] for i in idx]).astype(int),

@@ -7,6 +7,7 @@ excitation) leaves coherence ~0.02: antid still finds every mode (worst 0.5 % in
 but a damping can miss by ~35 %, so these tests use a 150 N·m gust (coherence 0.7–0.97),
 still dominant below 0.2 Hz; test_default_wind_still_finds_the_modes covers the default.
 """
+import dataclasses
 import json
 
 import numpy as np
@@ -202,6 +203,11 @@ def test_drive_parameters_hook(dsn34_log, validate_model_document):
     for name in ("k_g", "J_m"):
         p = doc["drive"][name]
         assert p["ci95"][0] <= p["analytical"] <= p["ci95"][1] or abs(p["value"] / p["analytical"] - 1) < 0.05
+    assert "drive_warning" not in doc["provenance"]
+    # the drive model of another axis is fitted (the user may mean it) but said to be so
+    doc = identify_logs([log], drive=dataclasses.replace(cfg, axis="elevation"))
+    assert doc.provenance["drive_warning"] == "the log is of the azimuth axis, the drive model (dsn34) of the " \
+                                              "elevation axis"
 
 
 def _loop_log(tmp_path, integrators: int, seed: int = 11):

@@ -41,6 +41,10 @@ def test_converges_from_perturbed_poles_and_cis_cover_truth(lines):
     for (lo, hi), z0 in zip(fit.ci_damping, DAMPING):
         c, h = (lo + hi) / 2, (hi - lo) / 2
         assert abs(c - z0) <= 2 * h
+    # Wald intervals in ln f, ln ζ (the parameters fitted): positive, symmetric about the estimate in log
+    for ci, est in ((fit.ci_freq, fit.freq_hz), (fit.ci_damping, fit.damping)):
+        for (lo, hi), x in zip(ci, est):
+            assert 0 < lo < x < hi and hi / x == pytest.approx(x / lo, rel=1e-12)
     # the state space built from the fit is the same model
     A, B, C, D = fit.state_space()
     f = np.linspace(0.2, 10, 50)

@@ -51,6 +51,8 @@ def format_summary(doc, fit_percent: float | None) -> str:
                      + ("consistent" if v["consistent"] else "NOT consistent (" + ", ".join(failed) + ")"))
     elif "skipped" in v:
         lines.append(v["skipped"])
+    if "drive_warning" in doc.provenance:
+        lines.append(f"warning: {doc.provenance['drive_warning']}")
     for name, p in doc.drive.items():
         ci = f" [{p.ci95[0]:.4g}, {p.ci95[1]:.4g}]" if p.ci95 else ""
         unit = f" {p.unit}" if p.unit else ""
