@@ -561,6 +561,13 @@ def validate_arrays(model: ModelDocument, train: Pieces, val: Pieces, fs: float,
         raise AntidError("the validation data excite none of the FRF bands "
                          f"{', '.join(f'{a:g}-{b:g} Hz' for a, b in bands)} (excited: "
                          f"{measured.band[0]:.3g}-{measured.band[1]:.3g} Hz)")
+    notes = informational_notes(white_p, xcorr_p, nis_p)
+    if len(band_list) < len(bands):
+        judged = ", ".join(f"{b.f_lo:.3g}-{b.f_hi:.3g} Hz" for b in band_list)
+        hint = (" (a chirp's tail holds only the top of its sweep: --split-mode interleaved or --validation-log "
+                "judge more)" if split.startswith("last") else "")
+        notes.append(f"the verdict covers {len(band_list)} of the {len(bands)} FRF bands ({judged}): the validation "
+                     f"data excite {measured.band[0]:.3g}-{measured.band[1]:.3g} Hz only{hint}")
     longest = int(np.argmax([len(y) for y in ys]))
     series = {"t": np.arange(len(ys[longest])) / fs, "y": ys[longest], "y_sim": ysim[longest],
               "innovation": es[longest]}
@@ -571,7 +578,7 @@ def validate_arrays(model: ModelDocument, train: Pieces, val: Pieces, fs: float,
         innovation_whiteness_p=white_p, input_innovation_xcorr_p=xcorr_p,
         input_innovation_xcorr_max=float(np.max(np.abs(xcorr)) * np.sqrt(N)),
         nis_mean=nis_mean, nis_p=nis_p, bands=band_list, modes=modes, modes_source=modes_source,
-        notes=informational_notes(white_p, xcorr_p, nis_p), split=split,
+        notes=notes, split=split,
         noise={"method": noise.method, "Q_w": np.diag(noise.Q_w).tolist(), "R": np.diag(noise.R).tolist()},
         n_validation=N, thresholds=thresholds, checks=checks, consistent=all(checks.values()),
         frf=measured, frf_model=H_model, autocorr=autocorrelation(es), xcorr=xcorr, series=series)

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 
 import numpy as np
 import pytest
@@ -86,6 +87,23 @@ def test_wind_colours_the_innovations_and_the_report_says_it_does_not_decide():
     text = report.table()
     assert "innovations coloured" in text and "not part of the verdict" in text
     assert any("coloured" in n for n in report.to_dict()["notes"])
+
+
+def test_a_verdict_on_some_bands_says_which():
+    # a chirp split at its tail validates on the top of its sweep only: the report says that
+    # its verdict covers that band alone (and how to judge more), rather than a bare CONSISTENT
+    cfg = load_antenna("dsn34")
+    test = simulate_test(cfg, excitation="chirp", duration_s=120, seed=3)
+    reports = {}
+    for mode in ("tail", "interleaved"):
+        train, val, desc = _split(test, mode)
+        reports[mode] = validate_arrays(analytical_document(cfg), train, val, RATE, split=desc)
+    tail, inter = reports["tail"], reports["interleaved"]
+    assert len(tail.bands) == 1 < len(inter.bands)
+    assert re.search(r"note: the verdict covers 1 of the 4 FRF bands \(1\d[.\d]*-15 Hz\).*--split-mode interleaved",
+                     tail.table())
+    notes = [n for n in inter.notes if n.startswith("the verdict covers")]
+    assert len(notes) == (len(inter.bands) < 4) and not any("chirp's tail" in n for n in notes)
 
 
 def test_pair_modes_nearest_first_and_unmatched_on_both_sides():
