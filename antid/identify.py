@@ -550,7 +550,8 @@ def identify_logs(paths: Sequence[str | Path], input: str | None = None, output:
     sel_in, sel_out = sels[0]
     recs = []
     for k, (p, (si, so)) in enumerate(zip(paths, sels)):
-        sub = None if progress is None else (lambda f, m, k=k: progress(0.3 * (k + f) / len(paths), f"read {m}"))
+        sub = None if progress is None else (
+            lambda f, m, k=k, name=Path(p).name: progress(0.3 * (k + f) / len(paths), f"{m} {name}"))
         rec = read_signals(str(p), [si, so], progress=sub)
         if (si, so) != (sel_in, sel_out):       # the same signals under the first log's names
             rec = dataclasses.replace(rec, signals={sel_in: rec.signals[si], sel_out: rec.signals[so]})

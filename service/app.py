@@ -231,9 +231,12 @@ def identify(log_id: str, svc: Svc, body: Annotated[IdentifyIn | None, Body()] =
 
 
 def _check_selectors(row: LogRow, params: dict[str, Any]) -> None:
-    """Refuse at once a selector whose topic the log lacks (the job would only fail later)."""
+    """Refuse at once a selector whose topic the log lacks, or one neither given nor in the log's
+    ``antid.test`` record (the job would only fail later)."""
     topics = sorted(c["topic"] for c in row.channels)
     for key in ("input", "output"):
+        if key not in params and not (row.meta or {}).get(key):
+            raise HTTPException(422, f"{key}: not given, and log {row.id} has no antid.test metadata naming it")
         if key in params:
             topic = fieldlogs.parse_selector(params[key]).topic
             if topic not in topics:

@@ -406,3 +406,17 @@ def test_a_stop_does_not_wait_for_a_long_job(tmp_path):
             assert wait_job(c, job_id)[-1]["state"] == "done"
     finally:
         server.stop(signal.SIGKILL)
+
+
+def test_selectors_neither_given_nor_in_the_log_are_refused_at_once(tmp_path, shared):
+    from fieldlogs import write_log
+    u = np.random.default_rng(1).standard_normal(12000)
+    path = tmp_path / "bare.mcap"
+    write_log(path, {"/u": (0, 5_000_000, u), "/y": (0, 5_000_000, np.cumsum(u) * 1e-3)})   # no antid.test
+    with shared.client() as c:
+        log_id = c.post("/v1/logs", content=path.read_bytes()).json()["id"]
+        r = c.post(f"/v1/logs/{log_id}/identify", json={"output": "/y"})
+        assert r.status_code == 422 and r.json()["detail"] == (f"input: not given, and log {log_id} has no "
+                                                               f"antid.test metadata naming it"), r.text
+        r = c.post(f"/v1/logs/{log_id}/identify", json={"input": "/u", "output": "/y"})
+        assert r.status_code == 202, r.text

@@ -29,7 +29,7 @@ def format_info(info: LogInfo) -> str:
     def when(ns: int | None) -> str:
         return "-" if ns is None else datetime.fromtimestamp(ns / 1e9, timezone.utc).strftime("%Y-%m-%d %H:%M:%S.%f UTC")
 
-    lines = [f"{info.path}: {info.size_bytes / 2**20:.2f} MB, summary {'yes' if info.has_summary else 'no'}, "
+    lines = [f"{info.path}: {info.size_bytes / 1e6:.2f} MB, summary {'yes' if info.has_summary else 'no'}, "
              f"chunks {', '.join(info.compression) or 'none'}",
              f"start {when(info.start_ns)}  end {when(info.end_ns)}  duration {info.duration_s:.3f} s",
              "metadata (antid.test): " + (", ".join(f"{k}={v}" for k, v in info.metadata.items()) or "none"),
