@@ -474,7 +474,7 @@ def _fit_drive(doc: ModelDocument, frf: FRF, cfg) -> None:
 
 
 @lru_cache(maxsize=64)
-def _sha256_of(path: str, mtime_ns: int, size: int) -> str:
+def _sha256_of(path: str, version: tuple) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         for blk in iter(lambda: fh.read(1 << 20), b""):
@@ -487,7 +487,8 @@ def _sha256(path: str) -> str | None:
     duplicate check of ``identify_logs`` and the provenance both ask)."""
     try:
         st = os.stat(path)
-        return _sha256_of(os.path.realpath(path), st.st_mtime_ns, st.st_size)
+        # a file replaced in place under a kept mtime (cp -p) changes its ctime or inode
+        return _sha256_of(os.path.realpath(path), (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns))
     except OSError:
         return None
 

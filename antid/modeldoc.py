@@ -243,6 +243,8 @@ class ModelDocument:
             text = Path(path).read_text()
         except OSError as exc:
             raise AntidError(f"{path}: cannot read model: {exc.strerror}") from None
+        except UnicodeDecodeError:
+            raise AntidError(f"{path}: not a JSON text file (not UTF-8)") from None
         try:
             d = json.loads(text)
         except json.JSONDecodeError as exc:

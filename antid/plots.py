@@ -4,9 +4,21 @@ Every function draws onto a figure or axes and writes PNG files; none of them
 computes the quantities it shows (those come from antid.frf, antid.kalman and
 antid.validate), so plots never disagree with the numbers in a report.
 """
+import os
+from pathlib import Path
+
 import matplotlib
 
 matplotlib.use("Agg")
+
+
+def _save(fig, path: str | os.PathLike, dpi: int) -> None:
+    """Write the figure whole or not at all (``fieldlogs.atomic_output``), in the format its
+    suffix names (the temporary file's suffix is not the format)."""
+    from fieldlogs import atomic_output
+
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=Path(path).suffix.lstrip(".").lower() or "png")
 
 
 def plot_study(curves, path, *, title: str = "") -> None:
@@ -31,7 +43,7 @@ def plot_study(curves, path, *, title: str = "") -> None:
     if title:
         ax.set_title(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _save(fig, path, 110)
 
 
 def plot_bode_overlay(ax_mag, ax_phase, f, models, *, measured=None, coherence=None, band=None, modes=(),
@@ -163,7 +175,7 @@ def plot_validation(report, path) -> None:
     plot_innovation_autocorr(fig.add_subplot(gs[2]), report.autocorr, report.n_validation, report.xcorr)
     s = report.series
     plot_residuals(fig.add_subplot(gs[3]), s["t"], s["y"], s["y_sim"], s["innovation"])
-    fig.savefig(path, dpi=100)
+    _save(fig, path, 100)
     plt.close(fig)
 
 
@@ -199,4 +211,4 @@ def plot_stabilisation(diagram, path, *, frf=None, modes=None, f_max=None) -> No
     ax.set_title("stabilisation diagram (filled: stable in frequency and damping; red: identified modes)",
                  fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _save(fig, path, 110)

@@ -321,19 +321,21 @@ def create_app(settings: Settings) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         store = BlobStore(settings.store)
         took = store.lock()     # before anything is cleaned or recovered
-        removed = store.clean_tmp()
-        if removed:
-            log.warning("removed %d unfinished upload(s) from %s", removed, store.tmp_dir)
-        db = Database(settings.db_url)
-        db.create_all()
-        runner = JobRunner(db, store, settings.workers, settings.shutdown_grace_s)
-        app.state.services = Services(settings, db, store, runner)
-        runner.start()
         try:
-            yield
+            removed = store.clean_tmp()
+            if removed:
+                log.warning("removed %d unfinished upload(s) from %s", removed, store.tmp_dir)
+            db = Database(settings.db_url)
+            db.create_all()
+            runner = JobRunner(db, store, settings.workers, settings.shutdown_grace_s)
+            app.state.services = Services(settings, db, store, runner)
+            runner.start()
+            try:
+                yield
+            finally:
+                await run_in_threadpool(runner.shutdown)
+                db.dispose()
         finally:
-            await run_in_threadpool(runner.shutdown)
-            db.dispose()
             if took:
                 store.unlock()
 

@@ -30,8 +30,12 @@ def test_a_plot_path_that_cannot_be_written_stops_before_the_model_is(tmp_path, 
     assert main(["identify", str(log), "-o", str(model), "--plot-stabilisation", str(tmp_path / "no" / "s.png")]) == 2
     assert "directory" in (err := _err(capsys)) and "does not exist" in err
     assert not model.exists()
-    assert main(["identify", str(log), "-o", str(model), "--plot-stabilisation", str(model)]) == 2
+    both = tmp_path / "both.png"
+    assert main(["identify", str(log), "-o", str(both), "--plot-stabilisation", str(both)]) == 2
     assert "named for two outputs" in _err(capsys)
+    assert main(["identify", str(log), "-o", str(model), "--plot-stabilisation", str(tmp_path / "s.xyz")]) == 2
+    assert "cannot write plots as .xyz" in _err(capsys)
+    assert not model.exists()
 
 
 def test_directories_and_devices_are_not_replaced(tmp_path, capsys):
@@ -51,3 +55,19 @@ def test_a_symlinked_output_keeps_its_link(tmp_path, capsys):
     capsys.readouterr()
     assert link.is_symlink() and json.loads(target.read_text())["schema"] == "antid.model/1"
     assert [p.name for p in tmp_path.iterdir() if p.name.endswith(".tmp")] == []
+
+
+def test_a_built_in_antenna_name_is_no_input_file(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["model", "dsn34", "-o", "dsn34"]) == 0
+    capsys.readouterr()
+    assert json.loads((tmp_path / "dsn34").read_text())["schema"] == "antid.model/1"
+
+
+def test_a_model_file_that_is_not_text_is_bad_input(tmp_path, capsys):
+    model = tmp_path / "bin.json"
+    model.write_bytes(b"\xff\xfe\x00binary")
+    log = tmp_path / "l.mcap"
+    log.write_bytes(b"")
+    assert main(["validate", str(log), str(model)]) == 2
+    assert "not UTF-8" in _err(capsys)

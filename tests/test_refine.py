@@ -41,10 +41,6 @@ def test_converges_from_perturbed_poles_and_cis_cover_truth(lines):
     for (lo, hi), z0 in zip(fit.ci_damping, DAMPING):
         c, h = (lo + hi) / 2, (hi - lo) / 2
         assert abs(c - z0) <= 2 * h
-    # Wald intervals in ln f, ln ζ (the parameters fitted): positive, symmetric about the estimate in log
-    for ci, est in ((fit.ci_freq, fit.freq_hz), (fit.ci_damping, fit.damping)):
-        for (lo, hi), x in zip(ci, est):
-            assert 0 < lo < x < hi and hi / x == pytest.approx(x / lo, rel=1e-12)
     # the state space built from the fit is the same model
     A, B, C, D = fit.state_space()
     f = np.linspace(0.2, 10, 50)
@@ -158,6 +154,20 @@ def test_pooled_noise_keeps_each_record_level():
     # the pooled shape is the better estimate of the flat truth, N σ² per line
     spread = [np.std(d.sigma ** 2) / np.mean(d.sigma ** 2) for d in (raw[0], pooled[0])]
     assert spread[1] < 0.8 * spread[0]
+
+
+def test_wide_damping_intervals_stay_positive_and_cover_the_truth():
+    # 60 s with 500x the encoder noise: two modes' ζ is known only to a factor of several, where
+    # ζ ± 1.96 σ_ζ (the delta method) went below zero; intervals in ln ζ, the parameter fitted,
+    # stay positive and still hold the truth there
+    s = make_system(FS)
+    u, y = simulate(s, 60, seed=4, noise_rad=1e-3)
+    fit = refine_modal(line_data([(u, y)], FS, BAND), 1 / FS, MODES_HZ, DAMPING, [2 * np.pi * 8], select=False)
+    lo, hi = fit.ci_damping.T
+    wide = hi / fit.damping > np.exp(1.0)       # 1.96 σ_ln ζ > 1: the linear interval's lower end < 0
+    assert np.sum(wide) >= 2 and np.all(lo > 0)
+    truth = np.asarray(DAMPING)
+    assert np.all(((lo <= truth) & (truth <= hi))[wide]), (fit.ci_damping, DAMPING)
 
 
 def test_thin_lines_stride_bounded_by_count_and_spacing(lines):

@@ -347,8 +347,9 @@ def test_a_second_server_on_the_same_store_touches_nothing(tmp_path, shared):
     part.write_bytes(b"an upload being received")
     try:
         second = Server(shared.store, shared.db, token=TOKEN)
-        with pytest.raises(RuntimeError, match=r"exited with 2:\nerror: --store .*: in use by another antid "
-                                               rf"serve \(pid {shared.proc.pid}\)\n$"):
+        # (its output goes to the shared server's log file: the last line is the second's)
+        with pytest.raises(RuntimeError, match=rf"(?s)^server exited with 2:.*\nerror: --store .*: in use by another "
+                                               rf"antid serve \(pid {shared.proc.pid}\)\n$"):
             second.start()
         assert part.read_bytes() == b"an upload being received"
         with shared.client() as c:

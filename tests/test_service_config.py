@@ -65,3 +65,5 @@ def test_serve_reports_bad_options_in_one_line(tmp_path, capsys):
         assert main(["serve", "--store", str(tmp_path), "--port", str(port)]) == 2
     err = capsys.readouterr().err
     assert err == f"error: --host 127.0.0.1 --port {port}: cannot listen: Address already in use\n"
+    assert main(["serve", "--store", str(tmp_path), "--host", "no-such-host.invalid"]) == 2
+    assert capsys.readouterr().err.startswith("error: --host no-such-host.invalid: ")

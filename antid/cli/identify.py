@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     from ..identify import identify_logs
     from .paths import check_outputs
 
-    check_outputs([args.out, args.plot_stabilisation], [*args.logs, *([args.drive] if args.drive else [])])
+    check_outputs([args.out], [*args.logs, *([args.drive] if args.drive else [])], plots=[args.plot_stabilisation])
     drive = None
     if args.drive:
         from ..antennas import load_antenna

@@ -21,12 +21,16 @@ def parse_size(text: str) -> int:
 
 def _check_port(host: str, port: int) -> None:
     """One line, before the workers start, rather than uvicorn's log and exit status 1."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET     # as uvicorn picks it
     try:
-        with socket.create_server((host, port)):
+        socket.getaddrinfo(host, port, family)
+    except socket.gaierror as exc:
+        raise AntidError(f"--host {host}: {exc.strerror}") from None
+    try:
+        with socket.create_server((host, port), family=family):
             pass
-    except OSError as exc:
-        raise AntidError(f"--host {host} --port {port}: cannot listen: "
-                         f"{os.strerror(exc.errno) if exc.errno else exc}") from None
+    except OSError as exc:   # create_server's own text repeats the address
+        raise AntidError(f"--host {host} --port {port}: cannot listen: {os.strerror(exc.errno)}") from None
 
 
 def register(subparsers) -> None:
@@ -62,16 +66,20 @@ def run(args: argparse.Namespace) -> int:
     settings = Settings(store=args.store, db=args.db, workers=args.workers, max_upload=args.max_upload,
                         token=Settings.token_from(args.token_file), **grace)
     settings.store.mkdir(parents=True, exist_ok=True)
-    BlobStore(settings.store).lock()   # held for the process: the app's startup finds it taken by us
-    try:  # fail here with one line rather than with a traceback from the app's startup
-        db = Database(settings.db_url)
-        db.create_all()
-        db.dispose()
-    except SQLAlchemyError as exc:
-        reason = str(getattr(exc, "orig", None) or exc).strip().splitlines()[0]
-        raise AntidError(f"--db: cannot open the database: {reason}") from None
-    _check_port(args.host, args.port)
-    if settings.token is None and args.host not in ("127.0.0.1", "localhost", "::1"):
-        sys.stderr.write(f"warning: serving on {args.host} without a token (set ANTID_TOKEN or --token-file)\n")
-    uvicorn.run(create_app(settings), host=args.host, port=args.port, log_level=args.log_level)
+    store = BlobStore(settings.store)
+    store.lock()   # held while serving: the app's startup finds it taken by this process
+    try:
+        try:  # fail here with one line rather than with a traceback from the app's startup
+            db = Database(settings.db_url)
+            db.create_all()
+            db.dispose()
+        except SQLAlchemyError as exc:
+            reason = str(getattr(exc, "orig", None) or exc).strip().splitlines()[0]
+            raise AntidError(f"--db: cannot open the database: {reason}") from None
+        _check_port(args.host, args.port)
+        if settings.token is None and args.host not in ("127.0.0.1", "localhost", "::1"):
+            sys.stderr.write(f"warning: serving on {args.host} without a token (set ANTID_TOKEN or --token-file)\n")
+        uvicorn.run(create_app(settings), host=args.host, port=args.port, log_level=args.log_level)
+    finally:
+        store.unlock()
     return 0

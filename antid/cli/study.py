@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     from ..study import drive_study, study_curves
     from .paths import check_outputs
 
-    check_outputs([args.plot], [args.antenna])
+    check_outputs([], [args.antenna], plots=[args.plot])
     cfg = load_antenna(args.antenna)
     factors = _factors(args.factors)
     rows = drive_study(cfg, args.parameter, factors, progress=progress_bar())

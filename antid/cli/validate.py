@@ -47,7 +47,8 @@ def run(args: argparse.Namespace) -> int:
     from ..validate import validate
     from .paths import check_outputs
 
-    check_outputs([args.plot], [args.log, args.model, *([args.validation_log] if args.validation_log else [])])
+    check_outputs([], [args.log, args.model, *([args.validation_log] if args.validation_log else [])],
+                  plots=[args.plot])
     model = ModelDocument.load(args.model)
     rec, inp, out = _read(args.log, args.input, args.output)
     val = None
