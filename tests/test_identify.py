@@ -309,3 +309,15 @@ def test_no_pole_at_the_output_error_stability_bound(tmp_path):
     assert doc.provenance["selection"][-1].startswith("output-error refit on all the data put a pole")
     lam = np.abs(np.linalg.eigvals(doc.discrete.A))
     assert count_integrators(doc.discrete.A) == 1 and np.sum(lam > OE_POLE_BOUND) == 1
+
+
+def test_logs_in_other_units_are_not_merged(tmp_path):
+    from fieldlogs import write_log
+    u = np.random.default_rng(2).standard_normal(4000)
+    paths = []
+    for name, unit in (("a", "rad"), ("b", "deg")):
+        paths.append(tmp_path / f"{name}.mcap")
+        write_log(paths[-1], {"/u": (0, 5_000_000, u), "/y": (0, 5_000_000, np.cumsum(u) * 1e-3)},
+                  {"input": "/u", "output": "/y", "unit:/u": "rad/s", "unit:/y": unit})
+    with pytest.raises(IdentificationError, match=r"b\.mcap: its output is in deg, .*a\.mcap's in rad: convert"):
+        identify_logs(paths)
