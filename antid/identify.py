@@ -549,22 +549,19 @@ def identify_logs(paths: Sequence[str | Path], input: str | None = None, output:
 
     sels = [selectors(p) for p in paths]
     sel_in, sel_out = sels[0]
-    recs = []
+    recs, units = [], []
     for k, (p, (si, so)) in enumerate(zip(paths, sels)):
         sub = None if progress is None else (
             lambda f, m, k=k, name=Path(p).name: progress(0.3 * (k + f) / len(paths), f"{m} {name}"))
         rec = read_signals(str(p), [si, so], progress=sub)
         meta = rec.metadata or {}
-        units = (meta.get(f"unit:{si}"), meta.get(f"unit:{so}"))
+        units.append((meta.get(f"unit:{si}"), meta.get(f"unit:{so}")))
+        for which, first, this in zip(("input", "output"), units[0], units[-1]):
+            if first and this and first != this:
+                raise IdentificationError(f"{p}: its {which} is in {this}, {paths[0]}'s in {first}: "
+                                          f"convert one before merging them")
         if (si, so) != (sel_in, sel_out):       # the same signals under the first log's names
-            rec = dataclasses.replace(rec, signals={sel_in: rec.signals[si], sel_out: rec.signals[so]},
-                                      metadata={**meta, f"unit:{sel_in}": units[0], f"unit:{sel_out}": units[1]})
-        if recs:
-            first = recs[0].metadata or {}
-            for which, sel, unit in (("input", sel_in, units[0]), ("output", sel_out, units[1])):
-                if unit and first.get(f"unit:{sel}") and unit != first[f"unit:{sel}"]:
-                    raise IdentificationError(f"{p}: its {which} is in {unit}, {paths[0]}'s in "
-                                              f"{first[f'unit:{sel}']}: convert one before merging them")
+            rec = dataclasses.replace(rec, signals={sel_in: rec.signals[si], sel_out: rec.signals[so]})
         recs.append(rec)
     inner = None if progress is None else (lambda f, m: progress(0.3 + 0.7 * f, m))
     return identify(recs, sel_in, sel_out, order=order, drive=drive, holdout=holdout, progress=inner,
