@@ -23,6 +23,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 from scipy import signal
 from scipy.ndimage import median_filter
 
@@ -205,6 +206,25 @@ def _periodic(pieces: list[tuple[np.ndarray, np.ndarray]], fs: float, period: in
                poor_coherence=_ranges_below(f[keep], coh[keep], thr, band), fs=fs, method="H1")
 
 
+def _local_residual_var(Uw: np.ndarray, Yw: np.ndarray, powers: np.ndarray) -> np.ndarray:
+    """‖residual‖² / dof of each window's least squares Yw ≈ [powers·Uw, powers] [g; t].
+
+    The transient columns (``powers``, the same for every window) are projected out first
+    with one small projector, then each window's G columns by a stacked QR of only d + 1
+    columns (Frisch–Waugh–Lovell: the same residual as the joint fit; a QR, not normal
+    equations, because a multisine's unexcited lines make the U columns vanish)."""
+    K, w = Uw.shape
+    d1 = powers.shape[1]
+    q = np.linalg.qr(powers)[0]
+    perp = np.eye(w) - q @ q.T
+    Yt = Yw @ perp
+    # perp · diag(u) · powers for every window: one matrix product over all windows
+    At = (perp @ (Uw.T[:, :, None] * powers[:, None, :]).reshape(w, -1)).reshape(w, K, d1).transpose(1, 0, 2)
+    Q = np.linalg.qr(At)[0]
+    res = Yt - (Q @ (Q.conj().transpose(0, 2, 1) @ Yt[..., None]))[..., 0]
+    return (np.einsum("ki,ki->k", res.real, res.real) + np.einsum("ki,ki->k", res.imag, res.imag)) / (w - 2 * d1)
+
+
 def lpm_noise_var(U: np.ndarray, Y: np.ndarray, *, half_width: int = 5, degree: int = 2,
                   smooth: int = 31) -> np.ndarray:
     """Noise variance E|V(k)|² of each full-record DFT line, by the local polynomial method.
@@ -220,20 +240,19 @@ def lpm_noise_var(U: np.ndarray, Y: np.ndarray, *, half_width: int = 5, degree: 
     sharp for the local polynomial only lifts a few lines. Unlike Welch's S_yy (1 − γ̂²) it
     does not fall back to a signal-proportional floor where γ̂² ≈ 1 (the 1/n_avg floor of
     ``estimate_frf``), so it is a weighting by the noise, not by the signal. Written by hand:
-    numpy's stacked QR does the small least-squares problems.
+    the shared transient columns projected out once, numpy's stacked QR for the rest
+    (``_local_residual_var``).
     """
     U, Y = np.asarray(U, complex), np.asarray(Y, complex)
     n, w = len(U), 2 * half_width + 1
     if n < w:
         raise IdentificationError(f"only {n} lines: the local noise estimate needs {w}")
     start = np.clip(np.arange(n) - half_width, 0, n - w)
-    idx = start[:, None] + np.arange(w)[None, :]                  # (n, w) neighbourhood of each line
-    r = (idx - np.arange(n)[:, None]).astype(float) / half_width  # scaled offsets, |r| <= 2
-    powers = r[:, :, None] ** np.arange(degree + 1)               # (n, w, d + 1)
-    A = np.concatenate([powers * U[idx][:, :, None], powers.astype(complex)], axis=2)
-    A /= np.maximum(np.linalg.norm(A, axis=1, keepdims=True), 1e-300)
-    Q = np.linalg.qr(A)[0]
-    y = Y[idx]
-    res = y - np.einsum("kij,kj->ki", Q, np.einsum("kij,ki->kj", Q.conj(), y))
-    var = np.sum(np.abs(res) ** 2, axis=1) / (w - A.shape[2])
+    offset = np.arange(n) - start                      # each line's place in its window
+    Uw, Yw = sliding_window_view(U, w), sliding_window_view(Y, w)
+    var = np.empty(n)
+    for k in np.unique(offset):                        # the interior lines, and each end line
+        lines = np.flatnonzero(offset == k)
+        powers = ((np.arange(w) - k) / half_width)[:, None] ** np.arange(degree + 1)
+        var[lines] = _local_residual_var(Uw[start[lines]], Yw[start[lines]], powers)
     return median_filter(var, size=min(smooth, n), mode="nearest")

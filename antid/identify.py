@@ -61,6 +61,8 @@ F_FLOOR = 0.05      # Hz, lowest line used (the rigid-body integrator dominates 
 SELECT_LINES = 1500   # frequency lines used for model-order selection, at most
 RUNG_PERIODS = 250   # periods of its lowest owned mode that bound a rung's record (_pole_candidates)
 SELECT_SPACING_HZ = 0.015  # and at most this line spacing (so modes with ζ f > 0.015 Hz span lines)
+HEAVY_DAMPING = 0.2      # a finer rung's stable modes this damped are candidates below its band too
+HEAVY_SEPARATION = 0.2   # if no candidate is this near (|Δs|/|s|, _pole_candidates)
 
 
 def min_samples(order: int | None = None) -> int:
@@ -156,7 +158,13 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: 
     apart). A spurious candidate costs the refinement one BIC pruning step; a missed mode
     costs it a search. A rung above the last only owns modes above the next one's fs_d/4
     ≈ 0.31 f_top: RUNG_PERIODS periods of that frequency bound its record (the subspace cost
-    is linear in it); the last rung uses all the data (its slowest modes need them)."""
+    is linear in it); the last rung uses all the data (its slowest modes need them).
+    A heavily damped mode (ζ ≥ HEAVY_DAMPING) is broad enough for a finer rung to resolve
+    below its own band, and the rung that owns it may not (dsn70's 3.35 Hz velocity-loop pair,
+    ζ 0.46, is in the stable set of the 8 Hz rung only): a finer rung's stable such mode is a
+    candidate too when no candidate lies within HEAVY_SEPARATION of it (relative s-plane
+    distance, ``_pole_distance``). Without it the fit started a mode short, crawled through 25
+    evaluations and found the pair only by the forced-order search (0.76 s against 0.43 s)."""
     rungs: list[tuple[float, SubspaceResult]] = []
     f_top = f_hi
     # the first rung also when fs < 5 f_hi (no decimation: data already near the band); block rows
@@ -183,14 +191,26 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: 
         if not any(abs(f - g) <= 0.02 * f for g, _ in cands):
             cands.append((f, z))
 
+    seen = []
     for k in reversed(range(len(rungs))):       # coarsest first: its values win the merge
         f_top, r = rungs[k]
         lo = 0.25 / rungs[k + 1][1].dt if k + 1 < len(rungs) else 0.0
         hi = min(0.25 / r.dt, 0.8 * f_hi)
-        for f, z in r.stabilisation.stable_modes() + list(zip(*pole_modes(r.A, r.dt))):
+        stable = r.stabilisation.stable_modes()
+        for f, z in stable + list(zip(*pole_modes(r.A, r.dt))):
             if lo < f <= hi and 0 < z < 0.9:
                 add(f, z)
+        seen += [(f, z) for f, z in stable if f <= hi and HEAVY_DAMPING <= z < 0.9]
+    for f, z in seen:
+        if all(_pole_distance((f, z), c) > HEAVY_SEPARATION for c in cands):
+            cands.append((f, z))
     return sorted(cands), rungs[0][1]
+
+
+def _pole_distance(a: tuple[float, float], b: tuple[float, float]) -> float:
+    """|s_a − s_b| / |s_a| of the upper-half-plane poles of two modes (Hz, damping)."""
+    sa, sb = (2 * np.pi * f * complex(-z, np.sqrt(max(1 - z * z, 0.0))) for f, z in (a, b))
+    return abs(sa - sb) / abs(sa)
 
 
 def _frf_error(H_model: np.ndarray, frf: FRF, band: tuple[float, float]) -> float:

@@ -5,6 +5,8 @@ itself an LTI system in (u, y)) and validation (simulation fit).
 """
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from collections.abc import Callable
 
 import numpy as np
@@ -45,7 +47,48 @@ def simulate_discrete(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray
     A, B, C, D = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, C, D))
     u = np.asarray(u, dtype=float).reshape(len(u), -1)
     n, N, m, p = A.shape[0], u.shape[0], u.shape[1], C.shape[0]
-    L = max(1, min(int(block), N))
+    L, AL, reach, T_t, O_t = _lifted(A, B, C, D, max(1, min(int(block), N)))
+    n_chunks = -(-N // L)
+    U = np.zeros((n_chunks * L, m))
+    U[:N] = u
+    U = U.reshape(n_chunks, L * m)
+    forced_end = U @ reach.T                                # (chunks, n)
+    starts = np.empty((n_chunks, n))
+    x = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).reshape(n)
+    report = max(1, n_chunks // 50)
+    for c in range(n_chunks):
+        starts[c] = x
+        x = AL @ x + forced_end[c]
+        if progress is not None and c % report == 0:
+            progress(c / n_chunks, "simulating")
+    # Output in row blocks: no record-sized temporaries beyond y itself.
+    y = np.empty((n_chunks, L * p))
+    rows = max(1, (1 << 20) // (L * p))
+    for r in range(0, n_chunks, rows):
+        np.matmul(U[r:r + rows], T_t, out=y[r:r + rows])
+        y[r:r + rows] += starts[r:r + rows] @ O_t
+    if progress is not None:
+        progress(1.0, "simulating")
+    return y.reshape(n_chunks * L, p)[:N]
+
+
+_LIFTED: OrderedDict = OrderedDict()
+_LIFTED_LOCK = threading.Lock()
+LIFTED_CACHE = 16            # systems whose lifted operators are kept: validation simulates one model on many records
+LIFTED_MAX_BYTES = 8 << 20   # and only those whose operators are smaller than this
+
+
+def _lifted(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, L: int):
+    """(L', A^L', reach, 𝒯ᵀ, 𝒪ᵀ) of ``simulate_discrete`` for blocks of L' ≤ L samples
+    (``_trusted_block``), computed once per system and L: building them is most of the cost
+    of simulating a short record, and the validation of one model runs it on every block."""
+    key = (L,) + tuple((M.shape, M.tobytes()) for M in (A, B, C, D))
+    with _LIFTED_LOCK:
+        hit = _LIFTED.get(key)
+        if hit is not None:
+            _LIFTED.move_to_end(key)
+            return hit
+    n, m, p = A.shape[0], B.shape[1], C.shape[0]
     powers = np.empty((L + 1, n, n))
     powers[0] = np.eye(n)
     for j in range(1, L + 1):
@@ -58,31 +101,15 @@ def simulate_discrete(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray
     for lag in range(1, L):
         toeplitz[np.arange(lag, L), :, np.arange(L - lag), :] = markov[lag - 1]
     reach = np.concatenate(list(powers[L - 1::-1] @ B), axis=1)  # (n, L m): A^{L-1-i} B
-
-    n_chunks = -(-N // L)
-    U = np.zeros((n_chunks * L, m))
-    U[:N] = u
-    U = U.reshape(n_chunks, L * m)
-    forced_end = U @ reach.T                                # (chunks, n)
-    starts = np.empty((n_chunks, n))
-    x = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).reshape(n)
-    AL = powers[L]
-    report = max(1, n_chunks // 50)
-    for c in range(n_chunks):
-        starts[c] = x
-        x = AL @ x + forced_end[c]
-        if progress is not None and c % report == 0:
-            progress(c / n_chunks, "simulating")
-    # Output in row blocks: no record-sized temporaries beyond y itself.
-    y = np.empty((n_chunks, L * p))
-    T_t, O_t = toeplitz.reshape(L * p, L * m).T, obs.reshape(L * p, n).T
-    rows = max(1, (1 << 20) // (L * p))
-    for r in range(0, n_chunks, rows):
-        np.matmul(U[r:r + rows], T_t, out=y[r:r + rows])
-        y[r:r + rows] += starts[r:r + rows] @ O_t
-    if progress is not None:
-        progress(1.0, "simulating")
-    return y.reshape(n_chunks * L, p)[:N]
+    out = (L, powers[L], reach, toeplitz.reshape(L * p, L * m).T, obs.reshape(L * p, n).T)
+    if sum(M.nbytes for M in out[1:]) <= LIFTED_MAX_BYTES:
+        for M in out[1:]:
+            M.flags.writeable = False
+        with _LIFTED_LOCK:
+            _LIFTED[key] = out
+            if len(_LIFTED) > LIFTED_CACHE:
+                _LIFTED.popitem(last=False)
+    return out
 
 
 def _trusted_block(powers: np.ndarray, L: int, tol: float = 1e-6) -> int:

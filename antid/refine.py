@@ -423,7 +423,7 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
     order = np.argsort(f)
     f, z = f[order], z[order]
     history: list[str] = []
-    alpha, cost, _ = _fit(prob, f, z, a, max_nfev=25)
+    alpha, cost, J = _fit(prob, f, z, a, max_nfev=25)
     m = len(f)
     f, z, a = prob.split(alpha, m)
     if select or n_modes is not None:
@@ -471,13 +471,13 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
         # identified, nor a real pole pinned at a rate bound: at RATE_MIN it is a third
         # integrator in disguise, 1/(z − p) − 1/(z − 1) ≈ (p − 1)/(z − 1)² (the two-mass bench's
         # friction below its 10 Hz band), which leaves a pole at z = 1 the output barely sees
-        for _ in range(3):
-            alpha, cost, _ = _fit(prob, f, z, a, max_nfev=200)
+        for attempt in range(3):
+            alpha, cost, J = _fit(prob, f, z, a, max_nfev=200)
             f, z, a = prob.split(alpha, m)
             edge = (f > prob.f_hi * 0.98) | (f < prob.f_lo * 1.02)
             pinned = (a < RATE_MIN * 1.05) | (a > RATE_MAX_DT / dt / 1.05)
-            if not (np.any(edge) or np.any(pinned)) or n_modes is not None:
-                break
+            if not (np.any(edge) or np.any(pinned)) or n_modes is not None or attempt == 2:
+                break       # the last attempt's model is kept as fitted: a drop needs a refit
             if np.any(edge):
                 history.append("dropped mode(s) at the band edge: " + ", ".join(f"{x:.3f} Hz" for x in f[edge]))
             if np.any(pinned):
@@ -489,7 +489,8 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
     n_par = _n_params(prob, m, len(a))
     dof = max(2 * prob.L - n_par, 1)
     s2 = float(r @ r) / dof
-    J = prob.jac(alpha, m) if len(alpha) else np.zeros((len(r), 0))
+    if J is None:        # the last fit's Jacobian is at alpha (least_squares returns it at its x)
+        J = np.zeros((len(r), 0))
     cov = s2 * linalg.pinv(J.T @ J) if len(alpha) else np.zeros((0, 0))
     sd = np.sqrt(np.clip(np.diag(cov), 0, None))
     idx = np.argsort(f)

@@ -6,7 +6,9 @@ Cases: dsn34 and dsn70, white noise / chirp / multisine, 300 s at 200 Hz, the si
 sensor noise and a 150 N·m wind gust (see tests/test_identify.py for why not the default).
 Every peer is used as its documentation says and is given a fair chance: the data decimated
 to 200/6 ≈ 33 Hz (as design.md found they need), and the order either given (``-oracle``: the
-loop's true state count; ``antid-oracle``: antid given its true number of modes in the band),
+loop's true state count; ``antid-oracle``: antid given its true number of modes in the band;
+``antid-oracle-all``: that, estimated on all the data with nothing held out, the job of one
+SIPPY run),
 or chosen by the peer's own documented criterion (``sippy-ic``: SIPPY's ``SS_orders`` with
 ``IC="BIC"``), or chosen as a user must (``-scan``: orders 2–40, the best fit to the measured
 FRF; the time is the whole scan, as antid's includes its own order selection), and for
@@ -14,8 +16,9 @@ sdypy-EMA an H1 FRF over 0.1–15 Hz, LSCF to order 40 and oracle pole picking (
 highest-order pole nearest each true mode: the best it can do). antid gets the raw log.
 Printed per case and method: true modes (oscillatory, ζ < 0.3, 0.1–15 Hz) found within
 1 % / 30 %, worst frequency and damping error over them, median |dB| FRF error against the
-true discrete response on 0.1–15 Hz, wall time (untraced; the best of up to 3 runs while they
-take under 1 s in all) and peak traced memory (a further run under tracemalloc).
+true discrete response on 0.1–15 Hz, wall time (untraced; the best of up to 5 runs while they
+take under 3 s in all; what an oracle is given is worked out before, untimed) and peak traced
+memory (a further run under tracemalloc).
 ``--scale``: identify on 1 kHz × 1 h (3.6 M samples), wall time and peak memory.
 """
 from __future__ import annotations
@@ -27,6 +30,7 @@ import sys
 import time
 import tracemalloc
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -48,12 +52,28 @@ WIND = 150.0
 FS = 200.0
 Q = 6
 F = np.linspace(0.1, 15, 600)
+RUNS, RUNS_BUDGET_S = 5, 3.0     # timing: the best of up to RUNS runs while they take under RUNS_BUDGET_S
 
 
 def true_modes(cfg):
     """The loop's lightly damped modes (f, zeta) in 0.1-15 Hz: what identification must find."""
     modes = oscillatory_modes(rate_to_encoder(cfg).poles(), 15.0)
     return [(m.frequency_hz, m.damping) for m in modes if m.frequency_hz > 0.1 and m.damping < 0.3]
+
+
+@dataclass(frozen=True)
+class Truth:
+    """What an oracle method is given, worked out once per case outside the timed runs (building
+    the loop model takes ~30 ms, which no method should be charged)."""
+
+    states: int          # the loop's state count (the peers' order)
+    oscillatory: int     # its oscillatory pole pairs below 15 Hz (antid's order: modes)
+    modes: list          # true_modes
+
+    @classmethod
+    def of(cls, cfg) -> "Truth":
+        loop = rate_to_encoder(cfg)
+        return cls(loop.nstates, len(oscillatory_modes(loop.poles(), 15.0)), true_modes(cfg))
 
 
 def score(modes, truth):
@@ -78,17 +98,23 @@ def frf_err(H, Ht):
     return float(np.median(np.abs(20 * np.log10(np.abs(H / Ht)))))
 
 
-def run_antid(u, y, cfg, meta, **options):
+def run_antid(u, y, truth, meta, **options):
     rec = Recording("<memory>", FS, 0, {"u": u, "y": y}, [(0, len(u))], meta)
     doc = identify([rec], "u", "y", **options)
     return [(m.frequency_hz, m.damping) for m in doc.modes if m.kind == "flexible"], doc.frequency_response(F)
 
 
-def run_antid_oracle(u, y, cfg, meta):
+def run_antid_oracle(u, y, truth, meta):
     # given the true order as the -oracle peers are: antid's order counts the loop's oscillatory
     # pole pairs in its fitted band (the 5 lightly damped modes and the velocity loop's
     # heavily damped pair, ζ ≈ 0.5); the rest of its run (held-out check, CIs) is unchanged
-    return run_antid(u, y, cfg, meta, order=len(oscillatory_modes(rate_to_encoder(cfg).poles(), 15.0)))
+    return run_antid(u, y, truth, meta, order=truth.oscillatory)
+
+
+def run_antid_oracle_all(u, y, truth, meta):
+    # the job one SIPPY run does: the true order given, one estimate on all the data, nothing held
+    # out (no held-out validation section, no held-out choice between candidates)
+    return run_antid(u, y, truth, meta, order=truth.oscillatory, holdout=None)
 
 
 def _decimated(u, y):
@@ -122,18 +148,18 @@ def _sippy(ud, yd, dt, **order):
     return m.A, m.B, m.C, m.D, dt
 
 
-def run_sippy(u, y, cfg, meta):
+def run_sippy(u, y, truth, meta):
     ud, yd, dt = _decimated(u, y)
-    return _result(_sippy(ud, yd, dt, SS_fixed_order=rate_to_encoder(cfg).nstates))
+    return _result(_sippy(ud, yd, dt, SS_fixed_order=truth.states))
 
 
-def run_sippy_ic(u, y, cfg, meta):
+def run_sippy_ic(u, y, truth, meta):
     # SIPPY's own automatic order selection, as its documentation shows: orders 2-40 by BIC
     ud, yd, dt = _decimated(u, y)
     return _result(_sippy(ud, yd, dt, SS_orders=[2, 40], IC="BIC"))
 
 
-def run_sippy_scan(u, y, cfg, meta):
+def run_sippy_scan(u, y, truth, meta):
     ud, yd, dt = _decimated(u, y)
     return _result(_pick_order([_sippy(ud, yd, dt, SS_fixed_order=n) for n in ORDERS], u, y))
 
@@ -151,17 +177,17 @@ def _nfoursid(ud, yd, orders):
     return out
 
 
-def run_nfoursid(u, y, cfg, meta):
+def run_nfoursid(u, y, truth, meta):
     ud, yd, dt = _decimated(u, y)
-    return _result((*_nfoursid(ud, yd, [rate_to_encoder(cfg).nstates])[0], dt))
+    return _result((*_nfoursid(ud, yd, [truth.states])[0], dt))
 
 
-def run_nfoursid_scan(u, y, cfg, meta):
+def run_nfoursid_scan(u, y, truth, meta):
     ud, yd, dt = _decimated(u, y)
     return _result(_pick_order([(*m, dt) for m in _nfoursid(ud, yd, list(ORDERS))], u, y))
 
 
-def run_lscf(u, y, cfg, meta):
+def run_lscf(u, y, truth, meta):
     from sdypy import EMA
     frf = estimate_frf(u, y, FS)
     m = EMA.Model(frf=frf.H[None, :], freq=frf.f, lower=0.1, upper=15, pol_order_high=40, frf_form="receptance")
@@ -171,7 +197,7 @@ def run_lscf(u, y, cfg, meta):
     # stable pole on this FRF.)
     top = len(m.all_poles) - 1
     ind = [[top, int(np.argmin(np.abs(m.pole_freq[top] - f) + 1e3 * (m.pole_xi[top] <= 0)))]
-           for f, _ in true_modes(cfg)]
+           for f, _ in truth.modes]
     m.pole_ind = np.array(ind)
     m.nat_freq = np.array([m.pole_freq[top][j] for _, j in ind])
     m.nat_xi = np.array([m.pole_xi[top][j] for _, j in ind])
@@ -185,7 +211,8 @@ def run_lscf(u, y, cfg, meta):
 # documentation shows); "-scan": orders 2..40, the one whose response fits the measured FRF
 # best kept — what a user without the truth has to do, and what antid does automatically (its
 # time includes its order selection, held-out check and CIs).
-METHODS = {"antid": run_antid, "antid-oracle": run_antid_oracle, "sippy-oracle": run_sippy, "sippy-ic": run_sippy_ic,
+METHODS = {"antid": run_antid, "antid-oracle": run_antid_oracle, "antid-oracle-all": run_antid_oracle_all,
+           "sippy-oracle": run_sippy, "sippy-ic": run_sippy_ic,
            "sippy-scan": run_sippy_scan, "nfoursid-oracle": run_nfoursid, "nfoursid-scan": run_nfoursid_scan,
            "sdypy-lscf": run_lscf}
 
@@ -194,10 +221,11 @@ def bench_case(name, excitation, seed=5):
     cfg = load_antenna(name)
     test = simulate_test(cfg, excitation=excitation, duration_s=300, rate_hz=FS, seed=seed, wind=WIND)
     u, y = test.signals["rate_cmd"], test.signals["encoder"]
-    truth = true_modes(cfg)
+    truth = Truth.of(cfg)
     Ht = discretize(rate_to_encoder(cfg), 1 / FS)(np.exp(2j * np.pi * F / FS))
-    print(f"\n{name} {excitation}: {len(truth)} true modes " + ", ".join(f"{f:.3f}/{z:.3f}" for f, z in truth))
-    print(f"  {'method':<15} {'found':>5} {'worst df %':>10} {'worst dz %':>10} {'FRF dB':>8} {'time s':>7} {'peak MB':>8}")
+    print(f"\n{name} {excitation}: {len(truth.modes)} true modes "
+          + ", ".join(f"{f:.3f}/{z:.3f}" for f, z in truth.modes))
+    print(f"  {'method':<16} {'found':>5} {'worst df %':>10} {'worst dz %':>10} {'FRF dB':>8} {'time s':>7} {'peak MB':>8}")
     for mname, fn in METHODS.items():
         # Timed without tracemalloc (its per-allocation cost would penalise Python-heavy code
         # unevenly), then run again under tracemalloc for the peak memory.
@@ -205,25 +233,25 @@ def bench_case(name, excitation, seed=5):
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                # best of up to 3 runs (as timeit), for every method alike: a run shorter than a
-                # second is at the mercy of the machine's other work
+                # best of up to RUNS runs (as timeit), for every method alike: a run shorter than
+                # a second is at the mercy of the machine's other work
                 dt = np.inf
-                for _ in range(3):
+                for _ in range(RUNS):
                     t0 = time.perf_counter()
-                    modes, H = fn(u, y, cfg, test.metadata)
+                    modes, H = fn(u, y, truth, test.metadata)
                     dt = min(dt, time.perf_counter() - t0)
-                    if time.perf_counter() - t > 1.0:
+                    if time.perf_counter() - t > RUNS_BUDGET_S:
                         break
                 tracemalloc.start()
-                fn(u, y, cfg, test.metadata)
+                fn(u, y, truth, test.metadata)
                 peak = tracemalloc.get_traced_memory()[1] / 2 ** 20
                 tracemalloc.stop()
-            found, wf, wz = score(modes, truth)
-            print(f"  {mname:<15} {found:>3}/{len(truth)} {100 * wf:>10.2f} {100 * wz:>10.1f} {frf_err(H, Ht):>8.2f} "
+            found, wf, wz = score(modes, truth.modes)
+            print(f"  {mname:<16} {found:>3}/{len(truth.modes)} {100 * wf:>10.2f} {100 * wz:>10.1f} {frf_err(H, Ht):>8.2f} "
                   f"{dt:>7.2f} {peak:>8.0f}")
         except Exception as exc:  # a peer failing is a result
             tracemalloc.stop()
-            print(f"  {mname:<15} failed: {type(exc).__name__}: {str(exc)[:60]} ({time.perf_counter() - t:.1f} s)")
+            print(f"  {mname:<16} failed: {type(exc).__name__}: {str(exc)[:60]} ({time.perf_counter() - t:.1f} s)")
         sys.stdout.flush()
 
 

@@ -127,3 +127,30 @@ def test_lpm_noise_variance_is_the_output_noise(system):
     for lo, hi in [(1.5, 4.5), (5, 15), (15, 19)]:
         m = (f[1:] >= lo) & (f[1:] <= hi)
         assert 0.85 < np.median(var[m]) / truth < 1.15, (lo, hi, np.median(var[m]) / truth)
+
+
+@pytest.mark.parametrize("unexcited", [False, True])
+def test_lpm_local_fits_equal_one_least_squares_per_line(unexcited):
+    # the projected, stacked form (_local_residual_var) against numpy's lstsq of the joint local
+    # model at every line, the end lines' shifted windows included; ``unexcited``: every other
+    # line's U is ~1e-12 of the rest, as a multisine's unexcited lines, where normal equations fail
+    from scipy.ndimage import median_filter
+
+    from antid.frf import lpm_noise_var
+    rng = np.random.default_rng(3)
+    n, R, d = 400, 5, 2
+    k = np.arange(n)
+    U = rng.standard_normal(n) + 1j * rng.standard_normal(n)
+    if unexcited:
+        U[1::2] *= 1e-12
+    G = 1 / (1 - 0.95 * np.exp(-2j * np.pi * (k - 120) / 300))
+    Y = G * U + 0.1 * np.exp(-k / 50) + 0.01 * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+    ref = np.empty(n)
+    for line in k:
+        idx = np.arange(min(max(line - R, 0), n - 2 * R - 1), min(max(line - R, 0), n - 2 * R - 1) + 2 * R + 1)
+        P = ((idx - line) / R)[:, None] ** np.arange(d + 1)
+        A = np.hstack([P * U[idx][:, None], P.astype(complex)])
+        x = np.linalg.lstsq(A, Y[idx], rcond=None)[0]
+        ref[line] = np.sum(np.abs(Y[idx] - A @ x) ** 2) / (2 * R + 1 - 2 * (d + 1))
+    np.testing.assert_allclose(lpm_noise_var(U, Y, half_width=R, degree=d, smooth=1), ref, rtol=1e-6)
+    np.testing.assert_allclose(lpm_noise_var(U, Y), median_filter(ref, size=31, mode="nearest"), rtol=1e-6)
