@@ -376,6 +376,8 @@ def _qr_solve(fac, b: np.ndarray) -> np.ndarray:
 
 
 def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60):
+    """(α, weighted ‖r‖², Jacobian at α, converged): ``least_squares`` from the poles (f0, z0, a0);
+    ``converged`` is False when it stopped at ``max_nfev``."""
     m = len(f0)
     alpha0 = np.log(np.concatenate([f0, np.clip(z0, 1e-4, 0.9), a0]))
     lo = np.concatenate([np.full(m, np.log(prob.f_lo)), np.full(m, np.log(1e-5)), np.full(len(a0), np.log(RATE_MIN))])
@@ -383,10 +385,10 @@ def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60):
                          np.full(len(a0), np.log(RATE_MAX_DT / prob.dt))])
     alpha0 = np.clip(alpha0, lo + 1e-9, hi - 1e-9)
     if len(alpha0) == 0:
-        return alpha0, float(np.sum(prob.residual(alpha0, 0) ** 2)), None
+        return alpha0, float(np.sum(prob.residual(alpha0, 0) ** 2)), None, True
     res = optimize.least_squares(prob.residual, alpha0, jac=prob.jac, args=(m,), bounds=(lo, hi),
                                  x_scale="jac", max_nfev=max_nfev, method="trf", ftol=FTOL)
-    return res.x, float(2 * res.cost), res.jac
+    return res.x, float(2 * res.cost), res.jac, res.status > 0
 
 
 def _bic(cost: float, sigma0: float, p: int, L: int) -> float:
@@ -423,7 +425,8 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
     order = np.argsort(f)
     f, z = f[order], z[order]
     history: list[str] = []
-    alpha, cost, J = _fit(prob, f, z, a, max_nfev=25)
+    # ``done``: alpha is a converged fit of the current structure (a polish would not move it)
+    alpha, cost, J, done = _fit(prob, f, z, a, max_nfev=25)
     m = len(f)
     f, z, a = prob.split(alpha, m)
     if select or n_modes is not None:
@@ -437,34 +440,34 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
             # rank removals by the cost with the other poles held (one linear solve each),
             # then refit only the most dispensable one
             k, keep, mm = _cheapest_removal(prob, alpha, m, sigma0, range(first, m + len(a)))
-            al, c, _ = _fit(prob, *prob.split(alpha[keep], mm), max_nfev=TRIAL_NFEV)
+            al, c, Jt, ok = _fit(prob, *prob.split(alpha[keep], mm), max_nfev=TRIAL_NFEV)
             b = _bic(c, sigma0, _n_params(prob, mm, len(al) - 2 * mm), prob.L)
             if b >= bic:
                 break
             what = f"mode at {f[k]:.3f} Hz" if k < m else f"real pole at {a[k - m] / (2 * np.pi):.3f} Hz"
-            bic, alpha, cost, m = b, al, c, mm
+            bic, alpha, cost, m, J, done = b, al, c, mm, Jt, ok
             f, z, a = prob.split(alpha, m)
             history.append(f"removed {what}: BIC {bic:.1f}")
         for _ in range(max_add if select and n_modes is None else 0):
             fa = _largest_excess(prob, alpha, m)
             if fa is None:
                 break
-            al, c, _ = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, max_nfev=TRIAL_NFEV)
+            al, c, Jt, ok = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, max_nfev=TRIAL_NFEV)
             b = _bic(c, sigma0, _n_params(prob, m + 1, len(a)), prob.L)
             if b >= bic:
                 break
-            bic, alpha, cost, m = b, al, c, m + 1
+            bic, alpha, cost, m, J, done = b, al, c, m + 1, Jt, ok
             f, z, a = prob.split(alpha, m)
             history.append(f"added mode near {fa:.3f} Hz: BIC {bic:.1f}")
         while n_modes is not None and m != n_modes:     # a forced number of modes
             if m > n_modes:
                 k, keep, m = _cheapest_removal(prob, alpha, m, sigma0, range(m))
                 history.append(f"forced order: removed mode at {f[k]:.3f} Hz")
-                alpha = _fit(prob, *prob.split(alpha[keep], m), max_nfev=30)[0]
+                alpha, cost, J, done = _fit(prob, *prob.split(alpha[keep], m), max_nfev=30)
             else:
                 fa = _largest_excess(prob, alpha, m, threshold=0.0)
                 history.append(f"forced order: added mode near {fa:.3f} Hz")
-                alpha = _fit(prob, np.append(f, fa), np.append(z, 0.02), a)[0]
+                alpha, cost, J, done = _fit(prob, np.append(f, fa), np.append(z, 0.02), a)
                 m += 1
             f, z, a = prob.split(alpha, m)
         # polish the selected model to convergence; a mode pinned at the band edge is not
@@ -472,7 +475,8 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
         # integrator in disguise, 1/(z − p) − 1/(z − 1) ≈ (p − 1)/(z − 1)² (the two-mass bench's
         # friction below its 10 Hz band), which leaves a pole at z = 1 the output barely sees
         for attempt in range(3):
-            alpha, cost, J = _fit(prob, f, z, a, max_nfev=200)
+            if not done:
+                alpha, cost, J, done = _fit(prob, f, z, a, max_nfev=200)
             f, z, a = prob.split(alpha, m)
             edge = (f > prob.f_hi * 0.98) | (f < prob.f_lo * 1.02)
             pinned = (a < RATE_MIN * 1.05) | (a > RATE_MAX_DT / dt / 1.05)
@@ -483,6 +487,7 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
             if np.any(pinned):
                 history.append("dropped real pole(s) at a rate bound: " + ", ".join(f"{x:.3g}/s" for x in a[pinned]))
             f, z, m, a = f[~edge], z[~edge], int(np.sum(~edge)), a[~pinned]
+            done = False
     if progress:
         progress(0.9, "refine: uncertainty")
     r, theta, p, _ = prob.solve(alpha, m)
