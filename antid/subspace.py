@@ -31,6 +31,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -96,11 +97,18 @@ def decimation_factor(fs: float, f_top: float, ratio: float = 5.0) -> int:
     return max(1, int(np.floor(fs / (ratio * f_top))))
 
 
+@lru_cache(maxsize=16)
+def _decimation_filter(q: int) -> np.ndarray:
+    """``scipy.signal.decimate``'s FIR filter for factor q (order 20 q, Hamming window)."""
+    return signal.firwin(20 * q + 1, 1.0 / q, window="hamming")
+
+
 def _decimate(x: np.ndarray, q: int) -> np.ndarray:
-    """Decimate by q in stages of at most 10 where q factors so (scipy.signal.decimate's advice)."""
+    """Decimate the rows of x by q in stages of at most 10 where q factors so (scipy.signal.decimate's
+    advice): ``decimate(…, ftype="fir", zero_phase=True)``, its filter designed once per factor."""
     while q > 1:
         step = next((s for s in range(10, 1, -1) if q % s == 0), q)
-        x = signal.decimate(x, step, ftype="fir", zero_phase=True)
+        x = signal.resample_poly(x, 1, step, axis=-1, window=_decimation_filter(step))
         q //= step
     return x
 
@@ -116,8 +124,7 @@ def prepare(pieces: Sequence[tuple[np.ndarray, np.ndarray]], q: int, integrator:
     out = []
     trim = 30 if q > 1 else 0
     for u, y in pieces:
-        ud = _decimate(np.asarray(u, float) - np.mean(u), q)
-        yd = _decimate(np.asarray(y, float) - y[0], q)
+        ud, yd = _decimate(np.stack([np.asarray(u, float) - np.mean(u), np.asarray(y, float) - y[0]]), q)
         if trim:
             ud, yd = ud[trim:-trim], yd[trim:-trim]
         if integrator:
@@ -224,26 +231,28 @@ def _stable_flags(f, z, fp, zp, tol_f, tol_z):
 
 
 def _bd(pieces, A: np.ndarray, C: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """B, D (and the initial states, discarded) by least squares: y = Φ B + D u + C Aᵏ x₀.
+    """B, D by least squares: y = Φ B + D u + C Aᵏ x₀, each record its own initial state x₀.
 
     Φ[k] = C (zI − A)⁻¹ e_j u, simulated as the transposed system x̃⁺ = Aᵀ x̃ + Cᵀ u
     (``antid.lti.simulate_discrete``: exact also for the near-repeated poles where an
-    eigenbasis would be ill-conditioned).
+    eigenbasis would be ill-conditioned); Ψ[k] = C Aᵏ, the free response, likewise, cut once
+    it is negligible. A record's x₀ columns touch only its rows, so they are projected out
+    record by record (Frisch–Waugh–Lovell: the same B, D as the joint least squares, without
+    its n columns per record) and B, D solve the stacked projected rows.
     """
     n = A.shape[0]
-    blocks, rhs, nseg = [], [], len(pieces)
-    for s, (u, y) in enumerate(pieces):
+    X, Y = [], []
+    for u, y in pieces:
         Phi = simulate_discrete(A.T, C.reshape(n, 1), np.eye(n), np.zeros((n, 1)), u)
-        Psi = np.zeros((len(u), n))
-        x = C.ravel().copy()
-        for k in range(min(len(u), 20 * n + 200)):   # C Aᵏ decays; stop once negligible
-            Psi[k] = x
-            x = x @ A
-        init = np.zeros((len(u), n * nseg))
-        init[:, s * n:(s + 1) * n] = Psi
-        blocks.append(np.hstack([Phi, u[:, None], init]))
-        rhs.append(y)
-    theta = linalg.lstsq(np.vstack(blocks), np.concatenate(rhs), check_finite=False)[0]
+        K = min(len(u), 20 * n + 200)                 # C Aᵏ decays: stop once negligible
+        Psi = simulate_discrete(A.T, np.zeros((n, 1)), np.eye(n), np.zeros((n, 1)), np.zeros((K, 1)), C.ravel())
+        W, sv, _ = linalg.svd(Psi, full_matrices=False, check_finite=False)
+        W = W[:, sv > sv[0] * max(Psi.shape) * np.finfo(float).eps] if len(sv) and sv[0] > 0 else W[:, :0]
+        Xs = np.hstack([Phi, u[:, None]])
+        Xs[:K] -= W @ (W.T @ Xs[:K])      # y needs no projection: the projected columns are ⊥ W
+        X.append(Xs)
+        Y.append(np.asarray(y, float))
+    theta = linalg.lstsq(np.vstack(X), np.concatenate(Y), check_finite=False)[0]
     return theta[:n, None], theta[n:n + 1, None]
 
 

@@ -117,3 +117,48 @@ def test_a_remainder_shorter_than_the_filter_edges_is_dropped(data):
     assert len(prepare(cut, q, 1)) == 1
     r = n4sid(pieces, FS, f_top=6.0, max_samples=510)
     assert np.all(np.isfinite(r.B)) and np.all(np.isfinite(r.D))
+
+
+def test_decimation_is_scipy_decimate():
+    # the cached filter and u, y in one call: scipy.signal.decimate(ftype="fir", zero_phase=True)
+    # stage by stage (12 = 6 × 2, 7 stays one stage)
+    x = np.random.default_rng(2).standard_normal((2, 5000))
+    for q in (2, 7, 12):
+        ref = x
+        for step in ((6, 2) if q == 12 else (q,)):
+            ref = signal.decimate(ref, step, ftype="fir", zero_phase=True)
+        np.testing.assert_allclose(subspace._decimate(x, q), ref, rtol=0, atol=1e-12)
+
+
+def test_b_d_with_per_record_initial_states_equal_the_joint_least_squares():
+    # _bd projects each record's x0 columns out (Frisch–Waugh–Lovell); the joint least squares
+    # [Φ_s, u_s, C A^k in record s's own columns] solved whole must give the same B, D, and
+    # (noise 1e-3) close to the true ones
+    from antid.lti import simulate_discrete
+    rng = np.random.default_rng(5)
+    blocks = [r * np.array([[np.cos(w), np.sin(w)], [-np.sin(w), np.cos(w)]])
+              for r, w in ((0.97, 0.3), (0.95, 0.8), (0.9, 1.5))]
+    V = rng.standard_normal((6, 6))
+    A = V @ np.block([[blocks[0], np.zeros((2, 4))], [np.zeros((2, 2)), blocks[1], np.zeros((2, 2))],
+                      [np.zeros((2, 4)), blocks[2]]]) @ np.linalg.inv(V)
+    B, C, D = rng.standard_normal((6, 1)), rng.standard_normal((1, 6)), np.array([[0.3]])
+    n = A.shape[0]
+    pieces = []
+    for N in (900, 1300, 700):
+        u, x0 = rng.standard_normal(N), rng.standard_normal(n)
+        y = simulate_discrete(A, B, C, D, u[:, None], x0)[:, 0] + 1e-3 * rng.standard_normal(N)
+        pieces.append((u, y))
+    rows, rhs = [], []
+    for s, (u, y) in enumerate(pieces):
+        Phi = simulate_discrete(A.T, C.reshape(n, 1), np.eye(n), np.zeros((n, 1)), u[:, None])
+        Psi = np.zeros((len(u), n))     # C A^k, cut where _bd cuts it (20 n + 200 samples)
+        Psi[:20 * n + 200] = [C.ravel() @ np.linalg.matrix_power(A, k) for k in range(20 * n + 200)]
+        init = np.zeros((len(u), n * len(pieces)))
+        init[:, s * n:(s + 1) * n] = Psi
+        rows.append(np.hstack([Phi, u[:, None], init]))
+        rhs.append(y)
+    theta = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)[0]
+    Bh, Dh = subspace._bd(pieces, A, C, 0.02)
+    np.testing.assert_allclose(Bh[:, 0], theta[:n], rtol=1e-6, atol=1e-9 * np.abs(theta[:n]).max())
+    np.testing.assert_allclose(Dh[0, 0], theta[n], rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(Bh[:, 0], B[:, 0], rtol=0.05, atol=0.05 * np.abs(B).max())
