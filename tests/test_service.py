@@ -270,7 +270,8 @@ def test_killed_worker_and_crashed_server_never_leave_jobs_running(tmp_path, db_
     try:
         with server.client() as c:
             slow_id, small_id = (c.post("/v1/logs", content=b).json()["id"] for b in (slow, small))
-            victim = c.post(f"/v1/logs/{slow_id}/identify", json={}).json()["job"]
+            # 10 modes forced on a one-mode log: ~3 s of fits, still running when it is killed
+            victim = c.post(f"/v1/logs/{slow_id}/identify", json={"order": 10}).json()["job"]
             behind = c.post(f"/v1/logs/{small_id}/identify", json={}).json()["job"]  # queued behind it
             _wait_running(c, victim)
             (pid,) = server.children()
@@ -283,7 +284,7 @@ def test_killed_worker_and_crashed_server_never_leave_jobs_running(tmp_path, db_
             assert _nearest_mode(doc, 3.1)["frequency_hz"] == pytest.approx(3.1, rel=0.01)
             assert pid not in server.children()
 
-            crashed = c.post(f"/v1/logs/{slow_id}/identify", json={}).json()["job"]
+            crashed = c.post(f"/v1/logs/{slow_id}/identify", json={"order": 10}).json()["job"]
             _wait_running(c, crashed)
         server.stop(signal.SIGKILL)  # the server and its workers die mid-job
         server.start()
@@ -298,14 +299,17 @@ def test_killed_worker_and_crashed_server_never_leave_jobs_running(tmp_path, db_
 @pytest.mark.slow
 def test_job_on_a_surviving_worker_is_requeued_not_failed(tmp_path, db_url):
     """Two jobs run on two workers; one worker is killed: its job fails, the other job
-    (whose worker the broken pool stops with SIGTERM) goes back to the queue and completes."""
+    (whose worker the broken pool stops with SIGTERM) goes back to the queue and completes.
+    10 modes forced on one-mode logs: ~3 s of fits each, so that both are still running when
+    the kill comes (an identification on defaults takes 0.35 s, and the survivor finished
+    first now and then)."""
     logs = [make_log(tmp_path / f"s{i}.mcap", mode_hz=f, seed=seed, duration_s=600).read_bytes()
             for i, (f, seed) in enumerate([(2.2, 5), (2.5, 1)])]
     server = Server(tmp_path / "store", db_url, workers=2).start()
     try:
         with server.client() as c:
-            jobs = [c.post(f"/v1/logs/{c.post('/v1/logs', content=b).json()['id']}/identify", json={}).json()["job"]
-                    for b in logs]
+            jobs = [c.post(f"/v1/logs/{c.post('/v1/logs', content=b).json()['id']}/identify",
+                           json={"order": 10}).json()["job"] for b in logs]
             for j in jobs:
                 _wait_running(c, j)
             pids = server.children()
