@@ -113,7 +113,7 @@ def run_antid_oracle(u, y, truth, meta):
 
 def run_antid_oracle_all(u, y, truth, meta):
     # the job one SIPPY run does: the true order given, one estimate on all the data, nothing held
-    # out (no held-out validation section, no held-out choice between candidates)
+    # out (``antid identify --order N --holdout none``: no held-out choice, no validation section)
     return run_antid(u, y, truth, meta, order=truth.oscillatory, holdout=None)
 
 

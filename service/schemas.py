@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -44,6 +44,9 @@ class IdentifyIn(BaseModel):
     output: str | None = Field(None, min_length=1, max_length=500, examples=["/az/encoder"])
     order: int | None = Field(None, ge=1, le=MAX_MODES,
                               description="number of oscillatory modes; chosen by BIC when absent")
+    holdout: Annotated[float, Field(gt=0, lt=1)] | Literal["none"] = Field(
+        0.3, description="fraction of the data held out to choose and validate the model (`antid identify "
+                         "--holdout`); \"none\": estimated on all of it, no held-out validation")
     drive: str | None = Field(None, pattern=r"^[a-z0-9_]{1,40}$", examples=["dsn34"],
                               description="built-in antenna whose drive parameters to fit (`antid identify --drive`); "
                                           "config files are not read from the server's disk")

@@ -89,6 +89,26 @@ def test_cli_identify_dsn34_white_noise(dsn34_log, tmp_path, capsys, validate_mo
     assert sel[0].startswith("start:") and sel[-1].startswith("refitted on all the data")
 
 
+def test_cli_holdout_none_or_another_fraction(dsn34_log, tmp_path, capsys):
+    # --holdout none: one estimate on all the data, no held-out check (validation empty); the
+    # modes as accurate; --holdout 0.2: the last 20 % judged; anything else: exit 2
+    cfg, log = dsn34_log
+    out = tmp_path / "m.json"
+    assert main(["identify", str(log), "--holdout", "none", "-o", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert "validation" not in doc and "held-out" not in capsys.readouterr().out   # none: omitted
+    assert doc["provenance"]["selection"][-1].startswith("refitted on all the data")
+    check_accuracy(doc, cfg)
+    assert main(["identify", str(log), "--holdout", "0.2", "-o", str(out)]) == 0
+    v = json.loads(out.read_text())["validation"]
+    assert v["split"] == "last 20 % of the log" and v["n_validation_samples"] == 12000
+    capsys.readouterr()
+    for bad in ("1.5", "0", "all"):
+        with pytest.raises(SystemExit) as exc:
+            main(["identify", str(log), "--holdout", bad, "-o", str(out)])
+        assert exc.value.code == 2 and "--holdout" in capsys.readouterr().err
+
+
 def test_forced_order(dsn34_log):
     cfg, log = dsn34_log
     p = rate_to_encoder(cfg).poles()

@@ -326,6 +326,23 @@ def test_job_on_a_surviving_worker_is_requeued_not_failed(tmp_path, db_url):
         server.stop(signal.SIGKILL)
 
 
+def test_identify_holdout_option(tmp_path, shared):
+    # "holdout": as antid identify --holdout: "none" estimates on all the data (no validation
+    # section), a fraction holds out that much; anything else is refused at submission
+    with shared.client() as c:
+        log_id = c.post("/v1/logs", content=make_log(tmp_path / "h.mcap", seed=12).read_bytes()).json()["id"]
+        for holdout, split in (("none", None), (0.2, "last 20 % of the log")):
+            r = c.post(f"/v1/logs/{log_id}/identify", json={"holdout": holdout})
+            assert r.status_code == 202, r.text
+            job = wait_job(c, r.json()["job"])[-1]
+            assert job["state"] == "done" and job["params"]["holdout"] == holdout, job
+            doc = c.get(f"/v1/models/{job['model']}").json()
+            assert doc.get("validation", {}).get("split") == split
+        for bad in (1.5, 0, "all"):
+            r = c.post(f"/v1/logs/{log_id}/identify", json={"holdout": bad})
+            assert r.status_code == 422 and "holdout" in r.text, r.text
+
+
 def test_request_bounds(tmp_path, shared):
     # bodies other than uploads are small JSON: refused before they are read whole; an order,
     # an offset beyond what can be meant: 422, not a job that runs for hours or a 500

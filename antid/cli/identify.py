@@ -1,5 +1,6 @@
 """``antid identify LOG.mcap [LOG2.mcap ...] [--input SEL --output SEL] [--order N]
-[--integrators 0|1|2|auto] [--drive CONFIG.toml|dsn34] [--plot-stabilisation FILE.png] -o MODEL.json``."""
+[--integrators 0|1|2|auto] [--holdout F|none] [--drive CONFIG.toml|dsn34] [--plot-stabilisation FILE.png]
+-o MODEL.json``."""
 from __future__ import annotations
 
 import argparse
@@ -19,10 +20,27 @@ def register(subparsers) -> None:
                    help="z = 1 integrators (rigid-body mode) of the model: 0, 1 (rate -> angle), 2 (torque or "
                         "current -> angle), or auto: the log's 'integrators' metadata, else the FRF's "
                         "low-frequency slope and phase (default)")
+    p.add_argument("--holdout", type=holdout_arg, default=0.3, metavar="F|none",
+                   help="fraction of the data held out to choose and validate the model (default 0.3: the last "
+                        "30 %%, interleaved blocks for a chirp); none: estimate on all of it, no held-out "
+                        "validation (check the model with antid validate on another log)")
     p.add_argument("--drive", metavar="CONFIG.toml|NAME", help="also fit the drive parameters of this antenna")
     p.add_argument("--plot-stabilisation", metavar="FILE.png", help="write the stabilisation diagram")
     p.add_argument("-o", "--out", required=True, metavar="MODEL.json", help="where to write the model")
     p.set_defaults(func=run)
+
+
+def holdout_arg(text: str) -> float | None:
+    """``--holdout``: a fraction strictly between 0 and 1, or ``none``."""
+    if text.strip().lower() == "none":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0 < value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: a fraction between 0 and 1, or none")
+    return value
 
 
 def format_summary(doc, fit_percent: float | None) -> str:
@@ -77,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
         drive = load_antenna(args.drive)
     diag: dict = {}
     doc = identify_logs(args.logs, args.input, args.output, order=args.order, drive=drive,
-                        progress=progress_bar(), diagnostics=diag,
+                        progress=progress_bar(), diagnostics=diag, holdout=args.holdout,
                         integrators=None if args.integrators == "auto" else int(args.integrators))
     doc.save(args.out)
     if args.plot_stabilisation:
