@@ -191,7 +191,7 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: 
         if not any(abs(f - g) <= 0.02 * f for g, _ in cands):
             cands.append((f, z))
 
-    seen = []
+    heavy = []      # finer rungs' stable heavily damped modes (docstring)
     for k in reversed(range(len(rungs))):       # coarsest first: its values win the merge
         f_top, r = rungs[k]
         lo = 0.25 / rungs[k + 1][1].dt if k + 1 < len(rungs) else 0.0
@@ -200,8 +200,8 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: 
         for f, z in stable + list(zip(*pole_modes(r.A, r.dt))):
             if lo < f <= hi and 0 < z < 0.9:
                 add(f, z)
-        seen += [(f, z) for f, z in stable if f <= hi and HEAVY_DAMPING <= z < 0.9]
-    for f, z in seen:
+        heavy += [(f, z) for f, z in stable if f <= hi and HEAVY_DAMPING <= z < 0.9]
+    for f, z in heavy:
         if all(_pole_distance((f, z), c) > HEAVY_SEPARATION for c in cands):
             cands.append((f, z))
     return sorted(cands), rungs[0][1]
