@@ -18,7 +18,7 @@ on the full-record DFT lines z_k = e^{j2πk/N} of each record s is exact, with n
 where the transient T_s(z) = z C (zI − A)⁻¹ (x_0 − x_N) has the same poles, so it is the
 same basis with its own real coefficients (plus a constant). Given the poles (f_i, ζ_i,
 a_j) everything else is linear: variable projection solves it by least squares inside
-the residual, and ``scipy.optimize.least_squares`` moves only the poles (log f, log ζ,
+the residual, and a Levenberg–Marquardt (``antid.levmar``) moves only the poles (log f, log ζ,
 log a, so they stay positive). Residuals are weighted by the noise standard deviation
 per line, estimated from each record's own DFT lines by the local polynomial method
 (``antid.frf.lpm_noise_var``: measured from the data, independent of the model, so that
@@ -38,7 +38,7 @@ Order: modes and real poles are chosen by the Bayesian information criterion,
 BIC = ‖r‖²/σ̂₀² + p ln(2L): candidates from subspace are pruned one at a time while BIC
 falls, and a mode is added at the frequency of the largest excess of smoothed residual
 power (over 3× its median) while that lowers BIC. Written by hand here (no library does variable projection
-on this basis); scipy does the optimisation and linear algebra.
+on this basis); so is the optimiser (``antid.levmar``); scipy does the linear algebra.
 """
 from __future__ import annotations
 
@@ -53,6 +53,7 @@ from threadpoolctl import threadpool_limits
 from .errors import IdentificationError
 from .frf import lpm_noise_var
 from .greybox import Z95
+from .levmar import levenberg_marquardt
 from .lti import simulate_discrete
 
 # evaluations for a trial fit of one pole fewer or more: the BIC decision needs the cost to
@@ -216,7 +217,7 @@ class _Problem:
         solves the stacked projected problem (Q_G its range): S small QRs instead of one
         QR with p (1 + S) columns (exact: the range is that of Φ_s plus (I − P_s) Φ_s U_s).
         Records with the same lines have proportional weights (``_pool_noise``), so the same
-        range and one QR per group. ``least_squares`` asks for the Jacobian at the point whose
+        range and one QR per group. The optimiser asks for the Jacobian at the point whose
         residual it has just computed, so the last factorisation is kept for ``jac``."""
         key = (m, alpha.tobytes())
         if self._last is not None and self._last[0] == key:
@@ -376,7 +377,7 @@ def _qr_solve(fac, b: np.ndarray) -> np.ndarray:
 
 
 def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60):
-    """(α, weighted ‖r‖², Jacobian at α, converged): ``least_squares`` from the poles (f0, z0, a0);
+    """(α, weighted ‖r‖², Jacobian at α, converged): ``levmar.levenberg_marquardt`` from the poles (f0, z0, a0);
     ``converged`` is False when it stopped at ``max_nfev``."""
     m = len(f0)
     alpha0 = np.log(np.concatenate([f0, np.clip(z0, 1e-4, 0.9), a0]))
@@ -386,9 +387,9 @@ def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60):
     alpha0 = np.clip(alpha0, lo + 1e-9, hi - 1e-9)
     if len(alpha0) == 0:
         return alpha0, float(np.sum(prob.residual(alpha0, 0) ** 2)), None, True
-    res = optimize.least_squares(prob.residual, alpha0, jac=prob.jac, args=(m,), bounds=(lo, hi),
-                                 x_scale="jac", max_nfev=max_nfev, method="trf", ftol=FTOL)
-    return res.x, float(2 * res.cost), res.jac, res.status > 0
+    res = levenberg_marquardt(lambda x: prob.residual(x, m), lambda x: prob.jac(x, m), alpha0, lo, hi,
+                              max_nfev=max_nfev, ftol=FTOL)
+    return res.x, res.cost, res.jac, res.converged
 
 
 def _bic(cost: float, sigma0: float, p: int, L: int) -> float:
@@ -494,7 +495,7 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
     n_par = _n_params(prob, m, len(a))
     dof = max(2 * prob.L - n_par, 1)
     s2 = float(r @ r) / dof
-    if J is None:        # the last fit's Jacobian is at alpha (least_squares returns it at its x)
+    if J is None:        # the last fit's Jacobian is at alpha (levmar returns it at its x)
         J = np.zeros((len(r), 0))
     cov = s2 * linalg.pinv(J.T @ J) if len(alpha) else np.zeros((0, 0))
     sd = np.sqrt(np.clip(np.diag(cov), 0, None))
