@@ -17,14 +17,14 @@ which cancels the integrator, and put it back exactly: with x_I[k] = y[k−1],
 Algorithm (Verhaegen's PO-MOESP, past inputs and outputs as instruments, so coloured
 output noise such as wind does not bias it): rows of the block Hankel matrix
 [U_f; U_p; Y_p; Y_f] (i block rows each) are built chunk by chunk with
-``numpy.lib.stride_tricks.sliding_window_view`` and reduced to Lᵀ of the LQ factorisation:
-by the Cholesky factor of their accumulated Gram matrix where H is well enough conditioned
-for it, else by a tall-skinny QR of the transpose (the R factor of the stack of chunk R
-factors; ``_lq_r``), so memory is O(chunk · i), never O(N²). The SVD of L₃₂ (Y_f on the
+``numpy.lib.stride_tricks.sliding_window_view`` and reduced to Lᵀ of the LQ factorisation
+by the Cholesky factor of their accumulated Gram matrix, with a ridge that damps the
+directions of H below 10⁻⁵ of its largest singular value (``_lq_r``), so memory is
+O(chunk · i), never O(N²). The SVD of L₃₂ (Y_f on the
 past, U_f removed) gives the extended observability matrix Γ = U₁ S₁^{1/2}; C = Γ[0],
 A = Γ↑⁺ Γ↓ (least squares, no explicit inverse); B, D by linear least squares on the
 simulated state-to-output regressors.
-Written by hand here: the Hankel/Gram/TSQR reduction, PO-MOESP and the stabilisation diagram;
+Written by hand here: the Hankel/Gram reduction, PO-MOESP and the stabilisation diagram;
 numpy/scipy do the linear algebra and the decimation.
 """
 from __future__ import annotations
@@ -41,7 +41,7 @@ from .errors import IdentificationError
 from .lti import simulate_discrete
 
 _CHUNK = 20000
-CHOLESKY_MIN_RCOND = 1e-5   # smallest |R_kk| / max |R_kk| trusted from the Gram matrix (_lq_r)
+RIDGE_RCOND = 1e-5   # relative singular value of the Hankel matrix below which its directions are damped (_lq_r)
 SAMPLES_PER_BLOCK_ROW = 40   # samples per Hankel block row: the LQ of 4i rows wants N ≫ 4i (10× here)
 
 
@@ -148,15 +148,20 @@ def first_samples(pieces, n: int | None) -> list[tuple[np.ndarray, np.ndarray]]:
 
 
 def _lq_r(pieces: Sequence[tuple[np.ndarray, np.ndarray]], i: int) -> np.ndarray:
-    """R (4i × 4i, upper triangular) with RᵀR = HHᵀ, H = [U_f; U_p; Y_p; Y_f] the block Hankel
-    matrix: the transpose of the L of its LQ factorisation, up to the signs of its rows.
+    """R (4i × 4i, upper triangular) with RᵀR = HHᵀ + δ D², H = [U_f; U_p; Y_p; Y_f] the block
+    Hankel matrix and D² its rows' squared norms: the transpose of the L of the LQ
+    factorisation of [H, √δ D], up to the signs of its rows, δ = RIDGE_RCOND².
 
     By the Cholesky factor of the Gram matrix HHᵀ (accumulated chunk by chunk, its rows scaled
-    to unit norm), 17× faster than a QR of Hᵀ at i = 32 (one matrix product instead of
-    Householder sweeps). Squaring H squares its condition number: a singular value σ of H
-    comes out with an absolute error ≈ ε σ_max²/σ, so when R's diagonal spans more than
-    CHOLESKY_MIN_RCOND (cond H > 10⁵: noise-free data, an input band-limited well below the
-    Nyquist frequency) the tall-skinny QR of Hᵀ (``_tsqr_r``) is used instead, exact to ε σ_max."""
+    to unit norm), one matrix product where a QR of Hᵀ takes Householder sweeps (17× at
+    i = 32). Squaring H squares its condition number: a singular value σ of H comes out with
+    an absolute error ≈ ε σ_max²/σ, and an input band-limited well below the Nyquist
+    frequency (the first rung: 2× decimation of a 20 Hz excitation) leaves directions with σ
+    at rounding level, whose pivots then amplify that error into every later row. The ridge δ
+    bounds every pivot below by √δ σ_max: directions of H above RIDGE_RCOND σ_max are kept to a
+    relative error (RIDGE_RCOND/σ)², those below it — no excitation the data can tell from
+    rounding and noise — are damped, as a truncated rank would drop them (Tikhonov: the
+    exact LQ of H with the rows √δ D appended, so the factor is that of a well-posed matrix)."""
     G = np.zeros((4 * i, 4 * i))
     for block in _hankel_chunks(pieces, i):
         G += block.T @ block
@@ -164,24 +169,9 @@ def _lq_r(pieces: Sequence[tuple[np.ndarray, np.ndarray]], i: int) -> np.ndarray
         raise IdentificationError(f"too few samples for subspace identification with {i} block rows")
     scale = np.sqrt(np.diag(G))
     scale[scale == 0] = 1.0
-    try:
-        R = linalg.cholesky(G / np.outer(scale, scale), lower=False, check_finite=False)
-    except linalg.LinAlgError:
-        return _tsqr_r(pieces, i)
-    d = np.abs(np.diag(R))
-    if d.min() < CHOLESKY_MIN_RCOND * d.max():
-        return _tsqr_r(pieces, i)
-    return R * scale
-
-
-def _tsqr_r(pieces: Sequence[tuple[np.ndarray, np.ndarray]], i: int) -> np.ndarray:
-    """R of the QR of Hᵀ (``_lq_r``), by a tall-skinny QR of the chunks' stacked R factors."""
-    R = np.zeros((0, 4 * i))
-    for block in _hankel_chunks(pieces, i):
-        R = linalg.qr(np.vstack([R, block]), mode="r", overwrite_a=True, check_finite=False)[0][:4 * i]
-    if R.shape[0] < 4 * i:
-        raise IdentificationError(f"too few samples for subspace identification with {i} block rows")
-    return R
+    Gs = G / np.outer(scale, scale)
+    Gs[np.diag_indices_from(Gs)] += RIDGE_RCOND ** 2
+    return linalg.cholesky(Gs, lower=False, check_finite=False) * scale
 
 
 def _hankel_chunks(pieces: Sequence[tuple[np.ndarray, np.ndarray]], i: int):

@@ -91,18 +91,36 @@ def test_unstable_shift_invariance_estimate_is_stabilised(tmp_path):
     assert _stabilise(np.array([[1.001, 1.0], [1e-14, 1.001]])) is None
 
 
-def test_gram_cholesky_r_equals_the_qr_r_and_falls_back_when_ill_conditioned(data):
+def _hankel_t(pieces, i):
+    return np.vstack(list(subspace._hankel_chunks(pieces, i)))
+
+
+def test_gram_cholesky_r_is_the_qr_r_of_the_hankel_matrix_with_its_ridge_rows(data):
     s, (u, y) = data
     i = 16
-    for q, path in ((12, "cholesky"), (1, "qr")):
+    for q in (12, 1):
         pieces = prepare([(u, y)], q, 1)
-        R, R_qr = subspace._lq_r(pieces, i), subspace._tsqr_r(pieces, i)
+        Ht = _hankel_t(pieces, i)
+        D = np.sqrt(np.sum(Ht ** 2, axis=0))
+        R = subspace._lq_r(pieces, i)
+        # Householder QR of [Hᵀ; √δ D]: the matrix whose exact factor the ridge is
+        R_qr = np.linalg.qr(np.vstack([Ht, np.diag(subspace.RIDGE_RCOND * D)]), mode="r")
         R, R_qr = R * np.sign(np.diag(R))[:, None], R_qr * np.sign(np.diag(R_qr))[:, None]
-        d = np.abs(np.diag(R_qr))
-        # at 200 Hz the band-limited input's Hankel matrix is too ill-conditioned for the
-        # Gram matrix: the QR is used; decimated, the Cholesky factor agrees with it
-        assert (d.min() / d.max() >= subspace.CHOLESKY_MIN_RCOND) == (path == "cholesky")
-        assert np.allclose(R, R_qr, rtol=0, atol=1e-9 * np.abs(R_qr).max())
+        d = np.abs(np.diag(np.linalg.qr(Ht, mode="r")))
+        if q == 12:
+            # decimated, H is well conditioned: the Gram's rounding is negligible, and the ridge
+            # changes nothing the QR of H itself would give
+            assert d.min() / d.max() > 1e-3
+            assert np.allclose(R, R_qr, rtol=0, atol=1e-12 * np.abs(R_qr).max())
+            R_h = np.linalg.qr(Ht, mode="r")
+            assert np.allclose(R, R_h * np.sign(np.diag(R_h))[:, None], rtol=0, atol=1e-7 * np.abs(R_h).max())
+        else:
+            # at 200 Hz the band-limited input leaves directions at rounding level, where the
+            # plain Gram Cholesky fails or amplifies its rounding ε σ_max²/σ into the later rows:
+            # the ridge bounds every pivot, |R_kk| ≥ √δ D_k, so that error stays ≤ ε/δ ≈ 2e-6
+            assert d.min() / d.max() < 1e-6
+            assert np.all(np.abs(np.diag(R)) >= 0.999 * subspace.RIDGE_RCOND * D)
+            assert np.allclose(R, R_qr, rtol=0, atol=1e-6 * np.abs(R_qr).max())
 
 
 def test_a_remainder_shorter_than_the_filter_edges_is_dropped(data):
