@@ -239,20 +239,24 @@ def lpm_noise_var(U: np.ndarray, Y: np.ndarray, *, half_width: int = 5, degree: 
     then median-smoothed over ``smooth`` lines: the noise spectrum is smooth, a resonance too
     sharp for the local polynomial only lifts a few lines. Unlike Welch's S_yy (1 − γ̂²) it
     does not fall back to a signal-proportional floor where γ̂² ≈ 1 (the 1/n_avg floor of
-    ``estimate_frf``), so it is a weighting by the noise, not by the signal. Written by hand:
+    ``estimate_frf``), so it is a weighting by the noise, not by the signal. U, Y may hold
+    several records of the same lines, one per row (the last axis is the lines): they are
+    estimated together, one stacked least squares per window position. Written by hand:
     the shared transient columns projected out once, numpy's stacked QR for the rest
     (``_local_residual_var``).
     """
     U, Y = np.asarray(U, complex), np.asarray(Y, complex)
-    n, w = len(U), 2 * half_width + 1
+    n, w = U.shape[-1], 2 * half_width + 1
     if n < w:
         raise IdentificationError(f"only {n} lines: the local noise estimate needs {w}")
     start = np.clip(np.arange(n) - half_width, 0, n - w)
     offset = np.arange(n) - start                      # each line's place in its window
-    Uw, Yw = sliding_window_view(U, w), sliding_window_view(Y, w)
-    var = np.empty(n)
+    Uw, Yw = sliding_window_view(U, w, axis=-1), sliding_window_view(Y, w, axis=-1)
+    var = np.empty(U.shape)
     for k in np.unique(offset):                        # the interior lines, and each end line
         lines = np.flatnonzero(offset == k)
         powers = ((np.arange(w) - k) / half_width)[:, None] ** np.arange(degree + 1)
-        var[lines] = _local_residual_var(Uw[start[lines]], Yw[start[lines]], powers)
-    return median_filter(var, size=min(smooth, n), mode="nearest")
+        var[..., lines] = _local_residual_var(Uw[..., start[lines], :].reshape(-1, w),
+                                              Yw[..., start[lines], :].reshape(-1, w),
+                                              powers).reshape(U.shape[:-1] + (len(lines),))
+    return median_filter(var, size=(1,) * (U.ndim - 1) + (min(smooth, n),), mode="nearest")

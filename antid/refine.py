@@ -155,22 +155,26 @@ def line_data(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, band: 
 
     σ from ``noise_psd`` (an output-noise PSD, |DFT|² = N fs S/2) when given; by default from
     the record's own lines by the local polynomial method (``antid.frf.lpm_noise_var``, on the
-    band widened by its half-width so that the band's edge lines have centred neighbourhoods)."""
-    out = []
-    for u, y in pieces:
-        N = len(u)
+    band widened by its half-width so that the band's edge lines have centred neighbourhoods).
+    Records of one length (the blocks of a split) are transformed and estimated together."""
+    out: list[LineData | None] = [None] * len(pieces)
+    for N in {len(u) for u, _ in pieces}:
+        which = [s for s, (u, _) in enumerate(pieces) if len(u) == N]
         f = np.fft.rfftfreq(N, 1 / fs)
         k = np.flatnonzero((f >= band[0]) & (f <= band[1]))
-        U, Y = np.fft.rfft(u), np.fft.rfft(y)
+        U = np.fft.rfft(np.array([pieces[s][0] for s in which], float), axis=-1)
+        Y = np.fft.rfft(np.array([pieces[s][1] for s in which], float), axis=-1)
         if not len(k):
-            var = np.zeros(0)
+            var = np.zeros((len(which), 0))
         elif noise_psd is not None:
-            var = noise_psd(f[k]) * N * fs / 2
+            var = np.broadcast_to(noise_psd(f[k]) * N * fs / 2, (len(which), len(k)))
         else:
             a, b = max(k[0] - 5, 1), min(k[-1] + 6, len(f))
-            var = lpm_noise_var(U[a:b], Y[a:b], half_width=5)[k - a]
+            var = lpm_noise_var(U[:, a:b], Y[:, a:b], half_width=5)[:, k - a]
         sig = np.sqrt(np.maximum(var, 1e-300))
-        out.append(LineData(np.exp(2j * np.pi * f[k] / fs), f[k], U[k], Y[k], sig))
+        z = np.exp(2j * np.pi * f[k] / fs)
+        for row, s in enumerate(which):
+            out[s] = LineData(z, f[k], U[row, k], Y[row, k], sig[row])
     return out
 
 

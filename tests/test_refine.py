@@ -4,7 +4,7 @@ import pytest
 
 from _identsys import DAMPING, MODES_HZ, make_system, simulate
 from antid.errors import IdentificationError
-from antid.frf import estimate_frf
+from antid.frf import estimate_frf, lpm_noise_var
 from antid.modeldoc import StateSpaceMatrices
 from antid.refine import line_data, refine_modal
 
@@ -178,3 +178,23 @@ def test_thin_lines_stride_bounded_by_count_and_spacing(lines):
     assert sum(len(d.z) for d in few) <= 1000 and np.allclose(few[0].f, data[0].f[::-(-L // 1000)])
     fine = thin_lines(data, 10, 0.01)            # the spacing wins: every 3rd line
     np.testing.assert_allclose(np.diff(fine[0].f), 3 / 300, rtol=1e-9)
+
+
+def test_records_of_one_length_get_the_lines_and_noise_each_would_get_alone():
+    s = make_system(200.0)
+    u, y = simulate(s, 120, seed=4)
+    # three blocks of one length (estimated together) and a longer record (alone)
+    pieces = [(u[a:a + 4000], y[a:a + 4000]) for a in (0, 4000, 8000)] + [(u[12000:], y[12000:])]
+    together = line_data(pieces, 200.0, (0.1, 20.0))
+    for d, p in zip(together, pieces):
+        alone, = line_data([p], 200.0, (0.1, 20.0))
+        np.testing.assert_array_equal(d.U, alone.U)
+        np.testing.assert_array_equal(d.f, alone.f)
+        np.testing.assert_allclose(d.sigma, alone.sigma, rtol=1e-12)
+        # the local polynomial estimate on the record's own spectrum, band widened by 5 lines
+        # (not below line 1: the mean)
+        U, Y = np.fft.rfft(p[0]), np.fft.rfft(p[1])
+        k = np.flatnonzero(np.isin(np.fft.rfftfreq(len(p[0]), 1 / 200.0), d.f))
+        a = max(k[0] - 5, 1)
+        var = lpm_noise_var(U[a:k[-1] + 6], Y[a:k[-1] + 6], half_width=5)[k - a]
+        np.testing.assert_allclose(d.sigma, np.sqrt(var), rtol=1e-12)
