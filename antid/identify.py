@@ -196,7 +196,8 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: 
         f_top, r = rungs[k]
         lo = 0.25 / rungs[k + 1][1].dt if k + 1 < len(rungs) else 0.0
         hi = min(0.25 / r.dt, 0.8 * f_hi)
-        stable = r.stabilisation.stable_modes()
+        # its whole band: the diagram's f_max is f_top, and a rung owns modes up to fs_d/4 ≥ 1.25 f_top
+        stable = r.stabilisation.stable_modes(f_max=hi)
         for f, z in stable + list(zip(*pole_modes(r.A, r.dt))):
             if lo < f <= hi and 0 < z < 0.9:
                 add(f, z)

@@ -56,11 +56,14 @@ class StabilisationDiagram:
     singular_values: np.ndarray
     f_max: float                      # Hz, top of the band the poles are trusted in
 
-    def stable_modes(self, min_fraction: float = 0.4, tol_f: float = 0.01) -> list[tuple[float, float]]:
-        """Clusters of stable poles: (frequency Hz, damping) medians, each found stable in at least
-        ``min_fraction`` of the orders from its first appearance to the top order."""
+    def stable_modes(self, min_fraction: float = 0.4, tol_f: float = 0.01,
+                     f_max: float | None = None) -> list[tuple[float, float]]:
+        """Clusters of stable poles below ``f_max`` (default the diagram's): (frequency Hz, damping)
+        medians, each found stable in at least ``min_fraction`` of the orders from its first
+        appearance to the top order."""
+        top = self.f_max if f_max is None else f_max
         pts = [(f, z, n) for n, fs, zs, st in zip(self.orders, self.freq_hz, self.damping, self.stable)
-               for f, z, s in zip(fs, zs, st) if s and 0 < f < self.f_max]
+               for f, z, s in zip(fs, zs, st) if s and 0 < f < top]
         pts.sort()
         clusters: list[list[tuple[float, float, int]]] = []
         for p in pts:

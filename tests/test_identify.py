@@ -300,13 +300,16 @@ def test_no_spurious_mode_at_the_top_of_the_band(tmp_path, mode_hz, seed):
     assert abs(flex[0][0] - mode_hz) <= 0.01 * mode_hz and abs(flex[0][1] - DAMPING) <= 0.3 * DAMPING
 
 
-def test_a_heavily_damped_mode_seen_only_by_a_finer_rung_is_a_candidate():
+@pytest.mark.parametrize("excitation", ["white_noise", "chirp"])
+def test_a_heavily_damped_mode_seen_only_by_a_finer_rung_is_a_candidate(excitation):
     # dsn70's velocity-loop pair (3.35 Hz, ζ 0.46) lies in the coarsest rung's band, which does
     # not resolve it; the next rung's diagram does: it must be a starting pole (else the ML fit
-    # starts a mode short and crawls), once, and no lightly damped mode gets a duplicate
+    # starts a mode short and crawls), once, and no lightly damped mode gets a duplicate. With
+    # the whole chirp record the coarsest rung (f_top 3.2 Hz, fs_d/4 4.2 Hz) has it in its stable
+    # set between f_top and fs_d/4 only, where its model at the automatic order has no pole
     from antid.identify import HEAVY_SEPARATION, _pole_candidates, _pole_distance
     cfg = load_antenna("dsn70")
-    test = simulate_test(cfg, excitation="white_noise", duration_s=300, rate_hz=200.0, seed=5, wind=WIND)
+    test = simulate_test(cfg, excitation=excitation, duration_s=300, rate_hz=200.0, seed=5, wind=WIND)
     truth = [(m.frequency_hz, m.damping) for m in oscillatory_modes(rate_to_encoder(cfg).poles(), 15.0)]
     cands, _ = _pole_candidates([(test.signals["rate_cmd"], test.signals["encoder"])], 200.0, 20.0, None, "t")
     assert len(cands) == len(truth) == 6
