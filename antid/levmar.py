@@ -60,7 +60,8 @@ def _step(H: np.ndarray, g: np.ndarray, free: np.ndarray, scale: np.ndarray, mu:
 
 def levenberg_marquardt(fun: Callable[[np.ndarray], np.ndarray], jac: Callable[[np.ndarray], np.ndarray],
                         x0: np.ndarray, lo: np.ndarray, hi: np.ndarray, *, max_nfev: int = 100,
-                        ftol: float = 1e-6, xtol: float = 1e-10, mu0: float = 1e-3) -> LMResult:
+                        ftol: float = 1e-6, xtol: float = 1e-10, mu0: float = 1e-3,
+                        hopeless: Callable[[float, float, int], bool] | None = None) -> LMResult:
     """Minimise ‖fun(x)‖² for lo ≤ x ≤ hi from x0 (clipped into the bounds).
 
     Parameters
@@ -71,6 +72,9 @@ def levenberg_marquardt(fun: Callable[[np.ndarray], np.ndarray], jac: Callable[[
     ftol : relative reduction of F below which a point is converged (module docstring)
     xtol : relative step size below which a point is converged
     mu0 : initial damping relative to D² (small: the starts here are close, Gauss–Newton first)
+    hopeless : called at each accepted point with (F, the Gauss–Newton predicted reduction,
+        evaluations so far); True stops the fit there, unconverged (a caller that only needs
+        to know whether F can fall below some level gives up on a fit that will not get there)
     """
     x = np.clip(np.asarray(x0, float), lo, hi)
     r = fun(x)
@@ -84,8 +88,11 @@ def levenberg_marquardt(fun: Callable[[np.ndarray], np.ndarray], jac: Callable[[
         scale = np.sqrt(np.where(dsq > 0, dsq, 1.0))
         free = _free(x, g, lo, hi)
         gn = _step(H, g, free, scale, 1e-12)          # Gauss–Newton: the linear model's best gain
-        if -(2 * g @ gn + gn @ H @ gn) <= ftol * F:
+        best_gain = -(2 * g @ gn + gn @ H @ gn)
+        if best_gain <= ftol * F:
             return LMResult(x, F, J, True, nfev)
+        if hopeless is not None and hopeless(F, best_gain, nfev):
+            return LMResult(x, F, J, False, nfev)
         while True:
             if nfev >= max_nfev:
                 return LMResult(x, F, J, False, nfev)

@@ -60,6 +60,9 @@ from .lti import simulate_discrete
 # fall below the penalty, not the optimum (a capped fit's cost is an upper bound of it, so a
 # trial can only be rejected wrongly, never accepted wrongly); the chosen model is polished
 TRIAL_NFEV = 12
+# a trial is given up after TRIAL_MIN_NFEV evaluations once even TRIAL_HOPELESS × the reduction
+# its Gauss–Newton step predicts would leave its BIC above the current one (``_trial``)
+TRIAL_MIN_NFEV, TRIAL_HOPELESS = 3, 2.0
 # relative cost change that ends a fit: the cost is χ²-scaled (residuals over the noise σ), a
 # parameter's 1-σ interval is a cost change of 1, and 10⁻⁶ of a cost of ~10⁴ lines is 0.01
 FTOL = 1e-6
@@ -380,9 +383,11 @@ def _qr_solve(fac, b: np.ndarray) -> np.ndarray:
     return x / (scale[:, None] if b.ndim == 2 else scale)
 
 
-def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60):
+def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60, give_up_above: float | None = None):
     """(α, weighted ‖r‖², Jacobian at α, converged): ``levmar.levenberg_marquardt`` from the poles (f0, z0, a0);
-    ``converged`` is False when it stopped at ``max_nfev``."""
+    ``converged`` is False when it stopped at ``max_nfev``, or gave up: with ``give_up_above``,
+    after TRIAL_MIN_NFEV evaluations, once F − TRIAL_HOPELESS × its Gauss–Newton predicted
+    reduction is above it (the cost will not get below it in the evaluations a trial has)."""
     m = len(f0)
     alpha0 = np.log(np.concatenate([f0, np.clip(z0, 1e-4, 0.9), a0]))
     lo = np.concatenate([np.full(m, np.log(prob.f_lo)), np.full(m, np.log(1e-5)), np.full(len(a0), np.log(RATE_MIN))])
@@ -391,13 +396,20 @@ def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60):
     alpha0 = np.clip(alpha0, lo + 1e-9, hi - 1e-9)
     if len(alpha0) == 0:
         return alpha0, float(np.sum(prob.residual(alpha0, 0) ** 2)), None, True
+    hopeless = None if give_up_above is None else (
+        lambda F, gain, nfev: nfev >= TRIAL_MIN_NFEV and F - TRIAL_HOPELESS * gain > give_up_above)
     res = levenberg_marquardt(lambda x: prob.residual(x, m), lambda x: prob.jac(x, m), alpha0, lo, hi,
-                              max_nfev=max_nfev, ftol=FTOL)
+                              max_nfev=max_nfev, ftol=FTOL, hopeless=hopeless)
     return res.x, res.cost, res.jac, res.converged
 
 
 def _bic(cost: float, sigma0: float, p: int, L: int) -> float:
     return cost / sigma0 + p * np.log(2 * L)
+
+
+def _bic_cost(bic: float, sigma0: float, p: int, L: int) -> float:
+    """The cost at which a model of p parameters has BIC ``bic`` (``_bic`` solved for the cost)."""
+    return (bic - p * np.log(2 * L)) * sigma0
 
 
 def _n_params(prob: _Problem, m: int, r: int) -> int:
@@ -445,8 +457,10 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
             # rank removals by the cost with the other poles held (one linear solve each),
             # then refit only the most dispensable one
             k, keep, mm = _cheapest_removal(prob, alpha, m, sigma0, range(first, m + len(a)))
-            al, c, Jt, ok = _fit(prob, *prob.split(alpha[keep], mm), max_nfev=TRIAL_NFEV)
-            b = _bic(c, sigma0, _n_params(prob, mm, len(al) - 2 * mm), prob.L)
+            p_trial = _n_params(prob, mm, len(keep) - 2 * mm)
+            al, c, Jt, ok = _fit(prob, *prob.split(alpha[keep], mm), max_nfev=TRIAL_NFEV,
+                                 give_up_above=_bic_cost(bic, sigma0, p_trial, prob.L))
+            b = _bic(c, sigma0, p_trial, prob.L)
             if b >= bic:
                 break
             what = f"mode at {f[k]:.3f} Hz" if k < m else f"real pole at {a[k - m] / (2 * np.pi):.3f} Hz"
@@ -457,8 +471,10 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
             fa = _largest_excess(prob, alpha, m)
             if fa is None:
                 break
-            al, c, Jt, ok = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, max_nfev=TRIAL_NFEV)
-            b = _bic(c, sigma0, _n_params(prob, m + 1, len(a)), prob.L)
+            p_trial = _n_params(prob, m + 1, len(a))
+            al, c, Jt, ok = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, max_nfev=TRIAL_NFEV,
+                                 give_up_above=_bic_cost(bic, sigma0, p_trial, prob.L))
+            b = _bic(c, sigma0, p_trial, prob.L)
             if b >= bic:
                 break
             bic, alpha, cost, m, J, done = b, al, c, m + 1, Jt, ok

@@ -58,3 +58,20 @@ def test_stops_unconverged_at_max_nfev():
     assert not res.converged and res.nfev == 2
     assert res.cost < float(resid(X0) @ resid(X0))       # the best point so far, with its Jacobian
     np.testing.assert_allclose(res.jac, jac(res.x))
+
+
+def test_a_hopeless_fit_stops_where_its_caller_says():
+    seen = []
+
+    def hopeless(F, gain, nfev):
+        seen.append((F, gain, nfev))
+        return nfev >= 2
+
+    res = levenberg_marquardt(resid, jac, X0, -INF, INF, ftol=1e-12, hopeless=hopeless)
+    assert not res.converged and res.nfev == 2
+    # asked at each accepted point with its cost and the Gauss–Newton step's predicted gain
+    F, gain, nfev = seen[-1]
+    assert F == res.cost and nfev == 2
+    J, r = jac(res.x), resid(res.x)
+    d = np.linalg.lstsq(J, -r, rcond=None)[0]
+    assert gain == pytest.approx(float(r @ r - np.sum((r + J @ d) ** 2)), rel=1e-6)
