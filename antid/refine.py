@@ -383,7 +383,8 @@ def _qr_solve(fac, b: np.ndarray) -> np.ndarray:
     return x / (scale[:, None] if b.ndim == 2 else scale)
 
 
-def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60, give_up_above: float | None = None):
+def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60, give_up_above: float | None = None,
+         ftol: float = FTOL):
     """(α, weighted ‖r‖², Jacobian at α, converged): ``levmar.levenberg_marquardt`` from the poles (f0, z0, a0);
     ``converged`` is False when it stopped at ``max_nfev``, or gave up: with ``give_up_above``,
     after TRIAL_MIN_NFEV evaluations, once F − TRIAL_HOPELESS × its Gauss–Newton predicted
@@ -399,7 +400,7 @@ def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60, give_up_above: float | 
     hopeless = None if give_up_above is None else (
         lambda F, gain, nfev: nfev >= TRIAL_MIN_NFEV and F - TRIAL_HOPELESS * gain > give_up_above)
     res = levenberg_marquardt(lambda x: prob.residual(x, m), lambda x: prob.jac(x, m), alpha0, lo, hi,
-                              max_nfev=max_nfev, ftol=FTOL, hopeless=hopeless)
+                              max_nfev=max_nfev, ftol=ftol, hopeless=hopeless)
     return res.x, res.cost, res.jac, res.converged
 
 
@@ -442,11 +443,16 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
     order = np.argsort(f)
     f, z = f[order], z[order]
     history: list[str] = []
-    # ``done``: alpha is a converged fit of the current structure (a polish would not move it)
-    alpha, cost, J, done = _fit(prob, f, z, a, max_nfev=25)
     m = len(f)
+    selecting = select or n_modes is not None
+    # a fit that feeds a BIC decision needs its cost to one unit of the BIC's cost/σ₀, a relative
+    # 1/dof (σ₀ = cost/dof), not to FTOL: the fits of the selection stop there, and are not ``done``
+    ftol = max(FTOL, 1.0 / max(2 * prob.L - _n_params(prob, m, len(a)), 1)) if selecting else FTOL
+    # ``done``: alpha is a converged fit of the current structure (a polish would not move it)
+    alpha, cost, J, ok = _fit(prob, f, z, a, max_nfev=25, ftol=ftol)
+    done = ok and not selecting
     f, z, a = prob.split(alpha, m)
-    if select or n_modes is not None:
+    if selecting:
         sigma0 = cost / max(2 * prob.L - _n_params(prob, m, len(a)), 1)
         bic = _bic(cost, sigma0, _n_params(prob, m, len(a)), prob.L)
         history.append(f"start: {m} modes, {len(a)} real poles, BIC {bic:.1f}")
@@ -458,13 +464,13 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
             # then refit only the most dispensable one
             k, keep, mm = _cheapest_removal(prob, alpha, m, sigma0, range(first, m + len(a)))
             p_trial = _n_params(prob, mm, len(keep) - 2 * mm)
-            al, c, Jt, ok = _fit(prob, *prob.split(alpha[keep], mm), max_nfev=TRIAL_NFEV,
-                                 give_up_above=_bic_cost(bic, sigma0, p_trial, prob.L))
+            al, c, Jt, _ = _fit(prob, *prob.split(alpha[keep], mm), max_nfev=TRIAL_NFEV,
+                                give_up_above=_bic_cost(bic, sigma0, p_trial, prob.L), ftol=ftol)
             b = _bic(c, sigma0, p_trial, prob.L)
             if b >= bic:
                 break
             what = f"mode at {f[k]:.3f} Hz" if k < m else f"real pole at {a[k - m] / (2 * np.pi):.3f} Hz"
-            bic, alpha, cost, m, J, done = b, al, c, mm, Jt, ok
+            bic, alpha, cost, m, J = b, al, c, mm, Jt
             f, z, a = prob.split(alpha, m)
             history.append(f"removed {what}: BIC {bic:.1f}")
         for _ in range(max_add if select and n_modes is None else 0):
@@ -472,23 +478,23 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
             if fa is None:
                 break
             p_trial = _n_params(prob, m + 1, len(a))
-            al, c, Jt, ok = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, max_nfev=TRIAL_NFEV,
-                                 give_up_above=_bic_cost(bic, sigma0, p_trial, prob.L))
+            al, c, Jt, _ = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, max_nfev=TRIAL_NFEV,
+                                give_up_above=_bic_cost(bic, sigma0, p_trial, prob.L), ftol=ftol)
             b = _bic(c, sigma0, p_trial, prob.L)
             if b >= bic:
                 break
-            bic, alpha, cost, m, J, done = b, al, c, m + 1, Jt, ok
+            bic, alpha, cost, m, J = b, al, c, m + 1, Jt
             f, z, a = prob.split(alpha, m)
             history.append(f"added mode near {fa:.3f} Hz: BIC {bic:.1f}")
         while n_modes is not None and m != n_modes:     # a forced number of modes
             if m > n_modes:
                 k, keep, m = _cheapest_removal(prob, alpha, m, sigma0, range(m))
                 history.append(f"forced order: removed mode at {f[k]:.3f} Hz")
-                alpha, cost, J, done = _fit(prob, *prob.split(alpha[keep], m), max_nfev=30)
+                alpha, cost, J, _ = _fit(prob, *prob.split(alpha[keep], m), max_nfev=30, ftol=ftol)
             else:
                 fa = _largest_excess(prob, alpha, m, threshold=0.0)
                 history.append(f"forced order: added mode near {fa:.3f} Hz")
-                alpha, cost, J, done = _fit(prob, np.append(f, fa), np.append(z, 0.02), a)
+                alpha, cost, J, _ = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, ftol=ftol)
                 m += 1
             f, z, a = prob.split(alpha, m)
         # polish the selected model to convergence; a mode pinned at the band edge is not
