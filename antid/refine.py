@@ -352,24 +352,25 @@ def _qr(M: np.ndarray):
     second pass orthogonal to rounding (Fukaya, Nakatsukasa et al., SIAM J. Sci. Comput.
     2014/2020). Otherwise, near rank deficiency, column-pivoted Householder truncated at the
     numerical rank, as LAPACK's gelsy."""
-    scale = np.sqrt(np.einsum("ij,ij->j", M, M))
+    n = M.shape[1]
+    G = M.T @ M
+    scale = np.sqrt(np.diag(G))
     scale[scale == 0] = 1.0
-    Ms = M / scale
-    n = Ms.shape[1]
-    if 0 < n <= Ms.shape[0]:
+    if 0 < n <= M.shape[0]:
         try:
-            # M R⁻¹ as a product with the small inverse: one matrix product, where a triangular
-            # solve with thousands of right-hand sides is BLAS-2 bound
+            # the scaled Gram (M/scale)ᵀ(M/scale) from M's, and M/scale R⁻¹ as one product with the
+            # small S⁻¹R⁻¹: no scaled copy of M, and no triangular solve with thousands of
+            # right-hand sides (BLAS-2 bound)
             eye = np.eye(n)
-            R1 = linalg.cholesky(Ms.T @ Ms, check_finite=False)
-            Q1 = Ms @ linalg.solve_triangular(R1, eye, check_finite=False)
+            R1 = linalg.cholesky(G / np.outer(scale, scale), check_finite=False)
+            Q1 = M @ (linalg.solve_triangular(R1, eye, check_finite=False) / scale[:, None])
             G1 = Q1.T @ Q1
             if np.max(np.abs(G1 - eye)) < CHOLQR_MAX_DRIFT:
                 R2 = linalg.cholesky(G1, check_finite=False)
                 return Q1 @ linalg.solve_triangular(R2, eye, check_finite=False), R2 @ R1, np.arange(n), n, scale
         except linalg.LinAlgError:
             pass
-    Q, R, piv = linalg.qr(Ms, mode="economic", pivoting=True, check_finite=False)
+    Q, R, piv = linalg.qr(M / scale, mode="economic", pivoting=True, check_finite=False)
     d = np.abs(np.diag(R))
     rank = int(np.sum(d > d[0] * max(M.shape) * np.finfo(float).eps)) if len(d) else 0
     return Q[:, :rank], R[:rank, :rank], piv, rank, scale
