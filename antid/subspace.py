@@ -201,7 +201,7 @@ def _ac(U1: np.ndarray, s: np.ndarray, n: int, stable: bool = False) -> tuple[np
 
 def pole_modes(A: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Frequency (Hz) and damping of the continuous poles s = log(z)/dt, one per conjugate pair."""
-    z = linalg.eigvals(A)
+    z = np.linalg.eigvals(A)      # numpy's: less overhead for the diagram's ~30 small matrices a rung
     z = z[z.imag >= 0]
     s = np.log(z.astype(complex)) / dt
     w = np.abs(s)

@@ -295,7 +295,19 @@ def band_fit(y: Sequence[np.ndarray], yhat: Sequence[np.ndarray], fs: float, ban
         sos = scipy.signal.butter(BAND_FILTER_ORDER, [lo, hi], btype="bandpass", fs=fs, output="sos")
     else:
         sos = scipy.signal.butter(BAND_FILTER_ORDER, lo, btype="highpass", fs=fs, output="sos")
-    return nrmse_fit([scipy.signal.sosfiltfilt(sos, a) for a in y], [scipy.signal.sosfiltfilt(sos, b) for b in yhat])
+    filtered = _filtfilt(sos, list(y) + list(yhat))
+    return nrmse_fit(filtered[:len(y)], filtered[len(y):])
+
+
+def _filtfilt(sos: np.ndarray, xs: Sequence[np.ndarray]) -> list[np.ndarray]:
+    """``scipy.signal.sosfiltfilt`` of each record, those of one length in one call (the blocks
+    of a split: one filter pass over all of them instead of a call each)."""
+    out: list[np.ndarray | None] = [None] * len(xs)
+    for n in {len(x) for x in xs}:
+        idx = [i for i, x in enumerate(xs) if len(x) == n]
+        for i, row in zip(idx, scipy.signal.sosfiltfilt(sos, np.array([xs[i] for i in idx]), axis=-1)):
+            out[i] = row
+    return out
 
 
 def _xcov(a: Sequence[np.ndarray], b: Sequence[np.ndarray], lags: np.ndarray) -> np.ndarray:
