@@ -164,12 +164,7 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: 
     ζ 0.46, is in the stable set of the 8 Hz rung only): a finer rung's stable such mode is a
     candidate too when no candidate lies within HEAVY_SEPARATION of it (relative s-plane
     distance, ``_pole_distance``). Without it the fit started a mode short, crawled through 25
-    evaluations and found the pair only by the forced-order search (0.76 s against 0.43 s).
-    For the same reason a rung's stable heavily damped modes count up to fs_d/4, past the
-    f_top its diagram trusts (the pair on a whole chirp record: in the coarsest rung's stable
-    set at 3.35 Hz, above its f_top of 3.2 Hz, and not in its model); its lightly damped stable
-    modes there are mostly noise (an 8.2 Hz, ζ 0.03 one on a dsn34 chirp, which has no mode
-    above 4.1 Hz), and its model's poles already hold the real ones."""
+    evaluations and found the pair only by the forced-order search (0.76 s against 0.43 s)."""
     rungs: list[tuple[float, SubspaceResult]] = []
     f_top = f_hi
     # the first rung also when fs < 5 f_hi (no decimation: data already near the band); block rows
@@ -201,11 +196,8 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: 
         f_top, r = rungs[k]
         lo = 0.25 / rungs[k + 1][1].dt if k + 1 < len(rungs) else 0.0
         hi = min(0.25 / r.dt, 0.8 * f_hi)
-        # the diagram trusts its poles up to f_top, the rung owns modes up to fs_d/4 ≥ 1.25 f_top: in
-        # between, its model's poles count (below), and of its stable modes the heavily damped ones,
-        # which that model at the automatic order can lack (docstring)
-        stable = [(f, z) for f, z in r.stabilisation.stable_modes(f_max=hi)
-                  if f <= r.stabilisation.f_max or z >= HEAVY_DAMPING]
+        # its whole band: the diagram's f_max is f_top, and a rung owns modes up to fs_d/4 ≥ 1.25 f_top
+        stable = r.stabilisation.stable_modes(f_max=hi)
         for f, z in stable + list(zip(*pole_modes(r.A, r.dt))):
             if lo < f <= hi and 0 < z < 0.9:
                 add(f, z)
