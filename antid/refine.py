@@ -264,6 +264,49 @@ class _Problem:
     def residual(self, alpha: np.ndarray, m: int) -> np.ndarray:
         return self.solve(alpha, m)[0]
 
+    def removal_costs(self, alpha: np.ndarray, m: int, which) -> np.ndarray | None:
+        """Rise of the cost when pole k (k < m: mode k, else real pole k − m) of each k in ``which``
+        is removed and the other poles are held: one joint normal matrix instead of a solve each.
+
+        The least squares with the columns K of pole k deleted (its G columns and each record's
+        transient ones) costs θ_Kᵀ (C_KK)⁻¹ θ_K more, θ the full solution and C = (AᵀA)⁻¹ over
+        all columns of the joint design A = [G_s | T_s] (record s's rows: its G and its own
+        transient columns; the classical column-deletion identity, e.g. Seber & Lee, Linear
+        Regression Analysis, 3.8). θ is the QR solution of ``solve``; C from the Gram matrix has
+        a relative error ≈ ε cond(A)², harmless for ranking the removals. None when the normal
+        matrix is not positive definite to working precision (``_cheapest_removal`` then solves)."""
+        _, th, p, _ = self.solve(alpha, m)
+        f, zeta, rates = self.split(alpha, m)
+        S = len(self.data)
+        N = np.zeros((p * (1 + S), p * (1 + S)))
+        for g, UW, W in zip(self._groups, self._UW, self._W):
+            basis = _basis(self.data[g[0]].z, f, zeta, rates, self.dt, self.nI)
+            # each member's [G | T] (lines, 2p) as its real [Re; Im] rows, and their Grams at once
+            X = np.concatenate([basis[None] * UW[:, :, None], basis[None] * W[:, :, None]], axis=2)
+            X = np.concatenate([X.real, X.imag], axis=1)
+            gram = np.swapaxes(X, 1, 2) @ X
+            N[:p, :p] += gram[:, :p, :p].sum(axis=0)
+            for k, s in enumerate(g):
+                c = slice(p * (1 + s), p * (2 + s))
+                N[:p, c], N[c, :p], N[c, c] = gram[k, :p, p:], gram[k, p:, :p], gram[k, p:, p:]
+        d = np.sqrt(np.diag(N))
+        if not np.all(d > 0):
+            return None
+        try:
+            L = linalg.cholesky(N / np.outer(d, d), lower=True, check_finite=False)
+        except linalg.LinAlgError:
+            return None
+        if np.min(np.abs(np.diag(L))) < 1e-7:          # cond(A) > 10⁷: C no longer good to 1e-2
+            return None
+        Li = linalg.solve_triangular(L, np.eye(len(d)), lower=True, check_finite=False)
+        C = (Li.T @ Li) / np.outer(d, d)
+        c0, out = 1 + self.nI, []
+        for k in which:
+            cols = np.arange(c0 + 2 * k, c0 + 2 * k + 2) if k < m else np.array([c0 + m + k])
+            K = (cols[None, :] + p * np.arange(1 + S)[:, None]).ravel()
+            out.append(float(th[K] @ linalg.solve(C[np.ix_(K, K)], th[K], assume_a="pos", check_finite=False)))
+        return np.array(out)
+
     def jac(self, alpha: np.ndarray, m: int) -> np.ndarray:
         """Kaufman's variable-projection Jacobian: J_k = −(I − P)(∂M/∂α_k) θ, P the projector on
         the design's range, applied as in ``solve`` (each group's P_s, then Q_G).
@@ -539,14 +582,18 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
 
 
 def _cheapest_removal(prob: _Problem, alpha: np.ndarray, m: int, sigma0: float, which) -> tuple:
-    """The pole whose removal raises the penalised cost least, holding the other poles (one linear
-    solve each): (index, kept parameter indices, modes left)."""
+    """The pole whose removal raises the penalised cost least, holding the other poles
+    (``_Problem.removal_costs``, else one linear solve each): (index, kept parameter indices, modes left)."""
+    which = list(which)
+    rise = prob.removal_costs(alpha, m, which)
+    r = prob.residual(alpha, m)
+    cost = float(r @ r)
     best = None
-    for k in which:
+    for i, k in enumerate(which):
         keep = np.delete(np.arange(len(alpha)), [k, m + k] if k < m else [m + k])
         mm = m - (k < m)
-        r = prob.residual(alpha[keep], mm)
-        c = float(r @ r) + _n_params(prob, mm, len(alpha) - 2 * mm) * np.log(2 * prob.L) * sigma0
+        held = cost + rise[i] if rise is not None else float(np.sum(prob.residual(alpha[keep], mm) ** 2))
+        c = held + _n_params(prob, mm, len(keep) - 2 * mm) * np.log(2 * prob.L) * sigma0
         if best is None or c < best[0]:
             best = (c, k, keep, mm)
     return best[1:]

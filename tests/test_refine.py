@@ -113,6 +113,27 @@ def test_projection_by_record_is_the_full_least_squares():
     np.testing.assert_allclose(r @ r, r_np @ r_np, rtol=1e-9)
 
 
+def test_removal_costs_are_the_held_least_squares_of_each_removal():
+    # every pole's removal with the others held, from one normal matrix: the cost rise equals
+    # that of solving the least squares without the pole, for records of two lengths (two groups)
+    from antid.refine import _Problem
+    s = make_system(FS)
+    u, y = simulate(s, 120, seed=9)
+    pieces = [(u[a:a + 5000], y[a:a + 5000]) for a in (0, 6000, 12000)] + [(u[17000:], y[17000:])]
+    prob = _Problem(line_data(pieces, FS, BAND), 1 / FS)
+    f, z, a = np.array(MODES_HZ) * 1.01, np.array(DAMPING) * 1.2, np.array([40.0, 300.0])
+    alpha, m = np.log(np.concatenate([f, z, a])), len(f)
+    r = prob.residual(alpha, m)
+    exact = []
+    for k in range(m + len(a)):
+        keep = np.delete(np.arange(len(alpha)), [k, m + k] if k < m else [m + k])
+        rk = prob.residual(alpha[keep], m - (k < m))
+        exact.append(rk @ rk - r @ r)
+    rise = prob.removal_costs(alpha, m, range(m + len(a)))
+    np.testing.assert_allclose(rise, exact, rtol=1e-6)
+    assert min(exact) > 0
+
+
 def test_jacobian_is_the_derivative_of_the_residual():
     # noise-free records at the true poles: the residual is ~0, where Kaufman's variable-
     # projection Jacobian is the exact one; three same-length records (one with 3x the σ: a
