@@ -335,17 +335,33 @@ def test_too_short_record_says_how_many_samples_the_order_needs():
 def test_no_pole_at_the_output_error_stability_bound(tmp_path):
     # a 50 Hz, 120 s test (4 200 estimation samples: output-error candidates join): the
     # all-data output-error refit put a 0.08 Hz pair at ζ = 0 (|z| at refine.output_error's
-    # bound), which models the wind's drift, not the axis, and it was delivered. Slow: three
-    # output-error fits of a 21-state model, each residual a simulation (~50 s)
+    # bound), which models the wind's drift, not the axis, and it was delivered (the guard,
+    # ``_drifts``, is tested below; since the subspace step's ridge this log's refit no longer
+    # reaches the bound). Slow: three output-error fits of a 21-state model, each residual a
+    # simulation (~50 s)
     from antid.identify import OE_POLE_BOUND
     from antid.validate import count_integrators
     cfg = load_antenna("dsn34")
     path = tmp_path / "r50.mcap"
     write_test(simulate_test(cfg, excitation="white_noise", duration_s=120, rate_hz=50.0, seed=5), path)
     doc = identify_logs([path])
-    assert doc.provenance["selection"][-1].startswith("output-error refit on all the data put a pole")
+    assert "output-error" in doc.provenance["method"]
     lam = np.abs(np.linalg.eigvals(doc.discrete.A))
     assert count_integrators(doc.discrete.A) == 1 and np.sum(lam > OE_POLE_BOUND) == 1
+
+
+def test_an_output_error_pole_at_its_stability_bound_beyond_the_integrators_is_drift():
+    from antid.identify import OE_POLE_BOUND, _drifts
+    dt = 0.02
+    # an integrator and a 0.08 Hz pair, refine.output_error's bound |z| = 1 − 1e-7 or well inside it
+    for r, drifts in ((1 - 1e-7, True), (0.99, False)):
+        th = 2 * np.pi * 0.08 * dt
+        A = np.zeros((3, 3))
+        A[0, 0] = 1.0
+        A[1:, 1:] = r * np.array([[np.cos(th), np.sin(th)], [-np.sin(th), np.cos(th)]])
+        assert np.sum(np.abs(np.linalg.eigvals(A)) > OE_POLE_BOUND) == (3 if drifts else 1)
+        assert _drifts(A, 1) == drifts
+        assert not _drifts(A, 3)          # all three poles counted as integrators
 
 
 def test_logs_in_other_units_are_not_merged(tmp_path):
