@@ -164,7 +164,12 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: 
     ζ 0.46, is in the stable set of the 8 Hz rung only): a finer rung's stable such mode is a
     candidate too when no candidate lies within HEAVY_SEPARATION of it (relative s-plane
     distance, ``_pole_distance``). Without it the fit started a mode short, crawled through 25
-    evaluations and found the pair only by the forced-order search (0.76 s against 0.43 s)."""
+    evaluations and found the pair only by the forced-order search (0.76 s against 0.43 s).
+    A rung's stable modes count up to the top of the band it owns, fs_d/4, past the f_top its
+    diagram is drawn to: on a whole chirp record the pair is in the coarsest rung's stable set
+    at 3.35 Hz only (f_top 3.2 Hz, fs_d/4 4.2 Hz), and in a 600 N·m wind dsn34's 3.2 and
+    4.05 Hz modes are too (its lightly damped noise modes there, e.g. 8.2 Hz on a chirp's
+    middle rung, cost a BIC removal)."""
     rungs: list[tuple[float, SubspaceResult]] = []
     f_top = f_hi
     # the first rung also when fs < 5 f_hi (no decimation: data already near the band); block rows

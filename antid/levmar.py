@@ -34,7 +34,7 @@ class LMResult:
     x: np.ndarray
     cost: float            # ‖r(x)‖²
     jac: np.ndarray        # J at x
-    converged: bool        # False: stopped at max_nfev
+    converged: bool        # False: stopped at max_nfev, or by ``hopeless``
     nfev: int
 
 

@@ -61,7 +61,7 @@ from .lti import simulate_discrete
 # trial can only be rejected wrongly, never accepted wrongly); the chosen model is polished
 TRIAL_NFEV = 12
 # a trial is given up after TRIAL_MIN_NFEV evaluations once even TRIAL_HOPELESS × the reduction
-# its Gauss–Newton step predicts would leave its BIC above the current one (``_trial``)
+# its Gauss–Newton step predicts would leave its BIC above the current one (``_fit``'s give_up_above)
 TRIAL_MIN_NFEV, TRIAL_HOPELESS = 3, 2.0
 # relative cost change that ends a fit: the cost is χ²-scaled (residuals over the noise σ), a
 # parameter's 1-σ interval is a cost change of 1, and 10⁻⁶ of a cost of ~10⁴ lines is 0.01
@@ -271,8 +271,8 @@ class _Problem:
         The least squares with the columns K of pole k deleted (its G columns and each record's
         transient ones) costs θ_Kᵀ (C_KK)⁻¹ θ_K more, θ the full solution and C = (AᵀA)⁻¹ over
         all columns of the joint design A = [G_s | T_s] (record s's rows: its G and its own
-        transient columns; the classical column-deletion identity, e.g. Seber & Lee, Linear
-        Regression Analysis, 3.8). θ is the QR solution of ``solve``; C from the Gram matrix has
+        transient columns; the column-deletion identity of least squares, the numerator of the
+        partial F statistic). θ is the QR solution of ``solve``; C from the Gram matrix has
         a relative error ≈ ε cond(A)², harmless for ranking the removals. None when the normal
         matrix is not positive definite to working precision (``_cheapest_removal`` then solves)."""
         _, th, p, _ = self.solve(alpha, m)
@@ -504,8 +504,8 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
         # sets the modes, and would have to undo a mode the BIC removed or added
         first = 0 if n_modes is None else m
         while select and m + len(a) > first:
-            # rank removals by the cost with the other poles held (one linear solve each),
-            # then refit only the most dispensable one
+            # rank removals by the cost with the other poles held (one joint normal matrix,
+            # ``_Problem.removal_costs``), then refit only the most dispensable one
             k, keep, mm = _cheapest_removal(prob, alpha, m, sigma0, range(first, m + len(a)))
             p_trial = _n_params(prob, mm, len(keep) - 2 * mm)
             al, c, Jt, _ = _fit(prob, *prob.split(alpha[keep], mm), max_nfev=TRIAL_NFEV,
