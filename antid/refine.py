@@ -68,6 +68,9 @@ TRIAL_MIN_NFEV, TRIAL_HOPELESS = 3, 2.0
 FTOL = 1e-6
 RATE_MIN, RATE_MAX_DT = 1e-3, 20.0   # bounds of a real pole's rate a: 1/s, and × 1/Δt
 CHOLQR_MAX_DRIFT = 0.1               # ``_qr``: largest |Q₁ᵀQ₁ − I| entry for which CholeskyQR2 is kept
+# ``_Problem.removal_costs``: largest joint normal matrix (p (1 + records) columns) worth forming; a
+# log of many segments makes it cubic in their number, where a solve per pole stays linear
+REMOVAL_GRAM_MAX_COLUMNS = 600
 
 
 @dataclass
@@ -274,10 +277,13 @@ class _Problem:
         transient columns; the column-deletion identity of least squares, the numerator of the
         partial F statistic). θ is the QR solution of ``solve``; C from the Gram matrix has
         a relative error ≈ ε cond(A)², harmless for ranking the removals. None when the normal
-        matrix is not positive definite to working precision (``_cheapest_removal`` then solves)."""
+        matrix is not positive definite to working precision, or has more than
+        REMOVAL_GRAM_MAX_COLUMNS columns (``_cheapest_removal`` then solves)."""
         _, th, p, _ = self.solve(alpha, m)
         f, zeta, rates = self.split(alpha, m)
         S = len(self.data)
+        if p * (1 + S) > REMOVAL_GRAM_MAX_COLUMNS:
+            return None
         N = np.zeros((p * (1 + S), p * (1 + S)))
         for g, UW, W in zip(self._groups, self._UW, self._W):
             basis = _basis(self.data[g[0]].z, f, zeta, rates, self.dt, self.nI)

@@ -113,7 +113,7 @@ def test_projection_by_record_is_the_full_least_squares():
     np.testing.assert_allclose(r @ r, r_np @ r_np, rtol=1e-9)
 
 
-def test_removal_costs_are_the_held_least_squares_of_each_removal():
+def test_removal_costs_are_the_held_least_squares_of_each_removal(monkeypatch):
     # every pole's removal with the others held, from one normal matrix: the cost rise equals
     # that of solving the least squares without the pole, for records of two lengths (two groups)
     from antid.refine import _Problem
@@ -132,6 +132,15 @@ def test_removal_costs_are_the_held_least_squares_of_each_removal():
     rise = prob.removal_costs(alpha, m, range(m + len(a)))
     np.testing.assert_allclose(rise, exact, rtol=1e-6)
     assert min(exact) > 0
+    # past its size limit the normal matrix is not formed, and the ranking solves instead: same choice
+    from antid import refine
+    sigma0 = float(r @ r) / (2 * prob.L)
+    choice = refine._cheapest_removal(prob, alpha, m, sigma0, range(m + len(a)))
+    monkeypatch.setattr(refine, "REMOVAL_GRAM_MAX_COLUMNS", 10)
+    assert prob.removal_costs(alpha, m, range(m + len(a))) is None
+    again = refine._cheapest_removal(prob, alpha, m, sigma0, range(m + len(a)))
+    assert choice[0] == again[0] and choice[2] == again[2]
+    np.testing.assert_array_equal(choice[1], again[1])
 
 
 def test_jacobian_is_the_derivative_of_the_residual():
