@@ -45,13 +45,16 @@ import scipy.signal
 from .errors import AntidError
 from .modeldoc import StateSpaceMatrices
 from .lti import simulate_discrete
+from .records import by_length
 
-def _as_2d(x: np.ndarray, name: str) -> np.ndarray:
+def _as_2d(x: np.ndarray, name: str, batch: bool = False) -> np.ndarray:
+    """x as samples × channels, or with ``batch`` also records × samples × channels (kept 3-D)."""
     x = np.asarray(x, dtype=float)
     if x.ndim == 1:
         x = x[:, None]
-    if x.ndim != 2:
-        raise AntidError(f"{name} must be a 1-D or 2-D (samples x channels) array, got shape {x.shape}")
+    if x.ndim != 2 and not (batch and x.ndim == 3):
+        raise AntidError(f"{name} must be a 1-D or 2-D (samples x channels) array"
+                         f"{' or 3-D (records x samples x channels)' if batch else ''}, got shape {x.shape}")
     return x
 
 
@@ -62,11 +65,8 @@ def free_response(F: np.ndarray, H: np.ndarray, n_samples: int) -> np.ndarray:
     ``antid.lti.simulate_discrete`` (a 17-state model over 18 000 samples: 2 ms instead of 26
     stepping H F^k in Python; as exact, including for the non-normal F it steps directly)."""
     p, n = H.shape
-    O = np.empty((n_samples, p, n))
-    zero_in = np.zeros((n_samples, 1))
-    for i in range(p):
-        O[:, i, :] = simulate_discrete(F.T, np.zeros((n, 1)), np.eye(n), np.zeros((n, 1)), zero_in, H[i])
-    return O
+    free = simulate_discrete(F.T, np.zeros((n, 1)), np.eye(n), np.zeros((n, 1)), np.zeros((p, n_samples, 1)), H)
+    return np.ascontiguousarray(np.swapaxes(free, 0, 1))
 
 
 @dataclass
@@ -91,16 +91,22 @@ def estimate_initial_conditions(F: np.ndarray, G: np.ndarray, H: np.ndarray, J: 
     :func:`_initial_conditions_design`), as MATLAB's
     ``compare(..., 'InitialCondition', 'e')`` — which fits x0 only — on the first
     ``max_samples`` samples (the cap bounds memory, N·p·(n + m + p)).
+    Equal-length records at once: w and y of shape (records, samples, channels); the fields
+    then have a leading records axis.
     """
-    w = _as_2d(w, "input")[:max_samples]
-    y = _as_2d(y, "output")[:max_samples]
-    N, m, p, n = len(w), w.shape[1], y.shape[1], F.shape[0]
-    resid = (y - simulate_discrete(F, G, H, J, w)).reshape(-1)
+    w, y = _as_2d(w, "input", batch=True), _as_2d(y, "output", batch=True)
+    batched = w.ndim == 3
+    w, y = w[..., :max_samples, :], y[..., :max_samples, :]
+    N, m, p, n = w.shape[-2], w.shape[-1], y.shape[-1], F.shape[0]
+    resid = (y - simulate_discrete(F, G, H, J, w)).reshape(-1, N * p)
     U, s_inv, Vt, scale = _initial_conditions_design(F, G, H, J, N, m, offsets)
-    theta = Vt.T @ (s_inv * (U.T @ resid)) / scale
+    theta = ((resid @ U) * s_inv) @ Vt / scale             # one row per record
+    if not batched:
+        theta = theta[0]
+    x0, d, c = theta[..., :n], theta[..., n:n + m], theta[..., n + m:]
     if not offsets:
-        return InitialConditions(theta, np.zeros(m), np.zeros(p))
-    return InitialConditions(theta[:n], theta[n:n + m], theta[n + m:])
+        d, c = np.zeros(x0.shape[:-1] + (m,)), np.zeros(x0.shape[:-1] + (p,))
+    return InitialConditions(x0, d, c)
 
 
 #: Designs of :func:`estimate_initial_conditions` kept (the equal-length blocks of one split
@@ -168,7 +174,7 @@ class NoiseCovariance:
 class KalmanResult:
     """A filter run: one row per sample."""
 
-    innovations: np.ndarray   # N x p, e[k] = y[k] - ŷ[k|k-1]
+    innovations: np.ndarray   # N x p, e[k] = y[k] - ŷ[k|k-1]  (records x N x p for a batch)
     predicted: np.ndarray     # N x p, one-step-ahead prediction ŷ[k|k-1] = C x̂[k|k-1] + D u[k]
     states: np.ndarray | None # N x n, filtered states x̂[k|k]
     S: np.ndarray             # p x p innovation covariance
@@ -176,7 +182,7 @@ class KalmanResult:
     @property
     def nis(self) -> np.ndarray:
         """Normalised innovation squared eᵀ S⁻¹ e per sample (χ² with p dof for a consistent filter)."""
-        return np.einsum("ki,ij,kj->k", self.innovations, np.linalg.inv(self.S), self.innovations)
+        return np.einsum("...ki,ij,...kj->...k", self.innovations, np.linalg.inv(self.S), self.innovations)
 
 
 @dataclass
@@ -229,21 +235,24 @@ class SteadyStateKalman:
         ``x0`` is the prior x̂[0|-1]: an array, None (zero), or ``"estimate"`` (least squares on
         the innovations, :func:`estimate_initial_state` — as MATLAB ``predict`` with x0 estimated).
         ``states=False`` skips the filtered states (``KalmanResult.states`` is then None), the
-        bulk of the work for a many-state model.
+        bulk of the work for a many-state model. Equal-length records at once: u and y of
+        shape (records, samples, channels), x0 (records, n); every result then has a leading
+        records axis.
         """
-        u = _as_2d(u, "input")
-        y = _as_2d(y, "output")
-        if len(u) != len(y):
-            raise AntidError(f"input and output differ in length ({len(u)} vs {len(y)} samples)")
+        u = _as_2d(u, "input", batch=True)
+        y = _as_2d(y, "output", batch=True)
+        if u.shape[:-1] != y.shape[:-1]:
+            raise AntidError(f"input and output differ in length ({u.shape[-2]} vs {y.shape[-2]} samples)"
+                             if u.ndim == y.ndim else "input and output: one is a batch of records, the other not")
         F, G, H, J = self.predictor()
-        w = np.hstack([u, y])
-        p = y.shape[1]
+        w = np.concatenate([u, y], axis=-1)
+        p = y.shape[-1]
         if isinstance(x0, str):
             x0 = estimate_initial_state(F, G, H[:p], J[:p], w, np.zeros_like(y))
         rows = slice(None) if states else slice(0, p)
         out = simulate_discrete(F, G, H[rows], J[rows], w, x0)
-        e = np.ascontiguousarray(out[:, :p])
-        return KalmanResult(innovations=e, predicted=y - e, states=out[:, p:] if states else None, S=self.S)
+        e = np.ascontiguousarray(out[..., :p])
+        return KalmanResult(innovations=e, predicted=y - e, states=out[..., p:] if states else None, S=self.S)
 
 
 def filter_filterpy(kf_model: SteadyStateKalman, u: np.ndarray, y: np.ndarray, x0: np.ndarray | None = None,
@@ -358,8 +367,13 @@ def estimate_noise(ss: StateSpaceMatrices, u: np.ndarray | Sequence[np.ndarray],
         Abar = A - L @ C
         rho = float(np.max(np.abs(np.linalg.eigvals(Abar))))
         burn = int(np.ceil(np.log(1e-6) / np.log(min(max(rho, 1e-3), 1 - 1e-9))))
-        chat = _pooled_autocov([kf.filter(a, b, x0="estimate", states=False).innovations for a, b in zip(us, ys)],
-                               n_lags, burn)
+        innovations: list = [None] * len(ys)
+        for idx in by_length(len(b) for b in ys):       # equal-length records filtered together
+            e = kf.filter(np.array([us[i] for i in idx]), np.array([ys[i] for i in idx]), x0="estimate",
+                          states=False).innovations
+            for i, ei in zip(idx, e):
+                innovations[i] = ei
+        chat = _pooled_autocov(innovations, n_lags, burn)
         # regressors: one column per unknown (q_1..q_g, r_1..r_p), rows vec(C_j)
         cols = []
         CAj = [C]  # C Āʲ

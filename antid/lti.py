@@ -19,6 +19,10 @@ def simulate_discrete(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray
                       progress: Progress | None = None) -> np.ndarray:
     r"""Response y (N × p) of x[k+1] = A x[k] + B u[k], y[k] = C x[k] + D u[k] to u (N × m).
 
+    A batch of equal-length records is u of shape (R, N, m) with x0 (R, n) (or (n,), shared):
+    y is then (R, N, p), each record from its own x0, all stepped at once (the blocks of a
+    held-out split: one pass instead of a call per block).
+
     ``scipy.signal.dlsim`` and ``control.forced_response`` step the recursion in Python
     (≈ 10 µs a sample), and a modal/diagonal form is ill-conditioned for the clustered,
     nearly defective poles near z = 1 of a loop sampled fast. Instead the recursion is
@@ -45,31 +49,36 @@ def simulate_discrete(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray
     within 10⁻⁶ of ρ(A)^L (``_trusted_block``), down to L = 1, the direct recursion.
     """
     A, B, C, D = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, C, D))
-    u = np.asarray(u, dtype=float).reshape(len(u), -1)
-    n, N, m, p = A.shape[0], u.shape[0], u.shape[1], C.shape[0]
+    u = np.asarray(u, dtype=float)
+    batched = u.ndim == 3
+    u = u.reshape((len(u), u.shape[1], -1) if batched else (1, len(u), -1))
+    (R, N, m), n, p = u.shape, A.shape[0], C.shape[0]
     L, AL, reach, T_t, O_t = _lifted(A, B, C, D, max(1, min(int(block), N)))
     n_chunks = -(-N // L)
-    U = np.zeros((n_chunks * L, m))
-    U[:N] = u
-    U = U.reshape(n_chunks, L * m)
-    forced_end = U @ reach.T                                # (chunks, n)
-    starts = np.empty((n_chunks, n))
-    x = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).reshape(n)
+    U = np.zeros((R, n_chunks * L, m))
+    U[:, :N] = u
+    U = U.reshape(R * n_chunks, L * m)
+    forced_end = (U @ reach.T).reshape(R, n_chunks, n)
+    starts = np.empty((R, n_chunks, n))
+    x = np.zeros((R, n)) if x0 is None else np.broadcast_to(np.asarray(x0, dtype=float).reshape(-1, n), (R, n))
+    ALt = AL.T
     report = max(1, n_chunks // 50)
     for c in range(n_chunks):
-        starts[c] = x
-        x = AL @ x + forced_end[c]
+        starts[:, c] = x
+        x = x @ ALt + forced_end[:, c]
         if progress is not None and c % report == 0:
             progress(c / n_chunks, "simulating")
     # Output in row blocks: no record-sized temporaries beyond y itself.
-    y = np.empty((n_chunks, L * p))
+    starts = starts.reshape(R * n_chunks, n)
+    y = np.empty((R * n_chunks, L * p))
     rows = max(1, (1 << 20) // (L * p))
-    for r in range(0, n_chunks, rows):
+    for r in range(0, R * n_chunks, rows):
         np.matmul(U[r:r + rows], T_t, out=y[r:r + rows])
         y[r:r + rows] += starts[r:r + rows] @ O_t
     if progress is not None:
         progress(1.0, "simulating")
-    return y.reshape(n_chunks * L, p)[:N]
+    y = y.reshape(R, n_chunks * L, p)[:, :N]
+    return y if batched else y[0]
 
 
 _LIFTED: OrderedDict = OrderedDict()

@@ -55,6 +55,7 @@ from .frf import lpm_noise_var
 from .greybox import Z95
 from .levmar import levenberg_marquardt
 from .lti import simulate_discrete
+from .records import by_length
 
 # evaluations for a trial fit of one pole fewer or more: the BIC decision needs the cost to
 # fall below the penalty, not the optimum (a capped fit's cost is an upper bound of it, so a
@@ -164,8 +165,8 @@ def line_data(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, band: 
     band widened by its half-width so that the band's edge lines have centred neighbourhoods).
     Records of one length (the blocks of a split) are transformed and estimated together."""
     out: list[LineData | None] = [None] * len(pieces)
-    for N in {len(u) for u, _ in pieces}:
-        which = [s for s, (u, _) in enumerate(pieces) if len(u) == N]
+    for which in by_length(len(u) for u, _ in pieces):
+        N = len(pieces[which[0]][0])
         f = np.fft.rfftfreq(N, 1 / fs)
         k = np.flatnonzero((f >= band[0]) & (f <= band[1]))
         U = np.fft.rfft(np.array([pieces[s][0] for s in which], float), axis=-1)

@@ -75,6 +75,7 @@ from .frf import FRF, estimate_frf
 from .kalman import SteadyStateKalman, estimate_initial_conditions, estimate_noise
 from .modeldoc import Mode, ModelDocument, StateSpaceMatrices
 from .lti import simulate_discrete
+from .records import by_length
 from .subspace import first_samples
 
 Progress = Callable[[float, str], None]
@@ -275,11 +276,13 @@ def simulate_compare(ss: StateSpaceMatrices, u: np.ndarray, y: np.ndarray
     """Simulated output ŷ = model(u + d; x0) + c of one record, x0, d and c fitted together by
     least squares on the whole record (:func:`antid.kalman.estimate_initial_conditions` with
     offsets; module docstring). Returns (ŷ, input offset d (m), output offset c (p)); ŷ has
-    the shape of ``y``.
+    the shape of ``y``. Equal-length records at once: u and y of shape (records, samples,
+    channels); d and c then have a leading records axis.
     """
-    ic = estimate_initial_conditions(ss.A, ss.B, ss.C, ss.D, u, y, offsets=True, max_samples=len(u))
-    u2 = u.reshape(len(u), -1)
-    yhat = simulate_discrete(ss.A, ss.B, ss.C, ss.D, u2 + ic.input_offset, ic.x0) + ic.output_offset
+    u2 = u.reshape(u.shape if u.ndim == 3 else (len(u), -1))
+    ic = estimate_initial_conditions(ss.A, ss.B, ss.C, ss.D, u2, y, offsets=True, max_samples=u2.shape[-2])
+    yhat = (simulate_discrete(ss.A, ss.B, ss.C, ss.D, u2 + ic.input_offset[..., None, :], ic.x0)
+            + ic.output_offset[..., None, :])
     return yhat.reshape(np.shape(y)), ic.input_offset, ic.output_offset
 
 
@@ -303,8 +306,7 @@ def _filtfilt(sos: np.ndarray, xs: Sequence[np.ndarray]) -> list[np.ndarray]:
     """``scipy.signal.sosfiltfilt`` of each record, those of one length in one call (the blocks
     of a split: one filter pass over all of them instead of a call each)."""
     out: list[np.ndarray | None] = [None] * len(xs)
-    for n in {len(x) for x in xs}:
-        idx = [i for i, x in enumerate(xs) if len(x) == n]
+    for idx in by_length(len(x) for x in xs):
         for i, row in zip(idx, scipy.signal.sosfiltfilt(sos, np.array([xs[i] for i in idx]), axis=-1)):
             out[i] = row
     return out
@@ -532,18 +534,17 @@ def validate_arrays(model: ModelDocument, train: Pieces, val: Pieces, fs: float,
     noise = estimate_noise(ss, [u for u, _ in noise_data], [y for _, y in noise_data])
     kf = SteadyStateKalman.design(ss, noise.Q, noise.R)
     step(0.4, "filtering")
-    us, ys, ysim, es, nis = [], [], [], [], []
-    offsets: dict[str, list[float]] = {"input": [], "output": []}
-    for u, y in val:
-        yhat, d, c = simulate_compare(ss, u, y)
-        us.append(u)
-        ys.append(y)
-        ysim.append(yhat)
-        offsets["input"].append(float(d[0]))
-        offsets["output"].append(float(c[0]))
-        res = kf.filter(u, y, x0="estimate")
-        es.append(res.innovations[:, 0])
-        nis.append(res.nis)
+    us, ys = [u for u, _ in val], [y for _, y in val]
+    ysim, es, nis = [None] * len(val), [None] * len(val), [None] * len(val)
+    d_in, c_out = np.zeros(len(val)), np.zeros(len(val))
+    for idx in by_length(len(y) for y in ys):     # the equal-length blocks of a split at once
+        u3, y3 = (np.array([x[i] for i in idx])[:, :, None] for x in (us, ys))
+        yhat, d, c = simulate_compare(ss, u3, y3)
+        d_in[idx], c_out[idx] = d[:, 0], c[:, 0]
+        res = kf.filter(u3, y3, x0="estimate")
+        for k, i in enumerate(idx):
+            ysim[i], es[i], nis[i] = yhat[k, :, 0], res.innovations[k, :, 0], res.nis[k]
+    offsets = {"input": d_in.tolist(), "output": c_out.tolist()}
     N = sum(len(y) for y in ys)
     fit = nrmse_fit(ys, ysim)
     k = count_integrators(ss.A)

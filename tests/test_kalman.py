@@ -189,3 +189,42 @@ def test_lifted_runner_with_no_states_is_the_feedthrough():
     u = np.arange(200.0)
     y = simulate_discrete(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.full((1, 1), 2.0), u)
     assert np.array_equal(y[:, 0], 2 * u)
+
+
+def test_a_batch_of_equal_length_records_is_filtered_and_fitted_as_each_alone():
+    # the blocks of a split go through the filter and the initial-condition fit as one
+    # (records, samples, 1) array: the same numbers as one record at a time
+    from antid import kalman
+    ss = _plant()
+    records = [_data(ss, 1500, q=1e-4, r=1e-8, seed=s, x0=[0.3 * s, 0.0, 0.1]) for s in range(3)]
+    u3 = np.array([u for u, _ in records])[:, :, None]
+    y3 = np.array([y for _, y in records])[:, :, None]
+    kf = SteadyStateKalman.design(ss, 1e-4 * ss.B @ ss.B.T, np.array([[1e-8]]))
+    batch = kf.filter(u3, y3, x0="estimate")
+    ic = kalman.estimate_initial_conditions(ss.A, ss.B, ss.C, ss.D, u3, y3, offsets=True)
+    assert batch.innovations.shape == (3, 1500, 1) and batch.nis.shape == (3, 1500)
+    assert ic.x0.shape == (3, 3) and ic.input_offset.shape == ic.output_offset.shape == (3, 1)
+    for k, (u, y) in enumerate(records):
+        alone = kf.filter(u, y, x0="estimate")
+        np.testing.assert_allclose(batch.innovations[k], alone.innovations, rtol=0,
+                                   atol=1e-9 * np.max(np.abs(alone.innovations)))
+        np.testing.assert_allclose(batch.states[k], alone.states, rtol=0, atol=1e-9 * np.max(np.abs(alone.states)))
+        one = kalman.estimate_initial_conditions(ss.A, ss.B, ss.C, ss.D, u, y, offsets=True)
+        got = np.concatenate([ic.x0[k], ic.input_offset[k], ic.output_offset[k]])
+        want = np.concatenate([one.x0, one.input_offset, one.output_offset])
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12 * np.max(np.abs(want)))
+    with pytest.raises(AntidError, match="batch"):
+        kf.filter(u3, y3[0])
+
+
+def test_noise_estimate_of_records_filtered_by_length_is_that_of_records_filtered_one_by_one(monkeypatch):
+    # estimate_noise filters the records of each length together (records.by_length): two
+    # lengths here; the covariances equal those of filtering every record alone
+    from antid import kalman
+    ss = _plant()
+    us, ys = zip(*[_data(ss, n, q=1e-4, r=1e-8, seed=s) for s, n in enumerate((2000, 2000, 2000, 1700))])
+    grouped = kalman.estimate_noise(ss, list(us), list(ys))
+    monkeypatch.setattr(kalman, "by_length", lambda lengths: [[i] for i, _ in enumerate(lengths)])
+    alone = kalman.estimate_noise(ss, list(us), list(ys))
+    np.testing.assert_allclose(np.diag(grouped.Q_w), np.diag(alone.Q_w), rtol=1e-6)
+    np.testing.assert_allclose(np.diag(grouped.R), np.diag(alone.R), rtol=1e-6)

@@ -354,3 +354,21 @@ def test_simulate_discrete_reuses_a_system_s_operators_only_for_that_system():
         assert np.max(np.abs(y - y_ref)) < 1e-9 * np.max(np.abs(y_ref)), step
     keys = [k for k in lti._LIFTED if k[1] == (A.shape, A.tobytes())]
     assert sorted(k[0] for k in keys) == [33, 64]
+
+
+def test_a_batch_of_records_is_each_record_simulated_alone():
+    # (records, samples, inputs) with one x0 per record: each row is dlsim of its record, and
+    # the same as simulating it alone; a single x0 is shared by every record
+    rng = np.random.default_rng(3)
+    n = 6
+    A = _random_system(rng, n)
+    B, C, D = rng.normal(size=(n, 2)), rng.normal(size=(3, n)), rng.normal(size=(3, 2))
+    u, x0 = rng.normal(size=(4, 500, 2)), rng.normal(size=(4, n))
+    y = simulate_discrete(A, B, C, D, u, x0, block=33)
+    assert y.shape == (4, 500, 3)
+    for k in range(4):
+        _, y_ref, _ = scipy.signal.dlsim((A, B, C, D, 1.0), u[k], x0=x0[k])
+        assert np.max(np.abs(y[k] - y_ref)) < 1e-9 * np.max(np.abs(y_ref))
+        np.testing.assert_allclose(y[k], simulate_discrete(A, B, C, D, u[k], x0[k], block=33), rtol=0, atol=1e-12)
+    shared = simulate_discrete(A, B, C, D, u, x0[0], block=33)
+    np.testing.assert_allclose(shared[2], simulate_discrete(A, B, C, D, u[2], x0[0], block=33), rtol=0, atol=1e-12)
