@@ -69,6 +69,7 @@ TRIAL_MIN_NFEV, TRIAL_HOPELESS = 3, 2.0
 FTOL = 1e-6
 RATE_MIN, RATE_MAX_DT = 1e-3, 20.0   # bounds of a real pole's rate a: 1/s, and × 1/Δt
 CHOLQR_MAX_DRIFT = 0.1               # ``_qr``: largest |Q₁ᵀQ₁ − I| entry for which CholeskyQR2 is kept
+NORMAL_MAX_COND = 1e5                # ``_Projection``: largest bound of a scaled design's cond for the normal equations
 # ``_Problem.removal_costs``: largest joint normal matrix (p (1 + records) columns) worth forming; a
 # log of many segments makes it cubic in their number, where a solve per pole stays linear
 REMOVAL_GRAM_MAX_COLUMNS = 600
@@ -215,53 +216,35 @@ class _Problem:
         self._W = [1.0 / np.outer(self._c[g], self._sbar[g[0]]) for g in self._groups]
         self._UW = [np.array([self.data[s].U for s in g]) * W for g, W in zip(self._groups, self._W)]
         self._YW = [np.array([self.data[s].Y for s in g]) * W for g, W in zip(self._groups, self._W)]
+        self._y = [_ri(YW[:, :, None]) for YW in self._YW]      # (members, [Re; Im] lines, 1)
 
     def split(self, alpha: np.ndarray, m: int):
         return np.exp(alpha[:m]), np.exp(alpha[m:2 * m]), np.exp(alpha[2 * m:])
 
     def solve(self, alpha: np.ndarray, m: int):
-        """(residual, θ, p, (Q per group, Q_G)): the least-squares coefficients at the poles ``alpha``.
+        """(residual, θ, p, projection): the least-squares coefficients at the poles ``alpha``.
 
         θ = [θ_G, t_1, ..., t_S]: the shared G coefficients and each record's transient ones.
-        The transient columns Φ_s of record s touch only its rows, so they are projected out
-        record by record, r_s = (I − P_s)(b_s − (Φ_s U_s) θ_G) with P_s = Q_s Q_sᵀ, and θ_G
-        solves the stacked projected problem (Q_G its range): S small QRs instead of one
-        QR with p (1 + S) columns (exact: the range is that of Φ_s plus (I − P_s) Φ_s U_s).
-        Records with the same lines have proportional weights (``_pool_noise``), so the same
-        range and one QR per group. The optimiser asks for the Jacobian at the point whose
-        residual it has just computed, so the last factorisation is kept for ``jac``."""
+        Record s's weighted lines b_s ≈ G_s θ_G + Φ_s t_s (``_Projection``, which solves it).
+        The optimiser asks for the Jacobian at the point whose residual it has just computed,
+        so the last projection is kept for ``jac``."""
         key = (m, alpha.tobytes())
         if self._last is not None and self._last[0] == key:
             return self._last[1]
         f, zeta, rates = self.split(alpha, m)
-        S = len(self.data)
-        Gb, Gys, facs = [None] * S, [None] * S, []
-        for g, UW, YW in zip(self._groups, self._UW, self._YW):
+        Phis, Gs = [], []
+        for g, UW in zip(self._groups, self._UW):
             basis = _basis(self.data[g[0]].z, f, zeta, rates, self.dt, self.nI)
-            fac = _qr(_ri(basis / self._sbar[g[0]][:, None]))
-            facs.append(fac)
-            # [G | y] of every member (lines × members × (p + 1)) projected together
-            Gy = _ri(np.concatenate([basis[:, None, :] * UW.T[:, :, None], YW.T[:, :, None]], axis=2)
-                     .reshape(len(basis), -1))
-            proj = (Gy - fac[0] @ (fac[0].T @ Gy)).reshape(len(Gy), len(g), -1)
-            Gy = Gy.reshape(proj.shape)
-            for k, s in enumerate(g):
-                Gys[s], Gb[s] = Gy[:, k], proj[:, k]
-        Gb = np.vstack(Gb)
-        A, b = Gb[:, :-1], Gb[:, -1]
-        p = A.shape[1]
-        facG = _qr(A)
-        thG = _qr_solve(facG, b)
-        r = b - facG[0] @ (facG[0].T @ b)
-        # each record's transient coefficients: Φ_s = (Φ/σ̄)/c_s, so t_s = c_s × the shared solve
-        ts = [None] * S
-        for g, fac in zip(self._groups, facs):
-            Gy = np.stack([Gys[s] for s in g], axis=1)
-            rhs = (Gy[:, :, -1] - Gy[:, :, :-1] @ thG) * self._c[g]
-            for s, t in zip(g, _qr_solve(fac, rhs).T):
-                ts[s] = t
-        th = np.concatenate([thG] + ts)
-        out = (r, th, p, ([fac[0] for fac in facs], facG[0]))
+            Phis.append(_ri(basis / self._sbar[g[0]][:, None]))
+            Gs.append(_ri(basis[None] * UW[:, :, None]))
+        proj = _Projection(self._groups, Phis, Gs)
+        r, thG, taus = proj.solve(self._y)
+        # Φ_s = (Φ/σ̄)/c_s: record s's transient coefficients are c_s × those on the group's Φ
+        ts = np.empty((len(self.data), len(thG)))
+        for g, tau in zip(self._groups, taus):
+            ts[g] = tau[:, :, 0] * self._c[g][:, None]
+        th = np.concatenate([thG[:, 0], ts.ravel()])
+        out = (r[:, 0], th, len(thG), proj)
         self._last = (key, out)
         return out
 
@@ -276,7 +259,7 @@ class _Problem:
         transient ones) costs θ_Kᵀ (C_KK)⁻¹ θ_K more, θ the full solution and C = (AᵀA)⁻¹ over
         all columns of the joint design A = [G_s | T_s] (record s's rows: its G and its own
         transient columns; the column-deletion identity of least squares, the numerator of the
-        partial F statistic). θ is the QR solution of ``solve``; C from the Gram matrix has
+        partial F statistic). θ is the solution of ``solve``; C from the Gram matrix has
         a relative error ≈ ε cond(A)², harmless for ranking the removals. None when the normal
         matrix is not positive definite to working precision, or has more than
         REMOVAL_GRAM_MAX_COLUMNS columns (``_cheapest_removal`` then solves)."""
@@ -296,17 +279,10 @@ class _Problem:
             for k, s in enumerate(g):
                 c = slice(p * (1 + s), p * (2 + s))
                 N[:p, c], N[c, :p], N[c, c] = gram[k, :p, p:], gram[k, p:, :p], gram[k, p:, p:]
-        d = np.sqrt(np.diag(N))
-        if not np.all(d > 0):
+        W = _inverse_factor(N, 1e7)          # cond(A) > 10⁷: C no longer good to 1e-2
+        if W is None:
             return None
-        try:
-            L = linalg.cholesky(N / np.outer(d, d), lower=True, check_finite=False)
-        except linalg.LinAlgError:
-            return None
-        if np.min(np.abs(np.diag(L))) < 1e-7:          # cond(A) > 10⁷: C no longer good to 1e-2
-            return None
-        Li = linalg.solve_triangular(L, np.eye(len(d)), lower=True, check_finite=False)
-        C = (Li.T @ Li) / np.outer(d, d)
+        C = W.T @ W
         c0, out = 1 + self.nI, []
         for k in which:
             cols = np.arange(c0 + 2 * k, c0 + 2 * k + 2) if k < m else np.array([c0 + m + k])
@@ -316,7 +292,7 @@ class _Problem:
 
     def jac(self, alpha: np.ndarray, m: int) -> np.ndarray:
         """Kaufman's variable-projection Jacobian: J_k = −(I − P)(∂M/∂α_k) θ, P the projector on
-        the design's range, applied as in ``solve`` (each group's P_s, then Q_G).
+        the design's range (``_Projection.project``, factorised by ``solve``).
 
         Analytic: a mode's columns z/d, 1/d (d = z² + a₁z + a₂) carry (b₁z + b₀)/d, whose
         derivative is −(b₁z + b₀)(z ∂a₁ + ∂a₂)/d², with (2.35–2.36 poles, x = ζωΔt,
@@ -326,7 +302,7 @@ class _Problem:
             ω ∂a₂/∂ω = ζ ∂a₂/∂ζ = −2xρ²;
         a real pole's column r/(z − p), p = e^{−aΔt}, gives r (a ∂p/∂a)/(z − p)², a ∂p/∂a = −aΔt p.
         """
-        r, th, p, (Qs, QG) = self.solve(alpha, m)
+        r, th, p, proj = self.solve(alpha, m)
         f, zeta, rates = self.split(alpha, m)
         w, dt = 2 * np.pi * f, self.dt
         x, sq = zeta * w * dt, np.sqrt(1 - zeta ** 2)
@@ -337,9 +313,9 @@ class _Problem:
         da2 = -2 * x * rho ** 2
         pr = np.exp(-rates * dt)
         c0 = 1 + self.nI          # first pole column
-        parts = [None] * len(self.data)
+        Vs = []
         thT = th[p:].reshape(len(self.data), p)       # each record's transient coefficients
-        for g, Q, UW, W in zip(self._groups, Qs, self._UW, self._W):
+        for g, UW, W in zip(self._groups, self._UW, self._W):
             z = self.data[g[0]].z[:, None]
             # what depends on the lines and poles only
             inv_d2, dd_f, dd_z = 1 / (z * z + a1 * z + a2) ** 2, z * da1_f + da2, z * da1_z + da2
@@ -350,13 +326,8 @@ class _Problem:
             b0 = th[c0 + 1:c0 + 2 * m:2] * U + t[:, :, c0 + 1:c0 + 2 * m:2] * Wc
             num = -(b1 * z + b0) * inv_d2
             rr = th[c0 + 2 * m:p] * U + t[:, :, c0 + 2 * m:p] * Wc
-            V3 = np.concatenate([num * dd_f, num * dd_z, rr * dreal], axis=2)
-            V = _ri(np.moveaxis(V3, 0, 1).reshape(len(z), -1))
-            proj = (V - Q @ (Q.T @ V)).reshape(len(V), len(g), -1)
-            for k, s in enumerate(g):
-                parts[s] = proj[:, k]
-        V = np.vstack(parts)
-        return -(V - QG @ (QG.T @ V))
+            Vs.append(_ri(np.concatenate([num * dd_f, num * dd_z, rr * dreal], axis=2)))
+        return -proj.project(Vs)
 
 
 def _pool_noise(data: list[LineData]):
@@ -388,9 +359,122 @@ def _pool_noise(data: list[LineData]):
     return out, groups, sbar, c
 
 
+def _inverse_factor(gram: np.ndarray, max_cond: float) -> np.ndarray | None:
+    """W = L⁻¹D⁻¹ for a Gram matrix AᵀA = D L Lᵀ D (D its diagonal's root, L Cholesky), so that
+    (AᵀA)⁻¹ = WᵀW; None when it is not positive definite or cond(A) may exceed ``max_cond``
+    (bounded by ‖L‖_F ‖L⁻¹‖_F, ‖L‖_F = √p for the unit diagonal of the scaled matrix)."""
+    d = np.sqrt(np.diag(gram))
+    if not np.all(d > 0):
+        return None
+    try:
+        L = linalg.cholesky(gram / np.outer(d, d), lower=True, check_finite=False)
+    except linalg.LinAlgError:
+        return None
+    Li = linalg.solve_triangular(L, np.eye(len(d)), lower=True, check_finite=False)
+    if np.sqrt(len(d)) * np.linalg.norm(Li) > max_cond:
+        return None
+    return Li / d
+
+
 def _ri(x: np.ndarray) -> np.ndarray:
-    """Complex rows as real ones: [Re x; Im x] (the coefficients are real)."""
-    return np.concatenate([x.real, x.imag])
+    """Complex rows as real ones: [Re x; Im x] along the rows (the second-last axis; the
+    coefficients are real)."""
+    return np.concatenate([x.real, x.imag], axis=-2)
+
+
+class _Projection:
+    """The linear least squares at fixed poles, and the projection its residual and Kaufman's
+    Jacobian need.
+
+    Record s of group g (records with the same lines) has the weighted lines b_s (real
+    [Re; Im] rows) and the design [G_s | Φ_g]: G_s its basis times its weighted input (the
+    shared coefficients θ_G), Φ_g the basis over the group's σ̄ (its own transient
+    coefficients τ_s: records with the same lines have proportional weights, ``_pool_noise``,
+    so one Φ serves the group). ``project`` maps columns V_s of every record to the residual
+    V − A (AᵀA)⁻¹AᵀV of the joint design A, and gives the coefficients.
+
+    Normal equations, eliminated record by record: the transient block is each record's own,
+    so with ΦᵀΦ = D L LᵀD (D its column norms) and K_s = L⁻¹D⁻¹ΦᵀG_s, θ_G solves
+    Σ_s (G_sᵀG_s − K_sᵀK_s) θ_G = Σ_s (G_sᵀV_s − K_sᵀ L⁻¹D⁻¹ΦᵀV_s) (the Schur complement:
+    G's part orthogonal to Φ) and τ_s = (ΦᵀΦ)⁻¹Φᵀ(V_s − G_sθ_G). One Gram product per matrix
+    where a QR (``_qr``: CholeskyQR2) makes four passes. Their error is ε cond², so they are
+    used only while both scaled factors bound cond by NORMAL_MAX_COND (cond² ε ≤ 1e-6; measured
+    on the bench's logs: 400–1 100 for Φ, 400–6 300 for G's part), and ``solve`` refines its
+    solution once from its own residual (the corrected semi-normal equations, Björck,
+    Numerical Methods for Least Squares Problems, 1996, 6.6.5), which brings it to QR accuracy.
+    Otherwise (a pole driven to a rate bound, near collinear columns) by QR: each group's Φ
+    by ``_qr``, then the stacked projected G's, the basic solution where rank is lost.
+    """
+
+    def __init__(self, groups: list[list[int]], Phis: list[np.ndarray], Gs: list[np.ndarray]):
+        self.groups, self.Phis, self.Gs = groups, Phis, Gs      # Φ (rows, p); G (members, rows, p)
+        self.normal = self._normal_factors()
+        if self.normal is None:
+            self._qr_factors()
+
+    def _normal_factors(self):
+        Ws, Ks = [], []
+        N = 0.0
+        for Phi, G in zip(self.Phis, self.Gs):
+            if len(Phi) < Phi.shape[1]:
+                return None
+            W = _inverse_factor(Phi.T @ Phi, NORMAL_MAX_COND)
+            if W is None:
+                return None
+            K = W @ (Phi.T @ G)
+            N = N + np.sum(np.swapaxes(G, 1, 2) @ G - np.swapaxes(K, 1, 2) @ K, axis=0)
+            Ws.append(W)
+            Ks.append(K)
+        WN = _inverse_factor(N, NORMAL_MAX_COND)
+        return None if WN is None else (Ws, Ks, WN)
+
+    def _qr_factors(self) -> None:
+        self.facs = [_qr(Phi) for Phi in self.Phis]
+        self.facG = _qr(self._stacked([G - Q @ (Q.T @ G) for (Q, *_), G in zip(self.facs, self.Gs)]))
+
+    def _stacked(self, per_group: list[np.ndarray]) -> np.ndarray:
+        """Per-group (members, rows, k) blocks as one (rows, k) array in record order."""
+        blocks = [None] * sum(len(g) for g in self.groups)
+        for g, X in zip(self.groups, per_group):
+            for k, s in enumerate(g):
+                blocks[s] = X[k]
+        return np.concatenate(blocks)
+
+    def _normal_project(self, Vs: list[np.ndarray]):
+        """(residual blocks per group, c_G, c_τ per group) by the normal equations."""
+        Ws, Ks, WN = self.normal
+        KVs = [W @ (Phi.T @ V) for W, Phi, V in zip(Ws, self.Phis, Vs)]
+        rhs = sum(np.sum(np.swapaxes(G, 1, 2) @ V - np.swapaxes(K, 1, 2) @ KV, axis=0)
+                  for G, K, V, KV in zip(self.Gs, Ks, Vs, KVs))
+        cG = WN.T @ (WN @ rhs)
+        taus = [W.T @ (KV - K @ cG) for W, K, KV in zip(Ws, Ks, KVs)]
+        return [V - G @ cG - Phi @ tau for V, G, Phi, tau in zip(Vs, self.Gs, self.Phis, taus)], cG, taus
+
+    def project(self, Vs: list[np.ndarray], coefficients: bool = False):
+        """(I − P)V stacked in record order, for V given per group (members, rows, k); with
+        ``coefficients`` also (c_G (p, k), [c_τ per group (members, p, k)]), V ≈ A c."""
+        if self.normal is not None:
+            Rg, cG, taus = self._normal_project(Vs)
+            R = self._stacked(Rg)
+            return (R, cG, taus) if coefficients else R
+        Vb = self._stacked([V - Q @ (Q.T @ V) for (Q, *_), V in zip(self.facs, Vs)])
+        QG = self.facG[0]
+        R = Vb - QG @ (QG.T @ Vb)
+        if not coefficients:
+            return R
+        cG = _qr_solve(self.facG, Vb)
+        taus = [np.stack([_qr_solve(fac, V[k] - G[k] @ cG) for k in range(len(V))])
+                for fac, V, G in zip(self.facs, Vs, self.Gs)]
+        return R, cG, taus
+
+    def solve(self, Vs: list[np.ndarray]):
+        """``project`` with coefficients; the normal equations' solution refined once from its
+        own residual, V − A(c + δ) = R − Aδ with δ the least squares of R (class docstring)."""
+        if self.normal is None:
+            return self.project(Vs, coefficients=True)
+        Rg, cG, taus = self._normal_project(Vs)
+        Rg, dG, dtaus = self._normal_project(Rg)
+        return self._stacked(Rg), cG + dG, [t + d for t, d in zip(taus, dtaus)]
 
 
 def _qr(M: np.ndarray):

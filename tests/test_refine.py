@@ -88,29 +88,64 @@ def test_output_error_recovers_a_known_system_from_a_poor_start():
     assert np.linalg.norm(y - ys) < 1e-6 * np.linalg.norm(y)
 
 
-def test_projection_by_record_is_the_full_least_squares():
-    # three records: the fit's residual equals numpy's least squares on the whole design
-    # (shared G columns times U, one block of transient columns per record)
-    from antid.refine import _basis, _Problem
-    s = make_system(FS)
-    u, y = simulate(s, 90, seed=8)
-    pieces = [(u[a:a + 5000], y[a:a + 5000]) for a in (0, 6000, 12000)]
-    prob = _Problem(line_data(pieces, FS, BAND), 1 / FS)
-    data = prob.data                             # weights pooled over the same-line records
-    f, z, a = np.array([2.0, 3.0]), np.array([0.03, 0.02]), np.array([40.0])
-    blocks, rhs = [], []
-    for k, d in enumerate(data):
+def _full_least_squares_cost(prob, f, z, a) -> float:
+    """numpy's least squares on the whole design of ``prob``'s records: shared G columns times
+    U, one block of transient columns per record (the weights pooled as ``prob.data``)."""
+    from antid.refine import _basis
+    S, blocks, rhs = len(prob.data), [], []
+    for k, d in enumerate(prob.data):
         Phi = _basis(d.z, f, z, a, 1 / FS) / d.sigma[:, None]
-        M = np.zeros((len(d.z), Phi.shape[1] * 4), complex)
+        M = np.zeros((len(d.z), Phi.shape[1] * (S + 1)), complex)
         M[:, :Phi.shape[1]] = Phi * d.U[:, None]
         M[:, Phi.shape[1] * (k + 1):Phi.shape[1] * (k + 2)] = Phi
         blocks.append(M)
         rhs.append(d.Y / d.sigma)
     M, b = np.vstack(blocks), np.concatenate(rhs)
     M, b = np.vstack([M.real, M.imag]), np.concatenate([b.real, b.imag])
-    r_np = b - M @ np.linalg.lstsq(M, b, rcond=None)[0]
+    r = b - M @ np.linalg.lstsq(M, b, rcond=None)[0]
+    return float(r @ r)
+
+
+def test_projection_by_record_is_the_full_least_squares():
+    # three records: the fit's residual equals numpy's least squares on the whole design
+    from antid.refine import _Problem
+    s = make_system(FS)
+    u, y = simulate(s, 90, seed=8)
+    pieces = [(u[a:a + 5000], y[a:a + 5000]) for a in (0, 6000, 12000)]
+    prob = _Problem(line_data(pieces, FS, BAND), 1 / FS)
+    f, z, a = np.array([2.0, 3.0]), np.array([0.03, 0.02]), np.array([40.0])
     r = prob.residual(np.log(np.concatenate([f, z, a])), 2)
-    np.testing.assert_allclose(r @ r, r_np @ r_np, rtol=1e-9)
+    np.testing.assert_allclose(r @ r, _full_least_squares_cost(prob, f, z, a), rtol=1e-9)
+
+
+def test_normal_equations_and_qr_give_one_least_squares_and_one_jacobian(monkeypatch):
+    # the projection by the normal equations (refined once) is the QR one: residual,
+    # coefficients and Jacobian, on records of two lengths (a group of three and one alone);
+    # a near-collinear design (two real poles 1e-7 apart) is past its conditioning limit and
+    # is solved by QR, still numpy's least squares
+    from antid import refine
+    s = make_system(FS)
+    u, y = simulate(s, 120, seed=9)
+    pieces = [(u[a:a + 5000], y[a:a + 5000]) for a in (0, 6000, 12000)] + [(u[17000:], y[17000:])]
+    prob = refine._Problem(line_data(pieces, FS, BAND), 1 / FS)
+    f, z, a = np.array(MODES_HZ) * 1.01, np.array(DAMPING) * 1.2, np.array([40.0, 300.0])
+    alpha, m = np.log(np.concatenate([f, z, a])), len(f)
+    r, th, _, proj = prob.solve(alpha, m)
+    J = prob.jac(alpha, m)
+    assert proj.normal is not None
+    monkeypatch.setattr(refine, "NORMAL_MAX_COND", 0.0)
+    prob._last = None
+    r_qr, th_qr, _, proj_qr = prob.solve(alpha, m)
+    assert proj_qr.normal is None
+    # to 1e-13: 1e-14 measured; without the refinement step 7e-13 (r) and 2e-13 (θ)
+    np.testing.assert_allclose(r, r_qr, rtol=0, atol=1e-13 * np.max(np.abs(r_qr)))
+    np.testing.assert_allclose(th, th_qr, rtol=0, atol=1e-13 * np.max(np.abs(th_qr)))
+    np.testing.assert_allclose(J, prob.jac(alpha, m), rtol=0, atol=1e-8 * np.max(np.abs(J)))
+    monkeypatch.undo()
+    a2 = np.array([40.0, 40.0 * (1 + 1e-7)])
+    r2, _, _, proj2 = prob.solve(np.log(np.concatenate([f, z, a2])), m)
+    assert proj2.normal is None
+    np.testing.assert_allclose(r2 @ r2, _full_least_squares_cost(prob, f, z, a2), rtol=1e-7)
 
 
 def test_removal_costs_are_the_held_least_squares_of_each_removal(monkeypatch):
