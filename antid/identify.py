@@ -327,9 +327,12 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
         # structure is refitted on every line of all the data below: long records cost one fit, not dozens
         lines = est_lines.result()
         thinned = thin_lines(lines, SELECT_LINES, SELECT_SPACING_HZ)
+        thinned_some = sum(len(d.z) for d in thinned) < sum(len(d.z) for d in lines)
+        # a model refitted on all the lines below is only a structure and a start here: left at
+        # the selection's tolerance (one BIC unit), not polished to FTOL
         fit = refine_modal(thinned, 1 / fs, [f for f, _ in cands],
                            [z for _, z in cands], [band[1] / 2 * 2 * np.pi], n_modes=order, integrators=integrators,
-                           progress=_part(progress, 0.5, 0.8))
+                           polish=val is None and not thinned_some, progress=_part(progress, 0.5, 0.8))
         if order is not None and len(fit.freq_hz) < order:
             raise IdentificationError(f"the data support only {len(fit.freq_hz)} modes in "
                                       f"{band[0]:.3g}–{band[1]:.3g} Hz, not the {order} asked for")
@@ -357,7 +360,6 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
                     A, B, C, D = oe
         elif holdout is not None:
             validation = {"skipped": f"no held-out validation: split {split}"}
-        thinned_some = sum(len(d.z) for d in thinned) < sum(len(d.z) for d in lines)
         if chosen == "refined" and (val is not None or thinned_some):
             # the selected structure refitted on every line of all the data (module docstring, steps 3-4)
             _say(progress, 0.85, "refine: all data")

@@ -63,7 +63,7 @@ from .records import by_length
 TRIAL_NFEV = 12
 # a trial is given up after TRIAL_MIN_NFEV evaluations once even TRIAL_HOPELESS × the reduction
 # its Gauss–Newton step predicts would leave its BIC above the current one (``_fit``'s give_up_above)
-TRIAL_MIN_NFEV, TRIAL_HOPELESS = 3, 2.0
+TRIAL_MIN_NFEV, TRIAL_HOPELESS = 2, 2.0
 # relative cost change that ends a fit: the cost is χ²-scaled (residuals over the noise σ), a
 # parameter's 1-σ interval is a cost change of 1, and 10⁻⁶ of a cost of ~10⁴ lines is 0.01
 FTOL = 1e-6
@@ -554,7 +554,7 @@ def _n_params(prob: _Problem, m: int, r: int) -> int:
 
 def refine_modal(data: list[LineData], dt: float, freq0: Sequence[float], damp0: Sequence[float],
                  rates0: Sequence[float] = (), *, select: bool = True, max_add: int = 4,
-                 n_modes: int | None = None, integrators: int = 1,
+                 n_modes: int | None = None, integrators: int = 1, polish: bool = True,
                  progress: Callable[[float, str], None] | None = None) -> ModalFit:
     """Fit the modal model to the DFT lines, starting from poles (Hz, damping, real rates 1/s).
 
@@ -563,14 +563,17 @@ def refine_modal(data: list[LineData], dt: float, freq0: Sequence[float], damp0:
     poles only): missing ones are added at the largest residual excess, surplus ones dropped
     (each time the one whose removal raises the cost least).
     ``integrators`` is n_I, the number of z = 1 poles held fixed (module docstring).
+    ``polish=False`` leaves a selected model at the selection's tolerance (one unit of the
+    BIC, below): for a model that only picks the structure, refitted on other data after.
     """
     f0, z0 = np.asarray(freq0, float), np.asarray(damp0, float)
     # thousands of small least-squares solves: BLAS threads only add contention
     with threadpool_limits(limits=1, user_api="blas"):
-        return _refine(_Problem(data, dt, integrators), f0, z0, rates0, select, max_add, progress, n_modes)
+        return _refine(_Problem(data, dt, integrators), f0, z0, rates0, select, max_add, progress, n_modes,
+                       polish)
 
 
-def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_modes) -> ModalFit:
+def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_modes, polish=True) -> ModalFit:
     dt = prob.dt
     if prob.L < 10:
         raise IdentificationError(f"only {prob.L} frequency lines in the fitting band: record too short")
@@ -582,10 +585,12 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
     selecting = select or n_modes is not None
     # a fit that feeds a BIC decision needs its cost to one unit of the BIC's cost/σ₀, a relative
     # 1/dof (σ₀ = cost/dof), not to FTOL: the fits of the selection stop there, and are not ``done``
+    # unless ``polish`` is off
     ftol = max(FTOL, 1.0 / max(2 * prob.L - _n_params(prob, m, len(a)), 1)) if selecting else FTOL
+    final_ftol = FTOL if polish else ftol
     # ``done``: alpha is a converged fit of the current structure (a polish would not move it)
     alpha, cost, J, ok = _fit(prob, f, z, a, max_nfev=25, ftol=ftol)
-    done = ok and not selecting
+    done = ok and (not selecting or not polish)
     f, z, a = prob.split(alpha, m)
     if selecting:
         sigma0 = cost / max(2 * prob.L - _n_params(prob, m, len(a)), 1)
@@ -599,13 +604,13 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
             # ``_Problem.removal_costs``), then refit only the most dispensable one
             k, keep, mm = _cheapest_removal(prob, alpha, m, sigma0, range(first, m + len(a)))
             p_trial = _n_params(prob, mm, len(keep) - 2 * mm)
-            al, c, Jt, _ = _fit(prob, *prob.split(alpha[keep], mm), max_nfev=TRIAL_NFEV,
-                                give_up_above=_bic_cost(bic, sigma0, p_trial, prob.L), ftol=ftol)
+            al, c, Jt, ok = _fit(prob, *prob.split(alpha[keep], mm), max_nfev=TRIAL_NFEV,
+                                 give_up_above=_bic_cost(bic, sigma0, p_trial, prob.L), ftol=ftol)
             b = _bic(c, sigma0, p_trial, prob.L)
             if b >= bic:
                 break
             what = f"mode at {f[k]:.3f} Hz" if k < m else f"real pole at {a[k - m] / (2 * np.pi):.3f} Hz"
-            bic, alpha, cost, m, J = b, al, c, mm, Jt
+            bic, alpha, cost, m, J, done = b, al, c, mm, Jt, ok and not polish
             f, z, a = prob.split(alpha, m)
             history.append(f"removed {what}: BIC {bic:.1f}")
         for _ in range(max_add if select and n_modes is None else 0):
@@ -613,32 +618,34 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
             if fa is None:
                 break
             p_trial = _n_params(prob, m + 1, len(a))
-            al, c, Jt, _ = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, max_nfev=TRIAL_NFEV,
-                                give_up_above=_bic_cost(bic, sigma0, p_trial, prob.L), ftol=ftol)
+            al, c, Jt, ok = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, max_nfev=TRIAL_NFEV,
+                                 give_up_above=_bic_cost(bic, sigma0, p_trial, prob.L), ftol=ftol)
             b = _bic(c, sigma0, p_trial, prob.L)
             if b >= bic:
                 break
-            bic, alpha, cost, m, J = b, al, c, m + 1, Jt
+            bic, alpha, cost, m, J, done = b, al, c, m + 1, Jt, ok and not polish
             f, z, a = prob.split(alpha, m)
             history.append(f"added mode near {fa:.3f} Hz: BIC {bic:.1f}")
         while n_modes is not None and m != n_modes:     # a forced number of modes
             if m > n_modes:
                 k, keep, m = _cheapest_removal(prob, alpha, m, sigma0, range(m))
                 history.append(f"forced order: removed mode at {f[k]:.3f} Hz")
-                alpha, cost, J, _ = _fit(prob, *prob.split(alpha[keep], m), max_nfev=30, ftol=ftol)
+                alpha, cost, J, ok = _fit(prob, *prob.split(alpha[keep], m), max_nfev=30, ftol=ftol)
             else:
                 fa = _largest_excess(prob, alpha, m, threshold=0.0)
                 history.append(f"forced order: added mode near {fa:.3f} Hz")
-                alpha, cost, J, _ = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, ftol=ftol)
+                alpha, cost, J, ok = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, ftol=ftol)
                 m += 1
+            done = ok and not polish
             f, z, a = prob.split(alpha, m)
-        # polish the selected model to convergence; a mode pinned at the band edge is not
+        # polish the selected model to convergence (to FTOL; to the selection's tolerance without
+        # ``polish``); a mode pinned at the band edge is not
         # identified, nor a real pole pinned at a rate bound: at RATE_MIN it is a third
         # integrator in disguise, 1/(z − p) − 1/(z − 1) ≈ (p − 1)/(z − 1)² (the two-mass bench's
         # friction below its 10 Hz band), which leaves a pole at z = 1 the output barely sees
         for attempt in range(3):
             if not done:
-                alpha, cost, J, done = _fit(prob, f, z, a, max_nfev=200)
+                alpha, cost, J, done = _fit(prob, f, z, a, max_nfev=200, ftol=final_ftol)
             f, z, a = prob.split(alpha, m)
             edge = (f > prob.f_hi * 0.98) | (f < prob.f_lo * 1.02)
             pinned = (a < RATE_MIN * 1.05) | (a > RATE_MAX_DT / dt / 1.05)

@@ -59,6 +59,36 @@ def test_bic_selects_the_true_number_of_modes(lines, start, what):
     assert any(what in h for h in fit.history), fit.history
 
 
+def test_an_unpolished_selection_is_within_one_bic_unit_of_the_polished_one(lines):
+    # polish=False (a structure to be refitted on other data) stops the selected model at the
+    # selection's tolerance: the same structure, its cost above the polished one by at most
+    # about one unit of the BIC's cost/σ₀ (σ₀ = cost/dof), and no more evaluations
+    from antid import refine
+    s, data = lines
+    start = (np.array(MODES_HZ) * [1.01, 0.99, 1.01, 0.99], np.array(DAMPING) * 1.5)
+    counts = []
+    solve = refine._Problem.solve
+
+    def counted(self, alpha, m):
+        if self._last is None or self._last[0] != (m, alpha.tobytes()):
+            counts[-1] += 1
+        return solve(self, alpha, m)
+    fits = []
+    for polish in (True, False):
+        counts.append(0)
+        refine._Problem.solve = counted
+        try:
+            fits.append(refine_modal(data, 1 / FS, *start, [2 * np.pi * 8], polish=polish))
+        finally:
+            refine._Problem.solve = solve
+    polished, rough = fits
+    _check(rough, s)
+    assert len(rough.freq_hz) == len(polished.freq_hz) and len(rough.real_rates) == len(polished.real_rates)
+    sigma0 = polished.cost / (2 * polished.n_lines - polished.n_params)
+    assert 0 < rough.cost - polished.cost <= sigma0        # 0.40 σ₀ measured
+    assert counts[1] < counts[0], counts
+
+
 def test_too_few_lines():
     s = make_system(FS)
     u, y = simulate(s, 5, seed=1, wind=0)
