@@ -263,22 +263,17 @@ class _Problem:
         a relative error ≈ ε cond(A)², harmless for ranking the removals. None when the normal
         matrix is not positive definite to working precision, or has more than
         REMOVAL_GRAM_MAX_COLUMNS columns (``_cheapest_removal`` then solves)."""
-        _, th, p, _ = self.solve(alpha, m)
-        f, zeta, rates = self.split(alpha, m)
+        _, th, p, proj = self.solve(alpha, m)
         S = len(self.data)
         if p * (1 + S) > REMOVAL_GRAM_MAX_COLUMNS:
             return None
         N = np.zeros((p * (1 + S), p * (1 + S)))
-        for g, UW, W in zip(self._groups, self._UW, self._W):
-            basis = _basis(self.data[g[0]].z, f, zeta, rates, self.dt, self.nI)
-            # each member's [G | T] (lines, 2p) as its real [Re; Im] rows, and their Grams at once
-            X = np.concatenate([basis[None] * UW[:, :, None], basis[None] * W[:, :, None]], axis=2)
-            X = np.concatenate([X.real, X.imag], axis=1)
-            gram = np.swapaxes(X, 1, 2) @ X
-            N[:p, :p] += gram[:, :p, :p].sum(axis=0)
+        # from the projection's Grams: record s's transient columns are T_s = Φ/c_s (``solve``)
+        for g, (PtP, PtG, GtG) in zip(self._groups, proj.grams()):
+            N[:p, :p] += GtG.sum(axis=0)
             for k, s in enumerate(g):
-                c = slice(p * (1 + s), p * (2 + s))
-                N[:p, c], N[c, :p], N[c, c] = gram[k, :p, p:], gram[k, p:, :p], gram[k, p:, p:]
+                c, cs = slice(p * (1 + s), p * (2 + s)), self._c[s]
+                N[:p, c], N[c, :p], N[c, c] = PtG[k].T / cs, PtG[k] / cs, PtP / cs ** 2
         W = _inverse_factor(N, 1e7)          # cond(A) > 10⁷: C no longer good to 1e-2
         if W is None:
             return None
@@ -408,21 +403,28 @@ class _Projection:
 
     def __init__(self, groups: list[list[int]], Phis: list[np.ndarray], Gs: list[np.ndarray]):
         self.groups, self.Phis, self.Gs = groups, Phis, Gs      # Φ (rows, p); G (members, rows, p)
+        self._grams = None
         self.normal = self._normal_factors()
         if self.normal is None:
             self._qr_factors()
 
+    def grams(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Per group (ΦᵀΦ (p, p), ΦᵀG_s, G_sᵀG_s (members, p, p)): the blocks of the joint normal matrix."""
+        if self._grams is None:
+            self._grams = [(Phi.T @ Phi, Phi.T @ G, np.swapaxes(G, 1, 2) @ G) for Phi, G in zip(self.Phis, self.Gs)]
+        return self._grams
+
     def _normal_factors(self):
         Ws, Ks = [], []
         N = 0.0
-        for Phi, G in zip(self.Phis, self.Gs):
-            if len(Phi) < Phi.shape[1]:
-                return None
-            W = _inverse_factor(Phi.T @ Phi, NORMAL_MAX_COND)
+        if any(len(Phi) < Phi.shape[1] for Phi in self.Phis):
+            return None
+        for PtP, PtG, GtG in self.grams():
+            W = _inverse_factor(PtP, NORMAL_MAX_COND)
             if W is None:
                 return None
-            K = W @ (Phi.T @ G)
-            N = N + np.sum(np.swapaxes(G, 1, 2) @ G - np.swapaxes(K, 1, 2) @ K, axis=0)
+            K = W @ PtG
+            N = N + np.sum(GtG - np.swapaxes(K, 1, 2) @ K, axis=0)
             Ws.append(W)
             Ks.append(K)
         WN = _inverse_factor(N, NORMAL_MAX_COND)
