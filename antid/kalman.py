@@ -45,7 +45,7 @@ import scipy.signal
 from .errors import AntidError
 from .modeldoc import StateSpaceMatrices
 from .lti import simulate_discrete
-from .records import by_length
+from .records import map_by_length
 
 def _as_2d(x: np.ndarray, name: str, batch: bool = False) -> np.ndarray:
     """x as samples × channels, or with ``batch`` also records × samples × channels (kept 3-D)."""
@@ -367,12 +367,8 @@ def estimate_noise(ss: StateSpaceMatrices, u: np.ndarray | Sequence[np.ndarray],
         Abar = A - L @ C
         rho = float(np.max(np.abs(np.linalg.eigvals(Abar))))
         burn = int(np.ceil(np.log(1e-6) / np.log(min(max(rho, 1e-3), 1 - 1e-9))))
-        innovations: list = [None] * len(ys)
-        for idx in by_length(len(b) for b in ys):       # equal-length records filtered together
-            e = kf.filter(np.array([us[i] for i in idx]), np.array([ys[i] for i in idx]), x0="estimate",
-                          states=False).innovations
-            for i, ei in zip(idx, e):
-                innovations[i] = ei
+        # equal-length records filtered together
+        innovations = map_by_length(lambda a, b: kf.filter(a, b, x0="estimate", states=False).innovations, us, ys)
         chat = _pooled_autocov(innovations, n_lags, burn)
         # regressors: one column per unknown (q_1..q_g, r_1..r_p), rows vec(C_j)
         cols = []

@@ -75,7 +75,7 @@ from .frf import FRF, estimate_frf
 from .kalman import SteadyStateKalman, estimate_initial_conditions, estimate_noise
 from .modeldoc import Mode, ModelDocument, StateSpaceMatrices
 from .lti import simulate_discrete
-from .records import by_length
+from .records import map_by_length
 from .subspace import first_samples
 
 Progress = Callable[[float, str], None]
@@ -305,11 +305,7 @@ def band_fit(y: Sequence[np.ndarray], yhat: Sequence[np.ndarray], fs: float, ban
 def _filtfilt(sos: np.ndarray, xs: Sequence[np.ndarray]) -> list[np.ndarray]:
     """``scipy.signal.sosfiltfilt`` of each record, those of one length in one call (the blocks
     of a split: one filter pass over all of them instead of a call each)."""
-    out: list[np.ndarray | None] = [None] * len(xs)
-    for idx in by_length(len(x) for x in xs):
-        for i, row in zip(idx, scipy.signal.sosfiltfilt(sos, np.array([xs[i] for i in idx]), axis=-1)):
-            out[i] = row
-    return out
+    return map_by_length(lambda x: scipy.signal.sosfiltfilt(sos, x, axis=-1), xs)
 
 
 def _xcov(a: Sequence[np.ndarray], b: Sequence[np.ndarray], lags: np.ndarray) -> np.ndarray:
@@ -535,16 +531,14 @@ def validate_arrays(model: ModelDocument, train: Pieces, val: Pieces, fs: float,
     kf = SteadyStateKalman.design(ss, noise.Q, noise.R)
     step(0.4, "filtering")
     us, ys = [u for u, _ in val], [y for _, y in val]
-    ysim, es, nis = [None] * len(val), [None] * len(val), [None] * len(val)
-    d_in, c_out = np.zeros(len(val)), np.zeros(len(val))
-    for idx in by_length(len(y) for y in ys):     # the equal-length blocks of a split at once
-        u3, y3 = (np.array([x[i] for i in idx])[:, :, None] for x in (us, ys))
+
+    def blocks(u, y):       # the equal-length blocks of a split at once (records × samples)
+        u3, y3 = u[:, :, None], y[:, :, None]
         yhat, d, c = simulate_compare(ss, u3, y3)
-        d_in[idx], c_out[idx] = d[:, 0], c[:, 0]
         res = kf.filter(u3, y3, x0="estimate")
-        for k, i in enumerate(idx):
-            ysim[i], es[i], nis[i] = yhat[k, :, 0], res.innovations[k, :, 0], res.nis[k]
-    offsets = {"input": d_in.tolist(), "output": c_out.tolist()}
+        return yhat[..., 0], res.innovations[..., 0], res.nis, d[:, 0], c[:, 0]
+    ysim, es, nis, d_in, c_out = zip(*map_by_length(blocks, us, ys))
+    offsets = {"input": [float(d) for d in d_in], "output": [float(c) for c in c_out]}
     N = sum(len(y) for y in ys)
     fit = nrmse_fit(ys, ysim)
     k = count_integrators(ss.A)

@@ -218,13 +218,14 @@ def test_a_batch_of_equal_length_records_is_filtered_and_fitted_as_each_alone():
 
 
 def test_noise_estimate_of_records_filtered_by_length_is_that_of_records_filtered_one_by_one(monkeypatch):
-    # estimate_noise filters the records of each length together (records.by_length): two
+    # estimate_noise filters the records of each length together (records.map_by_length): two
     # lengths here; the covariances equal those of filtering every record alone
     from antid import kalman
     ss = _plant()
     us, ys = zip(*[_data(ss, n, q=1e-4, r=1e-8, seed=s) for s, n in enumerate((2000, 2000, 2000, 1700))])
     grouped = kalman.estimate_noise(ss, list(us), list(ys))
-    monkeypatch.setattr(kalman, "by_length", lambda lengths: [[i] for i, _ in enumerate(lengths)])
+    from antid import records
+    monkeypatch.setattr(records, "by_length", lambda lengths: [[i] for i, _ in enumerate(lengths)])
     alone = kalman.estimate_noise(ss, list(us), list(ys))
     np.testing.assert_allclose(np.diag(grouped.Q_w), np.diag(alone.Q_w), rtol=1e-6)
     np.testing.assert_allclose(np.diag(grouped.R), np.diag(alone.R), rtol=1e-6)
