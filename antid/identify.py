@@ -43,7 +43,6 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from . import __version__
 from .errors import AntidError, IdentificationError
@@ -52,6 +51,7 @@ from .modalform import c2d, d2c, modal_form
 from .modeldoc import MAX_MODES, ModelDocument, StateSpaceMatrices
 from .refine import ModalFit, line_data, output_error, refine_modal, thin_lines
 from .subspace import SAMPLES_PER_BLOCK_ROW, SubspaceResult, decimation_factor, n4sid, pole_modes
+from .threads import one_blas_thread
 
 Progress = Callable[[float, str], None] | None
 MIN_STATES = 7      # smallest top order of a stabilisation diagram: two modes, two real poles, one spare
@@ -257,9 +257,8 @@ def identify(recordings: Sequence, input: str, output: str, *, order: int | None
     model estimated on the estimation part, and names the split (``split``) and what was
     estimated on what (``model``); or, when the data cannot be split, why not (``skipped``).
     """
-    # many small dense solves: BLAS threads only contend (measured 40x slower on a loaded 2-core box);
-    # the second core runs independent stages instead (``side`` in _identify)
-    with threadpool_limits(limits=1, user_api="blas"):
+    # the second core runs independent stages instead of BLAS threads (``side`` in _identify)
+    with one_blas_thread():
         return _identify(recordings, input, output, order, drive, holdout, progress, diagnostics, integrators)
 
 

@@ -36,6 +36,7 @@ class LMResult:
     jac: np.ndarray        # J at x
     converged: bool        # False: stopped at max_nfev, or by ``hopeless``
     nfev: int
+    gain: float            # the Gauss–Newton predicted reduction of F from x (what is left to gain)
 
 
 def _free(x: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -82,25 +83,31 @@ def levenberg_marquardt(fun: Callable[[np.ndarray], np.ndarray], jac: Callable[[
     J = jac(x)
     dsq = np.zeros(len(x))
     mu, nu = mu0, 2.0
-    while True:
+
+    def linear_model():
+        """JᵀJ, Jᵀr, the free set, the column scale and the Gauss–Newton predicted gain at x."""
+        nonlocal dsq
         H, g = J.T @ J, J.T @ r
         dsq = np.maximum(dsq, np.diag(H))
         scale = np.sqrt(np.where(dsq > 0, dsq, 1.0))
         free = _free(x, g, lo, hi)
         gn = _step(H, g, free, scale, 1e-12)          # Gauss–Newton: the linear model's best gain
-        best_gain = -(2 * g @ gn + gn @ H @ gn)
+        return H, g, free, scale, float(-(2 * g @ gn + gn @ H @ gn))
+
+    while True:
+        H, g, free, scale, best_gain = linear_model()
         if best_gain <= ftol * F:
-            return LMResult(x, F, J, True, nfev)
+            return LMResult(x, F, J, True, nfev, best_gain)
         if hopeless is not None and hopeless(F, best_gain, nfev):
-            return LMResult(x, F, J, False, nfev)
+            return LMResult(x, F, J, False, nfev, best_gain)
         while True:
             if nfev >= max_nfev:
-                return LMResult(x, F, J, False, nfev)
+                return LMResult(x, F, J, False, nfev, best_gain)
             d = _step(H, g, free, scale, mu)
             xn = np.clip(x + d, lo, hi)
             d = xn - x
             if np.linalg.norm(d) <= xtol * (np.linalg.norm(x) + xtol):
-                return LMResult(x, F, J, True, nfev)
+                return LMResult(x, F, J, True, nfev, best_gain)
             pred = -(2 * g @ d + d @ H @ d)
             rn = fun(xn)
             nfev += 1
@@ -110,10 +117,10 @@ def levenberg_marquardt(fun: Callable[[np.ndarray], np.ndarray], jac: Callable[[
                 break
             mu, nu = mu * nu, nu * 2
             if mu > MU_MAX:
-                return LMResult(x, F, J, True, nfev)
+                return LMResult(x, F, J, True, nfev, best_gain)
         gained = F - Fn
         x, r, F = xn, rn, Fn
         J = jac(x)
         mu, nu = mu * max(1 / 3, 1 - (2 * rho - 1) ** 3), 2.0
         if gained <= ftol * (F + gained):
-            return LMResult(x, F, J, True, nfev)
+            return LMResult(x, F, J, True, nfev, linear_model()[4])

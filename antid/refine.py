@@ -48,7 +48,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import linalg, optimize
 from scipy.ndimage import uniform_filter1d
-from threadpoolctl import threadpool_limits
 
 from .errors import IdentificationError
 from .frf import lpm_noise_var
@@ -56,14 +55,20 @@ from .greybox import Z95
 from .levmar import levenberg_marquardt
 from .lti import simulate_discrete
 from .records import by_length
+from .threads import one_blas_thread
 
 # evaluations for a trial fit of one pole fewer or more: the BIC decision needs the cost to
 # fall below the penalty, not the optimum (a capped fit's cost is an upper bound of it, so a
 # trial can only be rejected wrongly, never accepted wrongly); the chosen model is polished
 TRIAL_NFEV = 12
-# a trial is given up after TRIAL_MIN_NFEV evaluations once even TRIAL_HOPELESS × the reduction
-# its Gauss–Newton step predicts would leave its BIC above the current one (``_fit``'s give_up_above)
-TRIAL_MIN_NFEV, TRIAL_HOPELESS = 2, 2.0
+# a trial is given up, from its first evaluation on, once even TRIAL_HOPELESS × the reduction its
+# Gauss–Newton step predicts would leave its BIC above the current one (``_fit``'s give_up_above);
+# waiting for a second evaluation changed no selection in 42 simulated runs and cost 9 % more solves
+TRIAL_HOPELESS = 2.0
+# the start of a selection, the parent of its removal trials, is fitted to this many BIC units
+# (``_refine``): its last evaluations move the poles a removal drops (a spurious mode's damping,
+# the spare real pole's rate) along a flat cost
+START_UNITS = 10.0
 # relative cost change that ends a fit: the cost is χ²-scaled (residuals over the noise σ), a
 # parameter's 1-σ interval is a cost change of 1, and 10⁻⁶ of a cost of ~10⁴ lines is 0.01
 FTOL = 1e-6
@@ -522,10 +527,11 @@ def _qr_solve(fac, b: np.ndarray) -> np.ndarray:
 
 def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60, give_up_above: float | None = None,
          ftol: float = FTOL):
-    """(α, weighted ‖r‖², Jacobian at α, converged): ``levmar.levenberg_marquardt`` from the poles (f0, z0, a0);
+    """(α, weighted ‖r‖², Jacobian at α, converged, the Gauss–Newton predicted reduction left at α):
+    ``levmar.levenberg_marquardt`` from the poles (f0, z0, a0);
     ``converged`` is False when it stopped at ``max_nfev``, or gave up: with ``give_up_above``,
-    after TRIAL_MIN_NFEV evaluations, once F − TRIAL_HOPELESS × its Gauss–Newton predicted
-    reduction is above it (the cost will not get below it in the evaluations a trial has)."""
+    at any accepted point (the first included) where F − TRIAL_HOPELESS × its Gauss–Newton
+    predicted reduction is above it (the cost will not get below it in the evaluations a trial has)."""
     m = len(f0)
     alpha0 = np.log(np.concatenate([f0, np.clip(z0, 1e-4, 0.9), a0]))
     lo = np.concatenate([np.full(m, np.log(prob.f_lo)), np.full(m, np.log(1e-5)), np.full(len(a0), np.log(RATE_MIN))])
@@ -533,12 +539,12 @@ def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60, give_up_above: float | 
                          np.full(len(a0), np.log(RATE_MAX_DT / prob.dt))])
     alpha0 = np.clip(alpha0, lo + 1e-9, hi - 1e-9)
     if len(alpha0) == 0:
-        return alpha0, float(np.sum(prob.residual(alpha0, 0) ** 2)), None, True
+        return alpha0, float(np.sum(prob.residual(alpha0, 0) ** 2)), None, True, 0.0
     hopeless = None if give_up_above is None else (
-        lambda F, gain, nfev: nfev >= TRIAL_MIN_NFEV and F - TRIAL_HOPELESS * gain > give_up_above)
+        lambda F, gain, _nfev: F - TRIAL_HOPELESS * gain > give_up_above)
     res = levenberg_marquardt(lambda x: prob.residual(x, m), lambda x: prob.jac(x, m), alpha0, lo, hi,
                               max_nfev=max_nfev, ftol=ftol, hopeless=hopeless)
-    return res.x, res.cost, res.jac, res.converged
+    return res.x, res.cost, res.jac, res.converged, res.gain
 
 
 def _bic(cost: float, sigma0: float, p: int, L: int) -> float:
@@ -570,7 +576,7 @@ def refine_modal(data: list[LineData], dt: float, freq0: Sequence[float], damp0:
     """
     f0, z0 = np.asarray(freq0, float), np.asarray(damp0, float)
     # thousands of small least-squares solves: BLAS threads only add contention
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():
         return _refine(_Problem(data, dt, integrators), f0, z0, rates0, select, max_add, progress, n_modes,
                        polish)
 
@@ -590,9 +596,16 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
     # unless ``polish`` is off
     ftol = max(FTOL, 1.0 / max(2 * prob.L - _n_params(prob, m, len(a)), 1)) if selecting else FTOL
     final_ftol = FTOL if polish else ftol
-    # ``done``: alpha is a converged fit of the current structure (a polish would not move it)
-    alpha, cost, J, ok = _fit(prob, f, z, a, max_nfev=25, ftol=ftol)
-    done = ok and (not selecting or not polish)
+    # ``done``: alpha is a converged fit of the current structure (a polish would not move it).
+    # The start of the BIC's removals is only the parent of their trials: fitted to START_UNITS
+    # units of the BIC (``left``, its predicted gain left, in cost). A trial must beat it by
+    # TRIAL_HOPELESS × that (the most its polish could still gain); if none does, it is fitted
+    # again from the start poles to one unit, the fit the selection would have had (a polish
+    # from where it stopped takes another path, and on the two-mass bench to another minimum)
+    start = (f, z, a)
+    alpha, cost, J, ok, left = _fit(prob, f, z, a, max_nfev=25, ftol=START_UNITS * ftol if select else ftol)
+    loose = select and left > ftol * cost
+    done = ok and not loose and (not selecting or not polish)
     f, z, a = prob.split(alpha, m)
     if selecting:
         sigma0 = cost / max(2 * prob.L - _n_params(prob, m, len(a)), 1)
@@ -601,18 +614,29 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
         # with a forced number of modes the BIC chooses the real poles only: the forcing below
         # sets the modes, and would have to undo a mode the BIC removed or added
         first = 0 if n_modes is None else m
-        while select and m + len(a) > first:
-            # rank removals by the cost with the other poles held (one joint normal matrix,
-            # ``_Problem.removal_costs``), then refit only the most dispensable one
-            k, keep, mm = _cheapest_removal(prob, alpha, m, sigma0, range(first, m + len(a)))
-            p_trial = _n_params(prob, mm, len(keep) - 2 * mm)
-            al, c, Jt, ok = _fit(prob, *prob.split(alpha[keep], mm), max_nfev=TRIAL_NFEV,
-                                 give_up_above=_bic_cost(bic, sigma0, p_trial, prob.L), ftol=ftol)
-            b = _bic(c, sigma0, p_trial, prob.L)
-            if b >= bic:
-                break
+        while select and (m + len(a) > first or loose):
+            if m + len(a) > first:
+                # rank removals by the cost with the other poles held (one joint normal matrix,
+                # ``_Problem.removal_costs``), then refit only the most dispensable one
+                k, keep, mm = _cheapest_removal(prob, alpha, m, sigma0, range(first, m + len(a)))
+                p_trial = _n_params(prob, mm, len(keep) - 2 * mm)
+                target = bic - (TRIAL_HOPELESS * left / sigma0 if loose else 0.0)
+                al, c, Jt, ok, _ = _fit(prob, *prob.split(alpha[keep], mm), max_nfev=TRIAL_NFEV,
+                                        give_up_above=_bic_cost(target, sigma0, p_trial, prob.L), ftol=ftol)
+                b = _bic(c, sigma0, p_trial, prob.L)
+            if m + len(a) <= first or b >= target:
+                if not loose:
+                    break
+                # the parent fitted to one unit, its σ₀ and BIC anew, and the removals ranked again from it
+                alpha, cost, J, ok, _ = _fit(prob, *start, max_nfev=25, ftol=ftol)
+                loose, done = False, ok and not polish
+                f, z, a = prob.split(alpha, m)
+                sigma0 = cost / max(2 * prob.L - _n_params(prob, m, len(a)), 1)
+                bic = _bic(cost, sigma0, _n_params(prob, m, len(a)), prob.L)
+                history[-1] = f"start: {m} modes, {len(a)} real poles, BIC {bic:.1f}"
+                continue
             what = f"mode at {f[k]:.3f} Hz" if k < m else f"real pole at {a[k - m] / (2 * np.pi):.3f} Hz"
-            bic, alpha, cost, m, J, done = b, al, c, mm, Jt, ok and not polish
+            bic, alpha, cost, m, J, done, loose = b, al, c, mm, Jt, ok and not polish, False
             f, z, a = prob.split(alpha, m)
             history.append(f"removed {what}: BIC {bic:.1f}")
         for _ in range(max_add if select and n_modes is None else 0):
@@ -620,8 +644,8 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
             if fa is None:
                 break
             p_trial = _n_params(prob, m + 1, len(a))
-            al, c, Jt, ok = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, max_nfev=TRIAL_NFEV,
-                                 give_up_above=_bic_cost(bic, sigma0, p_trial, prob.L), ftol=ftol)
+            al, c, Jt, ok, _ = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, max_nfev=TRIAL_NFEV,
+                                    give_up_above=_bic_cost(bic, sigma0, p_trial, prob.L), ftol=ftol)
             b = _bic(c, sigma0, p_trial, prob.L)
             if b >= bic:
                 break
@@ -632,11 +656,11 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
             if m > n_modes:
                 k, keep, m = _cheapest_removal(prob, alpha, m, sigma0, range(m))
                 history.append(f"forced order: removed mode at {f[k]:.3f} Hz")
-                alpha, cost, J, ok = _fit(prob, *prob.split(alpha[keep], m), max_nfev=30, ftol=ftol)
+                alpha, cost, J, ok, _ = _fit(prob, *prob.split(alpha[keep], m), max_nfev=30, ftol=ftol)
             else:
                 fa = _largest_excess(prob, alpha, m, threshold=0.0)
                 history.append(f"forced order: added mode near {fa:.3f} Hz")
-                alpha, cost, J, ok = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, ftol=ftol)
+                alpha, cost, J, ok, _ = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, ftol=ftol)
                 m += 1
             done = ok and not polish
             f, z, a = prob.split(alpha, m)
@@ -647,7 +671,7 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
         # friction below its 10 Hz band), which leaves a pole at z = 1 the output barely sees
         for attempt in range(3):
             if not done:
-                alpha, cost, J, done = _fit(prob, f, z, a, max_nfev=200, ftol=final_ftol)
+                alpha, cost, J, done, _ = _fit(prob, f, z, a, max_nfev=200, ftol=final_ftol)
             f, z, a = prob.split(alpha, m)
             edge = (f > prob.f_hi * 0.98) | (f < prob.f_lo * 1.02)
             pinned = (a < RATE_MIN * 1.05) | (a > RATE_MAX_DT / dt / 1.05)

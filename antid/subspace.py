@@ -212,15 +212,13 @@ def pole_modes(A: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _stable_flags(f, z, fp, zp, tol_f, tol_z):
+    """Whether each mode (f, z) of an order is stable against the nearest mode of the order before
+    (fp, zp): frequency within tol_f and damping within tol_z (relative), for 0 < ζ < 0.5."""
     if len(fp) == 0:
         return np.zeros(len(f), bool)
-    out = np.zeros(len(f), bool)
-    for k, (fk, zk) in enumerate(zip(f, z)):
-        if fk <= 0 or not (0 < zk < 0.5):
-            continue
-        j = np.argmin(np.abs(fp - fk))
-        out[k] = abs(fp[j] - fk) <= tol_f * fk and abs(zp[j] - zk) <= tol_z * zk
-    return out
+    j = np.argmin(np.abs(fp[None, :] - f[:, None]), axis=1)
+    return ((f > 0) & (z > 0) & (z < 0.5) & (np.abs(fp[j] - f) <= tol_f * f)
+            & (np.abs(zp[j] - z) <= tol_z * z))
 
 
 def _bd(pieces, A: np.ndarray, C: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -329,9 +329,13 @@ def autocorrelation(e: Sequence[np.ndarray], n_lags: int = N_LAGS) -> np.ndarray
 
 def ljung_box(e: Sequence[np.ndarray], n_lags: int = N_LAGS) -> float:
     """Ljung–Box p-value of the whiteness of e (records pooled)."""
-    N = sum(len(x) for x in e)
-    r = autocorrelation(e, n_lags)[1:]
-    Q = N * (N + 2) * np.sum(r ** 2 / (N - np.arange(1, n_lags + 1)))
+    return _ljung_box_p(autocorrelation(e, n_lags), sum(len(x) for x in e))
+
+
+def _ljung_box_p(r: np.ndarray, N: int) -> float:
+    """Ljung–Box p-value from the autocorrelation r(τ), τ = 0..n_lags, of N samples."""
+    n_lags = len(r) - 1
+    Q = N * (N + 2) * np.sum(r[1:] ** 2 / (N - np.arange(1, n_lags + 1)))
     return float(scipy.stats.chi2.sf(Q, n_lags))
 
 
@@ -544,7 +548,8 @@ def validate_arrays(model: ModelDocument, train: Pieces, val: Pieces, fs: float,
     k = count_integrators(ss.A)
     rate_fit = nrmse_fit([np.diff(y, k) for y in ys], [np.diff(y, k) for y in ysim])   # Δ⁰ y = y
     pred_fit = nrmse_fit(ys, [y - e for y, e in zip(ys, es)])
-    white_p = ljung_box(es)
+    autocorr = autocorrelation(es)
+    white_p = _ljung_box_p(autocorr, N)
     xcorr, xcorr_p = cross_correlation_test(us, es)
     nis_mean, nis_p = nis_test(np.concatenate(nis), 1)
 
@@ -588,7 +593,7 @@ def validate_arrays(model: ModelDocument, train: Pieces, val: Pieces, fs: float,
         notes=notes, split=split,
         noise={"method": noise.method, "Q_w": np.diag(noise.Q_w).tolist(), "R": np.diag(noise.R).tolist()},
         n_validation=N, thresholds=thresholds, checks=checks, consistent=all(checks.values()),
-        frf=measured, frf_model=H_model, autocorr=autocorrelation(es), xcorr=xcorr, series=series)
+        frf=measured, frf_model=H_model, autocorr=autocorr, xcorr=xcorr, series=series)
 
 
 def _nperseg(records: Sequence[np.ndarray]) -> int:

@@ -75,3 +75,13 @@ def test_a_hopeless_fit_stops_where_its_caller_says():
     J, r = jac(res.x), resid(res.x)
     d = np.linalg.lstsq(J, -r, rcond=None)[0]
     assert gain == pytest.approx(float(r @ r - np.sum((r + J @ d) ** 2)), rel=1e-6)
+
+
+@pytest.mark.parametrize("options", [{"max_nfev": 2}, {"ftol": 1e-3}, {"ftol": 1e-12}])
+def test_the_gain_left_is_the_gauss_newton_reduction_at_the_result(options):
+    # at whatever point the fit stops (evaluations spent, converged loosely or tightly), ``gain`` is
+    # what a Gauss–Newton step from x predicts: ‖r‖² − ‖r + J d‖², d the linear least squares (numpy)
+    res = levenberg_marquardt(resid, jac, X0, -INF, INF, **options)
+    J, r = jac(res.x), resid(res.x)
+    d = np.linalg.lstsq(J, -r, rcond=None)[0]
+    assert res.gain == pytest.approx(float(r @ r - np.sum((r + J @ d) ** 2)), rel=1e-6, abs=1e-14)

@@ -89,6 +89,40 @@ def test_an_unpolished_selection_is_within_one_bic_unit_of_the_polished_one(line
     assert counts[1] < counts[0], counts
 
 
+@pytest.mark.parametrize("start,parent_polished", [
+    (([2.1, 2.88, 2.99, 3.87, 2.5], [0.02, 0.015, 0.02, 0.012, 0.3]), False),  # a spurious mode: removed from it
+    ((np.array(MODES_HZ) * [1.01, 0.99, 1.01, 0.99], np.array(DAMPING) * 1.5), True),  # nothing to remove
+])
+def test_a_loosely_fitted_parent_selects_as_a_polished_one(lines, monkeypatch, start, parent_polished):
+    # the start of the BIC's removals is fitted to START_UNITS units of the BIC, not one: a trial
+    # must then beat it by twice its predicted gain left, else the parent is fitted again from the
+    # start to one unit and the removals ranked again. The decisions are those of a parent fitted
+    # to one unit (START_UNITS = 1)
+    from antid import refine
+    s, data = lines
+    fit = refine._fit
+    fits, calls = [], []
+
+    def spy(prob, f0, z0, a0, *args, **kw):
+        calls[-1].append((len(f0) + len(a0), kw.get("ftol")))
+        return fit(prob, f0, z0, a0, *args, **kw)
+    monkeypatch.setattr(refine, "_fit", spy)
+    for units in (1.0, refine.START_UNITS):
+        monkeypatch.setattr(refine, "START_UNITS", units)
+        calls.append([])
+        fits.append(refine_modal(data, 1 / FS, *start, [2 * np.pi * 6]))
+    tight, loose = fits
+    _check(loose, s)
+    assert [h.split(" at ")[0] for h in loose.history] == [h.split(" at ")[0] for h in tight.history]
+    assert len(loose.real_rates) == len(tight.real_rates)
+    np.testing.assert_allclose(loose.freq_hz, tight.freq_hz, rtol=1e-4)
+    np.testing.assert_allclose(loose.damping, tight.damping, rtol=1e-2)
+    (n0, start_ftol), *rest = calls[1]
+    assert start_ftol == pytest.approx(refine.START_UNITS * calls[0][0][1])
+    # the parent refitted (same poles, the selection's tolerance) only where no trial beat it
+    assert any(n == n0 and ftol == calls[0][0][1] for n, ftol in rest) == parent_polished, calls[1]
+
+
 def test_too_few_lines():
     s = make_system(FS)
     u, y = simulate(s, 5, seed=1, wind=0)

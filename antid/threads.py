@@ -1,0 +1,27 @@
+"""BLAS threading for antid's many small dense solves.
+
+Identification and refinement do thousands of small matrix products and factorisations: BLAS
+threads only contend there (measured 40× slower on a loaded 2-core machine), and antid runs
+independent stages on the second core instead. ``threadpoolctl.threadpool_limits`` finds the
+loaded BLAS libraries anew on every call, 1–2.5 ms a call (more with more libraries loaded,
+three calls an identification); one ``ThreadpoolController`` found once does it in 0.1 ms.
+"""
+from __future__ import annotations
+
+import threading
+from contextlib import AbstractContextManager
+
+from threadpoolctl import ThreadpoolController
+
+_controller: ThreadpoolController | None = None
+_lock = threading.Lock()
+
+
+def one_blas_thread() -> AbstractContextManager:
+    """Context manager limiting BLAS to one thread. The libraries are those loaded at the first
+    call (numpy's and scipy's BLAS: ``antid.refine`` imports scipy.linalg before any call)."""
+    global _controller
+    with _lock:
+        if _controller is None:
+            _controller = ThreadpoolController()
+    return _controller.limit(limits=1, user_api="blas")
