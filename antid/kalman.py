@@ -45,7 +45,7 @@ import scipy.signal
 from .errors import AntidError
 from .modeldoc import StateSpaceMatrices
 from .lti import simulate_discrete
-from .records import map_by_length
+from .records import lagged_products, map_by_length
 
 def _as_2d(x: np.ndarray, name: str, batch: bool = False) -> np.ndarray:
     """x as samples × channels, or with ``batch`` also records × samples × channels (kept 3-D)."""
@@ -300,17 +300,11 @@ def _pooled_autocov(es: Sequence[np.ndarray], n_lags: int, burn: int) -> np.ndar
     """Sample autocovariances Ĉ_j = Σ_k e[k+j] e[k]ᵀ / (number of products), j = 0..n_lags-1,
     pooled over records; each record's first ``burn`` samples (at most a fifth) are a
     transient and left out."""
-    p = es[0].shape[1]
-    acc = np.zeros((n_lags, p, p))
-    cnt = np.zeros(n_lags)
-    for e in es:
-        e = e[min(burn, len(e) // 5):]
-        for j in range(min(n_lags, len(e))):
-            acc[j] += e[j:].T @ e[:len(e) - j]
-            cnt[j] += len(e) - j
+    es = [e[min(burn, len(e) // 5):] for e in es]
+    cnt = np.sum([np.maximum(len(e) - np.arange(n_lags), 0) for e in es], axis=0)
     if np.any(cnt == 0):
         raise AntidError(f"records too short for {n_lags} innovation autocovariance lags")
-    return acc / cnt[:, None, None]
+    return lagged_products(es, es, n_lags - 1)[n_lags - 1:] / cnt[:, None, None]
 
 
 def _markov_scale(A: np.ndarray, G: np.ndarray, C: np.ndarray) -> float:

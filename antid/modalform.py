@@ -51,16 +51,24 @@ def pole_to_mode(s: complex) -> tuple[float, float]:
 
 
 def _block_hsv(A: np.ndarray, B: np.ndarray, C: np.ndarray, dt: float | None) -> float | None:
-    ev = linalg.eigvals(A)
+    ev = np.linalg.eigvals(A)
     if (dt is None and np.any(ev.real >= 0)) or (dt is not None and np.any(np.abs(ev) >= 1)):
         return None
     if dt is None:
         P = linalg.solve_continuous_lyapunov(A, -B @ B.T)
         Q = linalg.solve_continuous_lyapunov(A.T, -C.T @ C)
     else:
-        P = linalg.solve_discrete_lyapunov(A, B @ B.T)
-        Q = linalg.solve_discrete_lyapunov(A.T, C.T @ C)
-    return float(np.sqrt(np.max(np.abs(linalg.eigvals(P @ Q)))))
+        P = _dlyap_block(A, B @ B.T)
+        Q = _dlyap_block(A.T, C.T @ C)
+    return float(np.sqrt(np.max(np.abs(np.linalg.eigvals(P @ Q)))))
+
+
+def _dlyap_block(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """X = A X Aᵀ + Q for a mode's 1 × 1 or 2 × 2 block: (I − A ⊗ A) vec X = vec Q, what
+    ``scipy.linalg.solve_discrete_lyapunov`` does below 10 states, without its per-call checks
+    (0.2 ms of each of the two solves a mode)."""
+    n = A.shape[0]
+    return np.linalg.solve(np.eye(n * n) - np.kron(A, A), Q.reshape(-1)).reshape(n, n)
 
 
 def modal_form(A, B, C, D, dt: float | None = None) -> ModalForm:
@@ -158,8 +166,9 @@ def _normalise_pair(b: np.ndarray, c: np.ndarray) -> np.ndarray:
 
 def d2c(A, B, C, D, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Exact inverse of the ZOH discretisation (2.33–2.34) by the matrix logarithm:
-    logm([[A_d, B_d], [0, I]]) / Δt = [[A, B], [0, 0]]. Block-diagonal inputs are done block by
-    block so that the integrator (z = 1) and each mode keep their exact form."""
+    logm([[A_d, B_d], [0, I]]) / Δt = [[A, B], [0, 0]] (scipy's logm of the whole augmented
+    matrix; for a block-diagonal A_d, as the modal form's, the logarithm is block by block in
+    exact arithmetic, so the integrator (z = 1) and each mode keep their form to rounding)."""
     A, B, C, D = (np.atleast_2d(np.asarray(M, float)) for M in (A, B, C, D))
     n, m = B.shape
     M = np.zeros((n + m, n + m))

@@ -75,7 +75,7 @@ from .frf import FRF, estimate_frf
 from .kalman import SteadyStateKalman, estimate_initial_conditions, estimate_noise
 from .modeldoc import Mode, ModelDocument, StateSpaceMatrices
 from .lti import simulate_discrete
-from .records import map_by_length
+from .records import lagged_products, map_by_length
 from .subspace import first_samples
 
 Progress = Callable[[float, str], None]
@@ -309,16 +309,11 @@ def _filtfilt(sos: np.ndarray, xs: Sequence[np.ndarray]) -> list[np.ndarray]:
 
 
 def _xcov(a: Sequence[np.ndarray], b: Sequence[np.ndarray], lags: np.ndarray) -> np.ndarray:
-    """Σ a[k] b[k+τ] / N per lag, records pooled, means removed per record."""
-    out = np.zeros(len(lags))
-    n = 0
-    for x, y in zip(a, b):
-        x, y = x - x.mean(), y - y.mean()
-        N = len(x)
-        n += N
-        for i, t in enumerate(lags):
-            out[i] += x[:N - t] @ y[t:] if t >= 0 else x[-t:] @ y[:N + t]
-    return out / n
+    """Σ a[k] b[k+τ] / N per lag, records pooled, means removed per record (``records.lagged_products``)."""
+    lags = np.asarray(lags)
+    M = int(np.max(np.abs(lags)))
+    S = lagged_products([(y - y.mean())[:, None] for y in b], [(x - x.mean())[:, None] for x in a], M)
+    return S[M + lags, 0, 0] / sum(len(x) for x in a)
 
 
 def autocorrelation(e: Sequence[np.ndarray], n_lags: int = N_LAGS) -> np.ndarray:
