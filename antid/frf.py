@@ -206,23 +206,52 @@ def _periodic(pieces: list[tuple[np.ndarray, np.ndarray]], fs: float, period: in
                poor_coherence=_ranges_below(f[keep], coh[keep], thr, band), fs=fs, method="H1")
 
 
+#: ``_local_residual_var``: an input column that Gram–Schmidt reduces below this fraction of its
+#: norm depends on the others (a multisine's unexcited lines leave U zero on most of a window)
+LPM_RANK_RTOL = 1e-6
+
+
+def _norm2(a: np.ndarray) -> np.ndarray:
+    """Σ |a|² down the first axis: per window (column)."""
+    return np.einsum("nk,nk->k", a.real, a.real) + np.einsum("nk,nk->k", a.imag, a.imag)
+
+
 def _local_residual_var(Uw: np.ndarray, Yw: np.ndarray, powers: np.ndarray) -> np.ndarray:
     """‖residual‖² / dof of each window's least squares Yw ≈ [powers·Uw, powers] [g; t].
 
-    The transient columns (``powers``, the same for every window) are projected out first
-    with one small projector, then each window's G columns by a stacked QR of only d + 1
-    columns (Frisch–Waugh–Lovell: the same residual as the joint fit; a QR, not normal
-    equations, because a multisine's unexcited lines make the U columns vanish)."""
+    In the coordinates V orthogonal to the transient columns (``powers``, the same for every
+    window: Frisch–Waugh–Lovell, the same residual as the joint fit), the d + 1 input columns
+    Vᵀ diag(u) p_j of all windows are orthonormalised together by Gram–Schmidt run twice
+    ("twice is enough": orthogonal to rounding for numerically independent columns; Björck,
+    Numerical Methods for Least Squares Problems, 1996, 2.4), one vector operation per step
+    where a stacked Householder QR makes LAPACK calls per window (3–4× slower), and the
+    residual is y with its projections on them removed, twice. A column reduced below LPM_RANK_RTOL of its norm depends on the others: it
+    is dropped, and dof = w − (d + 1) − the columns kept (the unbiased estimator; a QR would
+    put a direction of rounding noise in its place)."""
     K, w = Uw.shape
     d1 = powers.shape[1]
-    q = np.linalg.qr(powers)[0]
-    perp = np.eye(w) - q @ q.T
-    Yt = Yw @ perp
-    # perp · diag(u) · powers for every window: one matrix product over all windows
-    At = (perp @ (Uw.T[:, :, None] * powers[:, None, :]).reshape(w, -1)).reshape(w, K, d1).transpose(1, 0, 2)
-    Q = np.linalg.qr(At)[0]
-    res = Yt - (Q @ (Q.conj().transpose(0, 2, 1) @ Yt[..., None]))[..., 0]
-    return (np.einsum("ki,ki->k", res.real, res.real) + np.einsum("ki,ki->k", res.imag, res.imag)) / (w - 2 * d1)
+    V = np.linalg.qr(powers, mode="complete")[0][:, d1:]
+    r = V.T @ Yw.T                                  # (w − d1, K): one window per column
+    buf = np.empty_like(r)
+    basis, kept = [], np.zeros(K)
+
+    def remove(a: np.ndarray) -> None:
+        for _ in range(2):
+            for q, qc in basis:
+                np.multiply(q, np.einsum("nk,nk->k", qc, a), out=buf)
+                a -= buf
+
+    for j in range(d1):
+        a = (V * powers[:, j, None]).T @ Uw.T
+        n0 = _norm2(a)
+        remove(a)
+        n1 = _norm2(a)
+        ok = n1 > LPM_RANK_RTOL ** 2 * n0
+        a *= np.where(ok, 1 / np.sqrt(np.where(ok, n1, 1.0)), 0.0)
+        kept += ok
+        basis.append((a, a.conj()))
+    remove(r)
+    return _norm2(r) / (w - d1 - kept)
 
 
 def lpm_noise_var(U: np.ndarray, Y: np.ndarray, *, half_width: int = 5, degree: int = 2,
@@ -242,21 +271,18 @@ def lpm_noise_var(U: np.ndarray, Y: np.ndarray, *, half_width: int = 5, degree: 
     ``estimate_frf``), so it is a weighting by the noise, not by the signal. U, Y may hold
     several records of the same lines, one per row (the last axis is the lines): they are
     estimated together, one stacked least squares per window position. Written by hand:
-    the shared transient columns projected out once, numpy's stacked QR for the rest
-    (``_local_residual_var``).
+    the shared transient columns projected out once, Gram–Schmidt over all windows at once
+    for the rest (``_local_residual_var``).
     """
     U, Y = np.asarray(U, complex), np.asarray(Y, complex)
     n, w = U.shape[-1], 2 * half_width + 1
     if n < w:
         raise IdentificationError(f"only {n} lines: the local noise estimate needs {w}")
-    start = np.clip(np.arange(n) - half_width, 0, n - w)
-    offset = np.arange(n) - start                      # each line's place in its window
-    Uw, Yw = sliding_window_view(U, w, axis=-1), sliding_window_view(Y, w, axis=-1)
-    var = np.empty(U.shape)
-    for k in np.unique(offset):                        # the interior lines, and each end line
-        lines = np.flatnonzero(offset == k)
-        powers = ((np.arange(w) - k) / half_width)[:, None] ** np.arange(degree + 1)
-        var[..., lines] = _local_residual_var(Uw[..., start[lines], :].reshape(-1, w),
-                                              Yw[..., start[lines], :].reshape(-1, w),
-                                              powers).reshape(U.shape[:-1] + (len(lines),))
+    # a shift of the polynomials' origin leaves the span of a window's columns, so its residual,
+    # unchanged: each window is fitted once, and an end line takes the fit of its shifted window
+    powers = ((np.arange(w) - half_width) / half_width)[:, None] ** np.arange(degree + 1)
+    Uw = sliding_window_view(U, w, axis=-1).reshape(-1, w)
+    Yw = sliding_window_view(Y, w, axis=-1).reshape(-1, w)
+    var = _local_residual_var(Uw, Yw, powers).reshape(U.shape[:-1] + (n - w + 1,))
+    var = var[..., np.clip(np.arange(n) - half_width, 0, n - w)]
     return median_filter(var, size=(1,) * (U.ndim - 1) + (min(smooth, n),), mode="nearest")

@@ -75,9 +75,10 @@ FTOL = 1e-6
 RATE_MIN, RATE_MAX_DT = 1e-3, 20.0   # bounds of a real pole's rate a: 1/s, and × 1/Δt
 CHOLQR_MAX_DRIFT = 0.1               # ``_qr``: largest |Q₁ᵀQ₁ − I| entry for which CholeskyQR2 is kept
 NORMAL_MAX_COND = 1e5                # ``_Projection``: largest bound of a scaled design's cond for the normal equations
-# ``_Problem.removal_costs``: largest joint normal matrix (p (1 + records) columns) worth forming; a
-# log of many segments makes it cubic in their number, where a solve per pole stays linear
-REMOVAL_GRAM_MAX_COLUMNS = 600
+# ``_Problem.removal_costs``: most records for which it forms a pole's held covariance (its
+# columns in θ_G and in every record's transient coefficients: cubic in their number, where a
+# solve per pole stays linear)
+REMOVAL_MAX_RECORDS = 300
 
 
 @dataclass
@@ -258,36 +259,42 @@ class _Problem:
 
     def removal_costs(self, alpha: np.ndarray, m: int, which) -> np.ndarray | None:
         """Rise of the cost when pole k (k < m: mode k, else real pole k − m) of each k in ``which``
-        is removed and the other poles are held: one joint normal matrix instead of a solve each.
+        is removed and the other poles are held, from the factors ``solve`` has already made.
 
         The least squares with the columns K of pole k deleted (its G columns and each record's
         transient ones) costs θ_Kᵀ (C_KK)⁻¹ θ_K more, θ the full solution and C = (AᵀA)⁻¹ over
         all columns of the joint design A = [G_s | T_s] (record s's rows: its G and its own
         transient columns; the column-deletion identity of least squares, the numerator of the
-        partial F statistic). θ is the solution of ``solve``; C from the Gram matrix has
-        a relative error ≈ ε cond(A)², harmless for ranking the removals. None when the normal
-        matrix is not positive definite to working precision, or has more than
-        REMOVAL_GRAM_MAX_COLUMNS columns (``_cheapest_removal`` then solves)."""
+        partial F statistic). The transient blocks are each record's own, so C's blocks follow
+        from the projection's normal factors (``_Projection``: with T_s = Φ/c_s, D_s = T_sᵀT_s =
+        c_s⁻² ΦᵀΦ, E = Σ_s (G_sᵀG_s − K_sᵀK_s)⁻¹ and Z_s = D_s⁻¹T_sᵀG_s = c_s (ΦᵀΦ)⁻¹ΦᵀG_s)::
+
+            C_GG = E,   C_{T_s G} = −Z_s E,   C_{T_s T_t} = δ_st D_s⁻¹ + Z_s E Z_tᵀ
+
+        (block inversion by the Schur complement), of which only pole k's rows and columns are
+        formed: 2 (1 + records) of them, where the joint normal matrix has p (1 + records).
+        None when ``solve`` took the QR path (no normal factors), or past REMOVAL_MAX_RECORDS
+        records (``_cheapest_removal`` then solves)."""
         _, th, p, proj = self.solve(alpha, m)
         S = len(self.data)
-        if p * (1 + S) > REMOVAL_GRAM_MAX_COLUMNS:
+        if proj.normal is None or S > REMOVAL_MAX_RECORDS:
             return None
-        N = np.zeros((p * (1 + S), p * (1 + S)))
-        # from the projection's Grams: record s's transient columns are T_s = Φ/c_s (``solve``)
-        for g, (PtP, PtG, GtG) in zip(self._groups, proj.grams()):
-            N[:p, :p] += GtG.sum(axis=0)
-            for k, s in enumerate(g):
-                c, cs = slice(p * (1 + s), p * (2 + s)), self._c[s]
-                N[:p, c], N[c, :p], N[c, c] = PtG[k].T / cs, PtG[k] / cs, PtP / cs ** 2
-        W = _inverse_factor(N, 1e7)          # cond(A) > 10⁷: C no longer good to 1e-2
-        if W is None:
-            return None
-        C = W.T @ W
+        Ws, Ks, WN = proj.normal
+        E = WN.T @ WN
+        Z, Dinv = np.empty((S, p, p)), np.empty((S, p, p))
+        for g, W, K in zip(self._groups, Ws, Ks):
+            Z[g] = self._c[g][:, None, None] * (W.T @ K)
+            Dinv[g] = self._c[g][:, None, None] ** 2 * (W.T @ W)
         c0, out = 1 + self.nI, []
         for k in which:
             cols = np.arange(c0 + 2 * k, c0 + 2 * k + 2) if k < m else np.array([c0 + m + k])
+            X = np.concatenate([np.eye(p)[cols], -Z[:, cols].reshape(-1, p)])   # K's rows of C = X E Xᵀ + D⁻¹
+            C = X @ E @ X.T
+            n = len(cols)
+            for s in range(S):
+                C[n * (1 + s):n * (2 + s), n * (1 + s):n * (2 + s)] += Dinv[s][np.ix_(cols, cols)]
             K = (cols[None, :] + p * np.arange(1 + S)[:, None]).ravel()
-            out.append(float(th[K] @ linalg.solve(C[np.ix_(K, K)], th[K], assume_a="pos", check_finite=False)))
+            out.append(float(th[K] @ linalg.solve(C, th[K], assume_a="pos", check_finite=False)))
         return np.array(out)
 
     def jac(self, alpha: np.ndarray, m: int) -> np.ndarray:

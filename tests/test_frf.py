@@ -154,3 +154,33 @@ def test_lpm_local_fits_equal_one_least_squares_per_line(unexcited):
         ref[line] = np.sum(np.abs(Y[idx] - A @ x) ** 2) / (2 * R + 1 - 2 * (d + 1))
     np.testing.assert_allclose(lpm_noise_var(U, Y, half_width=R, degree=d, smooth=1), ref, rtol=1e-6)
     np.testing.assert_allclose(lpm_noise_var(U, Y), median_filter(ref, size=31, mode="nearest"), rtol=1e-6)
+
+
+def test_lpm_windows_with_dependent_input_columns_count_the_columns_kept():
+    # a multisine's unexcited lines: U exactly zero but on every 7th line, so a window's input
+    # columns have rank 1 or 2, not 3. The estimate is the least-squares residual on the columns
+    # that are there (numpy's lstsq, its numerical rank) over the degrees of freedom left,
+    # w − (d + 1) − rank: unbiased, which the median over many windows shows against the truth
+    from antid.frf import lpm_noise_var
+    rng = np.random.default_rng(5)
+    n, R, d, sigma = 4000, 5, 2, 0.01
+    k = np.arange(n)
+    U = np.zeros(n, complex)
+    U[::7] = rng.standard_normal(len(U[::7])) + 1j * rng.standard_normal(len(U[::7]))
+    G = 1 / (1 - 0.95 * np.exp(-2j * np.pi * (k - 120) / 300))
+    V = sigma * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+    Y = G * U + 0.1 * np.exp(-k / 50) + V
+    ref, dof = np.empty(n), np.empty(n)
+    for line in k:
+        a = min(max(line - R, 0), n - 2 * R - 1)
+        idx = np.arange(a, a + 2 * R + 1)
+        P = ((idx - line) / R)[:, None] ** np.arange(d + 1)
+        A = np.hstack([P * U[idx][:, None], P.astype(complex)])
+        x = np.linalg.lstsq(A, Y[idx], rcond=None)[0]
+        dof[line] = 2 * R + 1 - np.linalg.matrix_rank(A)
+        ref[line] = np.sum(np.abs(Y[idx] - A @ x) ** 2) / dof[line]
+    assert set(np.unique(dof)) == {6.0, 7.0}       # ranks 1 and 2 of the input columns
+    var = lpm_noise_var(U, Y, half_width=R, degree=d, smooth=1)
+    np.testing.assert_allclose(var, ref, rtol=1e-6)
+    truth = 2 * sigma ** 2
+    assert 0.95 < np.mean(var) / truth < 1.05, np.mean(var) / truth

@@ -213,7 +213,7 @@ def test_normal_equations_and_qr_give_one_least_squares_and_one_jacobian(monkeyp
 
 
 def test_removal_costs_are_the_held_least_squares_of_each_removal(monkeypatch):
-    # every pole's removal with the others held, from one normal matrix: the cost rise equals
+    # every pole's removal with the others held, from the projection's factors: the cost rise equals
     # that of solving the least squares without the pole, for records of two lengths (two groups)
     from antid.refine import _Problem
     s = make_system(FS)
@@ -231,11 +231,11 @@ def test_removal_costs_are_the_held_least_squares_of_each_removal(monkeypatch):
     rise = prob.removal_costs(alpha, m, range(m + len(a)))
     np.testing.assert_allclose(rise, exact, rtol=1e-6)
     assert min(exact) > 0
-    # past its size limit the normal matrix is not formed, and the ranking solves instead: same choice
+    # past its size limit the held covariances are not formed, and the ranking solves instead: same choice
     from antid import refine
     sigma0 = float(r @ r) / (2 * prob.L)
     choice = refine._cheapest_removal(prob, alpha, m, sigma0, range(m + len(a)))
-    monkeypatch.setattr(refine, "REMOVAL_GRAM_MAX_COLUMNS", 10)
+    monkeypatch.setattr(refine, "REMOVAL_MAX_RECORDS", 3)
     assert prob.removal_costs(alpha, m, range(m + len(a))) is None
     again = refine._cheapest_removal(prob, alpha, m, sigma0, range(m + len(a)))
     assert choice[0] == again[0] and choice[2] == again[2]
