@@ -19,6 +19,9 @@ Printed per case and method: true modes (oscillatory, ζ < 0.3, 0.1–15 Hz) fou
 true discrete response on 0.1–15 Hz, wall time (untraced; the best of up to 5 runs while they
 take under 3 s in all; what an oracle is given is worked out before, untimed) and peak traced
 memory (a further run under tracemalloc).
+Then, per case, a paired timing against SIPPY given the order (the one peer near antid's
+times): each round times the four in turn, and SIPPY's time over antid's is summarised over the
+rounds (``paired``), a ratio that machine drift between the table's runs does not bias.
 ``--scale``: identify on 1 kHz × 1 h (3.6 M samples), wall time and peak memory.
 """
 from __future__ import annotations
@@ -53,6 +56,8 @@ FS = 200.0
 Q = 6
 F = np.linspace(0.1, 15, 600)
 RUNS, RUNS_BUDGET_S = 5, 3.0     # timing: the best of up to RUNS runs while they take under RUNS_BUDGET_S
+PAIRED_ROUNDS = 11   # rounds of the paired timing against SIPPY given the order (``paired``)
+PAIRED = ("antid", "antid-oracle", "antid-oracle-all", "sippy-oracle")
 
 
 def true_modes(cfg):
@@ -253,6 +258,27 @@ def bench_case(name, excitation, seed=5):
             tracemalloc.stop()
             print(f"  {mname:<16} failed: {type(exc).__name__}: {str(exc)[:60]} ({time.perf_counter() - t:.1f} s)")
         sys.stdout.flush()
+    paired(u, y, truth, test.metadata)
+
+
+def paired(u, y, truth, meta, rounds: int = PAIRED_ROUNDS) -> None:
+    """antid's runs and SIPPY's given the order (the one peer as fast), timed in turn within each
+    round, the order rotated round by round: the machine's drift over a case's minutes (±30 %
+    here) then hits both alike, where the table's best-of-5 times are taken minutes apart.
+    Prints SIPPY's time over antid's per round: the median, the range, and the rounds antid won."""
+    times: dict[str, list[float]] = {n: [] for n in PAIRED}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for k in range(rounds):
+            for n in PAIRED[k % len(PAIRED):] + PAIRED[:k % len(PAIRED)]:
+                t = time.perf_counter()
+                METHODS[n](u, y, truth, meta)
+                times[n].append(time.perf_counter() - t)
+    s = np.array(times["sippy-oracle"])
+    for n in PAIRED[:-1]:
+        r = s / np.array(times[n])
+        print(f"  paired, sippy-oracle time / {n + ' time:':<22} median {np.median(r):.2f}, range {r.min():.2f}-{r.max():.2f}, "
+              f"{n} faster in {int(np.sum(r > 1))} of {rounds} rounds")
 
 
 def bench_scale():
