@@ -222,12 +222,12 @@ def _local_residual_var(Uw: np.ndarray, Yw: np.ndarray, powers: np.ndarray) -> n
     In the coordinates V orthogonal to the transient columns (``powers``, the same for every
     window: Frisch–Waugh–Lovell, the same residual as the joint fit), the d + 1 input columns
     Vᵀ diag(u) p_j of all windows are orthonormalised together by Gram–Schmidt run twice
-    ("twice is enough": orthogonal to rounding for numerically independent columns; Björck,
-    Numerical Methods for Least Squares Problems, 1996, 2.4), one vector operation per step
-    where a stacked Householder QR makes LAPACK calls per window (3–4× slower), and the
-    residual is y with its projections on them removed, twice. A column reduced below LPM_RANK_RTOL of its norm depends on the others: it
-    is dropped, and dof = w − (d + 1) − the columns kept (the unbiased estimator; a QR would
-    put a direction of rounding noise in its place)."""
+    (reorthogonalised: "twice is enough", Kahan and Parlett, in Parlett, The Symmetric
+    Eigenvalue Problem, 1980), one vector operation per step where a stacked Householder QR
+    makes LAPACK calls per window (3–4× slower); the residual is y with its projections on
+    them removed, twice. A column reduced below LPM_RANK_RTOL of its norm depends on the
+    others: it is dropped, and dof = w − (d + 1) − the columns kept (the unbiased estimator;
+    a QR would put a direction of rounding noise in its place)."""
     K, w = Uw.shape
     d1 = powers.shape[1]
     V = np.linalg.qr(powers, mode="complete")[0][:, d1:]

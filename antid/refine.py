@@ -267,7 +267,7 @@ class _Problem:
         transient columns; the column-deletion identity of least squares, the numerator of the
         partial F statistic). The transient blocks are each record's own, so C's blocks follow
         from the projection's normal factors (``_Projection``: with T_s = Φ/c_s, D_s = T_sᵀT_s =
-        c_s⁻² ΦᵀΦ, E = Σ_s (G_sᵀG_s − K_sᵀK_s)⁻¹ and Z_s = D_s⁻¹T_sᵀG_s = c_s (ΦᵀΦ)⁻¹ΦᵀG_s)::
+        c_s⁻² ΦᵀΦ, E = (Σ_s G_sᵀG_s − K_sᵀK_s)⁻¹ and Z_s = D_s⁻¹T_sᵀG_s = c_s (ΦᵀΦ)⁻¹ΦᵀG_s)::
 
             C_GG = E,   C_{T_s G} = −Z_s E,   C_{T_s T_t} = δ_st D_s⁻¹ + Z_s E Z_tᵀ
 
@@ -415,24 +415,19 @@ class _Projection:
 
     def __init__(self, groups: list[list[int]], Phis: list[np.ndarray], Gs: list[np.ndarray]):
         self.groups, self.Phis, self.Gs = groups, Phis, Gs      # Φ (rows, p); G (members, rows, p)
-        self._grams = None
         self.normal = self._normal_factors()
         if self.normal is None:
             self._qr_factors()
 
-    def grams(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-        """Per group (ΦᵀΦ (p, p), ΦᵀG_s, G_sᵀG_s (members, p, p)): the blocks of the joint normal matrix."""
-        if self._grams is None:
-            self._grams = [(Phi.T @ Phi, Phi.T @ G, np.swapaxes(G, 1, 2) @ G) for Phi, G in zip(self.Phis, self.Gs)]
-        return self._grams
-
     def _normal_factors(self):
+        """(W per group, K_s per group (members, p, p), W_N) of the class docstring, or None."""
         Ws, Ks = [], []
         N = 0.0
         if any(len(Phi) < Phi.shape[1] for Phi in self.Phis):
             return None
-        for PtP, PtG, GtG in self.grams():
-            W = _inverse_factor(PtP, NORMAL_MAX_COND)
+        for Phi, G in zip(self.Phis, self.Gs):
+            PtG, GtG = Phi.T @ G, np.swapaxes(G, 1, 2) @ G
+            W = _inverse_factor(Phi.T @ Phi, NORMAL_MAX_COND)
             if W is None:
                 return None
             K = W @ PtG

@@ -57,6 +57,7 @@ Q = 6
 F = np.linspace(0.1, 15, 600)
 RUNS, RUNS_BUDGET_S = 5, 3.0     # timing: the best of up to RUNS runs while they take under RUNS_BUDGET_S
 PAIRED_ROUNDS = 11   # rounds of the paired timing against SIPPY given the order (``paired``)
+PAIRED_SETTLE_S = 0.3   # idle before each paired run: a multi-threaded BLAS run's threads spin on after it
 PAIRED = ("antid", "antid-oracle", "antid-oracle-all", "sippy-oracle")
 
 
@@ -264,13 +265,18 @@ def bench_case(name, excitation, seed=5):
 def paired(u, y, truth, meta, rounds: int = PAIRED_ROUNDS) -> None:
     """antid's runs and SIPPY's given the order (the one peer as fast), timed in turn within each
     round, the order rotated round by round: the machine's drift over a case's minutes (±30 %
-    here) then hits both alike, where the table's best-of-5 times are taken minutes apart.
-    Prints SIPPY's time over antid's per round: the median, the range, and the rounds antid won."""
+    here) then hits both alike, where the table's best-of-5 times are taken minutes apart. Each
+    run starts after PAIRED_SETTLE_S idle, as a user's single run would: OpenBLAS's threads spin
+    on after a multi-threaded call (SIPPY's run left 0.24 s of CPU burnt in the next 0.3 s), and
+    straight after it antid's median dsn34 chirp run took 261 ms, 200 ms after the idle (SIPPY's
+    252 → 201 ms). Prints SIPPY's time over antid's per round: the median, the range, and the
+    rounds antid won."""
     times: dict[str, list[float]] = {n: [] for n in PAIRED}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for k in range(rounds):
             for n in PAIRED[k % len(PAIRED):] + PAIRED[:k % len(PAIRED)]:
+                time.sleep(PAIRED_SETTLE_S)
                 t = time.perf_counter()
                 METHODS[n](u, y, truth, meta)
                 times[n].append(time.perf_counter() - t)
