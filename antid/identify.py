@@ -158,7 +158,10 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: 
     apart). A spurious candidate costs the refinement one BIC pruning step; a missed mode
     costs it a search. A rung above the last only owns modes above the next one's fs_d/4
     ≈ 0.31 f_top: RUNG_PERIODS periods of that frequency bound its record (the subspace cost
-    is linear in it); the last rung uses all the data (its slowest modes need them).
+    is linear in it), taken where the input excites the band it owns (``subspace.excited_samples``:
+    a chirp's first samples hold only the bottom of its sweep, and with them a dsn34 given two
+    more modes, 9 and 12.5 Hz, lost 4 of its 7 on a chirp); the last rung uses all the data
+    (its slowest modes need them).
     A heavily damped mode (ζ ≥ HEAVY_DAMPING) is broad enough for a finer rung to resolve
     below its own band, and the rung that owns it may not (dsn70's 3.35 Hz velocity-loop pair,
     ζ 0.46, is in the stable set of the 8 Hz rung only): a finer rung's stable such mode is a
@@ -168,8 +171,7 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: 
     A rung's stable modes count up to the top of the band it owns, fs_d/4, past the f_top its
     diagram is drawn to: on a whole chirp record the pair is in the coarsest rung's stable set
     at 3.35 Hz only (f_top 3.2 Hz, fs_d/4 4.2 Hz), and in a 600 N·m wind dsn34's 3.2 and
-    4.05 Hz modes are too (its lightly damped noise modes there, e.g. 8.2 Hz on a chirp's
-    middle rung, cost a BIC removal)."""
+    4.05 Hz modes are too (its lightly damped noise modes there can cost a BIC removal)."""
     rungs: list[tuple[float, SubspaceResult]] = []
     f_top = f_hi
     # the first rung also when fs < 5 f_hi (no decimation: data already near the band); block rows
@@ -177,8 +179,10 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: 
     while len(rungs) < 3 and (not rungs or f_top * 5 <= fs):
         last = len(rungs) == 2 or f_top / 2.5 * 5 > fs
         # the lowest owned frequency, the next rung's fs_d/4, over RUNG_PERIODS periods at this rung's fs_d
-        cap = {} if last else {"max_samples": int(RUNG_PERIODS * 4 * decimation_factor(fs, f_top / 2.5)
-                                                  / decimation_factor(fs, f_top))}
+        # and from where the input excites the band it owns (a chirp's stretch that sweeps it)
+        q, q_next = decimation_factor(fs, f_top), decimation_factor(fs, f_top / 2.5)
+        cap = {} if last else {"max_samples": int(RUNG_PERIODS * 4 * q_next / q),
+                               "excited_band": (fs / (4 * q_next), min(fs / (4 * q), 0.8 * f_hi))}
         try:
             r = n4sid(pieces, fs, f_top=f_top, n_max=30, block_rows=32, integrator=integrators, **cap)
         except IdentificationError:

@@ -43,6 +43,8 @@ from .lti import simulate_discrete
 _CHUNK = 20000
 RIDGE_RCOND = 1e-5   # relative singular value of the Hankel matrix below which its directions are damped (_lq_r)
 SAMPLES_PER_BLOCK_ROW = 40   # samples per Hankel block row: the LQ of 4i rows wants N ≫ 4i (10× here)
+EXCITED_GAIN = 2.0   # ``excited_samples``: a stretch this much richer in the band than the first samples wins
+EXCITED_MAX = 4      # ``excited_samples``: and a swept stretch grows to at most this many times the cap
 
 
 @dataclass
@@ -148,6 +150,67 @@ def first_samples(pieces, n: int | None) -> list[tuple[np.ndarray, np.ndarray]]:
         out.append((u[:n], y[:n]))
         n -= len(u)
     return out
+
+
+def excited_samples(pieces, n: int | None, fs: float, band: tuple[float, float]
+                    ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The (u, y) records cut to about n samples in all, from where the input has the most power
+    in ``band`` (Hz): ``first_samples`` unless those give the band less than 1/EXCITED_GAIN of
+    the in-band input energy the richest stretches hold. A swept sine's first samples hold only
+    the bottom of its sweep, and a subspace rung capped to them never saw the band it owns
+    (its noise poles there gave dsn34 on a chirp an 8.6 Hz start mode for the BIC to remove);
+    stationary input keeps its first samples.
+
+    Energy is counted per block of four periods of the band's lower edge (one DFT each). Each
+    record's richest run of blocks (n samples at most) is its stretch, and the stretches are
+    taken richest per sample first until n samples. Each is then grown over the neighbouring
+    blocks that hold half its mean in-band energy, up to EXCITED_MAX n samples in all: n samples
+    of a sweep cover a narrow part of the band, to which the subspace fit gave a pole at the
+    sweep's frequency (dsn70 on a chirp: 11.0 Hz, ζ 0.02).
+    They are returned in record order."""
+    if n is None or sum(len(u) for u, _ in pieces) <= n:
+        return list(pieces)
+    blk = max(8, int(np.ceil(4 * fs / max(band[0], 1e-9))))
+    f = np.fft.rfftfreq(blk, 1 / fs)
+    lines = (f >= band[0]) & (f <= band[1])
+    stretches, first, left, energy = [], 0.0, n, {}   # (energy per sample, record, first block, blocks)
+    for r, (u, _) in enumerate(pieces):
+        nb, share = len(u) // blk, min(len(u), max(left, 0))     # share: first_samples' part of it
+        left -= len(u)
+        if nb == 0 or not lines.any():
+            continue
+        U = np.fft.rfft(np.reshape(np.asarray(u[:nb * blk], float), (nb, blk)), axis=1)[:, lines]
+        energy[r] = np.sum(U.real ** 2 + U.imag ** 2, axis=1)
+        e = np.concatenate([[0.0], np.cumsum(energy[r])])
+        first += e[min(nb, share // blk)]
+        w = min(nb, max(1, n // blk))
+        run = e[w:] - e[:-w]
+        k = int(np.argmax(run))
+        stretches.append((run[k] / (w * blk), r, k, w))
+    out, left, best = [], n, 0.0
+    for dens, r, k, w in sorted(stretches, key=lambda t: -t[0]):
+        if left <= 0:
+            break
+        w = min(w, -(-left // blk))
+        out.append([r, k, w])
+        best += dens * w * blk
+        left -= w * blk
+    if not out or best <= EXCITED_GAIN * first:
+        return first_samples(pieces, n)
+    # a swept input: each stretch grown to sweep the whole band (docstring)
+    extra = (EXCITED_MAX - 1) * n // blk
+    for o in out:
+        r, k, w = o
+        e, lo, hi = energy[r], k, k + w
+        floor = 0.5 * np.mean(e[lo:hi])
+        while extra > 0 and (lo > 0 and e[lo - 1] >= floor or hi < len(e) and e[hi] >= floor):
+            if lo > 0 and e[lo - 1] >= floor and (hi >= len(e) or e[lo - 1] >= e[hi]):
+                lo -= 1
+            else:
+                hi += 1
+            extra -= 1
+        o[1], o[2] = lo, hi - lo
+    return [(pieces[r][0][k * blk:(k + w) * blk], pieces[r][1][k * blk:(k + w) * blk]) for r, k, w in sorted(out)]
 
 
 def _lq_r(pieces: Sequence[tuple[np.ndarray, np.ndarray]], i: int) -> np.ndarray:
@@ -284,6 +347,7 @@ def augment_integrator(A, B, C, D) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
 def n4sid(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: float, order: int | None = None,
           n_max: int = 30, n_min: int = 2, integrator: int = 1, block_rows: int | None = None,
           tol_f: float = 0.01, tol_z: float = 0.1, max_samples: int | None = 100_000,
+          excited_band: tuple[float, float] | None = None,
           progress: Callable[[float, str], None] | None = None) -> SubspaceResult:
     """PO-MOESP on decimated data, with the stabilisation diagram over orders n_min..n_max.
 
@@ -300,13 +364,17 @@ def n4sid(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: 
         (but ≥ ``order``); fewer than SAMPLES_PER_BLOCK_ROW · (order + 1) samples raise
     max_samples : use at most this many decimated samples (the first ones): poles for a
         start need minutes, not hours, of data, and the cost is O(N i²)
+    excited_band : Hz; with it the capped samples are those where the input has the most
+        power in this band (``excited_samples``: a chirp's stretch that sweeps it)
 
     Returns
     -------
     SubspaceResult at dt = q / fs.
     """
     q = decimation_factor(fs, f_top)
-    data = prepare(first_samples(pieces, None if max_samples is None else max_samples * q), q, integrator)
+    cap = None if max_samples is None else max_samples * q
+    data = prepare(first_samples(pieces, cap) if excited_band is None else excited_samples(pieces, cap, fs, excited_band),
+                   q, integrator)
     dt = q / fs
     top = max(n_max, order or 0)
     i = block_rows or top + 6

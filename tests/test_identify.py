@@ -374,3 +374,20 @@ def test_logs_in_other_units_are_not_merged(tmp_path):
                   {"input": "/u", "output": "/y", "unit:/u": "rad/s", "unit:/y": unit})
     with pytest.raises(IdentificationError, match=r"b\.mcap: its output is in deg, .*a\.mcap's in rad: convert"):
         identify_logs(paths)
+
+
+def test_a_chirp_finds_the_modes_owned_by_the_capped_rungs(tmp_path):
+    # dsn34 with two more structural modes, 9 and 12.5 Hz, in the bands of the two finer subspace
+    # rungs, whose records are capped: fed a chirp's first samples (the bottom of its sweep) they
+    # never saw those bands, and the fit found 3 of the 7 modes; fed the stretch that sweeps
+    # their band (subspace.excited_samples) every mode is a starting pole and all 7 are found
+    from antid.antennas import DATA
+    extra = "".join(f"[[structure.modes]]\nfrequency_hz = {f}\ndamping = {z}\nmodal_mass = 1.0e4\n"
+                    f"pinion = 0.3\nencoder = {e}\n\n" for f, z, e in ((9.0, 0.02, 0.3), (12.5, 0.015, 0.25)))
+    path = tmp_path / "high.toml"
+    path.write_text((DATA / "dsn34.toml").read_text().replace("[drive]", extra + "[drive]", 1))
+    cfg = load_antenna(str(path))
+    assert len(_true_modes(cfg)) == 7
+    test = simulate_test(cfg, excitation="chirp", duration_s=300, rate_hz=200.0, seed=5, wind=WIND)
+    write_test(test, tmp_path / "high.mcap")
+    check_accuracy(identify_logs([tmp_path / "high.mcap"]).to_dict(), cfg)

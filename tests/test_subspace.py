@@ -180,3 +180,35 @@ def test_b_d_with_per_record_initial_states_equal_the_joint_least_squares():
     np.testing.assert_allclose(Bh[:, 0], theta[:n], rtol=1e-6, atol=1e-9 * np.abs(theta[:n]).max())
     np.testing.assert_allclose(Dh[0, 0], theta[n], rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(Bh[:, 0], B[:, 0], rtol=0.05, atol=0.05 * np.abs(B).max())
+
+
+def test_excited_samples_take_a_chirp_where_it_sweeps_the_band():
+    # a capped subspace rung gets the stretch where the input excites the band it owns: for a
+    # linear sweep the samples whose instantaneous frequency is in the band, grown to sweep all
+    # of it (at most EXCITED_MAX × the cap); for stationary input (no stretch twice as rich) the
+    # first samples, as before
+    from scipy.signal import chirp
+
+    from antid.subspace import EXCITED_MAX, excited_samples, first_samples
+    fs, T, f0, f1 = 200.0, 300.0, 0.05, 20.0
+    t = np.arange(int(T * fs)) / fs
+    u = chirp(t, f0=f0, t1=t[-1], f1=f1)
+    y = np.cumsum(u)
+    band, n = (10.0, 15.6), 5000
+    f_inst = f0 + (f1 - f0) * t / t[-1]
+    for pieces, sweep in (([(u, y)], 0.95), ([(u[a:a + 6000], y[a:a + 6000]) for a in range(0, len(u), 6000)], 0.6)):
+        out = excited_samples(pieces, n, fs, band)
+        assert n - 80 < sum(len(a) for a, _ in out) <= EXCITED_MAX * n
+        covered = 0.0
+        for a, b in out:
+            k = np.flatnonzero(u == a[0])[0]         # where the stretch starts in the record
+            np.testing.assert_array_equal(b, y[k:k + len(a)])
+            lo, hi = f_inst[k], f_inst[k + len(a) - 1]
+            # within half the blocks' DFT resolution (4 periods of 10 Hz: 2.5 Hz) of the band
+            assert band[0] - 1.25 <= lo and hi <= band[1] + 1.25, (lo, hi)
+            covered += hi - lo
+        assert covered >= sweep * (band[1] - band[0]), covered
+    w = np.random.default_rng(1).standard_normal(len(u))
+    first = first_samples([(w, y)], n)
+    out = excited_samples([(w, y)], n, fs, band)
+    assert len(out) == 1 and np.array_equal(out[0][0], first[0][0])
