@@ -365,7 +365,8 @@ def n4sid(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: 
     max_samples : use at most this many decimated samples (the first ones): poles for a
         start need minutes, not hours, of data, and the cost is O(N i²)
     excited_band : Hz; with it the capped samples are those where the input has the most
-        power in this band (``excited_samples``: a chirp's stretch that sweeps it)
+        power in this band (``excited_samples``: a chirp's stretch that sweeps it, which may
+        grow to EXCITED_MAX × the cap)
 
     Returns
     -------
