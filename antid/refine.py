@@ -290,9 +290,8 @@ class _Problem:
             cols = np.arange(c0 + 2 * k, c0 + 2 * k + 2) if k < m else np.array([c0 + m + k])
             X = np.concatenate([np.eye(p)[cols], -Z[:, cols].reshape(-1, p)])   # K's rows of C = X E Xᵀ + D⁻¹
             C = X @ E @ X.T
-            n = len(cols)
-            for s in range(S):
-                C[n * (1 + s):n * (2 + s), n * (1 + s):n * (2 + s)] += Dinv[s][np.ix_(cols, cols)]
+            n, rec = len(cols), np.arange(1, S + 1)
+            C.reshape(1 + S, n, 1 + S, n)[rec, :, rec, :] += Dinv[:, cols][:, :, cols]   # each record's D_s⁻¹ block
             K = (cols[None, :] + p * np.arange(1 + S)[:, None]).ravel()
             out.append(float(th[K] @ linalg.solve(C, th[K], assume_a="pos", check_finite=False)))
         return np.array(out)
@@ -618,8 +617,8 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
         first = 0 if n_modes is None else m
         while select and (m + len(a) > first or loose):
             if m + len(a) > first:
-                # rank removals by the cost with the other poles held (one joint normal matrix,
-                # ``_Problem.removal_costs``), then refit only the most dispensable one
+                # rank removals by the cost with the other poles held (``_Problem.removal_costs``,
+                # from the projection's factors), then refit only the most dispensable one
                 k, keep, mm = _cheapest_removal(prob, alpha, m, sigma0, range(first, m + len(a)))
                 p_trial = _n_params(prob, mm, len(keep) - 2 * mm)
                 target = bic - (TRIAL_HOPELESS * left / sigma0 if loose else 0.0)
