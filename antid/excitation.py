@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.signal
 
-from .errors import AntidError
+from antid.errors import AntidError
 
 KINDS = ("white_noise", "chirp", "multisine", "prbs")
 

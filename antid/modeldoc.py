@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import AntidError
+from antid.errors import AntidError
 
 SCHEMA = "antid.model/1"
 EIG_MAX_COND = 1e6   # frequency_response: eigenvector condition up to which the partial fractions are used
@@ -226,7 +226,7 @@ class ModelDocument:
                 raise AntidError(f"bad {SCHEMA} document: {name} matrices hold NaN or infinity")
         if self.continuous is None or self.continuous.A.shape[0] == 0:
             return
-        from .modalform import c2d
+        from antid.identification.modalform import c2d
         # the response, not the matrices: the two may be in different state bases
         f = np.geomspace(1e-3, 0.4, 16) / dt
         Hd = self.discrete.frequency_response(f, dt)

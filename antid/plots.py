@@ -1,8 +1,8 @@
 """Diagnostic plots for antid (matplotlib, Agg backend — no display needed).
 
 Every function draws onto a figure or axes and writes PNG files; none of them
-computes the quantities it shows (those come from antid.frf, antid.kalman and
-antid.validate), so plots never disagree with the numbers in a report.
+computes the quantities it shows (those come from antid.identification.frf, antid.validation.kalman and
+antid.validation.verdict), so plots never disagree with the numbers in a report.
 """
 import os
 from pathlib import Path
@@ -139,7 +139,7 @@ def plot_innovation_autocorr(ax, r, n_samples, xcorr=None):
 
 
 def plot_residuals(ax, t, y, y_sim, innovation=None):
-    """Measured output, simulated output (x0 and offsets estimated, antid.validate) and the residual y - ŷ, and the
+    """Measured output, simulated output (x0 and offsets estimated, antid.validation.verdict) and the residual y - ŷ, and the
     one-step innovation if given, against time."""
     ax.plot(t, y, lw=0.8, label="measured")
     ax.plot(t, y_sim, lw=0.8, label="simulated")
@@ -184,7 +184,7 @@ def plot_stabilisation(diagram, path, *, frf=None, modes=None, f_max=None) -> No
     (frequency and damping agree with the order below) filled, the measured |H| behind it
     and the identified modes as vertical lines.
 
-    ``diagram`` is an ``antid.subspace.StabilisationDiagram``, ``frf`` an ``antid.frf.FRF``,
+    ``diagram`` is an ``antid.identification.subspace.StabilisationDiagram``, ``frf`` an ``antid.identification.frf.FRF``,
     ``modes`` a list of ``antid.modeldoc.Mode``.
     """
     import numpy as np

@@ -1,6 +1,6 @@
 """Records of equal length, processed as one stacked array.
 
-A held-out split cuts a log into blocks of one length (``antid.validate.split_pieces``):
+A held-out split cuts a log into blocks of one length (``antid.validation.verdict.split_pieces``):
 their DFTs, filters and simulations are one numpy call on a (records × samples) array
 instead of a Python call per block.
 """

@@ -1,6 +1,6 @@
 """Simulated field tests of an antenna axis's velocity loop, written as field logs.
 
-A test drives the closed velocity loop (``antid.loop.velocity_loop``: inputs
+A test drives the closed velocity loop (``antid.analytical.loop.velocity_loop``: inputs
 ``rate_cmd``, ``wind_torque``; outputs ``encoder``, ``tachometer``, ``current``) with an
 excitation at the rate command and a wind-gust torque, and records the outputs with
 sensor noise and encoder quantisation:
@@ -10,7 +10,7 @@ sensor noise and encoder quantisation:
     tachometer[k] = y_tach[k] + e_tach[k],  current[k] = y_cur[k] + e_cur[k]
 
 with A_d, B_d the exact zero-order-hold discretisation at the log rate
-(``antid.modal.discretize``, matrix exponential) and e_* white Gaussian noise. The
+(``antid.analytical.modal.discretize``, matrix exponential) and e_* white Gaussian noise. The
 wind torque w is stationary Gaussian noise with a gust spectrum flat below its corner
 and falling as f⁻⁴ above it (:func:`wind_gust`).
 
@@ -35,17 +35,15 @@ import numpy as np
 from mcap.writer import CompressionType
 from mcap_ros2.writer import Writer as Ros2Writer
 
+from antid import __version__
+from antid.analytical.antennas import AXES, AntennaConfig
+from antid.analytical.loop import velocity_loop
+from antid.analytical.modal import discretize
+from antid.errors import AntidError
+from antid.excitation import Excitation, ExcitationSignal, shaped_noise
+from antid.lti import Progress, simulate_discrete
 from fieldlogs import atomic_output, write_log
 from fieldlogs.ros2 import FLOAT64, JOINT_STATE
-
-from . import __version__
-from .antennas import AXES, AntennaConfig
-from .errors import AntidError
-from .excitation import Excitation, ExcitationSignal, shaped_noise
-from .lti import Progress, simulate_discrete
-from .loop import velocity_loop
-from .modal import discretize
-
 
 #: 2026-01-01T00:00:00Z: a fixed start time keeps the written log deterministic.
 DEFAULT_T0_NS = 1_767_225_600 * 10**9
@@ -174,7 +172,7 @@ def simulate_loop(system: control.StateSpace, *, antenna: str, axis: str,
     """Simulate a field test of the continuous velocity loop ``system``.
 
     ``system`` has inputs ``rate_cmd``, ``wind_torque`` and outputs ``encoder``,
-    ``tachometer``, ``current`` (the ``antid.loop.velocity_loop`` contract). The log's
+    ``tachometer``, ``current`` (the ``antid.analytical.loop.velocity_loop`` contract). The log's
     sample period is ``round(1e9 / rate_hz)`` ns and the loop is discretised at exactly
     that period, so the log's time stamps and the true model agree. ``excitation`` is a
     kind (``white_noise``, ``chirp``, ``multisine``, ``prbs``; then ``amplitude``, default
@@ -229,7 +227,7 @@ def simulate_loop(system: control.StateSpace, *, antenna: str, axis: str,
 def simulate_test(cfg: AntennaConfig, *, rate_hz: float | None = None, **options) -> SimulatedTest:
     """Simulate a field test of the velocity loop of antenna ``cfg``.
 
-    The loop is ``antid.loop.velocity_loop(cfg)``, sampled at ``rate_hz`` (default
+    The loop is ``antid.analytical.loop.velocity_loop(cfg)``, sampled at ``rate_hz`` (default
     ``cfg.sample_rate_hz``); ``options`` are those of :func:`simulate_loop` (excitation,
     amplitude, duration_s, seed, band, encoder_bits, noise, wind, wind_corner_hz, t0_ns,
     progress).

@@ -19,7 +19,7 @@ _lock = threading.Lock()
 
 def one_blas_thread() -> AbstractContextManager:
     """Context manager limiting BLAS to one thread. The libraries are those loaded at the first
-    call (numpy's and scipy's BLAS: ``antid.refine`` imports scipy.linalg before any call)."""
+    call (numpy's and scipy's BLAS: ``antid.identification.refine`` imports scipy.linalg before any call)."""
     global _controller
     with _lock:
         if _controller is None:

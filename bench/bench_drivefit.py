@@ -19,12 +19,12 @@ from pathlib import Path
 
 import scipy.io
 
-from antid.antennas import load_antenna
-from antid.drivefit import fit_drive, parameter_values, with_parameters
-from antid.frf import estimate_frf
-from antid.inverse_dynamics import fit_inverse_dynamics
+from antid.analytical.antennas import load_antenna
+from antid.identification.drivefit import fit_drive, parameter_values, with_parameters
+from antid.identification.frf import estimate_frf
+from antid.identification.inverse_dynamics import fit_inverse_dynamics
+from antid.identification.twomass import fit_two_mass
 from antid.simulate import simulate_test
-from antid.twomass import fit_two_mass
 
 REALDATA = Path(os.environ.get("ANTID_SHARED", Path(__file__).resolve().parents[2] / "shared")) / "realdata"
 

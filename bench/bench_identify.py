@@ -40,15 +40,15 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from antid.antennas import load_antenna  # noqa: E402
-from antid.frf import estimate_frf  # noqa: E402
-from antid.identify import identify  # noqa: E402
-from antid.loop import oscillatory_modes, rate_to_encoder  # noqa: E402
-from antid.modal import discretize  # noqa: E402
-from antid.modalform import continuous_poles  # noqa: E402
+from antid.analytical.antennas import load_antenna  # noqa: E402
+from antid.analytical.loop import oscillatory_modes, rate_to_encoder  # noqa: E402
+from antid.analytical.modal import discretize  # noqa: E402
+from antid.identification.frf import estimate_frf  # noqa: E402
+from antid.identification.modalform import continuous_poles  # noqa: E402
+from antid.identification.pipeline import identify  # noqa: E402
+from antid.identification.subspace import prepare  # noqa: E402
 from antid.modeldoc import StateSpaceMatrices  # noqa: E402
 from antid.simulate import simulate_test  # noqa: E402
-from antid.subspace import prepare  # noqa: E402
 from fieldlogs import Recording  # noqa: E402
 
 WIND = 150.0

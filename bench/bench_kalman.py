@@ -15,10 +15,10 @@ import time
 
 import numpy as np
 
-from antid.antennas import load_antenna
-from antid.kalman import SteadyStateKalman, filter_filterpy
-from antid.loop import analytical_document
+from antid.analytical.antennas import load_antenna
+from antid.analytical.loop import analytical_document
 from antid.simulate import simulate_test
+from antid.validation.kalman import SteadyStateKalman, filter_filterpy
 
 
 def main() -> None:

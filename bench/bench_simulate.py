@@ -11,7 +11,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from antid.antennas import load_antenna
+from antid.analytical.antennas import load_antenna
 from antid.simulate import simulate_test, write_test
 
 

@@ -5,13 +5,13 @@ lz4, zstd; with or without summary), align signals onto one uniform grid with ga
 NaN runs reported, write the native format, inspect a log, import legacy CSV / MATLAB
 data.  Imports nothing of ``antid``.
 """
-from .align import Recording, read_signals
-from .errors import FieldLogError
-from .inspect import LogInfo, inspect_log
-from .legacy import import_legacy, load_table
-from .reader import read_metadata
-from .selectors import Selector, parse_selector
-from .writer import atomic_output, write_log
+from fieldlogs.align import Recording, read_signals
+from fieldlogs.errors import FieldLogError
+from fieldlogs.inspect import LogInfo, inspect_log
+from fieldlogs.legacy import import_legacy, load_table
+from fieldlogs.reader import read_metadata
+from fieldlogs.selectors import Selector, parse_selector
+from fieldlogs.writer import atomic_output, write_log
 
 __all__ = ["FieldLogError", "LogInfo", "Recording", "Selector", "atomic_output", "import_legacy", "inspect_log",
            "load_table", "parse_selector", "read_metadata", "read_signals", "write_log"]

@@ -27,9 +27,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import FieldLogError
-from .reader import Series, scan_log
-from .selectors import parse_selector
+from fieldlogs.errors import FieldLogError
+from fieldlogs.reader import Series, scan_log
+from fieldlogs.selectors import parse_selector
 
 GAP_PERIODS = 2.0  # a spacing above this many nominal periods is a gap (fieldlogs-format.md)
 MIN_SAMPLES = 3    # fewer finite samples than this is no signal to align

@@ -7,8 +7,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .align import series_issues, spacing
-from .reader import scan_log
+from fieldlogs.align import series_issues, spacing
+from fieldlogs.reader import scan_log
 
 
 @dataclass

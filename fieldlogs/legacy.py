@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 import scipy.io
 
-from .errors import FieldLogError
-from .writer import atomic_output, write_log
+from fieldlogs.errors import FieldLogError
+from fieldlogs.writer import atomic_output, write_log
 
 _NAME = re.compile(r"^[^\s:\[\]]+$")  # a name that makes topic /NAME a plain selector
 

@@ -51,8 +51,8 @@ from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
-from .errors import FieldLogError
-from .selectors import Selector
+from fieldlogs.errors import FieldLogError
+from fieldlogs.selectors import Selector
 
 MAGIC = b"\x89MCAP0\r\n"
 METADATA_NAME = "antid.test"

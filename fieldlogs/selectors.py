@@ -4,7 +4,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from .errors import FieldLogError
+from fieldlogs.errors import FieldLogError
 
 # The topic is everything before the last ':' that is followed by a field name, so topics
 # may themselves contain ':' (rare, but MCAP allows any string).

@@ -11,8 +11,8 @@ import numpy as np
 import orjson
 from mcap.writer import CompressionType, IndexType, Writer
 
-from .errors import FieldLogError
-from .reader import BLOCK_SCHEMA, METADATA_NAME
+from fieldlogs.errors import FieldLogError
+from fieldlogs.reader import BLOCK_SCHEMA, METADATA_NAME
 
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 BLOCK_JSONSCHEMA = json.dumps({

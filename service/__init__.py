@@ -1,5 +1,5 @@
 """The antid HTTP service: ``create_app(Settings(...))``, run by ``antid serve``."""
-from .app import create_app
-from .config import Settings
+from service.app import create_app
+from service.config import Settings
 
 __all__ = ["Settings", "create_app"]

@@ -3,7 +3,7 @@
 Routes and fields are the contract of design.md ("HTTP API"). Handlers are thin:
 storage is ``service.db`` + ``service.store``, uploads ``service.uploads``, jobs
 ``service.jobs``; the science is ``fieldlogs.inspect_log`` (validation of an upload)
-and ``antid.identify.identify_logs`` (in the worker processes).
+and ``antid.identification.pipeline.identify_logs`` (in the worker processes).
 """
 from __future__ import annotations
 
@@ -28,15 +28,14 @@ import fieldlogs
 from antid import __version__
 from antid.errors import AntidError
 from antid.modeldoc import ModelDocument
-
-from .config import Settings
-from .db import Database, JobRow, LogRow, ModelRow
-from .jobs import JobRunner
-from .response import bode_png, frequency_grid, frf_payload
-from .labels import one_line, relabel
-from .schemas import ErrorOut, FrfOut, IdentifyIn, JobCreated, JobOut, LogOut, ModelSummary
-from .store import BlobStore, TempBlob
-from .uploads import BadUpload, UploadTooLarge, receive_upload
+from service.config import Settings
+from service.db import Database, JobRow, LogRow, ModelRow
+from service.jobs import JobRunner
+from service.labels import one_line, relabel
+from service.response import bode_png, frequency_grid, frf_payload
+from service.schemas import ErrorOut, FrfOut, IdentifyIn, JobCreated, JobOut, LogOut, ModelSummary
+from service.store import BlobStore, TempBlob
+from service.uploads import BadUpload, UploadTooLarge, receive_upload
 
 log = logging.getLogger("antid.service")
 
@@ -214,7 +213,7 @@ def identify(log_id: str, svc: Svc, body: Annotated[IdentifyIn | None, Body()] =
     """Start identification of a model from the log; poll ``GET /v1/jobs/{job}``."""
     params = (body or IdentifyIn()).model_dump(exclude_none=True)
     if "drive" in params:
-        from antid.antennas import builtin_names
+        from antid.analytical.antennas import builtin_names
 
         if params["drive"] not in builtin_names():
             raise HTTPException(422, f"drive {params['drive']!r}: no such built-in antenna "

@@ -19,9 +19,9 @@ from concurrent.futures.process import BrokenProcessPool
 
 from sqlalchemy import select, update
 
-from .db import Database, JobRow, LogRow, utcnow
-from .store import BlobStore
-from .worker import init_worker, run_job, warm
+from service.db import Database, JobRow, LogRow, utcnow
+from service.store import BlobStore
+from service.worker import init_worker, run_job, warm
 
 log = logging.getLogger("antid.service")
 

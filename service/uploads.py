@@ -14,7 +14,7 @@ from python_multipart.multipart import MultipartParser, parse_options_header
 from starlette.concurrency import run_in_threadpool
 from starlette.requests import Request
 
-from .store import TempBlob
+from service.store import TempBlob
 
 FLUSH_BYTES = 1 << 20
 MULTIPART_OVERHEAD = 1 << 16  # headers, boundaries and small extra fields around the file

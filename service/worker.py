@@ -22,9 +22,8 @@ from sqlalchemy import update
 
 from antid.errors import AntidError
 from fieldlogs import FieldLogError
-
-from .db import Database, JobRow, ModelRow, new_id, utcnow
-from .labels import one_line, relabel
+from service.db import Database, JobRow, ModelRow, new_id, utcnow
+from service.labels import one_line, relabel
 
 PROGRESS_INTERVAL_S = 0.2  # at most this often a progress row update per job
 PARENT_POLL_S = 1.0        # how often a worker checks that its server is alive
@@ -62,7 +61,7 @@ def _exit_with_parent(parent: int) -> None:
 
 def warm() -> None:
     """Import the science now, so that the first job does not wait for it (submitted at startup)."""
-    importlib.import_module("antid.identify")
+    importlib.import_module("antid.identification.pipeline")
 
 
 def _on_sigterm(_signum, _frame) -> None:
@@ -85,7 +84,7 @@ def run_job(job_id: str, attempt: int, paths: Sequence[str], labels: Mapping[str
             params: Mapping[str, Any]) -> str:
     """Identify a model from ``paths`` for job ``job_id``; returns the final state."""
     global _current_job
-    from antid.identify import identify_logs
+    from antid.identification.pipeline import identify_logs
 
     if not _set(job_id, attempt, only_state="queued", state="running", progress=0.0,
                 worker_pid=os.getpid(), started_at=utcnow(), message="starting"):
@@ -106,7 +105,7 @@ def run_job(job_id: str, attempt: int, paths: Sequence[str], labels: Mapping[str
     try:
         drive = None
         if params.get("drive"):  # a built-in name, checked when the job was accepted
-            from antid.antennas import load_antenna
+            from antid.analytical.antennas import load_antenna
 
             drive = load_antenna(params["drive"])
         doc = identify_logs(list(paths), input=params.get("input"), output=params.get("output"),

@@ -1,6 +1,6 @@
 """Helpers of the service tests: a real ``antid serve`` in a subprocess, and small logs.
 
-The server runs as ``python -m antid serve`` on a free loopback port, in its own
+The server runs as ``python -m antid_cli serve`` on a free loopback port, in its own
 session (process group) so that its worker processes can be cleaned up with it.
 Logs come from ``antid.simulate.simulate_loop`` over a velocity-loop stand-in with
 one flexible mode whose frequency each test chooses, so that every log has its own,
@@ -80,7 +80,7 @@ class Server:
 
     def start(self, timeout: float = 60.0) -> "Server":
         self.port = free_port()
-        cmd = [sys.executable, "-m", "antid", "serve", "--port", str(self.port), "--store", str(self.store),
+        cmd = [sys.executable, "-m", "antid_cli", "serve", "--port", str(self.port), "--store", str(self.store),
                "--workers", str(self.workers), "--log-level", "warning"]
         if self.db:
             cmd += ["--db", self.db]

@@ -1,4 +1,4 @@
-"""``antid inspect`` and ``antid import`` through ``antid.cli.main``."""
+"""``antid inspect`` and ``antid import`` through ``antid_cli.main``."""
 from __future__ import annotations
 
 import json
@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from antid.cli import main
+from antid_cli import main
 from fieldlogs import write_log
 
 T0 = 1_700_000_000_000_000_000

@@ -1,7 +1,7 @@
 """``antid model`` and ``antid study`` end to end."""
 import json
 
-from antid.cli import main
+from antid_cli import main
 
 
 def test_model_json_and_file(capsys, tmp_path, validate_model_document):

@@ -1,11 +1,11 @@
-"""Output paths are checked before the work (antid.cli.paths): nothing is overwritten that
+"""Output paths are checked before the work (antid_cli.paths): nothing is overwritten that
 should not be, and nothing is left half-done."""
 from __future__ import annotations
 
 import json
 import os
 
-from antid.cli import main
+from antid_cli import main
 
 
 def _err(capsys) -> str:

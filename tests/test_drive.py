@@ -3,11 +3,11 @@ import control
 import numpy as np
 import pytest
 
-from antid.antennas import AntennaConfig
-from antid.drive import UNITS, DriveParams, current_loop, drive_natural_frequency, drive_system
+from antid.analytical.antennas import AntennaConfig
+from antid.analytical.drive import UNITS, DriveParams, current_loop, drive_natural_frequency, drive_system
+from antid.analytical.loop import rate_to_encoder
+from antid.analytical.study import bandwidth_hz, rate_response
 from antid.errors import AntidError
-from antid.loop import rate_to_encoder
-from antid.study import bandwidth_hz, rate_response
 
 TABLE = dict(k_1=716.2, k_f=54, tau_1=0.00637, k_m=1.787, k_g=1.7e6, tau_2=0.094, k_b=1.79, J_m=0.14,
              tau_3=0.002, k_s=0.8, R_a=0.456, tau_4=0.00484, k_t=0.0384, L_a=0.011, tau_5=0.0021,

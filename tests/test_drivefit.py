@@ -1,4 +1,4 @@
-"""Grey-box drive-parameter fit (antid.drivefit) on simulated dsn34 field tests.
+"""Grey-box drive-parameter fit (antid.identification.drivefit) on simulated dsn34 field tests.
 
 Truth: the project's simulator run on a configuration whose parameters were moved away
 from the analytical (nominal) dsn34 values; every fit starts from the nominal values.
@@ -9,11 +9,11 @@ import control
 import numpy as np
 import pytest
 
-from antid.antennas import load_antenna
-from antid.drivefit import fit_drive, loop_response, parameter_values, with_parameters
+from antid.analytical.antennas import load_antenna
+from antid.analytical.loop import rate_to_encoder
 from antid.errors import IdentificationError
-from antid.frf import estimate_frf
-from antid.loop import rate_to_encoder
+from antid.identification.drivefit import fit_drive, loop_response, parameter_values, with_parameters
+from antid.identification.frf import estimate_frf
 from antid.modeldoc import ModelDocument, StateSpaceMatrices
 from antid.simulate import simulate_test, write_test
 from fieldlogs import read_signals
@@ -55,7 +55,7 @@ def test_recovers_k_g_and_J_m_moved_30_percent(nominal, tmp_path, k_g, J_m):
 
 
 def test_parameter_without_effect_is_flagged_and_kept_analytical(nominal, tmp_path):
-    # k_f scales only the tachometer voltage (antid.drive, connection 1): rate_cmd -> encoder
+    # k_f scales only the tachometer voltage (antid.analytical.drive, connection 1): rate_cmd -> encoder
     # does not depend on it, so the data cannot say anything about it
     truth = _moved(nominal, 1.3, 0.7)
     fit = fit_drive(_logged_frf(truth, tmp_path, seed=8), nominal, ("k_g", "J_m", "k_f"))

@@ -4,9 +4,9 @@ import pytest
 import scipy.linalg
 from scipy.sparse.linalg import spsolve
 
+from antid.analytical.fem import fe_modes, fe_to_modal, lumped_antenna_example
+from antid.analytical.modal import modal_state_space
 from antid.errors import AntidError
-from antid.fem import fe_modes, fe_to_modal, lumped_antenna_example
-from antid.modal import modal_state_space
 from antid.modeldoc import StateSpaceMatrices
 
 

@@ -10,8 +10,8 @@ from mcap_ros2.writer import Writer as Ros2Writer
 
 from fieldlogs import FieldLogError, read_metadata, read_signals
 from fieldlogs.reader import scan_log
-from fieldlogs.selectors import parse_selector
 from fieldlogs.ros2 import JOINT_STATE
+from fieldlogs.selectors import parse_selector
 
 T0 = 1_700_000_000_000_000_000
 NO_SUMMARY = dict(index_types=IndexType.NONE, repeat_channels=False, repeat_schemas=False,

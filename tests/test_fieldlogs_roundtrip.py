@@ -8,7 +8,6 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
-
 from mcap.reader import make_reader
 
 from fieldlogs import inspect_log, read_metadata, read_signals, write_log

@@ -1,10 +1,10 @@
-"""antid.frf against the exact response of known discrete systems (tests/_identsys.py)."""
+"""antid.identification.frf against the exact response of known discrete systems (tests/_identsys.py)."""
 import numpy as np
 import pytest
-
 from _identsys import _filter, make_system, simulate
+
 from antid.errors import IdentificationError
-from antid.frf import estimate_frf
+from antid.identification.frf import estimate_frf
 
 FS = 200.0
 
@@ -56,7 +56,8 @@ def test_segments_and_lists_average_their_spectra(system):
 def test_spectra_are_scipys_welch_and_csd_averaged_over_records(system, nperseg):
     # the batched Welch against scipy's, record by record, weighted by its segment count
     from scipy import signal
-    from antid.frf import _welch
+
+    from antid.identification.frf import _welch
     u, y = simulate(system, 60, wind=0.0, seed=5)
     pieces = [(u[:5000], y[:5000]), (u[5000:12000], y[5000:12000])]
     f, Suu, Syy, Syu, navg = _welch(pieces, FS, nperseg, "hann", 0.5)
@@ -117,7 +118,7 @@ def test_bad_input_raises_one_line_error(case):
 def test_lpm_noise_variance_is_the_output_noise(system):
     # y = G u + white noise of known σ: E|V(k)|² = N σ² on every full-record DFT line, where
     # the signal is 10⁴ times the noise (the modes) as where it is below it (above 15 Hz)
-    from antid.frf import lpm_noise_var
+    from antid.identification.frf import lpm_noise_var
     sigma = 3e-5
     u, y0 = simulate(system, 300, wind=0.0, noise_rad=0.0, seed=4)
     y = y0 + sigma * np.random.default_rng(9).standard_normal(len(y0))
@@ -136,7 +137,7 @@ def test_lpm_local_fits_equal_one_least_squares_per_line(unexcited):
     # line's U is ~1e-12 of the rest, as a multisine's unexcited lines, where normal equations fail
     from scipy.ndimage import median_filter
 
-    from antid.frf import lpm_noise_var
+    from antid.identification.frf import lpm_noise_var
     rng = np.random.default_rng(3)
     n, R, d = 400, 5, 2
     k = np.arange(n)
@@ -161,7 +162,7 @@ def test_lpm_windows_with_dependent_input_columns_count_the_columns_kept():
     # columns have rank 1 or 2, not 3. The estimate is the least-squares residual on the columns
     # that are there (numpy's lstsq, its numerical rank) over the degrees of freedom left,
     # w − (d + 1) − rank: unbiased, which the median over many windows shows against the truth
-    from antid.frf import lpm_noise_var
+    from antid.identification.frf import lpm_noise_var
     rng = np.random.default_rng(5)
     n, R, d, sigma = 4000, 5, 2, 0.01
     k = np.arange(n)

@@ -1,4 +1,4 @@
-"""Log-parametrised grey-box FRF fit (antid.greybox) on small closed-form models."""
+"""Log-parametrised grey-box FRF fit (antid.identification.greybox) on small closed-form models."""
 from __future__ import annotations
 
 import numpy as np
@@ -6,7 +6,7 @@ import pytest
 import scipy.optimize
 
 from antid.errors import IdentificationError
-from antid.greybox import fit_log_parameters, frf_weight
+from antid.identification.greybox import fit_log_parameters, frf_weight
 
 F = np.linspace(0.1, 10.0, 200)
 

@@ -13,13 +13,13 @@ import json
 import numpy as np
 import pytest
 
-from antid.antennas import load_antenna
-from antid.cli import main
+from antid.analytical.antennas import load_antenna
+from antid.analytical.loop import oscillatory_modes, rate_to_encoder
+from antid.analytical.modal import discretize
 from antid.errors import IdentificationError
-from antid.identify import identify_logs
-from antid.loop import oscillatory_modes, rate_to_encoder
-from antid.modal import discretize
+from antid.identification.pipeline import identify_logs
 from antid.simulate import simulate_test, write_test
+from antid_cli import main
 
 WIND = 150.0
 
@@ -151,7 +151,7 @@ def test_unexcited_output_is_an_identification_error(tmp_path):
 
 
 def test_holdout_split_tail_interleaved_for_chirp_or_none():
-    from antid.identify import MIN_SAMPLES, _holdout_split
+    from antid.identification.pipeline import MIN_SAMPLES, _holdout_split
     u = np.arange(60000.0)
     est, val, desc = _holdout_split([(u, u)], {"excitation": "white_noise"}, 0.3)
     assert len(est) == len(val) == 1 and len(est[0][0]) == 42000 and "last 30 %" in desc
@@ -160,8 +160,8 @@ def test_holdout_split_tail_interleaved_for_chirp_or_none():
     short = np.arange(2 * MIN_SAMPLES, dtype=float)    # interleaved estimation blocks too short to identify
     est, val, desc = _holdout_split([(short, short)], {"excitation": "chirp"}, 0.3)
     assert val is None and est[0][0] is short and desc.startswith("none:")
+    from antid.identification.pipeline import identify
     from fieldlogs import Recording
-    from antid.identify import identify
     rec = Recording("x", 200.0, 0, {"u": u, "y": u}, [(0, len(u))], {})
     with pytest.raises(IdentificationError, match="holdout"):
         identify([rec], "u", "y", holdout=1.5)
@@ -276,8 +276,8 @@ def test_integrators_forced_and_rejected(tmp_path, capsys):
 
 
 def test_integrators_from_metadata(tmp_path):
-    from antid.frf import estimate_frf
-    from antid.identify import detect_integrators
+    from antid.identification.frf import estimate_frf
+    from antid.identification.pipeline import detect_integrators
     rng = np.random.default_rng(2)
     u = rng.standard_normal(4000)
     frf = estimate_frf(u, np.cumsum(u), 200.0)                 # one integrator by its FRF
@@ -307,7 +307,7 @@ def test_a_heavily_damped_mode_seen_only_by_a_finer_rung_is_a_candidate(excitati
     # starts a mode short and crawls), once, and no lightly damped mode gets a duplicate. With
     # the whole chirp record the coarsest rung (f_top 3.2 Hz, fs_d/4 4.2 Hz) has it in its stable
     # set between f_top and fs_d/4 only, where its model at the automatic order has no pole
-    from antid.identify import HEAVY_SEPARATION, _pole_candidates, _pole_distance
+    from antid.identification.pipeline import HEAVY_SEPARATION, _pole_candidates, _pole_distance
     cfg = load_antenna("dsn70")
     test = simulate_test(cfg, excitation=excitation, duration_s=300, rate_hz=200.0, seed=5, wind=WIND)
     truth = [(m.frequency_hz, m.damping) for m in oscillatory_modes(rate_to_encoder(cfg).poles(), 15.0)]
@@ -318,9 +318,9 @@ def test_a_heavily_damped_mode_seen_only_by_a_finer_rung_is_a_candidate(excitati
 
 
 def test_too_short_record_says_how_many_samples_the_order_needs():
+    from antid.identification.pipeline import MIN_SAMPLES, identify, min_samples
+    from antid.identification.subspace import SAMPLES_PER_BLOCK_ROW
     from fieldlogs import Recording
-    from antid.identify import MIN_SAMPLES, identify, min_samples
-    from antid.subspace import SAMPLES_PER_BLOCK_ROW
     # 40 samples per block row, block rows > states: 7 states by default, 2 per mode + 2 real poles
     assert MIN_SAMPLES == min_samples() == SAMPLES_PER_BLOCK_ROW * 8
     assert min_samples(5) == SAMPLES_PER_BLOCK_ROW * 13
@@ -339,8 +339,8 @@ def test_no_pole_at_the_output_error_stability_bound(tmp_path):
     # ``_drifts``, is tested below; since the subspace step's ridge this log's refit no longer
     # reaches the bound). Slow: three output-error fits of a 21-state model, each residual a
     # simulation (~50 s)
-    from antid.identify import OE_POLE_BOUND
-    from antid.validate import count_integrators
+    from antid.identification.pipeline import OE_POLE_BOUND
+    from antid.validation.verdict import count_integrators
     cfg = load_antenna("dsn34")
     path = tmp_path / "r50.mcap"
     write_test(simulate_test(cfg, excitation="white_noise", duration_s=120, rate_hz=50.0, seed=5), path)
@@ -351,7 +351,7 @@ def test_no_pole_at_the_output_error_stability_bound(tmp_path):
 
 
 def test_an_output_error_pole_at_its_stability_bound_beyond_the_integrators_is_drift():
-    from antid.identify import OE_POLE_BOUND, _drifts
+    from antid.identification.pipeline import OE_POLE_BOUND, _drifts
     dt = 0.02
     # an integrator and a 0.08 Hz pair, refine.output_error's bound |z| = 1 − 1e-7 or well inside it
     for r, drifts in ((1 - 1e-7, True), (0.99, False)):
@@ -381,7 +381,7 @@ def test_a_chirp_finds_the_modes_owned_by_the_capped_rungs(tmp_path):
     # rungs, whose records are capped: fed a chirp's first samples (the bottom of its sweep) they
     # never saw those bands, and the fit found 3 of the 7 modes; fed the stretch that sweeps
     # their band (subspace.excited_samples) every mode is a starting pole and all 7 are found
-    from antid.antennas import DATA
+    from antid.analytical.antennas import DATA
     extra = "".join(f"[[structure.modes]]\nfrequency_hz = {f}\ndamping = {z}\nmodal_mass = 1.0e4\n"
                     f"pinion = 0.3\nencoder = {e}\n\n" for f, z, e in ((9.0, 0.02, 0.3), (12.5, 0.015, 0.25)))
     path = tmp_path / "high.toml"

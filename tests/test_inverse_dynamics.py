@@ -1,11 +1,11 @@
-"""Inverse dynamic model (antid.inverse_dynamics) on a simulated axis with known parameters."""
+"""Inverse dynamic model (antid.identification.inverse_dynamics) on a simulated axis with known parameters."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
 from antid.errors import IdentificationError
-from antid.inverse_dynamics import Preprocessing, fit_inverse_dynamics
+from antid.identification.inverse_dynamics import Preprocessing, fit_inverse_dynamics
 
 FS = 1000.0
 TRUE = {"M": 80.0, "Fv": 150.0, "Fc": 15.0, "offset": -2.0}

@@ -8,10 +8,16 @@ import numpy as np
 import pytest
 
 from antid.errors import AntidError
-from antid.kalman import (SteadyStateKalman, estimate_initial_state, estimate_noise, filter_filterpy,
-                          free_response, kalman_from_data)
-from antid.modeldoc import StateSpaceMatrices
 from antid.lti import simulate_discrete
+from antid.modeldoc import StateSpaceMatrices
+from antid.validation.kalman import (
+    SteadyStateKalman,
+    estimate_initial_state,
+    estimate_noise,
+    filter_filterpy,
+    free_response,
+    kalman_from_data,
+)
 
 DT = 0.005
 
@@ -140,7 +146,7 @@ def test_too_short_data_is_a_user_error():
 def test_initial_conditions_with_offsets_recover_state_and_offsets_of_a_double_integrator():
     # x0, a constant input offset d and an output offset c are one linear least squares:
     # on a double integrator d makes a t² drift that x0 alone cannot follow
-    from antid.kalman import estimate_initial_conditions
+    from antid.validation.kalman import estimate_initial_conditions
 
     dt = 1e-3
     A = np.array([[1.0, dt], [0.0, 1.0]])
@@ -164,7 +170,7 @@ def test_initial_conditions_with_offsets_recover_state_and_offsets_of_a_double_i
 def test_initial_conditions_are_numpys_least_squares_and_share_one_design_per_length():
     # the cached SVD solve is numpy's minimum-norm lstsq on the design [O, S, 1]; equal-length
     # records of one system reuse its factorisation, another system or length gets its own
-    from antid import kalman
+    from antid.validation import kalman
     ss = _plant()
     rng = np.random.default_rng(7)
     kalman._ic_cache.clear()
@@ -194,7 +200,7 @@ def test_lifted_runner_with_no_states_is_the_feedthrough():
 def test_a_batch_of_equal_length_records_is_filtered_and_fitted_as_each_alone():
     # the blocks of a split go through the filter and the initial-condition fit as one
     # (records, samples, 1) array: the same numbers as one record at a time
-    from antid import kalman
+    from antid.validation import kalman
     ss = _plant()
     records = [_data(ss, 1500, q=1e-4, r=1e-8, seed=s, x0=[0.3 * s, 0.0, 0.1]) for s in range(3)]
     u3 = np.array([u for u, _ in records])[:, :, None]
@@ -220,7 +226,7 @@ def test_a_batch_of_equal_length_records_is_filtered_and_fitted_as_each_alone():
 def test_noise_estimate_of_records_filtered_by_length_is_that_of_records_filtered_one_by_one(monkeypatch):
     # estimate_noise filters the records of each length together (records.map_by_length): two
     # lengths here; the covariances equal those of filtering every record alone
-    from antid import kalman
+    from antid.validation import kalman
     ss = _plant()
     us, ys = zip(*[_data(ss, n, q=1e-4, r=1e-8, seed=s) for s, n in enumerate((2000, 2000, 2000, 1700))])
     grouped = kalman.estimate_noise(ss, list(us), list(ys))

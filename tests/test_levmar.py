@@ -1,9 +1,9 @@
-"""antid.levmar against scipy.optimize.least_squares on problems with known minima."""
+"""antid.identification.levmar against scipy.optimize.least_squares on problems with known minima."""
 import numpy as np
 import pytest
 import scipy.optimize
 
-from antid.levmar import levenberg_marquardt
+from antid.identification.levmar import levenberg_marquardt
 
 T = np.linspace(0, 4, 200)
 RNG = np.random.default_rng(3)

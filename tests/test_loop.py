@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from antid.antennas import load_antenna
+from antid.analytical.antennas import load_antenna
+from antid.analytical.loop import analytical_document, rate_to_encoder, velocity_loop
+from antid.analytical.modal import modal_state_space
+from antid.analytical.study import rate_response
 from antid.errors import AntidError
-from antid.loop import analytical_document, rate_to_encoder, velocity_loop
-from antid.modal import modal_state_space
-from antid.study import rate_response
 
 
 @pytest.fixture(scope="module", params=["dsn34", "dsn70", "examples/antennas/small12m.toml"])

@@ -6,9 +6,16 @@ import pytest
 import scipy.linalg
 import scipy.signal
 
+from antid.analytical.modal import (
+    ModalModel,
+    check_sampling,
+    discrete_mode_poles,
+    discretize,
+    discretize_closed_form,
+    modal_state_space,
+    mode_poles,
+)
 from antid.errors import AntidError
-from antid.modal import (ModalModel, check_sampling, discrete_mode_poles, discretize, discretize_closed_form,
-                         mode_poles, modal_state_space)
 
 
 def _model(omega, zeta, rng=np.random.default_rng(1)):

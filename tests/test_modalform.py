@@ -1,9 +1,9 @@
-"""antid.modalform against python-control (frequency response, damp, hsvd, sample_system)."""
+"""antid.identification.modalform against python-control (frequency response, damp, hsvd, sample_system)."""
 import control
 import numpy as np
 import pytest
 
-from antid.modalform import c2d, d2c, modal_form
+from antid.identification.modalform import c2d, d2c, modal_form
 
 MODES = [(2.10, 0.02), (2.88, 0.015), (2.99, 0.02), (3.87, 0.012)]
 

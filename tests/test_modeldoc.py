@@ -1,9 +1,9 @@
 """The antid.model/1 document: round trip, schema, frequency response against python-control."""
 import json
 
+import control
 import numpy as np
 import pytest
-import control
 
 from antid.errors import AntidError
 from antid.modeldoc import Mode, ModelDocument, Param, StateSpaceMatrices
@@ -43,9 +43,9 @@ def test_frequency_response_matches_scipy():
 def test_frequency_response_both_paths_match_python_control(which):
     # the partial fractions (the 17-state loop, well-conditioned eigenvectors) and the
     # per-frequency solve (a Jordan block: z = 1 twice) against python-control
-    from antid.antennas import load_antenna
-    from antid.loop import rate_to_encoder
-    from antid.modal import discretize
+    from antid.analytical.antennas import load_antenna
+    from antid.analytical.loop import rate_to_encoder
+    from antid.analytical.modal import discretize
     from antid.modeldoc import EIG_MAX_COND, StateSpaceMatrices
     dt = 0.005
     if which == "dsn34 loop":
@@ -70,8 +70,8 @@ def test_bad_documents_raise_one_line_errors(tmp_path, text):
 
 
 def _analytical(dt: float = 0.005) -> dict:
-    from antid.antennas import load_antenna
-    from antid.loop import analytical_document
+    from antid.analytical.antennas import load_antenna
+    from antid.analytical.loop import analytical_document
     return analytical_document(load_antenna("dsn34"), dt).to_dict()
 
 

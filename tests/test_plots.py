@@ -5,11 +5,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from antid.antennas import load_antenna
-from antid.loop import analytical_document
+from antid.analytical.antennas import load_antenna
+from antid.analytical.loop import analytical_document
 from antid.plots import plot_bode_overlay, plot_innovation_autocorr, plot_residuals, plot_validation
 from antid.simulate import simulate_test
-from antid.validate import split_pieces, validate_arrays
+from antid.validation.verdict import split_pieces, validate_arrays
 
 
 def test_plot_validation_writes_one_png_with_five_axes(tmp_path, monkeypatch):

@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from antid import subspace
-from antid.frf import estimate_frf
-from antid.identify import identify
-from antid.inverse_dynamics import fit_inverse_dynamics
-from antid.twomass import fit_two_mass
-from antid.validate import count_integrators
+from antid.identification import subspace
+from antid.identification.frf import estimate_frf
+from antid.identification.inverse_dynamics import fit_inverse_dynamics
+from antid.identification.pipeline import identify
+from antid.identification.twomass import fit_two_mass
+from antid.validation.verdict import count_integrators
 from fieldlogs import import_legacy, read_signals
 
 
@@ -62,7 +62,7 @@ def test_twomass_resonance_antiresonance_inertias_stiffness(twomass_frf):
     f, H, _ = twomass_frf
     assert f.size == 240 and np.all(np.diff(f) == 1.0)
     # the real bench's model error dominates its noise (19 averaged periods), so the
-    # lines are weighed alike in log-magnitude and phase (antid.twomass.fit_two_mass)
+    # lines are weighed alike in log-magnitude and phase (antid.identification.twomass.fit_two_mass)
     fit = fit_two_mass(f, H)
     p = fit.params
     assert 75.0 <= p["f_res"].value <= 77.0
@@ -95,7 +95,7 @@ def test_twomass_noise_weighted_fit_agrees(twomass_frf):
 
 
 def test_twomass_general_identification_shows_both(twomass):
-    # antid.identify (FRF, subspace poles, ML refinement) knows nothing of two masses; its
+    # antid.identification.pipeline (FRF, subspace poles, ML refinement) knows nothing of two masses; its
     # model must still put the resonance and the anti-resonance where the bench has them.
     # Periods 2-6: the first period is the transient, and 5 periods keep the run short.
     rec, _, _ = twomass
@@ -164,7 +164,7 @@ def test_daisy_robot_arm_low_order_model_validates(realdata_dir, tmp_path):
 def test_twomass_double_integrator_detected(twomass):
     # current -> motor angle: the integrator count is detected (2), one rigid-body mode, and
     # the model shows the resonance and anti-resonance of the bench (periods 2-6)
-    from antid.identify import _fit_band, detect_integrators, identify
+    from antid.identification.pipeline import _fit_band, detect_integrators, identify
     rec, u, y = twomass
     span = slice(TWOMASS_PERIOD, 6 * TWOMASS_PERIOD)
     frf = estimate_frf(u[span], y[span], TWOMASS_FS)
@@ -187,9 +187,10 @@ def test_twomass_double_integrator_detected(twomass):
 def test_daisy_robot_arm_output_error_beats_sippy(realdata_dir):
     # n4sid (no integrator) then output-error refinement on the first half; simulated from
     # zero state over the whole record and scored on the second half, like SIPPY's MOESP
-    from antid.refine import output_error
-    from antid.subspace import n4sid
     import sippy_unipi as sippy  # the independent implementation compared with (dev extra)
+
+    from antid.identification.refine import output_error
+    from antid.identification.subspace import n4sid
     d = np.loadtxt(realdata_dir / "daisy-robot-arm" / "robot_arm.dat")
     u, y, half, dt = d[:, 0], d[:, 1], 512, 0.01
 
@@ -209,10 +210,11 @@ def test_daisy_robot_arm_short_record_through_antid_identify(realdata_dir, tmp_p
     # state, whole record simulated), against SIPPY's MOESP order 6 on the same half
     import json
 
-    from antid.cli import main
-    from antid.identify import _fit_band, detect_integrators
-    from antid.modeldoc import StateSpaceMatrices
     import sippy_unipi as sippy  # the independent implementation compared with (dev extra)
+
+    from antid.identification.pipeline import _fit_band, detect_integrators
+    from antid.modeldoc import StateSpaceMatrices
+    from antid_cli import main
     d = np.loadtxt(realdata_dir / "daisy-robot-arm" / "robot_arm.dat")
     u, y, half, dt = d[:, 0], d[:, 1], 512, 0.01
     first = tmp_path / "arm-first-half.dat"

@@ -1,12 +1,12 @@
-"""antid.refine: frequency-domain ML on the full-record DFT against a known system."""
+"""antid.identification.refine: frequency-domain ML on the full-record DFT against a known system."""
 import numpy as np
 import pytest
-
 from _identsys import DAMPING, MODES_HZ, make_system, simulate
+
 from antid.errors import IdentificationError
-from antid.frf import estimate_frf, lpm_noise_var
+from antid.identification.frf import estimate_frf, lpm_noise_var
+from antid.identification.refine import line_data, refine_modal
 from antid.modeldoc import StateSpaceMatrices
-from antid.refine import line_data, refine_modal
 
 FS = 200.0
 BAND = (0.1, 15.0)
@@ -63,7 +63,7 @@ def test_an_unpolished_selection_is_within_one_bic_unit_of_the_polished_one(line
     # polish=False (a structure to be refitted on other data) stops the selected model at the
     # selection's tolerance: the same structure, its cost above the polished one by at most
     # about one unit of the BIC's cost/σ₀ (σ₀ = cost/dof), and no more evaluations
-    from antid import refine
+    from antid.identification import refine
     s, data = lines
     start = (np.array(MODES_HZ) * [1.01, 0.99, 1.01, 0.99], np.array(DAMPING) * 1.5)
     counts = []
@@ -98,7 +98,7 @@ def test_a_loosely_fitted_parent_selects_as_a_polished_one(lines, monkeypatch, s
     # must then beat it by twice its predicted gain left, else the parent is fitted again from the
     # start to one unit and the removals ranked again. The decisions are those of a parent fitted
     # to one unit (START_UNITS = 1)
-    from antid import refine
+    from antid.identification import refine
     s, data = lines
     fit = refine._fit
     fits, calls = [], []
@@ -136,7 +136,7 @@ def test_output_error_recovers_a_known_system_from_a_poor_start():
     # and the gains: the simulation-error minimum is the truth
     from scipy import signal as ss
 
-    from antid.refine import output_error
+    from antid.identification.refine import output_error
     dt = 0.01
     p = [0.97 * np.exp(1j * 0.3), 0.9 * np.exp(1j * 1.1)]
     den = np.real(np.poly([p[0], np.conj(p[0]), p[1], np.conj(p[1])]))
@@ -155,7 +155,7 @@ def test_output_error_recovers_a_known_system_from_a_poor_start():
 def _full_least_squares_cost(prob, f, z, a) -> float:
     """numpy's least squares on the whole design of ``prob``'s records: shared G columns times
     U, one block of transient columns per record (the weights pooled as ``prob.data``)."""
-    from antid.refine import _basis
+    from antid.identification.refine import _basis
     S, blocks, rhs = len(prob.data), [], []
     for k, d in enumerate(prob.data):
         Phi = _basis(d.z, f, z, a, 1 / FS) / d.sigma[:, None]
@@ -172,7 +172,7 @@ def _full_least_squares_cost(prob, f, z, a) -> float:
 
 def test_projection_by_record_is_the_full_least_squares():
     # three records: the fit's residual equals numpy's least squares on the whole design
-    from antid.refine import _Problem
+    from antid.identification.refine import _Problem
     s = make_system(FS)
     u, y = simulate(s, 90, seed=8)
     pieces = [(u[a:a + 5000], y[a:a + 5000]) for a in (0, 6000, 12000)]
@@ -187,7 +187,7 @@ def test_normal_equations_and_qr_give_one_least_squares_and_one_jacobian(monkeyp
     # coefficients and Jacobian, on records of two lengths (a group of three and one alone);
     # a near-collinear design (two real poles 1e-7 apart) is past its conditioning limit and
     # is solved by QR, still numpy's least squares
-    from antid import refine
+    from antid.identification import refine
     s = make_system(FS)
     u, y = simulate(s, 120, seed=9)
     pieces = [(u[a:a + 5000], y[a:a + 5000]) for a in (0, 6000, 12000)] + [(u[17000:], y[17000:])]
@@ -215,7 +215,7 @@ def test_normal_equations_and_qr_give_one_least_squares_and_one_jacobian(monkeyp
 def test_removal_costs_are_the_held_least_squares_of_each_removal(monkeypatch):
     # every pole's removal with the others held, from the projection's factors: the cost rise equals
     # that of solving the least squares without the pole, for records of two lengths (two groups)
-    from antid.refine import _Problem
+    from antid.identification.refine import _Problem
     s = make_system(FS)
     u, y = simulate(s, 120, seed=9)
     pieces = [(u[a:a + 5000], y[a:a + 5000]) for a in (0, 6000, 12000)] + [(u[17000:], y[17000:])]
@@ -232,7 +232,7 @@ def test_removal_costs_are_the_held_least_squares_of_each_removal(monkeypatch):
     np.testing.assert_allclose(rise, exact, rtol=1e-6)
     assert min(exact) > 0
     # past its size limit the held covariances are not formed, and the ranking solves instead: same choice
-    from antid import refine
+    from antid.identification import refine
     sigma0 = float(r @ r) / (2 * prob.L)
     choice = refine._cheapest_removal(prob, alpha, m, sigma0, range(m + len(a)))
     monkeypatch.setattr(refine, "REMOVAL_MAX_RECORDS", 3)
@@ -246,8 +246,9 @@ def test_jacobian_is_the_derivative_of_the_residual():
     # noise-free records at the true poles: the residual is ~0, where Kaufman's variable-
     # projection Jacobian is the exact one; three same-length records (one with 3x the σ: a
     # pooled group with unequal levels) and one of another length, against central differences
-    from antid.refine import _Problem
     from _identsys import LAG_HZ
+
+    from antid.identification.refine import _Problem
     s = make_system(FS)
     u, y = simulate(s, 90, seed=8, noise_rad=0.0, wind=0.0)
     pieces = [(u[a:a + n], y[a:a + n]) for a, n in ((0, 5000), (6000, 5000), (12000, 5000), (17500, 4000))]
@@ -268,7 +269,7 @@ def test_pooled_noise_keeps_each_record_level():
     # records with the same lines share one noise shape, scaled to each record's own level
     # (here white output noise, 3x as large in the second record); records with other lines
     # keep their own estimate
-    from antid.refine import _Problem
+    from antid.identification.refine import _Problem
     rng = np.random.default_rng(3)
     u = rng.standard_normal(16000)
     pieces = [(u[a:a + n], k * 1e-3 * rng.standard_normal(n)) for k, a, n in ((1, 0, 5000), (3, 6000, 5000),
@@ -300,7 +301,7 @@ def test_wide_damping_intervals_stay_positive_and_cover_the_truth():
 
 
 def test_thin_lines_stride_bounded_by_count_and_spacing(lines):
-    from antid.refine import thin_lines
+    from antid.identification.refine import thin_lines
     _, data = lines                              # 300 s: 1/300 Hz apart
     L = sum(len(d.z) for d in data)
     few = thin_lines(data, 1000, 1.0)

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
+from antid.analytical.rigid import bandwidth, gain_for_bandwidth, rigid_plant, rigid_velocity_loop, time_constant
 from antid.errors import AntidError
-from antid.rigid import bandwidth, gain_for_bandwidth, rigid_plant, rigid_velocity_loop, time_constant
 
 
 def test_reference_example_gain():

@@ -21,9 +21,8 @@ import httpx
 import numpy as np
 import pytest
 import scipy.signal
-from sqlalchemy.engine import make_url
-
 from _service_server import Server, make_log, velocity_loop, wait_job
+from sqlalchemy.engine import make_url
 
 TOPICS = {"/az/rate_cmd", "/az/encoder", "/az/tachometer", "/az/current"}
 pytestmark = pytest.mark.timeout(300)

@@ -6,9 +6,9 @@ import socket
 
 import pytest
 
-from antid.cli import main
-from antid.cli.serve import parse_size
 from antid.errors import AntidError
+from antid_cli import main
+from antid_cli.serve import parse_size
 from service.config import Settings, database_url
 
 

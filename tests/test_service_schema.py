@@ -8,12 +8,11 @@ from __future__ import annotations
 
 import pytest
 import schemathesis
+from _service_server import Server, make_log, wait_job
 from hypothesis import HealthCheck, given, settings
 from hypothesis.errors import Unsatisfiable
 from schemathesis import checks
 from schemathesis.generation import GenerationMode
-
-from _service_server import Server, make_log, wait_job
 from test_service import BACKENDS, database
 
 TOKEN = "schema-token"

@@ -121,7 +121,7 @@ def test_wind_gust_has_the_configured_rms_and_spectrum():
 
 def test_defaults_keep_the_dsn34_encoder_well_above_noise_and_wind():
     """Calm-day defaults: the excitation's encoder response beats noise + wind by 10 dB in 0.1-15 Hz."""
-    from antid.antennas import load_antenna
+    from antid.analytical.antennas import load_antenna
 
     cfg = load_antenna("dsn34")
     full = simulate_test(cfg)
@@ -281,7 +281,7 @@ def test_written_log_is_deterministic(tmp_path):
 
 
 def test_cli_simulate_writes_a_log_and_summarises(tmp_path, capsys):
-    from antid.cli import main
+    from antid_cli import main
 
     out = tmp_path / "dsn34.mcap"
     code = main(["simulate", "dsn34", "-o", str(out), "--excitation", "multisine", "--duration", "20",
@@ -297,7 +297,7 @@ def test_cli_simulate_writes_a_log_and_summarises(tmp_path, capsys):
 
 
 def test_cli_simulate_ros2(tmp_path, capsys):
-    from antid.cli import main
+    from antid_cli import main
 
     out = tmp_path / "ros2.mcap"
     assert main(["simulate", "dsn34", "-o", str(out), "--duration", "1", "--ros2", "--compression", "none"]) == 0
@@ -317,7 +317,7 @@ def test_cli_simulate_ros2(tmp_path, capsys):
     (["--excitation", "step"], "invalid choice"),
 ])
 def test_cli_simulate_bad_options_exit_2(tmp_path, capsys, argv, match):
-    from antid.cli import main
+    from antid_cli import main
 
     out = tmp_path / "bad.mcap"
     try:
@@ -330,7 +330,7 @@ def test_cli_simulate_bad_options_exit_2(tmp_path, capsys, argv, match):
 
 
 def test_cli_simulate_unknown_antenna_exit_2(tmp_path, capsys):
-    from antid.cli import main
+    from antid_cli import main
 
     assert main(["simulate", str(tmp_path / "missing.toml"), "-o", str(tmp_path / "x.mcap")]) == 2
     assert capsys.readouterr().err.startswith("error:")

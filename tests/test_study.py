@@ -1,9 +1,9 @@
 """The drive parameter study (2.5): the reference's findings."""
 import pytest
 
-from antid.antennas import load_antenna
+from antid.analytical.antennas import load_antenna
+from antid.analytical.study import drive_study, study_curves
 from antid.errors import AntidError
-from antid.study import drive_study, study_curves
 
 FACTORS = [0.01, 0.1, 1, 10, 100]
 

@@ -1,13 +1,13 @@
-"""antid.subspace on a known system: modes, the exact integrator, order selection, errors."""
+"""antid.identification.subspace on a known system: modes, the exact integrator, order selection, errors."""
 import numpy as np
 import pytest
-
 from _identsys import DAMPING, MODES_HZ, make_system, simulate
 from scipy import signal
+
 from antid.errors import IdentificationError
+from antid.identification import subspace
+from antid.identification.subspace import augment_integrator, decimation_factor, n4sid, prepare
 from antid.modeldoc import StateSpaceMatrices
-from antid import subspace
-from antid.subspace import augment_integrator, decimation_factor, n4sid, prepare
 
 FS = 200.0
 
@@ -76,8 +76,9 @@ def test_unstable_shift_invariance_estimate_is_stabilised(tmp_path):
     # shift-invariance A has poles up to |z| ≈ 1.2, whose simulation in the B, D least squares
     # overflowed (LinAlgError "SVD did not converge in Linear Least Squares")
     from _service_server import make_log
+
+    from antid.identification.subspace import _stabilise
     from fieldlogs import read_signals
-    from antid.subspace import _stabilise
     rec = read_signals(make_log(tmp_path / "l.mcap", mode_hz=3.3, seed=2, duration_s=240),
                        ["/az/rate_cmd", "/az/encoder"])
     u, y = rec.signals["/az/rate_cmd"], rec.signals["/az/encoder"]
@@ -189,7 +190,7 @@ def test_excited_samples_take_a_chirp_where_it_sweeps_the_band():
     # first samples, as before
     from scipy.signal import chirp
 
-    from antid.subspace import EXCITED_MAX, excited_samples, first_samples
+    from antid.identification.subspace import EXCITED_MAX, excited_samples, first_samples
     fs, T, f0, f1 = 200.0, 300.0, 0.05, 20.0
     t = np.arange(int(T * fs)) / fs
     u = chirp(t, f0=f0, t1=t[-1], f1=f1)

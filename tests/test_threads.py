@@ -11,7 +11,7 @@ def _blas_threads() -> list[int]:
 
 
 def test_one_blas_thread_limits_and_restores():
-    importlib.import_module("antid.refine")      # scipy's BLAS loaded too, as identification has it
+    importlib.import_module("antid.identification.refine")      # scipy's BLAS loaded too, as identification has it
     with threadpool_limits(limits=2, user_api="blas"):
         before = _blas_threads()
         assert before and all(n == 2 for n in before)

@@ -1,4 +1,4 @@
-"""Two-mass drive fit on simulated FRFs with known parameters (antid.twomass)."""
+"""Two-mass drive fit on simulated FRFs with known parameters (antid.identification.twomass)."""
 from __future__ import annotations
 
 import numpy as np
@@ -6,7 +6,7 @@ import pytest
 import scipy.signal
 
 from antid.errors import IdentificationError
-from antid.twomass import fit_two_mass, two_mass_response
+from antid.identification.twomass import fit_two_mass, two_mass_response
 
 TRUTH = {"J_M": 2.0e-3, "J_L": 3.0e-3, "c": 0.03, "k": 400.0, "b_M": 0.05, "T_d": 1.5e-4}
 

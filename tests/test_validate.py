@@ -8,14 +8,22 @@ import re
 import numpy as np
 import pytest
 
-from antid.antennas import load_antenna
-from antid.cli import main
+from antid.analytical.antennas import load_antenna
+from antid.analytical.loop import analytical_document
 from antid.errors import AntidError
-from antid.loop import analytical_document
 from antid.modeldoc import Mode, ModelDocument, StateSpaceMatrices
 from antid.simulate import SensorNoise, simulate_test, write_test
-from antid.validate import (MeasuredModes, comparable, ljung_box, measure_modes, nrmse_fit, pair_modes,
-                            split_pieces, validate_arrays)
+from antid.validation.verdict import (
+    MeasuredModes,
+    comparable,
+    ljung_box,
+    measure_modes,
+    nrmse_fit,
+    pair_modes,
+    split_pieces,
+    validate_arrays,
+)
+from antid_cli import main
 
 RATE = 200.0
 OTHER = {"dsn34": "dsn70", "dsn70": "dsn34"}
@@ -245,7 +253,7 @@ def test_zero_integrator_model_fit_offset_and_rate_fit():
 def twomass_split(realdata_dir, tmp_path_factory):
     """The two-mass bench (current -> motor angle, 2 integrators): model identified on periods
     2-11, validation data periods 12-20 (tests/test_realdata.py imports it the same way)."""
-    from antid.identify import identify
+    from antid.identification.pipeline import identify
     from fieldlogs import import_legacy, read_signals
     P, fs = 2500, 2500.0
     dest = tmp_path_factory.mktemp("twomass_val") / "tm.mcap"
@@ -260,8 +268,8 @@ def twomass_split(realdata_dir, tmp_path_factory):
 
 
 def test_twomass_double_integrator_held_out_validation(twomass_split):
-    from antid.kalman import estimate_initial_state
     from antid.lti import simulate_discrete
+    from antid.validation.kalman import estimate_initial_state
     doc, train, val, fs = twomass_split
     assert doc.provenance["integrators"] == 2
     report = validate_arrays(doc, train, val, fs, split="periods 12-20")

@@ -1,0 +1,87 @@
+"""The velocity loop: drive + structure (antenna-model.md 2.4-2.5).
+
+The drive's gear torque acts on the structure at the pinion; the structure's pinion
+rate feeds back into the gearbox deformation (:mod:`antid.analytical.drive`); the rate command is
+the input and the encoder measures the structure angle. Connected with python-control
+named signals::
+
+    rate_cmd ─► drive ─ gear_torque ─► structure ─► encoder
+                  ▲ ◄──── pinion_rate ─────┘  ▲
+                  └─► tachometer, current      wind_torque
+
+The structure's rigid-body angle enters no state equation (the drive only sees rates),
+so its column of A is exactly zero: the loop's rate_cmd -> encoder integrator is exact
+(pole at s = 0, and z = 1 after a zero-order hold).
+"""
+from __future__ import annotations
+
+import control
+import numpy as np
+
+from antid import __version__
+from antid.analytical.antennas import AntennaConfig
+from antid.analytical.drive import UNITS, drive_system
+from antid.analytical.modal import check_sampling, discretize, modal_state_space
+from antid.modeldoc import Mode, ModelDocument, Param, StateSpaceMatrices
+
+INPUTS = ["rate_cmd", "wind_torque"]
+OUTPUTS = ["encoder", "tachometer", "current"]
+
+
+def velocity_loop(cfg: AntennaConfig) -> control.StateSpace:
+    """Continuous velocity loop of ``cfg``.
+
+    Inputs ``["rate_cmd", "wind_torque"]`` (rad/s, N·m); outputs
+    ``["encoder", "tachometer", "current"]`` (rad at the axis, motor rate referred to the
+    axis in rad/s, armature current in A).
+    """
+    structure = modal_state_space(cfg.structure_model(), name="structure")
+    return control.interconnect([drive_system(cfg.drive), structure], inputs=INPUTS,
+                                outputs=OUTPUTS, name=f"{cfg.name}_{cfg.prefix}_velocity_loop")
+
+
+def rate_to_encoder(cfg: AntennaConfig) -> control.StateSpace:
+    """The SISO part rate_cmd -> encoder of :func:`velocity_loop`."""
+    loop = velocity_loop(cfg)
+    return loop[OUTPUTS.index("encoder"), INPUTS.index("rate_cmd")]
+
+
+def oscillatory_modes(poles: np.ndarray, f_max_hz: float = np.inf) -> list[Mode]:
+    """Each complex pole pair once (upper half-plane) as a flexible mode below ``f_max_hz``,
+    ordered by frequency: f = |p| / 2 pi, zeta = -Re p / |p|."""
+    p = poles[poles.imag > 1e-9 * np.maximum(1.0, np.abs(poles))]
+    p = p[np.argsort(np.abs(p))]
+    return [Mode(float(abs(q) / (2 * np.pi)), float(-q.real / abs(q))) for q in p
+            if abs(q) / (2 * np.pi) < f_max_hz]
+
+
+def analytical_document(cfg: AntennaConfig, dt: float | None = None) -> ModelDocument:
+    """The analytical rate_cmd -> encoder model of ``cfg`` as an ``antid.model/1`` document.
+
+    ``dt`` defaults to ``1 / cfg.sample_rate_hz``; the discrete model is the exact ZOH of
+    the continuous one. Modes: the rigid-body integrator (kind ``rigid``, 0 Hz) and the
+    loop's oscillatory pole pairs below the Nyquist frequency, each once.
+    Raises :class:`AntidError` when ``dt`` is too long for the structure's modes (2.41).
+    """
+    dt = 1.0 / cfg.sample_rate_hz if dt is None else float(dt)
+    check_sampling(cfg.structure_model().omega, dt)
+    siso = rate_to_encoder(cfg)
+    disc = discretize(siso, dt)
+    modes = [Mode(0.0, 0.0, kind="rigid")] + oscillatory_modes(siso.poles(), 0.5 / dt)
+    drive = {k: Param(v, analytical=v, unit=UNITS[k]) for k, v in cfg.drive.as_dict().items()}
+    return ModelDocument(
+        kind="analytical",
+        antenna=cfg.name,
+        axis=cfg.axis,
+        input_selector=f"/{cfg.prefix}/rate_cmd",
+        output_selector=f"/{cfg.prefix}/encoder",
+        input_unit="rad/s",
+        output_unit="rad",
+        sample_time_s=dt,
+        discrete=StateSpaceMatrices(disc.A, disc.B, disc.C, disc.D),
+        continuous=StateSpaceMatrices(siso.A, siso.B, siso.C, siso.D),
+        modes=modes,
+        drive=drive,
+        provenance={"method": "analytical velocity loop (drive + modal structure, Gawronski 2008 ch. 2)",
+                    "config": cfg.source, "software": f"antid {__version__}"},
+    )

@@ -1,0 +1,159 @@
+"""Grey-box fit of the analytical velocity loop's physical parameters to a measured FRF.
+
+The analytical model (:func:`antid.analytical.loop.rate_to_encoder`: drive 2.43-2.47 + modal
+structure 2.23-2.32) is a function of named parameters theta: the drive's Table 2.1
+entries (``k_g``, ``J_m``, ...), the structure's rigid-body ``inertia`` and, per flexible
+mode i = 1, 2, ..., ``mode<i>.frequency_hz``, ``mode<i>.damping``, ``mode<i>.modal_mass``.
+For a parameter vector the configuration is rebuilt with ``dataclasses.replace`` and its
+rate_cmd -> encoder response evaluated as the measurement sees it: exact zero-order
+hold at the log's sample time (2.33-2.36, ``scipy.signal.cont2discrete``), then
+``C (zI - A_d)^-1 B_d + D`` at z = e^{j 2 pi f dt} on all lines at once
+(:meth:`antid.modeldoc.StateSpaceMatrices.frequency_response`).
+
+The fit itself, its 95 % intervals and the identifiability test are
+:func:`antid.identification.greybox.fit_log_parameters`: weighted log-magnitude and phase residuals,
+weights ``|H| / std(H)`` from the FRF's coherence (Welch) or period-to-period scatter
+(multisine), started from the analytical values. A parameter the data cannot determine
+is reported ``identifiable=False`` with its analytical value, never invented.
+"""
+from __future__ import annotations
+
+import dataclasses
+import re
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal
+
+from antid.analytical.antennas import AntennaConfig
+from antid.analytical.drive import UNITS as DRIVE_UNITS
+from antid.analytical.loop import rate_to_encoder
+from antid.errors import IdentificationError
+from antid.identification.frf import FRF
+from antid.identification.greybox import GreyBoxFit, fit_log_parameters, frf_weight
+from antid.modeldoc import Param, StateSpaceMatrices
+
+DEFAULT_PARAMETERS = ("k_g", "J_m")
+_MODE = re.compile(r"^mode(\d+)\.(frequency_hz|damping|modal_mass)$")
+_MODE_UNITS = {"frequency_hz": "Hz", "damping": "1", "modal_mass": "N·m·s²"}
+
+
+@dataclass
+class DriveFit:
+    """Result of :func:`fit_drive`.
+
+    params: name -> :class:`Param` (fitted value, ci95, analytical value, identifiable,
+    unit), ready for ``ModelDocument.drive``; cfg: the configuration with the identifiable
+    parameters at their fitted values; fit: the underlying
+    :class:`antid.identification.greybox.GreyBoxFit` (cost, residual variance ``s2``, covariance of the
+    log-parameters ``cov_log`` over ``fit.free``, singular values); f_hz: lines used.
+    """
+
+    params: dict[str, Param]
+    cfg: AntennaConfig
+    fit: GreyBoxFit
+    f_hz: np.ndarray
+
+    @property
+    def cost(self) -> float:
+        return self.fit.cost
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """Covariance of the fitted values themselves (delta method from ``cov_log``)."""
+        v = np.array([self.params[n].value for n in self.fit.free])
+        return self.fit.cov_log * np.outer(v, v)
+
+
+def parameter_values(cfg: AntennaConfig) -> dict[str, float]:
+    """Every parameter :func:`fit_drive` can fit, with its value in ``cfg``."""
+    values = dict(cfg.drive.as_dict())
+    if cfg.fe is None:
+        values["inertia"] = float(cfg.inertia)
+        for i, m in enumerate(cfg.modes, start=1):
+            for key in _MODE_UNITS:
+                values[f"mode{i}.{key}"] = float(getattr(m, key))
+    return values
+
+
+def unit(name: str) -> str:
+    m = _MODE.match(name)
+    if m:
+        return _MODE_UNITS[m.group(2)]
+    return "N·m·s²" if name == "inertia" else DRIVE_UNITS[name]
+
+
+def with_parameters(cfg: AntennaConfig, values: Mapping[str, float]) -> AntennaConfig:
+    """``cfg`` with the named parameters (names of :func:`parameter_values`) replaced."""
+    drive = {k: v for k, v in values.items() if k in DRIVE_UNITS}
+    modes = list(cfg.modes)
+    per_mode: dict[int, dict[str, float]] = {}
+    changes: dict[str, object] = {}
+    for k, v in values.items():
+        m = _MODE.match(k)
+        if m:
+            per_mode.setdefault(int(m.group(1)) - 1, {})[m.group(2)] = float(v)
+        elif k == "inertia":
+            changes["inertia"] = float(v)
+        elif k not in drive:
+            raise IdentificationError(f"unknown parameter {k!r}")
+    for i, ch in per_mode.items():
+        modes[i] = dataclasses.replace(modes[i], **ch)
+    if drive:
+        changes["drive"] = dataclasses.replace(cfg.drive, **drive)
+    if per_mode:
+        changes["modes"] = tuple(modes)
+    return dataclasses.replace(cfg, **changes)
+
+
+def loop_response(cfg: AntennaConfig, f_hz: np.ndarray, dt: float) -> np.ndarray:
+    """rate_cmd -> encoder response of ``cfg`` after a zero-order hold at ``dt``."""
+    siso = rate_to_encoder(cfg)
+    Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((siso.A, siso.B, siso.C, siso.D), dt, method="zoh")
+    return StateSpaceMatrices(Ad, Bd, Cd, Dd).frequency_response(f_hz, dt)
+
+
+def fit_drive(frf: FRF, cfg: AntennaConfig, parameters: Sequence[str] = DEFAULT_PARAMETERS, *,
+              f_range: tuple[float, float] | None = None, min_coherence: float = 0.0,
+              progress: Callable[[float, str], None] | None = None) -> DriveFit:
+    """Fit the named physical parameters of ``cfg``'s velocity loop to ``frf``.
+
+    Parameters
+    ----------
+    frf : measured rate_cmd -> encoder response (:func:`antid.identification.frf.estimate_frf`).
+    cfg : the analytical configuration: the start, and the value kept for any parameter
+        the data cannot identify.
+    parameters : names from :func:`parameter_values` (e.g. ``"k_g"``, ``"J_m"``,
+        ``"mode1.frequency_hz"``, ``"mode1.damping"``).
+    f_range : lines used (Hz); default the FRF's excited band.
+    min_coherence : lines with coherence below this are left out.
+    progress : optional ``(fraction, message)`` callback.
+
+    Returns
+    -------
+    DriveFit; raises :class:`IdentificationError` for unknown parameters or too few lines.
+    """
+    prior = parameter_values(cfg)
+    unknown = [p for p in parameters if p not in prior]
+    if unknown:
+        raise IdentificationError(f"cannot fit {unknown[0]!r}: not a parameter of {cfg.name} "
+                                  f"(drive: {', '.join(cfg.drive.as_dict())}; structure: inertia, "
+                                  f"mode<i>.frequency_hz|damping|modal_mass for i = 1..{len(cfg.modes)})")
+    lo, hi = f_range if f_range is not None else frf.band
+    keep = (frf.f >= lo) & (frf.f <= hi) & (frf.coherence >= min_coherence) & np.isfinite(frf.H)
+    f, H = frf.f[keep], frf.H[keep]
+    if f.size <= len(parameters):
+        raise IdentificationError(f"only {f.size} FRF lines in {lo:g}-{hi:g} Hz with coherence >= "
+                                  f"{min_coherence:g}: too few for {len(parameters)} parameters")
+    dt = 1.0 / frf.fs
+    if progress:
+        progress(0.0, "drive fit")
+    fit = fit_log_parameters(lambda t: loop_response(with_parameters(cfg, t), f, dt), H,
+                             frf_weight(H, frf.H_std[keep]), prior, parameters)
+    params = {n: Param(fit.values[n], [float(x) for x in fit.ci95[n]] if fit.ci95[n] else None, prior[n],
+                       fit.identifiable[n], unit(n)) for n in parameters}
+    fitted = with_parameters(cfg, {n: fit.values[n] for n in fit.free})
+    if progress:
+        progress(1.0, "drive fit done")
+    return DriveFit(params=params, cfg=fitted, fit=fit, f_hz=f)

@@ -1,0 +1,599 @@
+"""The identification pipeline: recordings -> ``antid.model/1`` document (kind "identified").
+
+1. FRF (``antid.identification.frf``, H1 Welch over all segments of all logs): the excited band, the
+   significantly coherent band (the ML weighting is not Welch's: ``refine.line_data``).
+   The number k of z = 1 integrators (0, 1, 2) is given, or taken from the FRF's low-frequency
+   slope and phase (``detect_integrators``; the log's ``integrators`` metadata wins).
+2. Poles (``antid.identification.subspace``): PO-MOESP on u → Δ^k y, the k integrators put back exactly, at a
+   ladder of decimated rates fs_d ≈ 5 f_top with f_top = f_hi, f_hi/2.5, f_hi/6.25, so that
+   every mode is seen at 4–10× oversampling by at least one rung; each rung gives the stable
+   modes of its stabilisation diagram and its model's poles in the band it owns
+   (``_pole_candidates``; duplicates within 2 % merged; the 2.88/2.99 Hz pair is 3.8 % apart).
+3. Refinement (``antid.identification.refine``): frequency-domain ML on the full-record DFT lines of each
+   segment (the k integrators exact, transient terms per segment), modes pruned and added by BIC on
+   at most SELECT_LINES lines (every k-th line, spaced at most SELECT_SPACING_HZ:
+   ``refine.thin_lines``, each a valid data set of its own): that model is the one step 4
+   judges and validates; the delivered one is its structure refitted on every line (step 4);
+   95 % CIs from the Jacobian covariance of that last fit.
+4. Held-out data (``holdout``, default the last 30 %; interleaved blocks for a chirp test,
+   ``antid.validation.verdict.split_pieces``): steps 2–3 run on the estimation part only; the subspace
+   model and the refined one are compared on the held-out part's H1 FRF (coherence-weighted
+   log-magnitude and phase error) and the better one is kept (the refined one, in practice);
+   on short records (≤ OE_MAX_SAMPLES estimation samples) ``refine.output_error`` polishes of
+   both join them and all are compared by the held-out simulation fit instead (``_scores``);
+   that model is validated on the held-out part (``antid.validation.verdict.validate_arrays``), which
+   gives the document's ``validation`` section. Then the kept refined structure (its modes
+   and real poles, no re-selection) is refitted on all the data: the standard practice —
+   choose and validate with the split, deliver the estimate from all data — because 30 %
+   less data widens every CI by ~20 % for nothing, while the held-out figures stay those of
+   a model that never saw the held-out part. A subspace model, if kept, is delivered as
+   estimated on the estimation part. ``holdout=None`` estimates on everything and leaves
+   ``validation`` empty (``antid.validation.verdict`` uses that to identify the measured modes).
+5. Modal form (``antid.identification.modalform``), continuous model by the exact ZOH inverse (logm).
+``order`` forces the number of modes (oscillatory pairs) of the refined model.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from antid import __version__
+from antid.errors import AntidError, IdentificationError
+from antid.identification.frf import FRF, estimate_frf
+from antid.identification.modalform import c2d, d2c, modal_form
+from antid.identification.refine import ModalFit, line_data, output_error, refine_modal, thin_lines
+from antid.identification.subspace import SAMPLES_PER_BLOCK_ROW, SubspaceResult, decimation_factor, n4sid, pole_modes
+from antid.modeldoc import MAX_MODES, ModelDocument, StateSpaceMatrices
+from antid.threads import one_blas_thread
+
+Progress = Callable[[float, str], None] | None
+MIN_STATES = 7      # smallest top order of a stabilisation diagram: two modes, two real poles, one spare
+OE_MAX_SAMPLES = 5000   # output-error candidate only up to this many estimation samples (a simulation per residual)
+OE_POLE_BOUND = 1 - 1e-6   # |z| above which an output-error pole sits at its bound (refine.output_error: 1 − 1e-7)
+F_FLOOR = 0.05      # Hz, lowest line used (the rigid-body integrator dominates below)
+SELECT_LINES = 1500   # frequency lines used for model-order selection, at most
+RUNG_PERIODS = 250   # periods of its lowest owned mode that bound a rung's record (_pole_candidates)
+SELECT_SPACING_HZ = 0.015  # and at most this line spacing (so modes with ζ f > 0.015 Hz span lines)
+HEAVY_DAMPING = 0.2      # a finer rung's stable modes this damped are candidates below its band too
+HEAVY_SEPARATION = 0.2   # if no candidate is this near (|Δs|/|s|, _pole_candidates)
+
+
+def min_samples(order: int | None = None) -> int:
+    """Samples a segment needs: SAMPLES_PER_BLOCK_ROW per block row of the subspace step, whose
+    block rows i must exceed the top order of its diagram, max(MIN_STATES, 2 order + 2) states
+    (``order`` modes and two real poles), at the rate the data have (short records are not
+    decimated: ``_pole_candidates``)."""
+    return SAMPLES_PER_BLOCK_ROW * (max(MIN_STATES, 2 * (order or 0) + 2) + 1)
+
+
+MIN_SAMPLES = min_samples()
+
+
+def _say(progress: Progress, frac: float, msg: str) -> None:
+    if progress:
+        progress(frac, msg)
+
+
+def _part(progress: Progress, lo: float, hi: float) -> Progress:
+    """A progress callback mapping 0..1 onto lo..hi of ``progress``."""
+    return None if progress is None else (lambda f, m: progress(lo + (hi - lo) * f, m))
+
+
+def _fit_band(frf: FRF, fs: float, T: float) -> tuple[float, float]:
+    """Lines used: the excited band, above max(F_FLOOR, 3/T), up to the last line whose coherence
+    (smoothed over 9 lines) is significant: above 1 − 0.05^{1/(n_avg−1)}, the 95 % point of γ̂²
+    for uncorrelated signals (Bendat & Piersol 9.71). The ML fit weights by the noise, so it
+    needs coherence to be real, not high: it finds the modes at γ² ≈ 0.05 too."""
+    lo = max(frf.band[0], F_FLOOR, 3.0 / T)
+    thr = 1 - 0.05 ** (1 / max(frf.n_averages - 1, 1))
+    coh = np.convolve(frf.coherence, np.ones(9) / 9, mode="same")
+    good = (frf.f >= lo) & (frf.f <= frf.band[1]) & (coh >= thr)
+    if not np.any(good):
+        raise IdentificationError(f"no coherent band: the output is uncorrelated with the input (coherence below "
+                                  f"its significance level {thr:.2f}) in the excited band "
+                                  f"{frf.band[0]:.3g}–{frf.band[1]:.3g} Hz")
+    hi = min(float(frf.f[good][-1]), 0.4 * fs)
+    if hi <= 2 * lo:
+        raise IdentificationError(f"coherent band {lo:.3g}–{hi:.3g} Hz too narrow to identify a model")
+    return lo, hi
+
+
+def detect_integrators(frf: FRF, band: tuple[float, float], metadata: dict | None = None) -> int:
+    """Number of z = 1 integrators (0, 1, 2) of the data.
+
+    The log's ``integrators`` metadata entry when it has one; else the low-frequency slope of
+    the measured FRF magnitude, −20 dB/decade per integrator: the coherence-weighted
+    least-squares slope of 20 log10|H| against log10 f over the coherent lines in
+    [f_lo, 3 f_lo] (f_lo the bottom of the fitted band, below the structural modes of an
+    axis), in integrators; and the coherence-weighted mean phase there, −90° per integrator
+    (modulo the 180° of a sign inversion). The count is the smaller of the two, rounded and
+    clipped to 0..2: a real loop's lags and delays (a filtered velocity, a current loop)
+    steepen the slope and add phase lag, never the reverse, so the smaller estimate is the
+    less biased one (measured: current → filtered motor velocity of the two-mass bench
+    −32 dB/dec but −126°, one integrator). The count must also agree with the phase: within
+    45° of −90° per integrator, modulo 180°; else one fewer. A slope alone is no integrator:
+    below a resonance whose anti-resonance is lower still (torque → acceleration of the DaISy
+    flexible arm: −18 dB/dec but −165°, a sign inversion and no integrator) the magnitude
+    falls while the phase says 0 or 2.
+    """
+    meta = (metadata or {}).get("integrators")
+    if meta is not None:
+        try:
+            n = int(meta)
+        except ValueError:
+            raise IdentificationError(f"metadata integrators={meta!r} is not 0, 1 or 2") from None
+        if n not in (0, 1, 2):
+            raise IdentificationError(f"metadata integrators={meta!r} is not 0, 1 or 2")
+        return n
+    m = (frf.f >= band[0]) & (frf.f <= 3 * band[0])
+    if np.sum(m) < 3:
+        m = np.argsort(frf.f)[:3]
+    w = frf.coherence[m]
+    n_slope = -np.polyfit(np.log10(frf.f[m]), 20 * np.log10(np.abs(frf.H[m])), 1, w=np.sqrt(w))[0] / 20
+    n_phase = -np.degrees(np.sum(w * np.unwrap(np.angle(frf.H[m]))) / np.sum(w)) / 90
+    n_phase += 2 * np.round((n_slope - n_phase) / 2)      # a sign inversion is ±180°, not two integrators
+    n = int(np.clip(np.round(min(n_slope, n_phase)), 0, 2))
+    off = (n_phase - n + 1) % 2 - 1                       # phase error of n integrators, modulo 180°
+    return max(n - 1, 0) if abs(off) > 0.5 else n
+
+
+def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: str, integrators: int = 1
+                     ) -> tuple[list, SubspaceResult]:
+    """Modes (Hz, damping) for the refinement to start from, and the top rung's result (for its diagram).
+
+    Rungs f_top = f_hi, f_hi/2.5, f_hi/6.25, at fs_d ≈ 5 f_top (module docstring, step 2).
+    Every rung gives the stable modes of its stabilisation diagram and the poles of its
+    model at the automatic order (ζ < 0.9 both) in the band it owns: up to fs_d/4 (and
+    0.8 f_hi), down to the next rung's fs_d/4 (the last rung: all), where it sees them at ≥ 4×
+    oversampling and no coarser rung does. The model's poles also hold the well-damped and
+    weakly excited modes a diagram's stability test misses (the 2.67 Hz rate-loop mode,
+    ζ ≈ 0.6, of dsn34). Duplicates within 2 % are merged (the 2.88/2.99 Hz pair is 3.8 %
+    apart). A spurious candidate costs the refinement one BIC pruning step; a missed mode
+    costs it a search. A rung above the last only owns modes above the next one's fs_d/4
+    ≈ 0.31 f_top: RUNG_PERIODS periods of that frequency bound its record (the subspace cost
+    is linear in it), taken where the input excites the band it owns (``subspace.excited_samples``:
+    a chirp's first samples hold only the bottom of its sweep, and with them a dsn34 given two
+    more modes, 9 and 12.5 Hz, lost 4 of its 7 on a chirp); the last rung uses all the data
+    (its slowest modes need them).
+    A heavily damped mode (ζ ≥ HEAVY_DAMPING) is broad enough for a finer rung to resolve
+    below its own band, and the rung that owns it may not (dsn70's 3.35 Hz velocity-loop pair,
+    ζ 0.46, is in the stable set of the 8 Hz rung only): a finer rung's stable such mode is a
+    candidate too when no candidate lies within HEAVY_SEPARATION of it (relative s-plane
+    distance, ``_pole_distance``). Without it the fit started a mode short, crawled through 25
+    evaluations and found the pair only by the forced-order search (0.76 s against 0.43 s).
+    A rung's stable modes count up to the top of the band it owns, fs_d/4, past the f_top its
+    diagram is drawn to: on a whole chirp record the pair is in the coarsest rung's stable set
+    at 3.35 Hz only (f_top 3.2 Hz, fs_d/4 4.2 Hz), and in a 600 N·m wind dsn34's 3.2 and
+    4.05 Hz modes are too (its lightly damped noise modes there can cost a BIC removal)."""
+    rungs: list[tuple[float, SubspaceResult]] = []
+    f_top = f_hi
+    # the first rung also when fs < 5 f_hi (no decimation: data already near the band); block rows
+    # and top order shrink to short records (n4sid)
+    while len(rungs) < 3 and (not rungs or f_top * 5 <= fs):
+        last = len(rungs) == 2 or f_top / 2.5 * 5 > fs
+        # the lowest owned frequency, the next rung's fs_d/4, over RUNG_PERIODS periods at this rung's fs_d
+        # and from where the input excites the band it owns (a chirp's stretch that sweeps it)
+        q, q_next = decimation_factor(fs, f_top), decimation_factor(fs, f_top / 2.5)
+        cap = {} if last else {"max_samples": int(RUNG_PERIODS * 4 * q_next / q),
+                               "excited_band": (fs / (4 * q_next), min(fs / (4 * q), 0.8 * f_hi))}
+        try:
+            r = n4sid(pieces, fs, f_top=f_top, n_max=30, block_rows=32, integrator=integrators, **cap)
+        except IdentificationError:
+            break                # too few samples at this rate: refine decides
+        rungs.append((f_top, r))
+        f_top /= 2.5
+        _say(progress, 0.15 + 0.1 * len(rungs), f"subspace: decimated rung {len(rungs)}")
+    if not rungs:
+        n = max(len(u) for u, _ in pieces)
+        raise IdentificationError(f"{where}: too few samples: the longest segment has {n} ({n / fs:.1f} s), "
+                                  f"too short for modes up to {f_hi:.3g} Hz")
+    cands: list[tuple[float, float]] = []
+
+    def add(f: float, z: float) -> None:
+        if not any(abs(f - g) <= 0.02 * f for g, _ in cands):
+            cands.append((f, z))
+
+    heavy = []      # finer rungs' stable heavily damped modes (docstring)
+    for k in reversed(range(len(rungs))):       # coarsest first: its values win the merge
+        f_top, r = rungs[k]
+        lo = 0.25 / rungs[k + 1][1].dt if k + 1 < len(rungs) else 0.0
+        hi = min(0.25 / r.dt, 0.8 * f_hi)
+        # its whole band: the diagram's f_max is f_top, and a rung owns modes up to fs_d/4 ≥ 1.25 f_top
+        stable = r.stabilisation.stable_modes(f_max=hi)
+        for f, z in stable + list(zip(*pole_modes(r.A, r.dt))):
+            if lo < f <= hi and 0 < z < 0.9:
+                add(f, z)
+        heavy += [(f, z) for f, z in stable if f <= hi and HEAVY_DAMPING <= z < 0.9]
+    for f, z in heavy:
+        if all(_pole_distance((f, z), c) > HEAVY_SEPARATION for c in cands):
+            cands.append((f, z))
+    return sorted(cands), rungs[0][1]
+
+
+def _pole_distance(a: tuple[float, float], b: tuple[float, float]) -> float:
+    """|s_a − s_b| / |s_a| of the upper-half-plane poles of two modes (Hz, damping)."""
+    sa, sb = (2 * np.pi * f * complex(-z, np.sqrt(max(1 - z * z, 0.0))) for f, z in (a, b))
+    return abs(sa - sb) / abs(sa)
+
+
+def _frf_error(H_model: np.ndarray, frf: FRF, band: tuple[float, float]) -> float:
+    """Coherence-weighted mean |log(H_model / H)| (natural-log units: magnitude and phase)."""
+    m = (frf.f >= band[0]) & (frf.f <= band[1])
+    e = np.abs(np.log(H_model[m] / frf.H[m]))
+    w = frf.coherence[m]
+    return float(np.sum(w * e) / np.sum(w))
+
+
+def _fit_percent(H_model: np.ndarray, frf: FRF, band: tuple[float, float]) -> float:
+    m = (frf.f >= band[0]) & (frf.f <= band[1])
+    return float(100 * (1 - np.linalg.norm(H_model[m] - frf.H[m]) / np.linalg.norm(frf.H[m] - frf.H[m].mean())))
+
+
+def identify(recordings: Sequence, input: str, output: str, *, order: int | None = None,
+             drive=None, holdout: float | None = 0.3, progress: Progress = None,
+             diagnostics: dict | None = None, integrators: int | None = None) -> ModelDocument:
+    """Identify the input → output model of one axis from one or more recordings.
+
+    Parameters
+    ----------
+    recordings : ``fieldlogs.Recording`` objects of the same axis (same rate)
+    input, output : selectors (keys of ``Recording.signals``, canonical text)
+    order : number of oscillatory modes to force; None chooses by BIC
+    integrators : z = 1 integrators of the model (0, 1, 2: the rigid-body mode, one ``modes``
+        entry of kind "rigid" when ≥ 1); None detects them (``detect_integrators``)
+    drive : an ``AntennaConfig``: also fit the drive parameters (``antid.identification.drivefit``)
+    holdout : fraction of the data held out to choose and validate the model (module
+        docstring, step 4); None: no split, ``validation`` left empty
+    progress : called with (fraction, stage)
+    diagnostics : if a dict, receives "frf" (FRF), "stabilisation" (StabilisationDiagram) and
+        "fit" (refine.ModalFit) for plots and reports
+
+    Returns
+    -------
+    ModelDocument of kind "identified"; ``validation`` holds the held-out validation of the
+    model estimated on the estimation part, and names the split (``split``) and what was
+    estimated on what (``model``); or, when the data cannot be split, why not (``skipped``).
+    """
+    # the second core runs independent stages instead of BLAS threads (``side`` in _identify)
+    with one_blas_thread():
+        return _identify(recordings, input, output, order, drive, holdout, progress, diagnostics, integrators)
+
+
+def _holdout_split(pieces, metadata: dict, holdout: float | None, order: int | None = None):
+    """(estimation pieces, held-out pieces or None, description of the split or why there is none)."""
+    from antid.validation.verdict import auto_split_mode, split_pieces
+
+    if holdout is None:
+        return pieces, None, "none asked for"
+    try:
+        est, val, desc = split_pieces(pieces, 1 - holdout, auto_split_mode(metadata))
+    except AntidError as exc:
+        return pieces, None, f"none: {exc}"
+    need = min_samples(order)
+    est = [p for p in est if len(p[0]) >= need]
+    if not est:
+        return pieces, None, f"none: the estimation part ({desc}) has no record of {need} samples"
+    return est, val, desc
+
+
+def _identify(recordings, input, output, order, drive, holdout, progress, diagnostics,
+              integrators=None) -> ModelDocument:
+    if not recordings:
+        raise IdentificationError("no recordings to identify")
+    if holdout is not None and not 0 < holdout < 1:
+        raise IdentificationError(f"holdout must be a fraction between 0 and 1, got {holdout}")
+    if order is not None and not 0 <= order <= MAX_MODES:
+        raise IdentificationError(f"order must be between 0 and {MAX_MODES} modes, got {order}")
+    fs = float(recordings[0].rate_hz)
+    if any(abs(r.rate_hz - fs) > 1e-6 * fs for r in recordings):
+        raise IdentificationError("recordings have different sample rates: "
+                                  + ", ".join(f"{r.path} {r.rate_hz:g} Hz" for r in recordings))
+    need = min_samples(order)
+    pieces, spans = [], []
+    for rec in recordings:
+        for (a, b) in rec.segments:
+            if b - a >= need:
+                pieces.append((rec.signals[input][a:b], rec.signals[output][a:b]))
+                spans.append((rec, a, b))
+    if not pieces:
+        longest = max((b - a for r in recordings for a, b in r.segments), default=0)
+        raise IdentificationError(f"{recordings[0].path}: too few samples: no segment of {input}, {output} has "
+                                  f"the {need} samples a model of {max(MIN_STATES, 2 * (order or 0) + 2)} states "
+                                  f"needs; the longest has {longest}")
+    _say(progress, 0.02, "frf")
+    frf = estimate_frf([u for u, _ in pieces], [y for _, y in pieces], fs)
+    T = max(len(u) for u, _ in pieces) / fs
+    band = _fit_band(frf, fs, T)
+    if integrators is None:
+        integrators = detect_integrators(frf, band, recordings[0].metadata)
+    elif integrators not in (0, 1, 2):
+        raise IdentificationError(f"integrators must be 0, 1 or 2, got {integrators}")
+    _say(progress, 0.1, "subspace")
+    est, val, split = _holdout_split(pieces, recordings[0].metadata, holdout, order)
+    # ``side``: the second core, for what depends on nothing the main thread is doing
+    with ThreadPoolExecutor(max_workers=1) as side:
+        # the DFT lines (local polynomial noise estimates) of the estimation part and of all the
+        # data depend on nothing else: computed on the second core while the subspace step runs
+        est_lines = side.submit(line_data, est, fs, band)
+        all_lines = side.submit(line_data, pieces, fs, band) if val is not None else None
+        cands, sub = _pole_candidates(est, fs, band[1], progress, recordings[0].path, integrators)
+        cands = [c for c in cands if band[0] <= c[0] <= band[1]]
+        _say(progress, 0.5, "refine")
+        # model selection on at most SELECT_LINES lines (every k-th, refine.thin_lines); the selected
+        # structure is refitted on every line of all the data below: long records cost one fit, not dozens
+        lines = est_lines.result()
+        thinned = thin_lines(lines, SELECT_LINES, SELECT_SPACING_HZ)
+        thinned_some = sum(len(d.z) for d in thinned) < sum(len(d.z) for d in lines)
+        # a model refitted on all the lines below is only a structure and a start here: left at
+        # the selection's tolerance (one BIC unit), not polished to FTOL
+        fit = refine_modal(thinned, 1 / fs, [f for f, _ in cands],
+                           [z for _, z in cands], [band[1] / 2 * 2 * np.pi], n_modes=order, integrators=integrators,
+                           polish=val is None and not thinned_some, progress=_part(progress, 0.5, 0.8))
+        if order is not None and len(fit.freq_hz) < order:
+            raise IdentificationError(f"the data support only {len(fit.freq_hz)} modes in "
+                                      f"{band[0]:.3g}–{band[1]:.3g} Hz, not the {order} asked for")
+        # keep whichever fits the held-out data better (in-sample without a split; module docstring)
+        cands = _candidates(fit, sub, est, fs, order)
+        judged = "in-sample" if val is None else f"held-out ({split})"
+        scores, criterion = _scores(cands, est if val is None else val, fs, band, frf if val is None else None)
+        chosen = min(scores, key=scores.get)
+        A, B, C, D = cands[chosen]
+        validation: dict = {}
+        checking = None
+        if val is not None:
+            _say(progress, 0.8, "held-out validation")
+            mf = modal_form(A, B, C, D, dt=1 / fs)     # well-scaled states: the filter's powers of A − KC stay exact
+            # on the second core, while the delivered model is refitted on all the data
+            checking = side.submit(_held_out_validation, StateSpaceMatrices(mf.A, mf.B, mf.C, mf.D), fs, est, val,
+                                   split, chosen)
+            if chosen.startswith("output-error"):
+                _say(progress, 0.85, "output error: all data")
+                oe = output_error(A, B, C, D, _centred(pieces), 1 / fs)
+                if _drifts(oe[0], integrators):
+                    fit.history.append("output-error refit on all the data put a pole at its stability bound: "
+                                       "the estimation part's model kept")
+                else:
+                    A, B, C, D = oe
+        elif holdout is not None:
+            validation = {"skipped": f"no held-out validation: split {split}"}
+        if chosen == "refined" and (val is not None or thinned_some):
+            # the selected structure refitted on every line of all the data (module docstring, steps 3-4)
+            _say(progress, 0.85, "refine: all data")
+            selection = fit.history
+            fit = refine_modal(lines if val is None else all_lines.result(), 1 / fs, fit.freq_hz,
+                               fit.damping, fit.real_rates, select=False, integrators=integrators,
+                               progress=_part(progress, 0.85, 0.95))
+            fit.history = selection + [f"refitted on all the data: {fit.n_lines} lines"]
+            A, B, C, D = fit.state_space()
+        if checking is not None:
+            validation = checking.result()
+    _say(progress, 0.95, "modal form")
+    mf = modal_form(A, B, C, D, dt=1 / fs)
+    Ac, Bc, Cc, Dc = d2c(mf.A, mf.B, mf.C, mf.D, 1 / fs)
+    if chosen == "refined":
+        _attach_ci(mf.modes, fit)
+    rec0 = recordings[0]
+    meta = rec0.metadata or {}
+    doc = ModelDocument(
+        kind="identified", input_selector=input, output_selector=output, sample_time_s=1 / fs,
+        discrete=StateSpaceMatrices(mf.A, mf.B, mf.C, mf.D), continuous=StateSpaceMatrices(Ac, Bc, Cc, Dc),
+        modes=mf.modes, antenna=meta.get("antenna"), axis=meta.get("axis"),
+        input_unit=meta.get(f"unit:{input}"), output_unit=meta.get(f"unit:{output}"),
+        validation=validation,
+        provenance=_provenance(recordings, spans, fs, band, fit, chosen, scores, criterion, sub, frf, judged),
+    )
+    doc.provenance["fit_percent_frf"] = _fit_percent(doc.frequency_response(frf.f), frf, band)
+    doc.provenance["integrators"] = integrators   # z = 1 poles: given, or detect_integrators' count
+    if diagnostics is not None:
+        diagnostics.update(frf=frf, stabilisation=sub.stabilisation, fit=fit)
+    if drive is not None:
+        _fit_drive(doc, frf, drive)
+    _say(progress, 1.0, "done")
+    return doc
+
+
+def _centred(pieces):
+    """(u − mean u, y − mean y) per record: the output-error model has no offsets (an
+    integrator's initial state takes up y's)."""
+    return [(u - np.mean(u), y - np.mean(y)) for u, y in pieces]
+
+
+def _candidates(fit: ModalFit, sub: SubspaceResult, est, fs: float, order: int | None) -> dict:
+    """Models (A, B, C, D at 1/fs) to choose from: the refined one; the subspace one (not with
+    a forced order: it has its own; not with a pole on the negative real axis: no continuous
+    form); on short records (≤ OE_MAX_SAMPLES) each of these polished by ``refine.output_error``
+    (the minimum of the simulation error, where few DFT lines and few Welch averages leave the
+    frequency-domain fit and its judge noisy), kept if it has a continuous form and no pole
+    but the integrators at its stability bound."""
+    cands = {"refined": fit.state_space()}
+    if order is None:
+        try:
+            cands["subspace"] = c2d(*d2c(sub.A, sub.B, sub.C, sub.D, sub.dt), 1 / fs)
+        except IdentificationError:
+            pass
+    if sum(len(u) for u, _ in est) <= OE_MAX_SAMPLES:
+        data = _centred(est)
+        for name, m in list(cands.items()):
+            oe = output_error(*m, data, 1 / fs)
+            if _drifts(oe[0], fit.integrators):
+                continue
+            try:
+                d2c(*oe, 1 / fs)
+            except IdentificationError:
+                continue
+            cands[f"output-error (from {name})"] = oe
+    return cands
+
+
+def _drifts(A: np.ndarray, integrators: int) -> bool:
+    """Whether an output-error fit pushed a pole beyond the integrators to its stability bound
+    (``refine.output_error``: |z| < 1): such a pole models drift (wind, an offset's walk), not
+    the axis. A 50 Hz test's all-data refit put a 0.08 Hz pair at ζ = 0 and was delivered."""
+    return int(np.sum(np.abs(np.linalg.eigvals(A)) > OE_POLE_BOUND)) > integrators
+
+
+def _scores(cands: dict, judge_pieces, fs: float, band: tuple[float, float], frf: FRF | None
+            ) -> tuple[dict, str]:
+    """Error of each candidate on ``judge_pieces`` (lower is better) and the criterion's name.
+
+    With output-error candidates: 100 − the simulation fit (``validate.simulate_compare``,
+    initial state and offsets fitted, ``validate.nrmse_fit``), the criterion output error
+    minimises, on records too short for a trustworthy FRF. Else the coherence-weighted
+    log-error of the candidates' FRFs against the H1 FRF of ``judge_pieces`` (``frf``, their
+    FRF, when given)."""
+    from antid.validation.verdict import nrmse_fit, simulate_compare
+
+    if any(k.startswith("output-error") for k in cands):
+        ys = [y for _, y in judge_pieces]
+        out = {}
+        for name, m in cands.items():
+            ss = StateSpaceMatrices(*m)
+            out[name] = 100 - nrmse_fit(ys, [simulate_compare(ss, u, y)[0] for u, y in judge_pieces])
+        return out, "100 - simulation fit % of"
+    judge = frf or estimate_frf([u for u, _ in judge_pieces], [y for _, y in judge_pieces], fs)
+    return {name: _frf_error(StateSpaceMatrices(*m).frequency_response(judge.f, 1 / fs), judge, band)
+            for name, m in cands.items()}, "coherence-weighted log-error on"
+
+
+def _held_out_validation(ss: StateSpaceMatrices, fs: float, est, val, split: str, chosen: str) -> dict:
+    """``antid.validation.verdict`` figures of the model estimated on ``est``, on the held-out ``val``."""
+    from antid.validation.verdict import validate_arrays
+
+    split_doc = ModelDocument(kind="identified", input_selector=None, output_selector=None, sample_time_s=1 / fs,
+                              discrete=ss, modes=[])
+    try:
+        section = validate_arrays(split_doc, est, val, fs, split=split).to_dict()
+    except AntidError as exc:
+        return {"split": split, "skipped": f"held-out validation failed: {exc}"}
+    section["model"] = (f"the {chosen} model estimated on the estimation part only; "
+                        + ("the delivered model is its structure refitted on all the data"
+                           if chosen == "refined" else
+                           "the delivered model is it, output-error refitted on all the data"
+                           if chosen.startswith("output-error") else "delivered as is"))
+    section["modes_source"] = "not compared: the model's modes are the identification's own"
+    return section
+
+
+def _attach_ci(modes, fit: ModalFit) -> None:
+    for m in modes:
+        if m.kind != "flexible":
+            continue
+        k = int(np.argmin(np.abs(fit.freq_hz - m.frequency_hz)))
+        m.ci95 = {"frequency_hz": fit.ci_freq[k].tolist(), "damping": fit.ci_damping[k].tolist()}
+
+
+def _fit_drive(doc: ModelDocument, frf: FRF, cfg) -> None:
+    try:
+        from antid.identification.drivefit import fit_drive
+    except ModuleNotFoundError as exc:
+        if exc.name != f"{__package__}.drivefit":
+            raise
+        raise IdentificationError("drive-parameter fitting (antid.identification.drivefit) is not available in this build") from None
+    doc.drive = fit_drive(frf, cfg).params
+    if doc.axis and cfg.axis and doc.axis != cfg.axis:
+        # fitted all the same (the user may mean it), but not silently: another axis's drive and
+        # structure can bend to a log they do not describe
+        doc.provenance["drive_warning"] = (f"the log is of the {doc.axis} axis, the drive model "
+                                           f"({cfg.name}) of the {cfg.axis} axis")
+
+
+@lru_cache(maxsize=64)
+def _sha256_of(path: str, version: tuple) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for blk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(blk)
+    return h.hexdigest()
+
+
+def _sha256(path: str) -> str | None:
+    """The file's SHA-256 (None if it cannot be read); hashed once per version of the file (the
+    duplicate check of ``identify_logs`` and the provenance both ask)."""
+    try:
+        st = os.stat(path)
+        # a file replaced in place under a kept mtime (cp -p) changes its ctime or inode
+        return _sha256_of(os.path.realpath(path), (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns))
+    except OSError:
+        return None
+
+
+def _provenance(recordings, spans, fs, band, fit: ModalFit, chosen, scores, criterion, sub, frf, judged) -> dict:
+    shas = [_sha256(r.path) for r in recordings]
+    ranges = [[int(rec.t0_ns + a * 1e9 / fs), int(rec.t0_ns + b * 1e9 / fs)] for rec, a, b in spans]
+    return {
+        "log_sha256": shas[0] if len(shas) == 1 else shas,
+        "logs": [str(r.path) for r in recordings],
+        "time_range_ns": [min(a for a, _ in ranges), max(b for _, b in ranges)],
+        "segments_ns": ranges,
+        "method": (f"H1 FRF (Welch, {frf.n_averages} averages); PO-MOESP on u->dy with the integrator "
+                   f"augmented exactly, decimated x{sub.decimation} (+coarser rungs), stabilisation diagram; "
+                   f"frequency-domain ML (variable projection, full-record DFT, per-segment transient) on "
+                   f"{fit.n_lines} lines {band[0]:.3g}-{band[1]:.3g} Hz; modes chosen by BIC; "
+                   f"kept the {chosen} model ({criterion} the {judged} "
+                   f"{'H1 FRF' if criterion.startswith('coherence') else 'data'}: "
+                   + ", ".join(f"{k} {v:.4f}" for k, v in scores.items()) + "); "
+                   + ("ci95 from the NLS Jacobian covariance s^2 (J'J)^-1" if chosen == "refined" else "no ci95")),
+        "band_hz": list(band),
+        "selection": fit.history,
+        "software": f"antid {__version__}",
+    }
+
+
+def identify_logs(paths: Sequence[str | Path], input: str | None = None, output: str | None = None,
+                  order: int | None = None, drive=None, progress: Progress = None,
+                  diagnostics: dict | None = None, holdout: float | None = 0.3,
+                  integrators: int | None = None) -> ModelDocument:
+    """Read the logs (``fieldlogs.read_signals``) and identify; selectors default to each log's own
+    ``antid.test`` metadata (a ROS 2 log and a native one of the same axis name the encoder
+    differently), and the model is named by the first log's. Raises FieldLogError /
+    IdentificationError with one-line messages."""
+    from fieldlogs import parse_selector, read_metadata, read_signals
+
+    if not paths:
+        raise IdentificationError("no logs given")
+    seen: dict[str, str] = {}
+    for p in paths:
+        sha = _sha256(str(p))
+        if sha in seen:
+            raise IdentificationError(f"{p}: the same log as {seen[sha]} (SHA-256 {sha[:12]}…): merging it would "
+                                      f"count its data twice")
+        if sha is not None:
+            seen[sha] = str(p)
+
+    def selectors(p) -> tuple[str, str]:
+        meta = {} if input is not None and output is not None else read_metadata(str(p))
+        i, o = input or meta.get("input"), output or meta.get("output")
+        if not i or not o:
+            raise IdentificationError(f"{p}: no input/output selectors given and the log has no antid.test "
+                                      f"metadata naming them (use --input/--output)")
+        i, o = str(parse_selector(i)), str(parse_selector(o))
+        if i == o:
+            raise IdentificationError(f"{p}: input and output are the same signal {i}: nothing to identify")
+        return i, o
+
+    sels = [selectors(p) for p in paths]
+    sel_in, sel_out = sels[0]
+    recs, units = [], []
+    for k, (p, (si, so)) in enumerate(zip(paths, sels)):
+        sub = None if progress is None else (
+            lambda f, m, k=k, name=Path(p).name: progress(0.3 * (k + f) / len(paths), f"{m} {name}"))
+        rec = read_signals(str(p), [si, so], progress=sub)
+        meta = rec.metadata or {}
+        units.append((meta.get(f"unit:{si}"), meta.get(f"unit:{so}")))
+        for which, first, this in zip(("input", "output"), units[0], units[-1]):
+            if first and this and first != this:
+                raise IdentificationError(f"{p}: its {which} is in {this}, {paths[0]}'s in {first}: "
+                                          f"convert one before merging them")
+        if (si, so) != (sel_in, sel_out):       # the same signals under the first log's names
+            rec = dataclasses.replace(rec, signals={sel_in: rec.signals[si], sel_out: rec.signals[so]})
+        recs.append(rec)
+    inner = None if progress is None else (lambda f, m: progress(0.3 + 0.7 * f, m))
+    return identify(recs, sel_in, sel_out, order=order, drive=drive, holdout=holdout, progress=inner,
+                    diagnostics=diagnostics, integrators=integrators)

@@ -1,0 +1,819 @@
+"""Frequency-domain maximum-likelihood refinement of a discrete modal model.
+
+Model (exact for a ZOH-sampled modal system, antenna-model.md 2.33–2.42; the partial
+fraction of each mode has a first-order numerator after ZOH):
+
+    G(z) = D + Σ_{l=1}^{n_I} k_l/(z − 1)^l
+             + Σ_i (b_i1 z + b_i0)/(z² − 2 e^{−ζ_iω_iΔt} cos(ω_d,iΔt) z + e^{−2ζ_iω_iΔt})
+             + Σ_j r_j/(z − e^{−a_jΔt}),        ω_d,i = ω_i √(1 − ζ_i²)
+
+The k_l terms are the rigid-body mode, exact (poles fixed at z = 1): n_I = 1 for a single
+integrator (rate → angle), 2 for a double one (torque/current → angle; ZOH of 1/s² is
+Δt²(z + 1)/(2(z − 1)²), which these two terms span), 0 for none. The data relation
+on the full-record DFT lines z_k = e^{j2πk/N} of each record s is exact, with no leakage
+(Pintelon & Schoukens, System Identification, 2nd ed., 6.3):
+
+    Y_s(k) = G(z_k) U_s(k) + T_s(z_k) + V_s(k),
+
+where the transient T_s(z) = z C (zI − A)⁻¹ (x_0 − x_N) has the same poles, so it is the
+same basis with its own real coefficients (plus a constant). Given the poles (f_i, ζ_i,
+a_j) everything else is linear: variable projection solves it by least squares inside
+the residual, and a Levenberg–Marquardt (``antid.identification.levmar``) moves only the poles (log f, log ζ,
+log a, so they stay positive). Residuals are weighted by the noise standard deviation
+per line, estimated from each record's own DFT lines by the local polynomial method
+(``antid.identification.frf.lpm_noise_var``: measured from the data, independent of the model, so that
+residual power above 1 means model error); records with the same lines (the blocks of a
+split) pool their estimates into one shape at each record's own level (``_pool_noise``).
+Welch's S_vv = S_yy max(1 − γ², 1/n_avg) is no substitute: where γ² ≈ 1 its floor makes σ
+proportional to the signal, and the lines at the top of the excitation band, where the
+output is small, then outweigh the rest and get a spurious lightly damped "mode" fitted to
+them (issue 4).
+
+Uncertainty: cov(α) = σ̂² (JᵀJ)⁻¹ with J the Jacobian of the weighted projected residual
+at the optimum and σ̂² = ‖r‖² / (2L − p) (L complex lines, p all real parameters);
+95 % intervals exp(ln f ± 1.96 σ_ln f), exp(ln ζ ± 1.96 σ_ln ζ): Wald intervals in the
+parameters fitted, so never below zero (where σ is small, f ± 1.96 f σ_ln f, the delta method).
+
+Order: modes and real poles are chosen by the Bayesian information criterion,
+BIC = ‖r‖²/σ̂₀² + p ln(2L): candidates from subspace are pruned one at a time while BIC
+falls, and a mode is added at the frequency of the largest excess of smoothed residual
+power (over 3× its median) while that lowers BIC. Written by hand here (no library does variable projection
+on this basis); so is the optimiser (``antid.identification.levmar``); scipy does the linear algebra.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import linalg, optimize
+from scipy.ndimage import uniform_filter1d
+
+from antid.errors import IdentificationError
+from antid.identification.frf import lpm_noise_var
+from antid.identification.greybox import Z95
+from antid.identification.levmar import levenberg_marquardt
+from antid.lti import simulate_discrete
+from antid.records import by_length
+from antid.threads import one_blas_thread
+
+# evaluations for a trial fit of one pole fewer or more: the BIC decision needs the cost to
+# fall below the penalty, not the optimum (a capped fit's cost is an upper bound of it, so a
+# trial can only be rejected wrongly, never accepted wrongly); the chosen model is polished
+TRIAL_NFEV = 12
+# a trial is given up, from its first evaluation on, once even TRIAL_HOPELESS × the reduction its
+# Gauss–Newton step predicts would leave its BIC above the current one (``_fit``'s give_up_above);
+# waiting for a second evaluation changed no selection in 42 simulated runs and cost 9 % more solves
+TRIAL_HOPELESS = 2.0
+# the start of a selection, the parent of its removal trials, is fitted to this many BIC units
+# (``_refine``): its last evaluations move the poles a removal drops (a spurious mode's damping,
+# the spare real pole's rate) along a flat cost
+START_UNITS = 10.0
+# relative cost change that ends a fit: the cost is χ²-scaled (residuals over the noise σ), a
+# parameter's 1-σ interval is a cost change of 1, and 10⁻⁶ of a cost of ~10⁴ lines is 0.01
+FTOL = 1e-6
+RATE_MIN, RATE_MAX_DT = 1e-3, 20.0   # bounds of a real pole's rate a: 1/s, and × 1/Δt
+CHOLQR_MAX_DRIFT = 0.1               # ``_qr``: largest |Q₁ᵀQ₁ − I| entry for which CholeskyQR2 is kept
+NORMAL_MAX_COND = 1e5                # ``_Projection``: largest bound of a scaled design's cond for the normal equations
+# ``_Problem.removal_costs``: most records for which it forms a pole's held covariance (its
+# columns in θ_G and in every record's transient coefficients: cubic in their number, where a
+# solve per pole stays linear)
+REMOVAL_MAX_RECORDS = 300
+
+
+@dataclass
+class LineData:
+    """Full-record DFT lines of one record in the fitting band."""
+
+    z: np.ndarray       # e^{jω_kΔt}
+    f: np.ndarray       # Hz
+    U: np.ndarray
+    Y: np.ndarray
+    sigma: np.ndarray   # noise std of Y per line
+
+
+@dataclass
+class ModalFit:
+    """The refined model: poles, linear coefficients, their uncertainty and the fit."""
+
+    dt: float
+    freq_hz: np.ndarray
+    damping: np.ndarray
+    real_rates: np.ndarray            # a_j, 1/s (real poles e^{−a_jΔt})
+    theta: np.ndarray                 # [D, k_1..k_nI, (b_i1, b_i0)..., r_j...]
+    ci_freq: np.ndarray               # (m, 2)
+    ci_damping: np.ndarray            # (m, 2)
+    cost: float                       # weighted ‖r‖²
+    n_lines: int
+    n_params: int
+    history: list[str] = field(default_factory=list)
+    integrators: int = 1              # n_I, z = 1 poles (module docstring)
+
+    def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Discrete (A, B, C, D) at dt: integrator chain, modes (companion 2 × 2 blocks), real poles.
+
+        The chain x_1⁺ = x_1 + u, x_l⁺ = x_l + x_{l−1} has x_l = u/(z − 1)^l, so C = k_l there."""
+        m, r, nI = len(self.freq_hz), len(self.real_rates), self.integrators
+        n = nI + 2 * m + r
+        A, B, C = np.zeros((n, n)), np.zeros((n, 1)), np.zeros((1, n))
+        for l in range(nI):
+            A[l, l], C[0, l] = 1.0, self.theta[1 + l]
+            if l:
+                A[l, l - 1] = 1.0
+        if nI:
+            B[0, 0] = 1.0
+        for i, (a1, a2) in enumerate(_den(self.freq_hz, self.damping, self.dt)):
+            k = nI + 2 * i
+            A[k:k + 2, k:k + 2] = [[0.0, 1.0], [-a2, -a1]]
+            B[k + 1, 0] = 1.0
+            C[0, k:k + 2] = [self.theta[2 + nI + 2 * i], self.theta[1 + nI + 2 * i]]   # b0, b1
+        for j, a in enumerate(self.real_rates):
+            k = nI + 2 * m + j
+            A[k, k], B[k, 0], C[0, k] = np.exp(-a * self.dt), 1.0, self.theta[1 + nI + 2 * m + j]
+        return A, B, C, np.array([[self.theta[0]]])
+
+    def response(self, f_hz: np.ndarray) -> np.ndarray:
+        z = np.exp(2j * np.pi * np.asarray(f_hz) * self.dt)
+        return _basis(z, self.freq_hz, self.damping, self.real_rates, self.dt, self.integrators) @ self.theta
+
+
+def _den(f: np.ndarray, zeta: np.ndarray, dt: float) -> np.ndarray:
+    """(a1, a2) of z² + a1 z + a2 for each mode (2.35–2.36 poles)."""
+    w = 2 * np.pi * np.asarray(f)
+    zeta = np.asarray(zeta)
+    rho = np.exp(-zeta * w * dt)
+    wd = w * np.sqrt(np.clip(1 - zeta ** 2, 0, None))
+    return np.column_stack([-2 * rho * np.cos(wd * dt), rho ** 2]) if len(w) else np.zeros((0, 2))
+
+
+def _basis(z: np.ndarray, f, zeta, rates, dt, integrators: int = 1) -> np.ndarray:
+    """Columns [1, 1/(z−1)^l (l = 1..n_I), z/den_i, 1/den_i ..., 1/(z−p_j) ...] at the lines z."""
+    m, r = len(np.atleast_1d(f)), len(np.atleast_1d(rates))
+    c0 = 1 + integrators
+    out = np.empty((len(z), c0 + 2 * m + r), complex)
+    out[:, 0] = 1.0
+    for l in range(1, integrators + 1):
+        out[:, l] = (z - 1.0) ** -l
+    a1, a2 = _den(np.atleast_1d(f), np.atleast_1d(zeta), dt).T
+    zc = z[:, None]
+    inv = 1.0 / (zc * zc + a1 * zc + a2)
+    out[:, c0:c0 + 2 * m:2] = zc * inv
+    out[:, c0 + 1:c0 + 2 * m:2] = inv
+    out[:, c0 + 2 * m:] = 1.0 / (zc - np.exp(-np.asarray(rates, float) * dt))
+    return out
+
+
+def line_data(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, band: tuple[float, float],
+              noise_psd: Callable[[np.ndarray], np.ndarray] | None = None) -> list[LineData]:
+    """DFT lines of each full record in ``band`` and their noise σ.
+
+    σ from ``noise_psd`` (an output-noise PSD, |DFT|² = N fs S/2) when given; by default from
+    the record's own lines by the local polynomial method (``antid.identification.frf.lpm_noise_var``, on the
+    band widened by its half-width so that the band's edge lines have centred neighbourhoods).
+    Records of one length (the blocks of a split) are transformed and estimated together."""
+    out: list[LineData | None] = [None] * len(pieces)
+    for which in by_length(len(u) for u, _ in pieces):
+        N = len(pieces[which[0]][0])
+        f = np.fft.rfftfreq(N, 1 / fs)
+        k = np.flatnonzero((f >= band[0]) & (f <= band[1]))
+        U = np.fft.rfft(np.array([pieces[s][0] for s in which], float), axis=-1)
+        Y = np.fft.rfft(np.array([pieces[s][1] for s in which], float), axis=-1)
+        if not len(k):
+            var = np.zeros((len(which), 0))
+        elif noise_psd is not None:
+            var = np.broadcast_to(noise_psd(f[k]) * N * fs / 2, (len(which), len(k)))
+        else:
+            a, b = max(k[0] - 5, 1), min(k[-1] + 6, len(f))
+            var = lpm_noise_var(U[:, a:b], Y[:, a:b], half_width=5)[:, k - a]
+        sig = np.sqrt(np.maximum(var, 1e-300))
+        z = np.exp(2j * np.pi * f[k] / fs)
+        for row, s in enumerate(which):
+            out[s] = LineData(z, f[k], U[row, k], Y[row, k], sig[row])
+    return out
+
+
+def thin_lines(data: Sequence[LineData], max_lines: int, max_spacing_hz: float) -> list[LineData]:
+    """Every k-th line of each record: the smallest stride k leaving at most ``max_lines`` in
+    all, but no larger than keeps the line spacing k/T within ``max_spacing_hz``.
+
+    Each full-record DFT line obeys Y = G U + T exactly (module docstring), so a subset is a
+    valid data set with the same per-line noise: the ML cost and its BIC are the same
+    criterion on fewer lines, as long as every mode still spans a few lines, i.e. its
+    half-power half-width ζ f is above the spacing (a mode narrower than that would fall
+    between the lines and be pruned). Not the excited lines only: the other lines of a block
+    of a chirp test hold the free decay of the modes the sweep has passed (T has the same
+    poles), and without them the BIC dropped one of the dsn34 close pair."""
+    df = max((d.f[1] - d.f[0] for d in data if len(d.f) > 1), default=max_spacing_hz)
+    k = min(-(-sum(len(d.z) for d in data) // max_lines), int(max_spacing_hz / df + 1e-9))
+    k = max(k, 1)
+    return [LineData(d.z[::k], d.f[::k], d.U[::k], d.Y[::k], d.sigma[::k]) for d in data]
+
+
+class _Problem:
+    def __init__(self, data: list[LineData], dt: float, integrators: int = 1):
+        self.dt, self.nI = dt, integrators
+        self.L = sum(len(d.z) for d in data)
+        # modes are only identifiable inside the fitted lines
+        self.f_lo = min(d.f[0] for d in data if len(d.f)) if self.L else 1e-3
+        self.f_hi = max(d.f[-1] for d in data if len(d.f)) if self.L else 0.5 / dt
+        self._last = None
+        self.data, self._groups, self._sbar, self._c = _pool_noise(data)
+        # per group: the members' weights 1/(c_s σ̄), and U, Y weighted, (members, lines)
+        self._W = [1.0 / np.outer(self._c[g], self._sbar[g[0]]) for g in self._groups]
+        self._UW = [np.array([self.data[s].U for s in g]) * W for g, W in zip(self._groups, self._W)]
+        self._YW = [np.array([self.data[s].Y for s in g]) * W for g, W in zip(self._groups, self._W)]
+        self._y = [_ri(YW[:, :, None]) for YW in self._YW]      # (members, [Re; Im] lines, 1)
+
+    def split(self, alpha: np.ndarray, m: int):
+        return np.exp(alpha[:m]), np.exp(alpha[m:2 * m]), np.exp(alpha[2 * m:])
+
+    def solve(self, alpha: np.ndarray, m: int):
+        """(residual, θ, p, projection): the least-squares coefficients at the poles ``alpha``.
+
+        θ = [θ_G, t_1, ..., t_S]: the shared G coefficients and each record's transient ones.
+        Record s's weighted lines b_s ≈ G_s θ_G + Φ_s t_s (``_Projection``, which solves it).
+        The optimiser asks for the Jacobian at the point whose residual it has just computed,
+        so the last projection is kept for ``jac``."""
+        key = (m, alpha.tobytes())
+        if self._last is not None and self._last[0] == key:
+            return self._last[1]
+        f, zeta, rates = self.split(alpha, m)
+        Phis, Gs = [], []
+        for g, UW in zip(self._groups, self._UW):
+            basis = _basis(self.data[g[0]].z, f, zeta, rates, self.dt, self.nI)
+            Phis.append(_ri(basis / self._sbar[g[0]][:, None]))
+            Gs.append(_ri(basis[None] * UW[:, :, None]))
+        proj = _Projection(self._groups, Phis, Gs)
+        r, thG, taus = proj.solve(self._y)
+        # Φ_s = (Φ/σ̄)/c_s: record s's transient coefficients are c_s × those on the group's Φ
+        ts = np.empty((len(self.data), len(thG)))
+        for g, tau in zip(self._groups, taus):
+            ts[g] = tau[:, :, 0] * self._c[g][:, None]
+        th = np.concatenate([thG[:, 0], ts.ravel()])
+        out = (r[:, 0], th, len(thG), proj)
+        self._last = (key, out)
+        return out
+
+    def residual(self, alpha: np.ndarray, m: int) -> np.ndarray:
+        return self.solve(alpha, m)[0]
+
+    def removal_costs(self, alpha: np.ndarray, m: int, which) -> np.ndarray | None:
+        """Rise of the cost when pole k (k < m: mode k, else real pole k − m) of each k in ``which``
+        is removed and the other poles are held, from the factors ``solve`` has already made.
+
+        The least squares with the columns K of pole k deleted (its G columns and each record's
+        transient ones) costs θ_Kᵀ (C_KK)⁻¹ θ_K more, θ the full solution and C = (AᵀA)⁻¹ over
+        all columns of the joint design A = [G_s | T_s] (record s's rows: its G and its own
+        transient columns; the column-deletion identity of least squares, the numerator of the
+        partial F statistic). The transient blocks are each record's own, so C's blocks follow
+        from the projection's normal factors (``_Projection``: with T_s = Φ/c_s, D_s = T_sᵀT_s =
+        c_s⁻² ΦᵀΦ, E = (Σ_s G_sᵀG_s − K_sᵀK_s)⁻¹ and Z_s = D_s⁻¹T_sᵀG_s = c_s (ΦᵀΦ)⁻¹ΦᵀG_s)::
+
+            C_GG = E,   C_{T_s G} = −Z_s E,   C_{T_s T_t} = δ_st D_s⁻¹ + Z_s E Z_tᵀ
+
+        (block inversion by the Schur complement), of which only pole k's rows and columns are
+        formed: 2 (1 + records) of them, where the joint normal matrix has p (1 + records).
+        None when ``solve`` took the QR path (no normal factors), or past REMOVAL_MAX_RECORDS
+        records (``_cheapest_removal`` then solves)."""
+        _, th, p, proj = self.solve(alpha, m)
+        S = len(self.data)
+        if proj.normal is None or S > REMOVAL_MAX_RECORDS:
+            return None
+        Ws, Ks, WN = proj.normal
+        E = WN.T @ WN
+        Z, Dinv = np.empty((S, p, p)), np.empty((S, p, p))
+        for g, W, K in zip(self._groups, Ws, Ks):
+            Z[g] = self._c[g][:, None, None] * (W.T @ K)
+            Dinv[g] = self._c[g][:, None, None] ** 2 * (W.T @ W)
+        c0, out = 1 + self.nI, []
+        for k in which:
+            cols = np.arange(c0 + 2 * k, c0 + 2 * k + 2) if k < m else np.array([c0 + m + k])
+            X = np.concatenate([np.eye(p)[cols], -Z[:, cols].reshape(-1, p)])   # K's rows of C = X E Xᵀ + D⁻¹
+            C = X @ E @ X.T
+            n, rec = len(cols), np.arange(1, S + 1)
+            C.reshape(1 + S, n, 1 + S, n)[rec, :, rec, :] += Dinv[:, cols][:, :, cols]   # each record's D_s⁻¹ block
+            K = (cols[None, :] + p * np.arange(1 + S)[:, None]).ravel()
+            out.append(float(th[K] @ linalg.solve(C, th[K], assume_a="pos", check_finite=False)))
+        return np.array(out)
+
+    def jac(self, alpha: np.ndarray, m: int) -> np.ndarray:
+        """Kaufman's variable-projection Jacobian: J_k = −(I − P)(∂M/∂α_k) θ, P the projector on
+        the design's range (``_Projection.project``, factorised by ``solve``).
+
+        Analytic: a mode's columns z/d, 1/d (d = z² + a₁z + a₂) carry (b₁z + b₀)/d, whose
+        derivative is −(b₁z + b₀)(z ∂a₁ + ∂a₂)/d², with (2.35–2.36 poles, x = ζωΔt,
+        ρ = e^{−x}, ω_d = ω√(1 − ζ²))
+            ω ∂a₁/∂ω = 2ρ(x cos ω_dΔt + ω_dΔt sin ω_dΔt),
+            ζ ∂a₁/∂ζ = 2ρ(x cos ω_dΔt − ωΔt ζ²/√(1 − ζ²) sin ω_dΔt),
+            ω ∂a₂/∂ω = ζ ∂a₂/∂ζ = −2xρ²;
+        a real pole's column r/(z − p), p = e^{−aΔt}, gives r (a ∂p/∂a)/(z − p)², a ∂p/∂a = −aΔt p.
+        """
+        r, th, p, proj = self.solve(alpha, m)
+        f, zeta, rates = self.split(alpha, m)
+        w, dt = 2 * np.pi * f, self.dt
+        x, sq = zeta * w * dt, np.sqrt(1 - zeta ** 2)
+        rho, ph = np.exp(-x), w * sq * dt
+        a1, a2 = _den(f, zeta, dt).T
+        da1_f = 2 * rho * (x * np.cos(ph) + ph * np.sin(ph))
+        da1_z = 2 * rho * (x * np.cos(ph) - w * dt * zeta ** 2 / sq * np.sin(ph))
+        da2 = -2 * x * rho ** 2
+        pr = np.exp(-rates * dt)
+        c0 = 1 + self.nI          # first pole column
+        Vs = []
+        thT = th[p:].reshape(len(self.data), p)       # each record's transient coefficients
+        for g, UW, W in zip(self._groups, self._UW, self._W):
+            z = self.data[g[0]].z[:, None]
+            # what depends on the lines and poles only
+            inv_d2, dd_f, dd_z = 1 / (z * z + a1 * z + a2) ** 2, z * da1_f + da2, z * da1_z + da2
+            dreal = (-rates * dt * pr) / (z - pr) ** 2
+            # every member at once, (members, lines, ·), weighted: U W and W for the transient terms
+            U, Wc, t = UW[:, :, None], W[:, :, None], thT[g][:, None, :]
+            b1 = th[c0:c0 + 2 * m:2] * U + t[:, :, c0:c0 + 2 * m:2] * Wc
+            b0 = th[c0 + 1:c0 + 2 * m:2] * U + t[:, :, c0 + 1:c0 + 2 * m:2] * Wc
+            num = -(b1 * z + b0) * inv_d2
+            rr = th[c0 + 2 * m:p] * U + t[:, :, c0 + 2 * m:p] * Wc
+            Vs.append(_ri(np.concatenate([num * dd_f, num * dd_z, rr * dreal], axis=2)))
+        return -proj.project(Vs)
+
+
+def _pool_noise(data: list[LineData]):
+    """(data with pooled σ, groups of records with the same lines, σ̄ and c per record).
+
+    Records with the same lines (equal lengths: the blocks of a split) share one noise
+    shape, σ_s = c_s σ̄ with c_s² = mean_k σ_s²(k) / mean over the group, σ̄² the group's
+    mean of σ_s²/c_s²: stationary noise has one spectrum, and the per-record local
+    polynomial estimates (a few degrees of freedom per line) average to a better weighting
+    that keeps each record's level. Proportional weights give each group one transient range,
+    so ``_Problem.solve`` factorises once per group instead of once per record."""
+    groups: list[list[int]] = []
+    for s, d in enumerate(data):
+        g = next((g for g in groups if np.array_equal(data[g[0]].z, d.z)), None)
+        if g is None:
+            groups.append([s])
+        else:
+            g.append(s)
+    sbar, c, out = [None] * len(data), np.ones(len(data)), list(data)
+    for g in groups:
+        v = np.array([data[s].sigma ** 2 for s in g])
+        lev = v.mean(axis=1) if v.shape[1] else np.ones(len(g))
+        lev = np.where(lev > 0, lev / max(lev.mean(), 1e-300), 1.0)
+        shape = np.sqrt(np.mean(v / lev[:, None], axis=0))
+        for s, ls in zip(g, lev):
+            d = data[s]
+            sbar[s], c[s] = shape, np.sqrt(ls)
+            out[s] = LineData(d.z, d.f, d.U, d.Y, c[s] * shape)
+    return out, groups, sbar, c
+
+
+def _inverse_factor(gram: np.ndarray, max_cond: float) -> np.ndarray | None:
+    """W = L⁻¹D⁻¹ for a Gram matrix AᵀA = D L Lᵀ D (D its diagonal's root, L Cholesky), so that
+    (AᵀA)⁻¹ = WᵀW; None when it is not positive definite or cond(A) may exceed ``max_cond``
+    (bounded by ‖L‖_F ‖L⁻¹‖_F, ‖L‖_F = √p for the unit diagonal of the scaled matrix)."""
+    d = np.sqrt(np.diag(gram))
+    if not np.all(d > 0):
+        return None
+    try:
+        L = linalg.cholesky(gram / np.outer(d, d), lower=True, check_finite=False)
+    except linalg.LinAlgError:
+        return None
+    Li = linalg.solve_triangular(L, np.eye(len(d)), lower=True, check_finite=False)
+    if np.sqrt(len(d)) * np.linalg.norm(Li) > max_cond:
+        return None
+    return Li / d
+
+
+def _ri(x: np.ndarray) -> np.ndarray:
+    """Complex rows as real ones: [Re x; Im x] along the rows (the second-last axis; the
+    coefficients are real)."""
+    return np.concatenate([x.real, x.imag], axis=-2)
+
+
+class _Projection:
+    """The linear least squares at fixed poles, and the projection its residual and Kaufman's
+    Jacobian need.
+
+    Record s of group g (records with the same lines) has the weighted lines b_s (real
+    [Re; Im] rows) and the design [G_s | Φ_g]: G_s its basis times its weighted input (the
+    shared coefficients θ_G), Φ_g the basis over the group's σ̄ (its own transient
+    coefficients τ_s: records with the same lines have proportional weights, ``_pool_noise``,
+    so one Φ serves the group). ``project`` maps columns V_s of every record to the residual
+    V − A (AᵀA)⁻¹AᵀV of the joint design A, and gives the coefficients.
+
+    Normal equations, eliminated record by record: the transient block is each record's own,
+    so with ΦᵀΦ = D L LᵀD (D its column norms) and K_s = L⁻¹D⁻¹ΦᵀG_s, θ_G solves
+    Σ_s (G_sᵀG_s − K_sᵀK_s) θ_G = Σ_s (G_sᵀV_s − K_sᵀ L⁻¹D⁻¹ΦᵀV_s) (the Schur complement:
+    G's part orthogonal to Φ) and τ_s = (ΦᵀΦ)⁻¹Φᵀ(V_s − G_sθ_G). One Gram product per matrix
+    where a QR (``_qr``: CholeskyQR2) makes four passes. Their error is ε cond², so they are
+    used only while both scaled factors bound cond by NORMAL_MAX_COND (cond² ε ≤ 1e-6; measured
+    on the bench's logs: 400–1 100 for Φ, 400–6 300 for G's part), and ``solve`` refines its
+    solution once from its own residual (the corrected semi-normal equations, Björck,
+    Numerical Methods for Least Squares Problems, 1996, 6.6.5), which brings it to QR accuracy.
+    Otherwise (a pole driven to a rate bound, near collinear columns) by QR: each group's Φ
+    by ``_qr``, then the stacked projected G's, the basic solution where rank is lost.
+    """
+
+    def __init__(self, groups: list[list[int]], Phis: list[np.ndarray], Gs: list[np.ndarray]):
+        self.groups, self.Phis, self.Gs = groups, Phis, Gs      # Φ (rows, p); G (members, rows, p)
+        self.normal = self._normal_factors()
+        if self.normal is None:
+            self._qr_factors()
+
+    def _normal_factors(self):
+        """(W per group, K_s per group (members, p, p), W_N) of the class docstring, or None."""
+        Ws, Ks = [], []
+        N = 0.0
+        if any(len(Phi) < Phi.shape[1] for Phi in self.Phis):
+            return None
+        for Phi, G in zip(self.Phis, self.Gs):
+            PtG, GtG = Phi.T @ G, np.swapaxes(G, 1, 2) @ G
+            W = _inverse_factor(Phi.T @ Phi, NORMAL_MAX_COND)
+            if W is None:
+                return None
+            K = W @ PtG
+            N = N + np.sum(GtG - np.swapaxes(K, 1, 2) @ K, axis=0)
+            Ws.append(W)
+            Ks.append(K)
+        WN = _inverse_factor(N, NORMAL_MAX_COND)
+        return None if WN is None else (Ws, Ks, WN)
+
+    def _qr_factors(self) -> None:
+        self.facs = [_qr(Phi) for Phi in self.Phis]
+        self.facG = _qr(self._stacked([G - Q @ (Q.T @ G) for (Q, *_), G in zip(self.facs, self.Gs)]))
+
+    def _stacked(self, per_group: list[np.ndarray]) -> np.ndarray:
+        """Per-group (members, rows, k) blocks as one (rows, k) array in record order."""
+        blocks = [None] * sum(len(g) for g in self.groups)
+        for g, X in zip(self.groups, per_group):
+            for k, s in enumerate(g):
+                blocks[s] = X[k]
+        return np.concatenate(blocks)
+
+    def _normal_project(self, Vs: list[np.ndarray]):
+        """(residual blocks per group, c_G, c_τ per group) by the normal equations."""
+        Ws, Ks, WN = self.normal
+        KVs = [W @ (Phi.T @ V) for W, Phi, V in zip(Ws, self.Phis, Vs)]
+        rhs = sum(np.sum(np.swapaxes(G, 1, 2) @ V - np.swapaxes(K, 1, 2) @ KV, axis=0)
+                  for G, K, V, KV in zip(self.Gs, Ks, Vs, KVs))
+        cG = WN.T @ (WN @ rhs)
+        taus = [W.T @ (KV - K @ cG) for W, K, KV in zip(Ws, Ks, KVs)]
+        return [V - G @ cG - Phi @ tau for V, G, Phi, tau in zip(Vs, self.Gs, self.Phis, taus)], cG, taus
+
+    def project(self, Vs: list[np.ndarray], coefficients: bool = False):
+        """(I − P)V stacked in record order, for V given per group (members, rows, k); with
+        ``coefficients`` also (c_G (p, k), [c_τ per group (members, p, k)]), V ≈ A c."""
+        if self.normal is not None:
+            Rg, cG, taus = self._normal_project(Vs)
+            R = self._stacked(Rg)
+            return (R, cG, taus) if coefficients else R
+        Vb = self._stacked([V - Q @ (Q.T @ V) for (Q, *_), V in zip(self.facs, Vs)])
+        QG = self.facG[0]
+        R = Vb - QG @ (QG.T @ Vb)
+        if not coefficients:
+            return R
+        cG = _qr_solve(self.facG, Vb)
+        taus = [np.stack([_qr_solve(fac, V[k] - G[k] @ cG) for k in range(len(V))])
+                for fac, V, G in zip(self.facs, Vs, self.Gs)]
+        return R, cG, taus
+
+    def solve(self, Vs: list[np.ndarray]):
+        """``project`` with coefficients; the normal equations' solution refined once from its
+        own residual, V − A(c + δ) = R − Aδ with δ the least squares of R (class docstring)."""
+        if self.normal is None:
+            return self.project(Vs, coefficients=True)
+        Rg, cG, taus = self._normal_project(Vs)
+        Rg, dG, dtaus = self._normal_project(Rg)
+        return self._stacked(Rg), cG + dG, [t + d for t, d in zip(taus, dtaus)]
+
+
+def _qr(M: np.ndarray):
+    """Column-scaled QR of M (rows ≥ columns): (Q, R, pivots, rank, scale), M/scale = Q R[:, pivots].
+
+    By CholeskyQR2 (R₁ from the Cholesky factor of the Gram matrix, Q₁ = M R₁⁻¹, and the same
+    again on Q₁: Gram products and two small triangular inverses, faster than pivoted
+    Householder at these shapes), accepted when Q₁ᵀQ₁ is within CHOLQR_MAX_DRIFT of I, which makes the
+    second pass orthogonal to rounding (Fukaya, Nakatsukasa et al., SIAM J. Sci. Comput.
+    2014/2020). Otherwise, near rank deficiency, column-pivoted Householder truncated at the
+    numerical rank, as LAPACK's gelsy."""
+    n = M.shape[1]
+    G = M.T @ M
+    scale = np.sqrt(np.diag(G))
+    scale[scale == 0] = 1.0
+    if 0 < n <= M.shape[0]:
+        try:
+            # the scaled Gram (M/scale)ᵀ(M/scale) from M's, and M/scale R⁻¹ as one product with the
+            # small S⁻¹R⁻¹: no scaled copy of M, and no triangular solve with thousands of
+            # right-hand sides (BLAS-2 bound)
+            eye = np.eye(n)
+            R1 = linalg.cholesky(G / np.outer(scale, scale), check_finite=False)
+            Q1 = M @ (linalg.solve_triangular(R1, eye, check_finite=False) / scale[:, None])
+            G1 = Q1.T @ Q1
+            if np.max(np.abs(G1 - eye)) < CHOLQR_MAX_DRIFT:
+                R2 = linalg.cholesky(G1, check_finite=False)
+                return Q1 @ linalg.solve_triangular(R2, eye, check_finite=False), R2 @ R1, np.arange(n), n, scale
+        except linalg.LinAlgError:
+            pass
+    Q, R, piv = linalg.qr(M / scale, mode="economic", pivoting=True, check_finite=False)
+    d = np.abs(np.diag(R))
+    rank = int(np.sum(d > d[0] * max(M.shape) * np.finfo(float).eps)) if len(d) else 0
+    return Q[:, :rank], R[:rank, :rank], piv, rank, scale
+
+
+def _qr_solve(fac, b: np.ndarray) -> np.ndarray:
+    """A basic least-squares solution x of M x ≈ b (a vector or columns) from ``_qr(M)``."""
+    Q, R, piv, rank, scale = fac
+    x = np.zeros((len(scale),) + b.shape[1:])
+    x[piv[:rank]] = linalg.solve_triangular(R, Q.T @ b, check_finite=False)
+    return x / (scale[:, None] if b.ndim == 2 else scale)
+
+
+def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60, give_up_above: float | None = None,
+         ftol: float = FTOL):
+    """(α, weighted ‖r‖², Jacobian at α, converged, the Gauss–Newton predicted reduction left at α):
+    ``levmar.levenberg_marquardt`` from the poles (f0, z0, a0);
+    ``converged`` is False when it stopped at ``max_nfev``, or gave up: with ``give_up_above``,
+    at any accepted point (the first included) where F − TRIAL_HOPELESS × its Gauss–Newton
+    predicted reduction is above it (the cost will not get below it in the evaluations a trial has)."""
+    m = len(f0)
+    alpha0 = np.log(np.concatenate([f0, np.clip(z0, 1e-4, 0.9), a0]))
+    lo = np.concatenate([np.full(m, np.log(prob.f_lo)), np.full(m, np.log(1e-5)), np.full(len(a0), np.log(RATE_MIN))])
+    hi = np.concatenate([np.full(m, np.log(prob.f_hi)), np.full(m, np.log(0.95)),
+                         np.full(len(a0), np.log(RATE_MAX_DT / prob.dt))])
+    alpha0 = np.clip(alpha0, lo + 1e-9, hi - 1e-9)
+    if len(alpha0) == 0:
+        return alpha0, float(np.sum(prob.residual(alpha0, 0) ** 2)), None, True, 0.0
+    hopeless = None if give_up_above is None else (
+        lambda F, gain, _nfev: F - TRIAL_HOPELESS * gain > give_up_above)
+    res = levenberg_marquardt(lambda x: prob.residual(x, m), lambda x: prob.jac(x, m), alpha0, lo, hi,
+                              max_nfev=max_nfev, ftol=ftol, hopeless=hopeless)
+    return res.x, res.cost, res.jac, res.converged, res.gain
+
+
+def _bic(cost: float, sigma0: float, p: int, L: int) -> float:
+    return cost / sigma0 + p * np.log(2 * L)
+
+
+def _bic_cost(bic: float, sigma0: float, p: int, L: int) -> float:
+    """The cost at which a model of p parameters has BIC ``bic`` (``_bic`` solved for the cost)."""
+    return (bic - p * np.log(2 * L)) * sigma0
+
+
+def _n_params(prob: _Problem, m: int, r: int) -> int:
+    return 2 * m + r + (1 + prob.nI + 2 * m + r) * (1 + len(prob.data))
+
+
+def refine_modal(data: list[LineData], dt: float, freq0: Sequence[float], damp0: Sequence[float],
+                 rates0: Sequence[float] = (), *, select: bool = True, max_add: int = 4,
+                 n_modes: int | None = None, integrators: int = 1, polish: bool = True,
+                 progress: Callable[[float, str], None] | None = None) -> ModalFit:
+    """Fit the modal model to the DFT lines, starting from poles (Hz, damping, real rates 1/s).
+
+    ``select`` runs the BIC pruning/adding described in the module docstring; otherwise the
+    given poles are kept. ``n_modes`` forces the number of modes (the BIC then chooses the real
+    poles only): missing ones are added at the largest residual excess, surplus ones dropped
+    (each time the one whose removal raises the cost least).
+    ``integrators`` is n_I, the number of z = 1 poles held fixed (module docstring).
+    ``polish=False`` leaves a selected model at the selection's tolerance (one unit of the
+    BIC, below): for a model that only picks the structure, refitted on other data after.
+    """
+    f0, z0 = np.asarray(freq0, float), np.asarray(damp0, float)
+    # thousands of small least-squares solves: BLAS threads only add contention
+    with one_blas_thread():
+        return _refine(_Problem(data, dt, integrators), f0, z0, rates0, select, max_add, progress, n_modes,
+                       polish)
+
+
+def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_modes, polish=True) -> ModalFit:
+    dt = prob.dt
+    if prob.L < 10:
+        raise IdentificationError(f"only {prob.L} frequency lines in the fitting band: record too short")
+    f, z, a = (np.asarray(x, float) for x in (freq0, damp0, rates0))
+    order = np.argsort(f)
+    f, z = f[order], z[order]
+    history: list[str] = []
+    m = len(f)
+    selecting = select or n_modes is not None
+    # a fit that feeds a BIC decision needs its cost to one unit of the BIC's cost/σ₀, a relative
+    # 1/dof (σ₀ = cost/dof), not to FTOL: the fits of the selection stop there, and are not ``done``
+    # unless ``polish`` is off
+    ftol = max(FTOL, 1.0 / max(2 * prob.L - _n_params(prob, m, len(a)), 1)) if selecting else FTOL
+    final_ftol = FTOL if polish else ftol
+    # ``done``: alpha is a converged fit of the current structure (a polish would not move it).
+    # The start of the BIC's removals is only the parent of their trials: fitted to START_UNITS
+    # units of the BIC (``left``, its predicted gain left, in cost). A trial must beat it by
+    # TRIAL_HOPELESS × that (the most its polish could still gain); if none does, it is fitted
+    # again from the start poles to one unit, the fit the selection would have had (a polish
+    # from where it stopped takes another path, and on the two-mass bench to another minimum)
+    start = (f, z, a)
+    alpha, cost, J, ok, left = _fit(prob, f, z, a, max_nfev=25, ftol=START_UNITS * ftol if select else ftol)
+    loose = select and left > ftol * cost
+    done = ok and not loose and (not selecting or not polish)
+    f, z, a = prob.split(alpha, m)
+    if selecting:
+        sigma0 = cost / max(2 * prob.L - _n_params(prob, m, len(a)), 1)
+        bic = _bic(cost, sigma0, _n_params(prob, m, len(a)), prob.L)
+        history.append(f"start: {m} modes, {len(a)} real poles, BIC {bic:.1f}")
+        # with a forced number of modes the BIC chooses the real poles only: the forcing below
+        # sets the modes, and would have to undo a mode the BIC removed or added
+        first = 0 if n_modes is None else m
+        while select and (m + len(a) > first or loose):
+            if m + len(a) > first:
+                # rank removals by the cost with the other poles held (``_Problem.removal_costs``,
+                # from the projection's factors), then refit only the most dispensable one
+                k, keep, mm = _cheapest_removal(prob, alpha, m, sigma0, range(first, m + len(a)))
+                p_trial = _n_params(prob, mm, len(keep) - 2 * mm)
+                target = bic - (TRIAL_HOPELESS * left / sigma0 if loose else 0.0)
+                al, c, Jt, ok, _ = _fit(prob, *prob.split(alpha[keep], mm), max_nfev=TRIAL_NFEV,
+                                        give_up_above=_bic_cost(target, sigma0, p_trial, prob.L), ftol=ftol)
+                b = _bic(c, sigma0, p_trial, prob.L)
+            if m + len(a) <= first or b >= target:
+                if not loose:
+                    break
+                # the parent fitted to one unit, its σ₀ and BIC anew, and the removals ranked again from it
+                alpha, cost, J, ok, _ = _fit(prob, *start, max_nfev=25, ftol=ftol)
+                loose, done = False, ok and not polish
+                f, z, a = prob.split(alpha, m)
+                sigma0 = cost / max(2 * prob.L - _n_params(prob, m, len(a)), 1)
+                bic = _bic(cost, sigma0, _n_params(prob, m, len(a)), prob.L)
+                history[-1] = f"start: {m} modes, {len(a)} real poles, BIC {bic:.1f}"
+                continue
+            what = f"mode at {f[k]:.3f} Hz" if k < m else f"real pole at {a[k - m] / (2 * np.pi):.3f} Hz"
+            bic, alpha, cost, m, J, done, loose = b, al, c, mm, Jt, ok and not polish, False
+            f, z, a = prob.split(alpha, m)
+            history.append(f"removed {what}: BIC {bic:.1f}")
+        for _ in range(max_add if select and n_modes is None else 0):
+            fa = _largest_excess(prob, alpha, m)
+            if fa is None:
+                break
+            p_trial = _n_params(prob, m + 1, len(a))
+            al, c, Jt, ok, _ = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, max_nfev=TRIAL_NFEV,
+                                    give_up_above=_bic_cost(bic, sigma0, p_trial, prob.L), ftol=ftol)
+            b = _bic(c, sigma0, p_trial, prob.L)
+            if b >= bic:
+                break
+            bic, alpha, cost, m, J, done = b, al, c, m + 1, Jt, ok and not polish
+            f, z, a = prob.split(alpha, m)
+            history.append(f"added mode near {fa:.3f} Hz: BIC {bic:.1f}")
+        while n_modes is not None and m != n_modes:     # a forced number of modes
+            if m > n_modes:
+                k, keep, m = _cheapest_removal(prob, alpha, m, sigma0, range(m))
+                history.append(f"forced order: removed mode at {f[k]:.3f} Hz")
+                alpha, cost, J, ok, _ = _fit(prob, *prob.split(alpha[keep], m), max_nfev=30, ftol=ftol)
+            else:
+                fa = _largest_excess(prob, alpha, m, threshold=0.0)
+                history.append(f"forced order: added mode near {fa:.3f} Hz")
+                alpha, cost, J, ok, _ = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, ftol=ftol)
+                m += 1
+            done = ok and not polish
+            f, z, a = prob.split(alpha, m)
+        # polish the selected model to convergence (to FTOL; to the selection's tolerance without
+        # ``polish``); a mode pinned at the band edge is not
+        # identified, nor a real pole pinned at a rate bound: at RATE_MIN it is a third
+        # integrator in disguise, 1/(z − p) − 1/(z − 1) ≈ (p − 1)/(z − 1)² (the two-mass bench's
+        # friction below its 10 Hz band), which leaves a pole at z = 1 the output barely sees
+        for attempt in range(3):
+            if not done:
+                alpha, cost, J, done, _ = _fit(prob, f, z, a, max_nfev=200, ftol=final_ftol)
+            f, z, a = prob.split(alpha, m)
+            edge = (f > prob.f_hi * 0.98) | (f < prob.f_lo * 1.02)
+            pinned = (a < RATE_MIN * 1.05) | (a > RATE_MAX_DT / dt / 1.05)
+            if not (np.any(edge) or np.any(pinned)) or n_modes is not None or attempt == 2:
+                break       # the last attempt's model is kept as fitted: a drop needs a refit
+            if np.any(edge):
+                history.append("dropped mode(s) at the band edge: " + ", ".join(f"{x:.3f} Hz" for x in f[edge]))
+            if np.any(pinned):
+                history.append("dropped real pole(s) at a rate bound: " + ", ".join(f"{x:.3g}/s" for x in a[pinned]))
+            f, z, m, a = f[~edge], z[~edge], int(np.sum(~edge)), a[~pinned]
+            done = False
+    if progress:
+        progress(0.9, "refine: uncertainty")
+    r, theta, p, _ = prob.solve(alpha, m)
+    n_par = _n_params(prob, m, len(a))
+    dof = max(2 * prob.L - n_par, 1)
+    s2 = float(r @ r) / dof
+    if J is None:        # the last fit's Jacobian is at alpha (levmar returns it at its x)
+        J = np.zeros((len(r), 0))
+    cov = s2 * linalg.pinv(J.T @ J) if len(alpha) else np.zeros((0, 0))
+    sd = np.sqrt(np.clip(np.diag(cov), 0, None))
+    idx = np.argsort(f)
+    # in the parameters fitted, ln f and ln ζ: positive, and asymmetric where σ is not small
+    ci_f = (f[:, None] * np.exp(np.outer(sd[:m], [-Z95, Z95])))[idx]
+    ci_z = (z[:, None] * np.exp(np.outer(sd[m:2 * m], [-Z95, Z95])))[idx]
+    # θ for a sorted modal order
+    c0 = 1 + prob.nI
+    perm = np.concatenate([np.arange(c0), np.ravel([[c0 + 2 * i, c0 + 1 + 2 * i] for i in idx]).astype(int),
+                           c0 + 2 * m + np.arange(len(a))]).astype(int)
+    return ModalFit(dt, f[idx], z[idx], a, theta[:p][perm], ci_f, ci_z, float(r @ r), prob.L, n_par, history,
+                    prob.nI)
+
+
+def _cheapest_removal(prob: _Problem, alpha: np.ndarray, m: int, sigma0: float, which) -> tuple:
+    """The pole whose removal raises the penalised cost least, holding the other poles
+    (``_Problem.removal_costs``, else one linear solve each): (index, kept parameter indices, modes left)."""
+    which = list(which)
+    rise = prob.removal_costs(alpha, m, which)
+    r = prob.residual(alpha, m)
+    cost = float(r @ r)
+    best = None
+    for i, k in enumerate(which):
+        keep = np.delete(np.arange(len(alpha)), [k, m + k] if k < m else [m + k])
+        mm = m - (k < m)
+        held = cost + rise[i] if rise is not None else float(np.sum(prob.residual(alpha[keep], mm) ** 2))
+        c = held + _n_params(prob, mm, len(keep) - 2 * mm) * np.log(2 * prob.L) * sigma0
+        if best is None or c < best[0]:
+            best = (c, k, keep, mm)
+    return best[1:]
+
+
+def _smoothed_power(prob: _Problem, alpha: np.ndarray, m: int) -> list[np.ndarray]:
+    r = prob.residual(alpha, m)
+    out, i = [], 0
+    for d in prob.data:          # each record's rows: [Re; Im] of its lines (``_Problem.solve``)
+        n = len(d.z)
+        e = r[i:i + n] ** 2 + r[i + n:i + 2 * n] ** 2
+        out.append(uniform_filter1d(e, size=max(5, n // 400), mode="nearest") / 2)
+        i += 2 * n
+    return out
+
+
+def _largest_excess(prob: _Problem, alpha: np.ndarray, m: int, threshold: float = 3.0) -> float | None:
+    """Frequency where the smoothed weighted residual power is largest, if above ``threshold`` times
+    its median (relative, so a uniformly mis-scaled noise estimate does not matter)."""
+    best = (threshold, None)
+    for d, pw in zip(prob.data, _smoothed_power(prob, alpha, m)):
+        k = int(np.argmax(pw))
+        rel = pw[k] / np.median(pw)
+        if rel > best[0]:
+            best = (rel, float(d.f[k]))
+    return best[1]
+
+
+def output_error(A, B, C, D, pieces: Sequence[tuple[np.ndarray, np.ndarray]], dt: float, *,
+                 max_nfev: int = 300) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Time-domain output-error refinement (PEM with an output-error noise model) of a discrete model.
+
+    Minimises Σ_s Σ_k (y_s[k] − ŷ_s[k])², ŷ_s the simulation of the model from the input
+    u_s alone (x[k+1] = A x[k] + B u[k], ŷ = C x + D u, its own initial state x_s,0 per record),
+    by ``scipy.optimize.least_squares`` (trf, finite-difference Jacobian). The model is
+    parametrised in the real modal form of ``antid.identification.modalform`` (2.23–2.32): each pole pair
+    as r·[[cos θ, sin θ], [−sin θ, cos θ]] with 0 < r < 1, each real pole λ with |λ| < 1, so
+    every iterate is stable; rigid blocks (z = 1) stay fixed; B, C, D and the x_s,0 are free.
+    This is what MATLAB's ``oe``/``pem`` refine after ``n4sid``: subspace estimates are not
+    the minimum of the simulation error, this is. Meant for records of up to ~10⁵ samples
+    (each residual is one simulation).
+
+    Returns
+    -------
+    (A, B, C, D) of the refined model, in modal form.
+    """
+    from antid.identification.modalform import modal_form
+
+    mf = modal_form(A, B, C, D, dt=dt)
+    rigid = len(mf.modes) and mf.modes[0].kind == "rigid"
+    blocks = [(sl, "fixed" if (rigid and k == 0) else ("pair" if sl.stop - sl.start == 2 else "real"))
+              for k, sl in enumerate(mf.blocks)]
+    n = mf.A.shape[0]
+    p0, lo, hi = [], [], []
+    for sl, kind in blocks:
+        if kind == "pair":
+            s_, w_ = mf.A[sl.start, sl.start], mf.A[sl.start, sl.start + 1]
+            p0 += [min(np.hypot(s_, w_), 1 - 1e-6), np.arctan2(w_, s_)]
+            lo += [0.0, -np.pi]
+            hi += [1 - 1e-7, np.pi]
+        elif kind == "real":
+            p0.append(float(np.clip(mf.A[sl.start, sl.start], -1 + 1e-6, 1 - 1e-6)))
+            lo.append(-1 + 1e-7)
+            hi.append(1 - 1e-7)
+    na = len(p0)
+    x0 = [np.zeros(n) for _ in pieces]
+    theta0 = np.concatenate([p0, mf.B[:, 0], mf.C[0], mf.D.ravel()[:1], *x0])
+    lo = np.concatenate([lo, np.full(len(theta0) - na, -np.inf)])
+    hi = np.concatenate([hi, np.full(len(theta0) - na, np.inf)])
+
+    def unpack(th):
+        Am = mf.A.copy()
+        i = 0
+        for sl, kind in blocks:
+            if kind == "pair":
+                r, t = th[i:i + 2]
+                Am[sl, sl] = r * np.array([[np.cos(t), np.sin(t)], [-np.sin(t), np.cos(t)]])
+                i += 2
+            elif kind == "real":
+                Am[sl, sl] = th[i]
+                i += 1
+        Bm = th[na:na + n, None]
+        Cm = th[na + n:na + 2 * n][None, :]
+        Dm = th[na + 2 * n:na + 2 * n + 1][None, :]
+        return Am, Bm, Cm, Dm, th[na + 2 * n + 1:].reshape(len(pieces), n)
+
+    def residual(th):
+        Am, Bm, Cm, Dm, X0 = unpack(th)
+        out = []
+        for (u, y), x in zip(pieces, X0):
+            ys = simulate_discrete(Am, Bm, Cm, Dm, u, x)[:, 0]
+            out.append(y - ys)
+        return np.concatenate(out)
+
+    theta0 = np.clip(theta0, lo, hi)
+    res = optimize.least_squares(residual, theta0, bounds=(lo, hi), x_scale="jac", max_nfev=max_nfev, method="trf")
+    Am, Bm, Cm, Dm, _ = unpack(res.x)
+    return Am, Bm, Cm, Dm

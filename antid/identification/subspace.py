@@ -1,0 +1,429 @@
+"""Subspace identification (PO-MOESP), discrete time, with the rigid-body integrator exact.
+
+Why not at the loop rate: at 200–1000 Hz with modes at 1–12 Hz every pole sits near z = 1
+and the extended observability matrix is ill-conditioned (design.md, "What the peers do").
+So the data are first decimated (``scipy.signal.decimate``, FIR anti-alias, zero phase) to
+a rate ``fs_d`` of about 5× the top of the band of interest.
+
+Why Δy: rate command → encoder angle has an exact pole at z = 1 (antenna-model.md 2.23–2.32,
+rigid-body mode). Subspace methods estimate it with a bias that leaks into the flexible poles
+(damping ×2.5 in the peers). We identify u → Δy, Δy[k] = y[k] − y[k−1] = (1 − z⁻¹) y[k],
+which cancels the integrator, and put it back exactly: with x_I[k] = y[k−1],
+
+    x[k+1]   = A x[k] + B u[k]
+    x_I[k+1] = C x[k] + x_I[k] + D u[k]          A_aug = [[A, 0], [C, 1]], B_aug = [B; D]
+    y[k]     = C x[k] + x_I[k] + D u[k]          C_aug = [C, 1],           D_aug = D
+
+Algorithm (Verhaegen's PO-MOESP, past inputs and outputs as instruments, so coloured
+output noise such as wind does not bias it): rows of the block Hankel matrix
+[U_f; U_p; Y_p; Y_f] (i block rows each) are built chunk by chunk with
+``numpy.lib.stride_tricks.sliding_window_view`` and reduced to Lᵀ of the LQ factorisation
+by the Cholesky factor of their accumulated Gram matrix, with a ridge that damps the
+directions of H below 10⁻⁵ of its largest singular value (``_lq_r``), so memory is
+O(chunk · i), never O(N²). The SVD of L₃₂ (Y_f on the
+past, U_f removed) gives the extended observability matrix Γ = U₁ S₁^{1/2}; C = Γ[0],
+A = Γ↑⁺ Γ↓ (least squares, no explicit inverse); B, D by linear least squares on the
+simulated state-to-output regressors.
+Written by hand here: the Hankel/Gram reduction, PO-MOESP and the stabilisation diagram;
+numpy/scipy do the linear algebra and the decimation.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from scipy import linalg, signal
+
+from antid.errors import IdentificationError
+from antid.lti import simulate_discrete
+
+_CHUNK = 20000
+RIDGE_RCOND = 1e-5   # relative singular value of the Hankel matrix below which its directions are damped (_lq_r)
+SAMPLES_PER_BLOCK_ROW = 40   # samples per Hankel block row: the LQ of 4i rows wants N ≫ 4i (10× here)
+EXCITED_GAIN = 2.0   # ``excited_samples``: a stretch this much richer in the band than the first samples wins
+EXCITED_MAX = 4      # ``excited_samples``: and a swept stretch grows to at most this many times the cap
+
+
+@dataclass
+class StabilisationDiagram:
+    """Continuous-time poles per model order and whether each is stable against the order before."""
+
+    orders: list[int]
+    freq_hz: list[np.ndarray]
+    damping: list[np.ndarray]
+    stable: list[np.ndarray]          # bool per pole: frequency within tol_f and damping within tol_z
+    singular_values: np.ndarray
+    f_max: float                      # Hz, top of the band the poles are trusted in
+
+    def stable_modes(self, min_fraction: float = 0.4, tol_f: float = 0.01,
+                     f_max: float | None = None) -> list[tuple[float, float]]:
+        """Clusters of stable poles below ``f_max`` (default the diagram's): (frequency Hz, damping)
+        medians, each found stable in at least ``min_fraction`` of the orders from its first
+        appearance to the top order."""
+        top = self.f_max if f_max is None else f_max
+        pts = [(f, z, n) for n, fs, zs, st in zip(self.orders, self.freq_hz, self.damping, self.stable)
+               for f, z, s in zip(fs, zs, st) if s and 0 < f < top]
+        pts.sort()
+        clusters: list[list[tuple[float, float, int]]] = []
+        for p in pts:
+            if clusters and p[0] - clusters[-1][-1][0] <= tol_f * p[0] / 2:
+                clusters[-1].append(p)
+            else:
+                clusters.append([p])
+        out = []
+        for c in clusters:
+            first = min(n for _, _, n in c)
+            span = sum(1 for n in self.orders if n >= first)
+            if len({n for _, _, n in c}) >= max(2, min_fraction * span):
+                out.append((float(np.median([f for f, _, _ in c])), float(np.median([z for _, z, _ in c]))))
+        return out
+
+
+@dataclass
+class SubspaceResult:
+    """A discrete model at ``dt`` (the decimated rate), its ``integrator`` z = 1 poles included."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    dt: float
+    order: int                        # flexible/lag states, without the integrators
+    integrator: int                   # z = 1 integrators put back (0, 1, 2)
+    decimation: int
+    stabilisation: StabilisationDiagram
+
+
+def decimation_factor(fs: float, f_top: float, ratio: float = 5.0) -> int:
+    """Largest integer q with fs/q ≥ ratio · f_top (at least 1)."""
+    return max(1, int(np.floor(fs / (ratio * f_top))))
+
+
+@lru_cache(maxsize=16)
+def _decimation_filter(q: int) -> np.ndarray:
+    """``scipy.signal.decimate``'s FIR filter for factor q (order 20 q, Hamming window)."""
+    return signal.firwin(20 * q + 1, 1.0 / q, window="hamming")
+
+
+def _decimate(x: np.ndarray, q: int) -> np.ndarray:
+    """Decimate the rows of x by q in stages of at most 10 where q factors so (scipy.signal.decimate's
+    advice): ``decimate(…, ftype="fir", zero_phase=True)``, its filter designed once per factor."""
+    while q > 1:
+        step = next((s for s in range(10, 1, -1) if q % s == 0), q)
+        x = signal.resample_poly(x, 1, step, axis=-1, window=_decimation_filter(step))
+        q //= step
+    return x
+
+
+def prepare(pieces: Sequence[tuple[np.ndarray, np.ndarray]], q: int, integrator: int
+            ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Decimate each (u, y) record by q and difference y ``integrator`` times (u → Δ^k y).
+
+    y is referred to its first sample before filtering and the filter's edge transients
+    (30 decimated samples at each end) are dropped; a record left with no sample is dropped
+    (the short remainder ``first_samples`` can leave of a split's last block).
+    """
+    out = []
+    trim = 30 if q > 1 else 0
+    for u, y in pieces:
+        ud, yd = _decimate(np.stack([np.asarray(u, float) - np.mean(u), np.asarray(y, float) - y[0]]), q)
+        if trim:
+            ud, yd = ud[trim:-trim], yd[trim:-trim]
+        if integrator:
+            ud, yd = ud[int(integrator):], np.diff(yd, n=int(integrator))
+        if len(ud):
+            out.append((ud, yd))
+    return out
+
+
+def first_samples(pieces, n: int | None) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The (u, y) records cut to their first n samples in all, dropping what is left (None: all)."""
+    if n is None:
+        return list(pieces)
+    out = []
+    for u, y in pieces:
+        if n <= 0:
+            break
+        out.append((u[:n], y[:n]))
+        n -= len(u)
+    return out
+
+
+def excited_samples(pieces, n: int | None, fs: float, band: tuple[float, float]
+                    ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The (u, y) records cut to about n samples in all, from where the input has the most power
+    in ``band`` (Hz): ``first_samples`` unless those give the band less than 1/EXCITED_GAIN of
+    the in-band input energy the richest stretches hold. A swept sine's first samples hold only
+    the bottom of its sweep, and a subspace rung capped to them never saw the band it owns
+    (its noise poles there gave dsn34 on a chirp an 8.6 Hz start mode for the BIC to remove);
+    stationary input keeps its first samples.
+
+    Energy is counted per block of four periods of the band's lower edge (one DFT each). Each
+    record's richest run of blocks (n samples at most) is its stretch, and the stretches are
+    taken richest per sample first until n samples. Each is then grown over the neighbouring
+    blocks that hold half its mean in-band energy, up to EXCITED_MAX n samples in all: n samples
+    of a sweep cover a narrow part of the band, to which the subspace fit gave a pole at the
+    sweep's frequency (dsn70 on a chirp: 11.0 Hz, ζ 0.02).
+    They are returned in record order."""
+    if n is None or sum(len(u) for u, _ in pieces) <= n:
+        return list(pieces)
+    blk = max(8, int(np.ceil(4 * fs / max(band[0], 1e-9))))
+    f = np.fft.rfftfreq(blk, 1 / fs)
+    lines = (f >= band[0]) & (f <= band[1])
+    stretches, first, left, energy = [], 0.0, n, {}   # (energy per sample, record, first block, blocks)
+    for r, (u, _) in enumerate(pieces):
+        nb, share = len(u) // blk, min(len(u), max(left, 0))     # share: first_samples' part of it
+        left -= len(u)
+        if nb == 0 or not lines.any():
+            continue
+        U = np.fft.rfft(np.reshape(np.asarray(u[:nb * blk], float), (nb, blk)), axis=1)[:, lines]
+        energy[r] = np.sum(U.real ** 2 + U.imag ** 2, axis=1)
+        e = np.concatenate([[0.0], np.cumsum(energy[r])])
+        first += e[min(nb, share // blk)]
+        w = min(nb, max(1, n // blk))
+        run = e[w:] - e[:-w]
+        k = int(np.argmax(run))
+        stretches.append((run[k] / (w * blk), r, k, w))
+    out, left, best = [], n, 0.0
+    for dens, r, k, w in sorted(stretches, key=lambda t: -t[0]):
+        if left <= 0:
+            break
+        w = min(w, -(-left // blk))
+        out.append([r, k, w])
+        best += dens * w * blk
+        left -= w * blk
+    if not out or best <= EXCITED_GAIN * first:
+        return first_samples(pieces, n)
+    # a swept input: each stretch grown to sweep the whole band (docstring)
+    extra = (EXCITED_MAX - 1) * n // blk
+    for o in out:
+        r, k, w = o
+        e, lo, hi = energy[r], k, k + w
+        floor = 0.5 * np.mean(e[lo:hi])
+        while extra > 0 and (lo > 0 and e[lo - 1] >= floor or hi < len(e) and e[hi] >= floor):
+            if lo > 0 and e[lo - 1] >= floor and (hi >= len(e) or e[lo - 1] >= e[hi]):
+                lo -= 1
+            else:
+                hi += 1
+            extra -= 1
+        o[1], o[2] = lo, hi - lo
+    return [(pieces[r][0][k * blk:(k + w) * blk], pieces[r][1][k * blk:(k + w) * blk]) for r, k, w in sorted(out)]
+
+
+def _lq_r(pieces: Sequence[tuple[np.ndarray, np.ndarray]], i: int) -> np.ndarray:
+    """R (4i × 4i, upper triangular) with RᵀR = HHᵀ + δ D², H = [U_f; U_p; Y_p; Y_f] the block
+    Hankel matrix and D² its rows' squared norms: the transpose of the L of the LQ
+    factorisation of [H, √δ D], up to the signs of its rows, δ = RIDGE_RCOND².
+
+    By the Cholesky factor of the Gram matrix HHᵀ (accumulated chunk by chunk, its rows scaled
+    to unit norm), one matrix product where a QR of Hᵀ takes Householder sweeps (17× at
+    i = 32). Squaring H squares its condition number: a singular value σ of H comes out with
+    an absolute error ≈ ε σ_max²/σ, and an input band-limited well below the Nyquist
+    frequency (the first rung: 2× decimation of a 20 Hz excitation) leaves directions with σ
+    at rounding level, whose pivots then amplify that error into every later row. The ridge δ
+    bounds every pivot below by √δ σ_max: directions of H above RIDGE_RCOND σ_max are kept to a
+    relative error (RIDGE_RCOND/σ)², those below it — no excitation the data can tell from
+    rounding and noise — are damped, as a truncated rank would drop them (Tikhonov: the
+    exact LQ of H with the rows √δ D appended, so the factor is that of a well-posed matrix)."""
+    G = np.zeros((4 * i, 4 * i))
+    for block in _hankel_chunks(pieces, i):
+        G += block.T @ block
+    if not G.any():
+        raise IdentificationError(f"too few samples for subspace identification with {i} block rows")
+    scale = np.sqrt(np.diag(G))
+    scale[scale == 0] = 1.0
+    Gs = G / np.outer(scale, scale)
+    Gs[np.diag_indices_from(Gs)] += RIDGE_RCOND ** 2
+    return linalg.cholesky(Gs, lower=False, check_finite=False) * scale
+
+
+def _hankel_chunks(pieces: Sequence[tuple[np.ndarray, np.ndarray]], i: int):
+    """Rows of Hᵀ = [U_f; U_p; Y_p; Y_f]ᵀ, _CHUNK at a time (records shorter than 6i skipped)."""
+    for u, y in pieces:
+        if len(u) < 2 * i + 4 * i:
+            continue
+        Wu, Wy = sliding_window_view(u, 2 * i), sliding_window_view(y, 2 * i)
+        for a in range(0, len(Wu), _CHUNK):
+            wu, wy = Wu[a:a + _CHUNK], Wy[a:a + _CHUNK]
+            yield np.hstack([wu[:, i:], wu[:, :i], wy[:, :i], wy[:, i:]])
+
+
+def _ac(U1: np.ndarray, s: np.ndarray, n: int, stable: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """C = Γ[0], A from Γ↓ = Γ↑ A; ``stable``: Γ A = [Γ↓; 0] instead, whose solution has every
+    pole inside the unit circle (Maciejowski 1995)."""
+    G = U1[:, :n] * np.sqrt(s[:n])
+    if stable:
+        A = linalg.lstsq(G, np.vstack([G[1:], np.zeros((1, n))]), check_finite=False)[0]
+    else:
+        A = linalg.lstsq(G[:-1], G[1:], check_finite=False)[0]
+    return A, G[:1]
+
+
+def pole_modes(A: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Frequency (Hz) and damping of the continuous poles s = log(z)/dt, one per conjugate pair."""
+    z = np.linalg.eigvals(A)      # numpy's: less overhead for the diagram's ~30 small matrices a rung
+    z = z[z.imag >= 0]
+    s = np.log(z.astype(complex)) / dt
+    w = np.abs(s)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        zeta = np.where(w > 0, -s.real / w, 1.0)
+    f = np.where(np.abs(z.imag) > 0, w / (2 * np.pi), 0.0)
+    return f, zeta
+
+
+def _stable_flags(f, z, fp, zp, tol_f, tol_z):
+    """Whether each mode (f, z) of an order is stable against the nearest mode of the order before
+    (fp, zp): frequency within tol_f and damping within tol_z (relative), for 0 < ζ < 0.5."""
+    if len(fp) == 0:
+        return np.zeros(len(f), bool)
+    j = np.argmin(np.abs(fp[None, :] - f[:, None]), axis=1)
+    return ((f > 0) & (z > 0) & (z < 0.5) & (np.abs(fp[j] - f) <= tol_f * f)
+            & (np.abs(zp[j] - z) <= tol_z * z))
+
+
+def _bd(pieces, A: np.ndarray, C: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """B, D by least squares: y = Φ B + D u + C Aᵏ x₀, each record its own initial state x₀.
+
+    Φ[k] = C (zI − A)⁻¹ e_j u, simulated as the transposed system x̃⁺ = Aᵀ x̃ + Cᵀ u
+    (``antid.lti.simulate_discrete``: exact also for the near-repeated poles where an
+    eigenbasis would be ill-conditioned); Ψ[k] = C Aᵏ, the free response, likewise, cut once
+    it is negligible. A record's x₀ columns touch only its rows, so they are projected out
+    record by record (Frisch–Waugh–Lovell: the same B, D as the joint least squares, without
+    its n columns per record) and B, D solve the stacked projected rows.
+    """
+    n = A.shape[0]
+    X, Y = [], []
+    for u, y in pieces:
+        Phi = simulate_discrete(A.T, C.reshape(n, 1), np.eye(n), np.zeros((n, 1)), u)
+        K = min(len(u), 20 * n + 200)                 # C Aᵏ decays: stop once negligible
+        Psi = simulate_discrete(A.T, np.zeros((n, 1)), np.eye(n), np.zeros((n, 1)), np.zeros((K, 1)), C.ravel())
+        W, sv, _ = linalg.svd(Psi, full_matrices=False, check_finite=False)
+        W = W[:, sv > sv[0] * max(Psi.shape) * np.finfo(float).eps] if len(sv) and sv[0] > 0 else W[:, :0]
+        Xs = np.hstack([Phi, u[:, None]])
+        Xs[:K] -= W @ (W.T @ Xs[:K])      # y needs no projection: the projected columns are ⊥ W
+        X.append(Xs)
+        Y.append(np.asarray(y, float))
+    theta = linalg.lstsq(np.vstack(X), np.concatenate(Y), check_finite=False)[0]
+    return theta[:n, None], theta[n:n + 1, None]
+
+
+def _stabilise(A: np.ndarray) -> np.ndarray | None:
+    """Reflect poles on or outside the unit circle to 0.999/z̄ (same frequency, damping sign
+    flipped): a u → Δ^k y model has none (the integrators are removed), and simulating one for
+    B, D diverges to inf (LAPACK then stops with "SVD did not converge").
+
+    The reflection is done on the eigendecomposition when it is well conditioned. Near a
+    repeated pole (a Jordan block, e.g. an integrator left in the data when ``integrator`` is
+    too small) V is nearly singular and V Λ V⁻¹ is not A: then the shift-invariance least
+    squares is solved again with a zero block appended to Γ↓, which is stable by construction
+    (Maciejowski, "Guaranteed stability with subspace methods", Syst. Control Lett. 1995):
+    None is returned for the caller to do so."""
+    lam, V = linalg.eig(A)
+    out = np.abs(lam) >= 1
+    if not np.any(out):
+        return A
+    if np.linalg.cond(V) < 1e6:
+        # conjugate pairs are reflected together: a pair straddling |z| = 1 by rounding stays a pair
+        partner = np.array([np.argmin(np.abs(lam - np.conj(x))) for x in lam])
+        lam = np.where(out | out[partner], 0.999 / np.conj(lam), lam)
+        As = np.real(V @ np.diag(lam) @ linalg.inv(V))
+        if np.max(np.abs(linalg.eigvals(As))) < 1:
+            return As
+    return None
+
+
+def augment_integrator(A, B, C, D) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Put the integrator back on a u → Δy model (module docstring): A_aug, B_aug, C_aug, D_aug."""
+    n = A.shape[0]
+    Aa = np.block([[A, np.zeros((n, 1))], [C, np.ones((1, 1))]])
+    Ba = np.vstack([B, D])
+    Ca = np.hstack([C, np.ones((1, 1))])
+    return Aa, Ba, Ca, D.copy()
+
+
+def n4sid(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: float, order: int | None = None,
+          n_max: int = 30, n_min: int = 2, integrator: int = 1, block_rows: int | None = None,
+          tol_f: float = 0.01, tol_z: float = 0.1, max_samples: int | None = 100_000,
+          excited_band: tuple[float, float] | None = None,
+          progress: Callable[[float, str], None] | None = None) -> SubspaceResult:
+    """PO-MOESP on decimated data, with the stabilisation diagram over orders n_min..n_max.
+
+    Parameters
+    ----------
+    pieces : (u, y) records at ``fs`` (several segments or logs of one axis)
+    f_top : Hz, top of the band of interest; decimation brings fs to about 5 f_top
+    order : force the model order (states without the integrator); default automatic:
+        the smallest order whose poles contain every stable mode of the diagram
+    integrator : number k of z = 1 integrators (0, 1, 2; a bool counts as 0/1): identify
+        u → Δ^k y and augment k times (module docstring); 0 identifies u → y as it is
+    n_max, block_rows : top order of the diagram and block rows i (default n_max + 6); both are
+        upper bounds: i ≤ N / SAMPLES_PER_BLOCK_ROW for N decimated samples, n_max ≤ i − 1
+        (but ≥ ``order``); fewer than SAMPLES_PER_BLOCK_ROW · (order + 1) samples raise
+    max_samples : use at most this many decimated samples (the first ones): poles for a
+        start need minutes, not hours, of data, and the cost is O(N i²)
+    excited_band : Hz; with it the capped samples are those where the input has the most
+        power in this band (``excited_samples``: a chirp's stretch that sweeps it, which may
+        grow to EXCITED_MAX × the cap)
+
+    Returns
+    -------
+    SubspaceResult at dt = q / fs.
+    """
+    q = decimation_factor(fs, f_top)
+    cap = None if max_samples is None else max_samples * q
+    data = prepare(first_samples(pieces, cap) if excited_band is None else excited_samples(pieces, cap, fs, excited_band),
+                   q, integrator)
+    dt = q / fs
+    top = max(n_max, order or 0)
+    i = block_rows or top + 6
+    nsamp = sum(len(u) for u, _ in data)
+    # block rows and top order shrink to the data (i ≤ N/SAMPLES_PER_BLOCK_ROW, i ≥ order + 1):
+    # a short record gets a smaller diagram instead of none
+    need = (order or n_min) + 1
+    if nsamp < SAMPLES_PER_BLOCK_ROW * need:
+        raise IdentificationError(f"too few samples for order {order or n_min}: {nsamp} after decimation by {q}, "
+                                  f"need {SAMPLES_PER_BLOCK_ROW * need}")
+    i = min(i, nsamp // SAMPLES_PER_BLOCK_ROW)
+    top = max(order or 0, min(top, i - 1))
+    R = _lq_r(data, i)
+    L = R.T
+    L32 = L[3 * i:, i:3 * i]
+    U1, s, _ = linalg.svd(L32, full_matrices=False, check_finite=False)
+    if progress:
+        progress(0.5, "subspace: stabilisation diagram")
+    orders = list(range(n_min, top + 1))
+    # the shift-invariance least squares of every order from one QR (``_ac`` per order gives
+    # the same poles): with U1↑ = Q R, order n's A is similar to R_n⁻¹ (Qᵀ U1↓)_n, R_n and
+    # (Qᵀ U1↓)_n the leading n × n blocks (the scaling by S^{1/2} changes no eigenvalue)
+    Q, Rw = linalg.qr(U1[:-1, :top], mode="economic", check_finite=False)
+    M = Q.T @ U1[1:, :top]
+    fs_, zs_, st_ = [], [], []
+    for n in orders:
+        f, z = pole_modes(linalg.solve_triangular(Rw[:n, :n], M[:n, :n], check_finite=False), dt)
+        st_.append(_stable_flags(f, z, fs_[-1] if fs_ else np.array([]), zs_[-1] if zs_ else np.array([]),
+                                 tol_f, tol_z))
+        fs_.append(f)
+        zs_.append(z)
+    diag = StabilisationDiagram(orders, fs_, zs_, st_, s, f_max=min(f_top, 0.45 / dt))
+    n = order if order is not None else _auto_order(diag, tol_f)
+    A, C = _ac(U1, s, n)
+    A = _stabilise(A)
+    if A is None:
+        A = _ac(U1, s, n, stable=True)[0]
+    B, D = _bd(data, A, C, dt)
+    for _ in range(int(integrator)):
+        A, B, C, D = augment_integrator(A, B, C, D)
+    return SubspaceResult(A, B, C, D, dt, n, int(integrator), q, diag)
+
+
+def _auto_order(diag: StabilisationDiagram, tol_f: float) -> int:
+    """Smallest order whose poles include every stable mode (within 2 tol_f in frequency) and
+    that has room for them plus two real poles (2 per mode + 2)."""
+    modes = diag.stable_modes(tol_f=tol_f)
+    for n, f in zip(diag.orders, diag.freq_hz):
+        if n >= 2 * len(modes) + 2 and all(np.any(np.abs(f - fm) <= 2 * tol_f * fm) for fm, _ in modes):
+            return n
+    return diag.orders[-1]

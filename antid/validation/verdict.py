@@ -1,0 +1,637 @@
+"""Validation of a model (analytical or identified) against a field log: metrics and verdict.
+
+The data are split into a training part (only the Kalman filter's noise covariances are
+estimated on it, :func:`antid.validation.kalman.estimate_noise`, on its first NOISE_MAX_SAMPLES samples)
+and a held-out validation part on which every metric is computed:
+
+- ``fit_percent``: simulation fit, NRMSE as MATLAB ``compare``,
+  ``100 (1 - ‖y - ŷ‖ / ‖y - mean(y)‖)``, with ŷ the model's response to u + d plus c, where
+  the initial state x0, a constant input offset d and an output offset c are fitted together
+  by one linear least-squares solve over each whole validation record
+  (:func:`simulate_compare`, :func:`antid.validation.kalman.estimate_initial_conditions`). MATLAB
+  ``compare`` fits x0 only (``InitialCondition``); d and c stand in for what its users remove
+  beforehand with ``detrend`` or the data's ``InputOffset``: a drive's current offset makes a
+  t² drift through a double integrator that no initial state follows (two-mass bench:
+  about −1.2·10⁵ % with x0 alone, −233 % with the offsets), and c is the encoder's zero.
+- ``rate_fit_percent``: the same fit on Δ^k y, Δ^k ŷ with k the model's integrators (poles
+  within ``INTEGRATOR_TOL`` of z = 1, :func:`count_integrators`) — free of the integrators'
+  drift, it weights the modes' band as the FRF does; for k = 0 it is the fit of y itself.
+- ``band_fit_percent``: the fit after y and ŷ are both band-passed to the measured FRF's
+  excited band (:func:`band_fit`): what the model explains where the test excited it, without
+  the drift of the unexcited low frequencies.
+- ``prediction_fit_percent``: NRMSE of the Kalman filter's one-step prediction ŷ[k|k-1].
+  At servo rates (200 Hz) an encoder hardly moves in one step, so this is near 100 % for any
+  sensible model; it is reported for comparison with MATLAB, not judged.
+- innovation whiteness: normalised autocorrelation r_ee(τ), τ = 1..M (M = 25, as MATLAB
+  ``resid``), its ±1.96/√N band and the Ljung–Box statistic Q = N(N+2) Σ r_ee(τ)²/(N-τ),
+  p = P(χ²_M > Q) (``scipy.stats.chi2``).
+- input–innovation cross-correlation r_ue(τ), τ = -M..M, with the ±2.58/√N (99 %) band of
+  ``resid``; the test statistic uses τ = 0..M (a model error shows at τ ≥ 0) and the input's
+  own autocorrelation Toeplitz matrix R_uu, as lags are correlated when u is coloured
+  (Söderström & Stoica, *System Identification*, 1989, §11.2):
+  N r_ueᵀ R_uu⁻¹ r_ue ~ χ²_{M+1} for innovations white and independent of u.
+- normalised innovation squared NIS = eᵀ S⁻¹ e (mean ≈ p for a consistent filter), with the
+  two-sided χ²_{Np} test of N·mean(NIS).
+- measured FRF (``antid.identification.frf.estimate_frf``, H1, Welch) against the model's FRF, per band
+  (default 0.1–1, 1–3, 3–6, 6–15 Hz, clipped to the excited band): the coherence-weighted RMS
+  error in dB, the measured FRF's own 1σ in dB from its coherence, and a test of whether the
+  difference exceeds what the noise explains — see :func:`band_errors`.
+- per mode, model against measured frequency and damping with its 95 % CI: the measured
+  modes are those ``antid.identification.pipeline.identify`` finds on the whole of the validation tool's
+  data (the second log if one is given; :func:`measure_modes`; the identification's frequencies are within 0.1 % where a
+  local rational fit of the FRF was 6 % off on a ζ = 0.08 mode), paired with the model's
+  by nearest frequency (:func:`pair_modes`); modes left without a partner are listed as
+  unmatched. If identification fails on the data the report says so and compares no modes.
+
+Verdict (``consistent``, exit status 0 of ``antid validate``; else 1): every excited band
+passes, where a band fails when its misfit is both significant (band p-value below
+``Thresholds.band_p``, 1e-3) and larger than ``Thresholds.band_tol_db`` (1 dB). The band
+test is relative to the measured FRF's own uncertainty, so it scales with the noise: with
+good SNR a mode moved by 5 % fails it, with poor SNR nothing the data cannot resolve does;
+and it holds whatever the colour of the disturbance. The time-domain tests do not decide:
+whiteness and NIS judge the Kalman filter's *noise model* (input-referred disturbance +
+white measurement noise; the wind torque of a real test enters elsewhere) as much as the
+plant model, and the χ² statistic of the input–innovation cross-correlation assumes white
+innovations, so with coloured ones (any mis-specified noise model) it rejects true models
+too (measured on simulated dsn34 logs: p < 1e-3 for the true model). The report says so
+next to those numbers (:attr:`ValidationReport.notes`): on a wind-driven log the Ljung–Box
+p is 0 for every model, because the wind is coloured and the filter's disturbance is white.
+
+antenna-model.md has no validation equations; the numbers above cite the literature.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+import scipy.stats
+
+from antid.errors import AntidError
+from antid.identification.frf import FRF, estimate_frf
+from antid.identification.subspace import first_samples
+from antid.lti import simulate_discrete
+from antid.modeldoc import Mode, ModelDocument, StateSpaceMatrices
+from antid.records import lagged_products, map_by_length
+from antid.validation.kalman import SteadyStateKalman, estimate_initial_conditions, estimate_noise
+
+Progress = Callable[[float, str], None]
+Pieces = list[tuple[np.ndarray, np.ndarray]]
+
+DEFAULT_BANDS: tuple[tuple[float, float], ...] = ((0.1, 1.0), (1.0, 3.0), (3.0, 6.0), (6.0, 15.0))
+#: Lags of the correlation tests (MATLAB ``resid``'s default).
+N_LAGS = 25
+#: Modes more damped than this (the drive's pole pairs) are not compared: no peak to resolve.
+MAX_COMPARED_DAMPING = 0.2
+#: A model mode and a measured one further apart than this (relative) are different modes.
+MAX_PAIR_DISTANCE = 0.2
+#: Level below which an informational test (whiteness, cross-correlation, NIS) is reported failed.
+INFO_P = 1e-3
+#: A pole within this of z = 1 is an integrator (as antid.identification.modalform.RIGID_TOL).
+INTEGRATOR_TOL = 1e-6
+#: Order of the Butterworth band-pass of the excited-band fit (applied forward and backward).
+BAND_FILTER_ORDER = 4
+#: Training samples the noise covariances are estimated on (the first ones): two variances
+#: from ~20 000 samples of innovation autocovariance are within ~1 %; the rest only costs filtering.
+NOISE_MAX_SAMPLES = 20_000
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """What the verdict requires (module docstring)."""
+
+    band_p: float = 1e-3
+    band_tol_db: float = 1.0
+
+
+@dataclass
+class BandError:
+    """FRF misfit in one frequency band of the validation data."""
+
+    f_lo: float
+    f_hi: float
+    n_lines: int          # independent lines tested (every other Welch line)
+    error_db: float       # coherence-weighted RMS of 20 log10 |H_model / H_measured|
+    sigma_db: float       # the measured FRF's own 1σ in dB (coherence-based), RMS over the band
+    p_value: float        # P(misfit at least this large | model right), from the residual's coherence
+    passed: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+@dataclass
+class MeasuredModes:
+    """The flexible modes identified on the validation data, or why there are none."""
+
+    modes: list[Mode]     # with ci95 from the identification
+    source: str           # what was identified, or the identification's error message
+    ok: bool
+
+
+@dataclass
+class ModeComparison:
+    """One model mode and the measured mode paired with it (either side None: unmatched)."""
+
+    model_hz: float | None
+    model_damping: float | None
+    measured_hz: float | None
+    measured_damping: float | None
+    measured_ci95: dict[str, list[float]] | None = None   # "frequency_hz", "damping"
+
+    @property
+    def frequency_error_percent(self) -> float | None:
+        if self.model_hz is None or self.measured_hz is None:
+            return None
+        return 100 * (self.model_hz / self.measured_hz - 1)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__, frequency_error_percent=self.frequency_error_percent)
+
+
+@dataclass
+class ValidationReport:
+    fit_percent: float
+    rate_fit_percent: float               # fit of Δ^k y, k = integrators (k = 0: = fit_percent)
+    band_fit_percent: float               # fit of y, ŷ band-passed to the excited band
+    integrators: int                      # model poles within INTEGRATOR_TOL of z = 1
+    offsets: dict[str, list[float]]       # "input", "output": fitted offsets d, c, one per validation record
+    prediction_fit_percent: float
+    innovation_whiteness_p: float
+    input_innovation_xcorr_p: float
+    input_innovation_xcorr_max: float     # max |r_ue(τ)| √N over τ = -M..M (99 % band: 2.58)
+    nis_mean: float
+    nis_p: float                          # two-sided χ² consistency of the NIS
+    bands: list[BandError]
+    modes: list[ModeComparison]
+    modes_source: str                     # where the measured modes come from (or why none)
+    notes: list[str]                      # informational tests that failed, and why they do not decide
+    split: str
+    noise: dict[str, Any]
+    n_validation: int
+    thresholds: Thresholds
+    checks: dict[str, bool]
+    consistent: bool
+    # arrays for the plots (not in to_dict)
+    frf: FRF | None = None
+    frf_model: np.ndarray | None = None
+    autocorr: np.ndarray | None = None    # r_ee(τ), τ = 0..M
+    xcorr: np.ndarray | None = None       # r_ue(τ), τ = -M..M
+    series: dict[str, np.ndarray] = field(default_factory=dict)  # t, y, y_sim, innovation of one record
+
+    def to_dict(self) -> dict[str, Any]:
+        """The model document's ``validation`` section."""
+        return {
+            "fit_percent": self.fit_percent,
+            "rate_fit_percent": self.rate_fit_percent,
+            "band_fit_percent": self.band_fit_percent,
+            "integrators": self.integrators,
+            "offsets": {k: list(v) for k, v in self.offsets.items()},
+            "prediction_fit_percent": self.prediction_fit_percent,
+            "innovation_whiteness_p": self.innovation_whiteness_p,
+            "input_innovation_xcorr_p": self.input_innovation_xcorr_p,
+            "input_innovation_xcorr_max": self.input_innovation_xcorr_max,
+            "nis_mean": self.nis_mean,
+            "nis_p": self.nis_p,
+            "lags": N_LAGS,
+            "frf_bands": [b.to_dict() for b in self.bands],
+            "modes": [m.to_dict() for m in self.modes],
+            "modes_source": self.modes_source,
+            "notes": list(self.notes),
+            "split": self.split,
+            "n_validation_samples": self.n_validation,
+            "noise": self.noise,
+            "thresholds": dict(self.thresholds.__dict__),
+            "checks": dict(self.checks),
+            "consistent": self.consistent,
+        }
+
+    def table(self) -> str:
+        """Plain-text summary: metrics, FRF error per band, modes, verdict."""
+        lines = [f"validation data: {self.split} ({self.n_validation} samples)",
+                 f"  simulation fit        {self.fit_percent:8.2f} %   (x0, input and output offsets estimated)",
+                 f"  {_rate_label(self.integrators):<21} {self.rate_fit_percent:8.2f} %   "
+                 f"({self.integrators} integrator{'' if self.integrators == 1 else 's'})",
+                 f"  excited-band fit      {self.band_fit_percent:8.2f} %   (y, ŷ band-passed"
+                 + (f" to {self.frf.band[0]:.3g}-{self.frf.band[1]:.3g} Hz)" if self.frf is not None else ")"),
+                 f"  1-step prediction fit {self.prediction_fit_percent:8.2f} %",
+                 f"  innovation whiteness  {_p_text(self.innovation_whiteness_p)}  (Ljung-Box, {N_LAGS} lags)",
+                 f"  input-innovation xcorr {_p_text(self.input_innovation_xcorr_p)}  "
+                 f"(max |r|·√N = {self.input_innovation_xcorr_max:.2f}, 99 % band 2.58)",
+                 f"  NIS mean              {self.nis_mean:8.3f}   (χ² {_p_text(self.nis_p)})"]
+        lines += [f"  note: {n}" for n in self.notes]
+        lines += ["",
+                 "FRF error per band      lines  error dB  1σ dB   p        ok"]
+        for b in self.bands:
+            lines.append(f"  {b.f_lo:5.2f}-{b.f_hi:5.2f} Hz     {b.n_lines:5d}  {b.error_db:8.2f}  {b.sigma_db:6.2f}"
+                         f"  {b.p_value:8.2g}  {'yes' if b.passed else 'NO'}")
+        lines += ["", f"modes: measured = {self.modes_source}"]
+        if self.modes:
+            lines.append("mode  model Hz  measured Hz [95 % CI]      error %  model ζ  measured ζ [95 % CI]")
+            for i, m in enumerate(self.modes, 1):
+                ci = m.measured_ci95 or {}
+                cf, cz = ci.get("frequency_hz"), ci.get("damping")
+                lines.append(f"  {i:2d}  {_num(m.model_hz, 8, 3)}  {_num(m.measured_hz, 11, 3)} "
+                             f"{f'[{cf[0]:.3f}, {cf[1]:.3f}]' if cf else '':<14}"
+                             f"{_num(m.frequency_error_percent, 7, 2)}  {_num(m.model_damping, 7, 4)}  "
+                             f"{_num(m.measured_damping, 10, 4)} {f'[{cz[0]:.4f}, {cz[1]:.4f}]' if cz else ''}"
+                             + ("   (unmatched)" if m.model_hz is None or m.measured_hz is None else ""))
+        failed = [k for k, ok in self.checks.items() if not ok]
+        lines += ["", "verdict: " + ("CONSISTENT" if self.consistent else "NOT consistent (" + ", ".join(failed) + ")")]
+        return "\n".join(lines)
+
+
+def _rate_label(k: int) -> str:
+    return "output fit" if k == 0 else "rate (Δy) fit" if k == 1 else f"rate (Δ^{k} y) fit"
+
+
+def _p_text(p: float) -> str:
+    return "p < 1e-300" if p == 0 else f"p = {p:.3g}"   # chi2.sf underflows to exactly 0
+
+
+def _num(x: float | None, width: int, digits: int) -> str:
+    return f"{'-':>{width}}" if x is None else f"{x:{width}.{digits}f}"
+
+
+# --- metrics: pure functions on arrays -------------------------------------------------
+
+def nrmse_fit(y: Sequence[np.ndarray], yhat: Sequence[np.ndarray]) -> float:
+    """MATLAB ``compare`` fit, 100 (1 - ‖y - ŷ‖ / ‖y - mean(y)‖), pooled over records (each its own mean)."""
+    num = sum(float(np.sum((a - b) ** 2)) for a, b in zip(y, yhat))
+    den = sum(float(np.sum((a - np.mean(a)) ** 2)) for a in y)
+    return 100.0 * (1.0 - np.sqrt(num / den)) if den > 0 else float("nan")
+
+
+def count_integrators(A: np.ndarray, tol: float = INTEGRATOR_TOL) -> int:
+    """Number of eigenvalues of A within ``tol`` of z = 1 (a k-fold integrator's Jordan block
+    perturbs them by ~eps^(1/k), 1.5e-8 for k = 2)."""
+    return int(np.sum(np.abs(np.linalg.eigvals(A) - 1) < tol))
+
+
+def simulate_compare(ss: StateSpaceMatrices, u: np.ndarray, y: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Simulated output ŷ = model(u + d; x0) + c of one record, x0, d and c fitted together by
+    least squares on the whole record (:func:`antid.validation.kalman.estimate_initial_conditions` with
+    offsets; module docstring). Returns (ŷ, input offset d (m), output offset c (p)); ŷ has
+    the shape of ``y``. Equal-length records at once: u and y of shape (records, samples,
+    channels); d and c then have a leading records axis.
+    """
+    u2 = u.reshape(u.shape if u.ndim == 3 else (len(u), -1))
+    ic = estimate_initial_conditions(ss.A, ss.B, ss.C, ss.D, u2, y, offsets=True, max_samples=u2.shape[-2])
+    yhat = (simulate_discrete(ss.A, ss.B, ss.C, ss.D, u2 + ic.input_offset[..., None, :], ic.x0)
+            + ic.output_offset[..., None, :])
+    return yhat.reshape(np.shape(y)), ic.input_offset, ic.output_offset
+
+
+def band_fit(y: Sequence[np.ndarray], yhat: Sequence[np.ndarray], fs: float, band: tuple[float, float]) -> float:
+    """:func:`nrmse_fit` of y and ŷ both band-passed to ``band`` (Hz), per record.
+
+    Butterworth of order ``BAND_FILTER_ORDER`` run forward and backward (zero phase,
+    ``scipy.signal.sosfiltfilt``); a high-pass where ``band`` reaches the Nyquist frequency.
+    Its s^(2·order) zeros at DC remove a polynomial drift (an integrator's) of lower degree.
+    """
+    lo, hi = band
+    if hi < 0.99 * fs / 2:
+        sos = scipy.signal.butter(BAND_FILTER_ORDER, [lo, hi], btype="bandpass", fs=fs, output="sos")
+    else:
+        sos = scipy.signal.butter(BAND_FILTER_ORDER, lo, btype="highpass", fs=fs, output="sos")
+    filtered = _filtfilt(sos, list(y) + list(yhat))
+    return nrmse_fit(filtered[:len(y)], filtered[len(y):])
+
+
+def _filtfilt(sos: np.ndarray, xs: Sequence[np.ndarray]) -> list[np.ndarray]:
+    """``scipy.signal.sosfiltfilt`` of each record, those of one length in one call (the blocks
+    of a split: one filter pass over all of them instead of a call each)."""
+    return map_by_length(lambda x: scipy.signal.sosfiltfilt(sos, x, axis=-1), xs)
+
+
+def _xcov(a: Sequence[np.ndarray], b: Sequence[np.ndarray], lags: np.ndarray) -> np.ndarray:
+    """Σ a[k] b[k+τ] / N per lag, records pooled, means removed per record (``records.lagged_products``)."""
+    lags = np.asarray(lags)
+    M = int(np.max(np.abs(lags)))
+    S = lagged_products([(y - y.mean())[:, None] for y in b], [(x - x.mean())[:, None] for x in a], M)
+    return S[M + lags, 0, 0] / sum(len(x) for x in a)
+
+
+def autocorrelation(e: Sequence[np.ndarray], n_lags: int = N_LAGS) -> np.ndarray:
+    """Normalised autocorrelation r(τ) = c(τ)/c(0), τ = 0..n_lags."""
+    c = _xcov(e, e, np.arange(n_lags + 1))
+    return c / c[0]
+
+
+def ljung_box(e: Sequence[np.ndarray], n_lags: int = N_LAGS) -> float:
+    """Ljung–Box p-value of the whiteness of e (records pooled)."""
+    return _ljung_box_p(autocorrelation(e, n_lags), sum(len(x) for x in e))
+
+
+def _ljung_box_p(r: np.ndarray, N: int) -> float:
+    """Ljung–Box p-value from the autocorrelation r(τ), τ = 0..n_lags, of N samples."""
+    n_lags = len(r) - 1
+    Q = N * (N + 2) * np.sum(r[1:] ** 2 / (N - np.arange(1, n_lags + 1)))
+    return float(scipy.stats.chi2.sf(Q, n_lags))
+
+
+def cross_correlation_test(u: Sequence[np.ndarray], e: Sequence[np.ndarray], n_lags: int = N_LAGS
+                           ) -> tuple[np.ndarray, float]:
+    """r_ue(τ) for τ = -M..M, and the p-value of N r_ueᵀ R_uu⁻¹ r_ue ~ χ²_{M+1} over τ = 0..M."""
+    N = sum(len(x) for x in e)
+    lags = np.arange(-n_lags, n_lags + 1)
+    cu = _xcov(u, u, np.arange(n_lags + 1))
+    ce = _xcov(e, e, np.array([0]))[0]
+    r = _xcov(u, e, lags) / np.sqrt(cu[0] * ce)
+    Ruu = scipy.linalg.toeplitz(cu / cu[0])
+    rp = r[n_lags:]
+    stat = N * rp @ np.linalg.lstsq(Ruu, rp, rcond=1e-10)[0]
+    return r, float(scipy.stats.chi2.sf(stat, n_lags + 1))
+
+
+def nis_test(nis: np.ndarray, p: int) -> tuple[float, float]:
+    """Mean NIS and the two-sided p-value of Σ NIS ~ χ²_{N p}."""
+    total, dof = float(np.sum(nis)), len(nis) * p
+    return total / len(nis), float(2 * min(scipy.stats.chi2.cdf(total, dof), scipy.stats.chi2.sf(total, dof)))
+
+
+def band_errors(measured: FRF, residual: FRF, H_model: np.ndarray, bands: Sequence[tuple[float, float]],
+                thresholds: Thresholds) -> list[BandError]:
+    """FRF error per band, judged against the measured FRF's noise.
+
+    ``measured``: FRF u -> y; ``residual``: FRF u -> r of the simulation residual r = y - ŷ on
+    the same lines, estimated with non-overlapping windows so its n_d window averages are
+    independent. Whatever part of r the input explains is the model error as the estimator
+    sees it (window leakage included, so a true model is not failed for the estimator's own
+    bias near a sharp resonance), and under "model right" r is independent of u: its
+    estimated coherence with u is then Beta(1, n_d - 1) distributed on each line
+    (Bendat & Piersol, 9.3), i.e. -2 (n_d - 1) ln(1 - γ²) ~ χ²₂. Summed over every other line
+    of the band (adjacent Hann lines are correlated) that is χ²_{2M}: the band's p-value.
+    The dB numbers are descriptive: coherence-weighted RMS of 20 log10 |H_model/H|, and the
+    measured FRF's 1σ in dB, 20 log10(e)·√((1 - γ²)/(2 n_avg γ²)).
+    """
+    f, coh = measured.f, measured.coherence
+    lo, hi = measured.band
+    out = []
+    for b_lo, b_hi in bands:
+        a, b = max(b_lo, lo), min(b_hi, hi)
+        sel = np.flatnonzero((f >= a) & (f <= b) & (coh > 0))[::2]
+        if a >= b or sel.size < 2:
+            continue
+        w = coh[sel]
+        err = 20 * np.log10(np.abs(H_model[sel]) / np.abs(measured.H[sel]))
+        error_db = float(np.sqrt(np.sum(w * err ** 2) / np.sum(w)))
+        sigma_db = float(np.sqrt(np.mean((20 / np.log(10) * measured.H_std[sel] / np.abs(measured.H[sel])) ** 2)))
+        g2 = np.clip(np.interp(f[sel], residual.f, residual.coherence), 0, 1 - 1e-15)
+        stat = float(np.sum(-2 * (residual.n_averages - 1) * np.log1p(-g2)))
+        p = float(scipy.stats.chi2.sf(stat, 2 * sel.size))
+        out.append(BandError(a, b, int(sel.size), error_db, sigma_db, p,
+                             bool(p >= thresholds.band_p or error_db <= thresholds.band_tol_db)))
+    return out
+
+
+def informational_notes(whiteness_p: float, xcorr_p: float, nis_p: float) -> list[str]:
+    """Plain words for the time-domain tests that fail (module docstring: they do not decide)."""
+    notes = []
+    if whiteness_p < INFO_P:
+        notes.append("innovations coloured: the disturbance is not white (e.g. wind), the Kalman filter's "
+                     "noise model assumes it is — informational, not part of the verdict")
+    if xcorr_p < INFO_P:
+        notes.append("input-innovation cross-correlation significant; its χ² assumes white innovations — "
+                     "informational, not part of the verdict")
+    if nis_p < INFO_P:
+        notes.append("NIS inconsistent with χ²₁: the noise model's covariances do not match the data — "
+                     "informational, not part of the verdict")
+    return notes
+
+
+def comparable(modes: Sequence[Mode], band: tuple[float, float]) -> list[Mode]:
+    """Flexible modes in ``band`` (Hz) lightly damped enough to show a peak (the drive's pole
+    pairs, ζ ≥ MAX_COMPARED_DAMPING, do not)."""
+    return [m for m in modes if m.kind == "flexible" and m.damping < MAX_COMPARED_DAMPING
+            and band[0] <= m.frequency_hz <= band[1]]
+
+
+def pair_modes(model: Sequence[Mode], measured: Sequence[Mode]) -> list[ModeComparison]:
+    """Pair model and measured modes one to one, nearest (relative) frequency first, up to
+    MAX_PAIR_DISTANCE apart; the rest are listed unmatched. Sorted by frequency."""
+    dist = sorted((abs(a.frequency_hz / b.frequency_hz - 1), i, j)
+                  for i, a in enumerate(model) for j, b in enumerate(measured))
+    used_i: set[int] = set()
+    used_j: set[int] = set()
+    out = []
+    for d, i, j in dist:
+        if d <= MAX_PAIR_DISTANCE and i not in used_i and j not in used_j:
+            used_i.add(i)
+            used_j.add(j)
+            out.append(ModeComparison(model[i].frequency_hz, model[i].damping, measured[j].frequency_hz,
+                                      measured[j].damping, measured[j].ci95))
+    out += [ModeComparison(m.frequency_hz, m.damping, None, None) for i, m in enumerate(model) if i not in used_i]
+    out += [ModeComparison(None, None, m.frequency_hz, m.damping, m.ci95)
+            for j, m in enumerate(measured) if j not in used_j]
+    return sorted(out, key=lambda c: c.model_hz if c.model_hz is not None else c.measured_hz)
+
+
+def measure_modes(recordings: Sequence, input: str, output: str, progress: Progress | None = None
+                  ) -> MeasuredModes:
+    """The modes ``antid.identification.pipeline.identify`` finds on all of ``recordings`` (no held-out split:
+    only the modes are wanted). An identification error is reported, not raised: the other
+    validation figures do not depend on it."""
+    from antid.identification.pipeline import identify
+
+    try:
+        doc = identify(recordings, input, output, holdout=None, progress=progress)
+    except AntidError as exc:
+        return MeasuredModes([], f"none: identification failed on the data ({exc})", ok=False)
+    band = doc.provenance["band_hz"]
+    return MeasuredModes(comparable(doc.modes, band), f"identified on all of the data (antid.identification.pipeline, "
+                         f"{band[0]:.3g}-{band[1]:.3g} Hz)", ok=True)
+
+
+# --- data handling ------------------------------------------------------------------------
+
+def auto_split_mode(metadata: dict[str, str]) -> str:
+    """``interleaved`` for a swept (chirp) test — its tail holds only the top of the band —, else ``tail``."""
+    return "interleaved" if (metadata or {}).get("excitation") == "chirp" else "tail"
+
+
+def split_pieces(pieces: Pieces, split: float, mode: str, blocks: int = 10, min_len: int = 256
+                 ) -> tuple[Pieces, Pieces, str]:
+    """Training and validation records from ``pieces`` (records in time order).
+
+    ``tail``: the first ``split`` of all samples train, the rest validate. ``interleaved``:
+    the timeline is cut into ``blocks`` equal blocks, the first ``split`` of each trains and
+    the rest validates — for swept (chirp) tests, where a tail would hold only the top of
+    the band. Parts shorter than ``min_len`` samples are dropped.
+    """
+    if not 0 < split < 1:
+        raise AntidError(f"split must be a fraction between 0 and 1, got {split}")
+    if mode not in ("tail", "interleaved"):
+        raise AntidError(f"unknown split mode {mode!r}; choose tail or interleaved")
+    total = sum(len(u) for u, _ in pieces)
+    nb = 1 if mode == "tail" else blocks
+    edges = np.linspace(0, total, nb + 1)
+    starts = np.concatenate([np.arange(edges[i], edges[i] + split * (edges[i + 1] - edges[i])) for i in range(nb)])
+    is_val = np.ones(total, dtype=bool)
+    is_val[starts.astype(int)] = False
+    train: Pieces = []
+    val: Pieces = []
+    offset = 0
+    for u, y in pieces:
+        m = is_val[offset:offset + len(u)]
+        cuts = np.flatnonzero(np.diff(m.astype(int))) + 1
+        for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(u)]):
+            if b - a >= min_len:
+                (val if m[a] else train).append((u[a:b], y[a:b]))
+        offset += len(u)
+    desc = (f"last {100 * (1 - split):.0f} % of the log" if mode == "tail"
+            else f"interleaved: last {100 * (1 - split):.0f} % of each of {blocks} blocks")
+    if not train or not val:
+        raise AntidError(f"log too short to split ({total} samples): no {'training' if not train else 'validation'} "
+                         f"record of at least {min_len} samples")
+    return train, val, desc
+
+
+def _model_at_rate(model: ModelDocument, fs: float) -> StateSpaceMatrices:
+    """The model's discrete matrices at the log's rate (re-sampled from ``continuous`` if needed)."""
+    dt = 1.0 / fs
+    if abs(model.sample_time_s - dt) <= 1e-6 * dt:
+        return model.discrete
+    if model.continuous is None:
+        raise AntidError(f"model sample time {model.sample_time_s:g} s does not match the log's rate {fs:g} Hz "
+                         f"and the model has no continuous matrices to re-sample")
+    import control
+
+    c = model.continuous
+    d = control.c2d(control.ss(c.A, c.B, c.C, c.D), dt, method="zoh")
+    return StateSpaceMatrices(d.A, d.B, d.C, d.D)
+
+
+def _siso(ss: StateSpaceMatrices) -> StateSpaceMatrices:
+    """First input to first output (the document's input and output signals)."""
+    return StateSpaceMatrices(ss.A, ss.B[:, :1], ss.C[:1], ss.D[:1, :1])
+
+
+def validate_arrays(model: ModelDocument, train: Pieces, val: Pieces, fs: float, *, split: str = "given",
+                    bands: Sequence[tuple[float, float]] = DEFAULT_BANDS, thresholds: Thresholds = Thresholds(),
+                    measured_modes: MeasuredModes | None = None,
+                    progress: Progress | None = None) -> ValidationReport:
+    """Validate ``model`` on (u, y) records sampled at ``fs`` Hz: noise covariances from
+    ``train``, every metric on ``val`` (module docstring). ``measured_modes`` (:func:`measure_modes`)
+    gives the modes the model's are compared with; None compares none.
+    """
+    def step(x: float, msg: str) -> None:
+        if progress is not None:
+            progress(x, msg)
+
+    ss = _siso(_model_at_rate(model, fs))
+    step(0.05, "estimating noise covariances")
+    noise_data = first_samples(train, NOISE_MAX_SAMPLES)
+    noise = estimate_noise(ss, [u for u, _ in noise_data], [y for _, y in noise_data])
+    kf = SteadyStateKalman.design(ss, noise.Q, noise.R)
+    step(0.4, "filtering")
+    us, ys = [u for u, _ in val], [y for _, y in val]
+
+    def blocks(u, y):       # the equal-length blocks of a split at once (records × samples)
+        u3, y3 = u[:, :, None], y[:, :, None]
+        yhat, d, c = simulate_compare(ss, u3, y3)
+        res = kf.filter(u3, y3, x0="estimate")
+        return yhat[..., 0], res.innovations[..., 0], res.nis, d[:, 0], c[:, 0]
+    ysim, es, nis, d_in, c_out = zip(*map_by_length(blocks, us, ys))
+    offsets = {"input": [float(d) for d in d_in], "output": [float(c) for c in c_out]}
+    N = sum(len(y) for y in ys)
+    fit = nrmse_fit(ys, ysim)
+    k = count_integrators(ss.A)
+    rate_fit = nrmse_fit([np.diff(y, k) for y in ys], [np.diff(y, k) for y in ysim])   # Δ⁰ y = y
+    pred_fit = nrmse_fit(ys, [y - e for y, e in zip(ys, es)])
+    autocorr = autocorrelation(es)
+    white_p = _ljung_box_p(autocorr, N)
+    xcorr, xcorr_p = cross_correlation_test(us, es)
+    nis_mean, nis_p = nis_test(np.concatenate(nis), 1)
+
+    step(0.7, "frequency responses")
+    nperseg = _nperseg(ys)
+    measured = estimate_frf(us, ys, fs, nperseg=nperseg)
+    resid = [y - s for y, s in zip(ys, ysim)]
+    residual = estimate_frf(us, resid, fs, nperseg=nperseg, overlap=0.0)
+    H_model = ss.frequency_response(measured.f, 1.0 / fs)
+    band_list = band_errors(measured, residual, H_model, bands, thresholds)
+    in_band_fit = band_fit(ys, ysim, fs, measured.band)
+
+    if measured_modes is None:
+        modes, modes_source = [], "not compared (no measured modes given)"
+    else:
+        modes = pair_modes(comparable(model.modes, measured.band), measured_modes.modes) if measured_modes.ok else []
+        modes_source = measured_modes.source
+
+    checks = {f"frf {b.f_lo:g}-{b.f_hi:g} Hz": b.passed for b in band_list}
+    if not checks:
+        raise AntidError("the validation data excite none of the FRF bands "
+                         f"{', '.join(f'{a:g}-{b:g} Hz' for a, b in bands)} (excited: "
+                         f"{measured.band[0]:.3g}-{measured.band[1]:.3g} Hz)")
+    notes = informational_notes(white_p, xcorr_p, nis_p)
+    if len(band_list) < len(bands):
+        judged = ", ".join(f"{b.f_lo:.3g}-{b.f_hi:.3g} Hz" for b in band_list)
+        hint = (" (a chirp's tail holds only the top of its sweep: --split-mode interleaved or --validation-log "
+                "judge more)" if split.startswith("last") else "")
+        notes.append(f"the verdict covers {len(band_list)} of the {len(bands)} FRF bands ({judged}): the validation "
+                     f"data excite {measured.band[0]:.3g}-{measured.band[1]:.3g} Hz only{hint}")
+    longest = int(np.argmax([len(y) for y in ys]))
+    series = {"t": np.arange(len(ys[longest])) / fs, "y": ys[longest], "y_sim": ysim[longest],
+              "innovation": es[longest]}
+    step(1.0, "validated")
+    return ValidationReport(
+        fit_percent=fit, rate_fit_percent=rate_fit, band_fit_percent=in_band_fit, integrators=k,
+        offsets=offsets, prediction_fit_percent=pred_fit,
+        innovation_whiteness_p=white_p, input_innovation_xcorr_p=xcorr_p,
+        input_innovation_xcorr_max=float(np.max(np.abs(xcorr)) * np.sqrt(N)),
+        nis_mean=nis_mean, nis_p=nis_p, bands=band_list, modes=modes, modes_source=modes_source,
+        notes=notes, split=split,
+        noise={"method": noise.method, "Q_w": np.diag(noise.Q_w).tolist(), "R": np.diag(noise.R).tolist()},
+        n_validation=N, thresholds=thresholds, checks=checks, consistent=all(checks.values()),
+        frf=measured, frf_model=H_model, autocorr=autocorr, xcorr=xcorr, series=series)
+
+
+def _nperseg(records: Sequence[np.ndarray]) -> int:
+    """Welch window: the largest power of 2 giving 4 windows of the longest record (≥ 256)."""
+    return int(2 ** np.floor(np.log2(max(max(len(r) for r in records) / 4, 256))))
+
+
+def _pieces(recordings: Sequence, input: str, output: str, min_len: int) -> Pieces:
+    pieces: Pieces = []
+    for rec in recordings:
+        for seg in rec.segment_arrays(min_len):
+            pieces.append((np.asarray(seg[input], dtype=float), np.asarray(seg[output], dtype=float)))
+    if not pieces:
+        raise AntidError(f"{recordings[0].path}: no gap-free segment of at least {min_len} samples "
+                         f"of {input} and {output}")
+    return pieces
+
+
+def validate(model: ModelDocument, recordings: Sequence, input: str, output: str, *, split: float = 0.7,
+             split_mode: str = "auto", validation_recordings: Sequence | None = None,
+             bands: Sequence[tuple[float, float]] = DEFAULT_BANDS, thresholds: Thresholds = Thresholds(),
+             progress: Progress | None = None) -> ValidationReport:
+    """Validate ``model`` on ``fieldlogs.Recording`` s (signals ``input`` -> ``output``).
+
+    With ``validation_recordings`` (a second log of the same axis) those validate and all of
+    ``recordings`` trains; otherwise ``split`` of the data trains, by ``split_mode``: ``tail``,
+    ``interleaved``, or ``auto`` (:func:`auto_split_mode`). The measured modes are identified
+    on all of ``validation_recordings`` if given, else of ``recordings`` (:func:`measure_modes`;
+    the first 60 % of the progress). An identified model checked on its own log then meets
+    its own modes (error ~0): for an independent check of the modes give a second log.
+    """
+    fs = float(recordings[0].rate_hz)
+    min_len = 256
+    pieces = _pieces(recordings, input, output, min_len)
+    if validation_recordings:
+        train, val = pieces, _pieces(validation_recordings, input, output, min_len)
+        desc = f"second log {validation_recordings[0].path}"
+    else:
+        if split_mode == "auto":
+            split_mode = auto_split_mode(recordings[0].metadata)
+        train, val, desc = split_pieces(pieces, split, split_mode, min_len=min_len)
+    part = (lambda lo, hi: None) if progress is None else (lambda lo, hi: lambda f, m: progress(lo + (hi - lo) * f, m))
+    # a second log is independent data: its modes, not those of the log the noise model saw
+    measured = measure_modes(validation_recordings or recordings, input, output, part(0.0, 0.6))
+    return validate_arrays(model, train, val, fs, split=desc, bands=bands, thresholds=thresholds,
+                           measured_modes=measured, progress=part(0.6, 1.0))

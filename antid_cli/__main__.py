@@ -1,0 +1,5 @@
+import sys
+
+from antid_cli import main
+
+sys.exit(main())

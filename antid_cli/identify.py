@@ -1,0 +1,107 @@
+"""``antid identify LOG.mcap [LOG2.mcap ...] [--input SEL --output SEL] [--order N]
+[--integrators 0|1|2|auto] [--holdout F|none] [--drive CONFIG.toml|dsn34] [--plot-stabilisation FILE.png]
+-o MODEL.json``."""
+from __future__ import annotations
+
+import argparse
+
+from antid_cli.progress import progress_bar
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("identify", help="identify a modal model of one axis from field logs",
+                              description="Identify the input -> output model (modes, state space, CIs) of one "
+                                          "antenna axis from one or more field logs of it.")
+    p.add_argument("logs", nargs="+", metavar="LOG.mcap")
+    p.add_argument("--input", help="input selector (default: the log's antid.test metadata)")
+    p.add_argument("--output", help="output selector (default: the log's antid.test metadata)")
+    p.add_argument("--order", type=int, help="number of oscillatory modes to fit (default: chosen by BIC)")
+    p.add_argument("--integrators", choices=["0", "1", "2", "auto"], default="auto",
+                   help="z = 1 integrators (rigid-body mode) of the model: 0, 1 (rate -> angle), 2 (torque or "
+                        "current -> angle), or auto: the log's 'integrators' metadata, else the FRF's "
+                        "low-frequency slope and phase (default)")
+    p.add_argument("--holdout", type=holdout_arg, default=0.3, metavar="F|none",
+                   help="fraction of the data held out to choose and validate the model (default 0.3: the last "
+                        "30 %%, interleaved blocks for a chirp); none: estimate on all of it, no held-out "
+                        "validation (check the model with antid validate on another log)")
+    p.add_argument("--drive", metavar="CONFIG.toml|NAME", help="also fit the drive parameters of this antenna")
+    p.add_argument("--plot-stabilisation", metavar="FILE.png", help="write the stabilisation diagram")
+    p.add_argument("-o", "--out", required=True, metavar="MODEL.json", help="where to write the model")
+    p.set_defaults(func=run)
+
+
+def holdout_arg(text: str) -> float | None:
+    """``--holdout``: a fraction strictly between 0 and 1, or ``none``."""
+    if text.strip().lower() == "none":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0 < value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: a fraction between 0 and 1, or none")
+    return value
+
+
+def format_summary(doc, fit_percent: float | None) -> str:
+    """The modes table and the fit printed by ``antid identify``."""
+    rows = [["kind", "f_Hz", "f_ci95", "damping", "damping_ci95", "HSV"]]
+    for m in doc.modes:
+        ci = m.ci95 or {}
+        fci = ci.get("frequency_hz")
+        zci = ci.get("damping")
+        rows.append([m.kind, f"{m.frequency_hz:.4f}",
+                     f"[{fci[0]:.4f}, {fci[1]:.4f}]" if fci else "-", f"{m.damping:.4f}",
+                     f"[{zci[0]:.4f}, {zci[1]:.4f}]" if zci else "-",
+                     "-" if m.hankel_singular_value is None else f"{m.hankel_singular_value:.4g}"])
+    widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
+    lines = [f"model {doc.input_selector} -> {doc.output_selector}, dt {doc.sample_time_s:g} s, "
+             f"{doc.discrete.A.shape[0]} states"]
+    lines += ["  " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows]
+    if fit_percent is not None:
+        band = doc.provenance.get("band_hz", [0, 0])
+        lines.append(f"fit to the measured FRF {band[0]:.3g}-{band[1]:.3g} Hz: {fit_percent:.1f} %")
+    v = doc.validation
+    if "fit_percent" in v:
+        failed = [k for k, ok in v["checks"].items() if not ok]
+        lines.append(f"held-out validation ({v['split']}, model estimated without it): simulation fit "
+                     f"{v['fit_percent']:.1f} %, rate fit {v['rate_fit_percent']:.1f} %, "
+                     + ("consistent" if v["consistent"] else "NOT consistent (" + ", ".join(failed) + ")"))
+    elif "skipped" in v:
+        lines.append(v["skipped"])
+    if "drive_warning" in doc.provenance:
+        lines.append(f"warning: {doc.provenance['drive_warning']}")
+    for name, p in doc.drive.items():
+        ci = f" [{p.ci95[0]:.4g}, {p.ci95[1]:.4g}]" if p.ci95 else ""
+        unit = f" {p.unit}" if p.unit else ""
+        if p.identifiable is False:
+            lines.append(f"drive {name} = {p.value:.4g}{unit}  not identifiable from these data (analytical value kept)")
+            continue
+        versus = ""
+        if p.analytical:
+            versus = f"  analytical {p.analytical:.4g} ({100 * (p.value / p.analytical - 1):+.1f} %)"
+        lines.append(f"drive {name} = {p.value:.4g}{unit}{ci}{versus}")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    from antid.identification.pipeline import identify_logs
+    from antid_cli.paths import check_outputs
+
+    check_outputs([args.out], [*args.logs, *([args.drive] if args.drive else [])], plots=[args.plot_stabilisation])
+    drive = None
+    if args.drive:
+        from antid.analytical.antennas import load_antenna
+        drive = load_antenna(args.drive)
+    diag: dict = {}
+    doc = identify_logs(args.logs, args.input, args.output, order=args.order, drive=drive,
+                        progress=progress_bar(), diagnostics=diag, holdout=args.holdout,
+                        integrators=None if args.integrators == "auto" else int(args.integrators))
+    doc.save(args.out)
+    if args.plot_stabilisation:
+        from antid.plots import plot_stabilisation
+        plot_stabilisation(diag["stabilisation"], args.plot_stabilisation, frf=diag["frf"], modes=doc.modes,
+                           f_max=doc.provenance["band_hz"][1])
+    print(format_summary(doc, doc.provenance.get("fit_percent_frf")))
+    print(f"wrote {args.out}")
+    return 0

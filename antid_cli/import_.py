@@ -1,0 +1,48 @@
+"""``antid import FILE --rate HZ --input NAME --output NAME -o LOG.mcap``: legacy data to a field log."""
+from __future__ import annotations
+
+import argparse
+
+from antid_cli.paths import check_outputs
+from fieldlogs import FieldLogError, import_legacy
+
+
+def _meta(text: str) -> tuple[str, str]:
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"--meta wants key=value, not {text!r}")
+    return key, value
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "import", help="legacy measurements (CSV, text table, MATLAB .mat) into the field-log format",
+        description="Write the columns of a CSV / whitespace text table / MATLAB .mat (v5/v7) file as a native "
+                    "field log: column NAME becomes topic /NAME at --rate; --input and --output become the "
+                    "antid.test selectors. A text file's first line names its columns, unless --columns does "
+                    "(for headerless tables such as DaISy .dat files).")
+    p.add_argument("file", metavar="FILE")
+    p.add_argument("--rate", type=float, required=True, metavar="HZ", help="sample rate of the rows")
+    p.add_argument("--input", required=True, metavar="NAME", help="column of the excitation")
+    p.add_argument("--output", required=True, metavar="NAME", help="column of the response")
+    p.add_argument("--signal", action="append", metavar="NAME",
+                   help="a further column to write (repeatable; default: every column)")
+    p.add_argument("--columns", metavar="A,B,...", help="names of a headerless text table's columns, in order")
+    p.add_argument("--meta", action="append", type=_meta, default=[], metavar="KEY=VALUE",
+                   help="a further antid.test metadata entry (repeatable), e.g. antenna=DSS-26")
+    p.add_argument("--start-ns", type=int, default=0, metavar="NS", help="time of the first row (Unix ns; default 0)")
+    p.add_argument("-o", "--out", required=True, metavar="LOG.mcap")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    check_outputs([args.out], [args.file])
+    columns = [c.strip() for c in args.columns.split(",")] if args.columns else None
+    if columns is not None and not all(columns):
+        raise FieldLogError(f"--columns {args.columns!r} has an empty name")
+    written = import_legacy(args.file, args.out, rate_hz=args.rate, input=args.input, output=args.output,
+                            signals=args.signal, columns=columns, metadata=dict(args.meta), t0_ns=args.start_ns)
+    n = next(iter(written.values())).size
+    print(f"{args.out}: {len(written)} signals ({', '.join('/' + k for k in written)}), {n} samples "
+          f"at {args.rate:g} Hz ({n / args.rate:.3f} s); input /{args.input}, output /{args.output}")
+    return 0

@@ -1,0 +1,53 @@
+"""``antid model``: the analytical velocity-loop model of an antenna axis."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "model", help="the analytical velocity-loop model of dsn34 or of an antenna config",
+        description="Build the analytical velocity loop (drive + modal structure) of the built-in dsn34 "
+                    "antenna or of the antenna in CONFIG.toml and print a summary, or the antid.model/1 "
+                    "document with --json.")
+    p.add_argument("antenna", metavar="dsn34|CONFIG.toml", help="built-in antenna name or antenna config file")
+    p.add_argument("--json", action="store_true", help="print the antid.model/1 document")
+    p.add_argument("--rate", type=float, metavar="HZ", help="sample rate of the discrete model (default: the config's)")
+    p.add_argument("-o", "--output", metavar="FILE", help="also write the antid.model/1 document to FILE")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from antid.analytical.antennas import load_antenna
+    from antid.analytical.loop import analytical_document, rate_to_encoder
+    from antid.analytical.study import bandwidth_hz
+    from antid.errors import AntidError
+    from antid_cli.paths import check_outputs
+
+    check_outputs([args.output], [args.antenna])
+    cfg = load_antenna(args.antenna)
+    if args.rate is not None and not args.rate > 0:
+        raise AntidError(f"--rate must be > 0 Hz, got {args.rate}")
+    doc = analytical_document(cfg, None if args.rate is None else 1.0 / args.rate)
+    if args.output:
+        doc.save(args.output)
+    if args.json:
+        sys.stdout.write(doc.to_json() + "\n")
+        return 0
+    out = [f"antenna {cfg.name} ({cfg.source}), {cfg.axis} axis: {doc.input_selector} -> {doc.output_selector}",
+           f"sample time {doc.sample_time_s:g} s ({1 / doc.sample_time_s:g} Hz), "
+           f"{doc.continuous.A.shape[0]} states",
+           f"rate-loop bandwidth (-3 dB of rate_cmd -> encoder rate): {bandwidth_hz(rate_to_encoder(cfg)):.3f} Hz",
+           "structure modes (open loop):"]
+    st = cfg.structure_model()
+    for w, z in zip(st.omega, st.zeta):
+        out.append(f"  {w / (2 * 3.141592653589793):8.3f} Hz  damping {z:.4f}" + ("  (rigid)" if w == 0 else ""))
+    out.append("closed-loop modes:")
+    out += [f"  {m.frequency_hz:8.3f} Hz  damping {m.damping:.4f}  {m.kind}" for m in doc.modes]
+    out.append("drive parameters:")
+    out += [f"  {k:6s} = {p.value:<12.6g} {p.unit}" for k, p in doc.drive.items()]
+    if args.output:
+        out.append(f"wrote {args.output}")
+    sys.stdout.write("\n".join(out) + "\n")
+    return 0

@@ -1,0 +1,71 @@
+"""``antid validate LOG.mcap MODEL.json``: is the model consistent with the log? (exit 0 yes, 1 no)."""
+from __future__ import annotations
+
+import argparse
+import json
+
+from antid.errors import AntidError
+from antid_cli.progress import progress_bar
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "validate", help="compare a model with a field log (FRF, Kalman filter); exit 0 consistent, 1 not",
+        description="Validate an antid.model/1 model (analytical or identified) on held-out data of a field log: "
+                    "simulation and prediction fit, innovation whiteness, NIS, measured FRF against the model per "
+                    "band, per-mode frequency and damping, and a verdict (exit 0 consistent, 1 not, 2 bad input). "
+                    "Signals come from --input/--output, else the log's antid.test metadata; the model's own "
+                    "selectors are provenance only.")
+    p.add_argument("log", metavar="LOG.mcap", help="field log")
+    p.add_argument("model", metavar="MODEL.json", help="antid.model/1 document")
+    p.add_argument("--input", metavar="SEL", help="input selector (default: the log's metadata)")
+    p.add_argument("--output", metavar="SEL", help="output selector (default: the log's metadata)")
+    p.add_argument("--split", type=float, default=0.7, metavar="F",
+                   help="fraction of the data for the noise model; the rest validates (default 0.7)")
+    p.add_argument("--split-mode", choices=("auto", "tail", "interleaved"), default="auto",
+                   help="tail, interleaved blocks, or auto: interleaved for chirp tests (default auto)")
+    p.add_argument("--validation-log", metavar="LOG2.mcap",
+                   help="validate on this second log of the axis instead (all of LOG trains)")
+    p.add_argument("--plot", metavar="FILE.png", help="write the validation plot")
+    p.add_argument("--json", action="store_true", help="print the validation section as JSON instead of the table")
+    p.set_defaults(func=run)
+
+
+def _read(path: str, input: str | None, output: str | None):
+    from fieldlogs import read_metadata, read_signals
+
+    meta = read_metadata(path)
+    inp, out = input or meta.get("input"), output or meta.get("output")
+    if not inp or not out:
+        missing = "--input" if not inp else "--output"
+        raise AntidError(f"{path}: no antid.test metadata names the {missing[2:]} signal; give {missing}")
+    return read_signals(path, [inp, out]), inp, out
+
+
+def run(args: argparse.Namespace) -> int:
+    from antid.modeldoc import ModelDocument
+    from antid.validation.verdict import validate
+    from antid_cli.paths import check_outputs
+
+    check_outputs([], [args.log, args.model, *([args.validation_log] if args.validation_log else [])],
+                  plots=[args.plot])
+    model = ModelDocument.load(args.model)
+    rec, inp, out = _read(args.log, args.input, args.output)
+    val = None
+    if args.validation_log:
+        val = [_read(args.validation_log, inp, out)[0]]
+    report = validate(model, [rec], inp, out, split=args.split, split_mode=args.split_mode,
+                      validation_recordings=val, progress=progress_bar())
+    if args.plot:
+        from antid.plots import plot_validation
+
+        plot_validation(report, args.plot)
+    if args.json:
+        from antid.modeldoc import _jsonable
+
+        print(json.dumps(_jsonable(report.to_dict()), indent=2, allow_nan=False))
+    else:
+        print(f"model {args.model} ({model.kind}, {model.antenna or '?'} {model.axis or ''}) "
+              f"on {args.log}: {inp} -> {out}")
+        print(report.table())
+    return 0 if report.consistent else 1
