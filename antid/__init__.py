@@ -1,2 +1,65 @@
-"""antid: identification of antenna and radio-telescope servo axes from field logs."""
+"""antid: identification of antenna and radio-telescope servo axes from field logs.
+
+The public face of the library; everything here is documented with numpy-style
+docstrings whose examples run as tests. Names are loaded on first use (as scipy does),
+so ``import antid`` costs nothing the caller does not use.
+
+Reading logs
+    :func:`read_signals`, :func:`read_metadata`, :class:`Recording` (from ``fieldlogs``)
+Analytical models (antenna-model.md, ch. 2)
+    :func:`load_antenna`, :class:`AntennaConfig`, :func:`velocity_loop`, :func:`analytical_document`
+Identification
+    :func:`identify`, :func:`identify_logs`, :class:`Identification`, :func:`estimate_frf`, :class:`FRF`
+Validation
+    :func:`validate`, :func:`validate_arrays`, :func:`measure_modes`, :class:`ValidationReport`
+Model documents (``antid.model/1``)
+    :class:`ModelDocument`, :class:`Mode`, :class:`Param`, :func:`load_model`,
+    :func:`to_statespace`, :func:`from_statespace`
+Linear systems
+    :class:`StateSpaceMatrices`, :func:`c2d`, :func:`d2c`, :func:`pole_frequency_damping`
+Simulated field tests
+    :func:`simulate_test`, :func:`write_test`
+Errors
+    :class:`AntidError`, :class:`IdentificationError`, :class:`FieldLogError`
+"""
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
 __version__ = "0.1.0"
+
+# public name -> module that defines it
+_WHERE = {
+    "read_signals": "fieldlogs", "read_metadata": "fieldlogs", "Recording": "fieldlogs",
+    "FieldLogError": "fieldlogs",
+    "load_antenna": "antid.analytical.antennas", "AntennaConfig": "antid.analytical.antennas",
+    "velocity_loop": "antid.analytical.loop", "analytical_document": "antid.analytical.loop",
+    "identify": "antid.identification.pipeline", "identify_logs": "antid.identification.pipeline",
+    "Identification": "antid.identification.pipeline", "measure_modes": "antid.identification.pipeline",
+    "estimate_frf": "antid.identification.frf", "FRF": "antid.identification.frf",
+    "validate": "antid.validation.verdict", "validate_arrays": "antid.validation.verdict",
+    "ValidationReport": "antid.validation.verdict",
+    "ModelDocument": "antid.modeldoc", "Mode": "antid.modeldoc", "Param": "antid.modeldoc",
+    "load_model": "antid.modeldoc", "to_statespace": "antid.modeldoc", "from_statespace": "antid.modeldoc",
+    "StateSpaceMatrices": "antid.lti", "c2d": "antid.lti", "d2c": "antid.lti",
+    "pole_frequency_damping": "antid.lti",
+    "simulate_test": "antid.simulate", "write_test": "antid.simulate",
+    "AntidError": "antid.errors", "IdentificationError": "antid.errors",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str) -> Any:
+    try:
+        module = _WHERE[name]
+    except KeyError:
+        raise AttributeError(f"module 'antid' has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

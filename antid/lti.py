@@ -1,17 +1,24 @@
-"""Fast response of a discrete linear time-invariant system to long input records.
+"""Linear time-invariant systems: matrices, the zero-order hold, poles, fast simulation.
 
-Used by the simulator (plant response), the Kalman filter (the steady-state filter is
-itself an LTI system in (u, y)) and validation (simulation fit).
+One place for what every part of antid needs of an LTI model: the state-space matrices
+(:class:`StateSpaceMatrices`), the exact ZOH discretisation and its inverse (:func:`c2d`,
+:func:`d2c`, antenna-model.md 2.33–2.34), a pole's frequency and damping
+(:func:`pole_frequency_damping`, 2.32), and the response of a discrete system to long
+records (:func:`simulate_discrete`: the simulator, the Kalman filter — the steady-state
+filter is itself an LTI system in (u, y) — and validation).
 """
 from __future__ import annotations
 
 import threading
 from collections import OrderedDict
-from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from scipy import linalg
 
-Progress = Callable[[float, str], None]
+from antid.errors import AntidError, IdentificationError
+from fieldlogs.progress import Progress
 
 
 def simulate_discrete(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, u: np.ndarray,
@@ -130,3 +137,252 @@ def _trusted_block(powers: np.ndarray, L: int, tol: float = 1e-6) -> int:
     while L > 1 and np.max(np.abs(np.linalg.eigvals(powers[L]))) > max(rho ** L, 1.0) * (1 + tol):
         L //= 2
     return L
+
+
+@dataclass
+class StateSpaceMatrices:
+    r"""A, B, C, D of a linear model, discrete or continuous.
+
+    .. math::
+
+        x[k+1] = A x[k] + B u[k], \quad y[k] = C x[k] + D u[k]
+        \qquad\text{or}\qquad \dot x = A x + B u, \quad y = C x + D u .
+
+    Parameters
+    ----------
+    A, B, C, D : array_like
+        n × n, n × m, p × n and p × m. B and C are reshaped to fit A (a state-less model
+        has B 0 × 1 and C 1 × 0).
+
+    Raises
+    ------
+    AntidError
+        When the shapes do not fit together.
+
+    Examples
+    --------
+    >>> from antid.lti import StateSpaceMatrices
+    >>> ss = StateSpaceMatrices([[0.9]], [[1.0]], [[0.1]], [[0.0]])
+    >>> float(abs(ss.frequency_response([0.0], dt=1.0)[0]))      # DC gain 0.1 / (1 - 0.9)
+    1.0
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+
+    def __post_init__(self) -> None:
+        self.A = np.atleast_2d(np.asarray(self.A, dtype=float))
+        n = self.A.shape[0]
+        self.B = np.asarray(self.B, dtype=float).reshape(n, -1) if n else np.zeros((0, 1))
+        self.C = np.asarray(self.C, dtype=float).reshape(-1, n) if n else np.zeros((1, 0))
+        self.D = np.atleast_2d(np.asarray(self.D, dtype=float))
+        if self.A.shape != (n, n) or self.D.shape != (self.C.shape[0], self.B.shape[1]):
+            raise AntidError(f"state-space matrices do not fit: A {self.A.shape}, B {self.B.shape}, "
+                             f"C {self.C.shape}, D {self.D.shape}")
+
+    @property
+    def matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(A, B, C, D)."""
+        return self.A, self.B, self.C, self.D
+
+    def to_dict(self) -> dict[str, list]:
+        """``{"A": [[...]], "B": ..., "C": ..., "D": ...}`` as nested lists (the model document's form)."""
+        return {k: getattr(self, k).tolist() for k in "ABCD"}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> StateSpaceMatrices:
+        """The inverse of :meth:`to_dict`; malformed matrices raise :class:`AntidError`."""
+        try:
+            return cls(*(np.array(d[k], dtype=float) for k in "ABCD"))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise AntidError(f"bad state-space matrices: {exc}") from None
+
+    def frequency_response(self, f_hz: np.ndarray, dt: float | None) -> np.ndarray:
+        r"""Complex response of the first input to the first output.
+
+        .. math::
+
+            H(\lambda) = C (\lambda I - A)^{-1} B + D, \qquad
+            \lambda = j 2\pi f \ (dt \text{ None}) \quad\text{or}\quad e^{j 2\pi f\,dt},
+
+        through the eigenvectors of A, :math:`\sum_i (C v_i)(w_i B)/(\lambda - \lambda_i)`,
+        when they are well conditioned (κ(V) ≤ ``EIG_MAX_COND``: relative error ~ κ eps); else
+        (a Jordan block such as a double integrator's) solved per frequency with
+        ``numpy.linalg.solve`` on the stacked (λI − A).
+
+        Parameters
+        ----------
+        f_hz : array_like
+            Frequencies (Hz).
+        dt : float or None
+            Sample time (s); None for a continuous model.
+
+        Returns
+        -------
+        numpy.ndarray
+            Complex response, one value per frequency.
+        """
+        f = np.atleast_1d(np.asarray(f_hz, dtype=float))
+        w = 2j * np.pi * f
+        lam = w if dt is None else np.exp(w * dt)
+        n = self.A.shape[0]
+        b = self.B[:, :1]
+        c = self.C[:1, :]
+        if n == 0:
+            return np.full(f.shape, self.D[0, 0], dtype=complex)
+        ev, V = np.linalg.eig(self.A)
+        if np.linalg.cond(V) <= EIG_MAX_COND:
+            r = (c @ V)[0] * np.linalg.solve(V, b)[:, 0]
+            return (1.0 / (lam[:, None] - ev[None, :])) @ r + self.D[0, 0]
+        M = lam[:, None, None] * np.eye(n) - self.A[None, :, :]
+        x = np.linalg.solve(M, np.broadcast_to(b, (len(f), n, 1)).astype(complex))
+        return (c[None, :, :] @ x)[:, 0, 0] + self.D[0, 0]
+
+
+#: :meth:`StateSpaceMatrices.frequency_response`: eigenvector condition up to which the partial
+#: fractions are used.
+EIG_MAX_COND = 1e6
+
+
+def c2d(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, dt: float
+        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    r"""Zero-order-hold discretisation (antenna-model.md 2.33–2.34).
+
+    .. math::
+
+        \exp\left(\begin{bmatrix} A & B \\ 0 & 0 \end{bmatrix} \Delta t\right)
+        = \begin{bmatrix} A_d & B_d \\ 0 & I \end{bmatrix}, \qquad C_d = C, \ D_d = D .
+
+    Parameters
+    ----------
+    A, B, C, D : array_like
+        Continuous model.
+    dt : float
+        Sample time Δt (s).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (A_d, B_d, C_d, D_d).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from antid.lti import c2d
+    >>> Ad, Bd, _, _ = c2d([[-1.0]], [[1.0]], [[1.0]], [[0.0]], 0.1)
+    >>> bool(np.isclose(Ad[0, 0], np.exp(-0.1)) and np.isclose(Bd[0, 0], 1 - np.exp(-0.1)))
+    True
+    """
+    A, B, C, D = (np.atleast_2d(np.asarray(M, float)) for M in (A, B, C, D))
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = A, B
+    E = linalg.expm(M * dt)
+    return E[:n, :n], E[:n, n:], C.copy(), D.copy()
+
+
+def d2c(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, dt: float
+        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    r"""Exact inverse of the zero-order hold (2.33–2.34) by the matrix logarithm.
+
+    .. math::
+
+        \frac{1}{\Delta t}\log \begin{bmatrix} A_d & B_d \\ 0 & I \end{bmatrix}
+        = \begin{bmatrix} A & B \\ 0 & 0 \end{bmatrix}
+
+    (scipy's ``logm`` of the whole augmented matrix; for a block-diagonal A_d, as the modal
+    form's, the logarithm is block by block in exact arithmetic, so the integrator (z = 1)
+    and each mode keep their form to rounding).
+
+    Parameters
+    ----------
+    A, B, C, D : array_like
+        Discrete model.
+    dt : float
+        Its sample time (s).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (A, B, C, D) of the continuous model whose ZOH is the given one.
+
+    Raises
+    ------
+    IdentificationError
+        When a pole lies on the negative real axis (no real logarithm).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from antid.lti import c2d, d2c
+    >>> A, B, C, D = [[0.0, 1.0], [-4.0, -0.4]], [[0.0], [1.0]], [[1.0, 0.0]], [[0.0]]
+    >>> Ac, Bc, _, _ = d2c(*c2d(A, B, C, D, 0.01), 0.01)
+    >>> bool(np.allclose(Ac, A) and np.allclose(Bc, B))
+    True
+    """
+    A, B, C, D = (np.atleast_2d(np.asarray(M, float)) for M in (A, B, C, D))
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:], M[n:, n:] = A, B, np.eye(m)
+    L = linalg.logm(M)
+    if np.max(np.abs(np.imag(L))) > 1e-8 * max(1.0, np.max(np.abs(L))):
+        raise IdentificationError("the discrete model has a pole on the negative real axis: no continuous equivalent")
+    L = np.real(L) / dt
+    return L[:n, :n], L[:n, n:], C.copy(), D.copy()
+
+
+def continuous_poles(z: np.ndarray, dt: float | None) -> np.ndarray:
+    """Poles s = log(z) / Δt of discrete poles z (2.33: z = exp(s Δt)).
+
+    Parameters
+    ----------
+    z : array_like
+        Poles, discrete (``dt`` given) or already continuous (``dt`` None, returned as they are).
+    dt : float or None
+        Sample time (s).
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex continuous poles.
+    """
+    z = np.asarray(z, dtype=complex)
+    return z if dt is None else np.log(z) / dt
+
+
+def pole_frequency_damping(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    r"""Natural frequency (Hz) and damping ratio of continuous poles (2.32).
+
+    A pole :math:`s = -\zeta\omega \pm j\omega\sqrt{1-\zeta^2}` has
+    :math:`f = |s| / 2\pi` and :math:`\zeta = -\mathrm{Re}(s) / |s|`; s = 0 (an
+    integrator) gives f = 0, ζ = 0.
+
+    Parameters
+    ----------
+    s : complex or array_like
+        Continuous poles.
+
+    Returns
+    -------
+    f_hz, zeta : numpy.ndarray or float
+        Of the shape of ``s`` (floats for a scalar ``s``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from antid.lti import pole_frequency_damping
+    >>> w, zeta = 2 * np.pi * 3.0, 0.02
+    >>> f, z = pole_frequency_damping(complex(-zeta * w, w * np.sqrt(1 - zeta ** 2)))
+    >>> round(f, 12), round(z, 12)
+    (3.0, 0.02)
+    """
+    s = np.asarray(s, dtype=complex)
+    w = np.abs(s)
+    safe = np.where(w > 0, w, 1.0)
+    f = w / (2 * np.pi)
+    zeta = np.where(w > 0, -s.real / safe, 0.0)
+    if s.ndim == 0:
+        return float(f), float(zeta)
+    return f, zeta

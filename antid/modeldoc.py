@@ -9,74 +9,22 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from antid.errors import AntidError
+from antid.lti import StateSpaceMatrices, c2d
+
+if TYPE_CHECKING:
+    import control
 
 SCHEMA = "antid.model/1"
-EIG_MAX_COND = 1e6   # frequency_response: eigenvector condition up to which the partial fractions are used
 # most oscillatory modes an identification may be asked for (``identify(order=…)``, the service's
 # ``order``): the subspace diagrams end at 30 states, and each forced mode past them costs a fit
 # (40 modes took 47 s on a 2-minute log)
 MAX_MODES = 30
 MAX_ZOH_MISMATCH = 1e-4   # _check: relative response error between the ZOH of ``continuous`` and ``discrete``
-
-
-@dataclass
-class StateSpaceMatrices:
-    """A, B, C, D of a (discrete or continuous) linear model."""
-
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
-
-    def __post_init__(self) -> None:
-        self.A = np.atleast_2d(np.asarray(self.A, dtype=float))
-        n = self.A.shape[0]
-        self.B = np.asarray(self.B, dtype=float).reshape(n, -1) if n else np.zeros((0, 1))
-        self.C = np.asarray(self.C, dtype=float).reshape(-1, n) if n else np.zeros((1, 0))
-        self.D = np.atleast_2d(np.asarray(self.D, dtype=float))
-        if self.A.shape != (n, n) or self.D.shape != (self.C.shape[0], self.B.shape[1]):
-            raise AntidError(f"state-space matrices do not fit: A {self.A.shape}, B {self.B.shape}, "
-                             f"C {self.C.shape}, D {self.D.shape}")
-
-    def to_dict(self) -> dict[str, list]:
-        return {k: getattr(self, k).tolist() for k in "ABCD"}
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "StateSpaceMatrices":
-        try:
-            return cls(*(np.array(d[k], dtype=float) for k in "ABCD"))
-        except (KeyError, TypeError, ValueError) as exc:
-            raise AntidError(f"bad state-space matrices: {exc}") from None
-
-    def frequency_response(self, f_hz: np.ndarray, dt: float | None) -> np.ndarray:
-        """Complex response of the first input to the first output at ``f_hz``.
-
-        ``dt`` None means continuous time (s = j 2 pi f), else z = exp(j 2 pi f dt).
-        C (λI − A)⁻¹ B + D through the eigenvectors of A, Σ_i (C v_i)(w_i B)/(λ − λ_i), when
-        they are well conditioned (κ(V) ≤ EIG_MAX_COND: relative error ~ κ eps); else (a
-        Jordan block such as a double integrator's) solved per frequency with
-        ``numpy.linalg.solve`` on the stacked (λI − A).
-        """
-        f = np.atleast_1d(np.asarray(f_hz, dtype=float))
-        w = 2j * np.pi * f
-        lam = w if dt is None else np.exp(w * dt)
-        n = self.A.shape[0]
-        b = self.B[:, :1]
-        c = self.C[:1, :]
-        if n == 0:
-            return np.full(f.shape, self.D[0, 0], dtype=complex)
-        ev, V = np.linalg.eig(self.A)
-        if np.linalg.cond(V) <= EIG_MAX_COND:
-            r = (c @ V)[0] * np.linalg.solve(V, b)[:, 0]
-            return (1.0 / (lam[:, None] - ev[None, :])) @ r + self.D[0, 0]
-        M = lam[:, None, None] * np.eye(n) - self.A[None, :, :]
-        x = np.linalg.solve(M, np.broadcast_to(b, (len(f), n, 1)).astype(complex))
-        return (c[None, :, :] @ x)[:, 0, 0] + self.D[0, 0]
 
 
 @dataclass
@@ -226,7 +174,6 @@ class ModelDocument:
                 raise AntidError(f"bad {SCHEMA} document: {name} matrices hold NaN or infinity")
         if self.continuous is None or self.continuous.A.shape[0] == 0:
             return
-        from antid.identification.modalform import c2d
         # the response, not the matrices: the two may be in different state bases
         f = np.geomspace(1e-3, 0.4, 16) / dt
         Hd = self.discrete.frequency_response(f, dt)
@@ -275,3 +222,127 @@ def _jsonable(x: Any) -> Any:
         v = float(x)
         return v if np.isfinite(v) else None
     return x
+
+
+def to_statespace(doc: ModelDocument, *, continuous: bool = False) -> control.StateSpace:
+    """The model of a document as a python-control ``StateSpace``.
+
+    Parameters
+    ----------
+    doc : ModelDocument
+        An analytical or identified model.
+    continuous : bool
+        Return the continuous model (``doc.continuous``) instead of the discrete one.
+
+    Returns
+    -------
+    control.StateSpace
+        Discrete with ``dt = doc.sample_time_s``, or continuous; the input and output are
+        named by the document's selectors.
+
+    Raises
+    ------
+    AntidError
+        ``continuous`` asked of a document without a continuous model.
+
+    Examples
+    --------
+    >>> from antid import analytical_document, load_antenna, to_statespace
+    >>> sys = to_statespace(analytical_document(load_antenna("dsn34")))
+    >>> sys.dt, sys.input_labels, sys.output_labels
+    (0.005, ['/az/rate_cmd'], ['/az/encoder'])
+    """
+    import control  # python-control (and its matplotlib) only for those who convert
+
+    ss = doc.continuous if continuous else doc.discrete
+    if ss is None:
+        raise AntidError("the model document has no continuous model")
+    names = {"inputs": [doc.input_selector or "u"], "outputs": [doc.output_selector or "y"]}
+    return control.ss(*ss.matrices, 0 if continuous else doc.sample_time_s, **names)
+
+
+def from_statespace(sys: control.StateSpace, *, kind: str = "identified", input_selector: str | None = None,
+                    output_selector: str | None = None, **fields: Any) -> ModelDocument:
+    """A model document of a discrete python-control ``StateSpace`` (e.g. a reduced or designed model).
+
+    The continuous model is its exact ZOH inverse (:func:`antid.lti.d2c`) and the modes
+    its oscillatory pole pairs (:func:`antid.lti.pole_frequency_damping`); a pole at z = 1
+    is the rigid-body mode.
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+        A discrete, single-input single-output system (``sys.dt`` > 0).
+    kind : str
+        "identified" or "analytical".
+    input_selector, output_selector : str, optional
+        Signals; default to the system's input and output names.
+    **fields
+        Other :class:`ModelDocument` fields (``antenna``, ``axis``, ``provenance``, …).
+
+    Returns
+    -------
+    ModelDocument
+
+    Raises
+    ------
+    AntidError
+        For a continuous or multi-channel system.
+
+    Examples
+    --------
+    >>> import control
+    >>> from antid import from_statespace, to_statespace
+    >>> sys = control.c2d(control.tf([4.0], [1.0, 0.08, 4.0]), 0.01)      # 0.318 Hz, ζ = 0.02
+    >>> doc = from_statespace(control.ss(sys), input_selector="/u", output_selector="/y")
+    >>> [(round(m.frequency_hz, 4), round(m.damping, 4)) for m in doc.modes]
+    [(0.3183, 0.02)]
+    >>> bool(abs(to_statespace(doc)(1j) - sys(1j)) < 1e-12)
+    True
+    """
+    from antid.lti import continuous_poles, d2c, pole_frequency_damping
+
+    if not sys.isdtime(strict=True):
+        raise AntidError("from_statespace takes a discrete system (dt > 0)")
+    if sys.ninputs != 1 or sys.noutputs != 1:
+        raise AntidError(f"from_statespace takes one input and one output, not {sys.ninputs} x {sys.noutputs}")
+    dt = float(sys.dt)
+    A, B, C, D = (np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C, sys.D))
+    s = continuous_poles(np.linalg.eigvals(A), dt)
+    modes = [Mode(0.0, 0.0, kind="rigid")] if np.any(np.abs(s) < 1e-6 / dt) else []
+    upper = s[s.imag > 1e-9 * np.maximum(1.0, np.abs(s))]
+    f, zeta = pole_frequency_damping(upper[np.argsort(np.abs(upper))])
+    modes += [Mode(float(fk), float(zk)) for fk, zk in zip(f, zeta)]
+    return ModelDocument(kind=kind, input_selector=input_selector or sys.input_labels[0],
+                         output_selector=output_selector or sys.output_labels[0], sample_time_s=dt,
+                         discrete=StateSpaceMatrices(A, B, C, D), continuous=StateSpaceMatrices(*d2c(A, B, C, D, dt)),
+                         modes=modes, **fields)
+
+
+def load_model(path: str | Path) -> ModelDocument:
+    """Read a model document (``antid.model/1``) from a JSON file, checked (:meth:`ModelDocument.load`).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The JSON file.
+
+    Returns
+    -------
+    ModelDocument
+
+    Raises
+    ------
+    AntidError
+        One line naming the file: unreadable, not JSON, not a valid document.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from antid import analytical_document, load_antenna, load_model
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "dsn34.json"
+    >>> analytical_document(load_antenna("dsn34")).save(path)
+    >>> load_model(path).antenna
+    'dsn34'
+    """
+    return ModelDocument.load(path)

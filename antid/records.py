@@ -1,7 +1,10 @@
-"""Records of equal length, processed as one stacked array.
+"""Records: the gap-free stretches of (input, output) samples that identification and
+validation work on, their splits, and records of equal length processed as one array.
 
-A held-out split cuts a log into blocks of one length (``antid.validation.verdict.split_pieces``):
-their DFTs, filters and simulations are one numpy call on a (records × samples) array
+A record is a pair (u, y) of equal-length arrays cut from one segment of a log (a log's
+gaps split it into segments; ``fieldlogs.Recording.segments``). A held-out split cuts the
+records into blocks of one length (:func:`split_records`): their DFTs, filters and
+simulations are one numpy call on a (records × samples) array (:func:`map_by_length`)
 instead of a Python call per block.
 """
 from __future__ import annotations
@@ -10,6 +13,11 @@ from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 import scipy.fft
+
+from antid.errors import AntidError
+
+#: (u, y) pairs of equal-length arrays, in time order.
+Records = list[tuple[np.ndarray, np.ndarray]]
 
 
 def by_length(lengths: Iterable[int]) -> list[list[int]]:
@@ -49,3 +57,45 @@ def lagged_products(a: Sequence[np.ndarray], b: Sequence[np.ndarray], max_lag: i
         S = np.fft.irfft(np.einsum("rfi,rfj->fij", FA, FB.conj()), n, axis=0)
         out += S[lags % n]
     return out
+
+
+def auto_split_mode(metadata: dict[str, str]) -> str:
+    """``interleaved`` for a swept (chirp) test — its tail holds only the top of the band —, else ``tail``."""
+    return "interleaved" if (metadata or {}).get("excitation") == "chirp" else "tail"
+
+
+def split_records(records: Records, split: float, mode: str, blocks: int = 10, min_len: int = 256
+                  ) -> tuple[Records, Records, str]:
+    """Training and validation records from ``records`` ((u, y) pairs in time order).
+
+    ``tail``: the first ``split`` of all samples train, the rest validate. ``interleaved``:
+    the timeline is cut into ``blocks`` equal blocks, the first ``split`` of each trains and
+    the rest validates — for swept (chirp) tests, where a tail would hold only the top of
+    the band. Parts shorter than ``min_len`` samples are dropped.
+    """
+    if not 0 < split < 1:
+        raise AntidError(f"split must be a fraction between 0 and 1, got {split}")
+    if mode not in ("tail", "interleaved"):
+        raise AntidError(f"unknown split mode {mode!r}; choose tail or interleaved")
+    total = sum(len(u) for u, _ in records)
+    nb = 1 if mode == "tail" else blocks
+    edges = np.linspace(0, total, nb + 1)
+    starts = np.concatenate([np.arange(edges[i], edges[i] + split * (edges[i + 1] - edges[i])) for i in range(nb)])
+    is_val = np.ones(total, dtype=bool)
+    is_val[starts.astype(int)] = False
+    train: Records = []
+    val: Records = []
+    offset = 0
+    for u, y in records:
+        m = is_val[offset:offset + len(u)]
+        cuts = np.flatnonzero(np.diff(m.astype(int))) + 1
+        for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(u)]):
+            if b - a >= min_len:
+                (val if m[a] else train).append((u[a:b], y[a:b]))
+        offset += len(u)
+    desc = (f"last {100 * (1 - split):.0f} % of the log" if mode == "tail"
+            else f"interleaved: last {100 * (1 - split):.0f} % of each of {blocks} blocks")
+    if not train or not val:
+        raise AntidError(f"log too short to split ({total} samples): no {'training' if not train else 'validation'} "
+                         f"record of at least {min_len} samples")
+    return train, val, desc

@@ -41,8 +41,9 @@ from antid.analytical.loop import velocity_loop
 from antid.analytical.modal import discretize
 from antid.errors import AntidError
 from antid.excitation import Excitation, ExcitationSignal, shaped_noise
-from antid.lti import Progress, simulate_discrete
+from antid.lti import simulate_discrete
 from fieldlogs import atomic_output, write_log
+from fieldlogs.progress import Progress
 from fieldlogs.ros2 import FLOAT64, JOINT_STATE
 
 #: 2026-01-01T00:00:00Z: a fixed start time keeps the written log deterministic.

@@ -93,14 +93,14 @@ def run(args: argparse.Namespace) -> int:
     if args.drive:
         from antid.analytical.antennas import load_antenna
         drive = load_antenna(args.drive)
-    diag: dict = {}
-    doc = identify_logs(args.logs, args.input, args.output, order=args.order, drive=drive,
-                        progress=progress_bar(), diagnostics=diag, holdout=args.holdout,
-                        integrators=None if args.integrators == "auto" else int(args.integrators))
+    found = identify_logs(args.logs, args.input, args.output, order=args.order, drive=drive,
+                          progress=progress_bar(), holdout=args.holdout,
+                          integrators=None if args.integrators == "auto" else int(args.integrators))
+    doc = found.model
     doc.save(args.out)
     if args.plot_stabilisation:
         from antid.plots import plot_stabilisation
-        plot_stabilisation(diag["stabilisation"], args.plot_stabilisation, frf=diag["frf"], modes=doc.modes,
+        plot_stabilisation(found.stabilisation, args.plot_stabilisation, frf=found.frf, modes=doc.modes,
                            f_max=doc.provenance["band_hz"][1])
     print(format_summary(doc, doc.provenance.get("fit_percent_frf")))
     print(f"wrote {args.out}")

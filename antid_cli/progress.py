@@ -2,9 +2,8 @@
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
 
-Progress = Callable[[float, str], None]
+from fieldlogs.progress import Progress
 
 
 def progress_bar(lo: float = 0.0, hi: float = 1.0) -> Progress | None:

@@ -43,9 +43,11 @@ def _read(path: str, input: str | None, output: str | None):
 
 
 def run(args: argparse.Namespace) -> int:
+    from antid.identification.pipeline import measure_modes
     from antid.modeldoc import ModelDocument
     from antid.validation.verdict import validate
     from antid_cli.paths import check_outputs
+    from fieldlogs.progress import scaled
 
     check_outputs([], [args.log, args.model, *([args.validation_log] if args.validation_log else [])],
                   plots=[args.plot])
@@ -54,8 +56,11 @@ def run(args: argparse.Namespace) -> int:
     val = None
     if args.validation_log:
         val = [_read(args.validation_log, inp, out)[0]]
+    progress = progress_bar()
+    # a second log is independent data: its modes, not those of the log the noise model saw
+    measured = measure_modes(val or [rec], inp, out, scaled(progress, 0.0, 0.6))
     report = validate(model, [rec], inp, out, split=args.split, split_mode=args.split_mode,
-                      validation_recordings=val, progress=progress_bar())
+                      validation_recordings=val, measured_modes=measured, progress=scaled(progress, 0.6, 1.0))
     if args.plot:
         from antid.plots import plot_validation
 

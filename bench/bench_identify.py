@@ -44,10 +44,12 @@ from antid.analytical.antennas import load_antenna  # noqa: E402
 from antid.analytical.loop import oscillatory_modes, rate_to_encoder  # noqa: E402
 from antid.analytical.modal import discretize  # noqa: E402
 from antid.identification.frf import estimate_frf  # noqa: E402
-from antid.identification.modalform import continuous_poles  # noqa: E402
 from antid.identification.pipeline import identify  # noqa: E402
 from antid.identification.subspace import prepare  # noqa: E402
-from antid.modeldoc import StateSpaceMatrices  # noqa: E402
+from antid.lti import (
+    StateSpaceMatrices,  # noqa: E402
+    continuous_poles,  # noqa: E402
+)
 from antid.simulate import simulate_test  # noqa: E402
 from fieldlogs import Recording  # noqa: E402
 
@@ -106,7 +108,7 @@ def frf_err(H, Ht):
 
 def run_antid(u, y, truth, meta, **options):
     rec = Recording("<memory>", FS, 0, {"u": u, "y": y}, [(0, len(u))], meta)
-    doc = identify([rec], "u", "y", **options)
+    doc = identify([rec], "u", "y", **options).model
     return [(m.frequency_hz, m.damping) for m in doc.modes if m.kind == "flexible"], doc.frequency_response(F)
 
 
@@ -298,7 +300,7 @@ def bench_scale():
     del test
     tracemalloc.start()
     t = time.perf_counter()
-    doc = identify([rec], "u", "y")
+    doc = identify([rec], "u", "y").model
     dt = time.perf_counter() - t
     peak = tracemalloc.get_traced_memory()[1] / 2 ** 20
     tracemalloc.stop()

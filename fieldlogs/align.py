@@ -22,12 +22,13 @@ are copied, not interpolated (same result, less memory).
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from fieldlogs.errors import FieldLogError
+from fieldlogs.progress import Progress, scaled
 from fieldlogs.reader import Series, scan_log
 from fieldlogs.selectors import parse_selector
 
@@ -232,7 +233,7 @@ def align(path: str, series: dict[str, Series], rate_hz: float, metadata: dict[s
 
 
 def read_signals(path: str | os.PathLike, selectors: Sequence[str], rate_hz: float | None = None, *,
-                 progress: Callable[[float, str], None] | None = None) -> Recording:
+                 progress: Progress | None = None) -> Recording:
     """Read signals of a field log onto one uniform grid.
 
     Parameters
@@ -258,7 +259,7 @@ def read_signals(path: str | os.PathLike, selectors: Sequence[str], rate_hz: flo
     sels = list(dict.fromkeys(parse_selector(s) for s in selectors))
     if not sels:
         raise FieldLogError(f"{path}: no signals selected")
-    scan = scan_log(path, sels, progress=None if progress is None else lambda f, stage: progress(0.9 * f, stage))
+    scan = scan_log(path, sels, progress=scaled(progress, 0.0, 0.9))
     series = {}
     for sel in sels:
         key = str(sel)

@@ -2,12 +2,12 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from fieldlogs.align import series_issues, spacing
+from fieldlogs.progress import Progress
 from fieldlogs.reader import scan_log
 
 
@@ -54,7 +54,7 @@ class LogInfo:
         return asdict(self)
 
 
-def inspect_log(path: str | os.PathLike, progress: Callable[[float, str], None] | None = None) -> LogInfo:
+def inspect_log(path: str | os.PathLike, progress: Progress | None = None) -> LogInfo:
     """Describe a field log, decoding every channel it can (files without summary by streaming).
 
     Raises

@@ -52,6 +52,7 @@ from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
 from fieldlogs.errors import FieldLogError
+from fieldlogs.progress import Progress
 from fieldlogs.selectors import Selector
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -65,7 +66,6 @@ SCALAR_FIELD = {"antid.Sample": "value", "std_msgs/msg/Float64": "data"}
 _DAMAGE = (McapError, struct.error, EOFError, KeyError, IndexError, ValueError, TypeError,
            AttributeError, OverflowError, MemoryError, RuntimeError, zstandard.ZstdError)
 
-Progress = Callable[[float, str], None]
 _RECORD = struct.Struct("<BQ")     # opcode, length: every MCAP record
 _MESSAGE = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time; then data
 

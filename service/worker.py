@@ -110,7 +110,7 @@ def run_job(job_id: str, attempt: int, paths: Sequence[str], labels: Mapping[str
             drive = load_antenna(params["drive"])
         doc = identify_logs(list(paths), input=params.get("input"), output=params.get("output"),
                             order=params.get("order"), drive=drive, progress=progress,
-                            holdout=None if params.get("holdout") == "none" else params.get("holdout", 0.3))
+                            holdout=None if params.get("holdout") == "none" else params.get("holdout", 0.3)).model
         model_id = new_id()
         doc.id = model_id
         document = relabel(doc.to_dict(), labels)

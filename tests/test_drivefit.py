@@ -14,7 +14,8 @@ from antid.analytical.loop import rate_to_encoder
 from antid.errors import IdentificationError
 from antid.identification.drivefit import fit_drive, loop_response, parameter_values, with_parameters
 from antid.identification.frf import estimate_frf
-from antid.modeldoc import ModelDocument, StateSpaceMatrices
+from antid.lti import StateSpaceMatrices
+from antid.modeldoc import ModelDocument
 from antid.simulate import simulate_test, write_test
 from fieldlogs import read_signals
 

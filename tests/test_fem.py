@@ -7,7 +7,7 @@ from scipy.sparse.linalg import spsolve
 from antid.analytical.fem import fe_modes, fe_to_modal, lumped_antenna_example
 from antid.analytical.modal import modal_state_space
 from antid.errors import AntidError
-from antid.modeldoc import StateSpaceMatrices
+from antid.lti import StateSpaceMatrices
 
 
 @pytest.fixture(scope="module")

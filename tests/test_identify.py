@@ -39,7 +39,7 @@ def check_accuracy(doc: dict, cfg) -> None:
         assert abs(z - z0) <= 0.3 * z0, (f0, z0, z)
     dt = doc["sample_time_s"]
     d = doc["discrete"]
-    from antid.modeldoc import StateSpaceMatrices
+    from antid.lti import StateSpaceMatrices
     f = np.linspace(0.1, 15, 800)
     H = StateSpaceMatrices.from_dict(d).frequency_response(f, dt)
     Ht = discretize(rate_to_encoder(cfg), dt)(np.exp(2j * np.pi * f * dt))
@@ -113,10 +113,10 @@ def test_forced_order(dsn34_log):
     cfg, log = dsn34_log
     p = rate_to_encoder(cfg).poles()
     n = int(np.sum((p.imag > 0) & (np.abs(p) / (2 * np.pi) < 15)))   # all pairs, the heavily damped one too
-    doc = identify_logs([log], order=n).to_dict()
+    doc = identify_logs([log], order=n).model.to_dict()
     assert sum(m["kind"] == "flexible" for m in doc["modes"]) == n
     check_accuracy(doc, cfg)
-    doc = identify_logs([log], order=2).to_dict()
+    doc = identify_logs([log], order=2).model.to_dict()
     assert sum(m["kind"] == "flexible" for m in doc["modes"]) == 2
 
 
@@ -173,7 +173,7 @@ def test_holdout_split_tail_interleaved_for_chirp_or_none():
 @pytest.mark.parametrize("ros2", [False, True])
 def test_accuracy_matrix(tmp_path, name, excitation, ros2, validate_model_document):
     cfg, log = _log(tmp_path, name, excitation, ros2, seed=7)
-    doc = identify_logs([log]).to_dict()
+    doc = identify_logs([log]).model.to_dict()
     validate_model_document(doc)
     check_accuracy(doc, cfg)
     v = doc["validation"]
@@ -186,7 +186,7 @@ def test_two_logs_of_one_axis_merge(tmp_path):
     # encoder is /joint_states:position[azimuth]); the model is named by the first log's
     cfg, a = _log(tmp_path, seed=1, duration=150.0)
     _, b = _log(tmp_path, seed=2, duration=150.0, ros2=True)
-    doc = identify_logs([a, b]).to_dict()
+    doc = identify_logs([a, b]).model.to_dict()
     assert len(doc["provenance"]["segments_ns"]) == 2
     assert (doc["input"]["selector"], doc["output"]["selector"]) == ("/az/rate_cmd", "/az/encoder")
     check_accuracy(doc, cfg)
@@ -208,7 +208,7 @@ def test_default_wind_still_finds_the_modes(tmp_path):
     cfg = load_antenna("dsn34")
     test = simulate_test(cfg, excitation="white_noise", duration_s=300, rate_hz=200.0, seed=3)
     write_test(test, tmp_path / "wind.mcap")
-    doc = identify_logs([tmp_path / "wind.mcap"])
+    doc = identify_logs([tmp_path / "wind.mcap"]).model
     flex = [(m.frequency_hz, m.damping) for m in doc.modes if m.kind == "flexible"]
     for f0, z0 in _true_modes(cfg):
         f, z = min(flex, key=lambda m: abs(m[0] - f0))
@@ -218,14 +218,14 @@ def test_default_wind_still_finds_the_modes(tmp_path):
 @pytest.mark.slow
 def test_drive_parameters_hook(dsn34_log, validate_model_document):
     cfg, log = dsn34_log
-    doc = identify_logs([log], drive=cfg).to_dict()
+    doc = identify_logs([log], drive=cfg).model.to_dict()
     validate_model_document(doc)
     for name in ("k_g", "J_m"):
         p = doc["drive"][name]
         assert p["ci95"][0] <= p["analytical"] <= p["ci95"][1] or abs(p["value"] / p["analytical"] - 1) < 0.05
     assert "drive_warning" not in doc["provenance"]
     # the drive model of another axis is fitted (the user may mean it) but said to be so
-    doc = identify_logs([log], drive=dataclasses.replace(cfg, axis="elevation"))
+    doc = identify_logs([log], drive=dataclasses.replace(cfg, axis="elevation")).model
     assert doc.provenance["drive_warning"] == "the log is of the azimuth axis, the drive model (dsn34) of the " \
                                               "elevation axis"
 
@@ -254,7 +254,7 @@ def _loop_log(tmp_path, integrators: int, seed: int = 11):
 @pytest.mark.parametrize("integrators", [0, 1, 2])
 def test_integrator_count_detected_and_modes_accurate(tmp_path, integrators):
     path, G = _loop_log(tmp_path, integrators)
-    doc = identify_logs([path])
+    doc = identify_logs([path]).model
     kinds = [m.kind for m in doc.modes]
     assert kinds.count("rigid") == (1 if integrators else 0), doc.modes
     assert doc.discrete.A.shape[0] >= integrators + 2
@@ -294,7 +294,7 @@ def test_no_spurious_mode_at_the_top_of_the_band(tmp_path, mode_hz, seed):
     # weighting signal-proportional, so the low-output lines at the band top dominated
     from _service_server import DAMPING, make_log
 
-    doc = identify_logs([make_log(tmp_path / "l.mcap", mode_hz=mode_hz, seed=seed)])
+    doc = identify_logs([make_log(tmp_path / "l.mcap", mode_hz=mode_hz, seed=seed)]).model
     flex = [(m.frequency_hz, m.damping) for m in doc.modes if m.kind == "flexible"]
     assert len(flex) == 1, flex
     assert abs(flex[0][0] - mode_hz) <= 0.01 * mode_hz and abs(flex[0][1] - DAMPING) <= 0.3 * DAMPING
@@ -344,7 +344,7 @@ def test_no_pole_at_the_output_error_stability_bound(tmp_path):
     cfg = load_antenna("dsn34")
     path = tmp_path / "r50.mcap"
     write_test(simulate_test(cfg, excitation="white_noise", duration_s=120, rate_hz=50.0, seed=5), path)
-    doc = identify_logs([path])
+    doc = identify_logs([path]).model
     assert "output-error" in doc.provenance["method"]
     lam = np.abs(np.linalg.eigvals(doc.discrete.A))
     assert count_integrators(doc.discrete.A) == 1 and np.sum(lam > OE_POLE_BOUND) == 1
@@ -390,4 +390,4 @@ def test_a_chirp_finds_the_modes_owned_by_the_capped_rungs(tmp_path):
     assert len(_true_modes(cfg)) == 7
     test = simulate_test(cfg, excitation="chirp", duration_s=300, rate_hz=200.0, seed=5, wind=WIND)
     write_test(test, tmp_path / "high.mcap")
-    check_accuracy(identify_logs([tmp_path / "high.mcap"]).to_dict(), cfg)
+    check_accuracy(identify_logs([tmp_path / "high.mcap"]).model.to_dict(), cfg)

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from antid.errors import AntidError
-from antid.lti import simulate_discrete
-from antid.modeldoc import StateSpaceMatrices
+from antid.lti import StateSpaceMatrices, simulate_discrete
 from antid.validation.kalman import (
     SteadyStateKalman,
     estimate_initial_state,

@@ -3,7 +3,8 @@ import control
 import numpy as np
 import pytest
 
-from antid.identification.modalform import c2d, d2c, modal_form
+from antid.identification.modalform import modal_form
+from antid.lti import c2d, d2c
 
 MODES = [(2.10, 0.02), (2.88, 0.015), (2.99, 0.02), (3.87, 0.012)]
 

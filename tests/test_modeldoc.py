@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from antid.errors import AntidError
-from antid.modeldoc import Mode, ModelDocument, Param, StateSpaceMatrices
+from antid.lti import StateSpaceMatrices
+from antid.modeldoc import Mode, ModelDocument, Param
 
 
 def _doc() -> ModelDocument:
@@ -46,7 +47,7 @@ def test_frequency_response_both_paths_match_python_control(which):
     from antid.analytical.antennas import load_antenna
     from antid.analytical.loop import rate_to_encoder
     from antid.analytical.modal import discretize
-    from antid.modeldoc import EIG_MAX_COND, StateSpaceMatrices
+    from antid.lti import EIG_MAX_COND, StateSpaceMatrices
     dt = 0.005
     if which == "dsn34 loop":
         d = discretize(rate_to_encoder(load_antenna("dsn34")), dt)

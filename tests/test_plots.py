@@ -8,14 +8,15 @@ import pytest
 from antid.analytical.antennas import load_antenna
 from antid.analytical.loop import analytical_document
 from antid.plots import plot_bode_overlay, plot_innovation_autocorr, plot_residuals, plot_validation
+from antid.records import split_records
 from antid.simulate import simulate_test
-from antid.validation.verdict import split_pieces, validate_arrays
+from antid.validation.verdict import validate_arrays
 
 
 def test_plot_validation_writes_one_png_with_five_axes(tmp_path, monkeypatch):
     cfg = load_antenna("dsn34")
     test = simulate_test(cfg, excitation="white_noise", duration_s=120, amplitude=0.05, wind=2000, seed=2)
-    train, val, desc = split_pieces([(test.signals["rate_cmd"], test.signals["encoder"])], 0.7, "tail")
+    train, val, desc = split_records([(test.signals["rate_cmd"], test.signals["encoder"])], 0.7, "tail")
     report = validate_arrays(analytical_document(cfg), train, val, 200.0, split=desc)
     closed = []
     monkeypatch.setattr(plt, "close", closed.append)   # keep the figure to count its axes

@@ -102,7 +102,7 @@ def test_twomass_general_identification_shows_both(twomass):
     span = slice(TWOMASS_PERIOD, 6 * TWOMASS_PERIOD)
     rec = dataclasses.replace(rec, signals={k: v[span] for k, v in rec.signals.items()},
                               segments=[(0, 5 * TWOMASS_PERIOD)])
-    doc = identify([rec], "/iq_adx", "/theta_mx")
+    doc = identify([rec], "/iq_adx", "/theta_mx").model
     # two poles at z = 1 (current -> angle), no third one from a real pole pinned at its rate
     # bound below the 10 Hz band (refine drops it: it left the Kalman filter's Riccati equation
     # without a solution, and the held-out validation without a filter)
@@ -171,7 +171,7 @@ def test_twomass_double_integrator_detected(twomass):
     assert detect_integrators(frf, _fit_band(frf, TWOMASS_FS, 5.0)) == 2
     rec = dataclasses.replace(rec, signals={k: v[span] for k, v in rec.signals.items()},
                               segments=[(0, 5 * TWOMASS_PERIOD)])
-    doc = identify([rec], "/iq_adx", "/theta_mx", integrators=None, holdout=None)
+    doc = identify([rec], "/iq_adx", "/theta_mx", integrators=None, holdout=None).model
     assert doc.provenance["integrators"] == 2 and doc.discrete.A.shape[0] >= 6
     assert [m.kind for m in doc.modes].count("rigid") == 1
     assert any(75.0 <= m.frequency_hz <= 77.0 for m in doc.modes), doc.modes
@@ -213,7 +213,7 @@ def test_daisy_robot_arm_short_record_through_antid_identify(realdata_dir, tmp_p
     import sippy_unipi as sippy  # the independent implementation compared with (dev extra)
 
     from antid.identification.pipeline import _fit_band, detect_integrators
-    from antid.modeldoc import StateSpaceMatrices
+    from antid.lti import StateSpaceMatrices
     from antid_cli import main
     d = np.loadtxt(realdata_dir / "daisy-robot-arm" / "robot_arm.dat")
     u, y, half, dt = d[:, 0], d[:, 1], 512, 0.01

@@ -6,7 +6,7 @@ from _identsys import DAMPING, MODES_HZ, make_system, simulate
 from antid.errors import IdentificationError
 from antid.identification.frf import estimate_frf, lpm_noise_var
 from antid.identification.refine import line_data, refine_modal
-from antid.modeldoc import StateSpaceMatrices
+from antid.lti import StateSpaceMatrices
 
 FS = 200.0
 BAND = (0.1, 15.0)

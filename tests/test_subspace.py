@@ -7,7 +7,7 @@ from scipy import signal
 from antid.errors import IdentificationError
 from antid.identification import subspace
 from antid.identification.subspace import augment_integrator, decimation_factor, n4sid, prepare
-from antid.modeldoc import StateSpaceMatrices
+from antid.lti import StateSpaceMatrices
 
 FS = 200.0
 

@@ -11,16 +11,17 @@ import pytest
 from antid.analytical.antennas import load_antenna
 from antid.analytical.loop import analytical_document
 from antid.errors import AntidError
-from antid.modeldoc import Mode, ModelDocument, StateSpaceMatrices
+from antid.identification.pipeline import measure_modes
+from antid.lti import StateSpaceMatrices
+from antid.modeldoc import Mode, ModelDocument
+from antid.records import split_records
 from antid.simulate import SensorNoise, simulate_test, write_test
 from antid.validation.verdict import (
     MeasuredModes,
     comparable,
     ljung_box,
-    measure_modes,
     nrmse_fit,
     pair_modes,
-    split_pieces,
     validate_arrays,
 )
 from antid_cli import main
@@ -37,7 +38,7 @@ def _moved(cfg, factor=1.05):
 
 
 def _split(test, mode="tail"):
-    return split_pieces([(test.signals["rate_cmd"], test.signals["encoder"])], 0.7, mode)
+    return split_records([(test.signals["rate_cmd"], test.signals["encoder"])], 0.7, mode)
 
 
 def _recording(test):
@@ -145,13 +146,13 @@ def test_measured_modes_come_from_identification_and_failure_is_reported(tmp_pat
 
 def test_split_tail_and_interleaved():
     u = np.arange(10000.0)
-    train, val, desc = split_pieces([(u, u)], 0.7, "tail")
+    train, val, desc = split_records([(u, u)], 0.7, "tail")
     assert [len(p[0]) for p in train] == [7000] and val[0][0][0] == 7000 and "last 30 %" in desc
-    train, val, desc = split_pieces([(u, u)], 0.7, "interleaved")
+    train, val, desc = split_records([(u, u)], 0.7, "interleaved")
     assert len(train) == len(val) == 10 and all(len(v[0]) == 300 for v in val)
     assert np.array_equal(np.sort(np.concatenate([p[0] for p in train + val])), u)
     with pytest.raises(AntidError, match="split"):
-        split_pieces([(u, u)], 1.5, "tail")
+        split_records([(u, u)], 1.5, "tail")
 
 
 def test_nrmse_fit_closed_form_and_ljung_box_on_known_sequences():
@@ -237,7 +238,7 @@ def test_zero_integrator_model_fit_offset_and_rate_fit():
     u = rng.standard_normal(40000)
     sigma = 0.05
     y = simulate_discrete(ss.A, ss.B, ss.C, ss.D, u[:, None])[:, 0] + 3.0 + sigma * rng.standard_normal(40000)
-    train, val, desc = split_pieces([(u, y)], 0.7, "tail")
+    train, val, desc = split_records([(u, y)], 0.7, "tail")
     report = validate_arrays(doc, train, val, RATE, split=desc)
     yv = val[0][1]
     expected = 100 * (1 - sigma / np.std(yv))
@@ -263,7 +264,7 @@ def twomass_split(realdata_dir, tmp_path_factory):
     u, y = rec.signals["/iq_adx"], rec.signals["/theta_mx"]
     est = dataclasses.replace(rec, signals={k: v[P:11 * P] for k, v in rec.signals.items()},
                               segments=[(0, 10 * P)])
-    doc = identify([est], "/iq_adx", "/theta_mx", holdout=None)
+    doc = identify([est], "/iq_adx", "/theta_mx", holdout=None).model
     return doc, [(u[P:11 * P], y[P:11 * P])], [(u[11 * P:], y[11 * P:])], fs
 
 

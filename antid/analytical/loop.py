@@ -22,7 +22,8 @@ from antid import __version__
 from antid.analytical.antennas import AntennaConfig
 from antid.analytical.drive import UNITS, drive_system
 from antid.analytical.modal import check_sampling, discretize, modal_state_space
-from antid.modeldoc import Mode, ModelDocument, Param, StateSpaceMatrices
+from antid.lti import StateSpaceMatrices, pole_frequency_damping
+from antid.modeldoc import Mode, ModelDocument, Param
 
 INPUTS = ["rate_cmd", "wind_torque"]
 OUTPUTS = ["encoder", "tachometer", "current"]
@@ -48,11 +49,10 @@ def rate_to_encoder(cfg: AntennaConfig) -> control.StateSpace:
 
 def oscillatory_modes(poles: np.ndarray, f_max_hz: float = np.inf) -> list[Mode]:
     """Each complex pole pair once (upper half-plane) as a flexible mode below ``f_max_hz``,
-    ordered by frequency: f = |p| / 2 pi, zeta = -Re p / |p|."""
+    ordered by frequency (:func:`antid.lti.pole_frequency_damping`, 2.32)."""
     p = poles[poles.imag > 1e-9 * np.maximum(1.0, np.abs(poles))]
-    p = p[np.argsort(np.abs(p))]
-    return [Mode(float(abs(q) / (2 * np.pi)), float(-q.real / abs(q))) for q in p
-            if abs(q) / (2 * np.pi) < f_max_hz]
+    f, zeta = pole_frequency_damping(p[np.argsort(np.abs(p))])
+    return [Mode(float(fk), float(zk)) for fk, zk in zip(f, zeta) if fk < f_max_hz]
 
 
 def analytical_document(cfg: AntennaConfig, dt: float | None = None) -> ModelDocument:

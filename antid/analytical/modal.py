@@ -22,6 +22,7 @@ import control
 import numpy as np
 
 from antid.errors import AntidError
+from antid.lti import c2d
 
 
 @dataclass
@@ -133,8 +134,10 @@ def check_sampling(omega: np.ndarray | Sequence[float], dt: float, *, warn: bool
 
 
 def discretize(sys: control.StateSpace, dt: float) -> control.StateSpace:
-    """Exact zero-order-hold discretisation A_d = e^{A dt}, B_d = int_0^dt e^{A t} B dt (2.33-2.36)."""
-    return control.c2d(sys, dt, method="zoh")
+    """Exact zero-order-hold discretisation A_d = e^{A dt}, B_d = int_0^dt e^{A t} B dt (2.33-2.36)
+    of a python-control system (:func:`antid.lti.c2d`), its signal names kept."""
+    return control.ss(*c2d(sys.A, sys.B, sys.C, sys.D, dt), dt, inputs=sys.input_labels, outputs=sys.output_labels,
+                      name=sys.name)
 
 
 def discretize_closed_form(model: ModalModel, dt: float) -> control.StateSpace:

@@ -16,7 +16,7 @@ the energy.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 import control
@@ -26,6 +26,8 @@ from scipy.optimize import brentq
 from antid.analytical.antennas import AntennaConfig
 from antid.analytical.loop import rate_to_encoder, velocity_loop
 from antid.errors import AntidError
+from antid.lti import pole_frequency_damping
+from fieldlogs.progress import Progress
 
 PARAMETERS = ("k_g", "J_m")
 
@@ -90,7 +92,7 @@ def loop_characteristics(cfg: AntennaConfig, factor: float = 1.0, value: float |
     encoder = rate_to_encoder(cfg)
     d = int(np.argmax(gear_share))
     structural = lam[flex_share > 0.5]
-    f_d = abs(lam[d]) / (2 * np.pi)
+    f_d, zeta_d = pole_frequency_damping(lam[d])
     # the peak of the rate response near the drive resonance
     f = f_d * np.linspace(0.8, 1.25, 200)
     return StudyRow(
@@ -98,9 +100,9 @@ def loop_characteristics(cfg: AntennaConfig, factor: float = 1.0, value: float |
         value=float(value) if value is not None else float("nan"),
         bandwidth_hz=bandwidth_hz(encoder),
         drive_resonance_hz=float(f_d),
-        drive_damping=float(-lam[d].real / abs(lam[d])),
+        drive_damping=float(zeta_d),
         drive_peak_db=float(20 * np.log10(np.abs(rate_response(encoder, f)).max())),
-        structural_fundamental_hz=float(abs(structural[0]) / (2 * np.pi)) if structural.size else float("nan"),
+        structural_fundamental_hz=pole_frequency_damping(structural[0])[0] if structural.size else float("nan"),
     )
 
 
@@ -114,7 +116,7 @@ def varied(cfg: AntennaConfig, parameter: str, factor: float) -> AntennaConfig:
 
 
 def drive_study(cfg: AntennaConfig, parameter: str, factors: Sequence[float],
-                progress: Callable[[float, str], None] | None = None) -> list[StudyRow]:
+                progress: Progress | None = None) -> list[StudyRow]:
     """Scale drive ``parameter`` (``k_g`` or ``J_m``) by each factor and characterise the loop."""
     if not factors:
         raise AntidError("study needs at least one factor")

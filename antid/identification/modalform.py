@@ -1,4 +1,4 @@
-"""Real block-diagonal modal form, mode table, and the exact ZOH inverse (d2c).
+"""Real block-diagonal modal form and the mode table.
 
 A complex pole pair λ = σ ± jω of A (discrete or continuous) with eigenvector v becomes
 the real 2 × 2 block [[σ, ω], [−ω, σ]] on the basis [Re v, Im v]; real poles stay 1 × 1.
@@ -22,32 +22,28 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import linalg
 
-from antid.errors import IdentificationError
+from antid.lti import StateSpaceMatrices, continuous_poles, pole_frequency_damping
 from antid.modeldoc import Mode
 
 RIGID_TOL = 1e-6
 
 
 @dataclass
-class ModalForm:
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
-    blocks: list[slice]     # state ranges of each block, in the order of ``modes`` then real poles
-    modes: list[Mode]       # rigid first, then flexible by frequency; real non-rigid poles not listed
+class ModalForm(StateSpaceMatrices):
+    """A model in real block-diagonal modal form (module docstring) with its mode table.
 
+    Attributes
+    ----------
+    A, B, C, D : numpy.ndarray
+        The model in the modal basis.
+    blocks : list of slice
+        State ranges of each block, in the order of ``modes`` then the real poles.
+    modes : list of Mode
+        Rigid first, then flexible by frequency; real non-rigid poles are not listed.
+    """
 
-def continuous_poles(z: np.ndarray, dt: float | None) -> np.ndarray:
-    """Poles in s; ``dt`` None means they already are."""
-    z = np.asarray(z, dtype=complex)
-    return z if dt is None else np.log(z) / dt
-
-
-def pole_to_mode(s: complex) -> tuple[float, float]:
-    """(frequency Hz, damping) of a continuous pole s (2.32)."""
-    w = abs(s)
-    return (w / (2 * np.pi), -s.real / w) if w > 0 else (0.0, 0.0)
+    blocks: list[slice]
+    modes: list[Mode]
 
 
 def _block_hsv(A: np.ndarray, B: np.ndarray, C: np.ndarray, dt: float | None) -> float | None:
@@ -135,7 +131,7 @@ def modal_form(A, B, C, D, dt: float | None = None) -> ModalForm:
         if kind == "rigid":
             rigid.append((sl, Mode(0.0, 0.0, "rigid", None)))
         elif kind == "pair":
-            f, z = pole_to_mode(sk)
+            f, z = pole_frequency_damping(sk)
             flex.append((sl, Mode(f, z, "flexible", _block_hsv(Am[sl, sl], Bm[sl], Cm[:, sl], dt))))
         else:
             reals.append((sl, None))
@@ -162,29 +158,3 @@ def _normalise_pair(b: np.ndarray, c: np.ndarray) -> np.ndarray:
     c_, s_ = np.cos(ang), np.sin(ang)
     R = np.array([[c_, s_], [-s_, c_]])
     return R * (nb / beta)
-
-
-def d2c(A, B, C, D, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Exact inverse of the ZOH discretisation (2.33–2.34) by the matrix logarithm:
-    logm([[A_d, B_d], [0, I]]) / Δt = [[A, B], [0, 0]] (scipy's logm of the whole augmented
-    matrix; for a block-diagonal A_d, as the modal form's, the logarithm is block by block in
-    exact arithmetic, so the integrator (z = 1) and each mode keep their form to rounding)."""
-    A, B, C, D = (np.atleast_2d(np.asarray(M, float)) for M in (A, B, C, D))
-    n, m = B.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n], M[:n, n:], M[n:, n:] = A, B, np.eye(m)
-    L = linalg.logm(M)
-    if np.max(np.abs(np.imag(L))) > 1e-8 * max(1.0, np.max(np.abs(L))):
-        raise IdentificationError("the discrete model has a pole on the negative real axis: no continuous equivalent")
-    L = np.real(L) / dt
-    return L[:n, :n], L[:n, n:], C.copy(), D.copy()
-
-
-def c2d(A, B, C, D, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """ZOH discretisation (2.33–2.34) by the matrix exponential of the augmented matrix."""
-    A, B, C, D = (np.atleast_2d(np.asarray(M, float)) for M in (A, B, C, D))
-    n, m = B.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n], M[:n, n:] = A, B
-    E = linalg.expm(M * dt)
-    return E[:n, :n], E[:n, n:], C.copy(), D.copy()

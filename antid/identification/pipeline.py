@@ -37,23 +37,37 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
 from antid import __version__
+from antid.analytical.antennas import AntennaConfig
 from antid.errors import AntidError, IdentificationError
+from antid.identification.drivefit import fit_drive
 from antid.identification.frf import FRF, estimate_frf
-from antid.identification.modalform import c2d, d2c, modal_form
+from antid.identification.modalform import ModalForm, modal_form
 from antid.identification.refine import ModalFit, line_data, output_error, refine_modal, thin_lines
-from antid.identification.subspace import SAMPLES_PER_BLOCK_ROW, SubspaceResult, decimation_factor, n4sid, pole_modes
-from antid.modeldoc import MAX_MODES, ModelDocument, StateSpaceMatrices
+from antid.identification.subspace import (
+    SAMPLES_PER_BLOCK_ROW,
+    StabilisationDiagram,
+    SubspaceResult,
+    decimation_factor,
+    n4sid,
+    pole_modes,
+)
+from antid.lti import StateSpaceMatrices, c2d, d2c
+from antid.modeldoc import MAX_MODES, ModelDocument
+from antid.records import Records, auto_split_mode, split_records
 from antid.threads import one_blas_thread
+from antid.validation.verdict import MeasuredModes, comparable, nrmse_fit, simulate_compare, validate_arrays
+from fieldlogs import parse_selector, read_metadata, read_signals
+from fieldlogs.progress import Progress, report, scaled
 
-Progress = Callable[[float, str], None] | None
 MIN_STATES = 7      # smallest top order of a stabilisation diagram: two modes, two real poles, one spare
 OE_MAX_SAMPLES = 5000   # output-error candidate only up to this many estimation samples (a simulation per residual)
 OE_POLE_BOUND = 1 - 1e-6   # |z| above which an output-error pole sits at its bound (refine.output_error: 1 − 1e-7)
@@ -74,16 +88,6 @@ def min_samples(order: int | None = None) -> int:
 
 
 MIN_SAMPLES = min_samples()
-
-
-def _say(progress: Progress, frac: float, msg: str) -> None:
-    if progress:
-        progress(frac, msg)
-
-
-def _part(progress: Progress, lo: float, hi: float) -> Progress:
-    """A progress callback mapping 0..1 onto lo..hi of ``progress``."""
-    return None if progress is None else (lambda f, m: progress(lo + (hi - lo) * f, m))
 
 
 def _fit_band(frf: FRF, fs: float, T: float) -> tuple[float, float]:
@@ -189,7 +193,7 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: 
             break                # too few samples at this rate: refine decides
         rungs.append((f_top, r))
         f_top /= 2.5
-        _say(progress, 0.15 + 0.1 * len(rungs), f"subspace: decimated rung {len(rungs)}")
+        report(progress, 0.15 + 0.1 * len(rungs), f"subspace: decimated rung {len(rungs)}")
     if not rungs:
         n = max(len(u) for u, _ in pieces)
         raise IdentificationError(f"{where}: too few samples: the longest segment has {n} ({n / fs:.1f} s), "
@@ -236,55 +240,126 @@ def _fit_percent(H_model: np.ndarray, frf: FRF, band: tuple[float, float]) -> fl
     return float(100 * (1 - np.linalg.norm(H_model[m] - frf.H[m]) / np.linalg.norm(frf.H[m] - frf.H[m].mean())))
 
 
+@dataclass
+class Identification:
+    """What :func:`identify` found, and what it found it from.
+
+    Attributes
+    ----------
+    model : ModelDocument
+        The identified model (kind "identified").
+    frf : FRF
+        The H1 FRF of all the data (the band, the coherence, the lines the plots draw).
+    stabilisation : StabilisationDiagram
+        The finest subspace rung's stabilisation diagram.
+    fit : ModalFit
+        The frequency-domain refinement of the delivered structure (its CIs, its history).
+    """
+
+    model: ModelDocument
+    frf: FRF
+    stabilisation: StabilisationDiagram
+    fit: ModalFit
+
+
+@dataclass
+class _Data:
+    """The records of an identification and what the first look at them found (steps 1, 4)."""
+
+    fs: float
+    records: Records          # every gap-free record long enough
+    spans: list               # (recording, start, stop) of each record
+    frf: FRF
+    band: tuple[float, float]
+    integrators: int
+    est: Records              # estimation part
+    val: Records | None       # held-out part, None without a split
+    split: str                # the split, or why there is none
+    holdout: float | None     # the fraction asked for
+
+
+@dataclass
+class _Choice:
+    """The model kept (step 4) and how it was chosen."""
+
+    name: str                 # "refined", "subspace" or "output-error (from …)"
+    matrices: tuple           # (A, B, C, D) at 1/fs
+    scores: dict[str, float]
+    criterion: str
+    judged: str
+
+
 def identify(recordings: Sequence, input: str, output: str, *, order: int | None = None,
-             drive=None, holdout: float | None = 0.3, progress: Progress = None,
-             diagnostics: dict | None = None, integrators: int | None = None) -> ModelDocument:
+             drive: AntennaConfig | None = None, holdout: float | None = 0.3, progress: Progress | None = None,
+             integrators: int | None = None) -> Identification:
     """Identify the input → output model of one axis from one or more recordings.
+
+    The steps are those of the module docstring: the FRF and the band, the integrators,
+    subspace pole candidates, the frequency-domain ML refinement with BIC selection, the
+    choice on held-out data and its validation, the refit on all the data, the modal form.
 
     Parameters
     ----------
-    recordings : ``fieldlogs.Recording`` objects of the same axis (same rate)
-    input, output : selectors (keys of ``Recording.signals``, canonical text)
-    order : number of oscillatory modes to force; None chooses by BIC
-    integrators : z = 1 integrators of the model (0, 1, 2: the rigid-body mode, one ``modes``
-        entry of kind "rigid" when ≥ 1); None detects them (``detect_integrators``)
-    drive : an ``AntennaConfig``: also fit the drive parameters (``antid.identification.drivefit``)
-    holdout : fraction of the data held out to choose and validate the model (module
-        docstring, step 4); None: no split, ``validation`` left empty
-    progress : called with (fraction, stage)
-    diagnostics : if a dict, receives "frf" (FRF), "stabilisation" (StabilisationDiagram) and
-        "fit" (refine.ModalFit) for plots and reports
+    recordings : sequence of fieldlogs.Recording
+        Recordings of the same axis, at the same rate.
+    input, output : str
+        Selectors: keys of ``Recording.signals`` (canonical text).
+    order : int, optional
+        Number of oscillatory modes to force; None chooses by BIC.
+    drive : AntennaConfig, optional
+        Also fit the drive parameters of this configuration (:mod:`antid.identification.drivefit`).
+    holdout : float or None
+        Fraction of the data held out to choose and validate the model (module docstring,
+        step 4); None: no split, ``validation`` left empty.
+    progress : callable, optional
+        ``progress(fraction, stage)``.
+    integrators : int, optional
+        z = 1 integrators of the model (0, 1, 2: the rigid-body mode, one ``modes`` entry of
+        kind "rigid" when ≥ 1); None detects them (:func:`detect_integrators`).
 
     Returns
     -------
-    ModelDocument of kind "identified"; ``validation`` holds the held-out validation of the
-    model estimated on the estimation part, and names the split (``split``) and what was
-    estimated on what (``model``); or, when the data cannot be split, why not (``skipped``).
+    Identification
+        ``model`` is the document; its ``validation`` holds the held-out validation of the
+        model estimated on the estimation part, and names the split (``split``) and what was
+        estimated on what (``model``); or, when the data cannot be split, why not (``skipped``).
+
+    Raises
+    ------
+    IdentificationError
+        With a one-line message when the data cannot give a model.
+
+    Examples
+    --------
+    >>> import numpy as np, scipy.signal
+    >>> from fieldlogs import Recording
+    >>> from antid import identify
+    >>> fs, n = 100.0, 30_000
+    >>> u = np.random.default_rng(0).standard_normal(n)
+    >>> w, z = 2 * np.pi * 5.0, 0.02                           # a 5 Hz mode, ζ = 0.02
+    >>> plant = scipy.signal.cont2discrete(([w * w], [1, 2 * z * w, w * w]), 1 / fs)
+    >>> y = scipy.signal.dlsim(plant, u)[1][:, 0] + 1e-3 * np.random.default_rng(1).standard_normal(n)
+    >>> rec = Recording("sim", fs, 0, {"u": u, "y": y}, [(0, n)], {}, [])
+    >>> found = identify([rec], "u", "y", integrators=0, holdout=None)
+    >>> [round(m.frequency_hz, 2) for m in found.model.modes if m.kind == "flexible"]
+    [5.0]
     """
-    # the second core runs independent stages instead of BLAS threads (``side`` in _identify)
+    # the second core runs independent stages instead of BLAS threads (``side`` in _estimate)
     with one_blas_thread():
-        return _identify(recordings, input, output, order, drive, holdout, progress, diagnostics, integrators)
+        fs = _check_options(recordings, order, holdout)
+        data = _prepare(recordings, input, output, fs, order, holdout, integrators, progress)
+        fit, sub, choice, validation = _estimate(data, order, progress, recordings[0].path)
+        report(progress, 0.95, "modal form")
+        mf = modal_form(*choice.matrices, dt=1 / fs)
+        doc = _document(recordings, input, output, data, mf, fit, sub, choice, validation)
+        if drive is not None:
+            _fit_drive(doc, data.frf, drive)
+        report(progress, 1.0, "done")
+        return Identification(doc, data.frf, sub.stabilisation, fit)
 
 
-def _holdout_split(pieces, metadata: dict, holdout: float | None, order: int | None = None):
-    """(estimation pieces, held-out pieces or None, description of the split or why there is none)."""
-    from antid.validation.verdict import auto_split_mode, split_pieces
-
-    if holdout is None:
-        return pieces, None, "none asked for"
-    try:
-        est, val, desc = split_pieces(pieces, 1 - holdout, auto_split_mode(metadata))
-    except AntidError as exc:
-        return pieces, None, f"none: {exc}"
-    need = min_samples(order)
-    est = [p for p in est if len(p[0]) >= need]
-    if not est:
-        return pieces, None, f"none: the estimation part ({desc}) has no record of {need} samples"
-    return est, val, desc
-
-
-def _identify(recordings, input, output, order, drive, holdout, progress, diagnostics,
-              integrators=None) -> ModelDocument:
+def _check_options(recordings: Sequence, order: int | None, holdout: float | None) -> float:
+    """The recordings' common rate, after checking the options."""
     if not recordings:
         raise IdentificationError("no recordings to identify")
     if holdout is not None and not 0 < holdout < 1:
@@ -295,108 +370,175 @@ def _identify(recordings, input, output, order, drive, holdout, progress, diagno
     if any(abs(r.rate_hz - fs) > 1e-6 * fs for r in recordings):
         raise IdentificationError("recordings have different sample rates: "
                                   + ", ".join(f"{r.path} {r.rate_hz:g} Hz" for r in recordings))
+    return fs
+
+
+def _records(recordings: Sequence, input: str, output: str, order: int | None) -> tuple[Records, list]:
+    """Every segment long enough for the subspace step (:func:`min_samples`) as a record, and its span."""
     need = min_samples(order)
-    pieces, spans = [], []
+    records, spans = [], []
     for rec in recordings:
         for (a, b) in rec.segments:
             if b - a >= need:
-                pieces.append((rec.signals[input][a:b], rec.signals[output][a:b]))
+                records.append((rec.signals[input][a:b], rec.signals[output][a:b]))
                 spans.append((rec, a, b))
-    if not pieces:
+    if not records:
         longest = max((b - a for r in recordings for a, b in r.segments), default=0)
         raise IdentificationError(f"{recordings[0].path}: too few samples: no segment of {input}, {output} has "
                                   f"the {need} samples a model of {max(MIN_STATES, 2 * (order or 0) + 2)} states "
                                   f"needs; the longest has {longest}")
-    _say(progress, 0.02, "frf")
-    frf = estimate_frf([u for u, _ in pieces], [y for _, y in pieces], fs)
-    T = max(len(u) for u, _ in pieces) / fs
+    return records, spans
+
+
+def _prepare(recordings: Sequence, input: str, output: str, fs: float, order: int | None,
+             holdout: float | None, integrators: int | None, progress: Progress | None) -> _Data:
+    """Steps 1 and 4's split: the records, the FRF and its band, the integrators, the held-out part."""
+    records, spans = _records(recordings, input, output, order)
+    report(progress, 0.02, "frf")
+    frf = estimate_frf([u for u, _ in records], [y for _, y in records], fs)
+    T = max(len(u) for u, _ in records) / fs
     band = _fit_band(frf, fs, T)
     if integrators is None:
         integrators = detect_integrators(frf, band, recordings[0].metadata)
     elif integrators not in (0, 1, 2):
         raise IdentificationError(f"integrators must be 0, 1 or 2, got {integrators}")
-    _say(progress, 0.1, "subspace")
-    est, val, split = _holdout_split(pieces, recordings[0].metadata, holdout, order)
+    report(progress, 0.1, "subspace")
+    est, val, split = _holdout_split(records, recordings[0].metadata, holdout, order)
+    return _Data(fs, records, spans, frf, band, integrators, est, val, split, holdout)
+
+
+def _estimate(data: _Data, order: int | None, progress: Progress | None, where: str
+              ) -> tuple[ModalFit, SubspaceResult, _Choice, dict]:
+    """Steps 2–4: candidates, the BIC-selected refinement, the choice, its held-out validation
+    and the refit on all the data. Returns the delivered fit, the top subspace rung, the
+    choice (its matrices those delivered) and the ``validation`` section."""
+    fs, band, val = data.fs, data.band, data.val
     # ``side``: the second core, for what depends on nothing the main thread is doing
     with ThreadPoolExecutor(max_workers=1) as side:
         # the DFT lines (local polynomial noise estimates) of the estimation part and of all the
         # data depend on nothing else: computed on the second core while the subspace step runs
-        est_lines = side.submit(line_data, est, fs, band)
-        all_lines = side.submit(line_data, pieces, fs, band) if val is not None else None
-        cands, sub = _pole_candidates(est, fs, band[1], progress, recordings[0].path, integrators)
+        est_lines = side.submit(line_data, data.est, fs, band)
+        all_lines = side.submit(line_data, data.records, fs, band) if val is not None else None
+        cands, sub = _pole_candidates(data.est, fs, band[1], progress, where, data.integrators)
         cands = [c for c in cands if band[0] <= c[0] <= band[1]]
-        _say(progress, 0.5, "refine")
-        # model selection on at most SELECT_LINES lines (every k-th, refine.thin_lines); the selected
-        # structure is refitted on every line of all the data below: long records cost one fit, not dozens
+        report(progress, 0.5, "refine")
         lines = est_lines.result()
-        thinned = thin_lines(lines, SELECT_LINES, SELECT_SPACING_HZ)
-        thinned_some = sum(len(d.z) for d in thinned) < sum(len(d.z) for d in lines)
-        # a model refitted on all the lines below is only a structure and a start here: left at
-        # the selection's tolerance (one BIC unit), not polished to FTOL
-        fit = refine_modal(thinned, 1 / fs, [f for f, _ in cands],
-                           [z for _, z in cands], [band[1] / 2 * 2 * np.pi], n_modes=order, integrators=integrators,
-                           polish=val is None and not thinned_some, progress=_part(progress, 0.5, 0.8))
-        if order is not None and len(fit.freq_hz) < order:
-            raise IdentificationError(f"the data support only {len(fit.freq_hz)} modes in "
-                                      f"{band[0]:.3g}–{band[1]:.3g} Hz, not the {order} asked for")
-        # keep whichever fits the held-out data better (in-sample without a split; module docstring)
-        cands = _candidates(fit, sub, est, fs, order)
-        judged = "in-sample" if val is None else f"held-out ({split})"
-        scores, criterion = _scores(cands, est if val is None else val, fs, band, frf if val is None else None)
-        chosen = min(scores, key=scores.get)
-        A, B, C, D = cands[chosen]
-        validation: dict = {}
+        fit, thinned_some = _select(lines, cands, data, order, progress)
+        choice = _choose(fit, sub, data, order)
         checking = None
         if val is not None:
-            _say(progress, 0.8, "held-out validation")
-            mf = modal_form(A, B, C, D, dt=1 / fs)     # well-scaled states: the filter's powers of A − KC stay exact
-            # on the second core, while the delivered model is refitted on all the data
-            checking = side.submit(_held_out_validation, StateSpaceMatrices(mf.A, mf.B, mf.C, mf.D), fs, est, val,
-                                   split, chosen)
-            if chosen.startswith("output-error"):
-                _say(progress, 0.85, "output error: all data")
-                oe = output_error(A, B, C, D, _centred(pieces), 1 / fs)
-                if _drifts(oe[0], integrators):
-                    fit.history.append("output-error refit on all the data put a pole at its stability bound: "
-                                       "the estimation part's model kept")
-                else:
-                    A, B, C, D = oe
-        elif holdout is not None:
-            validation = {"skipped": f"no held-out validation: split {split}"}
-        if chosen == "refined" and (val is not None or thinned_some):
-            # the selected structure refitted on every line of all the data (module docstring, steps 3-4)
-            _say(progress, 0.85, "refine: all data")
-            selection = fit.history
-            fit = refine_modal(lines if val is None else all_lines.result(), 1 / fs, fit.freq_hz,
-                               fit.damping, fit.real_rates, select=False, integrators=integrators,
-                               progress=_part(progress, 0.85, 0.95))
-            fit.history = selection + [f"refitted on all the data: {fit.n_lines} lines"]
-            A, B, C, D = fit.state_space()
+            checking = _start_validation(side, choice, data, progress)
+            _refit_output_error(choice, fit, data, progress)
+        validation = {}
+        if val is None and data.holdout is not None:
+            validation = {"skipped": f"no held-out validation: split {data.split}"}
+        if choice.name == "refined" and (val is not None or thinned_some):
+            fit = _refit_all(fit, lines if val is None else all_lines.result(), data, progress)
+            choice.matrices = fit.state_space()
         if checking is not None:
             validation = checking.result()
-    _say(progress, 0.95, "modal form")
-    mf = modal_form(A, B, C, D, dt=1 / fs)
+    return fit, sub, choice, validation
+
+
+def _select(lines: list, cands: list, data: _Data, order: int | None, progress: Progress | None
+            ) -> tuple[ModalFit, bool]:
+    """Step 3: the BIC-selected refinement on at most SELECT_LINES lines (every k-th,
+    ``refine.thin_lines``), and whether lines were thinned out. The selected structure is
+    refitted on every line of all the data after (:func:`_refit_all`): long records cost
+    one fit, not dozens."""
+    band = data.band
+    thinned = thin_lines(lines, SELECT_LINES, SELECT_SPACING_HZ)
+    thinned_some = sum(len(d.z) for d in thinned) < sum(len(d.z) for d in lines)
+    # a model refitted on all the lines after is only a structure and a start here: left at
+    # the selection's tolerance (one BIC unit), not polished to FTOL
+    fit = refine_modal(thinned, 1 / data.fs, [f for f, _ in cands],
+                       [z for _, z in cands], [band[1] / 2 * 2 * np.pi], n_modes=order, integrators=data.integrators,
+                       polish=data.val is None and not thinned_some, progress=scaled(progress, 0.5, 0.8))
+    if order is not None and len(fit.freq_hz) < order:
+        raise IdentificationError(f"the data support only {len(fit.freq_hz)} modes in "
+                                  f"{band[0]:.3g}–{band[1]:.3g} Hz, not the {order} asked for")
+    return fit, thinned_some
+
+
+def _choose(fit: ModalFit, sub: SubspaceResult, data: _Data, order: int | None) -> _Choice:
+    """Step 4: whichever candidate fits the held-out data better (in-sample without a split)."""
+    cands = _candidates(fit, sub, data.est, data.fs, order)
+    judged = "in-sample" if data.val is None else f"held-out ({data.split})"
+    if data.val is None:
+        scores, criterion = _scores(cands, data.est, data.fs, data.band, data.frf)
+    else:
+        scores, criterion = _scores(cands, data.val, data.fs, data.band, None)
+    name = min(scores, key=scores.get)
+    return _Choice(name, cands[name], scores, criterion, judged)
+
+
+def _start_validation(side: ThreadPoolExecutor, choice: _Choice, data: _Data, progress: Progress | None):
+    """The held-out validation of the chosen model, on the second core while the delivered
+    model is refitted on all the data."""
+    report(progress, 0.8, "held-out validation")
+    mf = modal_form(*choice.matrices, dt=1 / data.fs)   # well-scaled states: the filter's powers of A − KC stay exact
+    return side.submit(_held_out_validation, StateSpaceMatrices(mf.A, mf.B, mf.C, mf.D), data.fs, data.est,
+                       data.val, data.split, choice.name)
+
+
+def _refit_output_error(choice: _Choice, fit: ModalFit, data: _Data, progress: Progress | None) -> None:
+    """An output-error model kept is refitted by output error on all the data, unless that
+    puts a pole at its stability bound (then the estimation part's model is kept)."""
+    if not choice.name.startswith("output-error"):
+        return
+    report(progress, 0.85, "output error: all data")
+    oe = output_error(*choice.matrices, _centred(data.records), 1 / data.fs)
+    if _drifts(oe[0], data.integrators):
+        fit.history.append("output-error refit on all the data put a pole at its stability bound: "
+                           "the estimation part's model kept")
+    else:
+        choice.matrices = oe
+
+
+def _refit_all(fit: ModalFit, lines: list, data: _Data, progress: Progress | None) -> ModalFit:
+    """The selected structure refitted on every line of all the data (module docstring, steps 3–4)."""
+    report(progress, 0.85, "refine: all data")
+    selection = fit.history
+    fit = refine_modal(lines, 1 / data.fs, fit.freq_hz, fit.damping, fit.real_rates, select=False,
+                       integrators=data.integrators, progress=scaled(progress, 0.85, 0.95))
+    fit.history = selection + [f"refitted on all the data: {fit.n_lines} lines"]
+    return fit
+
+
+def _document(recordings: Sequence, input: str, output: str, data: _Data, mf: ModalForm, fit: ModalFit,
+              sub: SubspaceResult, choice: _Choice, validation: dict) -> ModelDocument:
+    """Step 5: the model document of the modal form, its continuous equivalent and provenance."""
+    fs = data.fs
     Ac, Bc, Cc, Dc = d2c(mf.A, mf.B, mf.C, mf.D, 1 / fs)
-    if chosen == "refined":
+    if choice.name == "refined":
         _attach_ci(mf.modes, fit)
-    rec0 = recordings[0]
-    meta = rec0.metadata or {}
+    meta = recordings[0].metadata or {}
     doc = ModelDocument(
         kind="identified", input_selector=input, output_selector=output, sample_time_s=1 / fs,
         discrete=StateSpaceMatrices(mf.A, mf.B, mf.C, mf.D), continuous=StateSpaceMatrices(Ac, Bc, Cc, Dc),
         modes=mf.modes, antenna=meta.get("antenna"), axis=meta.get("axis"),
         input_unit=meta.get(f"unit:{input}"), output_unit=meta.get(f"unit:{output}"),
         validation=validation,
-        provenance=_provenance(recordings, spans, fs, band, fit, chosen, scores, criterion, sub, frf, judged),
+        provenance=_provenance(recordings, data, fit, choice, sub),
     )
-    doc.provenance["fit_percent_frf"] = _fit_percent(doc.frequency_response(frf.f), frf, band)
-    doc.provenance["integrators"] = integrators   # z = 1 poles: given, or detect_integrators' count
-    if diagnostics is not None:
-        diagnostics.update(frf=frf, stabilisation=sub.stabilisation, fit=fit)
-    if drive is not None:
-        _fit_drive(doc, frf, drive)
-    _say(progress, 1.0, "done")
+    doc.provenance["fit_percent_frf"] = _fit_percent(doc.frequency_response(data.frf.f), data.frf, data.band)
+    doc.provenance["integrators"] = data.integrators   # z = 1 poles: given, or detect_integrators' count
     return doc
+
+
+def _holdout_split(pieces, metadata: dict, holdout: float | None, order: int | None = None):
+    """(estimation pieces, held-out pieces or None, description of the split or why there is none)."""
+    if holdout is None:
+        return pieces, None, "none asked for"
+    try:
+        est, val, desc = split_records(pieces, 1 - holdout, auto_split_mode(metadata))
+    except AntidError as exc:
+        return pieces, None, f"none: {exc}"
+    need = min_samples(order)
+    est = [p for p in est if len(p[0]) >= need]
+    if not est:
+        return pieces, None, f"none: the estimation part ({desc}) has no record of {need} samples"
+    return est, val, desc
 
 
 def _centred(pieces):
@@ -448,8 +590,6 @@ def _scores(cands: dict, judge_pieces, fs: float, band: tuple[float, float], frf
     minimises, on records too short for a trustworthy FRF. Else the coherence-weighted
     log-error of the candidates' FRFs against the H1 FRF of ``judge_pieces`` (``frf``, their
     FRF, when given)."""
-    from antid.validation.verdict import nrmse_fit, simulate_compare
-
     if any(k.startswith("output-error") for k in cands):
         ys = [y for _, y in judge_pieces]
         out = {}
@@ -464,8 +604,6 @@ def _scores(cands: dict, judge_pieces, fs: float, band: tuple[float, float], frf
 
 def _held_out_validation(ss: StateSpaceMatrices, fs: float, est, val, split: str, chosen: str) -> dict:
     """``antid.validation.verdict`` figures of the model estimated on ``est``, on the held-out ``val``."""
-    from antid.validation.verdict import validate_arrays
-
     split_doc = ModelDocument(kind="identified", input_selector=None, output_selector=None, sample_time_s=1 / fs,
                               discrete=ss, modes=[])
     try:
@@ -489,13 +627,7 @@ def _attach_ci(modes, fit: ModalFit) -> None:
         m.ci95 = {"frequency_hz": fit.ci_freq[k].tolist(), "damping": fit.ci_damping[k].tolist()}
 
 
-def _fit_drive(doc: ModelDocument, frf: FRF, cfg) -> None:
-    try:
-        from antid.identification.drivefit import fit_drive
-    except ModuleNotFoundError as exc:
-        if exc.name != f"{__package__}.drivefit":
-            raise
-        raise IdentificationError("drive-parameter fitting (antid.identification.drivefit) is not available in this build") from None
+def _fit_drive(doc: ModelDocument, frf: FRF, cfg: AntennaConfig) -> None:
     doc.drive = fit_drive(frf, cfg).params
     if doc.axis and cfg.axis and doc.axis != cfg.axis:
         # fitted all the same (the user may mean it), but not silently: another axis's drive and
@@ -524,9 +656,10 @@ def _sha256(path: str) -> str | None:
         return None
 
 
-def _provenance(recordings, spans, fs, band, fit: ModalFit, chosen, scores, criterion, sub, frf, judged) -> dict:
+def _provenance(recordings: Sequence, data: _Data, fit: ModalFit, choice: _Choice, sub: SubspaceResult) -> dict:
+    fs, band, frf = data.fs, data.band, data.frf
     shas = [_sha256(r.path) for r in recordings]
-    ranges = [[int(rec.t0_ns + a * 1e9 / fs), int(rec.t0_ns + b * 1e9 / fs)] for rec, a, b in spans]
+    ranges = [[int(rec.t0_ns + a * 1e9 / fs), int(rec.t0_ns + b * 1e9 / fs)] for rec, a, b in data.spans]
     return {
         "log_sha256": shas[0] if len(shas) == 1 else shas,
         "logs": [str(r.path) for r in recordings],
@@ -536,10 +669,11 @@ def _provenance(recordings, spans, fs, band, fit: ModalFit, chosen, scores, crit
                    f"augmented exactly, decimated x{sub.decimation} (+coarser rungs), stabilisation diagram; "
                    f"frequency-domain ML (variable projection, full-record DFT, per-segment transient) on "
                    f"{fit.n_lines} lines {band[0]:.3g}-{band[1]:.3g} Hz; modes chosen by BIC; "
-                   f"kept the {chosen} model ({criterion} the {judged} "
-                   f"{'H1 FRF' if criterion.startswith('coherence') else 'data'}: "
-                   + ", ".join(f"{k} {v:.4f}" for k, v in scores.items()) + "); "
-                   + ("ci95 from the NLS Jacobian covariance s^2 (J'J)^-1" if chosen == "refined" else "no ci95")),
+                   f"kept the {choice.name} model ({choice.criterion} the {choice.judged} "
+                   f"{'H1 FRF' if choice.criterion.startswith('coherence') else 'data'}: "
+                   + ", ".join(f"{k} {v:.4f}" for k, v in choice.scores.items()) + "); "
+                   + ("ci95 from the NLS Jacobian covariance s^2 (J'J)^-1" if choice.name == "refined"
+                      else "no ci95")),
         "band_hz": list(band),
         "selection": fit.history,
         "software": f"antid {__version__}",
@@ -547,17 +681,44 @@ def _provenance(recordings, spans, fs, band, fit: ModalFit, chosen, scores, crit
 
 
 def identify_logs(paths: Sequence[str | Path], input: str | None = None, output: str | None = None,
-                  order: int | None = None, drive=None, progress: Progress = None,
-                  diagnostics: dict | None = None, holdout: float | None = 0.3,
-                  integrators: int | None = None) -> ModelDocument:
-    """Read the logs (``fieldlogs.read_signals``) and identify; selectors default to each log's own
-    ``antid.test`` metadata (a ROS 2 log and a native one of the same axis name the encoder
-    differently), and the model is named by the first log's. Raises FieldLogError /
-    IdentificationError with one-line messages."""
-    from fieldlogs import parse_selector, read_metadata, read_signals
+                  order: int | None = None, drive: AntennaConfig | None = None, progress: Progress | None = None,
+                  holdout: float | None = 0.3, integrators: int | None = None) -> Identification:
+    """Read field logs (``fieldlogs.read_signals``) and :func:`identify` them as one experiment.
 
+    Parameters
+    ----------
+    paths : sequence of path-like
+        Logs of one axis; the same log twice is refused (its data would count twice).
+    input, output : str, optional
+        Selectors; default to each log's own ``antid.test`` metadata (a ROS 2 log and a native
+        one of the same axis name the encoder differently). The model is named by the first
+        log's selectors.
+    order, drive, holdout, integrators
+        As :func:`identify`.
+    progress : callable, optional
+        ``progress(fraction, stage)``: the first 30 % reading.
+
+    Returns
+    -------
+    Identification
+
+    Raises
+    ------
+    FieldLogError, IdentificationError
+        With one-line messages naming the file.
+    """
     if not paths:
         raise IdentificationError("no logs given")
+    _check_distinct(paths)
+    sels = [_selectors(p, input, output) for p in paths]
+    recs = _read_logs(paths, sels, progress)
+    sel_in, sel_out = sels[0]
+    return identify(recs, sel_in, sel_out, order=order, drive=drive, holdout=holdout,
+                    progress=scaled(progress, 0.3, 1.0), integrators=integrators)
+
+
+def _check_distinct(paths: Sequence[str | Path]) -> None:
+    """Refuse the same log (by SHA-256) given twice."""
     seen: dict[str, str] = {}
     for p in paths:
         sha = _sha256(str(p))
@@ -567,24 +728,30 @@ def identify_logs(paths: Sequence[str | Path], input: str | None = None, output:
         if sha is not None:
             seen[sha] = str(p)
 
-    def selectors(p) -> tuple[str, str]:
-        meta = {} if input is not None and output is not None else read_metadata(str(p))
-        i, o = input or meta.get("input"), output or meta.get("output")
-        if not i or not o:
-            raise IdentificationError(f"{p}: no input/output selectors given and the log has no antid.test "
-                                      f"metadata naming them (use --input/--output)")
-        i, o = str(parse_selector(i)), str(parse_selector(o))
-        if i == o:
-            raise IdentificationError(f"{p}: input and output are the same signal {i}: nothing to identify")
-        return i, o
 
-    sels = [selectors(p) for p in paths]
+def _selectors(path: str | Path, input: str | None, output: str | None) -> tuple[str, str]:
+    """Canonical (input, output) selectors of one log: given, else its ``antid.test`` metadata's."""
+    meta = {} if input is not None and output is not None else read_metadata(str(path))
+    i, o = input or meta.get("input"), output or meta.get("output")
+    if not i or not o:
+        raise IdentificationError(f"{path}: no input/output selectors given and the log has no antid.test "
+                                  f"metadata naming them (use --input/--output)")
+    i, o = str(parse_selector(i)), str(parse_selector(o))
+    if i == o:
+        raise IdentificationError(f"{path}: input and output are the same signal {i}: nothing to identify")
+    return i, o
+
+
+def _read_logs(paths: Sequence[str | Path], sels: list[tuple[str, str]], progress: Progress | None) -> list:
+    """The recordings of the logs, their signals under the first log's selectors; logs whose
+    units differ (``unit:`` metadata) are refused."""
     sel_in, sel_out = sels[0]
     recs, units = [], []
     for k, (p, (si, so)) in enumerate(zip(paths, sels)):
-        sub = None if progress is None else (
-            lambda f, m, k=k, name=Path(p).name: progress(0.3 * (k + f) / len(paths), f"{m} {name}"))
-        rec = read_signals(str(p), [si, so], progress=sub)
+        name = Path(p).name
+        part = scaled(progress, 0.3 * k / len(paths), 0.3 * (k + 1) / len(paths))
+        rec = read_signals(str(p), [si, so], progress=None if part is None else
+                           (lambda f, m, part=part, name=name: part(f, f"{m} {name}")))
         meta = rec.metadata or {}
         units.append((meta.get(f"unit:{si}"), meta.get(f"unit:{so}")))
         for which, first, this in zip(("input", "output"), units[0], units[-1]):
@@ -594,6 +761,36 @@ def identify_logs(paths: Sequence[str | Path], input: str | None = None, output:
         if (si, so) != (sel_in, sel_out):       # the same signals under the first log's names
             rec = dataclasses.replace(rec, signals={sel_in: rec.signals[si], sel_out: rec.signals[so]})
         recs.append(rec)
-    inner = None if progress is None else (lambda f, m: progress(0.3 + 0.7 * f, m))
-    return identify(recs, sel_in, sel_out, order=order, drive=drive, holdout=holdout, progress=inner,
-                    diagnostics=diagnostics, integrators=integrators)
+    return recs
+
+
+def measure_modes(recordings: Sequence, input: str, output: str, progress: Progress | None = None
+                  ) -> MeasuredModes:
+    """The lightly damped modes :func:`identify` finds on all of ``recordings``: what a
+    model's modes are compared with in validation (``antid.validation.verdict.validate``).
+
+    No held-out split: only the modes are wanted. An identification error is reported in
+    the result, not raised: the other validation figures do not depend on it.
+
+    Parameters
+    ----------
+    recordings : sequence of fieldlogs.Recording
+        The validation data.
+    input, output : str
+        Selectors.
+    progress : callable, optional
+        ``progress(fraction, stage)``.
+
+    Returns
+    -------
+    MeasuredModes
+        The modes (``verdict.comparable``: flexible, in the band, ζ < 0.2) with their CIs,
+        and where they come from; ``ok`` False with the error when identification failed.
+    """
+    try:
+        doc = identify(recordings, input, output, holdout=None, progress=progress).model
+    except AntidError as exc:
+        return MeasuredModes([], f"none: identification failed on the data ({exc})", ok=False)
+    band = doc.provenance["band_hz"]
+    return MeasuredModes(comparable(doc.modes, band), f"identified on all of the data (antid.identification, "
+                         f"{band[0]:.3g}-{band[1]:.3g} Hz)", ok=True)

@@ -43,8 +43,7 @@ import scipy.optimize
 import scipy.signal
 
 from antid.errors import AntidError
-from antid.lti import simulate_discrete
-from antid.modeldoc import StateSpaceMatrices
+from antid.lti import StateSpaceMatrices, simulate_discrete
 from antid.records import lagged_products, map_by_length
 
 

@@ -61,7 +61,7 @@ antenna-model.md has no validation equations; the numbers above cite the literat
 """
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -73,13 +73,11 @@ import scipy.stats
 from antid.errors import AntidError
 from antid.identification.frf import FRF, estimate_frf
 from antid.identification.subspace import first_samples
-from antid.lti import simulate_discrete
-from antid.modeldoc import Mode, ModelDocument, StateSpaceMatrices
-from antid.records import lagged_products, map_by_length
+from antid.lti import StateSpaceMatrices, c2d, simulate_discrete
+from antid.modeldoc import Mode, ModelDocument
+from antid.records import Records, auto_split_mode, lagged_products, map_by_length, split_records
 from antid.validation.kalman import SteadyStateKalman, estimate_initial_conditions, estimate_noise
-
-Progress = Callable[[float, str], None]
-Pieces = list[tuple[np.ndarray, np.ndarray]]
+from fieldlogs.progress import Progress
 
 DEFAULT_BANDS: tuple[tuple[float, float], ...] = ((0.1, 1.0), (1.0, 3.0), (3.0, 6.0), (6.0, 15.0))
 #: Lags of the correlation tests (MATLAB ``resid``'s default).
@@ -431,66 +429,6 @@ def pair_modes(model: Sequence[Mode], measured: Sequence[Mode]) -> list[ModeComp
     return sorted(out, key=lambda c: c.model_hz if c.model_hz is not None else c.measured_hz)
 
 
-def measure_modes(recordings: Sequence, input: str, output: str, progress: Progress | None = None
-                  ) -> MeasuredModes:
-    """The modes ``antid.identification.pipeline.identify`` finds on all of ``recordings`` (no held-out split:
-    only the modes are wanted). An identification error is reported, not raised: the other
-    validation figures do not depend on it."""
-    from antid.identification.pipeline import identify
-
-    try:
-        doc = identify(recordings, input, output, holdout=None, progress=progress)
-    except AntidError as exc:
-        return MeasuredModes([], f"none: identification failed on the data ({exc})", ok=False)
-    band = doc.provenance["band_hz"]
-    return MeasuredModes(comparable(doc.modes, band), f"identified on all of the data (antid.identification.pipeline, "
-                         f"{band[0]:.3g}-{band[1]:.3g} Hz)", ok=True)
-
-
-# --- data handling ------------------------------------------------------------------------
-
-def auto_split_mode(metadata: dict[str, str]) -> str:
-    """``interleaved`` for a swept (chirp) test — its tail holds only the top of the band —, else ``tail``."""
-    return "interleaved" if (metadata or {}).get("excitation") == "chirp" else "tail"
-
-
-def split_pieces(pieces: Pieces, split: float, mode: str, blocks: int = 10, min_len: int = 256
-                 ) -> tuple[Pieces, Pieces, str]:
-    """Training and validation records from ``pieces`` (records in time order).
-
-    ``tail``: the first ``split`` of all samples train, the rest validate. ``interleaved``:
-    the timeline is cut into ``blocks`` equal blocks, the first ``split`` of each trains and
-    the rest validates — for swept (chirp) tests, where a tail would hold only the top of
-    the band. Parts shorter than ``min_len`` samples are dropped.
-    """
-    if not 0 < split < 1:
-        raise AntidError(f"split must be a fraction between 0 and 1, got {split}")
-    if mode not in ("tail", "interleaved"):
-        raise AntidError(f"unknown split mode {mode!r}; choose tail or interleaved")
-    total = sum(len(u) for u, _ in pieces)
-    nb = 1 if mode == "tail" else blocks
-    edges = np.linspace(0, total, nb + 1)
-    starts = np.concatenate([np.arange(edges[i], edges[i] + split * (edges[i + 1] - edges[i])) for i in range(nb)])
-    is_val = np.ones(total, dtype=bool)
-    is_val[starts.astype(int)] = False
-    train: Pieces = []
-    val: Pieces = []
-    offset = 0
-    for u, y in pieces:
-        m = is_val[offset:offset + len(u)]
-        cuts = np.flatnonzero(np.diff(m.astype(int))) + 1
-        for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(u)]):
-            if b - a >= min_len:
-                (val if m[a] else train).append((u[a:b], y[a:b]))
-        offset += len(u)
-    desc = (f"last {100 * (1 - split):.0f} % of the log" if mode == "tail"
-            else f"interleaved: last {100 * (1 - split):.0f} % of each of {blocks} blocks")
-    if not train or not val:
-        raise AntidError(f"log too short to split ({total} samples): no {'training' if not train else 'validation'} "
-                         f"record of at least {min_len} samples")
-    return train, val, desc
-
-
 def _model_at_rate(model: ModelDocument, fs: float) -> StateSpaceMatrices:
     """The model's discrete matrices at the log's rate (re-sampled from ``continuous`` if needed)."""
     dt = 1.0 / fs
@@ -499,11 +437,7 @@ def _model_at_rate(model: ModelDocument, fs: float) -> StateSpaceMatrices:
     if model.continuous is None:
         raise AntidError(f"model sample time {model.sample_time_s:g} s does not match the log's rate {fs:g} Hz "
                          f"and the model has no continuous matrices to re-sample")
-    import control
-
-    c = model.continuous
-    d = control.c2d(control.ss(c.A, c.B, c.C, c.D), dt, method="zoh")
-    return StateSpaceMatrices(d.A, d.B, d.C, d.D)
+    return StateSpaceMatrices(*c2d(*model.continuous.matrices, dt))
 
 
 def _siso(ss: StateSpaceMatrices) -> StateSpaceMatrices:
@@ -511,7 +445,7 @@ def _siso(ss: StateSpaceMatrices) -> StateSpaceMatrices:
     return StateSpaceMatrices(ss.A, ss.B[:, :1], ss.C[:1], ss.D[:1, :1])
 
 
-def validate_arrays(model: ModelDocument, train: Pieces, val: Pieces, fs: float, *, split: str = "given",
+def validate_arrays(model: ModelDocument, train: Records, val: Records, fs: float, *, split: str = "given",
                     bands: Sequence[tuple[float, float]] = DEFAULT_BANDS, thresholds: Thresholds = Thresholds(),
                     measured_modes: MeasuredModes | None = None,
                     progress: Progress | None = None) -> ValidationReport:
@@ -596,8 +530,8 @@ def _nperseg(records: Sequence[np.ndarray]) -> int:
     return int(2 ** np.floor(np.log2(max(max(len(r) for r in records) / 4, 256))))
 
 
-def _pieces(recordings: Sequence, input: str, output: str, min_len: int) -> Pieces:
-    pieces: Pieces = []
+def _pieces(recordings: Sequence, input: str, output: str, min_len: int) -> Records:
+    pieces: Records = []
     for rec in recordings:
         for seg in rec.segment_arrays(min_len):
             pieces.append((np.asarray(seg[input], dtype=float), np.asarray(seg[output], dtype=float)))
@@ -610,15 +544,17 @@ def _pieces(recordings: Sequence, input: str, output: str, min_len: int) -> Piec
 def validate(model: ModelDocument, recordings: Sequence, input: str, output: str, *, split: float = 0.7,
              split_mode: str = "auto", validation_recordings: Sequence | None = None,
              bands: Sequence[tuple[float, float]] = DEFAULT_BANDS, thresholds: Thresholds = Thresholds(),
-             progress: Progress | None = None) -> ValidationReport:
+             measured_modes: MeasuredModes | None = None, progress: Progress | None = None) -> ValidationReport:
     """Validate ``model`` on ``fieldlogs.Recording`` s (signals ``input`` -> ``output``).
 
     With ``validation_recordings`` (a second log of the same axis) those validate and all of
     ``recordings`` trains; otherwise ``split`` of the data trains, by ``split_mode``: ``tail``,
-    ``interleaved``, or ``auto`` (:func:`auto_split_mode`). The measured modes are identified
-    on all of ``validation_recordings`` if given, else of ``recordings`` (:func:`measure_modes`;
-    the first 60 % of the progress). An identified model checked on its own log then meets
-    its own modes (error ~0): for an independent check of the modes give a second log.
+    ``interleaved``, or ``auto`` (:func:`antid.records.auto_split_mode`). ``measured_modes``
+    are the modes the model's are compared with: those identified on the validation data
+    (:func:`antid.identification.pipeline.measure_modes` on ``validation_recordings`` if
+    given, else on ``recordings``: an identified model checked on its own log then meets its
+    own modes, error ~0; for an independent check of the modes give a second log). None
+    compares none.
     """
     fs = float(recordings[0].rate_hz)
     min_len = 256
@@ -629,9 +565,6 @@ def validate(model: ModelDocument, recordings: Sequence, input: str, output: str
     else:
         if split_mode == "auto":
             split_mode = auto_split_mode(recordings[0].metadata)
-        train, val, desc = split_pieces(pieces, split, split_mode, min_len=min_len)
-    part = (lambda lo, hi: None) if progress is None else (lambda lo, hi: lambda f, m: progress(lo + (hi - lo) * f, m))
-    # a second log is independent data: its modes, not those of the log the noise model saw
-    measured = measure_modes(validation_recordings or recordings, input, output, part(0.0, 0.6))
+        train, val, desc = split_records(pieces, split, split_mode, min_len=min_len)
     return validate_arrays(model, train, val, fs, split=desc, bands=bands, thresholds=thresholds,
-                           measured_modes=measured, progress=part(0.6, 1.0))
+                           measured_modes=measured_modes, progress=progress)
