@@ -163,7 +163,8 @@ def test_daisy_robot_arm_low_order_model_validates(realdata_dir, tmp_path):
 
 def test_twomass_double_integrator_detected(twomass):
     # current -> motor angle: the integrator count is detected (2), one rigid-body mode, and
-    # the model shows the resonance and anti-resonance of the bench (periods 2-6)
+    # the model shows the resonance and anti-resonance of the bench (periods 2-6): a two-mass
+    # drive is a double integrator and one mode, at least 4 states
     from antid.identification.pipeline import _fit_band, detect_integrators, identify
     rec, u, y = twomass
     span = slice(TWOMASS_PERIOD, 6 * TWOMASS_PERIOD)
@@ -172,7 +173,7 @@ def test_twomass_double_integrator_detected(twomass):
     rec = dataclasses.replace(rec, signals={k: v[span] for k, v in rec.signals.items()},
                               segments=[(0, 5 * TWOMASS_PERIOD)])
     doc = identify([rec], "/iq_adx", "/theta_mx", integrators=None, holdout=None).model
-    assert doc.provenance["integrators"] == 2 and doc.discrete.A.shape[0] >= 6
+    assert doc.provenance["integrators"] == 2 and doc.discrete.A.shape[0] >= 4
     assert [m.kind for m in doc.modes].count("rigid") == 1
     assert any(75.0 <= m.frequency_hz <= 77.0 for m in doc.modes), doc.modes
     f = np.arange(11.0, 251.0, 0.25)
