@@ -21,8 +21,8 @@ if TYPE_CHECKING:
 
 SCHEMA = "antid.model/1"
 # most oscillatory modes an identification may be asked for (``identify(order=…)``, the service's
-# ``order``): the subspace diagrams end at 30 states, and each forced mode past them costs a fit
-# (40 modes took 47 s on a 2-minute log)
+# ``order``): the subspace diagrams end at 30 states, and each forced mode past them costs a
+# refinement fit of its own, tens of seconds on a long log
 MAX_MODES = 30
 MAX_ZOH_MISMATCH = 1e-4   # _check: relative response error between the ZOH of ``continuous`` and ``discrete``
 

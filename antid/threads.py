@@ -1,10 +1,10 @@
 """BLAS threading for antid's many small dense solves.
 
 Identification and refinement do thousands of small matrix products and factorisations: BLAS
-threads only contend there (measured 40× slower on a loaded 2-core machine), and antid runs
+threads only contend there (on a loaded machine many times slower), and antid runs
 independent stages on the second core instead. ``threadpoolctl.threadpool_limits`` finds the
-loaded BLAS libraries anew on every call, 1–2.5 ms a call (more with more libraries loaded,
-three calls an identification); one ``ThreadpoolController`` found once does it in 0.1 ms.
+loaded BLAS libraries anew on every call, which costs milliseconds; one
+``ThreadpoolController``, found once, limits them at a small fraction of that.
 """
 from __future__ import annotations
 

@@ -17,7 +17,7 @@ their ratio, and the peak memory of ``read_signals`` in a fresh subprocess (trac
 peak, and the growth of the peak RSS over the interpreter with everything imported)
 against the size of the final arrays.
 
-Targets (issue 2): block logs >= 5 M samples/s on one core, within 1.5x of the bare
+Targets: block logs >= 5 M samples/s on one core, within 1.5x of the bare
 loop, peak memory <= 3x the final arrays (tracemalloc peak: every Python and numpy
 allocation; the RSS growth, printed beside it, also holds glibc's heap slack).
 """

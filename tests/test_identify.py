@@ -1,6 +1,6 @@
 """End-to-end identification on the project's simulator (antid.simulate), against the true loop.
 
-Accuracy target (issue 4): every mode that shapes the FRF in 0.1–15 Hz (oscillatory, ζ < 0.3)
+Accuracy target: every mode that shapes the FRF in 0.1–15 Hz (oscillatory, ζ < 0.3)
 within 1 % in frequency and 30 % in damping, model FRF within 0.5 dB median of the true one,
 the close pair resolved. The simulator's default wind (20 kN·m RMS against a 0.01 rad/s
 excitation) leaves coherence ~0.02: antid still finds every mode (worst 0.5 % in frequency)
@@ -151,14 +151,14 @@ def test_unexcited_output_is_an_identification_error(tmp_path):
 
 
 def test_holdout_split_tail_interleaved_for_chirp_or_none():
-    from antid.identification.pipeline import MIN_SAMPLES, _holdout_split
+    from antid.identification.pipeline import MIN_SAMPLES, holdout_split
     u = np.arange(60000.0)
-    est, val, desc = _holdout_split([(u, u)], {"excitation": "white_noise"}, 0.3)
+    est, val, desc = holdout_split([(u, u)], {"excitation": "white_noise"}, 0.3)
     assert len(est) == len(val) == 1 and len(est[0][0]) == 42000 and "last 30 %" in desc
-    est, val, desc = _holdout_split([(u, u)], {"excitation": "chirp"}, 0.3)
+    est, val, desc = holdout_split([(u, u)], {"excitation": "chirp"}, 0.3)
     assert len(est) == len(val) == 10 and "interleaved" in desc
     short = np.arange(2 * MIN_SAMPLES, dtype=float)    # interleaved estimation blocks too short to identify
-    est, val, desc = _holdout_split([(short, short)], {"excitation": "chirp"}, 0.3)
+    est, val, desc = holdout_split([(short, short)], {"excitation": "chirp"}, 0.3)
     assert val is None and est[0][0] is short and desc.startswith("none:")
     from antid.identification.pipeline import identify
     from fieldlogs import Recording
@@ -307,14 +307,14 @@ def test_a_heavily_damped_mode_seen_only_by_a_finer_rung_is_a_candidate(excitati
     # starts a mode short and crawls), once, and no lightly damped mode gets a duplicate. With
     # the whole chirp record the coarsest rung (f_top 3.2 Hz, fs_d/4 4.2 Hz) has it in its stable
     # set between f_top and fs_d/4 only, where its model at the automatic order has no pole
-    from antid.identification.pipeline import HEAVY_SEPARATION, _pole_candidates, _pole_distance
+    from antid.identification.pipeline import HEAVY_SEPARATION, pole_candidates, pole_distance
     cfg = load_antenna("dsn70")
     test = simulate_test(cfg, excitation=excitation, duration_s=300, rate_hz=200.0, seed=5, wind=WIND)
     truth = [(m.frequency_hz, m.damping) for m in oscillatory_modes(rate_to_encoder(cfg).poles(), 15.0)]
-    cands, _ = _pole_candidates([(test.signals["rate_cmd"], test.signals["encoder"])], 200.0, 20.0, None, "t")
+    cands, _ = pole_candidates([(test.signals["rate_cmd"], test.signals["encoder"])], 200.0, 20.0, None, "t")
     assert len(cands) == len(truth) == 6
     for t in truth:
-        assert sum(_pole_distance(t, c) < HEAVY_SEPARATION for c in cands) == 1, (t, cands)
+        assert sum(pole_distance(t, c) < HEAVY_SEPARATION for c in cands) == 1, (t, cands)
 
 
 def test_too_short_record_says_how_many_samples_the_order_needs():
@@ -336,7 +336,7 @@ def test_no_pole_at_the_output_error_stability_bound(tmp_path):
     # a 50 Hz, 120 s test (4 200 estimation samples: output-error candidates join): the
     # all-data output-error refit put a 0.08 Hz pair at ζ = 0 (|z| at refine.output_error's
     # bound), which models the wind's drift, not the axis, and it was delivered (the guard,
-    # ``_drifts``, is tested below; since the subspace step's ridge this log's refit no longer
+    # ``drifts``, is tested below; since the subspace step's ridge this log's refit no longer
     # reaches the bound). Slow: three output-error fits of a 21-state model, each residual a
     # simulation (~50 s)
     from antid.identification.pipeline import OE_POLE_BOUND
@@ -351,17 +351,17 @@ def test_no_pole_at_the_output_error_stability_bound(tmp_path):
 
 
 def test_an_output_error_pole_at_its_stability_bound_beyond_the_integrators_is_drift():
-    from antid.identification.pipeline import OE_POLE_BOUND, _drifts
+    from antid.identification.pipeline import OE_POLE_BOUND, drifts
     dt = 0.02
     # an integrator and a 0.08 Hz pair, refine.output_error's bound |z| = 1 − 1e-7 or well inside it
-    for r, drifts in ((1 - 1e-7, True), (0.99, False)):
+    for r, expected in ((1 - 1e-7, True), (0.99, False)):
         th = 2 * np.pi * 0.08 * dt
         A = np.zeros((3, 3))
         A[0, 0] = 1.0
         A[1:, 1:] = r * np.array([[np.cos(th), np.sin(th)], [-np.sin(th), np.cos(th)]])
-        assert np.sum(np.abs(np.linalg.eigvals(A)) > OE_POLE_BOUND) == (3 if drifts else 1)
-        assert _drifts(A, 1) == drifts
-        assert not _drifts(A, 3)          # all three poles counted as integrators
+        assert np.sum(np.abs(np.linalg.eigvals(A)) > OE_POLE_BOUND) == (3 if expected else 1)
+        assert drifts(A, 1) == expected
+        assert not drifts(A, 3)          # all three poles counted as integrators
 
 
 def test_logs_in_other_units_are_not_merged(tmp_path):

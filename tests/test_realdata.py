@@ -165,11 +165,11 @@ def test_twomass_double_integrator_detected(twomass):
     # current -> motor angle: the integrator count is detected (2), one rigid-body mode, and
     # the model shows the resonance and anti-resonance of the bench (periods 2-6): a two-mass
     # drive is a double integrator and one mode, at least 4 states
-    from antid.identification.pipeline import _fit_band, detect_integrators, identify
+    from antid.identification.pipeline import detect_integrators, fit_band, identify
     rec, u, y = twomass
     span = slice(TWOMASS_PERIOD, 6 * TWOMASS_PERIOD)
     frf = estimate_frf(u[span], y[span], TWOMASS_FS)
-    assert detect_integrators(frf, _fit_band(frf, TWOMASS_FS, 5.0)) == 2
+    assert detect_integrators(frf, fit_band(frf, TWOMASS_FS, 5.0)) == 2
     rec = dataclasses.replace(rec, signals={k: v[span] for k, v in rec.signals.items()},
                               segments=[(0, 5 * TWOMASS_PERIOD)])
     doc = identify([rec], "/iq_adx", "/theta_mx", integrators=None, holdout=None).model
@@ -213,7 +213,7 @@ def test_daisy_robot_arm_short_record_through_antid_identify(realdata_dir, tmp_p
 
     import sippy_unipi as sippy  # the independent implementation compared with (dev extra)
 
-    from antid.identification.pipeline import _fit_band, detect_integrators
+    from antid.identification.pipeline import detect_integrators, fit_band
     from antid.lti import StateSpaceMatrices
     from antid_cli import main
     d = np.loadtxt(realdata_dir / "daisy-robot-arm" / "robot_arm.dat")
@@ -238,4 +238,4 @@ def test_daisy_robot_arm_short_record_through_antid_identify(realdata_dir, tmp_p
     # torque -> acceleration has no integrator: the whole record's FRF falls at -18 dB/dec at its
     # low end but its phase (-165 deg) says 0 or 2, so none is detected
     frf = estimate_frf(u, y, 1 / dt)
-    assert detect_integrators(frf, _fit_band(frf, 1 / dt, u.size * dt)) == 0
+    assert detect_integrators(frf, fit_band(frf, 1 / dt, u.size * dt)) == 0

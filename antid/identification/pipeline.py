@@ -8,7 +8,7 @@
    ladder of decimated rates fs_d ≈ 5 f_top with f_top = f_hi, f_hi/2.5, f_hi/6.25, so that
    every mode is seen at 4–10× oversampling by at least one rung; each rung gives the stable
    modes of its stabilisation diagram and its model's poles in the band it owns
-   (``_pole_candidates``; duplicates within 2 % merged; the 2.88/2.99 Hz pair is 3.8 % apart).
+   (``pole_candidates``; duplicates within 2 % merged; the 2.88/2.99 Hz pair is 3.8 % apart).
 3. Refinement (``antid.identification.refine``): frequency-domain ML on the full-record DFT lines of each
    segment (the k integrators exact, transient terms per segment), modes pruned and added by BIC on
    at most SELECT_LINES lines (every k-th line, spaced at most SELECT_SPACING_HZ:
@@ -16,7 +16,7 @@
    judges and validates; the delivered one is its structure refitted on every line (step 4);
    95 % CIs from the Jacobian covariance of that last fit.
 4. Held-out data (``holdout``, default the last 30 %; interleaved blocks for a chirp test,
-   ``antid.validation.verdict.split_pieces``): steps 2–3 run on the estimation part only; the subspace
+   ``antid.records.split_records``): steps 2–3 run on the estimation part only; the subspace
    model and the refined one are compared on the held-out part's H1 FRF (coherence-weighted
    log-magnitude and phase error) and the better one is kept (the refined one, in practice);
    on short records (≤ OE_MAX_SAMPLES estimation samples) ``refine.output_error`` polishes of
@@ -28,7 +28,7 @@
    less data widens every CI by ~20 % for nothing, while the held-out figures stay those of
    a model that never saw the held-out part. A subspace model, if kept, is delivered as
    estimated on the estimation part. ``holdout=None`` estimates on everything and leaves
-   ``validation`` empty (``antid.validation.verdict`` uses that to identify the measured modes).
+   ``validation`` empty (:func:`measure_modes` uses that to identify the measured modes of validation data).
 5. Modal form (``antid.identification.modalform``), continuous model by the exact ZOH inverse (logm).
 ``order`` forces the number of modes (oscillatory pairs) of the refined model.
 """
@@ -73,28 +73,62 @@ OE_MAX_SAMPLES = 5000   # output-error candidate only up to this many estimation
 OE_POLE_BOUND = 1 - 1e-6   # |z| above which an output-error pole sits at its bound (refine.output_error: 1 − 1e-7)
 F_FLOOR = 0.05      # Hz, lowest line used (the rigid-body integrator dominates below)
 SELECT_LINES = 1500   # frequency lines used for model-order selection, at most
-RUNG_PERIODS = 250   # periods of its lowest owned mode that bound a rung's record (_pole_candidates)
+RUNG_PERIODS = 250   # periods of its lowest owned mode that bound a rung's record (pole_candidates)
 SELECT_SPACING_HZ = 0.015  # and at most this line spacing (so modes with ζ f > 0.015 Hz span lines)
 HEAVY_DAMPING = 0.2      # a finer rung's stable modes this damped are candidates below its band too
-HEAVY_SEPARATION = 0.2   # if no candidate is this near (|Δs|/|s|, _pole_candidates)
+HEAVY_SEPARATION = 0.2   # if no candidate is this near (|Δs|/|s|, pole_candidates)
 
 
 def min_samples(order: int | None = None) -> int:
-    """Samples a segment needs: SAMPLES_PER_BLOCK_ROW per block row of the subspace step, whose
-    block rows i must exceed the top order of its diagram, max(MIN_STATES, 2 order + 2) states
-    (``order`` modes and two real poles), at the rate the data have (short records are not
-    decimated: ``_pole_candidates``)."""
+    """Samples a segment needs to be used.
+
+    SAMPLES_PER_BLOCK_ROW per block row of the subspace step, whose block rows i must exceed
+    the top order of its diagram, max(MIN_STATES, 2 order + 2) states (``order`` modes and
+    two real poles), at the rate the data have (short records are not decimated:
+    :func:`pole_candidates`).
+
+    Parameters
+    ----------
+    order : int, optional
+        Modes forced; None for the automatic choice.
+
+    Returns
+    -------
+    int
+    """
     return SAMPLES_PER_BLOCK_ROW * (max(MIN_STATES, 2 * (order or 0) + 2) + 1)
 
 
 MIN_SAMPLES = min_samples()
 
 
-def _fit_band(frf: FRF, fs: float, T: float) -> tuple[float, float]:
-    """Lines used: the excited band, above max(F_FLOOR, 3/T), up to the last line whose coherence
-    (smoothed over 9 lines) is significant: above 1 − 0.05^{1/(n_avg−1)}, the 95 % point of γ̂²
-    for uncorrelated signals (Bendat & Piersol 9.71). The ML fit weights by the noise, so it
-    needs coherence to be real, not high: it finds the modes at γ² ≈ 0.05 too."""
+def fit_band(frf: FRF, fs: float, T: float) -> tuple[float, float]:
+    """The band (Hz) whose lines the fit uses.
+
+    The excited band, above max(F_FLOOR, 3/T), up to the last line whose coherence (smoothed
+    over 9 lines) is significant: above 1 − 0.05^{1/(n_avg−1)}, the 95 % point of γ̂² for
+    uncorrelated signals (Bendat & Piersol 9.71), and below 0.4 fs. The ML fit weights by the
+    noise, so it needs coherence to be real, not high: it finds the modes at γ² ≈ 0.05 too.
+
+    Parameters
+    ----------
+    frf : FRF
+        H1 FRF of the data.
+    fs : float
+        Sample rate (Hz).
+    T : float
+        Length of the longest record (s).
+
+    Returns
+    -------
+    (float, float)
+        Lowest and highest frequency (Hz).
+
+    Raises
+    ------
+    IdentificationError
+        No coherent line, or a band less than an octave wide.
+    """
     lo = max(frf.band[0], F_FLOOR, 3.0 / T)
     thr = 1 - 0.05 ** (1 / max(frf.n_averages - 1, 1))
     coh = np.convolve(frf.coherence, np.ones(9) / 9, mode="same")
@@ -112,6 +146,26 @@ def _fit_band(frf: FRF, fs: float, T: float) -> tuple[float, float]:
 def detect_integrators(frf: FRF, band: tuple[float, float], metadata: dict | None = None) -> int:
     """Number of z = 1 integrators (0, 1, 2) of the data.
 
+    Parameters
+    ----------
+    frf : FRF
+        H1 FRF of the data.
+    band : (float, float)
+        The fitted band (:func:`fit_band`), Hz.
+    metadata : dict, optional
+        The log's ``antid.test`` metadata: an ``integrators`` entry wins.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    IdentificationError
+        A metadata entry that is not 0, 1 or 2.
+
+    Notes
+    -----
     The log's ``integrators`` metadata entry when it has one; else the low-frequency slope of
     the measured FRF magnitude, −20 dB/decade per integrator: the coherence-weighted
     least-squares slope of 20 log10|H| against log10 f over the coherent lines in
@@ -120,8 +174,8 @@ def detect_integrators(frf: FRF, band: tuple[float, float], metadata: dict | Non
     (modulo the 180° of a sign inversion). The count is the smaller of the two, rounded and
     clipped to 0..2: a real loop's lags and delays (a filtered velocity, a current loop)
     steepen the slope and add phase lag, never the reverse, so the smaller estimate is the
-    less biased one (measured: current → filtered motor velocity of the two-mass bench
-    −32 dB/dec but −126°, one integrator). The count must also agree with the phase: within
+    less biased one (current → filtered motor velocity of the two-mass bench falls at
+    −32 dB/dec with −126° of phase: one integrator). The count must also agree with the phase: within
     45° of −90° per integrator, modulo 180°; else one fewer. A slope alone is no integrator:
     below a resonance whose anti-resonance is lower still (torque → acceleration of the DaISy
     flexible arm: −18 dB/dec but −165°, a sign inversion and no integrator) the magnitude
@@ -148,10 +202,39 @@ def detect_integrators(frf: FRF, band: tuple[float, float], metadata: dict | Non
     return max(n - 1, 0) if abs(off) > 0.5 else n
 
 
-def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: str, integrators: int = 1
-                     ) -> tuple[list, SubspaceResult]:
-    """Modes (Hz, damping) for the refinement to start from, and the top rung's result (for its diagram).
+def pole_candidates(records: Records, fs: float, f_hi: float, progress: Progress | None, where: str,
+                    integrators: int = 1) -> tuple[list[tuple[float, float]], SubspaceResult]:
+    """Modes for the refinement to start from, from a ladder of subspace models (step 2).
 
+    Parameters
+    ----------
+    records : list of (u, y)
+        The estimation records.
+    fs : float
+        Their sample rate (Hz).
+    f_hi : float
+        Top of the fitted band (Hz).
+    progress : callable or None
+        ``progress(fraction, stage)``.
+    where : str
+        What the records are (a log's path), for the error message.
+    integrators : int
+        z = 1 integrators put back exactly (``subspace``).
+
+    Returns
+    -------
+    candidates : list of (float, float)
+        (frequency Hz, damping) of each candidate mode, by frequency.
+    top : SubspaceResult
+        The finest rung (for its stabilisation diagram).
+
+    Raises
+    ------
+    IdentificationError
+        Too few samples for any rung.
+
+    Notes
+    -----
     Rungs f_top = f_hi, f_hi/2.5, f_hi/6.25, at fs_d ≈ 5 f_top (module docstring, step 2).
     Every rung gives the stable modes of its stabilisation diagram and the poles of its
     model at the automatic order (ζ < 0.9 both) in the band it owns: up to fs_d/4 (and
@@ -160,22 +243,24 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: 
     weakly excited modes a diagram's stability test misses (the 2.67 Hz rate-loop mode,
     ζ ≈ 0.6, of dsn34). Duplicates within 2 % are merged (the 2.88/2.99 Hz pair is 3.8 %
     apart). A spurious candidate costs the refinement one BIC pruning step; a missed mode
-    costs it a search. A rung above the last only owns modes above the next one's fs_d/4
-    ≈ 0.31 f_top: RUNG_PERIODS periods of that frequency bound its record (the subspace cost
-    is linear in it), taken where the input excites the band it owns (``subspace.excited_samples``:
-    a chirp's first samples hold only the bottom of its sweep, and with them a dsn34 given two
-    more modes, 9 and 12.5 Hz, lost 4 of its 7 on a chirp); the last rung uses all the data
-    (its slowest modes need them).
+    costs it a search.
+
+    A rung above the last only owns modes above the next one's fs_d/4 ≈ 0.31 f_top:
+    RUNG_PERIODS periods of that frequency bound its record (the subspace cost is linear in
+    it), taken where the input excites the band it owns (``subspace.excited_samples``: a
+    chirp's first samples hold only the bottom of its sweep); the last rung uses all the
+    data (its slowest modes need them).
+
     A heavily damped mode (ζ ≥ HEAVY_DAMPING) is broad enough for a finer rung to resolve
     below its own band, and the rung that owns it may not (dsn70's 3.35 Hz velocity-loop pair,
     ζ 0.46, is in the stable set of the 8 Hz rung only): a finer rung's stable such mode is a
     candidate too when no candidate lies within HEAVY_SEPARATION of it (relative s-plane
-    distance, ``_pole_distance``). Without it the fit started a mode short, crawled through 25
-    evaluations and found the pair only by the forced-order search (0.76 s against 0.43 s).
-    A rung's stable modes count up to the top of the band it owns, fs_d/4, past the f_top its
-    diagram is drawn to: on a whole chirp record the pair is in the coarsest rung's stable set
-    at 3.35 Hz only (f_top 3.2 Hz, fs_d/4 4.2 Hz), and in a 600 N·m wind dsn34's 3.2 and
-    4.05 Hz modes are too (its lightly damped noise modes there can cost a BIC removal)."""
+    distance, :func:`pole_distance`); without it the fit starts a mode short and finds it
+    only by a search. A rung's stable modes count up to the top of the band it owns, fs_d/4,
+    past the f_top its diagram is drawn to: on a whole chirp record such a pair can lie in
+    the coarsest rung's stable set only just above its f_top.
+    """
+    pieces = records
     rungs: list[tuple[float, SubspaceResult]] = []
     f_top = f_hi
     # the first rung also when fs < 5 f_hi (no decimation: data already near the band); block rows
@@ -216,13 +301,23 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: 
                 add(f, z)
         heavy += [(f, z) for f, z in stable if f <= hi and HEAVY_DAMPING <= z < 0.9]
     for f, z in heavy:
-        if all(_pole_distance((f, z), c) > HEAVY_SEPARATION for c in cands):
+        if all(pole_distance((f, z), c) > HEAVY_SEPARATION for c in cands):
             cands.append((f, z))
     return sorted(cands), rungs[0][1]
 
 
-def _pole_distance(a: tuple[float, float], b: tuple[float, float]) -> float:
-    """|s_a − s_b| / |s_a| of the upper-half-plane poles of two modes (Hz, damping)."""
+def pole_distance(a: tuple[float, float], b: tuple[float, float]) -> float:
+    """Relative distance |s_a − s_b| / |s_a| of the upper-half-plane poles of two modes.
+
+    Parameters
+    ----------
+    a, b : (float, float)
+        (frequency Hz, damping) of each mode (2.32: s = 2πf (−ζ + j√(1−ζ²))).
+
+    Returns
+    -------
+    float
+    """
     sa, sb = (2 * np.pi * f * complex(-z, np.sqrt(max(1 - z * z, 0.0))) for f, z in (a, b))
     return abs(sa - sb) / abs(sa)
 
@@ -397,13 +492,13 @@ def _prepare(recordings: Sequence, input: str, output: str, fs: float, order: in
     report(progress, 0.02, "frf")
     frf = estimate_frf([u for u, _ in records], [y for _, y in records], fs)
     T = max(len(u) for u, _ in records) / fs
-    band = _fit_band(frf, fs, T)
+    band = fit_band(frf, fs, T)
     if integrators is None:
         integrators = detect_integrators(frf, band, recordings[0].metadata)
     elif integrators not in (0, 1, 2):
         raise IdentificationError(f"integrators must be 0, 1 or 2, got {integrators}")
     report(progress, 0.1, "subspace")
-    est, val, split = _holdout_split(records, recordings[0].metadata, holdout, order)
+    est, val, split = holdout_split(records, recordings[0].metadata, holdout, order)
     return _Data(fs, records, spans, frf, band, integrators, est, val, split, holdout)
 
 
@@ -419,7 +514,7 @@ def _estimate(data: _Data, order: int | None, progress: Progress | None, where: 
         # data depend on nothing else: computed on the second core while the subspace step runs
         est_lines = side.submit(line_data, data.est, fs, band)
         all_lines = side.submit(line_data, data.records, fs, band) if val is not None else None
-        cands, sub = _pole_candidates(data.est, fs, band[1], progress, where, data.integrators)
+        cands, sub = pole_candidates(data.est, fs, band[1], progress, where, data.integrators)
         cands = [c for c in cands if band[0] <= c[0] <= band[1]]
         report(progress, 0.5, "refine")
         lines = est_lines.result()
@@ -488,7 +583,7 @@ def _refit_output_error(choice: _Choice, fit: ModalFit, data: _Data, progress: P
         return
     report(progress, 0.85, "output error: all data")
     oe = output_error(*choice.matrices, _centred(data.records), 1 / data.fs)
-    if _drifts(oe[0], data.integrators):
+    if drifts(oe[0], data.integrators):
         fit.history.append("output-error refit on all the data put a pole at its stability bound: "
                            "the estimation part's model kept")
     else:
@@ -526,8 +621,31 @@ def _document(recordings: Sequence, input: str, output: str, data: _Data, mf: Mo
     return doc
 
 
-def _holdout_split(pieces, metadata: dict, holdout: float | None, order: int | None = None):
-    """(estimation pieces, held-out pieces or None, description of the split or why there is none)."""
+def holdout_split(pieces: Records, metadata: dict, holdout: float | None, order: int | None = None
+                  ) -> tuple[Records, Records | None, str]:
+    """The estimation and held-out parts of the records (step 4).
+
+    Parameters
+    ----------
+    pieces : list of (u, y)
+        All the records.
+    metadata : dict
+        The log's ``antid.test`` metadata (a chirp test is split in interleaved blocks:
+        :func:`antid.records.auto_split_mode`).
+    holdout : float or None
+        Fraction held out; None for no split.
+    order : int, optional
+        Forced modes (the estimation records must be :func:`min_samples` long).
+
+    Returns
+    -------
+    est : list of (u, y)
+        The estimation part (all the records without a split).
+    val : list of (u, y) or None
+        The held-out part, None without a split.
+    split : str
+        The split, or why there is none.
+    """
     if holdout is None:
         return pieces, None, "none asked for"
     try:
@@ -564,7 +682,7 @@ def _candidates(fit: ModalFit, sub: SubspaceResult, est, fs: float, order: int |
         data = _centred(est)
         for name, m in list(cands.items()):
             oe = output_error(*m, data, 1 / fs)
-            if _drifts(oe[0], fit.integrators):
+            if drifts(oe[0], fit.integrators):
                 continue
             try:
                 d2c(*oe, 1 / fs)
@@ -574,10 +692,23 @@ def _candidates(fit: ModalFit, sub: SubspaceResult, est, fs: float, order: int |
     return cands
 
 
-def _drifts(A: np.ndarray, integrators: int) -> bool:
-    """Whether an output-error fit pushed a pole beyond the integrators to its stability bound
-    (``refine.output_error``: |z| < 1): such a pole models drift (wind, an offset's walk), not
-    the axis. A 50 Hz test's all-data refit put a 0.08 Hz pair at ζ = 0 and was delivered."""
+def drifts(A: np.ndarray, integrators: int) -> bool:
+    """Whether an output-error fit pushed a pole beyond the integrators to its stability bound.
+
+    ``refine.output_error`` keeps |z| < 1; a pole at that bound models drift (wind, an
+    offset's walk, e.g. a slow pair at ζ = 0), not the axis.
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        The fitted model's state matrix.
+    integrators : int
+        Poles at z = 1 the model is meant to have.
+
+    Returns
+    -------
+    bool
+    """
     return int(np.sum(np.abs(np.linalg.eigvals(A)) > OE_POLE_BOUND)) > integrators
 
 
