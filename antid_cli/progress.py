@@ -1,4 +1,4 @@
-"""The commands' stderr progress bar: shown on a terminal only, never in pipes or CI logs."""
+"""The commands' progress bar on stderr (tqdm): shown on a terminal only, never in pipes or CI logs."""
 from __future__ import annotations
 
 import sys
@@ -6,21 +6,29 @@ import sys
 from fieldlogs.progress import Progress
 
 
-def progress_bar(lo: float = 0.0, hi: float = 1.0) -> Progress | None:
-    """A ``progress(fraction, message)`` callback drawing one line on stderr, or None off a TTY.
+def progress_bar() -> Progress | None:
+    """A ``progress(fraction, message)`` callback drawing one tqdm bar on stderr, or None off a TTY.
 
-    ``lo``/``hi`` map the callback's 0..1 onto a part of the bar, so that the stages of a
-    command (simulate, then write) fill one bar.
+    Returns
+    -------
+    callable or None
+        The bar closes itself when the fraction reaches 1. Stages of one command share the
+        bar through ``fieldlogs.progress.scaled``.
     """
     if not sys.stderr.isatty():
         return None
+    from tqdm import tqdm
+
+    bar = tqdm(total=1.0, file=sys.stderr, leave=True, dynamic_ncols=True,
+               bar_format="{l_bar}{bar}| {elapsed}<{remaining}")
 
     def show(fraction: float, message: str) -> None:
-        f = min(1.0, max(0.0, lo + (hi - lo) * fraction))
-        filled = int(30 * f)
-        sys.stderr.write(f"\r[{'#' * filled}{'.' * (30 - filled)}] {100 * f:5.1f}% {message[:32]:<32}")
-        if f >= 1.0:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+        if bar.disable:
+            return
+        bar.n = min(1.0, max(0.0, fraction))
+        bar.set_description_str(message[:32], refresh=False)
+        bar.refresh()
+        if bar.n >= 1.0:
+            bar.close()
 
     return show

@@ -18,6 +18,7 @@ from antid.simulate import (
 )
 from antid_cli.paths import check_outputs
 from antid_cli.progress import progress_bar
+from fieldlogs.progress import scaled
 
 _DEFAULT_NOISE = SensorNoise()
 _NOISE_KEYS = {"encoder": "encoder_rad", "tachometer": "tachometer_rad_s", "current": "current_a"}
@@ -100,8 +101,9 @@ def run(args: argparse.Namespace) -> int:
     if args.wind is not None:
         options["wind"] = args.wind
     cfg = load_antenna(args.antenna)
-    test = simulate_test(cfg, progress=progress_bar(0.0, 0.5), **options)
-    write_test(test, args.output, compression=args.compression, ros2=args.ros2, progress=progress_bar(0.5, 1.0))
+    bar = progress_bar()
+    test = simulate_test(cfg, progress=scaled(bar, 0.0, 0.5), **options)
+    write_test(test, args.output, compression=args.compression, ros2=args.ros2, progress=scaled(bar, 0.5, 1.0))
     exc = test.excitation
     kind = "peak" if exc.kind in ("chirp", "prbs") else "RMS"
     size = os.path.getsize(args.output)

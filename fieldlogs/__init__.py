@@ -5,13 +5,32 @@ lz4, zstd; with or without summary), align signals onto one uniform grid with ga
 NaN runs reported, write the native format, inspect a log, import legacy CSV / MATLAB
 data.  Imports nothing of ``antid``.
 """
-from fieldlogs.align import Recording, read_signals
-from fieldlogs.errors import FieldLogError
-from fieldlogs.inspect import LogInfo, inspect_log
-from fieldlogs.legacy import import_legacy, load_table
-from fieldlogs.reader import read_metadata
-from fieldlogs.selectors import Selector, parse_selector
-from fieldlogs.writer import atomic_output, write_log
+from __future__ import annotations
 
-__all__ = ["FieldLogError", "LogInfo", "Recording", "Selector", "atomic_output", "import_legacy", "inspect_log",
-           "load_table", "parse_selector", "read_metadata", "read_signals", "write_log"]
+import importlib
+from typing import Any
+
+# public name -> module that defines it; loaded on first use (``import fieldlogs.errors``
+# for an error class must not cost the MCAP, zstd and scipy.io imports of the readers)
+_WHERE = {
+    "Recording": "fieldlogs.align", "read_signals": "fieldlogs.align", "FieldLogError": "fieldlogs.errors",
+    "LogInfo": "fieldlogs.inspect", "inspect_log": "fieldlogs.inspect", "import_legacy": "fieldlogs.legacy",
+    "load_table": "fieldlogs.legacy", "read_metadata": "fieldlogs.reader", "Selector": "fieldlogs.selectors",
+    "parse_selector": "fieldlogs.selectors", "atomic_output": "fieldlogs.writer", "write_log": "fieldlogs.writer",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str) -> Any:
+    try:
+        module = _WHERE[name]
+    except KeyError:
+        raise AttributeError(f"module 'fieldlogs' has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

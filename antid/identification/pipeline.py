@@ -260,7 +260,6 @@ def pole_candidates(records: Records, fs: float, f_hi: float, progress: Progress
     past the f_top its diagram is drawn to: on a whole chirp record such a pair can lie in
     the coarsest rung's stable set only just above its f_top.
     """
-    pieces = records
     rungs: list[tuple[float, SubspaceResult]] = []
     f_top = f_hi
     # the first rung also when fs < 5 f_hi (no decimation: data already near the band); block rows
@@ -273,14 +272,14 @@ def pole_candidates(records: Records, fs: float, f_hi: float, progress: Progress
         cap = {} if last else {"max_samples": int(RUNG_PERIODS * 4 * q_next / q),
                                "excited_band": (fs / (4 * q_next), min(fs / (4 * q), 0.8 * f_hi))}
         try:
-            r = n4sid(pieces, fs, f_top=f_top, n_max=30, block_rows=32, integrator=integrators, **cap)
+            r = n4sid(records, fs, f_top=f_top, n_max=30, block_rows=32, integrator=integrators, **cap)
         except IdentificationError:
             break                # too few samples at this rate: refine decides
         rungs.append((f_top, r))
         f_top /= 2.5
         report(progress, 0.15 + 0.1 * len(rungs), f"subspace: decimated rung {len(rungs)}")
     if not rungs:
-        n = max(len(u) for u, _ in pieces)
+        n = max(len(u) for u, _ in records)
         raise IdentificationError(f"{where}: too few samples: the longest segment has {n} ({n / fs:.1f} s), "
                                   f"too short for modes up to {f_hi:.3g} Hz")
     cands: list[tuple[float, float]] = []
@@ -621,13 +620,13 @@ def _document(recordings: Sequence, input: str, output: str, data: _Data, mf: Mo
     return doc
 
 
-def holdout_split(pieces: Records, metadata: dict, holdout: float | None, order: int | None = None
+def holdout_split(records: Records, metadata: dict, holdout: float | None, order: int | None = None
                   ) -> tuple[Records, Records | None, str]:
     """The estimation and held-out parts of the records (step 4).
 
     Parameters
     ----------
-    pieces : list of (u, y)
+    records : list of (u, y)
         All the records.
     metadata : dict
         The log's ``antid.test`` metadata (a chirp test is split in interleaved blocks:
@@ -647,22 +646,22 @@ def holdout_split(pieces: Records, metadata: dict, holdout: float | None, order:
         The split, or why there is none.
     """
     if holdout is None:
-        return pieces, None, "none asked for"
+        return records, None, "none asked for"
     try:
-        est, val, desc = split_records(pieces, 1 - holdout, auto_split_mode(metadata))
+        est, val, desc = split_records(records, 1 - holdout, auto_split_mode(metadata))
     except AntidError as exc:
-        return pieces, None, f"none: {exc}"
+        return records, None, f"none: {exc}"
     need = min_samples(order)
     est = [p for p in est if len(p[0]) >= need]
     if not est:
-        return pieces, None, f"none: the estimation part ({desc}) has no record of {need} samples"
+        return records, None, f"none: the estimation part ({desc}) has no record of {need} samples"
     return est, val, desc
 
 
-def _centred(pieces):
+def _centred(records):
     """(u − mean u, y − mean y) per record: the output-error model has no offsets (an
     integrator's initial state takes up y's)."""
-    return [(u - np.mean(u), y - np.mean(y)) for u, y in pieces]
+    return [(u - np.mean(u), y - np.mean(y)) for u, y in records]
 
 
 def _candidates(fit: ModalFit, sub: SubspaceResult, est, fs: float, order: int | None) -> dict:
@@ -712,23 +711,23 @@ def drifts(A: np.ndarray, integrators: int) -> bool:
     return int(np.sum(np.abs(np.linalg.eigvals(A)) > OE_POLE_BOUND)) > integrators
 
 
-def _scores(cands: dict, judge_pieces, fs: float, band: tuple[float, float], frf: FRF | None
+def _scores(cands: dict, judge_records, fs: float, band: tuple[float, float], frf: FRF | None
             ) -> tuple[dict, str]:
-    """Error of each candidate on ``judge_pieces`` (lower is better) and the criterion's name.
+    """Error of each candidate on ``judge_records`` (lower is better) and the criterion's name.
 
     With output-error candidates: 100 − the simulation fit (``validate.simulate_compare``,
     initial state and offsets fitted, ``validate.nrmse_fit``), the criterion output error
     minimises, on records too short for a trustworthy FRF. Else the coherence-weighted
-    log-error of the candidates' FRFs against the H1 FRF of ``judge_pieces`` (``frf``, their
+    log-error of the candidates' FRFs against the H1 FRF of ``judge_records`` (``frf``, their
     FRF, when given)."""
     if any(k.startswith("output-error") for k in cands):
-        ys = [y for _, y in judge_pieces]
+        ys = [y for _, y in judge_records]
         out = {}
         for name, m in cands.items():
             ss = StateSpaceMatrices(*m)
-            out[name] = 100 - nrmse_fit(ys, [simulate_compare(ss, u, y)[0] for u, y in judge_pieces])
+            out[name] = 100 - nrmse_fit(ys, [simulate_compare(ss, u, y)[0] for u, y in judge_records])
         return out, "100 - simulation fit % of"
-    judge = frf or estimate_frf([u for u, _ in judge_pieces], [y for _, y in judge_pieces], fs)
+    judge = frf or estimate_frf([u for u, _ in judge_records], [y for _, y in judge_records], fs)
     return {name: _frf_error(StateSpaceMatrices(*m).frequency_response(judge.f, 1 / fs), judge, band)
             for name, m in cands.items()}, "coherence-weighted log-error on"
 

@@ -76,7 +76,7 @@ from antid.identification.subspace import first_samples
 from antid.lti import StateSpaceMatrices, c2d, simulate_discrete
 from antid.modeldoc import Mode, ModelDocument
 from antid.records import Records, auto_split_mode, lagged_products, map_by_length, split_records
-from antid.validation.kalman import SteadyStateKalman, estimate_initial_conditions, estimate_noise
+from antid.validation.kalman import estimate_initial_conditions, kalman_from_data
 from fieldlogs.progress import Progress
 
 DEFAULT_BANDS: tuple[tuple[float, float], ...] = ((0.1, 1.0), (1.0, 3.0), (3.0, 6.0), (6.0, 15.0))
@@ -460,8 +460,7 @@ def validate_arrays(model: ModelDocument, train: Records, val: Records, fs: floa
     ss = _siso(_model_at_rate(model, fs))
     step(0.05, "estimating noise covariances")
     noise_data = first_samples(train, NOISE_MAX_SAMPLES)
-    noise = estimate_noise(ss, [u for u, _ in noise_data], [y for _, y in noise_data])
-    kf = SteadyStateKalman.design(ss, noise.Q, noise.R)
+    kf, noise = kalman_from_data(ss, [u for u, _ in noise_data], [y for _, y in noise_data])
     step(0.4, "filtering")
     us, ys = [u for u, _ in val], [y for _, y in val]
 
@@ -530,15 +529,15 @@ def _nperseg(records: Sequence[np.ndarray]) -> int:
     return int(2 ** np.floor(np.log2(max(max(len(r) for r in records) / 4, 256))))
 
 
-def _pieces(recordings: Sequence, input: str, output: str, min_len: int) -> Records:
-    pieces: Records = []
+def _records(recordings: Sequence, input: str, output: str, min_len: int) -> Records:
+    records: Records = []
     for rec in recordings:
         for seg in rec.segment_arrays(min_len):
-            pieces.append((np.asarray(seg[input], dtype=float), np.asarray(seg[output], dtype=float)))
-    if not pieces:
+            records.append((np.asarray(seg[input], dtype=float), np.asarray(seg[output], dtype=float)))
+    if not records:
         raise AntidError(f"{recordings[0].path}: no gap-free segment of at least {min_len} samples "
                          f"of {input} and {output}")
-    return pieces
+    return records
 
 
 def validate(model: ModelDocument, recordings: Sequence, input: str, output: str, *, split: float = 0.7,
@@ -558,13 +557,13 @@ def validate(model: ModelDocument, recordings: Sequence, input: str, output: str
     """
     fs = float(recordings[0].rate_hz)
     min_len = 256
-    pieces = _pieces(recordings, input, output, min_len)
+    records = _records(recordings, input, output, min_len)
     if validation_recordings:
-        train, val = pieces, _pieces(validation_recordings, input, output, min_len)
+        train, val = records, _records(validation_recordings, input, output, min_len)
         desc = f"second log {validation_recordings[0].path}"
     else:
         if split_mode == "auto":
             split_mode = auto_split_mode(recordings[0].metadata)
-        train, val, desc = split_records(pieces, split, split_mode, min_len=min_len)
+        train, val, desc = split_records(records, split, split_mode, min_len=min_len)
     return validate_arrays(model, train, val, fs, split=desc, bands=bands, thresholds=thresholds,
                            measured_modes=measured_modes, progress=progress)
