@@ -125,7 +125,7 @@ def run_antid_oracle_all(u, y, truth, meta):
 
 def _decimated(u, y):
     # the peers get u -> y decimated (they have no integrator handling of their own)
-    (ud, yd), = prepare([(u, y)], Q, integrator=False)
+    (ud, yd), = prepare([(u, y)], Q, integrators=0)
     return ud, yd, Q / FS
 
 

@@ -150,8 +150,8 @@ def test_daisy_robot_arm_low_order_model_validates(realdata_dir, tmp_path):
     def nrmse_fit(order: int) -> float:
         # first half estimates; the model is simulated over the whole record (no state
         # taken from the validation data) and scored on the second half
-        r = subspace.n4sid([(u[:half], y[:half])], 1 / dt, f_top=0.2 / dt, order=order,
-                           n_max=order, integrator=False, block_rows=8)
+        r = subspace.po_moesp([(u[:half], y[:half])], 1 / dt, f_top=0.2 / dt, order=order,
+                           n_max=order, integrators=False, block_rows=8)
         _, ys, _ = scipy.signal.dlsim((r.A, r.B, r.C, r.D, r.dt), u)
         yv, ys = y[half:], ys[half:, 0]
         return 100 * (1 - np.linalg.norm(yv - ys) / np.linalg.norm(yv - yv.mean()))
@@ -185,12 +185,12 @@ def test_twomass_double_integrator_detected(twomass):
 
 
 def test_daisy_robot_arm_output_error_beats_sippy(realdata_dir):
-    # n4sid (no integrator) then output-error refinement on the first half; simulated from
+    # po_moesp (no integrator) then output-error refinement on the first half; simulated from
     # zero state over the whole record and scored on the second half, like SIPPY's MOESP
     import sippy_unipi as sippy  # the independent implementation compared with (dev extra)
 
     from antid.identification.refine import output_error
-    from antid.identification.subspace import n4sid
+    from antid.identification.subspace import po_moesp
     d = np.loadtxt(realdata_dir / "daisy-robot-arm" / "robot_arm.dat")
     u, y, half, dt = d[:, 0], d[:, 1], 512, 0.01
 
@@ -199,7 +199,7 @@ def test_daisy_robot_arm_output_error_beats_sippy(realdata_dir):
         return 100 * (1 - np.linalg.norm(y[half:] - ys) / np.linalg.norm(y[half:] - y[half:].mean()))
 
     ref = sippy.system_identification(y[:half], u[:half], "MOESP", SS_fixed_order=6)
-    r = n4sid([(u[:half], y[:half])], 1 / dt, f_top=0.2 / dt, order=4, n_max=4, integrator=0, block_rows=10)
+    r = po_moesp([(u[:half], y[:half])], 1 / dt, f_top=0.2 / dt, order=4, n_max=4, integrators=0, block_rows=10)
     ours = fit(*output_error(r.A, r.B, r.C, r.D, [(u[:half], y[:half])], r.dt))
     assert ours >= fit(ref.A, ref.B, ref.C, ref.D) > 80.0
 

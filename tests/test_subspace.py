@@ -6,7 +6,7 @@ from scipy import signal
 
 from antid.errors import IdentificationError
 from antid.identification import subspace
-from antid.identification.subspace import augment_integrator, decimation_factor, n4sid, prepare
+from antid.identification.subspace import augment_integrator, decimation_factor, po_moesp, prepare
 from antid.modeldoc import StateSpaceMatrices
 
 FS = 200.0
@@ -20,7 +20,7 @@ def data():
 
 def test_stable_modes_found_and_close_pair_resolved(data):
     s, (u, y) = data
-    r = n4sid([(u, y)], FS, f_top=6.0, block_rows=40)
+    r = po_moesp([(u, y)], FS, f_top=6.0, block_rows=40)
     assert r.decimation == decimation_factor(FS, 6.0) == 6
     modes = r.stabilisation.stable_modes()
     for f0, z0 in zip(MODES_HZ, DAMPING):
@@ -48,14 +48,14 @@ def test_augment_integrator_is_exact():
 
 def test_forced_order_and_too_short_data(data):
     _, (u, y) = data
-    r = n4sid([(u, y)], FS, f_top=6.0, order=8, n_max=12, block_rows=20)
+    r = po_moesp([(u, y)], FS, f_top=6.0, order=8, n_max=12, block_rows=20)
     assert r.order == 8 and r.A.shape == (9, 9)
     with pytest.raises(IdentificationError, match="too few samples"):
-        n4sid([(u[:500], y[:500])], FS, f_top=6.0, n_max=30)
+        po_moesp([(u[:500], y[:500])], FS, f_top=6.0, n_max=30)
 
 
 def test_integrator_left_in_the_data_gives_a_finite_model():
-    # u -> y with a double integrator identified with integrator=0 and 1: the shift-invariance
+    # u -> y with a double integrator identified with integrators=0 and 1: the shift-invariance
     # estimate has poles on/outside |z| = 1 (a Jordan block), which used to make the B, D
     # simulation overflow ("SVD did not converge in Linear Least Squares")
     import control
@@ -65,9 +65,9 @@ def test_integrator_left_in_the_data_gives_a_finite_model():
     u = rng.standard_normal(12000)
     y = signal.dlsim((d.A, d.B, d.C, d.D, 1 / FS), u)[1][:, 0]
     for k in (0, 1, 2):
-        r = n4sid([(u, y)], FS, f_top=6.0, order=4, n_max=6, integrator=k, block_rows=12)
+        r = po_moesp([(u, y)], FS, f_top=6.0, order=4, n_max=6, integrators=k, block_rows=12)
         assert np.all(np.isfinite(r.B)) and np.all(np.isfinite(r.D)), k
-        assert r.A.shape == (4 + k, 4 + k) and r.integrator == k
+        assert r.A.shape == (4 + k, 4 + k) and r.integrators == k
     assert np.sort(np.abs(np.linalg.eigvals(r.A)))[-2:] == pytest.approx(1.0, abs=1e-9)
 
 
@@ -82,7 +82,7 @@ def test_unstable_shift_invariance_estimate_is_stabilised(tmp_path):
     rec = read_signals(make_log(tmp_path / "l.mcap", mode_hz=3.3, seed=2, duration_s=240),
                        ["/az/rate_cmd", "/az/encoder"])
     u, y = rec.signals["/az/rate_cmd"], rec.signals["/az/encoder"]
-    r = n4sid([(u, y)], rec.rate_hz, f_top=3.2, order=20, n_max=20, block_rows=40)
+    r = po_moesp([(u, y)], rec.rate_hz, f_top=3.2, order=20, n_max=20, block_rows=40)
     assert np.min(r.stabilisation.damping[-1]) < 0          # the raw estimate is unstable
     assert np.all(np.isfinite(r.B)) and np.all(np.isfinite(r.D))
     lam = np.abs(np.linalg.eigvals(r.A))
@@ -125,7 +125,7 @@ def test_gram_cholesky_r_is_the_qr_r_of_the_hankel_matrix_with_its_ridge_rows(da
 
 
 def test_a_remainder_shorter_than_the_filter_edges_is_dropped(data):
-    # n4sid's sample budget (first_samples) can leave a split's last block a short remainder;
+    # po_moesp's sample budget (first_samples) can leave a split's last block a short remainder;
     # decimated, it loses its 2 × 30 edge samples to nothing. It used to reach the B, D least
     # squares as an empty record and fail there (a 120 s chirp test, interleaved split).
     s, (u, y) = data
@@ -134,7 +134,7 @@ def test_a_remainder_shorter_than_the_filter_edges_is_dropped(data):
     cut = subspace.first_samples(pieces, 510 * q)
     assert len(cut) == 2 and len(cut[1][0]) == 60
     assert len(prepare(cut, q, 1)) == 1
-    r = n4sid(pieces, FS, f_top=6.0, max_samples=510)
+    r = po_moesp(pieces, FS, f_top=6.0, max_samples=510)
     assert np.all(np.isfinite(r.B)) and np.all(np.isfinite(r.D))
 
 

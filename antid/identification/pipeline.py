@@ -49,7 +49,7 @@ from antid.errors import AntidError, IdentificationError
 from antid.identification.frf import FRF, estimate_frf
 from antid.identification.modalform import c2d, d2c, modal_form
 from antid.identification.refine import ModalFit, line_data, output_error, refine_modal, thin_lines
-from antid.identification.subspace import SAMPLES_PER_BLOCK_ROW, SubspaceResult, decimation_factor, n4sid, pole_modes
+from antid.identification.subspace import SAMPLES_PER_BLOCK_ROW, SubspaceResult, decimation_factor, po_moesp, pole_modes
 from antid.modeldoc import MAX_MODES, ModelDocument, StateSpaceMatrices
 from antid.threads import one_blas_thread
 
@@ -175,7 +175,7 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: 
     rungs: list[tuple[float, SubspaceResult]] = []
     f_top = f_hi
     # the first rung also when fs < 5 f_hi (no decimation: data already near the band); block rows
-    # and top order shrink to short records (n4sid)
+    # and top order shrink to short records (po_moesp)
     while len(rungs) < 3 and (not rungs or f_top * 5 <= fs):
         last = len(rungs) == 2 or f_top / 2.5 * 5 > fs
         # the lowest owned frequency, the next rung's fs_d/4, over RUNG_PERIODS periods at this rung's fs_d
@@ -184,7 +184,7 @@ def _pole_candidates(pieces, fs: float, f_hi: float, progress: Progress, where: 
         cap = {} if last else {"max_samples": int(RUNG_PERIODS * 4 * q_next / q),
                                "excited_band": (fs / (4 * q_next), min(fs / (4 * q), 0.8 * f_hi))}
         try:
-            r = n4sid(pieces, fs, f_top=f_top, n_max=30, block_rows=32, integrator=integrators, **cap)
+            r = po_moesp(pieces, fs, f_top=f_top, n_max=30, block_rows=32, integrators=integrators, **cap)
         except IdentificationError:
             break                # too few samples at this rate: refine decides
         rungs.append((f_top, r))

@@ -84,7 +84,7 @@ class StabilisationDiagram:
 
 @dataclass
 class SubspaceResult:
-    """A discrete model at ``dt`` (the decimated rate), its ``integrator`` z = 1 poles included."""
+    """A discrete model at ``dt`` (the decimated rate), its ``integrators`` z = 1 poles included."""
 
     A: np.ndarray
     B: np.ndarray
@@ -92,7 +92,7 @@ class SubspaceResult:
     D: np.ndarray
     dt: float
     order: int                        # flexible/lag states, without the integrators
-    integrator: int                   # z = 1 integrators put back (0, 1, 2)
+    integrators: int                  # z = 1 integrators put back (0, 1, 2)
     decimation: int
     stabilisation: StabilisationDiagram
 
@@ -118,9 +118,9 @@ def _decimate(x: np.ndarray, q: int) -> np.ndarray:
     return x
 
 
-def prepare(pieces: Sequence[tuple[np.ndarray, np.ndarray]], q: int, integrator: int
+def prepare(pieces: Sequence[tuple[np.ndarray, np.ndarray]], q: int, integrators: int
             ) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Decimate each (u, y) record by q and difference y ``integrator`` times (u → Δ^k y).
+    """Decimate each (u, y) record by q and difference y ``integrators`` times (u → Δ^k y).
 
     y is referred to its first sample before filtering and the filter's edge transients
     (30 decimated samples at each end) are dropped; a record left with no sample is dropped
@@ -132,8 +132,8 @@ def prepare(pieces: Sequence[tuple[np.ndarray, np.ndarray]], q: int, integrator:
         ud, yd = _decimate(np.stack([np.asarray(u, float) - np.mean(u), np.asarray(y, float) - y[0]]), q)
         if trim:
             ud, yd = ud[trim:-trim], yd[trim:-trim]
-        if integrator:
-            ud, yd = ud[int(integrator):], np.diff(yd, n=int(integrator))
+        if integrators:
+            ud, yd = ud[int(integrators):], np.diff(yd, n=int(integrators))
         if len(ud):
             out.append((ud, yd))
     return out
@@ -316,7 +316,7 @@ def _stabilise(A: np.ndarray) -> np.ndarray | None:
     B, D diverges to inf (LAPACK then stops with "SVD did not converge").
 
     The reflection is done on the eigendecomposition when it is well conditioned. Near a
-    repeated pole (a Jordan block, e.g. an integrator left in the data when ``integrator`` is
+    repeated pole (a Jordan block, e.g. an integrator left in the data when ``integrators`` is
     too small) V is nearly singular and V Λ V⁻¹ is not A: then the shift-invariance least
     squares is solved again with a zero block appended to Γ↓, which is stable by construction
     (Maciejowski, "Guaranteed stability with subspace methods", Syst. Control Lett. 1995):
@@ -344,8 +344,8 @@ def augment_integrator(A, B, C, D) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     return Aa, Ba, Ca, D.copy()
 
 
-def n4sid(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: float, order: int | None = None,
-          n_max: int = 30, n_min: int = 2, integrator: int = 1, block_rows: int | None = None,
+def po_moesp(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: float, order: int | None = None,
+          n_max: int = 30, n_min: int = 2, integrators: int = 1, block_rows: int | None = None,
           tol_f: float = 0.01, tol_z: float = 0.1, max_samples: int | None = 100_000,
           excited_band: tuple[float, float] | None = None,
           progress: Callable[[float, str], None] | None = None) -> SubspaceResult:
@@ -357,7 +357,7 @@ def n4sid(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: 
     f_top : Hz, top of the band of interest; decimation brings fs to about 5 f_top
     order : force the model order (states without the integrator); default automatic:
         the smallest order whose poles contain every stable mode of the diagram
-    integrator : number k of z = 1 integrators (0, 1, 2; a bool counts as 0/1): identify
+    integrators : number k of z = 1 integrators (0, 1, 2; a bool counts as 0/1): identify
         u → Δ^k y and augment k times (module docstring); 0 identifies u → y as it is
     n_max, block_rows : top order of the diagram and block rows i (default n_max + 6); both are
         upper bounds: i ≤ N / SAMPLES_PER_BLOCK_ROW for N decimated samples, n_max ≤ i − 1
@@ -375,7 +375,7 @@ def n4sid(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: 
     q = decimation_factor(fs, f_top)
     cap = None if max_samples is None else max_samples * q
     data = prepare(first_samples(pieces, cap) if excited_band is None else excited_samples(pieces, cap, fs, excited_band),
-                   q, integrator)
+                   q, integrators)
     dt = q / fs
     top = max(n_max, order or 0)
     i = block_rows or top + 6
@@ -414,9 +414,9 @@ def n4sid(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: 
     if A is None:
         A = _ac(U1, s, n, stable=True)[0]
     B, D = _bd(data, A, C, dt)
-    for _ in range(int(integrator)):
+    for _ in range(int(integrators)):
         A, B, C, D = augment_integrator(A, B, C, D)
-    return SubspaceResult(A, B, C, D, dt, n, int(integrator), q, diag)
+    return SubspaceResult(A, B, C, D, dt, n, int(integrators), q, diag)
 
 
 def _auto_order(diag: StabilisationDiagram, tol_f: float) -> int:
