@@ -5,11 +5,11 @@ itself an LTI system in (u, y)) and validation (simulation fit).
 """
 from __future__ import annotations
 
-import threading
-from collections import OrderedDict
 from collections.abc import Callable
 
 import numpy as np
+
+from antid.lru import LRUCache
 
 Progress = Callable[[float, str], None]
 
@@ -81,10 +81,9 @@ def simulate_discrete(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray
     return y if batched else y[0]
 
 
-_LIFTED: OrderedDict = OrderedDict()
-_LIFTED_LOCK = threading.Lock()
 LIFTED_CACHE = 16            # systems whose lifted operators are kept: validation simulates one model on many records
 LIFTED_MAX_BYTES = 8 << 20   # and only those whose operators are smaller than this
+_LIFTED: LRUCache[tuple] = LRUCache(LIFTED_CACHE)
 
 
 def _lifted(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, L: int):
@@ -92,11 +91,9 @@ def _lifted(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, L: int):
     (``_trusted_block``), computed once per system and L: building them is most of the cost
     of simulating a short record, and the validation of one model runs it on every block."""
     key = (L,) + tuple((M.shape, M.tobytes()) for M in (A, B, C, D))
-    with _LIFTED_LOCK:
-        hit = _LIFTED.get(key)
-        if hit is not None:
-            _LIFTED.move_to_end(key)
-            return hit
+    hit = _LIFTED.get(key)
+    if hit is not None:
+        return hit
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     powers = np.empty((L + 1, n, n))
     powers[0] = np.eye(n)
@@ -114,10 +111,7 @@ def _lifted(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, L: int):
     if sum(M.nbytes for M in out[1:]) <= LIFTED_MAX_BYTES:
         for M in out[1:]:
             M.flags.writeable = False
-        with _LIFTED_LOCK:
-            _LIFTED[key] = out
-            if len(_LIFTED) > LIFTED_CACHE:
-                _LIFTED.popitem(last=False)
+        _LIFTED.put(key, out)
     return out
 
 

@@ -32,8 +32,6 @@ the numbers in the docstrings refer to the equations written there.
 """
 from __future__ import annotations
 
-import threading
-from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -43,6 +41,7 @@ import scipy.optimize
 import scipy.signal
 
 from antid.errors import AntidError
+from antid.lru import LRUCache
 from antid.lti import simulate_discrete
 from antid.modeldoc import StateSpaceMatrices
 from antid.records import lagged_products, map_by_length
@@ -114,8 +113,7 @@ def estimate_initial_conditions(F: np.ndarray, G: np.ndarray, H: np.ndarray, J: 
 #: share one), and the largest kept (entries of the N p × (n + m + p) matrix).
 IC_CACHE_SIZE = 4
 IC_CACHE_MAX_ENTRIES = 2_000_000
-_ic_cache: OrderedDict = OrderedDict()
-_ic_lock = threading.Lock()
+_ic_cache: LRUCache[tuple] = LRUCache(IC_CACHE_SIZE)
 
 
 def _initial_conditions_design(F, G, H, J, N: int, m: int, offsets: bool):
@@ -125,10 +123,9 @@ def _initial_conditions_design(F, G, H, J, N: int, m: int, offsets: bool):
     factorised once for records of the same length."""
     F, G, H, J = (np.asarray(x, dtype=float) for x in (F, G, H, J))
     key = (F.tobytes(), G.tobytes(), H.tobytes(), J.tobytes(), F.shape, G.shape, H.shape, N, m, offsets)
-    with _ic_lock:
-        if key in _ic_cache:
-            _ic_cache.move_to_end(key)
-            return _ic_cache[key]
+    hit = _ic_cache.get(key)
+    if hit is not None:
+        return hit
     p, n = H.shape
     cols = [free_response(F, H, N).reshape(-1, n)]
     if offsets:
@@ -142,10 +139,7 @@ def _initial_conditions_design(F, G, H, J, N: int, m: int, offsets: bool):
     keep = sv > np.finfo(float).eps * max(X.shape) * (sv[0] if len(sv) else 0.0)
     design = (U, np.where(keep, 1.0 / np.where(keep, sv, 1.0), 0.0), Vt, scale)
     if X.size <= IC_CACHE_MAX_ENTRIES:
-        with _ic_lock:
-            _ic_cache[key] = design
-            while len(_ic_cache) > IC_CACHE_SIZE:
-                _ic_cache.popitem(last=False)
+        _ic_cache.put(key, design)
     return design
 
 

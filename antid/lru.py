@@ -1,0 +1,74 @@
+"""A small thread-safe least-recently-used cache for factorisations computed once per system.
+
+``antid.lti`` keeps the lifted operators of the systems it simulates and
+``antid.validation.kalman`` the initial-state designs of the filters it runs: both key on
+the bytes of a system's matrices, both may be used from several threads (the pipeline
+validates on a second core while it refits), and both decide per value whether it is small
+enough to keep. ``functools.lru_cache`` does neither the key nor the size test, so the
+lookup and the insertion are separate calls here and the computation runs outside the lock.
+"""
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from collections.abc import Hashable, Iterator
+from typing import Generic, TypeVar
+
+V = TypeVar("V")
+
+
+class LRUCache(Generic[V]):
+    """At most ``maxsize`` values by key, the least recently used dropped first.
+
+    Every method takes the cache's lock, so one instance can serve several threads; a value
+    computed by two threads at once is stored twice (the second replaces the first), which
+    is harmless for values that depend on the key only.
+
+    Parameters
+    ----------
+    maxsize : int
+        Number of values kept.
+
+    Examples
+    --------
+    >>> cache = LRUCache(2)
+    >>> cache.put("a", 1); cache.put("b", 2); cache.get("a")
+    1
+    >>> cache.put("c", 3)          # "b" is now the least recently used
+    >>> sorted(cache)
+    ['a', 'c']
+    """
+
+    def __init__(self, maxsize: int):
+        self.maxsize = int(maxsize)
+        self._data: OrderedDict[Hashable, V] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, key: Hashable) -> V | None:
+        """The value stored under ``key`` (now the most recently used), or None."""
+        with self._lock:
+            value = self._data.get(key)
+            if value is not None:
+                self._data.move_to_end(key)
+            return value
+
+    def put(self, key: Hashable, value: V) -> None:
+        """Store ``value`` under ``key``, dropping the least recently used beyond ``maxsize``."""
+        with self._lock:
+            self._data[key] = value
+            while len(self._data) > self.maxsize:
+                self._data.popitem(last=False)
+
+    def clear(self) -> None:
+        """Drop every value."""
+        with self._lock:
+            self._data.clear()
+
+    def __len__(self) -> int:
+        with self._lock:
+            return len(self._data)
+
+    def __iter__(self) -> Iterator[Hashable]:
+        """The keys, least recently used first (a snapshot: the cache may change meanwhile)."""
+        with self._lock:
+            return iter(list(self._data))
