@@ -194,12 +194,14 @@ def test_normal_equations_and_qr_give_one_least_squares_and_one_jacobian(monkeyp
     prob = refine._Problem(line_data(pieces, FS, BAND), 1 / FS)
     f, z, a = np.array(MODES_HZ) * 1.01, np.array(DAMPING) * 1.2, np.array([40.0, 300.0])
     alpha, m = np.log(np.concatenate([f, z, a])), len(f)
-    r, th, _, proj = prob.solve(alpha, m)
+    sol = prob.solve(alpha, m)
+    r, th, proj = sol.residual, sol.theta, sol.projection
     J = prob.jac(alpha, m)
     assert proj.normal is not None
     monkeypatch.setattr(refine, "NORMAL_MAX_COND", 0.0)
     prob._last = None
-    r_qr, th_qr, _, proj_qr = prob.solve(alpha, m)
+    sol_qr = prob.solve(alpha, m)
+    r_qr, th_qr, proj_qr = sol_qr.residual, sol_qr.theta, sol_qr.projection
     assert proj_qr.normal is None
     # to 1e-13: 1e-14 measured; without the refinement step 7e-13 (r) and 2e-13 (θ)
     np.testing.assert_allclose(r, r_qr, rtol=0, atol=1e-13 * np.max(np.abs(r_qr)))
@@ -207,7 +209,8 @@ def test_normal_equations_and_qr_give_one_least_squares_and_one_jacobian(monkeyp
     np.testing.assert_allclose(J, prob.jac(alpha, m), rtol=0, atol=1e-8 * np.max(np.abs(J)))
     monkeypatch.undo()
     a2 = np.array([40.0, 40.0 * (1 + 1e-7)])
-    r2, _, _, proj2 = prob.solve(np.log(np.concatenate([f, z, a2])), m)
+    sol2 = prob.solve(np.log(np.concatenate([f, z, a2])), m)
+    r2, proj2 = sol2.residual, sol2.projection
     assert proj2.normal is None
     np.testing.assert_allclose(r2 @ r2, _full_least_squares_cost(prob, f, z, a2), rtol=1e-7)
 

@@ -52,7 +52,7 @@ from scipy.ndimage import uniform_filter1d
 from antid.errors import IdentificationError
 from antid.identification.frf import lpm_noise_var
 from antid.identification.greybox import Z95
-from antid.identification.levmar import levenberg_marquardt
+from antid.identification.levmar import LMResult, levenberg_marquardt
 from antid.lti import simulate_discrete
 from antid.records import by_length
 from antid.threads import one_blas_thread
@@ -209,6 +209,16 @@ def thin_lines(data: Sequence[LineData], max_lines: int, max_spacing_hz: float) 
     return [LineData(d.z[::k], d.f[::k], d.U[::k], d.Y[::k], d.sigma[::k]) for d in data]
 
 
+@dataclass
+class _Solution:
+    """The linear least squares at fixed poles (``_Problem.solve``)."""
+
+    residual: np.ndarray      # weighted, the [Re; Im] rows of every record in turn
+    theta: np.ndarray         # [θ_G, t_1, ..., t_S]: the shared G coefficients, then each record's transient ones
+    n_shared: int             # len(θ_G)
+    projection: _Projection   # its factors, for the Jacobian and the removal costs
+
+
 class _Problem:
     def __init__(self, data: list[LineData], dt: float, integrators: int = 1):
         self.dt, self.nI = dt, integrators
@@ -227,8 +237,8 @@ class _Problem:
     def split(self, alpha: np.ndarray, m: int):
         return np.exp(alpha[:m]), np.exp(alpha[m:2 * m]), np.exp(alpha[2 * m:])
 
-    def solve(self, alpha: np.ndarray, m: int):
-        """(residual, θ, p, projection): the least-squares coefficients at the poles ``alpha``.
+    def solve(self, alpha: np.ndarray, m: int) -> _Solution:
+        """The least-squares coefficients at the poles ``alpha``, the residual and the projection.
 
         θ = [θ_G, t_1, ..., t_S]: the shared G coefficients and each record's transient ones.
         Record s's weighted lines b_s ≈ G_s θ_G + Φ_s t_s (``_Projection``, which solves it).
@@ -250,12 +260,12 @@ class _Problem:
         for g, tau in zip(self._groups, taus):
             ts[g] = tau[:, :, 0] * self._c[g][:, None]
         th = np.concatenate([thG[:, 0], ts.ravel()])
-        out = (r[:, 0], th, len(thG), proj)
+        out = _Solution(residual=r[:, 0], theta=th, n_shared=len(thG), projection=proj)
         self._last = (key, out)
         return out
 
     def residual(self, alpha: np.ndarray, m: int) -> np.ndarray:
-        return self.solve(alpha, m)[0]
+        return self.solve(alpha, m).residual
 
     def removal_costs(self, alpha: np.ndarray, m: int, which) -> np.ndarray | None:
         """Rise of the cost when pole k (k < m: mode k, else real pole k − m) of each k in ``which``
@@ -275,7 +285,8 @@ class _Problem:
         formed: 2 (1 + records) of them, where the joint normal matrix has p (1 + records).
         None when ``solve`` took the QR path (no normal factors), or past REMOVAL_MAX_RECORDS
         records (``_cheapest_removal`` then solves)."""
-        _, th, p, proj = self.solve(alpha, m)
+        sol = self.solve(alpha, m)
+        th, p, proj = sol.theta, sol.n_shared, sol.projection
         S = len(self.data)
         if proj.normal is None or S > REMOVAL_MAX_RECORDS:
             return None
@@ -308,7 +319,8 @@ class _Problem:
             ω ∂a₂/∂ω = ζ ∂a₂/∂ζ = −2xρ²;
         a real pole's column r/(z − p), p = e^{−aΔt}, gives r (a ∂p/∂a)/(z − p)², a ∂p/∂a = −aΔt p.
         """
-        r, th, p, proj = self.solve(alpha, m)
+        sol = self.solve(alpha, m)
+        th, p, proj = sol.theta, sol.n_shared, sol.projection
         f, zeta, rates = self.split(alpha, m)
         w, dt = 2 * np.pi * f, self.dt
         x, sq = zeta * w * dt, np.sqrt(1 - zeta ** 2)
@@ -438,7 +450,7 @@ class _Projection:
 
     def _qr_factors(self) -> None:
         self.facs = [_qr(Phi) for Phi in self.Phis]
-        self.facG = _qr(self._stacked([G - Q @ (Q.T @ G) for (Q, *_), G in zip(self.facs, self.Gs)]))
+        self.facG = _qr(self._stacked([G - fac.Q @ (fac.Q.T @ G) for fac, G in zip(self.facs, self.Gs)]))
 
     def _stacked(self, per_group: list[np.ndarray]) -> np.ndarray:
         """Per-group (members, rows, k) blocks as one (rows, k) array in record order."""
@@ -465,8 +477,8 @@ class _Projection:
             Rg, cG, taus = self._normal_project(Vs)
             R = self._stacked(Rg)
             return (R, cG, taus) if coefficients else R
-        Vb = self._stacked([V - Q @ (Q.T @ V) for (Q, *_), V in zip(self.facs, Vs)])
-        QG = self.facG[0]
+        Vb = self._stacked([V - fac.Q @ (fac.Q.T @ V) for fac, V in zip(self.facs, Vs)])
+        QG = self.facG.Q
         R = Vb - QG @ (QG.T @ Vb)
         if not coefficients:
             return R
@@ -485,8 +497,19 @@ class _Projection:
         return self._stacked(Rg), cG + dG, [t + d for t, d in zip(taus, dtaus)]
 
 
-def _qr(M: np.ndarray):
-    """Column-scaled QR of M (rows ≥ columns): (Q, R, pivots, rank, scale), M/scale = Q R[:, pivots].
+@dataclass
+class _QR:
+    """Column-scaled QR of M (``_qr``): M/scale = Q R[:, pivots] on the first ``rank`` columns."""
+
+    Q: np.ndarray
+    R: np.ndarray
+    pivots: np.ndarray
+    rank: int
+    scale: np.ndarray
+
+
+def _qr(M: np.ndarray) -> _QR:
+    """Column-scaled QR of M (rows ≥ columns), M/scale = Q R[:, pivots].
 
     By CholeskyQR2 (R₁ from the Cholesky factor of the Gram matrix, Q₁ = M R₁⁻¹, and the same
     again on Q₁: Gram products and two small triangular inverses, faster than pivoted
@@ -509,30 +532,31 @@ def _qr(M: np.ndarray):
             G1 = Q1.T @ Q1
             if np.max(np.abs(G1 - eye)) < CHOLQR_MAX_DRIFT:
                 R2 = linalg.cholesky(G1, check_finite=False)
-                return Q1 @ linalg.solve_triangular(R2, eye, check_finite=False), R2 @ R1, np.arange(n), n, scale
+                return _QR(Q1 @ linalg.solve_triangular(R2, eye, check_finite=False), R2 @ R1, np.arange(n), n, scale)
         except linalg.LinAlgError:
             pass
     Q, R, piv = linalg.qr(M / scale, mode="economic", pivoting=True, check_finite=False)
     d = np.abs(np.diag(R))
     rank = int(np.sum(d > d[0] * max(M.shape) * np.finfo(float).eps)) if len(d) else 0
-    return Q[:, :rank], R[:rank, :rank], piv, rank, scale
+    return _QR(Q[:, :rank], R[:rank, :rank], piv, rank, scale)
 
 
-def _qr_solve(fac, b: np.ndarray) -> np.ndarray:
+def _qr_solve(fac: _QR, b: np.ndarray) -> np.ndarray:
     """A basic least-squares solution x of M x ≈ b (a vector or columns) from ``_qr(M)``."""
-    Q, R, piv, rank, scale = fac
-    x = np.zeros((len(scale),) + b.shape[1:])
-    x[piv[:rank]] = linalg.solve_triangular(R, Q.T @ b, check_finite=False)
-    return x / (scale[:, None] if b.ndim == 2 else scale)
+    x = np.zeros((len(fac.scale),) + b.shape[1:])
+    x[fac.pivots[:fac.rank]] = linalg.solve_triangular(fac.R, fac.Q.T @ b, check_finite=False)
+    return x / (fac.scale[:, None] if b.ndim == 2 else fac.scale)
 
 
 def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60, give_up_above: float | None = None,
-         ftol: float = FTOL):
-    """(α, weighted ‖r‖², Jacobian at α, converged, the Gauss–Newton predicted reduction left at α):
-    ``levmar.levenberg_marquardt`` from the poles (f0, z0, a0);
-    ``converged`` is False when it stopped at ``max_nfev``, or gave up: with ``give_up_above``,
-    at any accepted point (the first included) where F − TRIAL_HOPELESS × its Gauss–Newton
-    predicted reduction is above it (the cost will not get below it in the evaluations a trial has)."""
+         ftol: float = FTOL) -> LMResult:
+    """``levmar.levenberg_marquardt`` from the poles (f0 Hz, z0, a0 1/s) in their log-parameters α.
+
+    The result's ``x`` is α, ``cost`` the weighted ‖r‖², ``jac`` the Jacobian at α and ``gain``
+    the Gauss–Newton predicted reduction left at α. ``converged`` is False when it stopped at
+    ``max_nfev``, or gave up: with ``give_up_above``, at any accepted point (the first included)
+    where F − TRIAL_HOPELESS × its Gauss–Newton predicted reduction is above it (the cost will not
+    get below it in the evaluations a trial has)."""
     m = len(f0)
     alpha0 = np.log(np.concatenate([f0, np.clip(z0, 1e-4, 0.9), a0]))
     lo = np.concatenate([np.full(m, np.log(prob.f_lo)), np.full(m, np.log(1e-5)), np.full(len(a0), np.log(RATE_MIN))])
@@ -540,15 +564,17 @@ def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60, give_up_above: float | 
                          np.full(len(a0), np.log(RATE_MAX_DT / prob.dt))])
     alpha0 = np.clip(alpha0, lo + 1e-9, hi - 1e-9)
     if len(alpha0) == 0:
-        return alpha0, float(np.sum(prob.residual(alpha0, 0) ** 2)), None, True, 0.0
+        r = prob.residual(alpha0, 0)
+        return LMResult(x=alpha0, cost=float(np.sum(r ** 2)), jac=np.zeros((len(r), 0)), converged=True,
+                        nfev=1, gain=0.0)
     hopeless = None if give_up_above is None else (
         lambda F, gain, _nfev: F - TRIAL_HOPELESS * gain > give_up_above)
-    res = levenberg_marquardt(lambda x: prob.residual(x, m), lambda x: prob.jac(x, m), alpha0, lo, hi,
-                              max_nfev=max_nfev, ftol=ftol, hopeless=hopeless)
-    return res.x, res.cost, res.jac, res.converged, res.gain
+    return levenberg_marquardt(lambda x: prob.residual(x, m), lambda x: prob.jac(x, m), alpha0, lo, hi,
+                               max_nfev=max_nfev, ftol=ftol, hopeless=hopeless)
 
 
 def _bic(cost: float, sigma0: float, p: int, L: int) -> float:
+    """BIC = cost/σ₀ + p ln(2L) of a model of p parameters on L complex lines (module docstring)."""
     return cost / sigma0 + p * np.log(2 * L)
 
 
@@ -558,6 +584,8 @@ def _bic_cost(bic: float, sigma0: float, p: int, L: int) -> float:
 
 
 def _n_params(prob: _Problem, m: int, r: int) -> int:
+    """Real parameters of a model of m modes and r real poles: the poles, and the linear
+    coefficients of G and of every record's transient."""
     return 2 * m + r + (1 + prob.nI + 2 * m + r) * (1 + len(prob.data))
 
 
@@ -578,121 +606,218 @@ def refine_modal(data: list[LineData], dt: float, freq0: Sequence[float], damp0:
     f0, z0 = np.asarray(freq0, float), np.asarray(damp0, float)
     # thousands of small least-squares solves: BLAS threads only add contention
     with one_blas_thread():
-        return _refine(_Problem(data, dt, integrators), f0, z0, rates0, select, max_add, progress, n_modes,
-                       polish)
+        return _refine(_Problem(data, dt, integrators), f0, z0, rates0, select=select, max_add=max_add,
+                       n_modes=n_modes, polish=polish, progress=progress)
 
 
-def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_modes, polish=True) -> ModalFit:
-    dt = prob.dt
+@dataclass
+class _Selection:
+    """What the steps of ``_refine`` hand on: the current model, its last fit and the BIC's reference.
+
+    ``done``: ``alpha`` is a converged fit of the current structure (a polish would not move it).
+    ``loose``: ``alpha`` is still the start fitted to START_UNITS units of the BIC only (``_start``)."""
+
+    prob: _Problem
+    alpha: np.ndarray               # log poles: m frequencies (Hz), m dampings, the real rates (1/s)
+    m: int                          # modes
+    cost: float                     # weighted ‖r‖² at alpha
+    jac: np.ndarray                 # Jacobian of the weighted residual at alpha
+    done: bool
+    ftol: float                     # relative tolerance of the selection's fits
+    polish: bool                    # the selected model is fitted on to FTOL
+    start: tuple[np.ndarray, np.ndarray, np.ndarray]   # the start poles (f, ζ, a), modes sorted
+    loose: bool = False
+    left: float = 0.0               # the start fit's Gauss–Newton predicted reduction left (cost units)
+    sigma0: float = 1.0             # the start's cost per degree of freedom: the BIC's noise level
+    bic: float = 0.0                # BIC of the current model
+    history: list[str] = field(default_factory=list)
+
+    @property
+    def poles(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(f Hz, ζ, a 1/s) of the current model."""
+        return self.prob.split(self.alpha, self.m)
+
+    @property
+    def n_real(self) -> int:
+        return len(self.alpha) - 2 * self.m
+
+    def accept(self, fit: LMResult, m: int, done: bool) -> None:
+        """Make ``fit`` (of m modes) the current model."""
+        self.alpha, self.cost, self.jac, self.m, self.done = fit.x, fit.cost, fit.jac, m, done
+
+    def set_reference(self) -> None:
+        """σ₀ and the BIC from the current model, the start of the selection."""
+        p = _n_params(self.prob, self.m, self.n_real)
+        self.sigma0 = self.cost / max(2 * self.prob.L - p, 1)
+        self.bic = _bic(self.cost, self.sigma0, p, self.prob.L)
+
+    def start_entry(self) -> str:
+        return f"start: {self.m} modes, {self.n_real} real poles, BIC {self.bic:.1f}"
+
+
+def _refine(prob: _Problem, freq0, damp0, rates0, *, select: bool, max_add: int, n_modes: int | None,
+            polish: bool = True, progress: Callable[[float, str], None] | None = None) -> ModalFit:
+    """``refine_modal`` on its problem: the start fit, then with a selection the BIC's removals
+    (``_remove_poles``), additions (``_add_modes``) or the forced number of modes (``_force_modes``)
+    and the polish (``_polish``); the intervals of the result (``_modal_fit``)."""
     if prob.L < 10:
         raise IdentificationError(f"only {prob.L} frequency lines in the fitting band: record too short")
+    selecting = select or n_modes is not None
+    sel = _start(prob, freq0, damp0, rates0, select=select, selecting=selecting, polish=polish)
+    if selecting:
+        if select:
+            # with a forced number of modes the BIC chooses the real poles only: the forcing below
+            # sets the modes, and would have to undo a mode the BIC removed or added
+            _remove_poles(sel, first=0 if n_modes is None else sel.m)
+            if n_modes is None:
+                _add_modes(sel, max_add)
+        if n_modes is not None:
+            _force_modes(sel, n_modes)
+        _polish(sel, ftol=FTOL if polish else sel.ftol, drop=n_modes is None)
+    if progress:
+        progress(0.9, "refine: uncertainty")
+    return _modal_fit(sel)
+
+
+def _start(prob: _Problem, freq0, damp0, rates0, *, select: bool, selecting: bool, polish: bool) -> _Selection:
+    """The fit of the start poles (modes sorted by frequency), and with ``selecting`` the BIC's reference.
+
+    A fit that feeds a BIC decision needs its cost to one unit of the BIC's cost/σ₀, a relative
+    1/dof (σ₀ = cost/dof), not to FTOL: the fits of the selection stop there (``ftol``), and are
+    not ``done`` unless ``polish`` is off. With ``select`` the start, only the parent of the
+    removals' trials, is fitted to START_UNITS units of the BIC (``loose``; ``left``, its
+    predicted gain left, in cost): ``_remove_poles`` fits it to one unit when no trial beats it."""
     f, z, a = (np.asarray(x, float) for x in (freq0, damp0, rates0))
     order = np.argsort(f)
     f, z = f[order], z[order]
-    history: list[str] = []
     m = len(f)
-    selecting = select or n_modes is not None
-    # a fit that feeds a BIC decision needs its cost to one unit of the BIC's cost/σ₀, a relative
-    # 1/dof (σ₀ = cost/dof), not to FTOL: the fits of the selection stop there, and are not ``done``
-    # unless ``polish`` is off
     ftol = max(FTOL, 1.0 / max(2 * prob.L - _n_params(prob, m, len(a)), 1)) if selecting else FTOL
-    final_ftol = FTOL if polish else ftol
-    # ``done``: alpha is a converged fit of the current structure (a polish would not move it).
-    # The start of the BIC's removals is only the parent of their trials: fitted to START_UNITS
-    # units of the BIC (``left``, its predicted gain left, in cost). A trial must beat it by
-    # TRIAL_HOPELESS × that (the most its polish could still gain); if none does, it is fitted
-    # again from the start poles to one unit, the fit the selection would have had (a polish
-    # from where it stopped takes another path, and on the two-mass bench to another minimum)
-    start = (f, z, a)
-    alpha, cost, J, ok, left = _fit(prob, f, z, a, max_nfev=25, ftol=START_UNITS * ftol if select else ftol)
-    loose = select and left > ftol * cost
-    done = ok and not loose and (not selecting or not polish)
-    f, z, a = prob.split(alpha, m)
+    fit = _fit(prob, f, z, a, max_nfev=25, ftol=START_UNITS * ftol if select else ftol)
+    loose = select and fit.gain > ftol * fit.cost
+    done = fit.converged and not loose and (not selecting or not polish)
+    sel = _Selection(prob, fit.x, m, fit.cost, fit.jac, done=done, ftol=ftol, polish=polish, start=(f, z, a),
+                     loose=loose, left=fit.gain)
     if selecting:
-        sigma0 = cost / max(2 * prob.L - _n_params(prob, m, len(a)), 1)
-        bic = _bic(cost, sigma0, _n_params(prob, m, len(a)), prob.L)
-        history.append(f"start: {m} modes, {len(a)} real poles, BIC {bic:.1f}")
-        # with a forced number of modes the BIC chooses the real poles only: the forcing below
-        # sets the modes, and would have to undo a mode the BIC removed or added
-        first = 0 if n_modes is None else m
-        while select and (m + len(a) > first or loose):
-            if m + len(a) > first:
-                # rank removals by the cost with the other poles held (``_Problem.removal_costs``,
-                # from the projection's factors), then refit only the most dispensable one
-                k, keep, mm = _cheapest_removal(prob, alpha, m, sigma0, range(first, m + len(a)))
-                p_trial = _n_params(prob, mm, len(keep) - 2 * mm)
-                target = bic - (TRIAL_HOPELESS * left / sigma0 if loose else 0.0)
-                al, c, Jt, ok, _ = _fit(prob, *prob.split(alpha[keep], mm), max_nfev=TRIAL_NFEV,
-                                        give_up_above=_bic_cost(target, sigma0, p_trial, prob.L), ftol=ftol)
-                b = _bic(c, sigma0, p_trial, prob.L)
-            if m + len(a) <= first or b >= target:
-                if not loose:
-                    break
-                # the parent fitted to one unit, its σ₀ and BIC anew, and the removals ranked again from it
-                alpha, cost, J, ok, _ = _fit(prob, *start, max_nfev=25, ftol=ftol)
-                loose, done = False, ok and not polish
-                f, z, a = prob.split(alpha, m)
-                sigma0 = cost / max(2 * prob.L - _n_params(prob, m, len(a)), 1)
-                bic = _bic(cost, sigma0, _n_params(prob, m, len(a)), prob.L)
-                history[-1] = f"start: {m} modes, {len(a)} real poles, BIC {bic:.1f}"
-                continue
-            what = f"mode at {f[k]:.3f} Hz" if k < m else f"real pole at {a[k - m] / (2 * np.pi):.3f} Hz"
-            bic, alpha, cost, m, J, done, loose = b, al, c, mm, Jt, ok and not polish, False
-            f, z, a = prob.split(alpha, m)
-            history.append(f"removed {what}: BIC {bic:.1f}")
-        for _ in range(max_add if select and n_modes is None else 0):
-            fa = _largest_excess(prob, alpha, m)
-            if fa is None:
-                break
-            p_trial = _n_params(prob, m + 1, len(a))
-            al, c, Jt, ok, _ = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, max_nfev=TRIAL_NFEV,
-                                    give_up_above=_bic_cost(bic, sigma0, p_trial, prob.L), ftol=ftol)
-            b = _bic(c, sigma0, p_trial, prob.L)
-            if b >= bic:
-                break
-            bic, alpha, cost, m, J, done = b, al, c, m + 1, Jt, ok and not polish
-            f, z, a = prob.split(alpha, m)
-            history.append(f"added mode near {fa:.3f} Hz: BIC {bic:.1f}")
-        while n_modes is not None and m != n_modes:     # a forced number of modes
-            if m > n_modes:
-                k, keep, m = _cheapest_removal(prob, alpha, m, sigma0, range(m))
-                history.append(f"forced order: removed mode at {f[k]:.3f} Hz")
-                alpha, cost, J, ok, _ = _fit(prob, *prob.split(alpha[keep], m), max_nfev=30, ftol=ftol)
-            else:
-                fa = _largest_excess(prob, alpha, m, threshold=0.0)
-                history.append(f"forced order: added mode near {fa:.3f} Hz")
-                alpha, cost, J, ok, _ = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, ftol=ftol)
-                m += 1
-            done = ok and not polish
-            f, z, a = prob.split(alpha, m)
-        # polish the selected model to convergence (to FTOL; to the selection's tolerance without
-        # ``polish``); a mode pinned at the band edge is not
-        # identified, nor a real pole pinned at a rate bound: at RATE_MIN it is a third
-        # integrator in disguise, 1/(z − p) − 1/(z − 1) ≈ (p − 1)/(z − 1)² (the two-mass bench's
-        # friction below its 10 Hz band), which leaves a pole at z = 1 the output barely sees
-        for attempt in range(3):
-            if not done:
-                alpha, cost, J, done, _ = _fit(prob, f, z, a, max_nfev=200, ftol=final_ftol)
-            f, z, a = prob.split(alpha, m)
-            edge = (f > prob.f_hi * 0.98) | (f < prob.f_lo * 1.02)
-            pinned = (a < RATE_MIN * 1.05) | (a > RATE_MAX_DT / dt / 1.05)
-            if not (np.any(edge) or np.any(pinned)) or n_modes is not None or attempt == 2:
-                break       # the last attempt's model is kept as fitted: a drop needs a refit
-            if np.any(edge):
-                history.append("dropped mode(s) at the band edge: " + ", ".join(f"{x:.3f} Hz" for x in f[edge]))
-            if np.any(pinned):
-                history.append("dropped real pole(s) at a rate bound: " + ", ".join(f"{x:.3g}/s" for x in a[pinned]))
-            f, z, m, a = f[~edge], z[~edge], int(np.sum(~edge)), a[~pinned]
-            done = False
-    if progress:
-        progress(0.9, "refine: uncertainty")
-    r, theta, p, _ = prob.solve(alpha, m)
+        sel.set_reference()
+        sel.history.append(sel.start_entry())
+    return sel
+
+
+def _remove_poles(sel: _Selection, *, first: int) -> None:
+    """Remove poles (modes, then real poles, from index ``first`` on) one at a time while the BIC falls.
+
+    The removals are ranked by the cost with the other poles held (``_cheapest_removal``, from
+    the projection's factors) and only the most dispensable one is refitted, as a trial of
+    TRIAL_NFEV evaluations. A trial from a ``loose`` parent must beat it by TRIAL_HOPELESS × the
+    parent's predicted gain left (the most its polish could still gain); if none does, the parent
+    is fitted again from the start poles to one unit, the fit the selection would have had (a
+    polish from where it stopped takes another path, and on the two-mass bench to another
+    minimum), and the removals are ranked again from it."""
+    prob = sel.prob
+    while sel.m + sel.n_real > first or sel.loose:
+        accepted = None
+        if sel.m + sel.n_real > first:
+            k, keep, mm = _cheapest_removal(prob, sel.alpha, sel.m, sel.sigma0, range(first, sel.m + sel.n_real))
+            p_trial = _n_params(prob, mm, len(keep) - 2 * mm)
+            target = sel.bic - (TRIAL_HOPELESS * sel.left / sel.sigma0 if sel.loose else 0.0)
+            trial = _fit(prob, *prob.split(sel.alpha[keep], mm), max_nfev=TRIAL_NFEV,
+                         give_up_above=_bic_cost(target, sel.sigma0, p_trial, prob.L), ftol=sel.ftol)
+            b = _bic(trial.cost, sel.sigma0, p_trial, prob.L)
+            if b < target:
+                accepted = trial
+        if accepted is None:
+            if not sel.loose:
+                return
+            fit = _fit(prob, *sel.start, max_nfev=25, ftol=sel.ftol)
+            sel.accept(fit, sel.m, done=fit.converged and not sel.polish)
+            sel.loose = False
+            sel.set_reference()
+            sel.history[-1] = sel.start_entry()
+            continue
+        f, _, a = sel.poles
+        what = f"mode at {f[k]:.3f} Hz" if k < sel.m else f"real pole at {a[k - sel.m] / (2 * np.pi):.3f} Hz"
+        sel.accept(accepted, mm, done=accepted.converged and not sel.polish)
+        sel.bic, sel.loose = b, False
+        sel.history.append(f"removed {what}: BIC {sel.bic:.1f}")
+
+
+def _add_modes(sel: _Selection, max_add: int) -> None:
+    """Add up to ``max_add`` modes, each at the frequency of the largest excess of smoothed residual
+    power (``_largest_excess``), while a trial of TRIAL_NFEV evaluations lowers the BIC."""
+    prob = sel.prob
+    for _ in range(max_add):
+        fa = _largest_excess(prob, sel.alpha, sel.m)
+        if fa is None:
+            return
+        f, z, a = sel.poles
+        p_trial = _n_params(prob, sel.m + 1, len(a))
+        trial = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, max_nfev=TRIAL_NFEV,
+                     give_up_above=_bic_cost(sel.bic, sel.sigma0, p_trial, prob.L), ftol=sel.ftol)
+        b = _bic(trial.cost, sel.sigma0, p_trial, prob.L)
+        if b >= sel.bic:
+            return
+        sel.accept(trial, sel.m + 1, done=trial.converged and not sel.polish)
+        sel.bic = b
+        sel.history.append(f"added mode near {fa:.3f} Hz: BIC {sel.bic:.1f}")
+
+
+def _force_modes(sel: _Selection, n_modes: int) -> None:
+    """Remove the most dispensable mode (``_cheapest_removal``) or add one at the largest residual
+    excess until there are ``n_modes``, refitting after each."""
+    prob = sel.prob
+    while sel.m != n_modes:
+        f, z, a = sel.poles
+        if sel.m > n_modes:
+            k, keep, m = _cheapest_removal(prob, sel.alpha, sel.m, sel.sigma0, range(sel.m))
+            sel.history.append(f"forced order: removed mode at {f[k]:.3f} Hz")
+            fit = _fit(prob, *prob.split(sel.alpha[keep], m), max_nfev=30, ftol=sel.ftol)
+        else:
+            fa = _largest_excess(prob, sel.alpha, sel.m, threshold=0.0)
+            sel.history.append(f"forced order: added mode near {fa:.3f} Hz")
+            fit = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, ftol=sel.ftol)
+            m = sel.m + 1
+        sel.accept(fit, m, done=fit.converged and not sel.polish)
+
+
+def _polish(sel: _Selection, *, ftol: float, drop: bool) -> None:
+    """Fit the selected model to convergence (to ``ftol``), and with ``drop`` remove what it cannot
+    identify and fit again, at most twice.
+
+    A mode pinned at the band edge is not identified, nor a real pole pinned at a rate bound: at
+    RATE_MIN it is a third integrator in disguise, 1/(z − p) − 1/(z − 1) ≈ (p − 1)/(z − 1)² (the
+    two-mass bench's friction below its 10 Hz band), which leaves a pole at z = 1 the output
+    barely sees. The last attempt's model is kept as fitted: a drop needs a refit."""
+    prob = sel.prob
+    for attempt in range(3):
+        if not sel.done:
+            fit = _fit(prob, *sel.poles, max_nfev=200, ftol=ftol)
+            sel.accept(fit, sel.m, done=fit.converged)
+        f, _, a = sel.poles
+        edge = (f > prob.f_hi * 0.98) | (f < prob.f_lo * 1.02)
+        pinned = (a < RATE_MIN * 1.05) | (a > RATE_MAX_DT / prob.dt / 1.05)
+        if not (np.any(edge) or np.any(pinned)) or not drop or attempt == 2:
+            return
+        if np.any(edge):
+            sel.history.append("dropped mode(s) at the band edge: " + ", ".join(f"{x:.3f} Hz" for x in f[edge]))
+        if np.any(pinned):
+            sel.history.append("dropped real pole(s) at a rate bound: " + ", ".join(f"{x:.3g}/s" for x in a[pinned]))
+        kept = np.flatnonzero(~edge)
+        sel.alpha = sel.alpha[np.concatenate([kept, sel.m + kept, 2 * sel.m + np.flatnonzero(~pinned)])]
+        sel.m, sel.done = len(kept), False
+
+
+def _modal_fit(sel: _Selection) -> ModalFit:
+    """The ``ModalFit`` of the current model: modes sorted by frequency, θ in that order, and the
+    Wald intervals in ln f and ln ζ from σ̂² (JᵀJ)⁺ (module docstring)."""
+    prob, m = sel.prob, sel.m
+    f, z, a = sel.poles
+    sol = prob.solve(sel.alpha, m)
+    r = sol.residual
     n_par = _n_params(prob, m, len(a))
     dof = max(2 * prob.L - n_par, 1)
     s2 = float(r @ r) / dof
-    if J is None:        # the last fit's Jacobian is at alpha (levmar returns it at its x)
-        J = np.zeros((len(r), 0))
-    cov = s2 * linalg.pinv(J.T @ J) if len(alpha) else np.zeros((0, 0))
+    J = sel.jac          # the last fit's Jacobian is at alpha (levmar returns it at its x)
+    cov = s2 * linalg.pinv(J.T @ J) if len(sel.alpha) else np.zeros((0, 0))
     sd = np.sqrt(np.clip(np.diag(cov), 0, None))
     idx = np.argsort(f)
     # in the parameters fitted, ln f and ln ζ: positive, and asymmetric where σ is not small
@@ -702,8 +827,8 @@ def _refine(prob: _Problem, freq0, damp0, rates0, select, max_add, progress, n_m
     c0 = 1 + prob.nI
     perm = np.concatenate([np.arange(c0), np.ravel([[c0 + 2 * i, c0 + 1 + 2 * i] for i in idx]).astype(int),
                            c0 + 2 * m + np.arange(len(a))]).astype(int)
-    return ModalFit(dt, f[idx], z[idx], a, theta[:p][perm], ci_f, ci_z, float(r @ r), prob.L, n_par, history,
-                    prob.nI)
+    return ModalFit(prob.dt, f[idx], z[idx], a, sol.theta[:sol.n_shared][perm], ci_f, ci_z, float(r @ r), prob.L,
+                    n_par, sel.history, prob.nI)
 
 
 def _cheapest_removal(prob: _Problem, alpha: np.ndarray, m: int, sigma0: float, which) -> tuple:
