@@ -60,14 +60,16 @@ def test_spectra_are_scipys_welch_and_csd_averaged_over_records(system, nperseg)
     from antid.identification.frf import _welch
     u, y = simulate(system, 60, wind=0.0, seed=5)
     pieces = [(u[:5000], y[:5000]), (u[5000:12000], y[5000:12000])]
-    f, Suu, Syy, Syu, navg = _welch(pieces, FS, nperseg, "hann", 0.5)
+    sp = _welch(pieces, FS, nperseg, "hann", 0.5)
+    f, Suu, Syy, Syu = sp.f, sp.Suu, sp.Syy, sp.Syu
     kw = dict(fs=FS, window="hann", nperseg=nperseg, noverlap=nperseg // 2 if nperseg % 2 == 0 else 500)
     ref, total = 0, 0
     for a, b in pieces:
         k = 1 + (len(a) - 1 - nperseg) // (nperseg - kw["noverlap"])
-        spectra = (signal.welch(a[1:], **kw)[1], signal.welch(np.diff(b), **kw)[1], signal.csd(a[1:], np.diff(b), **kw)[1])
+        spectra = (signal.welch(a[1:], **kw)[1], signal.welch(np.diff(b), **kw)[1],
+                   signal.csd(a[1:], np.diff(b), **kw)[1])
         ref, total = ref + k * np.array(spectra), total + k
-    assert navg == total
+    assert sp.n_averages == total
     np.testing.assert_allclose(f, signal.welch(u[1:5000], **kw)[0])
     for mine, theirs in zip((Suu, Syy, Syu), ref / total):
         np.testing.assert_allclose(mine, theirs, rtol=1e-10, atol=1e-12 * np.max(np.abs(theirs)))

@@ -97,8 +97,20 @@ def _ranges_below(f: np.ndarray, x: np.ndarray, thr: float, band: tuple[float, f
     return [(float(f[a]), float(f[b - 1])) for a, b in zip(edges[::2], edges[1::2])]
 
 
+@dataclass
+class _Spectra:
+    """Welch auto- and cross-spectra of u and Δy (``_welch``), one-sided, per Hz."""
+
+    f: np.ndarray
+    Suu: np.ndarray
+    Syy: np.ndarray
+    Syu: np.ndarray               # S_uy in the y/u sense: mean conj(U) Y
+    n_averages: int               # windows averaged
+
+
 def _welch(pieces: list[tuple[np.ndarray, np.ndarray]], fs: float, nperseg: int | None, window: str,
-           overlap: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+           overlap: float) -> _Spectra:
+    """The spectra of ``estimate_frf`` by Welch averaging over every record's windows."""
     if nperseg is None:
         n = max(len(u) for u, _ in pieces)
         nperseg = int(2 ** np.floor(np.log2(max(n / 8, 256))))
@@ -119,7 +131,7 @@ def _welch(pieces: list[tuple[np.ndarray, np.ndarray]], fs: float, nperseg: int 
     Suu = np.mean(np.abs(U) ** 2, axis=0) * scale
     Syy = np.mean(np.abs(Y) ** 2, axis=0) * scale
     Syu = np.mean(np.conj(U) * Y, axis=0) * scale     # S_uy in the y/u sense
-    return np.fft.rfftfreq(nperseg, 1 / fs), Suu, Syy, Syu, U.shape[0]
+    return _Spectra(np.fft.rfftfreq(nperseg, 1 / fs), Suu, Syy, Syu, U.shape[0])
 
 
 def _detrended_segments(xs: list[np.ndarray], nperseg: int, step: int) -> np.ndarray:
@@ -156,8 +168,8 @@ def estimate_frf(u: ArrayOrList, y: ArrayOrList, fs: float, *, method: str = "H1
         _check_signal(a, b)
     if period is not None:
         return _periodic(pieces, fs, int(period), coherence_threshold)
-    f, Suu, Syy, Syu, navg = _welch(pieces, fs, nperseg, window, overlap)
-    f, Suu, Syy, Syu = f[1:], Suu[1:], Syy[1:], Syu[1:]
+    sp = _welch(pieces, fs, nperseg, window, overlap)
+    f, Suu, Syy, Syu, navg = sp.f[1:], sp.Suu[1:], sp.Syy[1:], sp.Syu[1:], sp.n_averages
     diff = 1 - np.exp(-2j * np.pi * f / fs)           # Δy = (1 − z⁻¹) y
     with np.errstate(divide="ignore", invalid="ignore"):
         coh = np.clip(np.abs(Syu) ** 2 / (Suu * Syy), 0.0, 1.0)

@@ -99,8 +99,8 @@ def estimate_initial_conditions(F: np.ndarray, G: np.ndarray, H: np.ndarray, J: 
     w, y = w[..., :max_samples, :], y[..., :max_samples, :]
     N, m, p, n = w.shape[-2], w.shape[-1], y.shape[-1], F.shape[0]
     resid = (y - simulate_discrete(F, G, H, J, w)).reshape(-1, N * p)
-    U, s_inv, Vt, scale = _initial_conditions_design(F, G, H, J, N, m, offsets)
-    theta = ((resid @ U) * s_inv) @ Vt / scale             # one row per record
+    d = _initial_conditions_design(F, G, H, J, N, m, offsets)
+    theta = ((resid @ d.U) * d.s_inv) @ d.Vt / d.scale     # one row per record
     if not batched:
         theta = theta[0]
     x0, d, c = theta[..., :n], theta[..., n:n + m], theta[..., n + m:]
@@ -113,10 +113,20 @@ def estimate_initial_conditions(F: np.ndarray, G: np.ndarray, H: np.ndarray, J: 
 #: share one), and the largest kept (entries of the N p × (n + m + p) matrix).
 IC_CACHE_SIZE = 4
 IC_CACHE_MAX_ENTRIES = 2_000_000
-_ic_cache: LRUCache[tuple] = LRUCache(IC_CACHE_SIZE)
+_ic_cache: LRUCache[_Design] = LRUCache(IC_CACHE_SIZE)
 
 
-def _initial_conditions_design(F, G, H, J, N: int, m: int, offsets: bool):
+@dataclass
+class _Design:
+    """The SVD of a column-scaled design X/scale = U diag(s) Vᵀ, with 1/s (0 past the cut-off)."""
+
+    U: np.ndarray
+    s_inv: np.ndarray
+    Vt: np.ndarray
+    scale: np.ndarray
+
+
+def _initial_conditions_design(F, G, H, J, N: int, m: int, offsets: bool) -> _Design:
     """SVD (U, 1/s, Vᵀ, column scale) of the design X = [O, S, 1] of
     :func:`estimate_initial_conditions`, which depends on the system and N only: the
     minimum-norm solution of ``numpy.linalg.lstsq`` (its cut-off, eps max(X.shape) s₁), and
@@ -137,7 +147,7 @@ def _initial_conditions_design(F, G, H, J, N: int, m: int, offsets: bool):
     scale[scale == 0] = 1.0
     U, sv, Vt = np.linalg.svd(X / scale, full_matrices=False)
     keep = sv > np.finfo(float).eps * max(X.shape) * (sv[0] if len(sv) else 0.0)
-    design = (U, np.where(keep, 1.0 / np.where(keep, sv, 1.0), 0.0), Vt, scale)
+    design = _Design(U, np.where(keep, 1.0 / np.where(keep, sv, 1.0), 0.0), Vt, scale)
     if X.size <= IC_CACHE_MAX_ENTRIES:
         _ic_cache.put(key, design)
     return design
