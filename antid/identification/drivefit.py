@@ -43,11 +43,19 @@ _MODE_UNITS = {"frequency_hz": "Hz", "damping": "1", "modal_mass": "N·m·s²"}
 class DriveFit:
     """Result of :func:`fit_drive`.
 
-    params: name -> :class:`Param` (fitted value, ci95, analytical value, identifiable,
-    unit), ready for ``ModelDocument.drive``; cfg: the configuration with the identifiable
-    parameters at their fitted values; fit: the underlying
-    :class:`antid.identification.greybox.GreyBoxFit` (cost, residual variance ``s2``, covariance of the
-    log-parameters ``cov_log`` over ``fit.free``, singular values); f_hz: lines used.
+    Attributes
+    ----------
+    params : dict of str to Param
+        Fitted value, ci95, analytical value, identifiable, unit per name, ready for
+        ``ModelDocument.drive``.
+    cfg : AntennaConfig
+        The configuration with the identifiable parameters at their fitted values.
+    fit : GreyBoxFit
+        The underlying :class:`antid.identification.greybox.GreyBoxFit` (cost, residual
+        variance ``s2``, covariance of the log-parameters ``cov_log`` over ``fit.free``,
+        singular values).
+    f_hz : numpy.ndarray
+        Lines used.
     """
 
     params: dict[str, Param]
@@ -57,17 +65,30 @@ class DriveFit:
 
     @property
     def cost(self) -> float:
+        """``0.5 sum r^2`` of the fit (:class:`antid.identification.greybox.GreyBoxFit`)."""
         return self.fit.cost
 
     @property
     def covariance(self) -> np.ndarray:
-        """Covariance of the fitted values themselves (delta method from ``cov_log``)."""
+        """cov(θ) = diag(θ) cov(log θ) diag(θ): the fitted values' covariance over ``fit.free`` (delta method)."""
         v = np.array([self.params[n].value for n in self.fit.free])
         return self.fit.cov_log * np.outer(v, v)
 
 
 def parameter_values(cfg: AntennaConfig) -> dict[str, float]:
-    """Every parameter :func:`fit_drive` can fit, with its value in ``cfg``."""
+    """Every parameter :func:`fit_drive` can fit, with its value in ``cfg``.
+
+    Parameters
+    ----------
+    cfg : AntennaConfig
+        The analytical configuration.
+
+    Returns
+    -------
+    dict of str to float
+        The drive's Table 2.1 entries and, for a modal structure (no finite-element model),
+        ``inertia`` and ``mode<i>.frequency_hz|damping|modal_mass`` for i from 1.
+    """
     values = dict(cfg.drive.as_dict())
     if cfg.fe is None:
         values["inertia"] = float(cfg.inertia)
@@ -78,6 +99,7 @@ def parameter_values(cfg: AntennaConfig) -> dict[str, float]:
 
 
 def unit(name: str) -> str:
+    """The unit of a parameter of :func:`parameter_values` (``"Hz"``, ``"N·m·s²"``, ...)."""
     m = _MODE.match(name)
     if m:
         return _MODE_UNITS[m.group(2)]
@@ -85,7 +107,24 @@ def unit(name: str) -> str:
 
 
 def with_parameters(cfg: AntennaConfig, values: Mapping[str, float]) -> AntennaConfig:
-    """``cfg`` with the named parameters (names of :func:`parameter_values`) replaced."""
+    """``cfg`` with the named parameters replaced (``dataclasses.replace``; ``cfg`` is unchanged).
+
+    Parameters
+    ----------
+    cfg : AntennaConfig
+        The configuration.
+    values : mapping of str to float
+        New values by the names of :func:`parameter_values`.
+
+    Returns
+    -------
+    AntennaConfig
+
+    Raises
+    ------
+    IdentificationError
+        For a name that is not a parameter.
+    """
     drive = {k: v for k, v in values.items() if k in DRIVE_UNITS}
     modes = list(cfg.modes)
     per_mode: dict[int, dict[str, float]] = {}
@@ -108,7 +147,22 @@ def with_parameters(cfg: AntennaConfig, values: Mapping[str, float]) -> AntennaC
 
 
 def loop_response(cfg: AntennaConfig, f_hz: np.ndarray, dt: float) -> np.ndarray:
-    """rate_cmd -> encoder response of ``cfg`` after a zero-order hold at ``dt``."""
+    """G(e^{j2πf dt}) = C (zI − A_d)⁻¹ B_d + D: ``cfg``'s rate_cmd -> encoder response after a ZOH at ``dt``.
+
+    Parameters
+    ----------
+    cfg : AntennaConfig
+        The configuration (:func:`antid.analytical.loop.rate_to_encoder`).
+    f_hz : numpy.ndarray
+        Frequencies, Hz.
+    dt : float
+        Sample time, s (exact ZOH, 2.33-2.36).
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex response, rad per rad/s.
+    """
     siso = rate_to_encoder(cfg)
     Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((siso.A, siso.B, siso.C, siso.D), dt, method="zoh")
     return StateSpaceMatrices(Ad, Bd, Cd, Dd).frequency_response(f_hz, dt)
@@ -117,22 +171,33 @@ def loop_response(cfg: AntennaConfig, f_hz: np.ndarray, dt: float) -> np.ndarray
 def fit_drive(frf: FRF, cfg: AntennaConfig, parameters: Sequence[str] = DEFAULT_PARAMETERS, *,
               f_range: tuple[float, float] | None = None, min_coherence: float = 0.0,
               progress: Callable[[float, str], None] | None = None) -> DriveFit:
-    """Fit the named physical parameters of ``cfg``'s velocity loop to ``frf``.
+    """Minimise the weighted log-ratio of :func:`loop_response` to ``frf`` over the named parameters of ``cfg``.
 
     Parameters
     ----------
-    frf : measured rate_cmd -> encoder response (:func:`antid.identification.frf.estimate_frf`).
-    cfg : the analytical configuration: the start, and the value kept for any parameter
-        the data cannot identify.
-    parameters : names from :func:`parameter_values` (e.g. ``"k_g"``, ``"J_m"``,
+    frf : FRF
+        Measured rate_cmd -> encoder response (:func:`antid.identification.frf.estimate_frf`).
+    cfg : AntennaConfig
+        The analytical configuration: the start, and the value kept for any parameter the
+        data cannot identify.
+    parameters : sequence of str
+        Names from :func:`parameter_values` (e.g. ``"k_g"``, ``"J_m"``,
         ``"mode1.frequency_hz"``, ``"mode1.damping"``).
-    f_range : lines used (Hz); default the FRF's excited band.
-    min_coherence : lines with coherence below this are left out.
-    progress : optional ``(fraction, message)`` callback.
+    f_range : (float, float), optional
+        Lines used (Hz); default the FRF's excited band.
+    min_coherence : float
+        Lines with coherence below this are left out.
+    progress : callable, optional
+        ``(fraction, message)`` callback.
 
     Returns
     -------
-    DriveFit; raises :class:`IdentificationError` for unknown parameters or too few lines.
+    DriveFit
+
+    Raises
+    ------
+    IdentificationError
+        For unknown parameters or too few lines.
     """
     prior = parameter_values(cfg)
     unknown = [p for p in parameters if p not in prior]

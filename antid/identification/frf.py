@@ -34,22 +34,48 @@ ArrayOrList = np.ndarray | Sequence[np.ndarray]
 
 @dataclass
 class FRF:
-    """A measured frequency response of one input to one output."""
+    """A measured frequency response H(f) = Y/U of one input to one output (:func:`estimate_frf`).
 
-    f: np.ndarray                 # Hz, lines (DC excluded)
-    H: np.ndarray                 # complex response y/u
-    coherence: np.ndarray         # γ², 0..1
-    H_std: np.ndarray             # standard deviation of H per line
-    noise_var: np.ndarray         # output noise PSD S_vv per line (units of y² / Hz)
-    Suu: np.ndarray               # input PSD (one-sided, /Hz)
-    n_averages: int               # Welch windows or periods averaged
-    band: tuple[float, float]     # excited band (Hz): input PSD above the floor
-    poor_coherence: list[tuple[float, float]] = field(default_factory=list)  # ranges in band, γ² < threshold
+    Attributes
+    ----------
+    f : numpy.ndarray
+        Lines, Hz (DC excluded).
+    H : numpy.ndarray
+        Complex response y/u.
+    coherence : numpy.ndarray
+        γ², 0..1.
+    H_std : numpy.ndarray
+        Standard deviation of H per line.
+    noise_var : numpy.ndarray
+        Output noise PSD S_vv per line (units of y² / Hz).
+    Suu : numpy.ndarray
+        Input PSD (one-sided, /Hz).
+    n_averages : int
+        Welch windows or periods averaged.
+    band : (float, float)
+        Excited band (Hz): input PSD above the floor.
+    poor_coherence : list of (float, float)
+        Ranges in the band where γ² is below the threshold.
+    fs : float
+        Sample rate of the data, Hz.
+    method : str
+        ``"H1"``, ``"H2"`` or ``"Hv"``.
+    """
+
+    f: np.ndarray
+    H: np.ndarray
+    coherence: np.ndarray
+    H_std: np.ndarray
+    noise_var: np.ndarray
+    Suu: np.ndarray
+    n_averages: int
+    band: tuple[float, float]
+    poor_coherence: list[tuple[float, float]] = field(default_factory=list)
     fs: float = 1.0
     method: str = "H1"
 
     def in_band(self) -> np.ndarray:
-        """Mask of lines inside the excited band."""
+        """Mask of the lines inside the excited band, ``band[0] <= f <= band[1]``."""
         return (self.f >= self.band[0]) & (self.f <= self.band[1])
 
 
@@ -144,22 +170,47 @@ def estimate_frf(u: ArrayOrList, y: ArrayOrList, fs: float, *, method: str = "H1
                  window: str = "hann", overlap: float = 0.5, period: int | None = None,
                  segments: Sequence[tuple[int, int]] | None = None, coherence_threshold: float = 0.5,
                  band_floor_db: float = 20.0) -> FRF:
-    """Estimate the FRF of y/u.
+    """H1 = S_yu/S_uu, H2 = S_yy/S_uy or Hv = H1/γ of y/u by Welch averaging, or Ȳ/Ū period-synchronous.
+
+    Computed on Δy and divided by (1 − e^{−jωΔt}) (module docstring).
 
     Parameters
     ----------
-    u, y : array, or a list of arrays (several logs / segments of one axis: their spectra are averaged)
-    fs : sample rate, Hz
-    method : "H1" (noise on y), "H2" (noise on u) or "Hv" (both)
-    nperseg : Welch window length; default the largest power of 2 ≤ N/8 (at least 256)
-    period : samples per period of a periodic excitation: period-synchronous averaging instead of Welch
-    segments : [start, stop) index ranges into a single (u, y) record (e.g. ``Recording.segments``)
-    coherence_threshold : γ² below which a range is reported in ``poor_coherence``
-    band_floor_db : the excited band is where S_uu is within this many dB of its 95th percentile
+    u, y : numpy.ndarray or sequence of numpy.ndarray
+        One record, or several (logs / segments of one axis: their spectra are averaged).
+    fs : float
+        Sample rate, Hz.
+    method : str
+        ``"H1"`` (noise on y), ``"H2"`` (noise on u) or ``"Hv"`` (both).
+    nperseg : int, optional
+        Welch window length; default the largest power of 2 ≤ N/8 (at least 256).
+    window : str
+        Welch window (``scipy.signal.get_window``).
+    overlap : float
+        Welch window overlap, fraction.
+    period : int, optional
+        Samples per period of a periodic excitation: period-synchronous averaging instead of Welch.
+    segments : sequence of (int, int), optional
+        [start, stop) index ranges into a single (u, y) record (e.g. ``Recording.segments``).
+    coherence_threshold : float
+        γ² below which a range is reported in ``poor_coherence``.
+    band_floor_db : float
+        The excited band is where S_uu is within this many dB of its 95th percentile.
 
     Returns
     -------
-    FRF, lines from the first non-DC line to Nyquist.
+    FRF
+        Lines from the first non-DC line to Nyquist (period-synchronous: the excited lines).
+
+    Raises
+    ------
+    IdentificationError
+        For an unknown method, records of different lengths, NaN/inf samples, a constant
+        input or output, records too short, or no excitation.
+
+    References
+    ----------
+    J. S. Bendat, A. G. Piersol, Random Data, 9.90 (std(H)).
     """
     if method not in ("H1", "H2", "Hv"):
         raise IdentificationError(f"unknown FRF method {method!r} (H1, H2 or Hv)")
@@ -236,7 +287,7 @@ def _local_residual_var(Uw: np.ndarray, Yw: np.ndarray, powers: np.ndarray) -> n
     Vᵀ diag(u) p_j of all windows are orthonormalised together by Gram–Schmidt run twice
     (reorthogonalised: "twice is enough", Kahan and Parlett, in Parlett, The Symmetric
     Eigenvalue Problem, 1980), one vector operation per step where a stacked Householder QR
-    makes LAPACK calls per window (3–4× slower); the residual is y with its projections on
+    makes LAPACK calls per window (several times slower); the residual is y with its projections on
     them removed, twice. A column reduced below LPM_RANK_RTOL of its norm depends on the
     others: it is dropped, and dof = w − (d + 1) − the columns kept (the unbiased estimator;
     a QR would put a direction of rounding noise in its place)."""
@@ -268,7 +319,7 @@ def _local_residual_var(Uw: np.ndarray, Yw: np.ndarray, powers: np.ndarray) -> n
 
 def lpm_noise_var(U: np.ndarray, Y: np.ndarray, *, half_width: int = 5, degree: int = 2,
                   smooth: int = 31) -> np.ndarray:
-    """Noise variance E|V(k)|² of each full-record DFT line, by the local polynomial method.
+    """σ²(k) = E|V(k)|² of each full-record DFT line, by the local polynomial method.
 
     Around each line k, over the 2R + 1 lines k + r (r = −R..R, shifted inwards at the ends),
 
@@ -285,6 +336,32 @@ def lpm_noise_var(U: np.ndarray, Y: np.ndarray, *, half_width: int = 5, degree: 
     estimated together, one stacked least squares per window position. Written by hand:
     the shared transient columns projected out once, Gram–Schmidt over all windows at once
     for the rest (``_local_residual_var``).
+
+    Parameters
+    ----------
+    U, Y : numpy.ndarray
+        Input and output DFT lines, (lines,) or (records, lines).
+    half_width : int
+        R: each local fit spans 2R + 1 lines.
+    degree : int
+        d, the polynomials' degree.
+    smooth : int
+        Lines of the median filter over the estimates.
+
+    Returns
+    -------
+    numpy.ndarray
+        σ²(k), the shape of U.
+
+    Raises
+    ------
+    IdentificationError
+        With fewer than 2R + 1 lines.
+
+    References
+    ----------
+    R. Pintelon, J. Schoukens, System Identification: A Frequency Domain Approach, 2nd ed.,
+    Wiley 2012, 7.2.2.
     """
     U, Y = np.asarray(U, complex), np.asarray(Y, complex)
     n, w = U.shape[-1], 2 * half_width + 1

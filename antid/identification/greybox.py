@@ -43,13 +43,28 @@ Z95 = 1.959963984540054   # the 97.5 % point of the standard normal: two-sided 9
 
 @dataclass
 class GreyBoxFit:
-    """Result of :func:`fit_log_parameters`.
+    """Result of :func:`fit_log_parameters`: cov(log θ) = s² (JᵀJ)⁺ over the identifiable names.
 
-    values: name -> fitted value (prior value where not identifiable); ci95: name ->
-    (lo, hi), None where not identifiable; identifiable: name -> bool; cov_log:
-    covariance of ``log(theta)`` over the identifiable names (``free`` order);
-    cost: ``0.5 sum r^2`` at the solution; s2: residual variance per degree of
-    freedom; singular_values: of the scaled Jacobian over all names at the start (prior).
+    Attributes
+    ----------
+    values : dict of str to float
+        Fitted value per name (the prior value where not identifiable).
+    ci95 : dict of str to (float, float) or None
+        95 % interval exp(log θ ± 1.96 σ), None where not identifiable.
+    identifiable : dict of str to bool
+        Whether the data determine the parameter (module docstring).
+    free : list of str
+        The identifiable names, the order of ``cov_log``.
+    cov_log : numpy.ndarray
+        Covariance of ``log(theta)`` over ``free``.
+    cost : float
+        ``0.5 sum r^2`` at the solution.
+    s2 : float
+        Residual variance per degree of freedom (1 when the weights are right).
+    singular_values : numpy.ndarray
+        Of the scaled Jacobian over all names at the start (the prior).
+    n_residuals : int
+        Real residuals: twice the lines.
     """
 
     values: dict[str, float]
@@ -64,13 +79,40 @@ class GreyBoxFit:
 
 
 def log_ratio_residual(H_model: np.ndarray, H_meas: np.ndarray, weight: np.ndarray) -> np.ndarray:
-    """``weight * log(H_model / H_meas)`` as stacked (Re, Im); the phase wraps to (-pi, pi]."""
+    """r_k = w_k log(H_model,k / H_meas,k), stacked as (Re, Im): log-magnitude and phase errors.
+
+    Parameters
+    ----------
+    H_model, H_meas : numpy.ndarray
+        Complex responses at the same lines.
+    weight : numpy.ndarray
+        w_k per line (:func:`frf_weight`).
+
+    Returns
+    -------
+    numpy.ndarray
+        2 × lines real residuals; the phase wraps to (-pi, pi].
+    """
     r = weight * np.log(H_model / H_meas)
     return np.concatenate([r.real, r.imag])
 
 
 def frf_weight(H: np.ndarray, H_std: np.ndarray | None) -> np.ndarray:
-    """``sqrt(2)|H|/std(H)`` per line (``antid.identification.frf.FRF.H_std``); uniform (1) without it."""
+    """w_k = √2 |H_k| / std(H_k): each of Re, Im of log H then has unit variance (module docstring).
+
+    Parameters
+    ----------
+    H : numpy.ndarray
+        Measured complex response.
+    H_std : numpy.ndarray or None
+        Its standard deviation per line (``antid.identification.frf.FRF.H_std``), floored at
+        10⁻⁶ max |H| so that a noise-free line gets no infinite weight; None weighs every line 1.
+
+    Returns
+    -------
+    numpy.ndarray
+        The weight per line.
+    """
     if H_std is None:
         return np.ones(np.shape(H))
     sd = np.asarray(H_std, dtype=float)
@@ -82,18 +124,35 @@ def fit_log_parameters(model: Callable[[Mapping[str, float]], np.ndarray], H: np
                        weight: np.ndarray, prior: Mapping[str, float], names: Sequence[str], *,
                        rcond: float = 1e-6, max_corr: float = 0.995,
                        bounds_factor: float = 1e3) -> GreyBoxFit:
-    """Fit ``names`` (a subset of ``prior``'s keys) so ``model(theta)`` matches ``H``.
+    """Minimise Σ_k |w_k log(H_model(f_k; θ) / H_k)|² over log θ of ``names`` (a subset of ``prior``'s keys).
 
     Parameters
     ----------
-    model : theta (all of ``prior``'s names -> value) -> complex response at the
-        measured lines, same shape as ``H``.
-    H, weight : measured response and per-line weight (:func:`frf_weight`).
-    prior : starting (analytical) values, also the values held for parameters the data
-        cannot identify; all must be > 0.
-    names : parameters to fit.
-    rcond, max_corr : identifiability thresholds (module docstring).
-    bounds_factor : each parameter is searched within prior/factor .. prior*factor.
+    model : callable
+        theta (all of ``prior``'s names -> value) -> complex response at the measured lines,
+        same shape as ``H``.
+    H, weight : numpy.ndarray
+        Measured response and per-line weight (:func:`frf_weight`).
+    prior : mapping of str to float
+        Starting (analytical) values, also the values held for parameters the data cannot
+        identify; all must be > 0.
+    names : sequence of str
+        Parameters to fit.
+    rcond, max_corr : float
+        Identifiability thresholds (module docstring).
+    bounds_factor : float
+        Each parameter is searched within prior/factor .. prior*factor.
+
+    Returns
+    -------
+    GreyBoxFit
+        Values, 95 % intervals, identifiability and covariance.
+
+    Raises
+    ------
+    IdentificationError
+        For a name not in ``prior``, a prior value ≤ 0, fewer lines than parameters, or a
+        model response that is not finite at the start.
     """
     names = list(names)
     bad = [n for n in names if n not in prior]

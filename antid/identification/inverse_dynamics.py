@@ -37,9 +37,17 @@ UNITS = {"M": "kg", "Fv": "N*s/m", "Fc": "N", "offset": "N"}
 class Preprocessing:
     """How the regressors are made from the position (the benchmark's choices by default).
 
-    cutoff_hz: Butterworth low-pass on the position; order: its order; border: samples
-    dropped at each end (edge effects of the filters and differences; the benchmark
-    drops them at the start only); decimate: factor of the parallel decimation (1: none).
+    Attributes
+    ----------
+    cutoff_hz : float
+        Butterworth low-pass on the position, Hz.
+    order : int
+        Its order.
+    border : int
+        Samples dropped at each end (edge effects of the filters and differences; the
+        benchmark drops them at the start only).
+    decimate : int
+        Factor of the parallel decimation (1: none).
     """
 
     cutoff_hz: float = 100.0
@@ -50,12 +58,21 @@ class Preprocessing:
 
 @dataclass
 class InverseDynamicsFit:
-    """Least-squares estimate of the IDM parameters.
+    """Least-squares estimate θ = (XᵀX)⁻¹Xᵀτ of the IDM parameters.
 
-    values / std: parameter -> estimate and its standard deviation
-    ``sigma * sqrt(diag((X^T X)^-1))``, sigma the residual standard deviation
-    (the benchmark's statistic); ``relative_error`` is ``||tau - X theta|| / ||tau||``
-    on the (filtered, decimated) estimation data.
+    Attributes
+    ----------
+    values : dict of str to float
+        Estimate per parameter (``PARAMETERS``).
+    std : dict of str to float
+        Its standard deviation ``sigma * sqrt(diag((X^T X)^-1))``, sigma the residual
+        standard deviation (the benchmark's statistic).
+    relative_error : float
+        ``||tau - X theta|| / ||tau||`` on the (filtered, decimated) estimation data.
+    fs : float
+        Sample rate of the data, Hz.
+    preprocessing : Preprocessing
+        How the regressors were made.
     """
 
     values: dict[str, float]
@@ -66,14 +83,26 @@ class InverseDynamicsFit:
 
     @property
     def theta(self) -> np.ndarray:
+        """The estimates in ``PARAMETERS`` order."""
         return np.array([self.values[k] for k in PARAMETERS])
 
     def ci95(self, name: str) -> tuple[float, float]:
+        """θ ± 1.96 σ of parameter ``name``."""
         half = 1.959964 * self.std[name]
         return self.values[name] - half, self.values[name] + half
 
     def relative_error_on(self, q: np.ndarray, tau: np.ndarray) -> float:
-        """``||tau - X theta|| / ||tau||`` on other data (validation), same preprocessing."""
+        """``||tau - X theta|| / ||tau||`` on other data (validation), same preprocessing.
+
+        Parameters
+        ----------
+        q, tau : numpy.ndarray
+            Position and force at ``fs``.
+
+        Returns
+        -------
+        float
+        """
         X, y = regressors(q, tau, self.fs, self.preprocessing)
         return float(np.linalg.norm(y - X @ self.theta) / np.linalg.norm(y))
 
@@ -82,8 +111,28 @@ def regressors(q: np.ndarray, tau: np.ndarray, fs: float,
                pre: Preprocessing = Preprocessing()) -> tuple[np.ndarray, np.ndarray]:
     """Observation matrix ``X = [q'', q', sign(q'), 1]`` and force vector of (IDM).
 
-    Returns the filtered and decimated ``(X, y)``; raises ``IdentificationError`` on
-    data too short or not finite.
+    Parameters
+    ----------
+    q : numpy.ndarray
+        Position, uniformly sampled at ``fs``.
+    tau : numpy.ndarray
+        Force (or torque), same samples.
+    fs : float
+        Sample rate, Hz.
+    pre : Preprocessing
+        Filtering, border and decimation.
+
+    Returns
+    -------
+    X : numpy.ndarray
+        Filtered and decimated observation matrix, samples × 4.
+    y : numpy.ndarray
+        The force on the same samples.
+
+    Raises
+    ------
+    IdentificationError
+        On data too short, of different lengths or not finite, or a cutoff at or above Nyquist.
     """
     q = np.asarray(q, dtype=float).ravel()
     tau = np.asarray(tau, dtype=float).ravel()
@@ -112,14 +161,31 @@ def regressors(q: np.ndarray, tau: np.ndarray, fs: float,
 
 def fit_inverse_dynamics(q: np.ndarray, tau: np.ndarray, fs: float,
                          pre: Preprocessing = Preprocessing()) -> InverseDynamicsFit:
-    """Fit ``M, Fv, Fc, offset`` of (IDM) by ordinary least squares.
+    """Fit ``M, Fv, Fc, offset`` of tau = M q'' + Fv q' + Fc sign(q') + offset (IDM) by ordinary least squares.
 
     Parameters
     ----------
-    q : position [m] (or rad), uniformly sampled at ``fs`` Hz.
-    tau : force [N] (or torque) applied by the drive, same samples.
-    fs : sampling rate [Hz].
-    pre : filtering / decimation of the regressors (:class:`Preprocessing`).
+    q : numpy.ndarray
+        Position [m] (or rad), uniformly sampled at ``fs`` Hz.
+    tau : numpy.ndarray
+        Force [N] (or torque) applied by the drive, same samples.
+    fs : float
+        Sampling rate [Hz].
+    pre : Preprocessing
+        Filtering / decimation of the regressors.
+
+    Returns
+    -------
+    InverseDynamicsFit
+
+    Raises
+    ------
+    IdentificationError
+        From :func:`regressors`, or when the motion leaves the observation matrix rank deficient.
+
+    References
+    ----------
+    A. Janot, M. Gautier, M. Brunot, "Data Set and Reference Models of EMPS", 2019.
     """
     X, y = regressors(q, tau, fs, pre)
     theta, _, rank, _ = np.linalg.lstsq(X, y, rcond=None)

@@ -11,7 +11,7 @@ max(1/3, 1 − (2ρ − 1)³), else it grows by ν = 2, 4, 8, … (Madsen, Niels
 "Methods for non-linear least squares problems", 2nd ed. 2004, algorithm 3.16).
 
 Why not ``scipy.optimize.least_squares``: its trust-region reflective method spends an SVD of
-J and some bookkeeping per iteration (~20 % of antid's refinement), and it can only stop
+J and some bookkeeping per iteration (a fifth of antid's refinement), and it can only stop
 on a step already taken: a fit started at the optimum of nearly the same data (the all-data
 refit of ``antid.identification.refine``) costs it three evaluations where one Jacobian shows convergence.
 Here a point is converged when the Gauss–Newton step on the free parameters predicts a
@@ -31,12 +31,30 @@ MU_MAX = 1e12     # damping beyond which no step can reduce F (a local minimum a
 
 @dataclass
 class LMResult:
+    """The point where :func:`levenberg_marquardt` stopped, as ``scipy.optimize.OptimizeResult``.
+
+    Attributes
+    ----------
+    x : numpy.ndarray
+        The parameters.
+    cost : float
+        F(x) = ‖r(x)‖² (scipy's ``cost`` is half of it).
+    jac : numpy.ndarray
+        J at x, rows × len(x).
+    converged : bool
+        False when it stopped at ``max_nfev`` or by ``hopeless``.
+    nfev : int
+        Residual evaluations made.
+    gain : float
+        The Gauss–Newton predicted reduction of F from x: what is left to gain.
+    """
+
     x: np.ndarray
-    cost: float            # ‖r(x)‖²
-    jac: np.ndarray        # J at x
-    converged: bool        # False: stopped at max_nfev, or by ``hopeless``
+    cost: float
+    jac: np.ndarray
+    converged: bool
     nfev: int
-    gain: float            # the Gauss–Newton predicted reduction of F from x (what is left to gain)
+    gain: float
 
 
 def _free(x: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -63,19 +81,42 @@ def levenberg_marquardt(fun: Callable[[np.ndarray], np.ndarray], jac: Callable[[
                         x0: np.ndarray, lo: np.ndarray, hi: np.ndarray, *, max_nfev: int = 100,
                         ftol: float = 1e-6, xtol: float = 1e-10, mu0: float = 1e-3,
                         hopeless: Callable[[float, float, int], bool] | None = None) -> LMResult:
-    """Minimise ‖fun(x)‖² for lo ≤ x ≤ hi from x0 (clipped into the bounds).
+    """Minimise F(x) = ‖fun(x)‖² for lo ≤ x ≤ hi from x0 (clipped into the bounds).
+
+    Each iteration solves (JᵀJ + μ D²) δ = −Jᵀr on the free parameters (module docstring).
 
     Parameters
     ----------
-    fun, jac : the residual vector r(x) and its Jacobian ∂r/∂x (rows × len(x)); ``jac`` is only
-        asked at points whose residual was the last computed (a caller may cache the factorisation)
-    max_nfev : residual evaluations at most (the first included); then ``converged`` is False
-    ftol : relative reduction of F below which a point is converged (module docstring)
-    xtol : relative step size below which a point is converged
-    mu0 : initial damping relative to D² (small: the starts here are close, Gauss–Newton first)
-    hopeless : called at each accepted point with (F, the Gauss–Newton predicted reduction,
+    fun : callable
+        The residual vector r(x).
+    jac : callable
+        Its Jacobian ∂r/∂x (rows × len(x)), only asked at points whose residual was the last
+        computed (a caller may cache the factorisation).
+    x0, lo, hi : numpy.ndarray
+        Start and bounds (``-inf``/``inf`` for none).
+    max_nfev : int
+        Residual evaluations at most (the first included); then ``converged`` is False.
+    ftol : float
+        Relative reduction of F below which a point is converged (module docstring).
+    xtol : float
+        Relative step size below which a point is converged.
+    mu0 : float
+        Initial damping relative to D² (small: the starts here are close, Gauss–Newton first).
+    hopeless : callable, optional
+        Called at each accepted point with (F, the Gauss–Newton predicted reduction,
         evaluations so far); True stops the fit there, unconverged (a caller that only needs
-        to know whether F can fall below some level gives up on a fit that will not get there)
+        to know whether F can fall below some level gives up on a fit that will not get there).
+
+    Returns
+    -------
+    LMResult
+        The last accepted point, its cost, Jacobian and predicted gain left.
+
+    References
+    ----------
+    K. Madsen, H. B. Nielsen, O. Tingleff, "Methods for non-linear least squares problems",
+    2nd ed., 2004, algorithm 3.16. J. J. Moré, "The Levenberg–Marquardt algorithm:
+    implementation and theory", Lecture Notes in Mathematics 630, 1978.
     """
     x = np.clip(np.asarray(x0, float), lo, hi)
     r = fun(x)

@@ -45,21 +45,39 @@ UNITS = {"J_M": "A*s^2/rad", "J_L": "A*s^2/rad", "c": "A*s/rad", "k": "A/rad", "
 class TwoMassFit:
     """Fitted two-mass drive (:func:`fit_two_mass`).
 
-    params: the fitted parameters (relative to k_t, see module docstring) and derived
-    quantities ``J_L/J_M``, ``f_res``, ``f_antires``, ``zeta_res``, ``zeta_antires``, each
-    a :class:`antid.modeldoc.Param` with a 95 % interval (delta method for the derived
-    ones); fit: the underlying :class:`antid.identification.greybox.GreyBoxFit`.
+    Attributes
+    ----------
+    params : dict of str to Param
+        The fitted parameters (relative to k_t, see module docstring) and derived quantities
+        ``J_L/J_M``, ``f_res``, ``f_antires``, ``zeta_res``, ``zeta_antires``, each a
+        :class:`antid.modeldoc.Param` with a 95 % interval (delta method for the derived ones).
+    fit : GreyBoxFit
+        The underlying :class:`antid.identification.greybox.GreyBoxFit`.
     """
 
     params: dict[str, Param]
     fit: GreyBoxFit
 
     def response(self, f_hz: np.ndarray) -> np.ndarray:
+        """The fitted (TM1) at ``f_hz`` (:func:`two_mass_response`)."""
         return two_mass_response(f_hz, {k: p.value for k, p in self.params.items()})
 
 
 def two_mass_response(f_hz: np.ndarray, theta: Mapping[str, float]) -> np.ndarray:
-    """Current -> motor angle response (TM1) at ``f_hz``; missing ``b_M``, ``T_d`` are 0."""
+    """θ_m/i = k_t (J_L s² + c s + k) e^{−s T_d} / ((J_M s² + b_M s)(J_L s² + c s + k) + J_L s² (c s + k)) (TM1).
+
+    Parameters
+    ----------
+    f_hz : numpy.ndarray
+        Frequencies, Hz (s = j 2π f).
+    theta : mapping of str to float
+        ``J_M``, ``J_L``, ``c``, ``k`` relative to k_t, and optionally ``b_M``, ``T_d`` (0 when missing).
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex response, rad/A.
+    """
     s = 2j * np.pi * np.asarray(f_hz, dtype=float)
     JM, JL, c, k = theta["J_M"], theta["J_L"], theta["c"], theta["k"]
     bM, Td = theta.get("b_M", 0.0), theta.get("T_d", 0.0)
@@ -72,6 +90,21 @@ def initial_guess(f_hz: np.ndarray, H: np.ndarray) -> dict[str, float]:
 
     Above both resonances (TM1) tends to 1/(J_M s^2), so J_M ~ 1/(|H| w^2) at the
     highest lines; then (TM4) gives J_L and k, and c a damping ratio of 2 %.
+
+    Parameters
+    ----------
+    f_hz, H : numpy.ndarray
+        Frequency lines (Hz) and complex FRF (rad/A).
+
+    Returns
+    -------
+    dict of str to float
+        ``J_M``, ``J_L``, ``k``, ``c``.
+
+    Raises
+    ------
+    IdentificationError
+        When no line above the anti-resonance holds a resonance.
     """
     f = np.asarray(f_hz, dtype=float)
     mag = np.abs(H) * (2 * np.pi * f) ** 2  # flatten the double integrator
@@ -90,18 +123,30 @@ def initial_guess(f_hz: np.ndarray, H: np.ndarray) -> dict[str, float]:
 
 def fit_two_mass(f_hz: np.ndarray, H: np.ndarray, H_std: np.ndarray | None = None, *,
                  friction: bool = True, delay: bool = True) -> TwoMassFit:
-    """Fit (TM1) to a measured current -> motor angle FRF.
+    """Fit (TM1) to a measured current -> motor angle FRF, in log-parameters from :func:`initial_guess`.
 
     Parameters
     ----------
-    f_hz, H : frequency lines [Hz] and complex FRF [rad/A] (a double integrator at low
-        frequency, the anti-resonance below the resonance).
-    H_std : standard deviation of ``H`` per line (``antid.identification.frf.FRF.H_std``): weights
-        ``|H|/std`` (:mod:`antid.identification.greybox`). None weighs every line alike in log-magnitude
-        and phase, the better choice when the model error dominates the noise (a real
-        bench: the fit's ``s2`` >> 1), since noise weights then pull the fit towards the
-        quietest lines and away from the anti-resonance.
-    friction, delay : also fit ``b_M`` and ``T_d``.
+    f_hz, H : numpy.ndarray
+        Frequency lines [Hz] and complex FRF [rad/A] (a double integrator at low frequency,
+        the anti-resonance below the resonance).
+    H_std : numpy.ndarray, optional
+        Standard deviation of ``H`` per line (``antid.identification.frf.FRF.H_std``): weights
+        ``|H|/std`` (:mod:`antid.identification.greybox`). None weighs every line alike in
+        log-magnitude and phase, the better choice when the model error dominates the noise
+        (a real bench: the fit's ``s2`` >> 1), since noise weights then pull the fit towards
+        the quietest lines and away from the anti-resonance.
+    friction, delay : bool
+        Also fit ``b_M`` and ``T_d``.
+
+    Returns
+    -------
+    TwoMassFit
+
+    Raises
+    ------
+    IdentificationError
+        For fewer than 8 lines, mismatched arrays, or no resonance above the anti-resonance.
     """
     f = np.asarray(f_hz, dtype=float)
     H = np.asarray(H, dtype=complex)
