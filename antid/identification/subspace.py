@@ -40,6 +40,8 @@ from scipy import linalg, signal
 from antid.errors import IdentificationError
 from antid.lti import simulate_discrete
 
+Pieces = Sequence[tuple[np.ndarray, np.ndarray]]   # (u, y) records
+
 _CHUNK = 20000
 RIDGE_RCOND = 1e-5   # relative singular value of the Hankel matrix below which its directions are damped (_lq_r)
 SAMPLES_PER_BLOCK_ROW = 40   # samples per Hankel block row: the LQ of 4i rows wants N ≫ 4i (10× here)
@@ -49,20 +51,50 @@ EXCITED_MAX = 4      # ``excited_samples``: and a swept stretch grows to at most
 
 @dataclass
 class StabilisationDiagram:
-    """Continuous-time poles per model order and whether each is stable against the order before."""
+    """Continuous-time poles s = ln(z)/Δt per model order and whether each is stable against the order before.
+
+    Attributes
+    ----------
+    orders : list of int
+        Model orders n_min..n_max.
+    freq_hz, damping : list of numpy.ndarray
+        Per order, one entry per pole pair or real pole (:func:`pole_modes`).
+    stable : list of numpy.ndarray
+        Per order, bool per pole: frequency within tol_f and damping within tol_z of the
+        nearest pole of the order before.
+    singular_values : numpy.ndarray
+        Of L₃₂ (module docstring): the order's evidence.
+    f_max : float
+        Hz, top of the band the poles are trusted in.
+    """
 
     orders: list[int]
     freq_hz: list[np.ndarray]
     damping: list[np.ndarray]
-    stable: list[np.ndarray]          # bool per pole: frequency within tol_f and damping within tol_z
+    stable: list[np.ndarray]
     singular_values: np.ndarray
-    f_max: float                      # Hz, top of the band the poles are trusted in
+    f_max: float
 
     def stable_modes(self, min_fraction: float = 0.4, tol_f: float = 0.01,
                      f_max: float | None = None) -> list[tuple[float, float]]:
-        """Clusters of stable poles below ``f_max`` (default the diagram's): (frequency Hz, damping)
-        medians, each found stable in at least ``min_fraction`` of the orders from its first
-        appearance to the top order."""
+        """Clusters of stable poles below ``f_max``, each found stable in at least ``min_fraction``
+        of the orders from its first appearance to the top order.
+
+        Parameters
+        ----------
+        min_fraction : float
+            Share of the orders from a cluster's first to the top in which it must be stable
+            (and at least two).
+        tol_f : float
+            Relative frequency span of one cluster.
+        f_max : float, optional
+            Hz; default the diagram's.
+
+        Returns
+        -------
+        list of (float, float)
+            Median frequency (Hz) and damping of each cluster, by frequency.
+        """
         top = self.f_max if f_max is None else f_max
         pts = [(f, z, n) for n, fs, zs, st in zip(self.orders, self.freq_hz, self.damping, self.stable)
                for f, z, s in zip(fs, zs, st) if s and 0 < f < top]
@@ -84,21 +116,51 @@ class StabilisationDiagram:
 
 @dataclass
 class SubspaceResult:
-    """A discrete model at ``dt`` (the decimated rate), its ``integrators`` z = 1 poles included."""
+    """A discrete model x⁺ = A x + B u, y = C x + D u at ``dt`` (:func:`po_moesp`), its integrators included.
+
+    Attributes
+    ----------
+    A, B, C, D : numpy.ndarray
+        The model, the ``integrators`` z = 1 states last.
+    dt : float
+        Sample time, s: the decimated rate's.
+    order : int
+        Flexible/lag states, without the integrators.
+    integrators : int
+        z = 1 integrators put back (0, 1, 2).
+    decimation : int
+        Factor q, dt = q/fs.
+    stabilisation : StabilisationDiagram
+        Poles of every order.
+    """
 
     A: np.ndarray
     B: np.ndarray
     C: np.ndarray
     D: np.ndarray
     dt: float
-    order: int                        # flexible/lag states, without the integrators
-    integrators: int                  # z = 1 integrators put back (0, 1, 2)
+    order: int
+    integrators: int
     decimation: int
     stabilisation: StabilisationDiagram
 
 
 def decimation_factor(fs: float, f_top: float, ratio: float = 5.0) -> int:
-    """Largest integer q with fs/q ≥ ratio · f_top (at least 1)."""
+    """Largest integer q with fs/q ≥ ratio · f_top (at least 1).
+
+    Parameters
+    ----------
+    fs : float
+        Sample rate, Hz.
+    f_top : float
+        Top of the band of interest, Hz.
+    ratio : float
+        Decimated rate over f_top.
+
+    Returns
+    -------
+    int
+    """
     return max(1, int(np.floor(fs / (ratio * f_top))))
 
 
@@ -118,13 +180,26 @@ def _decimate(x: np.ndarray, q: int) -> np.ndarray:
     return x
 
 
-def prepare(pieces: Sequence[tuple[np.ndarray, np.ndarray]], q: int, integrators: int
-            ) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Decimate each (u, y) record by q and difference y ``integrators`` times (u → Δ^k y).
+def prepare(pieces: Pieces, q: int, integrators: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Δ^k y[n] and u[n] decimated by q: each (u, y) record decimated and y differenced k = ``integrators`` times.
 
-    y is referred to its first sample before filtering and the filter's edge transients
-    (30 decimated samples at each end) are dropped; a record left with no sample is dropped
-    (the short remainder ``first_samples`` can leave of a split's last block).
+    u less its mean and y referred to its first sample before filtering; the filter's edge
+    transients (30 decimated samples at each end) are dropped; a record left with no sample is
+    dropped (the short remainder ``first_samples`` can leave of a split's last block).
+
+    Parameters
+    ----------
+    pieces : sequence of (numpy.ndarray, numpy.ndarray)
+        (u, y) records.
+    q : int
+        Decimation factor (:func:`decimation_factor`).
+    integrators : int
+        k, the z = 1 poles the difference cancels (module docstring).
+
+    Returns
+    -------
+    list of (numpy.ndarray, numpy.ndarray)
+        (u, Δ^k y) records at fs/q, k samples shorter.
     """
     out = []
     trim = 30 if q > 1 else 0
@@ -139,8 +214,20 @@ def prepare(pieces: Sequence[tuple[np.ndarray, np.ndarray]], q: int, integrators
     return out
 
 
-def first_samples(pieces, n: int | None) -> list[tuple[np.ndarray, np.ndarray]]:
-    """The (u, y) records cut to their first n samples in all, dropping what is left (None: all)."""
+def first_samples(pieces: Pieces, n: int | None) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The (u, y) records cut to their first n samples in all, dropping what is left.
+
+    Parameters
+    ----------
+    pieces : sequence of (numpy.ndarray, numpy.ndarray)
+        (u, y) records in order.
+    n : int or None
+        Samples kept in all; None keeps all.
+
+    Returns
+    -------
+    list of (numpy.ndarray, numpy.ndarray)
+    """
     if n is None:
         return list(pieces)
     out = []
@@ -152,7 +239,7 @@ def first_samples(pieces, n: int | None) -> list[tuple[np.ndarray, np.ndarray]]:
     return out
 
 
-def excited_samples(pieces, n: int | None, fs: float, band: tuple[float, float]
+def excited_samples(pieces: Pieces, n: int | None, fs: float, band: tuple[float, float]
                     ) -> list[tuple[np.ndarray, np.ndarray]]:
     """The (u, y) records cut to about n samples in all, from where the input has the most power
     in ``band`` (Hz): ``first_samples`` unless those give the band less than 1/EXCITED_GAIN of
@@ -167,7 +254,23 @@ def excited_samples(pieces, n: int | None, fs: float, band: tuple[float, float]
     blocks that hold half its mean in-band energy, up to EXCITED_MAX n samples in all: n samples
     of a sweep cover a narrow part of the band, to which the subspace fit gave a pole at the
     sweep's frequency (dsn70 on a chirp: 11.0 Hz, ζ 0.02).
-    They are returned in record order."""
+
+    Parameters
+    ----------
+    pieces : sequence of (numpy.ndarray, numpy.ndarray)
+        (u, y) records at ``fs``.
+    n : int or None
+        Samples wanted in all; None (or at least all of them) returns every record whole.
+    fs : float
+        Sample rate, Hz.
+    band : (float, float)
+        Hz, the band whose excitation counts.
+
+    Returns
+    -------
+    list of (numpy.ndarray, numpy.ndarray)
+        The stretches, in record order.
+    """
     if n is None or sum(len(u) for u, _ in pieces) <= n:
         return list(pieces)
     blk = max(8, int(np.ceil(4 * fs / max(band[0], 1e-9))))
@@ -219,8 +322,8 @@ def _lq_r(pieces: Sequence[tuple[np.ndarray, np.ndarray]], i: int) -> np.ndarray
     factorisation of [H, √δ D], up to the signs of its rows, δ = RIDGE_RCOND².
 
     By the Cholesky factor of the Gram matrix HHᵀ (accumulated chunk by chunk, its rows scaled
-    to unit norm), one matrix product where a QR of Hᵀ takes Householder sweeps (17× at
-    i = 32). Squaring H squares its condition number: a singular value σ of H comes out with
+    to unit norm), one matrix product where a QR of Hᵀ takes Householder sweeps (an order of
+    magnitude slower at i = 32). Squaring H squares its condition number: a singular value σ of H comes out with
     an absolute error ≈ ε σ_max²/σ, and an input band-limited well below the Nyquist
     frequency (the first rung: 2× decimation of a 20 Hz excitation) leaves directions with σ
     at rounding level, whose pivots then amplify that error into every later row. The ridge δ
@@ -263,7 +366,22 @@ def _ac(U1: np.ndarray, s: np.ndarray, n: int, stable: bool = False) -> tuple[np
 
 
 def pole_modes(A: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Frequency (Hz) and damping of the continuous poles s = log(z)/dt, one per conjugate pair."""
+    """f = |s|/2π and ζ = −Re s/|s| of the continuous poles s = ln(z)/dt of A, one per conjugate pair.
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        Discrete state matrix.
+    dt : float
+        Its sample time, s.
+
+    Returns
+    -------
+    f : numpy.ndarray
+        Hz; 0 for a real pole.
+    zeta : numpy.ndarray
+        Damping ratio (1 at s = 0).
+    """
     z = np.linalg.eigvals(A)      # numpy's: less overhead for the diagram's ~30 small matrices a rung
     z = z[z.imag >= 0]
     s = np.log(z.astype(complex)) / dt
@@ -335,8 +453,22 @@ def _stabilise(A: np.ndarray) -> np.ndarray | None:
     return None
 
 
-def augment_integrator(A, B, C, D) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Put the integrator back on a u → Δy model (module docstring): A_aug, B_aug, C_aug, D_aug."""
+def augment_integrator(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A_aug = [[A, 0], [C, 1]], B_aug = [B; D], C_aug = [C, 1], D_aug = D: a u → Δy model's integrator put back.
+
+    With x_I[k] = y[k−1] the augmented model's output is y (module docstring).
+
+    Parameters
+    ----------
+    A, B, C, D : numpy.ndarray
+        The u → Δy model (one output).
+
+    Returns
+    -------
+    (A_aug, B_aug, C_aug, D_aug) : tuple of numpy.ndarray
+        The u → y model, the integrator's state last.
+    """
     n = A.shape[0]
     Aa = np.block([[A, np.zeros((n, 1))], [C, np.ones((1, 1))]])
     Ba = np.vstack([B, D])
@@ -344,38 +476,65 @@ def augment_integrator(A, B, C, D) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     return Aa, Ba, Ca, D.copy()
 
 
-def po_moesp(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, *, f_top: float, order: int | None = None,
+def po_moesp(pieces: Pieces, fs: float, *, f_top: float, order: int | None = None,
           n_max: int = 30, n_min: int = 2, integrators: int = 1, block_rows: int | None = None,
           tol_f: float = 0.01, tol_z: float = 0.1, max_samples: int | None = 100_000,
           excited_band: tuple[float, float] | None = None,
           progress: Callable[[float, str], None] | None = None) -> SubspaceResult:
-    """PO-MOESP on decimated data, with the stabilisation diagram over orders n_min..n_max.
+    """Γ = U₁ S₁^{1/2} from the SVD of L₃₂, C = Γ[0], A = Γ↑⁺ Γ↓ (PO-MOESP) on decimated data, and the
+    stabilisation diagram over orders n_min..n_max.
 
     Parameters
     ----------
-    pieces : (u, y) records at ``fs`` (several segments or logs of one axis)
-    f_top : Hz, top of the band of interest; decimation brings fs to about 5 f_top
-    order : force the model order (states without the integrator); default automatic:
-        the smallest order whose poles contain every stable mode of the diagram
-    integrators : number k of z = 1 integrators (0, 1, 2; a bool counts as 0/1): identify
-        u → Δ^k y and augment k times (module docstring); 0 identifies u → y as it is
-    n_max, block_rows : top order of the diagram and block rows i (default n_max + 6); both are
-        upper bounds: i ≤ N / SAMPLES_PER_BLOCK_ROW for N decimated samples, n_max ≤ i − 1
-        (but ≥ ``order``); fewer than SAMPLES_PER_BLOCK_ROW · (order + 1) samples raise
-    max_samples : use at most this many decimated samples (the first ones): poles for a
-        start need minutes, not hours, of data, and the cost is O(N i²)
-    excited_band : Hz; with it the capped samples are those where the input has the most
-        power in this band (``excited_samples``: a chirp's stretch that sweeps it, which may
-        grow to EXCITED_MAX × the cap)
+    pieces : sequence of (numpy.ndarray, numpy.ndarray)
+        (u, y) records at ``fs`` (several segments or logs of one axis).
+    fs : float
+        Sample rate, Hz.
+    f_top : float
+        Hz, top of the band of interest; decimation brings fs to about 5 f_top.
+    order : int, optional
+        Force the model order (states without the integrator); default automatic: the
+        smallest order whose poles contain every stable mode of the diagram.
+    n_max, n_min : int
+        Orders of the diagram; n_max is an upper bound (below).
+    integrators : int
+        Number k of z = 1 integrators (0, 1, 2; a bool counts as 0/1): identify u → Δ^k y
+        and augment k times (module docstring); 0 identifies u → y as it is.
+    block_rows : int, optional
+        Block rows i (default n_max + 6). Both it and n_max are upper bounds:
+        i ≤ N / SAMPLES_PER_BLOCK_ROW for N decimated samples, n_max ≤ i − 1 (but ≥ ``order``).
+    tol_f, tol_z : float
+        Relative frequency and damping change for a pole to count as stable.
+    max_samples : int or None
+        Use at most this many decimated samples (the first ones): poles for a start need
+        minutes, not hours, of data, and the cost is O(N i²).
+    excited_band : (float, float), optional
+        Hz; with it the capped samples are those where the input has the most power in this
+        band (``excited_samples``: a chirp's stretch that sweeps it, which may grow to
+        EXCITED_MAX × the cap).
+    progress : callable, optional
+        ``(fraction, message)`` callback.
 
     Returns
     -------
-    SubspaceResult at dt = q / fs.
+    SubspaceResult
+        The model at dt = q / fs and its diagram.
+
+    Raises
+    ------
+    IdentificationError
+        With fewer than SAMPLES_PER_BLOCK_ROW · (order + 1) decimated samples.
+
+    References
+    ----------
+    M. Verhaegen, "Identification of the deterministic part of MIMO state space models given
+    in innovations form from input-output data", Automatica 30 (1994) 61-74. J. M. Maciejowski,
+    "Guaranteed stability with subspace methods", Systems & Control Letters 26 (1995) 153-156.
     """
     q = decimation_factor(fs, f_top)
     cap = None if max_samples is None else max_samples * q
-    data = prepare(first_samples(pieces, cap) if excited_band is None else excited_samples(pieces, cap, fs, excited_band),
-                   q, integrators)
+    capped = first_samples(pieces, cap) if excited_band is None else excited_samples(pieces, cap, fs, excited_band)
+    data = prepare(capped, q, integrators)
     dt = q / fs
     top = max(n_max, order or 0)
     i = block_rows or top + 6
