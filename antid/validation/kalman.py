@@ -59,11 +59,26 @@ def _as_2d(x: np.ndarray, name: str, batch: bool = False) -> np.ndarray:
 
 
 def free_response(F: np.ndarray, H: np.ndarray, n_samples: int) -> np.ndarray:
-    """Free-response matrix O with O[k] = H F^k (shape N x p x n): out[k] = O[k] x0 when w = 0.
+    """Free-response matrix O with O[k] = H F^k: out[k] = O[k] x0 when w = 0.
 
     Row i of O[k] is the state at k of x⁺ = Fᵀ x from x = H_iᵀ: a free response, simulated by
-    ``antid.lti.simulate_discrete`` (a 17-state model over 18 000 samples: 2 ms instead of 26
-    stepping H F^k in Python; as exact, including for the non-normal F it steps directly)."""
+    ``antid.lti.simulate_discrete`` (no Python loop over k, and as exact as stepping H F^k,
+    including for the non-normal F it steps directly).
+
+    Parameters
+    ----------
+    F : numpy.ndarray
+        n × n state matrix.
+    H : numpy.ndarray
+        p × n output matrix.
+    n_samples : int
+        N.
+
+    Returns
+    -------
+    numpy.ndarray
+        O, N × p × n.
+    """
     p, n = H.shape
     free = simulate_discrete(F.T, np.zeros((n, 1)), np.eye(n), np.zeros((n, 1)), np.zeros((p, n_samples, 1)), H)
     return np.ascontiguousarray(np.swapaxes(free, 0, 1))
@@ -71,11 +86,23 @@ def free_response(F: np.ndarray, H: np.ndarray, n_samples: int) -> np.ndarray:
 
 @dataclass
 class InitialConditions:
-    """What :func:`estimate_initial_conditions` fits besides the input's response."""
+    """What :func:`estimate_initial_conditions` fits besides the input's response: x0, d and c.
 
-    x0: np.ndarray                  # n: initial state
-    input_offset: np.ndarray        # m: constant added to the input (zeros unless fitted)
-    output_offset: np.ndarray       # p: constant added to the output (zeros unless fitted)
+    Attributes
+    ----------
+    x0 : numpy.ndarray
+        n: initial state.
+    input_offset : numpy.ndarray
+        m: constant d added to the input (zeros unless fitted).
+    output_offset : numpy.ndarray
+        p: constant c added to the output (zeros unless fitted).
+
+    With a batch of records each has a leading records axis.
+    """
+
+    x0: np.ndarray
+    input_offset: np.ndarray
+    output_offset: np.ndarray
 
 
 def estimate_initial_conditions(F: np.ndarray, G: np.ndarray, H: np.ndarray, J: np.ndarray,
@@ -93,6 +120,26 @@ def estimate_initial_conditions(F: np.ndarray, G: np.ndarray, H: np.ndarray, J: 
     ``max_samples`` samples (the cap bounds memory, N·p·(n + m + p)).
     Equal-length records at once: w and y of shape (records, samples, channels); the fields
     then have a leading records axis.
+
+    Parameters
+    ----------
+    F, G, H, J : numpy.ndarray
+        The system.
+    w, y : numpy.ndarray
+        Input and output, samples × channels (1-D: one channel), or records × samples × channels.
+    offsets : bool
+        Also fit d and c.
+    max_samples : int
+        Samples used from the start.
+
+    Returns
+    -------
+    InitialConditions
+
+    Raises
+    ------
+    AntidError
+        For arrays of the wrong dimension.
     """
     w, y = _as_2d(w, "input", batch=True), _as_2d(y, "output", batch=True)
     batched = w.ndim == 3
@@ -155,34 +202,75 @@ def _initial_conditions_design(F, G, H, J, N: int, m: int, offsets: bool) -> _De
 
 def estimate_initial_state(F: np.ndarray, G: np.ndarray, H: np.ndarray, J: np.ndarray,
                            w: np.ndarray, y: np.ndarray, max_samples: int = 20_000) -> np.ndarray:
-    """Initial state minimising Σ‖y[k] - out[k]‖² for x[k+1] = F x[k] + G w[k], out[k] = H x[k] + J w[k]
-    (:func:`estimate_initial_conditions` without offsets) on the first ``max_samples`` samples
-    (100 s at 200 Hz: the free response of a stable mode has long decayed)."""
+    """Initial state minimising Σ‖y[k] - out[k]‖² for x[k+1] = F x[k] + G w[k], out[k] = H x[k] + J w[k].
+
+    :func:`estimate_initial_conditions` without offsets, on the first ``max_samples`` samples
+    (100 s at 200 Hz: the free response of a stable mode has long decayed).
+
+    Parameters
+    ----------
+    F, G, H, J : numpy.ndarray
+        The system.
+    w, y : numpy.ndarray
+        Input and output (as :func:`estimate_initial_conditions`).
+    max_samples : int
+        Samples used from the start.
+
+    Returns
+    -------
+    numpy.ndarray
+        x0 (records × n for a batch).
+    """
     return estimate_initial_conditions(F, G, H, J, w, y, max_samples=max_samples).x0
 
 
 @dataclass
 class NoiseCovariance:
-    """Process and measurement noise covariances of the model of this module's docstring."""
+    """Process and measurement noise covariances Q = G Q_w Gᵀ and R of the model of this module's docstring.
 
-    G: np.ndarray       # n x g: where the process noise enters
-    Q_w: np.ndarray     # g x g (diagonal): process-noise covariance in w's units
-    R: np.ndarray       # p x p (diagonal): measurement-noise covariance
+    Attributes
+    ----------
+    G : numpy.ndarray
+        n × g: where the process noise enters.
+    Q_w : numpy.ndarray
+        g × g (diagonal): process-noise covariance in w's units.
+    R : numpy.ndarray
+        p × p (diagonal): measurement-noise covariance.
+    method : str
+        How they were estimated.
+    """
+
+    G: np.ndarray
+    Q_w: np.ndarray
+    R: np.ndarray
     method: str
 
     @property
     def Q(self) -> np.ndarray:
+        """Q = G Q_w Gᵀ, n × n."""
         return self.G @ self.Q_w @ self.G.T
 
 
 @dataclass
 class KalmanResult:
-    """A filter run: one row per sample."""
+    """A filter run: e[k] = y[k] − ŷ[k|k−1], one row per sample (records × N × · for a batch).
 
-    innovations: np.ndarray   # N x p, e[k] = y[k] - ŷ[k|k-1]  (records x N x p for a batch)
-    predicted: np.ndarray     # N x p, one-step-ahead prediction ŷ[k|k-1] = C x̂[k|k-1] + D u[k]
-    states: np.ndarray | None # N x n, filtered states x̂[k|k]
-    S: np.ndarray             # p x p innovation covariance
+    Attributes
+    ----------
+    innovations : numpy.ndarray
+        N × p, e[k] = y[k] - ŷ[k|k-1].
+    predicted : numpy.ndarray
+        N × p, one-step-ahead prediction ŷ[k|k-1] = C x̂[k|k-1] + D u[k].
+    states : numpy.ndarray or None
+        N × n, filtered states x̂[k|k] (None when not asked for).
+    S : numpy.ndarray
+        p × p innovation covariance.
+    """
+
+    innovations: np.ndarray
+    predicted: np.ndarray
+    states: np.ndarray | None
+    S: np.ndarray
 
     @property
     def nis(self) -> np.ndarray:
@@ -192,7 +280,21 @@ class KalmanResult:
 
 @dataclass
 class SteadyStateKalman:
-    """Steady-state Kalman filter of (A, B, C, D) with noise covariances Q, R."""
+    """Steady-state Kalman filter x̂[k|k] = x̂[k|k−1] + K e[k] of (A, B, C, D) with noise covariances Q, R.
+
+    Attributes
+    ----------
+    A, B, C, D : numpy.ndarray
+        The discrete model.
+    Q, R : numpy.ndarray
+        Process (state) and measurement noise covariances.
+    P : numpy.ndarray
+        Steady-state prior covariance (DARE solution).
+    K : numpy.ndarray
+        Filter gain P Cᵀ S⁻¹ (filterpy's K).
+    S : numpy.ndarray
+        Innovation covariance C P Cᵀ + R.
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -200,13 +302,30 @@ class SteadyStateKalman:
     D: np.ndarray
     Q: np.ndarray
     R: np.ndarray
-    P: np.ndarray   # steady-state prior covariance (DARE solution)
-    K: np.ndarray   # filter gain P Cᵀ S⁻¹ (filterpy's K)
-    S: np.ndarray   # innovation covariance C P Cᵀ + R
+    P: np.ndarray
+    K: np.ndarray
+    S: np.ndarray
 
     @classmethod
     def design(cls, ss: StateSpaceMatrices, Q: np.ndarray, R: np.ndarray) -> "SteadyStateKalman":
-        """Solve the filter DARE (dual of the control DARE: a = Aᵀ, b = Cᵀ) for P, then K and S."""
+        """P = A P Aᵀ − A P Cᵀ S⁻¹ C P Aᵀ + Q (the filter DARE, dual of the control DARE: a = Aᵀ, b = Cᵀ), then K and S.
+
+        Parameters
+        ----------
+        ss : StateSpaceMatrices
+            The discrete model.
+        Q, R : numpy.ndarray
+            Process (state) and measurement noise covariances.
+
+        Returns
+        -------
+        SteadyStateKalman
+
+        Raises
+        ------
+        AntidError
+            When the DARE has no stabilising solution.
+        """
         A, B, C, D = ss.A, ss.B, ss.C, ss.D
         Q = np.atleast_2d(np.asarray(Q, dtype=float))
         R = np.atleast_2d(np.asarray(R, dtype=float))
@@ -222,8 +341,14 @@ class SteadyStateKalman:
         return cls(A, B, C, D, Q, R, P, K, S)
 
     def predictor(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(F, G, H, J) of the filter as an LTI system: state x̂[k|k-1], input [u; y],
-        outputs [e; x̂[k|k]] (this module's predictor form)."""
+        """F = A(I − KC), G = [B − AKD, AK], H = [−C; I − KC], J = [[−D, I], [−KD, K]]: the filter as an LTI system.
+
+        State x̂[k|k-1], input [u; y], outputs [e; x̂[k|k]] (this module's predictor form).
+
+        Returns
+        -------
+        (F, G, H, J) : tuple of numpy.ndarray
+        """
         A, B, C, D, K = self.A, self.B, self.C, self.D, self.K
         n, p = A.shape[0], C.shape[0]
         IKC = np.eye(n) - K @ C
@@ -243,6 +368,24 @@ class SteadyStateKalman:
         bulk of the work for a many-state model. Equal-length records at once: u and y of
         shape (records, samples, channels), x0 (records, n); every result then has a leading
         records axis.
+
+        Parameters
+        ----------
+        u, y : numpy.ndarray
+            Input and output, samples × channels (1-D: one channel), or a batch.
+        x0 : numpy.ndarray, "estimate" or None
+            The prior x̂[0|-1].
+        states : bool
+            Also return the filtered states.
+
+        Returns
+        -------
+        KalmanResult
+
+        Raises
+        ------
+        AntidError
+            For input and output of different lengths or dimensions.
         """
         u = _as_2d(u, "input", batch=True)
         y = _as_2d(y, "output", batch=True)
@@ -262,11 +405,29 @@ class SteadyStateKalman:
 
 def filter_filterpy(kf_model: SteadyStateKalman, u: np.ndarray, y: np.ndarray, x0: np.ndarray | None = None,
                     P0: np.ndarray | None = None) -> tuple[KalmanResult, np.ndarray]:
-    """The reference: ``filterpy.kalman.KalmanFilter``, one predict/update per sample.
+    """The reference: ``filterpy.kalman.KalmanFilter``, one update/predict per sample.
 
     Time-varying (P0 defaults to the steady-state P, so the gain starts converged); the
     feedthrough D, which filterpy lacks, is subtracted from the measurement. Slow (a Python
-    loop): for tests and the benchmark. Returns the run and the last gain used.
+    loop): for tests and the benchmark.
+
+    Parameters
+    ----------
+    kf_model : SteadyStateKalman
+        Model and noise covariances.
+    u, y : numpy.ndarray
+        Input and output, samples × channels.
+    x0 : numpy.ndarray, optional
+        Prior state (zero).
+    P0 : numpy.ndarray, optional
+        Prior covariance (the steady-state P).
+
+    Returns
+    -------
+    result : KalmanResult
+        The run.
+    K : numpy.ndarray
+        The last gain used.
     """
     from filterpy.kalman import KalmanFilter
 
@@ -342,6 +503,33 @@ def estimate_noise(ss: StateSpaceMatrices, u: np.ndarray | Sequence[np.ndarray],
     noise (relative, in output terms) keeps the Riccati equation solvable for a model with an
     integrator when the data show no process noise at all; the filter is then an output-error
     simulator that follows the integrator's drift over ~10⁴ samples.
+
+    Parameters
+    ----------
+    ss : StateSpaceMatrices
+        The discrete model.
+    u, y : numpy.ndarray or sequence of numpy.ndarray
+        One record, or equal-length lists of records (samples × channels).
+    G : numpy.ndarray, optional
+        n × g: where the process noise enters (default B).
+    n_lags : int, optional
+        Autocovariance lags used (default min(max(3n, 30), N/20)).
+    iterations : int
+        Filter designs from the last estimate.
+
+    Returns
+    -------
+    NoiseCovariance
+
+    Raises
+    ------
+    AntidError
+        For too few samples, mismatched records, or a G that does not reach the output.
+
+    References
+    ----------
+    B. J. Odelson, M. R. Rajamani, J. B. Rawlings, "A new autocovariance least-squares method
+    for estimating noise covariances", Automatica 42 (2006) 303-308.
     """
     us, ys = _records(u, y)
     A, C = ss.A, ss.C
@@ -399,6 +587,21 @@ def estimate_noise(ss: StateSpaceMatrices, u: np.ndarray | Sequence[np.ndarray],
 
 def kalman_from_data(ss: StateSpaceMatrices, u: np.ndarray | Sequence[np.ndarray], y: np.ndarray | Sequence[np.ndarray],
                      G: np.ndarray | None = None) -> tuple[SteadyStateKalman, NoiseCovariance]:
-    """Estimate the noise covariances on (u, y) (:func:`estimate_noise`) and design the filter."""
+    """Estimate the noise covariances on (u, y) (:func:`estimate_noise`) and design the filter.
+
+    Parameters
+    ----------
+    ss : StateSpaceMatrices
+        The discrete model.
+    u, y : numpy.ndarray or sequence of numpy.ndarray
+        One record, or equal-length lists of records.
+    G : numpy.ndarray, optional
+        Where the process noise enters (default B).
+
+    Returns
+    -------
+    kf : SteadyStateKalman
+    noise : NoiseCovariance
+    """
     noise = estimate_noise(ss, u, y, G)
     return SteadyStateKalman.design(ss, noise.Q, noise.R), noise
