@@ -114,9 +114,10 @@ def _direct(F, G, H, u, x0=None):
 
 def test_free_response_is_h_times_powers_of_f():
     ss = _plant()
-    O = free_response(ss.A, np.vstack([ss.C, 2 * ss.C]), 300)
+    H = np.vstack([ss.C, 2 * ss.C])
+    obs = free_response(ss.A, H, 300)
     for k in (0, 1, 63, 64, 65, 299):
-        assert np.allclose(O[k], np.vstack([ss.C, 2 * ss.C]) @ np.linalg.matrix_power(ss.A, k), rtol=1e-10, atol=1e-13)
+        assert np.allclose(obs[k], H @ np.linalg.matrix_power(ss.A, k), rtol=1e-10, atol=1e-13)
 
 
 def test_non_normal_predictor_is_stepped_exactly():
@@ -132,9 +133,9 @@ def test_non_normal_predictor_is_stepped_exactly():
     ref = _direct(F, G, H, u)
     y = simulate_discrete(F, G, H, np.zeros((1, 1)), u)
     assert np.max(np.abs(y - ref)) < 1e-3 * np.max(np.abs(ref))
-    O = free_response(F, H, 2000)
+    obs = free_response(F, H, 2000)
     ref = _direct(F.T, np.zeros((F.shape[0], 1)), np.eye(F.shape[0]), np.zeros(2000), H[0])
-    assert np.max(np.abs(O[:, 0, :] - ref)) < 1e-3 * np.max(np.abs(ref))
+    assert np.max(np.abs(obs[:, 0, :] - ref)) < 1e-3 * np.max(np.abs(ref))
 
 
 def test_too_short_data_is_a_user_error():

@@ -18,16 +18,17 @@ on the full-record DFT lines z_k = e^{j2πk/N} of each record s is exact, with n
 where the transient T_s(z) = z C (zI − A)⁻¹ (x_0 − x_N) has the same poles, so it is the
 same basis with its own real coefficients (plus a constant). Given the poles (f_i, ζ_i,
 a_j) everything else is linear: variable projection solves it by least squares inside
-the residual, and a Levenberg–Marquardt (``antid.identification.levmar``) moves only the poles (log f, log ζ,
-log a, so they stay positive). Residuals are weighted by the noise standard deviation
-per line, estimated from each record's own DFT lines by the local polynomial method
-(``antid.identification.frf.lpm_noise_var``: measured from the data, independent of the model, so that
-residual power above 1 means model error); records with the same lines (the blocks of a
-split) pool their estimates into one shape at each record's own level (``_pool_noise``).
+the residual, and a Levenberg–Marquardt (``antid.identification.levmar``) moves only the
+poles (log f, log ζ, log a, so they stay positive). Residuals are weighted by the noise
+standard deviation per line, estimated from each record's own DFT lines by the local
+polynomial method (``antid.identification.frf.lpm_noise_var``: measured from the data,
+independent of the model, so that residual power above 1 means model error); records with
+the same lines (the blocks of a split) pool their estimates into one shape at each record's
+own level (``_pool_noise``).
 Welch's S_vv = S_yy max(1 − γ², 1/n_avg) is no substitute: where γ² ≈ 1 its floor makes σ
 proportional to the signal, and the lines at the top of the excitation band, where the
 output is small, then outweigh the rest and get a spurious lightly damped "mode" fitted to
-them (issue 4).
+them.
 
 Uncertainty: cov(α) = σ̂² (JᵀJ)⁻¹ with J the Jacobian of the weighted projected residual
 at the optimum and σ̂² = ‖r‖² / (2L − p) (L complex lines, p all real parameters);
@@ -37,8 +38,17 @@ parameters fitted, so never below zero (where σ is small, f ± 1.96 f σ_ln f, 
 Order: modes and real poles are chosen by the Bayesian information criterion,
 BIC = ‖r‖²/σ̂₀² + p ln(2L): candidates from subspace are pruned one at a time while BIC
 falls, and a mode is added at the frequency of the largest excess of smoothed residual
-power (over 3× its median) while that lowers BIC. Written by hand here (no library does variable projection
-on this basis); so is the optimiser (``antid.identification.levmar``); scipy does the linear algebra.
+power (over 3× its median) while that lowers BIC. Written by hand here (no library does
+variable projection on this basis); so is the optimiser (``antid.identification.levmar``);
+scipy does the linear algebra.
+
+References
+----------
+R. Pintelon, J. Schoukens, System Identification: A Frequency Domain Approach, 2nd ed.,
+Wiley 2012. G. H. Golub, V. Pereyra, "Separable nonlinear least squares: the variable
+projection method and its applications", Inverse Problems 19 (2003) R1-R26. L. Kaufman,
+"A variable projection method for solving separable nonlinear least squares problems",
+BIT 15 (1975) 49-57.
 """
 from __future__ import annotations
 
@@ -62,8 +72,8 @@ from antid.threads import one_blas_thread
 # trial can only be rejected wrongly, never accepted wrongly); the chosen model is polished
 TRIAL_NFEV = 12
 # a trial is given up, from its first evaluation on, once even TRIAL_HOPELESS × the reduction its
-# Gauss–Newton step predicts would leave its BIC above the current one (``_fit``'s give_up_above);
-# waiting for a second evaluation changed no selection in 42 simulated runs and cost 9 % more solves
+# Gauss–Newton step predicts would leave its BIC above the current one (``_fit``'s give_up_above):
+# the first evaluation's prediction already tells a hopeless trial, a second one only costs solves
 TRIAL_HOPELESS = 2.0
 # the start of a selection, the parent of its removal trials, is fitted to this many BIC units
 # (``_refine``): its last evaluations move the poles a removal drops (a spurious mode's damping,
@@ -83,43 +93,85 @@ REMOVAL_MAX_RECORDS = 300
 
 @dataclass
 class LineData:
-    """Full-record DFT lines of one record in the fitting band."""
+    """Full-record DFT lines z_k = e^{jω_kΔt}, U(k), Y(k) of one record in the fitting band (:func:`line_data`).
 
-    z: np.ndarray       # e^{jω_kΔt}
-    f: np.ndarray       # Hz
+    Attributes
+    ----------
+    z : numpy.ndarray
+        e^{jω_kΔt}.
+    f : numpy.ndarray
+        Hz.
+    U, Y : numpy.ndarray
+        Input and output DFT lines.
+    sigma : numpy.ndarray
+        Noise standard deviation of Y per line.
+    """
+
+    z: np.ndarray
+    f: np.ndarray
     U: np.ndarray
     Y: np.ndarray
-    sigma: np.ndarray   # noise std of Y per line
+    sigma: np.ndarray
 
 
 @dataclass
 class ModalFit:
-    """The refined model: poles, linear coefficients, their uncertainty and the fit."""
+    """The refined G(z) of the module docstring: poles, linear coefficients, their uncertainty and the fit.
+
+    Attributes
+    ----------
+    dt : float
+        Sample time, s.
+    freq_hz, damping : numpy.ndarray
+        The m modes, by frequency.
+    real_rates : numpy.ndarray
+        a_j, 1/s (real poles e^{−a_jΔt}).
+    theta : numpy.ndarray
+        [D, k_1..k_nI, (b_i1, b_i0)..., r_j...].
+    ci_freq, ci_damping : numpy.ndarray
+        (m, 2): 95 % Wald intervals in ln f and ln ζ.
+    cost : float
+        Weighted ‖r‖².
+    n_lines : int
+        L, complex lines fitted.
+    n_params : int
+        p, all real parameters (poles, G's and every record's transient coefficients).
+    history : list of str
+        The selection's steps.
+    integrators : int
+        n_I, z = 1 poles (module docstring).
+    """
 
     dt: float
     freq_hz: np.ndarray
     damping: np.ndarray
-    real_rates: np.ndarray            # a_j, 1/s (real poles e^{−a_jΔt})
-    theta: np.ndarray                 # [D, k_1..k_nI, (b_i1, b_i0)..., r_j...]
-    ci_freq: np.ndarray               # (m, 2)
-    ci_damping: np.ndarray            # (m, 2)
-    cost: float                       # weighted ‖r‖²
+    real_rates: np.ndarray
+    theta: np.ndarray
+    ci_freq: np.ndarray
+    ci_damping: np.ndarray
+    cost: float
     n_lines: int
     n_params: int
     history: list[str] = field(default_factory=list)
-    integrators: int = 1              # n_I, z = 1 poles (module docstring)
+    integrators: int = 1
 
     def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Discrete (A, B, C, D) at dt: integrator chain, modes (companion 2 × 2 blocks), real poles.
 
-        The chain x_1⁺ = x_1 + u, x_l⁺ = x_l + x_{l−1} has x_l = u/(z − 1)^l, so C = k_l there."""
+        The chain x_1⁺ = x_1 + u, x_l⁺ = x_l + x_{l−1} has x_l = u/(z − 1)^l, so C = k_l there.
+
+        Returns
+        -------
+        (A, B, C, D) : tuple of numpy.ndarray
+            n_I + 2m + r states, one input, one output.
+        """
         m, r, nI = len(self.freq_hz), len(self.real_rates), self.integrators
         n = nI + 2 * m + r
         A, B, C = np.zeros((n, n)), np.zeros((n, 1)), np.zeros((1, n))
-        for l in range(nI):
-            A[l, l], C[0, l] = 1.0, self.theta[1 + l]
-            if l:
-                A[l, l - 1] = 1.0
+        for j in range(nI):
+            A[j, j], C[0, j] = 1.0, self.theta[1 + j]
+            if j:
+                A[j, j - 1] = 1.0
         if nI:
             B[0, 0] = 1.0
         for i, (a1, a2) in enumerate(_den(self.freq_hz, self.damping, self.dt)):
@@ -133,6 +185,7 @@ class ModalFit:
         return A, B, C, np.array([[self.theta[0]]])
 
     def response(self, f_hz: np.ndarray) -> np.ndarray:
+        """G(e^{j2πf dt}) at ``f_hz`` (Hz): the complex response of the fitted model."""
         z = np.exp(2j * np.pi * np.asarray(f_hz) * self.dt)
         return _basis(z, self.freq_hz, self.damping, self.real_rates, self.dt, self.integrators) @ self.theta
 
@@ -152,8 +205,8 @@ def _basis(z: np.ndarray, f, zeta, rates, dt, integrators: int = 1) -> np.ndarra
     c0 = 1 + integrators
     out = np.empty((len(z), c0 + 2 * m + r), complex)
     out[:, 0] = 1.0
-    for l in range(1, integrators + 1):
-        out[:, l] = (z - 1.0) ** -l
+    for k in range(1, integrators + 1):
+        out[:, k] = (z - 1.0) ** -k
     a1, a2 = _den(np.atleast_1d(f), np.atleast_1d(zeta), dt).T
     zc = z[:, None]
     inv = 1.0 / (zc * zc + a1 * zc + a2)
@@ -165,12 +218,30 @@ def _basis(z: np.ndarray, f, zeta, rates, dt, integrators: int = 1) -> np.ndarra
 
 def line_data(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, band: tuple[float, float],
               noise_psd: Callable[[np.ndarray], np.ndarray] | None = None) -> list[LineData]:
-    """DFT lines of each full record in ``band`` and their noise σ.
+    """U(k), Y(k) = Σ_n x[n] e^{−j2πkn/N}: the DFT lines of each full record in ``band``, and their noise σ.
 
     σ from ``noise_psd`` (an output-noise PSD, |DFT|² = N fs S/2) when given; by default from
-    the record's own lines by the local polynomial method (``antid.identification.frf.lpm_noise_var``, on the
-    band widened by its half-width so that the band's edge lines have centred neighbourhoods).
-    Records of one length (the blocks of a split) are transformed and estimated together."""
+    the record's own lines by the local polynomial method
+    (``antid.identification.frf.lpm_noise_var``, on the band widened by its half-width so that
+    the band's edge lines have centred neighbourhoods). Records of one length (the blocks of a
+    split) are transformed and estimated together.
+
+    Parameters
+    ----------
+    pieces : sequence of (numpy.ndarray, numpy.ndarray)
+        (u, y) records.
+    fs : float
+        Sample rate, Hz.
+    band : (float, float)
+        Hz, the lines kept.
+    noise_psd : callable, optional
+        f (Hz) -> the output noise's one-sided PSD.
+
+    Returns
+    -------
+    list of LineData
+        One per record, in order.
+    """
     out: list[LineData | None] = [None] * len(pieces)
     for which in by_length(len(u) for u, _ in pieces):
         N = len(pieces[which[0]][0])
@@ -202,7 +273,21 @@ def thin_lines(data: Sequence[LineData], max_lines: int, max_spacing_hz: float) 
     half-power half-width ζ f is above the spacing (a mode narrower than that would fall
     between the lines and be pruned). Not the excited lines only: the other lines of a block
     of a chirp test hold the free decay of the modes the sweep has passed (T has the same
-    poles), and without them the BIC dropped one of the dsn34 close pair."""
+    poles), and without them the BIC dropped one of the dsn34 close pair.
+
+    Parameters
+    ----------
+    data : sequence of LineData
+        The records' lines.
+    max_lines : int
+        Lines wanted in all.
+    max_spacing_hz : float
+        Largest spacing k/T allowed.
+
+    Returns
+    -------
+    list of LineData
+    """
     df = max((d.f[1] - d.f[0] for d in data if len(d.f) > 1), default=max_spacing_hz)
     k = min(-(-sum(len(d.z) for d in data) // max_lines), int(max_spacing_hz / df + 1e-9))
     k = max(k, 1)
@@ -416,8 +501,8 @@ class _Projection:
     Σ_s (G_sᵀG_s − K_sᵀK_s) θ_G = Σ_s (G_sᵀV_s − K_sᵀ L⁻¹D⁻¹ΦᵀV_s) (the Schur complement:
     G's part orthogonal to Φ) and τ_s = (ΦᵀΦ)⁻¹Φᵀ(V_s − G_sθ_G). One Gram product per matrix
     where a QR (``_qr``: CholeskyQR2) makes four passes. Their error is ε cond², so they are
-    used only while both scaled factors bound cond by NORMAL_MAX_COND (cond² ε ≤ 1e-6; measured
-    on the bench's logs: 400–1 100 for Φ, 400–6 300 for G's part), and ``solve`` refines its
+    used only while both scaled factors bound cond by NORMAL_MAX_COND (cond² ε ≤ 1e-6; the
+    bench's logs stay one to two decades below it), and ``solve`` refines its
     solution once from its own residual (the corrected semi-normal equations, Björck,
     Numerical Methods for Least Squares Problems, 1996, 6.6.5), which brings it to QR accuracy.
     Otherwise (a pole driven to a rate bound, near collinear columns) by QR: each group's Φ
@@ -593,15 +678,44 @@ def refine_modal(data: list[LineData], dt: float, freq0: Sequence[float], damp0:
                  rates0: Sequence[float] = (), *, select: bool = True, max_add: int = 4,
                  n_modes: int | None = None, integrators: int = 1, polish: bool = True,
                  progress: Callable[[float, str], None] | None = None) -> ModalFit:
-    """Fit the modal model to the DFT lines, starting from poles (Hz, damping, real rates 1/s).
+    """Minimise Σ_s Σ_k |Y_s(k) − G(z_k) U_s(k) − T_s(z_k)|² / σ_s(k)² over the poles of G, starting
+    from poles (Hz, damping, real rates 1/s), by variable projection (module docstring).
 
-    ``select`` runs the BIC pruning/adding described in the module docstring; otherwise the
-    given poles are kept. ``n_modes`` forces the number of modes (the BIC then chooses the real
-    poles only): missing ones are added at the largest residual excess, surplus ones dropped
-    (each time the one whose removal raises the cost least).
-    ``integrators`` is n_I, the number of z = 1 poles held fixed (module docstring).
-    ``polish=False`` leaves a selected model at the selection's tolerance (one unit of the
-    BIC, below): for a model that only picks the structure, refitted on other data after.
+    Parameters
+    ----------
+    data : list of LineData
+        Each record's lines (:func:`line_data`, :func:`thin_lines`).
+    dt : float
+        Sample time, s.
+    freq0, damp0 : sequence of float
+        Start modes, Hz and damping ratio.
+    rates0 : sequence of float
+        Start real poles' rates a_j, 1/s.
+    select : bool
+        Run the BIC pruning/adding described in the module docstring; otherwise the given
+        poles are kept.
+    max_add : int
+        Modes the BIC may add at most.
+    n_modes : int, optional
+        Force the number of modes (the BIC then chooses the real poles only): missing ones are
+        added at the largest residual excess, surplus ones dropped (each time the one whose
+        removal raises the cost least).
+    integrators : int
+        n_I, the number of z = 1 poles held fixed (module docstring).
+    polish : bool
+        False leaves a selected model at the selection's tolerance (one unit of the BIC): for
+        a model that only picks the structure, refitted on other data after.
+    progress : callable, optional
+        ``(fraction, message)`` callback.
+
+    Returns
+    -------
+    ModalFit
+
+    Raises
+    ------
+    IdentificationError
+        With fewer than 10 lines in all.
     """
     f0, z0 = np.asarray(freq0, float), np.asarray(damp0, float)
     # thousands of small least-squares solves: BLAS threads only add contention
@@ -872,23 +986,36 @@ def _largest_excess(prob: _Problem, alpha: np.ndarray, m: int, threshold: float 
     return best[1]
 
 
-def output_error(A, B, C, D, pieces: Sequence[tuple[np.ndarray, np.ndarray]], dt: float, *,
+def output_error(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
+                 pieces: Sequence[tuple[np.ndarray, np.ndarray]], dt: float, *,
                  max_nfev: int = 300) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Time-domain output-error refinement (PEM with an output-error noise model) of a discrete model.
+    """Minimise Σ_s Σ_k (y_s[k] − ŷ_s[k])² over a discrete model: output-error (PEM) refinement.
 
-    Minimises Σ_s Σ_k (y_s[k] − ŷ_s[k])², ŷ_s the simulation of the model from the input
-    u_s alone (x[k+1] = A x[k] + B u[k], ŷ = C x + D u, its own initial state x_s,0 per record),
-    by ``scipy.optimize.least_squares`` (trf, finite-difference Jacobian). The model is
-    parametrised in the real modal form of ``antid.identification.modalform`` (2.23–2.32): each pole pair
-    as r·[[cos θ, sin θ], [−sin θ, cos θ]] with 0 < r < 1, each real pole λ with |λ| < 1, so
-    every iterate is stable; rigid blocks (z = 1) stay fixed; B, C, D and the x_s,0 are free.
+    ŷ_s is the simulation of the model from the input u_s alone (x[k+1] = A x[k] + B u[k],
+    ŷ = C x + D u, its own initial state x_s,0 per record), by ``scipy.optimize.least_squares``
+    (trf, finite-difference Jacobian). The model is parametrised in the real modal form of
+    ``antid.identification.modalform`` (2.23–2.32): each pole pair as
+    r·[[cos θ, sin θ], [−sin θ, cos θ]] with 0 < r < 1, each real pole λ with |λ| < 1, so every
+    iterate is stable; rigid blocks (z = 1) stay fixed; B, C, D and the x_s,0 are free.
     This is what MATLAB's ``oe``/``pem`` refine after ``n4sid``: subspace estimates are not
     the minimum of the simulation error, this is. Meant for records of up to ~10⁵ samples
     (each residual is one simulation).
 
+    Parameters
+    ----------
+    A, B, C, D : numpy.ndarray
+        The start model at ``dt`` (one input, one output).
+    pieces : sequence of (numpy.ndarray, numpy.ndarray)
+        (u, y) records at ``dt``.
+    dt : float
+        Sample time, s.
+    max_nfev : int
+        Residual evaluations at most (``least_squares``'s).
+
     Returns
     -------
-    (A, B, C, D) of the refined model, in modal form.
+    (A, B, C, D) : tuple of numpy.ndarray
+        The refined model, in modal form.
     """
     from antid.identification.modalform import modal_form
 
