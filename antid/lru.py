@@ -45,7 +45,17 @@ class LRUCache(Generic[V]):
         self._lock = threading.Lock()
 
     def get(self, key: Hashable) -> V | None:
-        """The value stored under ``key`` (now the most recently used), or None."""
+        """The value stored under a key, which becomes the most recently used.
+
+        Parameters
+        ----------
+        key : hashable
+
+        Returns
+        -------
+        object or None
+            None when nothing is stored under ``key``.
+        """
         with self._lock:
             value = self._data.get(key)
             if value is not None:
@@ -53,7 +63,14 @@ class LRUCache(Generic[V]):
             return value
 
     def put(self, key: Hashable, value: V) -> None:
-        """Store ``value`` under ``key``, dropping the least recently used beyond ``maxsize``."""
+        """Store a value, dropping the least recently used beyond ``maxsize``.
+
+        Parameters
+        ----------
+        key : hashable
+        value : object
+            Not None (``get`` returns None for a miss).
+        """
         with self._lock:
             self._data[key] = value
             while len(self._data) > self.maxsize:

@@ -99,7 +99,18 @@ def parameter_values(cfg: AntennaConfig) -> dict[str, float]:
 
 
 def unit(name: str) -> str:
-    """The unit of a parameter of :func:`parameter_values` (``"Hz"``, ``"N·m·s²"``, ...)."""
+    """The unit of a parameter of :func:`parameter_values`.
+
+    Parameters
+    ----------
+    name : str
+        A name of :func:`parameter_values`.
+
+    Returns
+    -------
+    str
+        ``"Hz"``, ``"N·m·s²"``, a Table 2.1 unit, ...
+    """
     m = _MODE.match(name)
     if m:
         return _MODE_UNITS[m.group(2)]

@@ -75,7 +75,12 @@ class FRF:
     method: str = "H1"
 
     def in_band(self) -> np.ndarray:
-        """Mask of the lines inside the excited band, ``band[0] <= f <= band[1]``."""
+        """Mask of the lines inside the excited band, ``band[0] <= f <= band[1]``.
+
+        Returns
+        -------
+        numpy.ndarray of bool
+        """
         return (self.f >= self.band[0]) & (self.f <= self.band[1])
 
 

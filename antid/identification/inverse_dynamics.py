@@ -87,7 +87,17 @@ class InverseDynamicsFit:
         return np.array([self.values[k] for k in PARAMETERS])
 
     def ci95(self, name: str) -> tuple[float, float]:
-        """θ ± 1.96 σ of parameter ``name``."""
+        """θ ± 1.96 σ of one parameter.
+
+        Parameters
+        ----------
+        name : str
+            One of ``PARAMETERS``.
+
+        Returns
+        -------
+        (float, float)
+        """
         half = 1.959964 * self.std[name]
         return self.values[name] - half, self.values[name] + half
 

@@ -185,7 +185,17 @@ class ModalFit:
         return A, B, C, np.array([[self.theta[0]]])
 
     def response(self, f_hz: np.ndarray) -> np.ndarray:
-        """G(e^{j2πf dt}) at ``f_hz`` (Hz): the complex response of the fitted model."""
+        """G(e^{j2πf dt}): the complex response of the fitted model.
+
+        Parameters
+        ----------
+        f_hz : numpy.ndarray
+            Frequencies, Hz.
+
+        Returns
+        -------
+        numpy.ndarray
+        """
         z = np.exp(2j * np.pi * np.asarray(f_hz) * self.dt)
         return _basis(z, self.freq_hz, self.damping, self.real_rates, self.dt, self.integrators) @ self.theta
 

@@ -59,7 +59,18 @@ class TwoMassFit:
     fit: GreyBoxFit
 
     def response(self, f_hz: np.ndarray) -> np.ndarray:
-        """The fitted (TM1) at ``f_hz`` (:func:`two_mass_response`)."""
+        """The fitted (TM1) (:func:`two_mass_response`).
+
+        Parameters
+        ----------
+        f_hz : numpy.ndarray
+            Frequencies, Hz.
+
+        Returns
+        -------
+        numpy.ndarray
+            Complex response, rad/A.
+        """
         return two_mass_response(f_hz, {k: p.value for k, p in self.params.items()})
 
 
