@@ -674,7 +674,7 @@ def _candidates(fit: ModalFit, sub: SubspaceResult, est, fs: float, order: int |
     cands = {"refined": fit.state_space()}
     if order is None:
         try:
-            cands["subspace"] = c2d(*d2c(sub.A, sub.B, sub.C, sub.D, sub.dt), 1 / fs)
+            cands["subspace"] = c2d(*d2c(*sub.matrices, sub.dt), 1 / fs)
         except IdentificationError:
             pass
     if sum(len(u) for u, _ in est) <= OE_MAX_SAMPLES:

@@ -38,7 +38,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from scipy import linalg, signal
 
 from antid.errors import IdentificationError
-from antid.lti import simulate_discrete
+from antid.lti import StateSpaceMatrices, simulate_discrete
 
 Pieces = Sequence[tuple[np.ndarray, np.ndarray]]   # (u, y) records
 
@@ -115,7 +115,7 @@ class StabilisationDiagram:
 
 
 @dataclass
-class SubspaceResult:
+class SubspaceResult(StateSpaceMatrices):
     """A discrete model x⁺ = A x + B u, y = C x + D u at ``dt`` (:func:`po_moesp`), its integrators included.
 
     Attributes
@@ -134,10 +134,6 @@ class SubspaceResult:
         Poles of every order.
     """
 
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
     dt: float
     order: int
     integrators: int

@@ -278,7 +278,7 @@ class KalmanResult:
 
 
 @dataclass
-class SteadyStateKalman:
+class SteadyStateKalman(StateSpaceMatrices):
     """Steady-state Kalman filter x̂[k|k] = x̂[k|k−1] + K e[k] of (A, B, C, D) with noise covariances Q, R.
 
     Attributes
@@ -295,10 +295,6 @@ class SteadyStateKalman:
         Innovation covariance C P Cᵀ + R.
     """
 
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
     Q: np.ndarray
     R: np.ndarray
     P: np.ndarray
