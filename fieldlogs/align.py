@@ -38,7 +38,39 @@ MIN_SAMPLES = 3    # fewer finite samples than this is no signal to align
 
 @dataclass
 class Recording:
-    """Signals of one log on one uniform grid (see the module docstring)."""
+    """Signals of one log on one uniform grid (see the module docstring).
+
+    Grid sample ``k`` of every signal is at ``t0_ns + k * round(1e9 / rate_hz)`` ns; a
+    *segment* is a stretch of the grid on which every signal is finite, so a gap or a
+    NaN/inf run in any one signal splits the segments of all.
+
+    Attributes
+    ----------
+    path : str
+        The log the signals were read from (the name errors and issues start with).
+    rate_hz : float
+        Grid rate.
+    t0_ns : int
+        Time of grid sample 0 (MCAP log time, ns): the earliest first sample.
+    signals : dict of str to numpy.ndarray
+        One float array per selector, keyed by its canonical text, all of one length;
+        NaN where the signal has no sample to place.
+    segments : list of (int, int)
+        ``[start, stop)`` grid ranges on which every signal is finite, in time order.
+    metadata : dict of str to str
+        The log's ``antid.test`` metadata record (``{}`` when it has none).
+    issues : list of str
+        One line per gap and per NaN/inf run found while aligning.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from fieldlogs import Recording
+    >>> u, y = np.arange(6.0), np.array([0.0, 1.0, np.nan, 3.0, 4.0, 5.0])
+    >>> rec = Recording("bench.mcap", 100.0, 0, {"u": u, "y": y}, [(0, 2), (3, 6)], {}, [])
+    >>> [seg["y"].tolist() for seg in rec.segment_arrays(min_samples=3)]      # long enough
+    [[3.0, 4.0, 5.0]]
+    """
 
     path: str
     rate_hz: float
@@ -236,24 +268,54 @@ def read_signals(path: str | os.PathLike, selectors: Sequence[str], rate_hz: flo
                  progress: Progress | None = None) -> Recording:
     """Read signals of a field log onto one uniform grid.
 
+    Grid sample ``k`` is at ``t0_ns + k * round(1e9 / rate_hz)`` ns; each signal is placed
+    on it by linear interpolation between joined samples only, never across a gap or a
+    NaN/inf sample (module docstring).
+
     Parameters
     ----------
-    path
+    path : str or path-like
         The MCAP file.
-    selectors
+    selectors : sequence of str
         ``TOPIC``, ``TOPIC:FIELD`` or ``TOPIC:FIELD[NAME]``; the first is the input signal.
         ``Recording.signals`` is keyed by their canonical text (``str(parse_selector(s))``).
-    rate_hz
+    rate_hz : float, optional
         Grid rate; ``None`` takes the metadata's ``sample_rate_hz``, else the first
         signal's median sample rate.
-    progress
+    progress : callable, optional
         Called with (fraction done, stage).
+
+    Returns
+    -------
+    Recording
+        The signals on the grid, the segments where all are finite, the log's metadata,
+        and one issue line per gap or NaN/inf run.
 
     Raises
     ------
     FieldLogError
         Damaged file, selector naming no signal (the message lists the topics), constant
         or too short signal, bad ``sample_rate_hz``.
+
+    Examples
+    --------
+    A 100 Hz log whose encoder lost three samples: the grid keeps them as NaN and the
+    segments stop around them.
+
+    >>> import pathlib, tempfile
+    >>> import numpy as np
+    >>> from fieldlogs import read_signals, write_log
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "bench.mcap"
+    >>> t = np.arange(50) / 100.0
+    >>> encoder = np.sin(2 * np.pi * t)
+    >>> encoder[20:23] = np.nan
+    >>> write_log(path, {"/az/rate_cmd": (0, 10_000_000, np.cos(2 * np.pi * t)),
+    ...                  "/az/encoder": (0, 10_000_000, encoder)}, metadata={"sample_rate_hz": "100"})
+    >>> rec = read_signals(path, ["/az/rate_cmd", "/az/encoder"])
+    >>> rec.rate_hz, list(rec.signals), rec.segments
+    (100.0, ['/az/rate_cmd', '/az/encoder'], [(0, 20), (23, 50)])
+    >>> rec.issues
+    ['...bench.mcap: /az/encoder: 3 NaN/inf samples from t=0.2 s to t=0.22 s (excluded)']
     """
     path = os.fspath(path)
     sels = list(dict.fromkeys(parse_selector(s) for s in selectors))

@@ -511,5 +511,35 @@ def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
 
 
 def read_metadata(path: str | os.PathLike) -> dict[str, str]:
-    """The ``antid.test`` metadata record of a log (``{}`` when it has none)."""
+    """The ``antid.test`` metadata record of a log (``{}`` when it has none).
+
+    One pass over the file that decodes no signal (chunks are not decompressed): what a
+    caller reads first to learn the test's input and output selectors and its sample rate.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The MCAP file.
+
+    Returns
+    -------
+    dict of str to str
+        The record's keys and values, as written (fieldlogs-format.md).
+
+    Raises
+    ------
+    FieldLogError
+        An empty, truncated, corrupt or non-MCAP file.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> import numpy as np
+    >>> from fieldlogs import read_metadata, write_log
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "bench.mcap"
+    >>> write_log(path, {"/az/rate_cmd": (0, 5_000_000, np.zeros(10))},
+    ...           metadata={"antenna": "bench", "input": "/az/rate_cmd", "sample_rate_hz": 200})
+    >>> read_metadata(path)
+    {'antenna': 'bench', 'input': '/az/rate_cmd', 'sample_rate_hz': '200'}
+    """
     return scan_log(path, []).metadata
