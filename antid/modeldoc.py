@@ -29,6 +29,36 @@ MAX_ZOH_MISMATCH = 1e-4   # _check: relative response error between the ZOH of `
 
 @dataclass
 class Mode:
+    """One mode of a model: a pole pair's frequency and damping (2.32), or the rigid body.
+
+    A pole pair s = -ζω ± jω√(1 - ζ²) is the mode of frequency f = ω / 2π and damping ζ;
+    the rigid-body mode is the integrator at s = 0 (z = 1), kind ``rigid``, 0 Hz.
+
+    Attributes
+    ----------
+    frequency_hz : float
+        Undamped natural frequency f (Hz).
+    damping : float
+        Damping ratio ζ.
+    kind : str
+        ``"flexible"`` or ``"rigid"``.
+    hankel_singular_value : float, optional
+        The mode's Hankel singular value in the identified model (its share of the response).
+    ci95 : dict, optional
+        95 % confidence intervals of an identified mode: ``"frequency_hz"`` and ``"damping"``,
+        each ``[low, high]``.
+
+    Examples
+    --------
+    >>> from antid import Mode
+    >>> m = Mode(2.93, 0.018, ci95={"frequency_hz": [2.92, 2.94], "damping": [0.016, 0.02]})
+    >>> m.to_dict()
+    {'frequency_hz': 2.93, 'damping': 0.018, 'kind': 'flexible',
+     'ci95': {'frequency_hz': [2.92, 2.94], 'damping': [0.016, 0.02]}}
+    >>> Mode.from_dict(m.to_dict()) == m
+    True
+    """
+
     frequency_hz: float
     damping: float
     kind: str = "flexible"  # or "rigid"
@@ -52,7 +82,33 @@ class Mode:
 
 @dataclass
 class Param:
-    """A named physical parameter: fitted value, CI, analytical value, identifiability."""
+    """A named physical parameter: fitted value, CI, analytical value, identifiability.
+
+    The entries of a document's ``drive`` section, keyed by Table 2.1's names.
+
+    Attributes
+    ----------
+    value : float
+        The value (fitted, or the analytical one in an analytical document).
+    ci95 : list of float, optional
+        95 % confidence interval ``[low, high]`` of a fitted value.
+    analytical : float, optional
+        The configuration's value, for comparison.
+    identifiable : bool, optional
+        Whether the data determine the parameter (False: held at its analytical value).
+    unit : str, optional
+        SI unit.
+
+    Examples
+    --------
+    >>> from antid import Param
+    >>> k_g = Param(1.65e6, ci95=[1.6e6, 1.7e6], analytical=1.7e6, identifiable=True, unit="N·m/rad")
+    >>> k_g.to_dict()
+    {'value': 1650000.0, 'ci95': [1600000.0, 1700000.0], 'analytical': 1700000.0, 'identifiable': True,
+     'unit': 'N·m/rad'}
+    >>> Param.from_dict({"value": 354.0}) == Param(354.0)
+    True
+    """
 
     value: float
     ci95: list[float] | None = None
@@ -79,7 +135,68 @@ class Param:
 
 @dataclass
 class ModelDocument:
-    """An analytical or identified model of one antenna axis (``antid.model/1``)."""
+    r"""An analytical or identified model of one antenna axis (``antid.model/1``).
+
+    .. math::
+
+        x[k+1] = A x[k] + B u[k], \quad y[k] = C x[k] + D u[k],
+
+    u the input signal and y the output signal in their units, at ``sample_time_s``, the
+    rigid-body integrator included (rate command -> encoder angle has a pole at z = 1). The
+    continuous model, when given, is the one whose exact ZOH (2.33-2.34) is the discrete one:
+    :meth:`from_dict` and :meth:`load` check that, and finite numbers, beyond the schema.
+
+    Attributes
+    ----------
+    kind : str
+        ``"analytical"`` or ``"identified"``.
+    input_selector, output_selector : str or None
+        The field-log signals u and y.
+    sample_time_s : float
+        Sample time of ``discrete`` (s).
+    discrete : StateSpaceMatrices
+        The discrete model.
+    modes : list of Mode
+        Its modes: the rigid body and the oscillatory pole pairs, by frequency.
+    continuous : StateSpaceMatrices, optional
+        The continuous model.
+    antenna, axis : str, optional
+        The antenna and axis modelled.
+    input_unit, output_unit : str, optional
+        Units of u and y.
+    drive : dict of str to Param
+        Drive parameters (Table 2.1 names), analytical or fitted.
+    validation : dict
+        The validation section (:meth:`ValidationReport.to_dict`), empty when not validated.
+    provenance : dict
+        How the model was made: method, configuration or logs, software.
+    id : str, optional
+        The service's identifier.
+
+    Raises
+    ------
+    AntidError
+        From :meth:`from_dict` and :meth:`load`: not an ``antid.model/1`` document, missing or
+        malformed fields, non-finite numbers, or a continuous model that is not the
+        discrete one's.
+
+    Examples
+    --------
+    >>> import json
+    >>> from antid import ModelDocument, analytical_document, load_antenna
+    >>> doc = analytical_document(load_antenna("dsn34"))
+    >>> copy = ModelDocument.from_dict(json.loads(doc.to_json()))
+    >>> copy.kind, copy.antenna, copy.discrete.A.shape, len(copy.modes)
+    ('analytical', 'dsn34', (17, 17), 7)
+    >>> bool(abs(copy.frequency_response([1.0])[0] - doc.frequency_response([1.0])[0]) < 1e-12)
+    True
+    >>> bad = doc.to_dict()
+    >>> bad["sample_time_s"] = 0.01                      # not the dt the continuous model was sampled at
+    >>> ModelDocument.from_dict(bad)
+    Traceback (most recent call last):
+    ...
+    antid.errors.AntidError: bad antid.model/1 document: the continuous model discretised at sample_time_s 0.01 s ...
+    """
 
     kind: str
     input_selector: str | None

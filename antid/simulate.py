@@ -228,10 +228,45 @@ def simulate_loop(system: control.StateSpace, *, antenna: str, axis: str,
 def simulate_test(cfg: AntennaConfig, *, rate_hz: float | None = None, **options) -> SimulatedTest:
     """Simulate a field test of the velocity loop of antenna ``cfg``.
 
-    The loop is ``antid.analytical.loop.velocity_loop(cfg)``, sampled at ``rate_hz`` (default
-    ``cfg.sample_rate_hz``); ``options`` are those of :func:`simulate_loop` (excitation,
-    amplitude, duration_s, seed, band, encoder_bits, noise, wind, wind_corner_hz, t0_ns,
-    progress).
+    The loop is ``antid.analytical.loop.velocity_loop(cfg)``, sampled at ``rate_hz``, driven
+    by an excitation at the rate command and a wind-gust torque, its outputs recorded with
+    sensor noise and encoder quantisation (module docstring, 2.33-2.36).
+
+    Parameters
+    ----------
+    cfg : AntennaConfig
+        The antenna axis.
+    rate_hz : float, optional
+        Log rate (Hz); default ``cfg.sample_rate_hz``.
+    **options
+        Those of :func:`simulate_loop`: excitation, amplitude, duration_s (default 300 s),
+        seed, band, encoder_bits, noise, wind, wind_corner_hz, t0_ns, progress.
+
+    Returns
+    -------
+    SimulatedTest
+        The logged signals (``rate_cmd``, ``encoder``, ``tachometer``, ``current``), the
+        noiseless outputs, the wind torque, the true continuous and discrete models and the
+        ``antid.test`` metadata :func:`write_test` writes.
+
+    Raises
+    ------
+    AntidError
+        A bad rate, duration, encoder resolution or wind option.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from antid import load_antenna, simulate_test
+    >>> cfg = load_antenna("dsn34")
+    >>> test = simulate_test(cfg, duration_s=10.0, seed=1)
+    >>> test.n_samples, sorted(test.signals), test.metadata["output"]
+    (2000, ['current', 'encoder', 'rate_cmd', 'tachometer'], '/az/encoder')
+    >>> bool(np.array_equal(simulate_test(cfg, duration_s=10.0, seed=1).signals["encoder"],
+    ...                     test.signals["encoder"]))                      # one seed, the same test
+    True
+    >>> round(float(np.sqrt(np.mean(test.signals["rate_cmd"] ** 2))), 3)     # RMS of the excitation, rad/s
+    0.02
     """
     rate = cfg.sample_rate_hz if rate_hz is None else rate_hz
     return simulate_loop(velocity_loop(cfg), antenna=cfg.name, axis=cfg.axis, rate_hz=rate, **options)
@@ -287,7 +322,49 @@ def write_test(test: SimulatedTest, path: str | os.PathLike, compression: str = 
     ``/<ax>/rate_cmd`` and a ``sensor_msgs/msg/JointState`` topic ``/joint_states`` (joint
     ``azimuth``/``elevation``: position = encoder, velocity = tachometer, effort =
     current), one message per sample; the metadata's output selector then reads
-    ``/joint_states:position[<joint>]``. ``compression``: ``zstd``, ``lz4`` or ``none``.
+    ``/joint_states:position[<joint>]``.
+
+    Parameters
+    ----------
+    test : SimulatedTest
+        What :func:`simulate_test` returned.
+    path : str or path-like
+        The MCAP file to write.
+    compression : str
+        ``zstd``, ``lz4`` or ``none``.
+    ros2 : bool
+        Write the ROS 2 variant instead of the native one.
+    block : int
+        Samples per native message.
+    progress : callable, optional
+        ``progress(fraction, stage)``; called by the ROS 2 variant only (one message a sample).
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    AntidError
+        An unknown compression.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> import numpy as np
+    >>> from fieldlogs import read_metadata, read_signals
+    >>> from antid import load_antenna, simulate_test, write_test
+    >>> test = simulate_test(load_antenna("dsn34"), duration_s=10.0, seed=1)
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "dsn34.mcap"
+    >>> write_test(test, path)
+    >>> meta = read_metadata(path)
+    >>> meta["input"], meta["output"], meta["sample_rate_hz"]
+    ('/az/rate_cmd', '/az/encoder', '200')
+    >>> rec = read_signals(path, [meta["input"], meta["output"]])
+    >>> rec.rate_hz, rec.segments
+    (200.0, [(0, 2000)])
+    >>> bool(np.array_equal(rec.signals["/az/encoder"], test.signals["encoder"]))
+    True
     """
     if compression not in ("zstd", "lz4", "none"):
         raise AntidError(f"unknown compression {compression!r}; choose zstd, lz4 or none")

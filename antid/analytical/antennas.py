@@ -63,7 +63,52 @@ class FESource:
 
 @dataclass(frozen=True)
 class AntennaConfig:
-    """One antenna axis: structure, drive and the field-test sample rate."""
+    """One antenna axis: structure, drive and the field-test sample rate.
+
+    The structure is the rigid-body inertia plus flexible modes (2.17-2.22), or a
+    finite-element source instead (``fe``); the module docstring gives the TOML layout
+    :func:`load_antenna` reads it from.
+
+    Attributes
+    ----------
+    name : str
+        The antenna (``"dsn34"``); names the loop and the model documents.
+    axis : str
+        ``"azimuth"`` or ``"elevation"``.
+    inertia : float or None
+        Rigid-body inertia about the axis seen at the pinion (N·m·s²); None only with ``fe``.
+    modes : tuple of StructureMode
+        Flexible modes: frequency (Hz), damping, modal mass, mode shape phi at the pinion and
+        at the encoder.
+    drive : DriveParams
+        Drive parameters named as in Table 2.1 (its values by default).
+    sample_rate_hz : float
+        Rate of the field tests (Hz).
+    fe : FESource or None
+        A finite-element structure (:mod:`antid.analytical.fem`) in place of ``inertia`` and
+        ``modes``.
+    source : str
+        Where the configuration came from: the start of every error message about it.
+
+    Raises
+    ------
+    AntidError
+        An unknown axis, a rate that is not positive, no positive inertia (without ``fe``),
+        or a mode without frequency > 0, 0 <= damping < 1, modal mass > 0.
+
+    Examples
+    --------
+    >>> from antid import AntennaConfig, load_antenna
+    >>> cfg = load_antenna("dsn34")
+    >>> cfg.axis, cfg.prefix, cfg.sample_rate_hz, [m.frequency_hz for m in cfg.modes]
+    ('azimuth', 'az', 200.0, [2.1, 2.88, 2.99, 3.87])
+    >>> cfg.replace(axis="elevation").prefix
+    'el'
+    >>> AntennaConfig("bench", inertia=-1.0, source="bench.toml")
+    Traceback (most recent call last):
+    ...
+    antid.errors.AntidError: bench.toml: structure.inertia must be a positive number
+    """
 
     name: str
     axis: str = "azimuth"
@@ -122,8 +167,52 @@ def builtin_names() -> list[str]:
 def load_antenna(name_or_path: str | Path) -> AntennaConfig:
     """The built-in configuration ``name_or_path`` (e.g. ``"dsn34"``) or a TOML file.
 
-    Raises :class:`AntidError` naming the file and key for a missing file, bad TOML,
-    a missing or unknown key, or a bad value.
+    Parameters
+    ----------
+    name_or_path : str or path-like
+        A built-in name (``dsn34``, ``dsn70``, ``dss26``: ``antid/data/<name>.toml``) or a TOML
+        file laid out as the module docstring shows; drive parameters it leaves out take
+        Table 2.1's values.
+
+    Returns
+    -------
+    AntennaConfig
+
+    Raises
+    ------
+    AntidError
+        Naming the file and key for a missing file, bad TOML, a missing or unknown key, or
+        a bad value.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from antid import load_antenna
+    >>> cfg = load_antenna("dsn34")
+    >>> cfg.name, cfg.inertia, cfg.drive.N, cfg.source
+    ('dsn34', 10000.0, 354.0, 'built-in dsn34')
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "bench.toml"
+    >>> _ = path.write_text('''
+    ... name = "bench"
+    ... [structure]
+    ... inertia = 50.0
+    ... [[structure.modes]]
+    ... frequency_hz = 12.0
+    ... damping = 0.01
+    ... modal_mass = 50.0
+    ... pinion = 0.4
+    ... encoder = 0.5
+    ... [drive]
+    ... N = 100.0
+    ... ''')
+    >>> bench = load_antenna(path)
+    >>> bench.name, bench.axis, bench.modes[0].frequency_hz, bench.drive.N, bench.drive.k_g
+    ('bench', 'azimuth', 12.0, 100.0, 1700000.0)
+    >>> _ = path.write_text("name = 'bench'\\n[structure]\\ninertia = 50.0\\nmodes = 3\\n")
+    >>> load_antenna(path)
+    Traceback (most recent call last):
+    ...
+    antid.errors.AntidError: ...bench.toml: structure.modes must be an array of tables ([[structure.modes]])
     """
     text = str(name_or_path)
     path = DATA / f"{text}.toml" if text in builtin_names() else Path(text)

@@ -30,11 +30,41 @@ OUTPUTS = ["encoder", "tachometer", "current"]
 
 
 def velocity_loop(cfg: AntennaConfig) -> control.StateSpace:
-    """Continuous velocity loop of ``cfg``.
+    r"""Continuous velocity loop of ``cfg``: drive and structure connected (2.4-2.5).
 
-    Inputs ``["rate_cmd", "wind_torque"]`` (rad/s, N·m); outputs
-    ``["encoder", "tachometer", "current"]`` (rad at the axis, motor rate referred to the
-    axis in rad/s, armature current in A).
+    .. math::
+
+        \dot x = A x + B \begin{bmatrix} r \\ w \end{bmatrix}, \qquad
+        \begin{bmatrix} \theta_e \\ \omega_t \\ i_a \end{bmatrix}
+        = C x + D \begin{bmatrix} r \\ w \end{bmatrix},
+
+    the drive's states (:mod:`antid.analytical.drive`) and the structure's modal ones
+    (:func:`antid.analytical.modal.modal_state_space`), joined at the gear torque and the
+    pinion rate (module docstring). The rigid-body angle enters no state equation, so the
+    loop has an exact pole at s = 0: the rate command's integrator to the encoder.
+
+    Parameters
+    ----------
+    cfg : AntennaConfig
+        The antenna axis.
+
+    Returns
+    -------
+    control.StateSpace
+        Inputs ``["rate_cmd", "wind_torque"]`` (rad/s, N·m); outputs
+        ``["encoder", "tachometer", "current"]`` (rad at the axis, motor rate referred to the
+        axis in rad/s, armature current in A).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from antid import load_antenna, velocity_loop
+    >>> loop = velocity_loop(load_antenna("dsn34"))
+    >>> loop.input_labels, loop.output_labels, loop.nstates
+    (['rate_cmd', 'wind_torque'], ['encoder', 'tachometer', 'current'], 17)
+    >>> poles = loop.poles()
+    >>> int(np.sum(poles == 0)), bool(np.all(poles[poles != 0].real < 0))      # one integrator, the rest stable
+    (1, True)
     """
     structure = modal_state_space(cfg.structure_model(), name="structure")
     return control.interconnect([drive_system(cfg.drive), structure], inputs=INPUTS,
@@ -58,10 +88,40 @@ def oscillatory_modes(poles: np.ndarray, f_max_hz: float = np.inf) -> list[Mode]
 def analytical_document(cfg: AntennaConfig, dt: float | None = None) -> ModelDocument:
     """The analytical rate_cmd -> encoder model of ``cfg`` as an ``antid.model/1`` document.
 
-    ``dt`` defaults to ``1 / cfg.sample_rate_hz``; the discrete model is the exact ZOH of
-    the continuous one. Modes: the rigid-body integrator (kind ``rigid``, 0 Hz) and the
-    loop's oscillatory pole pairs below the Nyquist frequency, each once.
-    Raises :class:`AntidError` when ``dt`` is too long for the structure's modes (2.41).
+    The discrete model is the exact ZOH of the continuous one (2.33-2.34). Modes: the
+    rigid-body integrator (kind ``rigid``, 0 Hz) and the loop's oscillatory pole pairs below
+    the Nyquist frequency, each once (2.32). The drive section holds Table 2.1's parameters
+    with their units, each its own analytical value.
+
+    Parameters
+    ----------
+    cfg : AntennaConfig
+        The antenna axis.
+    dt : float, optional
+        Sample time (s); defaults to ``1 / cfg.sample_rate_hz``.
+
+    Returns
+    -------
+    ModelDocument
+        Kind ``analytical``, signals ``/<ax>/rate_cmd`` (rad/s) -> ``/<ax>/encoder`` (rad).
+
+    Raises
+    ------
+    AntidError
+        When ``dt`` is too long for the structure's modes (2.41).
+
+    Examples
+    --------
+    >>> from antid import analytical_document, load_antenna
+    >>> doc = analytical_document(load_antenna("dsn34"))
+    >>> doc.kind, doc.input_selector, doc.output_selector, doc.sample_time_s
+    ('analytical', '/az/rate_cmd', '/az/encoder', 0.005)
+    >>> [(m.kind, round(m.frequency_hz, 2)) for m in doc.modes[:3]]
+    [('rigid', 0.0), ('flexible', 1.49), ('flexible', 2.44)]
+    >>> analytical_document(load_antenna("dsn34"), dt=0.2)
+    Traceback (most recent call last):
+    ...
+    antid.errors.AntidError: sample time 0.2 s is longer than pi/max(omega) = 0.129199 s (mode at 3.87 Hz, ...)
     """
     dt = 1.0 / cfg.sample_rate_hz if dt is None else float(dt)
     check_sampling(cfg.structure_model().omega, dt)

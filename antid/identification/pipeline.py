@@ -254,6 +254,24 @@ class Identification:
         The finest subspace rung's stabilisation diagram.
     fit : ModalFit
         The frequency-domain refinement of the delivered structure (its CIs, its history).
+
+    Examples
+    --------
+    >>> import numpy as np, scipy.signal
+    >>> from fieldlogs import Recording
+    >>> from antid import identify
+    >>> fs, n = 100.0, 10_000
+    >>> u = np.random.default_rng(0).standard_normal(n)
+    >>> w, z = 2 * np.pi * 5.0, 0.02                           # a 5 Hz mode, ζ = 0.02
+    >>> plant = scipy.signal.cont2discrete(([w * w], [1, 2 * z * w, w * w]), 1 / fs)
+    >>> y = scipy.signal.dlsim(plant, u)[1][:, 0] + 1e-3 * np.random.default_rng(1).standard_normal(n)
+    >>> found = identify([Recording("sim", fs, 0, {"u": u, "y": y}, [(0, n)], {}, [])], "u", "y",
+    ...                  integrators=0, holdout=None)
+    >>> found.model.kind, round(float(found.fit.freq_hz[0]), 3), round(float(found.fit.damping[0]), 3)
+    ('identified', 5.0, 0.02)
+    >>> lo, hi = found.fit.ci_freq[0]                          # the 95 % CI holds the truth
+    >>> bool(lo < 5.0 < hi), found.frf.band[1]
+    (True, 50.0)
     """
 
     model: ModelDocument
@@ -706,6 +724,23 @@ def identify_logs(paths: Sequence[str | Path], input: str | None = None, output:
     ------
     FieldLogError, IdentificationError
         With one-line messages naming the file.
+
+    Examples
+    --------
+    Two minutes of a simulated dsn34 test give back the analytical model's modes
+    (1.49, 2.44, 2.67, 2.93, 3.20 and 4.05 Hz besides the rigid body):
+
+    >>> import pathlib, tempfile
+    >>> from antid import identify_logs, load_antenna, simulate_test, write_test
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "dsn34.mcap"
+    >>> write_test(simulate_test(load_antenna("dsn34"), duration_s=120.0, seed=1), path)
+    >>> found = identify_logs([path])                           # selectors from the log's metadata
+    >>> found.model.input_selector, found.model.output_selector
+    ('/az/rate_cmd', '/az/encoder')
+    >>> [round(m.frequency_hz, 2) for m in found.model.modes]
+    [0.0, 1.49, 2.44, 2.68, 2.93, 3.2, 4.05]
+    >>> found.model.validation["consistent"]                   # on the held-out last 30 %
+    True
     """
     if not paths:
         raise IdentificationError("no logs given")
@@ -786,6 +821,23 @@ def measure_modes(recordings: Sequence, input: str, output: str, progress: Progr
     MeasuredModes
         The modes (``verdict.comparable``: flexible, in the band, ζ < 0.2) with their CIs,
         and where they come from; ``ok`` False with the error when identification failed.
+
+    Examples
+    --------
+    >>> import numpy as np, scipy.signal
+    >>> from fieldlogs import Recording
+    >>> from antid import measure_modes
+    >>> fs, n = 100.0, 10_000
+    >>> u = np.random.default_rng(0).standard_normal(n)
+    >>> w, z = 2 * np.pi * 5.0, 0.02                           # a 5 Hz mode, ζ = 0.02
+    >>> plant = scipy.signal.cont2discrete(([w * w], [1, 2 * z * w, w * w]), 1 / fs)
+    >>> y = scipy.signal.dlsim(plant, u)[1][:, 0] + 1e-3 * np.random.default_rng(1).standard_normal(n)
+    >>> measured = measure_modes([Recording("sim", fs, 0, {"u": u, "y": y}, [(0, n)], {}, [])], "u", "y")
+    >>> measured.ok, [(round(m.frequency_hz, 3), round(m.damping, 3)) for m in measured.modes]
+    (True, [(5.0, 0.02)])
+    >>> short = Recording("short", fs, 0, {"u": u[:100], "y": y[:100]}, [(0, 100)], {}, [])
+    >>> measure_modes([short], "u", "y").ok                    # reported, not raised
+    False
     """
     try:
         doc = identify(recordings, input, output, holdout=None, progress=progress).model

@@ -152,6 +152,76 @@ class ModeComparison:
 
 @dataclass
 class ValidationReport:
+    """The metrics of a model on held-out data and the verdict (module docstring).
+
+    ``consistent`` is the verdict: every excited FRF band passes, a band failing when its
+    misfit is both significant (p below ``thresholds.band_p``) and larger than
+    ``thresholds.band_tol_db``. The time-domain tests (whiteness, cross-correlation, NIS)
+    are reported, not judged; ``notes`` says why when they fail.
+
+    Attributes
+    ----------
+    fit_percent : float
+        Simulation fit, 100 (1 - ‖y - ŷ‖ / ‖y - mean(y)‖), x0 and the offsets fitted.
+    rate_fit_percent : float
+        The same fit of Δ^k y, Δ^k ŷ, k = ``integrators`` (k = 0: ``fit_percent``).
+    band_fit_percent : float
+        The fit of y, ŷ band-passed to the excited band.
+    integrators : int
+        Model poles within ``INTEGRATOR_TOL`` of z = 1.
+    offsets : dict of str to list of float
+        ``"input"``, ``"output"``: the fitted offsets d, c, one per validation record.
+    prediction_fit_percent : float
+        Fit of the Kalman filter's one-step prediction (for comparison with MATLAB, not judged).
+    innovation_whiteness_p : float
+        Ljung–Box p-value of the innovations over ``N_LAGS`` lags.
+    input_innovation_xcorr_p : float
+        p-value of the input–innovation cross-correlation χ² test.
+    input_innovation_xcorr_max : float
+        max |r_ue(τ)| √N over τ = -M..M (99 % band: 2.58).
+    nis_mean, nis_p : float
+        Mean normalised innovation squared, and the two-sided χ² consistency p-value.
+    bands : list of BandError
+        FRF misfit per excited band.
+    modes : list of ModeComparison
+        Model modes paired with measured ones (empty without measured modes).
+    modes_source : str
+        Where the measured modes come from, or why there are none.
+    notes : list of str
+        Informational tests that failed and why they do not decide; bands left unjudged.
+    split : str
+        What validated: the split of the data, or the second log.
+    noise : dict
+        The Kalman filter's noise covariances and how they were estimated.
+    n_validation : int
+        Validation samples.
+    thresholds : Thresholds
+        What the verdict required.
+    checks : dict of str to bool
+        Each band's pass, by name (``"frf 1-3 Hz"``).
+    consistent : bool
+        The verdict.
+    frf, frf_model, autocorr, xcorr, series
+        Arrays for the plots (not in :meth:`to_dict`): the measured FRF and the model's on
+        its lines, r_ee(τ) for τ = 0..M, r_ue(τ) for τ = -M..M, and t, y, y_sim, innovation
+        of the longest validation record.
+
+    Examples
+    --------
+    >>> from antid import analytical_document, load_antenna, simulate_test, validate_arrays
+    >>> cfg = load_antenna("dsn34")
+    >>> test = simulate_test(cfg, duration_s=60.0, seed=1)
+    >>> u, y = test.signals["rate_cmd"], test.signals["encoder"]
+    >>> report = validate_arrays(analytical_document(cfg), [(u[:6000], y[:6000])], [(u[6000:], y[6000:])], 200.0)
+    >>> report.consistent, report.integrators, list(report.checks)
+    (True, 1, ['frf 0.195312-1 Hz', 'frf 1-3 Hz', 'frf 3-6 Hz', 'frf 6-15 Hz'])
+    >>> section = report.to_dict()                     # the model document's ``validation``
+    >>> section["consistent"], section["n_validation_samples"]
+    (True, 6000)
+    >>> print(report.table().splitlines()[-1])
+    verdict: CONSISTENT
+    """
+
     fit_percent: float
     rate_fit_percent: float               # fit of Δ^k y, k = integrators (k = 0: = fit_percent)
     band_fit_percent: float               # fit of y, ŷ band-passed to the excited band
@@ -452,6 +522,50 @@ def validate_arrays(model: ModelDocument, train: Records, val: Records, fs: floa
     """Validate ``model`` on (u, y) records sampled at ``fs`` Hz: noise covariances from
     ``train``, every metric on ``val`` (module docstring). ``measured_modes`` (:func:`measure_modes`)
     gives the modes the model's are compared with; None compares none.
+
+    Parameters
+    ----------
+    model : ModelDocument
+        The model; re-sampled from its continuous matrices when its sample time is not 1 / ``fs``.
+    train, val : list of (numpy.ndarray, numpy.ndarray)
+        Gap-free (u, y) records: the noise covariances are estimated on ``train`` (its first
+        ``NOISE_MAX_SAMPLES`` samples), every metric on ``val``.
+    fs : float
+        Sample rate (Hz).
+    split : str
+        How ``train`` and ``val`` were made, for the report.
+    bands : sequence of (float, float)
+        FRF bands (Hz) of the verdict, clipped to the excited band.
+    thresholds : Thresholds
+        What the verdict requires.
+    measured_modes : MeasuredModes, optional
+        The modes to compare the model's with.
+    progress : callable, optional
+        ``progress(fraction, stage)``.
+
+    Returns
+    -------
+    ValidationReport
+
+    Raises
+    ------
+    AntidError
+        The validation data excite none of the bands, or the model cannot be re-sampled to ``fs``.
+
+    Examples
+    --------
+    The analytical dsn34 model on a simulated test of it (wind and sensor noise included):
+    the first half estimates the noise, the second validates.
+
+    >>> from antid import analytical_document, load_antenna, simulate_test, validate_arrays
+    >>> cfg = load_antenna("dsn34")
+    >>> test = simulate_test(cfg, duration_s=60.0, seed=1)
+    >>> u, y = test.signals["rate_cmd"], test.signals["encoder"]
+    >>> report = validate_arrays(analytical_document(cfg), [(u[:6000], y[:6000])], [(u[6000:], y[6000:])], 200.0)
+    >>> report.consistent, [b.passed for b in report.bands]
+    (True, [True, True, True, True])
+    >>> bool(report.fit_percent > 70), bool(report.prediction_fit_percent > 99)
+    (True, True)
     """
     def step(x: float, msg: str) -> None:
         if progress is not None:
@@ -555,6 +669,46 @@ def validate(model: ModelDocument, recordings: Sequence, input: str, output: str
     given, else on ``recordings``: an identified model checked on its own log then meets its
     own modes, error ~0; for an independent check of the modes give a second log). None
     compares none.
+
+    Parameters
+    ----------
+    model : ModelDocument
+        The model.
+    recordings : sequence of fieldlogs.Recording
+        Logs of the axis; only gap-free segments of at least 256 samples are used.
+    input, output : str
+        Selectors: keys of ``Recording.signals``.
+    split : float
+        Fraction of the data that trains (without ``validation_recordings``).
+    split_mode : str
+        ``tail``, ``interleaved`` or ``auto``.
+    validation_recordings : sequence of fieldlogs.Recording, optional
+        A second log that validates; all of ``recordings`` then trains.
+    bands, thresholds, measured_modes, progress
+        As :func:`validate_arrays`.
+
+    Returns
+    -------
+    ValidationReport
+
+    Raises
+    ------
+    AntidError
+        No long enough gap-free segment, a bad ``split`` or ``split_mode``, a log too short
+        to split, or as :func:`validate_arrays`.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from fieldlogs import read_signals
+    >>> from antid import analytical_document, load_antenna, simulate_test, validate, write_test
+    >>> cfg = load_antenna("dsn34")
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "dsn34.mcap"
+    >>> write_test(simulate_test(cfg, duration_s=60.0, seed=2), path)
+    >>> rec = read_signals(path, ["/az/rate_cmd", "/az/encoder"])
+    >>> report = validate(analytical_document(cfg), [rec], "/az/rate_cmd", "/az/encoder")
+    >>> report.split, report.n_validation, report.consistent
+    ('last 30 % of the log', 3600, True)
     """
     fs = float(recordings[0].rate_hz)
     min_len = 256
