@@ -156,7 +156,7 @@ class StateSpaceMatrices:
     --------
     >>> from antid.lti import StateSpaceMatrices
     >>> ss = StateSpaceMatrices([[0.9]], [[1.0]], [[0.1]], [[0.0]])
-    >>> float(abs(ss.frequency_response([0.0], dt=1.0)[0]))      # DC gain 0.1 / (1 - 0.9)
+    >>> round(float(abs(ss.frequency_response([0.0], dt=1.0)[0])), 9)      # DC gain 0.1 / (1 - 0.9)
     1.0
     """
 

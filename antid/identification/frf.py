@@ -60,6 +60,15 @@ class FRF:
         Sample rate of the data, Hz.
     method : str
         ``"H1"``, ``"H2"`` or ``"Hv"``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from antid import estimate_frf
+    >>> u = np.random.default_rng(0).standard_normal(20_000)
+    >>> frf = estimate_frf(u, 2.0 * u, 100.0)              # a pure gain of 2
+    >>> round(float(np.median(np.abs(frf.H))), 3), frf.method, frf.band[0] < 1.0
+    (2.0, 'H1', True)
     """
 
     f: np.ndarray
@@ -216,6 +225,25 @@ def estimate_frf(u: ArrayOrList, y: ArrayOrList, fs: float, *, method: str = "H1
     References
     ----------
     J. S. Bendat, A. G. Piersol, Random Data, 9.90 (std(H)).
+
+    Examples
+    --------
+    A first-order low-pass y[k+1] = 0.9 y[k] + 0.1 u[k] driven by white noise (fs = 100 Hz):
+    H1 follows its exact response 0.1 z⁻¹ / (1 − 0.9 z⁻¹) and finds its −3 dB point near
+    1.68 Hz.
+
+    >>> import numpy as np, scipy.signal
+    >>> from antid import estimate_frf
+    >>> u = np.random.default_rng(0).standard_normal(100_000)
+    >>> y = scipy.signal.lfilter([0.0, 0.1], [1.0, -0.9], u)
+    >>> frf = estimate_frf(u, y, 100.0)
+    >>> z = np.exp(2j * np.pi * frf.f / 100.0)
+    >>> exact = 0.1 / z / (1 - 0.9 / z)
+    >>> bool(np.median(np.abs(frf.H / exact - 1)) < 1e-3)
+    True
+    >>> f3 = frf.f[np.argmin(np.abs(np.abs(frf.H) - np.sqrt(0.5)))]
+    >>> bool(1.5 < f3 < 1.9)
+    True
     """
     if method not in ("H1", "H2", "Hv"):
         raise IdentificationError(f"unknown FRF method {method!r} (H1, H2 or Hv)")

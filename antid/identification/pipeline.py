@@ -357,7 +357,8 @@ class Identification:
     >>> fs, n = 100.0, 10_000
     >>> u = np.random.default_rng(0).standard_normal(n)
     >>> w, z = 2 * np.pi * 5.0, 0.02                           # a 5 Hz mode, ζ = 0.02
-    >>> plant = scipy.signal.cont2discrete(([w * w], [1, 2 * z * w, w * w]), 1 / fs)
+    >>> A, B = np.array([[0, 1], [-w * w, -2 * z * w]]), np.array([[0], [w * w]])
+    >>> plant = scipy.signal.cont2discrete((A, B, np.array([[1, 0]]), np.zeros((1, 1))), 1 / fs)
     >>> y = scipy.signal.dlsim(plant, u)[1][:, 0] + 1e-3 * np.random.default_rng(1).standard_normal(n)
     >>> found = identify([Recording("sim", fs, 0, {"u": u, "y": y}, [(0, n)], {}, [])], "u", "y",
     ...                  integrators=0, holdout=None)
@@ -449,7 +450,8 @@ def identify(recordings: Sequence, input: str, output: str, *, order: int | None
     >>> fs, n = 100.0, 30_000
     >>> u = np.random.default_rng(0).standard_normal(n)
     >>> w, z = 2 * np.pi * 5.0, 0.02                           # a 5 Hz mode, ζ = 0.02
-    >>> plant = scipy.signal.cont2discrete(([w * w], [1, 2 * z * w, w * w]), 1 / fs)
+    >>> A, B = np.array([[0, 1], [-w * w, -2 * z * w]]), np.array([[0], [w * w]])
+    >>> plant = scipy.signal.cont2discrete((A, B, np.array([[1, 0]]), np.zeros((1, 1))), 1 / fs)
     >>> y = scipy.signal.dlsim(plant, u)[1][:, 0] + 1e-3 * np.random.default_rng(1).standard_normal(n)
     >>> rec = Recording("sim", fs, 0, {"u": u, "y": y}, [(0, n)], {}, [])
     >>> found = identify([rec], "u", "y", integrators=0, holdout=None)
@@ -960,7 +962,8 @@ def measure_modes(recordings: Sequence, input: str, output: str, progress: Progr
     >>> fs, n = 100.0, 10_000
     >>> u = np.random.default_rng(0).standard_normal(n)
     >>> w, z = 2 * np.pi * 5.0, 0.02                           # a 5 Hz mode, ζ = 0.02
-    >>> plant = scipy.signal.cont2discrete(([w * w], [1, 2 * z * w, w * w]), 1 / fs)
+    >>> A, B = np.array([[0, 1], [-w * w, -2 * z * w]]), np.array([[0], [w * w]])
+    >>> plant = scipy.signal.cont2discrete((A, B, np.array([[1, 0]]), np.zeros((1, 1))), 1 / fs)
     >>> y = scipy.signal.dlsim(plant, u)[1][:, 0] + 1e-3 * np.random.default_rng(1).standard_normal(n)
     >>> measured = measure_modes([Recording("sim", fs, 0, {"u": u, "y": y}, [(0, n)], {}, [])], "u", "y")
     >>> measured.ok, [(round(m.frequency_hz, 3), round(m.damping, 3)) for m in measured.modes]
