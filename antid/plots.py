@@ -166,8 +166,9 @@ def plot_validation(report, path) -> None:
     plot_bode_overlay(ax_mag, ax_ph, frf.f[keep], [("model", report.frf_model[keep])],
                       measured=frf.H[keep], coherence=frf.coherence[keep], band=frf.band)
     for b in report.bands:
-        ax_mag.axvspan(b.f_lo, b.f_hi, color="tab:green" if b.passed else "tab:red", alpha=0.08, zorder=0)
-    verdict = "CONSISTENT" if report.consistent else "NOT consistent"
+        colour = "tab:gray" if not b.judged else "tab:green" if b.passed else "tab:red"
+        ax_mag.axvspan(b.f_lo, b.f_hi, color=colour, alpha=0.08, zorder=0)
+    verdict = report.verdict.upper() if report.verdict != "not consistent" else "NOT consistent"
     white = (f"whiteness p = {report.innovation_whiteness_p:.2g}" if report.innovation_whiteness_p >= 1e-3
              else "innovations coloured (informational)")
     ax_mag.set_title(f"{verdict} — fit {report.fit_percent:.1f} % (in band {report.band_fit_percent:.1f} %), {white}, NIS {report.nis_mean:.2f} "

@@ -53,8 +53,9 @@ def run(args: argparse.Namespace) -> int:
             return status
     print(f"\nWrote {out}/: field-test.mcap, analytical.json, identified.json, stabilisation.png, "
           "validation-identified.png, validation-analytical.png")
+    words = {0: "consistent with the log", 1: "NOT consistent with the log", 4: "not judged: inconclusive"}
     for model, status in verdicts:
-        print(f"  {model}: {'consistent with the log' if status == 0 else 'NOT consistent with the log'}")
+        print(f"  {model}: {words.get(status, f'exit status {status}')}")
     # The identified model must pass; the analytical one may legitimately fail (that is the point
     # of identifying), so only the former decides the exit status.
     return verdicts[0][1]

@@ -1,4 +1,4 @@
-"""``antid validate LOG.mcap MODEL.json``: is the model consistent with the log? (exit 0 yes, 1 no)."""
+"""``antid validate LOG.mcap MODEL.json``: is the model consistent with the log? (exit 0 yes, 1 no, 4 cannot tell)."""
 from __future__ import annotations
 
 import argparse
@@ -10,10 +10,12 @@ from antid_cli.progress import progress_bar
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "validate", help="compare a model with a field log (FRF, Kalman filter); exit 0 consistent, 1 not",
+        "validate",
+        help="compare a model with a field log (FRF, Kalman filter); exit 0 consistent, 1 not, 4 inconclusive",
         description="Validate an antid.model/1 model (analytical or identified) on held-out data of a field log: "
                     "simulation and prediction fit, innovation whiteness, NIS, measured FRF against the model per "
-                    "band, per-mode frequency and damping, and a verdict (exit 0 consistent, 1 not, 2 bad input). "
+                    "band, per-mode frequency and damping, and a verdict (exit 0 consistent, 1 not, 2 bad input, "
+                    "4 inconclusive: the log cannot judge the model). "
                     "Signals come from --input/--output, else the log's antid.test metadata; the model's own "
                     "selectors are provenance only.")
     p.add_argument("log", metavar="LOG.mcap", help="field log")
@@ -26,9 +28,26 @@ def register(subparsers) -> None:
                    help="tail, interleaved blocks, or auto: interleaved for chirp tests (default auto)")
     p.add_argument("--validation-log", metavar="LOG2.mcap",
                    help="validate on this second log of the axis instead (all of LOG trains)")
+    p.add_argument("--bands", metavar="LO-HI,...", type=_bands,
+                   help="judge these FRF bands (Hz), e.g. 0.1-1,1-3 (default: chosen from the log's excited band "
+                        "around the model's and the measured modes)")
     p.add_argument("--plot", metavar="FILE.png", help="write the validation plot")
     p.add_argument("--json", action="store_true", help="print the validation section as JSON instead of the table")
     p.set_defaults(func=run)
+
+
+def _bands(text: str) -> list[tuple[float, float]]:
+    """``LO-HI,LO-HI`` → [(lo, hi), ...], positive and increasing (argparse reports a bad one)."""
+    out = []
+    for part in text.split(","):
+        try:
+            lo, hi = (float(x) for x in part.split("-"))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{part!r} is not a band LO-HI in Hz") from None
+        if not 0 < lo < hi:
+            raise argparse.ArgumentTypeError(f"band {part!r}: need 0 < LO < HI")
+        out.append((lo, hi))
+    return out
 
 
 def _read(path: str, input: str | None, output: str | None):
@@ -45,7 +64,7 @@ def _read(path: str, input: str | None, output: str | None):
 def run(args: argparse.Namespace) -> int:
     from antid.identification.pipeline import measure_modes
     from antid.modeldoc import ModelDocument
-    from antid.validation.verdict import validate
+    from antid.validation.verdict import EXIT_STATUS, validate
     from antid_cli.paths import check_outputs
     from fieldlogs.progress import scaled
 
@@ -60,7 +79,8 @@ def run(args: argparse.Namespace) -> int:
     # a second log is independent data: its modes, not those of the log the noise model saw
     measured = measure_modes(val or [rec], inp, out, scaled(progress, 0.0, 0.6))
     report = validate(model, [rec], inp, out, split=args.split, split_mode=args.split_mode,
-                      validation_recordings=val, measured_modes=measured, progress=scaled(progress, 0.6, 1.0))
+                      validation_recordings=val, measured_modes=measured, bands=args.bands,
+                      progress=scaled(progress, 0.6, 1.0))
     if args.plot:
         from antid.plots import plot_validation
 
@@ -73,4 +93,4 @@ def run(args: argparse.Namespace) -> int:
         print(f"model {args.model} ({model.kind}, {model.antenna or '?'} {model.axis or ''}) "
               f"on {args.log}: {inp} -> {out}")
         print(report.table())
-    return 0 if report.consistent else 1
+    return EXIT_STATUS[report.verdict]

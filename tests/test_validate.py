@@ -17,6 +17,9 @@ from antid.modeldoc import Mode, ModelDocument
 from antid.records import split_records
 from antid.simulate import SensorNoise, simulate_test, write_test
 from antid.validation.verdict import (
+    CONSISTENT,
+    INCONCLUSIVE,
+    NOT_CONSISTENT,
     MeasuredModes,
     comparable,
     ljung_box,
@@ -98,21 +101,25 @@ def test_wind_colours_the_innovations_and_the_report_says_it_does_not_decide():
     assert any("coloured" in n for n in report.to_dict()["notes"])
 
 
-def test_a_verdict_on_some_bands_says_which():
-    # a chirp split at its tail validates on the top of its sweep only: the report says that
-    # its verdict covers that band alone (and how to judge more), rather than a bare CONSISTENT
+def test_a_chirp_s_tail_cannot_judge_the_modes_and_says_so():
+    # a chirp split at its tail validates on the top of its sweep only: the model's modes lie
+    # where that part gives no evidence, so the verdict is inconclusive (exit 4) and says which
+    # modes and how to judge more; interleaved blocks cover the sweep and judge every mode
     cfg = load_antenna("dsn34")
+    doc = analytical_document(cfg)
     test = simulate_test(cfg, excitation="chirp", duration_s=120, seed=3)
     reports = {}
     for mode in ("tail", "interleaved"):
         train, val, desc = _split(test, mode)
-        reports[mode] = validate_arrays(analytical_document(cfg), train, val, RATE, split=desc)
+        reports[mode] = validate_arrays(doc, train, val, RATE, split=desc)
     tail, inter = reports["tail"], reports["interleaved"]
-    assert len(tail.bands) == 1 < len(inter.bands)
-    assert re.search(r"note: the verdict covers 1 of the 4 FRF bands \(1\d[.\d]*-15 Hz\).*--split-mode interleaved",
-                     tail.table())
-    notes = [n for n in inter.notes if n.startswith("the verdict covers")]
-    assert len(notes) == (len(inter.bands) < 4) and not any("chirp's tail" in n for n in notes)
+    light = [m.frequency_hz for m in comparable(doc.modes, (0.0, RATE / 2))]
+    assert tail.verdict == INCONCLUSIVE and not tail.consistent
+    assert sorted(tail.unjudged_modes) == pytest.approx(sorted(light))
+    assert tail.frf.band[0] > max(light)            # the tail's sweep is above every mode
+    assert re.search(r"no evidence.*--split-mode interleaved", tail.table())
+    assert tail.table().splitlines()[-1].startswith("verdict: INCONCLUSIVE")
+    assert inter.verdict == CONSISTENT and not inter.unjudged_modes, inter.table()
 
 
 def test_pair_modes_nearest_first_and_unmatched_on_both_sides():
@@ -273,8 +280,11 @@ def test_twomass_double_integrator_held_out_validation(twomass_split):
     from antid.validation.kalman import estimate_initial_state
     doc, train, val, fs = twomass_split
     assert doc.provenance["integrators"] == 2
-    report = validate_arrays(doc, train, val, fs, split="periods 12-20")
-    assert report.integrators == 2 and report.consistent, report.table()
+    # judged on the multisine's band (11-250 Hz) only: there the model holds; its 265 Hz mode
+    # lies outside the bands asked for, so the verdict says it could not judge that one
+    report = validate_arrays(doc, train, val, fs, split="periods 12-20", bands=[(11.0, 250.0)])
+    assert report.integrators == 2 and report.checks == {"frf 11-250 Hz": True}, report.table()
+    assert report.verdict == INCONCLUSIVE and [round(f) for f in report.unjudged_modes] == [265]
     # in the excited band (11-250 Hz) the model follows the held-out motor angle
     assert report.band_fit_percent > 70, report.table()
     # x0 alone leaves the t² drift of the current offset: offsets make the fit far better
@@ -285,3 +295,61 @@ def test_twomass_double_integrator_held_out_validation(twomass_split):
     assert report.fit_percent > x0_only + 1000
     assert report.offsets["input"][0] == pytest.approx(-np.mean(u), rel=0.2)   # the current's offset
     assert "Δ^2 y" in report.table()
+
+
+KNOWN_VERDICT_DEFECT = pytest.mark.xfail(strict=True, reason=(
+    "open in #19: the excited band is over-detected (a 0.05-0.3 Hz excitation reads as excited "
+    "to ~10 Hz), and the residual-coherence test loses its power against a grossly wrong model "
+    "(13 dB misfit, p = 0.39 at 200 Hz; 148 dB above the excitation at 2 kHz)"))
+
+
+@pytest.mark.parametrize("rate", [20.0, pytest.param(200.0, marks=KNOWN_VERDICT_DEFECT),
+                                  pytest.param(2000.0, marks=KNOWN_VERDICT_DEFECT)])
+def test_verdicts_at_any_rate(rate):
+    # the same four answers at 20 Hz, 200 Hz and 2 kHz, the bands chosen from the log: the true
+    # model consistent (0), one mode moved 5 % or another antenna's model not (1), and a log
+    # excited only below the modes inconclusive (4): it holds no evidence about them
+    cfg = load_antenna("dsn34")
+    duration = 240.0 if rate < 1000 else 60.0
+    test = simulate_test(cfg, rate_hz=rate, excitation="white_noise", duration_s=duration, amplitude=0.05,
+                         band=(0.05, min(20.0, 0.4 * rate)), wind=2000, seed=5)
+    low = simulate_test(cfg, rate_hz=rate, excitation="white_noise", duration_s=duration, amplitude=0.05,
+                        band=(0.05, 0.3), wind=2000, seed=6)
+    dt = 1 / rate
+    models = {"true": analytical_document(cfg, dt), "moved": analytical_document(_moved(cfg), dt),
+              "other": analytical_document(load_antenna("dsn70"), dt)}
+    train, val, desc = _split(test)
+    got = {k: validate_arrays(m, train, val, rate, split=desc) for k, m in models.items()}
+    assert got["true"].verdict == CONSISTENT, got["true"].table()
+    assert got["moved"].verdict == NOT_CONSISTENT, got["moved"].table()
+    assert got["other"].verdict == NOT_CONSISTENT, got["other"].table()
+    train, val, desc = _split(low)
+    unexcited = validate_arrays(models["true"], train, val, rate, split=desc)
+    assert unexcited.verdict == INCONCLUSIVE, unexcited.table()
+    assert unexcited.unjudged_modes and "no evidence" in unexcited.table()
+
+
+def test_cli_validate_bands_option_is_checked(tmp_path, capsys):
+    cfg = load_antenna("dsn34")
+    log = tmp_path / "t.mcap"
+    write_test(simulate_test(cfg, duration_s=120, seed=2), log)
+    model = tmp_path / "dsn34.json"
+    analytical_document(cfg).save(model)
+    with pytest.raises(SystemExit) as exc:
+        main(["validate", str(log), str(model), "--bands", "0.05-0.3,x"])
+    assert exc.value.code == 2 and "not a band" in capsys.readouterr().err
+    assert main(["validate", str(log), str(model), "--bands", "1-3,3-6"]) == 0
+    assert re.search(r"frf error per band.*\n  1-3 Hz .*\n  3-6 Hz ", capsys.readouterr().out, re.I | re.S)
+
+
+@KNOWN_VERDICT_DEFECT
+def test_cli_validate_exit_4_when_the_log_cannot_judge_and_bands_override(tmp_path, capsys):
+    cfg = load_antenna("dsn34")
+    log = tmp_path / "low.mcap"
+    write_test(simulate_test(cfg, duration_s=120, band=(0.05, 0.3), seed=2), log)
+    model = tmp_path / "dsn34.json"
+    analytical_document(cfg).save(model)
+    assert main(["validate", str(log), str(model)]) == 4
+    assert "verdict: INCONCLUSIVE" in capsys.readouterr().out
+    assert main(["validate", str(log), str(model), "--bands", "0.05-0.3,x"]) == 2
+    assert "not a band" in capsys.readouterr().err

@@ -79,7 +79,17 @@ from antid.records import Records, auto_split_mode, lagged_products, map_by_leng
 from antid.validation.kalman import estimate_initial_conditions, kalman_from_data
 from fieldlogs.progress import Progress
 
-DEFAULT_BANDS: tuple[tuple[float, float], ...] = ((0.1, 1.0), (1.0, 3.0), (3.0, 6.0), (6.0, 15.0))
+#: Verdicts (design.md "Verdicts"), and the exit status ``antid validate`` gives each.
+CONSISTENT, NOT_CONSISTENT, INCONCLUSIVE = "consistent", "not consistent", "inconclusive"
+EXIT_STATUS = {CONSISTENT: 0, NOT_CONSISTENT: 1, INCONCLUSIVE: 4}
+#: Excited and coherent lines a band needs to be judged.
+MIN_BAND_LINES = 5
+#: A mode's own band reaches this factor below and above it (half way to a neighbour at most).
+MODE_BAND_RATIO = 1.3
+#: Modes closer than this ratio share one band.
+MODE_MERGE_RATIO = 1.1
+#: A band without modes spans at most this ratio (a decade).
+MAX_BAND_RATIO = 10.0
 #: Lags of the correlation tests (MATLAB ``resid``'s default).
 N_LAGS = 25
 #: Modes more damped than this (the drive's pole pairs) are not compared: no peak to resolve.
@@ -111,11 +121,13 @@ class BandError:
 
     f_lo: float
     f_hi: float
-    n_lines: int          # independent lines tested (every other Welch line)
-    error_db: float       # coherence-weighted RMS of 20 log10 |H_model / H_measured|
+    n_lines: int          # excited, coherent lines tested
+    error_db: float       # coherence-weighted RMS of 20 log10 |H_model / H_measured| (NaN: not judged)
     sigma_db: float       # the measured FRF's own 1σ in dB (coherence-based), RMS over the band
-    p_value: float        # P(misfit at least this large | model right), from the residual's coherence
-    passed: bool
+    p_value: float        # P(misfit at least this large | model right) (NaN: not judged)
+    passed: bool          # judged and passed
+    judged: bool = True   # enough excited, coherent lines (MIN_BAND_LINES)
+    modes_hz: list[float] = field(default_factory=list)   # model and measured modes the band holds
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -213,8 +225,8 @@ class ValidationReport:
     >>> test = simulate_test(cfg, duration_s=60.0, seed=1)
     >>> u, y = test.signals["rate_cmd"], test.signals["encoder"]
     >>> report = validate_arrays(analytical_document(cfg), [(u[:6000], y[:6000])], [(u[6000:], y[6000:])], 200.0)
-    >>> report.consistent, report.integrators, list(report.checks)
-    (True, 1, ['frf 0.195312-1 Hz', 'frf 1-3 Hz', 'frf 3-6 Hz', 'frf 6-15 Hz'])
+    >>> report.verdict, report.integrators, all(report.checks.values()) and len(report.checks) > 1
+    ('consistent', 1, True)
     >>> section = report.to_dict()                     # the model document's ``validation``
     >>> section["consistent"], section["n_validation_samples"]
     (True, 6000)
@@ -243,6 +255,8 @@ class ValidationReport:
     thresholds: Thresholds
     checks: dict[str, bool]
     consistent: bool
+    verdict: str = CONSISTENT             # CONSISTENT, NOT_CONSISTENT or INCONCLUSIVE
+    unjudged_modes: list[float] = field(default_factory=list)   # lightly damped model modes no judged band holds
     # arrays for the plots (not in to_dict)
     frf: FRF | None = None
     frf_model: np.ndarray | None = None
@@ -275,6 +289,8 @@ class ValidationReport:
             "thresholds": dict(self.thresholds.__dict__),
             "checks": dict(self.checks),
             "consistent": self.consistent,
+            "verdict": self.verdict,
+            "unjudged_modes_hz": list(self.unjudged_modes),
         }
 
     def table(self) -> str:
@@ -294,8 +310,13 @@ class ValidationReport:
         lines += ["",
                  "FRF error per band      lines  error dB  1σ dB   p        ok"]
         for b in self.bands:
-            lines.append(f"  {b.f_lo:5.2f}-{b.f_hi:5.2f} Hz     {b.n_lines:5d}  {b.error_db:8.2f}  {b.sigma_db:6.2f}"
-                         f"  {b.p_value:8.2g}  {'yes' if b.passed else 'NO'}")
+            where = f"  {_hz(b.f_lo)}-{_hz(b.f_hi)} Hz".ljust(22)
+            if not b.judged:
+                lines.append(f"{where}  {b.n_lines:5d}  not judged: fewer than {MIN_BAND_LINES} excited, coherent lines"
+                             + _modes_text(b.modes_hz))
+                continue
+            lines.append(f"{where}  {b.n_lines:5d}  {b.error_db:8.2f}  {b.sigma_db:6.2f}"
+                         f"  {b.p_value:8.2g}  {'yes' if b.passed else 'NO'}" + _modes_text(b.modes_hz))
         lines += ["", f"modes: measured = {self.modes_source}"]
         if self.modes:
             lines.append("mode  model Hz  measured Hz [95 % CI]      error %  model ζ  measured ζ [95 % CI]")
@@ -307,9 +328,27 @@ class ValidationReport:
                              f"{_num(m.frequency_error_percent, 7, 2)}  {_num(m.model_damping, 7, 4)}  "
                              f"{_num(m.measured_damping, 10, 4)} {f'[{cz[0]:.4f}, {cz[1]:.4f}]' if cz else ''}"
                              + ("   (unmatched)" if m.model_hz is None or m.measured_hz is None else ""))
-        failed = [k for k, ok in self.checks.items() if not ok]
-        lines += ["", "verdict: " + ("CONSISTENT" if self.consistent else "NOT consistent (" + ", ".join(failed) + ")")]
+        lines += ["", "verdict: " + self.verdict_text()]
         return "\n".join(lines)
+
+    def verdict_text(self) -> str:
+        """The verdict in words, with what decided it."""
+        if self.verdict == NOT_CONSISTENT:
+            return "NOT consistent (" + ", ".join(k for k, ok in self.checks.items() if not ok) + ")"
+        if self.verdict == INCONCLUSIVE:
+            if not self.checks:
+                return "INCONCLUSIVE (no band has enough excited, coherent lines to judge the model)"
+            return ("INCONCLUSIVE (the judged bands agree, but the log has no evidence at the model's mode(s) "
+                    + ", ".join(f"{f:.3g}" for f in self.unjudged_modes) + " Hz)")
+        return "CONSISTENT"
+
+
+def _hz(f: float) -> str:
+    return f"{f:.3g}"
+
+
+def _modes_text(modes_hz: Sequence[float]) -> str:
+    return ("   modes " + ", ".join(f"{f:.3g}" for f in modes_hz)) if modes_hz else ""
 
 
 def _rate_label(k: int) -> str:
@@ -422,39 +461,195 @@ def nis_test(nis: np.ndarray, p: int) -> tuple[float, float]:
     return total / len(nis), float(2 * min(scipy.stats.chi2.cdf(total, dof), scipy.stats.chi2.sf(total, dof)))
 
 
-def band_errors(measured: FRF, residual: FRF, H_model: np.ndarray, bands: Sequence[tuple[float, float]],
-                thresholds: Thresholds) -> list[BandError]:
-    """FRF error per band, judged against the measured FRF's noise.
+def choose_bands(excited: tuple[float, float], modes_hz: Sequence[float]) -> list[tuple[float, float]]:
+    """Bands (Hz) that cover the excited band and give every mode a band of its own.
 
-    ``measured``: FRF u -> y; ``residual``: FRF u -> r of the simulation residual r = y - ŷ on
-    the same lines, estimated with non-overlapping windows so its n_d window averages are
-    independent. Whatever part of r the input explains is the model error as the estimator
-    sees it (window leakage included, so a true model is not failed for the estimator's own
-    bias near a sharp resonance), and under "model right" r is independent of u: its
-    estimated coherence with u is then Beta(1, n_d - 1) distributed on each line
-    (Bendat & Piersol, 9.3), i.e. -2 (n_d - 1) ln(1 - γ²) ~ χ²₂. Summed over every other line
-    of the band (adjacent Hann lines are correlated) that is χ²_{2M}: the band's p-value.
-    The dB numbers are descriptive: coherence-weighted RMS of 20 log10 |H_model/H|, and the
-    measured FRF's 1σ in dB, 20 log10(e)·√((1 - γ²)/(2 n_avg γ²)).
+    Modes within ``MODE_MERGE_RATIO`` of each other share a band; a mode's band reaches
+    ``MODE_BAND_RATIO`` below and above it, or half way (geometrically) to the next mode's;
+    what lies between is cut into bands of at most ``MAX_BAND_RATIO``. A misfit of a lightly
+    damped mode is then judged over its own resonance, not diluted over a wide band.
+
+    Parameters
+    ----------
+    excited : (float, float)
+        The excited band of the validation data (Hz).
+    modes_hz : sequence of float
+        Frequencies of the model's and the measured modes (those outside ``excited`` are ignored).
+
+    Returns
+    -------
+    list of (float, float)
+        Contiguous bands from ``excited[0]`` to ``excited[1]``.
+
+    Examples
+    --------
+    >>> from antid.validation.verdict import choose_bands
+    >>> [(round(a, 2), round(b, 2)) for a, b in choose_bands((0.1, 20.0), [2.0, 2.1, 8.0])]
+    [(0.1, 0.39), (0.39, 1.54), (1.54, 2.73), (2.73, 6.15), (6.15, 10.4), (10.4, 20.0)]
+    """
+    lo, hi = float(excited[0]), float(excited[1])
+    groups: list[list[float]] = []
+    for f in sorted(x for x in modes_hz if lo < x < hi):
+        if groups and f / groups[-1][-1] < MODE_MERGE_RATIO:
+            groups[-1].append(f)
+        else:
+            groups.append([f])
+    spans = []
+    for k, g in enumerate(groups):
+        below = np.sqrt(groups[k - 1][-1] * g[0]) if k else lo
+        above = np.sqrt(g[-1] * groups[k + 1][0]) if k + 1 < len(groups) else hi
+        spans.append((max(g[0] / MODE_BAND_RATIO, below, lo), min(g[-1] * MODE_BAND_RATIO, above, hi)))
+    edges = [lo]
+    for a, b in spans:
+        edges += _decades(edges[-1], a) + [b]
+    edges += _decades(edges[-1], hi)
+    return [(float(a), float(b)) for a, b in zip(edges, edges[1:]) if b > a * 1.0001]
+
+
+def _decades(a: float, b: float) -> list[float]:
+    """Edges cutting (a, b] into equal log-spaced parts of at most MAX_BAND_RATIO, b included."""
+    if b <= a * 1.0001:
+        return []
+    n = int(np.ceil(np.log(b / a) / np.log(MAX_BAND_RATIO) - 1e-9))
+    return [float(a * (b / a) ** (k / n)) for k in range(1, n + 1)]
+
+
+def band_errors(measured: FRF, residual: FRF, H_model: np.ndarray, bands: Sequence[tuple[float, float]],
+                thresholds: Thresholds, modes_hz: Sequence[float] = ()) -> list[BandError]:
+    """FRF error per band, judged against the measured output's noise.
+
+    Parameters
+    ----------
+    measured : FRF
+        u -> y of the validation data.
+    residual : FRF
+        u -> r of the simulation residual r = y − ŷ on the same lines, estimated with
+        non-overlapping windows so that its n_d window averages are independent.
+    H_model : numpy.ndarray
+        The model's response on ``measured.f``.
+    bands : sequence of (float, float)
+        Bands (Hz), clipped to the excited band.
+    thresholds : Thresholds
+        ``band_p`` and ``band_tol_db``.
+    modes_hz : sequence of float
+        Modes to name in the bands that hold them.
+
+    Returns
+    -------
+    list of BandError
+        One per band that overlaps the excited band, a band with fewer than
+        ``MIN_BAND_LINES`` excited, coherent lines merged with its thinner neighbour (the
+        record's resolution, not the band, then sets what can be judged); ``judged`` False
+        only when all of them together have fewer.
+
+    Notes
+    -----
+    The lines of a band are those whose input is excited (within ``frf.band``) and whose
+    measured coherence is significant (above 1 − 0.05^{1/(n_avg−1)}, the 95 % point of γ̂²
+    for uncorrelated signals, Bendat & Piersol 9.71): where the data say something about the
+    response; a band needs ``MIN_BAND_LINES`` of them to be judged, and its dB error is
+    taken over them. The test takes every other excited line of the band (adjacent Hann
+    lines are correlated), coherent or not: selecting by γ̂² would condition on the noise.
+
+    Whatever part of the simulation residual r the input explains is the model error as the
+    estimator sees it (window leakage included, so a true model is not failed for the
+    estimator's own bias near a sharp resonance), and under "model right" r is independent
+    of u: its estimated coherence with u is then Beta(1, n_d − 1) distributed on each line
+    (Bendat & Piersol 9.3), i.e. −2 (n_d − 1) ln(1 − γ²) ~ χ²₂; summed over the band's test
+    lines, χ²_{2M}: the band's p-value (:func:`_misfit_p`). The dB numbers are descriptive
+    and carry the materiality limit: coherence-weighted RMS of 20 log10 |H_model/H|, and the
+    measured FRF's 1σ in dB, 20 log10(e)·√((1 − γ²)/(2 n_avg γ²)). A band fails when its
+    misfit is significant (p < ``band_p``) and larger than ``band_tol_db``.
     """
     f, coh = measured.f, measured.coherence
     lo, hi = measured.band
+    thr = 1 - 0.05 ** (1 / max(measured.n_averages - 1, 1))
+    good = coh > thr
+
+    def lines(a: float, b: float) -> np.ndarray:
+        return np.flatnonzero((f >= a) & (f <= b) & good)
+
+    spans = [(max(b_lo, lo), min(b_hi, hi)) for b_lo, b_hi in bands]
+    spans = _merge_thin([(a, b) for a, b in spans if a < b], lambda a, b: lines(a, b).size)
     out = []
-    for b_lo, b_hi in bands:
-        a, b = max(b_lo, lo), min(b_hi, hi)
-        sel = np.flatnonzero((f >= a) & (f <= b) & (coh > 0))[::2]
-        if a >= b or sel.size < 2:
+    for a, b in spans:
+        held = [m for m in modes_hz if a <= m <= b]
+        sel = lines(a, b)
+        if sel.size < MIN_BAND_LINES:
+            out.append(BandError(a, b, int(sel.size), float("nan"), float("nan"), float("nan"), False, False, held))
             continue
         w = coh[sel]
         err = 20 * np.log10(np.abs(H_model[sel]) / np.abs(measured.H[sel]))
         error_db = float(np.sqrt(np.sum(w * err ** 2) / np.sum(w)))
         sigma_db = float(np.sqrt(np.mean((20 / np.log(10) * measured.H_std[sel] / np.abs(measured.H[sel])) ** 2)))
-        g2 = np.clip(np.interp(f[sel], residual.f, residual.coherence), 0, 1 - 1e-15)
-        stat = float(np.sum(-2 * (residual.n_averages - 1) * np.log1p(-g2)))
-        p = float(scipy.stats.chi2.sf(stat, 2 * sel.size))
+        # every excited line, not only the coherent ones: choosing lines by γ̂² picks those where
+        # the noise happens to correlate with u, and biases the test; every other one, as adjacent
+        # Hann lines are correlated
+        ind = np.flatnonzero((f >= a) & (f <= b))[::2]
+        p = _misfit_p(residual, f[ind])
         out.append(BandError(a, b, int(sel.size), error_db, sigma_db, p,
-                             bool(p >= thresholds.band_p or error_db <= thresholds.band_tol_db)))
+                             bool(p >= thresholds.band_p or error_db <= thresholds.band_tol_db), True, held))
     return out
+
+
+def _misfit_p(residual: FRF, f: np.ndarray) -> float:
+    """P(misfit at least this large | model right) from the residual's coherence with u on lines ``f``:
+    under "model right" r is independent of u and its estimated coherence is Beta(1, n_d − 1) on
+    each line (Bendat & Piersol 9.3), −2 (n_d − 1) ln(1 − γ²) ~ χ²₂; summed over the M lines, χ²_{2M}."""
+    g2 = np.clip(np.interp(f, residual.f, residual.coherence), 0, 1 - 1e-15)
+    stat = float(np.sum(-2 * (residual.n_averages - 1) * np.log1p(-g2)))
+    return float(scipy.stats.chi2.sf(stat, 2 * f.size))
+
+
+def _merge_thin(spans: list[tuple[float, float]], count) -> list[tuple[float, float]]:
+    """Adjacent bands merged, the thinnest first with its thinner neighbour, until every band
+    has MIN_BAND_LINES lines (``count(a, b)``) or one is left. Bands given apart (a gap
+    between them) stay apart."""
+    spans = list(spans)
+    while len(spans) > 1:
+        counts = [count(a, b) for a, b in spans]
+        i = int(np.argmin(counts))
+        if counts[i] >= MIN_BAND_LINES:
+            break
+        nbrs = [j for j in (i - 1, i + 1) if 0 <= j < len(spans)
+                and abs(spans[max(i, j)][0] - spans[min(i, j)][1]) <= 1e-9 * spans[max(i, j)][0]]
+        if not nbrs:
+            break
+        j = min(nbrs, key=lambda k: counts[k])
+        a, b = min(i, j), max(i, j)
+        spans[a:b + 1] = [(spans[a][0], spans[b][1])]
+    return spans
+
+
+def decide(bands: Sequence[BandError], model_modes: Sequence[Mode]) -> tuple[str, list[float]]:
+    """The verdict from the judged bands, and the lightly damped model modes they do not hold.
+
+    Not consistent when a judged band fails; else inconclusive when no band is judged or a
+    lightly damped model mode (flexible, ζ < ``MAX_COMPARED_DAMPING``) lies in no judged band
+    (the log has no evidence there); else consistent.
+
+    Parameters
+    ----------
+    bands : sequence of BandError
+        From :func:`band_errors`.
+    model_modes : sequence of Mode
+        The model's modes.
+
+    Returns
+    -------
+    verdict : str
+        ``CONSISTENT``, ``NOT_CONSISTENT`` or ``INCONCLUSIVE``.
+    unjudged : list of float
+        Frequencies (Hz) of the model's lightly damped modes outside every judged band.
+    """
+    judged = [b for b in bands if b.judged]
+    light = [m.frequency_hz for m in model_modes if m.kind == "flexible" and m.damping < MAX_COMPARED_DAMPING]
+    unjudged = [f for f in light if not any(b.f_lo <= f <= b.f_hi for b in judged)]
+    if any(not b.passed for b in judged):
+        return NOT_CONSISTENT, unjudged
+    if not judged or unjudged:
+        return INCONCLUSIVE, unjudged
+    return CONSISTENT, unjudged
 
 
 def informational_notes(whiteness_p: float, xcorr_p: float, nis_p: float) -> list[str]:
@@ -499,15 +694,34 @@ def pair_modes(model: Sequence[Mode], measured: Sequence[Mode]) -> list[ModeComp
     return sorted(out, key=lambda c: c.model_hz if c.model_hz is not None else c.measured_hz)
 
 
-def _model_at_rate(model: ModelDocument, fs: float) -> StateSpaceMatrices:
-    """The model's discrete matrices at the log's rate (re-sampled from ``continuous`` if needed)."""
+def _model_at_rate(model: ModelDocument, fs: float) -> tuple[StateSpaceMatrices, str | None]:
+    """The model's discrete matrices at the log's rate, and a note when they had to be re-sampled
+    (the ZOH of ``continuous`` at 1/fs, :func:`antid.lti.c2d`)."""
     dt = 1.0 / fs
     if abs(model.sample_time_s - dt) <= 1e-6 * dt:
-        return model.discrete
+        return model.discrete, None
     if model.continuous is None:
         raise AntidError(f"model sample time {model.sample_time_s:g} s does not match the log's rate {fs:g} Hz "
                          f"and the model has no continuous matrices to re-sample")
-    return StateSpaceMatrices(*c2d(*model.continuous.matrices, dt))
+    note = (f"the model's sample time {model.sample_time_s:g} s is not the log's {dt:g} s: its continuous model "
+            f"was discretised (ZOH) at the log's rate")
+    return StateSpaceMatrices(*c2d(*model.continuous.matrices, dt)), note
+
+
+def _evidence_notes(bands: Sequence[BandError], unjudged: Sequence[float], excited: tuple[float, float],
+                    split: str) -> list[str]:
+    """Plain words for what the verdict could not judge, and why."""
+    notes = []
+    thin = [b for b in bands if not b.judged]
+    if thin:
+        notes.append("not judged (fewer than " f"{MIN_BAND_LINES} excited, coherent lines): "
+                     + ", ".join(f"{b.f_lo:.3g}-{b.f_hi:.3g} Hz" for b in thin))
+    if unjudged:
+        hint = (" (a swept test's tail holds only the top of its sweep: --split-mode interleaved or "
+                "--validation-log judge more)" if split.startswith("last") else "")
+        notes.append(f"the validation data excite {excited[0]:.3g}-{excited[1]:.3g} Hz; the model's mode(s) at "
+                     + ", ".join(f"{f:.3g}" for f in unjudged) + f" Hz lie where they give no evidence{hint}")
+    return notes
 
 
 def _siso(ss: StateSpaceMatrices) -> StateSpaceMatrices:
@@ -516,7 +730,7 @@ def _siso(ss: StateSpaceMatrices) -> StateSpaceMatrices:
 
 
 def validate_arrays(model: ModelDocument, train: Records, val: Records, fs: float, *, split: str = "given",
-                    bands: Sequence[tuple[float, float]] = DEFAULT_BANDS, thresholds: Thresholds = Thresholds(),
+                    bands: Sequence[tuple[float, float]] | None = None, thresholds: Thresholds = Thresholds(),
                     measured_modes: MeasuredModes | None = None,
                     progress: Progress | None = None) -> ValidationReport:
     """Validate ``model`` on (u, y) records sampled at ``fs`` Hz: noise covariances from
@@ -534,8 +748,10 @@ def validate_arrays(model: ModelDocument, train: Records, val: Records, fs: floa
         Sample rate (Hz).
     split : str
         How ``train`` and ``val`` were made, for the report.
-    bands : sequence of (float, float)
-        FRF bands (Hz) of the verdict, clipped to the excited band.
+    bands : sequence of (float, float), optional
+        FRF bands (Hz) of the verdict, clipped to the excited band; None chooses them from the
+        data (:func:`choose_bands`: the excited band, a band for every mode of the model and
+        of the measured modes).
     thresholds : Thresholds
         What the verdict requires.
     measured_modes : MeasuredModes, optional
@@ -550,7 +766,7 @@ def validate_arrays(model: ModelDocument, train: Records, val: Records, fs: floa
     Raises
     ------
     AntidError
-        The validation data excite none of the bands, or the model cannot be re-sampled to ``fs``.
+        The model cannot be re-sampled to ``fs`` (another sample time and no continuous model).
 
     Examples
     --------
@@ -562,8 +778,8 @@ def validate_arrays(model: ModelDocument, train: Records, val: Records, fs: floa
     >>> test = simulate_test(cfg, duration_s=60.0, seed=1)
     >>> u, y = test.signals["rate_cmd"], test.signals["encoder"]
     >>> report = validate_arrays(analytical_document(cfg), [(u[:6000], y[:6000])], [(u[6000:], y[6000:])], 200.0)
-    >>> report.consistent, [b.passed for b in report.bands]
-    (True, [True, True, True, True])
+    >>> report.verdict, all(b.judged and b.passed for b in report.bands)
+    ('consistent', True)
     >>> bool(report.fit_percent > 70), bool(report.prediction_fit_percent > 99)
     (True, True)
     """
@@ -571,7 +787,8 @@ def validate_arrays(model: ModelDocument, train: Records, val: Records, fs: floa
         if progress is not None:
             progress(x, msg)
 
-    ss = _siso(_model_at_rate(model, fs))
+    at_rate, rate_note = _model_at_rate(model, fs)
+    ss = _siso(at_rate)
     step(0.05, "estimating noise covariances")
     noise_data = first_samples(train, NOISE_MAX_SAMPLES)
     kf, noise = kalman_from_data(ss, [u for u, _ in noise_data], [y for _, y in noise_data])
@@ -601,7 +818,11 @@ def validate_arrays(model: ModelDocument, train: Records, val: Records, fs: floa
     resid = [y - s for y, s in zip(ys, ysim)]
     residual = estimate_frf(us, resid, fs, nperseg=nperseg, overlap=0.0)
     H_model = ss.frequency_response(measured.f, 1.0 / fs)
-    band_list = band_errors(measured, residual, H_model, bands, thresholds)
+    measured_list = measured_modes.modes if measured_modes is not None and measured_modes.ok else []
+    modes_hz = sorted({m.frequency_hz for m in comparable(model.modes, measured.band)}
+                      | {m.frequency_hz for m in measured_list})
+    chosen = choose_bands(measured.band, modes_hz) if bands is None else bands
+    band_list = band_errors(measured, residual, H_model, chosen, thresholds, modes_hz)
     in_band_fit = band_fit(ys, ysim, fs, measured.band)
 
     if measured_modes is None:
@@ -610,18 +831,12 @@ def validate_arrays(model: ModelDocument, train: Records, val: Records, fs: floa
         modes = pair_modes(comparable(model.modes, measured.band), measured_modes.modes) if measured_modes.ok else []
         modes_source = measured_modes.source
 
-    checks = {f"frf {b.f_lo:g}-{b.f_hi:g} Hz": b.passed for b in band_list}
-    if not checks:
-        raise AntidError("the validation data excite none of the FRF bands "
-                         f"{', '.join(f'{a:g}-{b:g} Hz' for a, b in bands)} (excited: "
-                         f"{measured.band[0]:.3g}-{measured.band[1]:.3g} Hz)")
+    checks = {f"frf {b.f_lo:.3g}-{b.f_hi:.3g} Hz": b.passed for b in band_list if b.judged}
+    verdict, unjudged = decide(band_list, model.modes)
     notes = informational_notes(white_p, xcorr_p, nis_p)
-    if len(band_list) < len(bands):
-        judged = ", ".join(f"{b.f_lo:.3g}-{b.f_hi:.3g} Hz" for b in band_list)
-        hint = (" (a chirp's tail holds only the top of its sweep: --split-mode interleaved or --validation-log "
-                "judge more)" if split.startswith("last") else "")
-        notes.append(f"the verdict covers {len(band_list)} of the {len(bands)} FRF bands ({judged}): the validation "
-                     f"data excite {measured.band[0]:.3g}-{measured.band[1]:.3g} Hz only{hint}")
+    if rate_note:
+        notes.append(rate_note)
+    notes += _evidence_notes(band_list, unjudged, measured.band, split)
     longest = int(np.argmax([len(y) for y in ys]))
     series = {"t": np.arange(len(ys[longest])) / fs, "y": ys[longest], "y_sim": ysim[longest],
               "innovation": es[longest]}
@@ -634,8 +849,9 @@ def validate_arrays(model: ModelDocument, train: Records, val: Records, fs: floa
         nis_mean=nis_mean, nis_p=nis_p, bands=band_list, modes=modes, modes_source=modes_source,
         notes=notes, split=split,
         noise={"method": noise.method, "Q_w": np.diag(noise.Q_w).tolist(), "R": np.diag(noise.R).tolist()},
-        n_validation=N, thresholds=thresholds, checks=checks, consistent=all(checks.values()),
-        frf=measured, frf_model=H_model, autocorr=autocorr, xcorr=xcorr, series=series)
+        n_validation=N, thresholds=thresholds, checks=checks, consistent=verdict == CONSISTENT,
+        verdict=verdict, unjudged_modes=unjudged, frf=measured, frf_model=H_model, autocorr=autocorr, xcorr=xcorr,
+        series=series)
 
 
 def _nperseg(records: Sequence[np.ndarray]) -> int:
@@ -656,7 +872,7 @@ def _records(recordings: Sequence, input: str, output: str, min_len: int) -> Rec
 
 def validate(model: ModelDocument, recordings: Sequence, input: str, output: str, *, split: float = 0.7,
              split_mode: str = "auto", validation_recordings: Sequence | None = None,
-             bands: Sequence[tuple[float, float]] = DEFAULT_BANDS, thresholds: Thresholds = Thresholds(),
+             bands: Sequence[tuple[float, float]] | None = None, thresholds: Thresholds = Thresholds(),
              measured_modes: MeasuredModes | None = None, progress: Progress | None = None) -> ValidationReport:
     """Validate ``model`` on ``fieldlogs.Recording`` s (signals ``input`` -> ``output``).
 
