@@ -1,97 +1,55 @@
-"""Storage of logs, jobs and models: SQLAlchemy 2 tables, SQLite or PostgreSQL.
+"""The database: engines and sessions (SQLite or PostgreSQL), and its schema migrations.
 
 SQLite runs in WAL mode with a busy timeout, so the web process and the worker
 processes can write to one file at once. Write transactions there start with
 ``BEGIN IMMEDIATE``: a deferred transaction that reads and then writes can fail at
 once with "database is locked" when another writer got in between, without waiting.
+
+The schema is made and upgraded by Alembic (``service/migrations``), applied by
+``Database.migrate`` at every start, in one transaction. A database that today's
+``create_all`` made before migrations existed (the three tables, no ``alembic_version``)
+is adopted: checked, stamped with the initial revision, then upgraded like any other.
 """
 from __future__ import annotations
 
-import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
-from datetime import datetime, timezone
-from typing import Any
+from pathlib import Path
 
-from sqlalchemy import (JSON, BigInteger, DateTime, Float, ForeignKey, Integer, String, Text, TypeDecorator,
-                        create_engine, event)
+from alembic import command
+from alembic.config import Config
+from alembic.runtime.migration import MigrationContext
+from alembic.script import ScriptDirectory
+from sqlalchemy import Connection, create_engine, event, inspect
 from sqlalchemy.engine import Engine
-from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column, sessionmaker
+from sqlalchemy.orm import Session, sessionmaker
+
+from antid.errors import AntidError
+
+from .tables import Base
+
+__all__ = ["INITIAL_REVISION", "MIGRATIONS", "Database", "alembic_config", "make_engine"]
 
 SQLITE_BUSY_TIMEOUT_S = 30.0
-
-JOB_STATES = ("queued", "running", "done", "failed")
-
-
-def new_id() -> str:
-    return uuid.uuid4().hex
-
-
-def utcnow() -> datetime:
-    return datetime.now(timezone.utc)
-
-
-class UTCDateTime(TypeDecorator):
-    """Timezone-aware UTC datetimes on every backend: SQLite drops the offset and returns
-    naive values, which are not RFC 3339 date-times in the API."""
-
-    impl = DateTime(timezone=True)
-    cache_ok = True
-
-    def process_result_value(self, value: datetime | None, dialect) -> datetime | None:
-        return value.replace(tzinfo=timezone.utc) if value is not None and value.tzinfo is None else value
-
-
-class Base(DeclarativeBase):
-    type_annotation_map = {dict[str, Any]: JSON, list[Any]: JSON}
-
-
-class LogRow(Base):
-    __tablename__ = "logs"
-    id: Mapped[str] = mapped_column(String(32), primary_key=True)
-    sha256: Mapped[str] = mapped_column(String(64), unique=True)
-    size: Mapped[int] = mapped_column(BigInteger)
-    channels: Mapped[list[Any]] = mapped_column(JSON)
-    duration_s: Mapped[float | None] = mapped_column(Float)
-    meta: Mapped[dict[str, Any]] = mapped_column("metadata", JSON)
-    info: Mapped[dict[str, Any]] = mapped_column(JSON)  # the reader's full inspect report
-    filename: Mapped[str | None] = mapped_column(String(255))
-    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
-
-
-class JobRow(Base):
-    __tablename__ = "jobs"
-    id: Mapped[str] = mapped_column(String(32), primary_key=True, default=new_id)
-    log_id: Mapped[str] = mapped_column(ForeignKey("logs.id"), index=True)
-    params: Mapped[dict[str, Any]] = mapped_column(JSON)
-    state: Mapped[str] = mapped_column(String(16), index=True, default="queued")
-    progress: Mapped[float] = mapped_column(Float, default=0.0)
-    message: Mapped[str | None] = mapped_column(String(200))
-    error: Mapped[str | None] = mapped_column(Text)
-    model_id: Mapped[str | None] = mapped_column(String(32))
-    # Fencing token: a worker may only write while the job's attempt is the one it was
-    # given, so a stale worker (pool rebuilt, server restarted) cannot overwrite a newer run.
-    attempt: Mapped[int] = mapped_column(Integer, default=1)
-    worker_pid: Mapped[int | None] = mapped_column(Integer)
-    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
-    started_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
-    finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
-
-
-class ModelRow(Base):
-    __tablename__ = "models"
-    id: Mapped[str] = mapped_column(String(32), primary_key=True, default=new_id)
-    log_id: Mapped[str] = mapped_column(ForeignKey("logs.id"), index=True)
-    job_id: Mapped[str | None] = mapped_column(String(32))
-    kind: Mapped[str] = mapped_column(String(16))
-    antenna: Mapped[str | None] = mapped_column(String(100), index=True)
-    axis: Mapped[str | None] = mapped_column(String(100), index=True)
-    document: Mapped[dict[str, Any]] = mapped_column(JSON)
-    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+MIGRATIONS = Path(__file__).with_name("migrations")
+INITIAL_REVISION = "0001"          # the tables as ``create_all`` made them before migrations
+MIGRATION_LOCK = 0x616E746964      # PostgreSQL advisory lock key ("antid"): one migrator at a time
 
 
 def make_engine(url: str) -> Engine:
-    """An engine for ``url``; SQLite gets WAL, a busy timeout and explicit BEGINs."""
+    """An engine for ``url``; SQLite gets WAL, a busy timeout and explicit BEGINs.
+
+    Parameters
+    ----------
+    url : str
+        A SQLAlchemy URL (``service.config.database_url``).
+
+    Returns
+    -------
+    Engine
+        The engine. Connections with the execution option ``antid_write=True`` begin their
+        SQLite transactions with ``BEGIN IMMEDIATE``.
+    """
     if not url.startswith("sqlite"):
         return create_engine(url, pool_size=10, max_overflow=30, pool_pre_ping=True)
     engine = create_engine(url, pool_size=10, max_overflow=30,
@@ -114,8 +72,48 @@ def make_engine(url: str) -> Engine:
     return engine
 
 
+def alembic_config(connection: Connection | None = None) -> Config:
+    """The Alembic configuration of the service's migrations, built in code (no ``alembic.ini``).
+
+    Parameters
+    ----------
+    connection : Connection or None
+        The connection ``migrations/env.py`` runs on (``Config.attributes["connection"]``).
+
+    Returns
+    -------
+    Config
+        For ``alembic.command`` (``upgrade``, ``stamp``, ``current``, ...).
+    """
+    cfg = Config()
+    cfg.set_main_option("script_location", str(MIGRATIONS).replace("%", "%%"))
+    cfg.attributes["connection"] = connection
+    return cfg
+
+
+def _adoptable(conn: Connection, found: set[str]) -> None:
+    """Refuse a database with only some of the antid tables, or with other columns than
+    ``create_all`` made: stamping it would hide the difference until a query fails."""
+    missing = sorted(set(Base.metadata.tables) - found)
+    if missing:
+        raise AntidError(f"--db: the database has antid tables but not {', '.join(missing)} "
+                         "(and no alembic_version): not a database this service made")
+    insp = inspect(conn)
+    for name, table in Base.metadata.tables.items():
+        lacking = sorted({c.name for c in table.columns} - {c["name"] for c in insp.get_columns(name)})
+        if lacking:
+            raise AntidError(f"--db: table {name} lacks column(s) {', '.join(lacking)}: "
+                             "not a database this service made")
+
+
 class Database:
-    """Sessions for reading and for writing (one transaction each, committed on exit)."""
+    """Sessions for reading and for writing (one transaction each, committed on exit).
+
+    Parameters
+    ----------
+    url : str
+        A SQLAlchemy URL (``service.config.database_url``).
+    """
 
     def __init__(self, url: str) -> None:
         self.url = url
@@ -123,18 +121,77 @@ class Database:
         self._read = sessionmaker(self.engine, expire_on_commit=False)
         self._write = sessionmaker(self.engine.execution_options(antid_write=True), expire_on_commit=False)
 
-    def create_all(self) -> None:
-        Base.metadata.create_all(self.engine)
+    def migrate(self) -> str:
+        """Bring the schema to the newest migration, in one transaction.
+
+        An empty database gets every migration; one made by ``create_all`` before
+        migrations existed (antid's tables, no ``alembic_version``) is checked and stamped
+        with ``INITIAL_REVISION`` first, keeping its rows.
+
+        Returns
+        -------
+        str
+            ``"created"``, ``"adopted"``, ``"upgraded"`` or ``"current"`` (nothing to do).
+
+        Raises
+        ------
+        AntidError
+            The database holds some of antid's tables but cannot be adopted.
+        """
+        with self.engine.execution_options(antid_write=True).connect() as conn, conn.begin():
+            if conn.dialect.name == "postgresql":
+                conn.exec_driver_sql(f"SELECT pg_advisory_xact_lock({MIGRATION_LOCK})")
+            found = set(inspect(conn).get_table_names())
+            before = MigrationContext.configure(conn).get_current_revision()
+            cfg = alembic_config(conn)
+            outcome = "upgraded"
+            if before is None and found & set(Base.metadata.tables):
+                _adoptable(conn, found)
+                command.stamp(cfg, INITIAL_REVISION)
+                outcome = "adopted"
+            elif before is None:
+                outcome = "created"
+            head = ScriptDirectory.from_config(cfg).get_current_head()
+            if outcome == "upgraded" and before == head:
+                return "current"
+            command.upgrade(cfg, "head")
+            return outcome
+
+    def revision(self) -> str | None:
+        """The database's migration revision (None: not under migrations).
+
+        Returns
+        -------
+        str or None
+            The revision id in ``alembic_version``.
+        """
+        with self.engine.connect() as conn:
+            return MigrationContext.configure(conn).get_current_revision()
 
     @contextmanager
     def read(self) -> Iterator[Session]:
+        """A session for reading.
+
+        Returns
+        -------
+        Iterator[Session]
+            A context manager giving the session.
+        """
         with self._read() as session:
             yield session
 
     @contextmanager
     def write(self) -> Iterator[Session]:
+        """A session in a write transaction, committed on exit (rolled back on an exception).
+
+        Returns
+        -------
+        Iterator[Session]
+            A context manager giving the session.
+        """
         with self._write() as session, session.begin():
             yield session
 
     def dispose(self) -> None:
+        """Close the engine's pooled connections."""
         self.engine.dispose()
