@@ -1,4 +1,4 @@
-"""``antid serve`` options and service settings, in process (no server started)."""
+"""``antid serve`` options and service settings (pydantic-settings), in process (no server started)."""
 from __future__ import annotations
 
 import argparse
@@ -9,7 +9,8 @@ import pytest
 from antid.cli import main
 from antid.cli.serve import parse_size
 from antid.errors import AntidError
-from service.config import Settings, database_url
+from service.config import DEFAULT_MAX_UPLOAD, Settings, database_url, load_settings
+from service.config import parse_size as parse_size_setting
 
 
 @pytest.mark.parametrize("text, size", [("1048576", 1048576), ("512M", 512 * 10**6), ("2GiB", 2 * 1024**3),
@@ -22,6 +23,8 @@ def test_parse_size(text, size):
 def test_parse_size_refuses(text):
     with pytest.raises(argparse.ArgumentTypeError):
         parse_size(text)
+    with pytest.raises(ValueError, match="not a size"):
+        parse_size_setting(text)
 
 
 def test_database_urls(tmp_path):
@@ -34,16 +37,67 @@ def test_database_urls(tmp_path):
         database_url("mysql://u@h/d", tmp_path)
 
 
-def test_token_file_wins_over_environment(tmp_path, monkeypatch):
-    monkeypatch.setenv("ANTID_TOKEN", "from-env")
-    assert Settings.token_from(None) == "from-env"
+@pytest.fixture
+def clean_env(monkeypatch):
+    """No ANTID_ settings from the environment the tests run in."""
+    import os
+
+    for k in list(os.environ):
+        if k.startswith("ANTID_") and not k.startswith("ANTID_TEST_"):
+            monkeypatch.delenv(k)
+    return monkeypatch
+
+
+def test_token_file_wins_over_environment(tmp_path, clean_env):
+    clean_env.setenv("ANTID_TOKEN", "from-env")
+    assert load_settings().token == "from-env"
     (tmp_path / "t").write_text("from-file\n")
-    assert Settings.token_from(str(tmp_path / "t")) == "from-file"
+    assert load_settings(token_file=str(tmp_path / "t")).token == "from-file"
+    clean_env.setenv("ANTID_TOKEN_FILE", str(tmp_path / "t"))
+    assert load_settings().token == "from-file"
+    clean_env.delenv("ANTID_TOKEN_FILE")
     (tmp_path / "empty").write_text("\n")
     with pytest.raises(AntidError, match="empty"):
-        Settings.token_from(str(tmp_path / "empty"))
-    monkeypatch.delenv("ANTID_TOKEN")
-    assert Settings.token_from(None) is None
+        load_settings(token_file=str(tmp_path / "empty"))
+    clean_env.delenv("ANTID_TOKEN")
+    assert load_settings().token is None
+    clean_env.setenv("ANTID_TOKEN", "")   # an empty variable is no token, as unset
+    assert load_settings().token is None
+
+
+def test_settings_from_the_environment_and_options(tmp_path, clean_env):
+    s = load_settings()
+    assert (s.store, s.db, s.workers, s.max_upload, s.token, s.shutdown_grace_s) == (
+        Settings.model_fields["store"].default, None, 2, DEFAULT_MAX_UPLOAD, None, 10.0)
+    clean_env.setenv("ANTID_STORE", str(tmp_path / "st"))
+    clean_env.setenv("ANTID_WORKERS", "3")
+    clean_env.setenv("ANTID_MAX_UPLOAD", "512M")
+    clean_env.setenv("ANTID_SHUTDOWN_GRACE_S", "2.5")
+    clean_env.setenv("ANTID_DB", "postgres://u@h/d")
+    s = load_settings()
+    assert (s.store, s.workers, s.max_upload, s.shutdown_grace_s) == (tmp_path / "st", 3, 512 * 10**6, 2.5)
+    assert s.db_url == "postgresql+psycopg://u@h/d"
+    s = load_settings(workers=1, max_upload="2GiB", db=None)   # options win; None: not given
+    assert (s.workers, s.max_upload, s.db) == (1, 2 * 1024**3, "postgres://u@h/d")
+    clean_env.setenv("ANTID_WORKERS", "many")
+    with pytest.raises(AntidError, match=r"^--workers many: "):
+        load_settings()
+
+
+@pytest.mark.parametrize("values, message", [
+    ({"workers": 0}, "--workers 0: need at least one worker"),
+    ({"max_upload": 0}, "--max-upload 0: must be positive"),
+    ({"max_upload": "lots"}, "--max-upload lots: not a size"),
+    ({"shutdown_grace_s": -1}, "--shutdown-grace -1: must be 0 or more seconds"),
+    ({"shutdown_grace_s": float("nan")}, "--shutdown-grace nan: must be 0 or more seconds"),
+    ({"db": "mysql://u@h/d"}, "--db mysql://...: only sqlite and postgresql"),
+    ({"token": "  "}, "the token (ANTID_TOKEN) is empty"),
+    ({"colour": "red"}, "colour"),
+])
+def test_bad_settings_in_one_line(values, message, clean_env):
+    with pytest.raises(AntidError) as exc:
+        load_settings(**values)
+    assert str(exc.value).startswith(message) and "\n" not in str(exc.value)
 
 
 def test_serve_reports_bad_options_in_one_line(tmp_path, capsys):
