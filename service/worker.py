@@ -1,10 +1,10 @@
 """What runs inside a worker process: one identification job, reported through the DB.
 
-Every write is fenced by the job's ``attempt``: a worker from a pool that was rebuilt,
+Every write is fenced by the job's ``attempt``: a worker from a pool that was replaced,
 or from before a server restart, finds its attempt superseded and stops, so it can
-never overwrite a newer run. A worker asked to stop (SIGTERM: pool shutdown after
-another worker died) puts its job back in the queue before it exits; a worker that is
-killed outright leaves its job ``running``, which the server then marks ``failed``.
+never overwrite a newer run. A worker asked to stop (SIGTERM: a server's stop, past its
+grace) puts its job back in the queue before it exits; a worker that is killed outright
+leaves its job ``running``, which the server then marks ``failed`` (``service.jobs``).
 """
 from __future__ import annotations
 
@@ -23,11 +23,15 @@ from sqlalchemy import update
 from antid.errors import AntidError
 from fieldlogs import FieldLogError
 
-from .db import Database, JobRow, ModelRow, new_id, utcnow
+from .db import Database
 from .labels import one_line, relabel
+from .tables import JobRow, JobState, ModelRow, new_id, utcnow
+
+__all__ = ["init_worker", "run_job", "warm"]
 
 PROGRESS_INTERVAL_S = 0.2  # at most this often a progress row update per job
-PARENT_POLL_S = 1.0        # how often a worker checks that its server is alive
+SERVER_POLL_S = 0.5        # how often a worker checks that its server is alive
+STOPPED_EXIT = 128 + signal.SIGTERM  # not 0: pebble reports a job's worker gone only on an error exit
 
 _db: Database | None = None
 _current_job: tuple[str, int] | None = None
@@ -42,26 +46,44 @@ class _Superseded(BaseException):  # not Exception: the pipeline must not swallo
 
 
 def init_worker(db_url: str, server_pid: int) -> None:
-    """Pool initializer: one engine per process, SIGTERM handling, and an end with the server
-    (``server_pid``: given, not read here, for a server killed while this process starts)."""
+    """Pool initializer: one engine per process, SIGTERM handling, an end with the server, and
+    the science imported before the first job (already done in a preloaded fork server).
+
+    Parameters
+    ----------
+    db_url : str
+        The service's database URL.
+    server_pid : int
+        The server's pid: the worker ends when that process does.
+    """
     global _db
     _db = Database(db_url)
-    signal.signal(signal.SIGTERM, _on_sigterm)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C goes to the server, which shuts the pool down
-    threading.Thread(target=_exit_with_parent, args=(server_pid,), name="parent-watch", daemon=True).start()
+    signal.signal(signal.SIGTERM, _on_sigterm)    # in place of pebble's, which exits at once
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C goes to the server, which stops the pool
+    threading.Thread(target=_exit_with_server, args=(server_pid,), name="server-watch", daemon=True).start()
+    try:  # a failed initializer would break the pool (pebble): leave the error to the first job
+        warm()
+    except Exception:
+        traceback.print_exc(file=sys.stderr)
 
 
-def _exit_with_parent(parent: int) -> None:
-    """A server killed outright (SIGKILL) cannot stop its pool: the workers, re-parented, would run
-    on (and a job could still be written after the server's end). Its job stays ``running`` and
-    is re-queued at the next start."""
-    while os.getppid() == parent:
-        time.sleep(PARENT_POLL_S)
-    os._exit(1)
+def _exit_with_server(server_pid: int) -> None:
+    """A server killed outright (SIGKILL) cannot stop its pool: the workers would run on (and a job
+    could still be written after the server's end). Their parent is the fork server, which lives
+    as long as they do, so they watch the server's pid itself; their jobs stay ``running`` and
+    are re-queued at the next start."""
+    while True:
+        try:
+            os.kill(server_pid, 0)
+        except ProcessLookupError:
+            os._exit(1)
+        except PermissionError:  # the pid is taken by another user's process: the server is gone
+            os._exit(1)
+        time.sleep(SERVER_POLL_S)
 
 
 def warm() -> None:
-    """Import the science now, so that the first job does not wait for it (submitted at startup)."""
+    """Import the science now, so that the first job does not wait for it."""
     importlib.import_module("antid.identify")
 
 
@@ -71,7 +93,7 @@ def _on_sigterm(_signum, _frame) -> None:
     raise _Stop
 
 
-def _set(job_id: str, attempt: int, *, only_state: str | None = None, **values: Any) -> bool:
+def _set(job_id: str, attempt: int, *, only_state: JobState | None = None, **values: Any) -> bool:
     """Update the job if it is still ours (same attempt); returns whether it was."""
     assert _db is not None
     stmt = update(JobRow).where(JobRow.id == job_id, JobRow.attempt == attempt)
@@ -82,14 +104,34 @@ def _set(job_id: str, attempt: int, *, only_state: str | None = None, **values: 
 
 
 def run_job(job_id: str, attempt: int, paths: Sequence[str], labels: Mapping[str, str],
-            params: Mapping[str, Any]) -> str:
-    """Identify a model from ``paths`` for job ``job_id``; returns the final state."""
+            params: Mapping[str, Any]) -> JobState | None:
+    """Identify a model from ``paths`` for job ``job_id``, reporting through its row.
+
+    Parameters
+    ----------
+    job_id : str
+        The job.
+    attempt : int
+        The attempt this run is: every write requires the row's ``attempt`` to be it.
+    paths : Sequence[str]
+        The logs' files in the store.
+    labels : Mapping[str, str]
+        Client-facing names of ``paths`` (``log <id>``), for the document and errors.
+    params : Mapping[str, Any]
+        The job's ``IdentifyIn`` options and ``log_id``.
+
+    Returns
+    -------
+    JobState or None
+        The state it left the job in, ``DONE`` or ``FAILED``; None when another attempt owns
+        the job (it was re-queued meanwhile) and this run wrote nothing more.
+    """
     global _current_job
     from antid.identify import identify_logs
 
-    if not _set(job_id, attempt, only_state="queued", state="running", progress=0.0,
+    if not _set(job_id, attempt, only_state=JobState.QUEUED, state=JobState.RUNNING, progress=0.0,
                 worker_pid=os.getpid(), started_at=utcnow(), message="starting"):
-        return "superseded"
+        return None
     _current_job = (job_id, attempt)
     last = 0.0
 
@@ -100,7 +142,7 @@ def run_job(job_id: str, attempt: int, paths: Sequence[str], labels: Mapping[str
             return
         last = now
         fraction = min(max(float(fraction), 0.0), 1.0)
-        if not _set(job_id, attempt, only_state="running", progress=fraction, message=str(message)[:200]):
+        if not _set(job_id, attempt, only_state=JobState.RUNNING, progress=fraction, message=str(message)[:200]):
             raise _Superseded
 
     try:
@@ -118,31 +160,31 @@ def run_job(job_id: str, attempt: int, paths: Sequence[str], labels: Mapping[str
         assert _db is not None
         with _db.write() as s:  # model row and job outcome in one transaction, or neither
             done = s.execute(update(JobRow).where(JobRow.id == job_id, JobRow.attempt == attempt,
-                                                  JobRow.state == "running")
-                             .values(state="done", progress=1.0, model_id=model_id, message="done",
+                                                  JobRow.state == JobState.RUNNING)
+                             .values(state=JobState.DONE, progress=1.0, model_id=model_id, message="done",
                                      finished_at=utcnow())).rowcount == 1
             if not done:
                 raise _Superseded
             s.add(ModelRow(id=model_id, log_id=params["log_id"], job_id=job_id, kind=doc.kind,
                            antenna=doc.antenna, axis=doc.axis, document=document))
-        return "done"
+        return JobState.DONE
     except _Superseded:
-        return "superseded"
+        return None
     except _Stop:
-        _set(job_id, attempt, only_state="running", state="queued", progress=0.0, worker_pid=None,
-             message="interrupted by a pool shutdown; re-queued")
-        os._exit(0)
+        _set(job_id, attempt, only_state=JobState.RUNNING, state=JobState.QUEUED, progress=0.0, worker_pid=None,
+             message="interrupted: its worker was stopped (SIGTERM); re-queued")
+        os._exit(STOPPED_EXIT)
     except (AntidError, FieldLogError) as exc:  # the user's data or parameters
-        _set(job_id, attempt, state="failed", error=one_line(exc, labels), finished_at=utcnow())
-        return "failed"
+        _set(job_id, attempt, state=JobState.FAILED, error=one_line(exc, labels), finished_at=utcnow())
+        return JobState.FAILED
     except MemoryError:
-        _set(job_id, attempt, state="failed", error="out of memory during identification",
+        _set(job_id, attempt, state=JobState.FAILED, error="out of memory during identification",
              finished_at=utcnow())
-        return "failed"
+        return JobState.FAILED
     except Exception as exc:  # a bug: record it on the job, keep the traceback in the server log
         traceback.print_exc(file=sys.stderr)
-        _set(job_id, attempt, state="failed", finished_at=utcnow(),
+        _set(job_id, attempt, state=JobState.FAILED, finished_at=utcnow(),
              error=f"internal error: {type(exc).__name__}: {one_line(exc, labels)}")
-        return "failed"
+        return JobState.FAILED
     finally:
         _current_job = None
