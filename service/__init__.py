@@ -1,5 +1,6 @@
-"""The antid HTTP service: ``create_app(Settings(...))``, run by ``antid serve``."""
+"""The antid HTTP service: ``create_app(Settings(...))``, run by ``antid serve`` (``service.main.serve``)."""
 from .app import create_app
-from .config import Settings
+from .config import Settings, load_settings
+from .tables import JobState
 
-__all__ = ["Settings", "create_app"]
+__all__ = ["JobState", "Settings", "create_app", "load_settings"]

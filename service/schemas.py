@@ -1,19 +1,33 @@
-"""Request and response bodies of the HTTP API (design.md, "HTTP API")."""
+"""Request and response bodies of the HTTP API (design.md, "HTTP API"), apart from the tables.
+
+Response bodies are built from rows by ``from_row``; the tables are ``service.tables``.
+"""
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
 from antid.modeldoc import MAX_MODES
 
+from .tables import JobState
+
+if TYPE_CHECKING:
+    from .tables import JobRow, LogRow, ModelRow
+
+__all__ = ["ChannelOut", "ErrorOut", "FrfOut", "IdentifyIn", "JobCreated", "JobOut", "LogOut", "ModelSummary"]
+
 
 class ErrorOut(BaseModel):
+    """An error: one line of text."""
+
     detail: str
 
 
 class ChannelOut(BaseModel):
+    """A channel of a log, as the reader found it."""
+
     topic: str
     message_encoding: str
     schema_name: str
@@ -35,6 +49,25 @@ class LogOut(BaseModel):
     filename: str | None = None
     created_at: datetime
 
+    @classmethod
+    def from_row(cls, row: LogRow) -> LogOut:
+        """The description of a stored log.
+
+        Parameters
+        ----------
+        row : LogRow
+            The log's row.
+
+        Returns
+        -------
+        LogOut
+            Its response body.
+        """
+        return cls.model_validate({"id": row.id, "sha256": row.sha256, "size": row.size, "channels": row.channels,
+                                   "duration_s": row.duration_s, "metadata": row.meta,
+                                   "signals": row.info.get("signals", []), "issues": row.info.get("issues", []),
+                                   "filename": row.filename, "created_at": row.created_at})
+
 
 class IdentifyIn(BaseModel):
     """Options of ``antid identify``; selectors default to the log's ``antid.test`` record."""
@@ -53,13 +86,17 @@ class IdentifyIn(BaseModel):
 
 
 class JobCreated(BaseModel):
+    """The id of the job just queued."""
+
     job: str
 
 
 class JobOut(BaseModel):
+    """An identification job: its state, progress and outcome."""
+
     id: str
     log: str
-    state: Literal["queued", "running", "done", "failed"]
+    state: JobState
     progress: float = Field(ge=0.0, le=1.0)
     model: str | None = None
     error: str | None = None
@@ -70,8 +107,30 @@ class JobOut(BaseModel):
     started_at: datetime | None = None
     finished_at: datetime | None = None
 
+    @classmethod
+    def from_row(cls, row: JobRow) -> JobOut:
+        """The state of a job.
+
+        Parameters
+        ----------
+        row : JobRow
+            The job's row.
+
+        Returns
+        -------
+        JobOut
+            Its response body (progress clipped to 0..1).
+        """
+        return cls.model_validate({"id": row.id, "log": row.log_id, "state": row.state,
+                                   "progress": min(max(row.progress, 0.0), 1.0), "model": row.model_id,
+                                   "error": row.error, "message": row.message, "attempt": row.attempt,
+                                   "params": row.params, "created_at": row.created_at,
+                                   "started_at": row.started_at, "finished_at": row.finished_at})
+
 
 class ModelSummary(BaseModel):
+    """A stored model in a list: the fields it can be filtered by."""
+
     id: str
     kind: str
     antenna: str | None
@@ -81,6 +140,25 @@ class ModelSummary(BaseModel):
     log: str
     job: str | None
     created_at: datetime
+
+    @classmethod
+    def from_row(cls, row: ModelRow) -> ModelSummary:
+        """The list entry of a stored model.
+
+        Parameters
+        ----------
+        row : ModelRow
+            The model's row.
+
+        Returns
+        -------
+        ModelSummary
+            Its summary (selectors from its document).
+        """
+        return cls.model_validate({"id": row.id, "kind": row.kind, "antenna": row.antenna, "axis": row.axis,
+                                   "input": (row.document.get("input") or {}).get("selector"),
+                                   "output": (row.document.get("output") or {}).get("selector"),
+                                   "log": row.log_id, "job": row.job_id, "created_at": row.created_at})
 
 
 class FrfOut(BaseModel):

@@ -1,0 +1,14 @@
+"""The ``/v1`` router: the resource routers behind the bearer token."""
+from __future__ import annotations
+
+from fastapi import APIRouter, Depends
+
+from .deps import ERRORS, require_token
+from .routes import jobs, logs, models
+
+__all__ = ["api_router"]
+
+api_router = APIRouter(prefix="/v1", dependencies=[Depends(require_token)], responses={401: ERRORS[401]})
+api_router.include_router(logs.router)
+api_router.include_router(jobs.router)
+api_router.include_router(models.router)

@@ -1,0 +1,23 @@
+"""``GET /healthz``: liveness, no auth."""
+from __future__ import annotations
+
+from fastapi import APIRouter
+
+from antid import __version__
+
+__all__ = ["router"]
+
+router = APIRouter(tags=["health"])
+
+
+@router.get("/healthz")
+async def healthz() -> dict[str, str]:
+    """The server is up: ``{"status": "ok", "version": ...}``.
+    \f
+
+    Returns
+    -------
+    dict[str, str]
+        Status and antid's version.
+    """
+    return {"status": "ok", "version": __version__}

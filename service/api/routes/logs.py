@@ -1,0 +1,192 @@
+"""``/v1/logs``: upload, list and describe field logs; start an identification of one.
+
+Uploads are streamed to the store (``service.uploads``), validated by the log reader
+(``fieldlogs.inspect_log``) and only then recorded; the same bytes give the same log.
+"""
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Body, HTTPException, Request
+from sqlalchemy import select
+from sqlalchemy.exc import IntegrityError
+from starlette.concurrency import run_in_threadpool
+
+import fieldlogs
+
+from ...labels import one_line, relabel
+from ...schemas import ErrorOut, IdentifyIn, JobCreated, LogOut
+from ...store import TempBlob
+from ...tables import JobRow, JobState, LogRow
+from ...uploads import BadUpload, UploadTooLarge, receive_upload
+from ..deps import ERRORS, Limit, Offset, Services, SvcDep, get_or_404
+
+__all__ = ["router"]
+
+router = APIRouter(prefix="/logs")
+
+UPLOAD_BODY = {"requestBody": {"required": True, "content": {
+    "application/octet-stream": {"schema": {"type": "string", "format": "binary"}},
+    "multipart/form-data": {"schema": {"type": "object", "required": ["file"],
+                                       "properties": {"file": {"type": "string", "format": "binary"}}}},
+}}}
+
+
+def _inspect(path: str, name: str) -> dict[str, Any]:
+    """The reader's report on an upload, naming it ``name`` instead of its temporary path.
+
+    A bad log is the client's fault (422, the reader's one-line message); anything but
+    a ValueError from the reader is a bug in it and stays a 500.
+    """
+    try:
+        info = fieldlogs.inspect_log(path).to_dict()
+    except ValueError as exc:  # FieldLogError
+        raise HTTPException(422, one_line(exc, {path: name})) from None
+    return relabel(info, {path: name})
+
+
+def _store_log(svc: Services, blob: TempBlob, filename: str | None) -> LogOut:
+    """Finish a received upload: known bytes give the known log; new ones are validated
+    by the reader, made durable in the store, and only then recorded."""
+    sha = blob.finish()
+    with svc.db.read() as s:
+        existing = s.scalar(select(LogRow).where(LogRow.sha256 == sha))
+        if existing is not None:
+            return LogOut.from_row(existing)
+    info = _inspect(str(blob.path), filename or "upload")
+    blob.commit()
+    row = LogRow(id=sha[:32], sha256=sha, size=blob.size, channels=info.get("channels") or [],
+                 duration_s=info.get("duration_s"), meta=info.get("metadata") or {}, info=info, filename=filename)
+    try:
+        with svc.db.write() as s:
+            s.add(row)
+    except IntegrityError:  # a concurrent upload of the same bytes committed first
+        with svc.db.read() as s:
+            row = s.scalar(select(LogRow).where(LogRow.sha256 == sha))
+    return LogOut.from_row(row)
+
+
+@router.post("", status_code=201, response_model=LogOut, openapi_extra=UPLOAD_BODY,
+             responses={413: {"model": ErrorOut, "description": "larger than --max-upload"}, 422: ERRORS[422]})
+async def upload_log(request: Request, svc: SvcDep) -> LogOut:
+    """Store a field log (raw body or multipart field ``file``); the same bytes give the same id.
+    \f
+    Parameters
+    ----------
+    request : Request
+        The upload, streamed (``service.uploads.receive_upload``).
+    svc : Services
+        The service.
+
+    Returns
+    -------
+    LogOut
+        The stored log (201), new or known.
+    """
+    blob = await run_in_threadpool(svc.store.temp)
+    try:
+        try:
+            filename = await receive_upload(request, blob, svc.settings.max_upload)
+        except UploadTooLarge:
+            raise HTTPException(413, f"upload larger than the limit of {svc.settings.max_upload} bytes") from None
+        except BadUpload as exc:
+            raise HTTPException(422, str(exc)) from None
+        return await run_in_threadpool(_store_log, svc, blob, filename)
+    finally:
+        await run_in_threadpool(blob.discard)  # no-op once committed
+
+
+@router.get("", response_model=list[LogOut])
+def list_logs(svc: SvcDep, limit: Limit = 100, offset: Offset = 0) -> list[LogOut]:
+    """The stored logs, oldest first.
+    \f
+    Parameters
+    ----------
+    svc : Services
+        The service.
+    limit, offset : int
+        The page.
+
+    Returns
+    -------
+    list[LogOut]
+        The logs of the page.
+    """
+    with svc.db.read() as s:
+        rows = s.scalars(select(LogRow).order_by(LogRow.created_at, LogRow.id).limit(limit).offset(offset))
+        return [LogOut.from_row(r) for r in rows]
+
+
+@router.get("/{log_id}", response_model=LogOut, responses={404: ERRORS[404]})
+def get_log(log_id: str, svc: SvcDep) -> LogOut:
+    """One stored log, described as ``antid inspect --json`` does.
+    \f
+    Parameters
+    ----------
+    log_id : str
+        The log's id.
+    svc : Services
+        The service.
+
+    Returns
+    -------
+    LogOut
+        The log (404 if there is none).
+    """
+    with svc.db.read() as s:
+        return LogOut.from_row(get_or_404(s, LogRow, log_id, "log"))
+
+
+def _check_drive(params: dict[str, Any]) -> None:
+    if "drive" in params:
+        from antid.antennas import builtin_names
+
+        if params["drive"] not in builtin_names():
+            raise HTTPException(422, f"drive {params['drive']!r}: no such built-in antenna "
+                                     f"(built-in: {', '.join(builtin_names())})")
+
+
+def _check_selectors(row: LogRow, params: dict[str, Any]) -> None:
+    """Refuse at once a selector whose topic the log lacks, or one neither given nor in the log's
+    ``antid.test`` record (the job would only fail later)."""
+    topics = sorted(c["topic"] for c in row.channels)
+    for key in ("input", "output"):
+        if key not in params and not (row.meta or {}).get(key):
+            raise HTTPException(422, f"{key}: not given, and log {row.id} has no antid.test metadata naming it")
+        if key in params:
+            topic = fieldlogs.parse_selector(params[key]).topic
+            if topic not in topics:
+                raise HTTPException(422, f"{key} {params[key]!r}: log {row.id} has no topic {topic!r} "
+                                         f"(topics: {', '.join(topics) or 'none'})")
+
+
+@router.post("/{log_id}/identify", status_code=202, response_model=JobCreated,
+             responses={404: ERRORS[404], 422: ERRORS[422]})
+def identify(log_id: str, svc: SvcDep, body: Annotated[IdentifyIn | None, Body()] = None) -> JobCreated:
+    """Start identification of a model from the log; poll ``GET /v1/jobs/{job}``.
+    \f
+    Parameters
+    ----------
+    log_id : str
+        The log's id.
+    svc : Services
+        The service.
+    body : IdentifyIn or None
+        The options (``antid identify``'s); checked here so that a job fails only on its data.
+
+    Returns
+    -------
+    JobCreated
+        The queued job's id (202).
+    """
+    params = (body or IdentifyIn()).model_dump(exclude_none=True)
+    _check_drive(params)
+    with svc.db.write() as s:
+        logrow = get_or_404(s, LogRow, log_id, "log")
+        _check_selectors(logrow, params)
+        job = JobRow(log_id=log_id, params=params, state=JobState.QUEUED, progress=0.0, attempt=1)
+        s.add(job)
+        s.flush()
+        job_id = job.id
+    svc.runner.submit(job_id)
+    return JobCreated(job=job_id)

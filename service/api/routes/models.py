@@ -1,0 +1,144 @@
+"""``/v1/models``: list the identified models, fetch one, its frequency response and Bode plot."""
+from __future__ import annotations
+
+import json
+from typing import Annotated
+
+from fastapi import APIRouter, Query
+from fastapi.responses import Response
+from sqlalchemy import select
+from starlette.concurrency import run_in_threadpool
+
+from antid.modeldoc import ModelDocument
+
+from ...response import bode_png, frequency_grid, frf_payload
+from ...schemas import FrfOut, ModelSummary
+from ...tables import ModelRow
+from ..deps import ERRORS, Limit, Offset, Services, SvcDep, get_or_404
+
+__all__ = ["MODEL_CACHE_SIZE", "router"]
+
+router = APIRouter(prefix="/models")
+
+MODEL_CACHE_SIZE = 1024  # serialised documents kept in memory; a model never changes once written
+
+FreqQuery = Annotated[float | None, Query(gt=0, le=1e6, description="Hz")]
+PointsQuery = Annotated[int, Query(ge=2, le=20000)]
+
+
+def _model_doc(svc: Services, model_id: str) -> ModelDocument:
+    with svc.db.read() as s:
+        row = get_or_404(s, ModelRow, model_id, "model")
+        return ModelDocument.from_dict(row.document)
+
+
+@router.get("", response_model=list[ModelSummary])
+def list_models(svc: SvcDep, antenna: str | None = None, axis: str | None = None, log_id: Annotated[
+        str | None, Query(alias="log")] = None, limit: Limit = 100, offset: Offset = 0) -> list[ModelSummary]:
+    """The stored models, oldest first, filtered by antenna, axis and log.
+    \f
+    Parameters
+    ----------
+    svc : Services
+        The service.
+    antenna, axis, log_id : str or None
+        Filters (``?antenna=&axis=&log=``); None: any.
+    limit, offset : int
+        The page.
+
+    Returns
+    -------
+    list[ModelSummary]
+        The models of the page.
+    """
+    q = select(ModelRow).order_by(ModelRow.created_at, ModelRow.id)
+    for column, value in ((ModelRow.antenna, antenna), (ModelRow.axis, axis), (ModelRow.log_id, log_id)):
+        if value is not None:
+            q = q.where(column == value)
+    with svc.db.read() as s:
+        return [ModelSummary.from_row(r) for r in s.scalars(q.limit(limit).offset(offset))]
+
+
+@router.get("/{model_id}", responses={200: {"description": "the antid.model/1 document",
+                                            "content": {"application/json": {"schema": {"type": "object"}}}},
+                                      404: ERRORS[404]})
+async def get_model(model_id: str, svc: SvcDep) -> Response:
+    """One model's ``antid.model/1`` document.
+    \f
+    Parameters
+    ----------
+    model_id : str
+        The model's id.
+    svc : Services
+        The service.
+
+    Returns
+    -------
+    Response
+        The document as JSON (404 if there is none).
+    """
+    body = svc.model_json.get(model_id)
+    if body is None:
+        body = await run_in_threadpool(_load_model_json, svc, model_id)
+    return Response(body, media_type="application/json")
+
+
+def _load_model_json(svc: Services, model_id: str) -> bytes:
+    with svc.db.read() as s:
+        body = json.dumps(get_or_404(s, ModelRow, model_id, "model").document, separators=(",", ":")).encode()
+    if len(svc.model_json) >= MODEL_CACHE_SIZE:
+        svc.model_json.pop(next(iter(svc.model_json)), None)  # oldest first: good enough for immutable rows
+    svc.model_json[model_id] = body
+    return body
+
+
+@router.get("/{model_id}/frf", response_model=FrfOut, responses={404: ERRORS[404], 422: ERRORS[422]})
+def get_frf(model_id: str, svc: SvcDep, fmin: FreqQuery = None, fmax: FreqQuery = None,
+            n: PointsQuery = 500) -> FrfOut:
+    """Frequency response on ``n`` log-spaced points in [fmin, fmax] (default: 3 decades below Nyquist).
+    \f
+    Parameters
+    ----------
+    model_id : str
+        The model's id.
+    svc : Services
+        The service.
+    fmin, fmax : float or None
+        The band in Hz (``response.frequency_grid``).
+    n : int
+        Number of points.
+
+    Returns
+    -------
+    FrfOut
+        The response of the model's discrete input -> output map.
+    """
+    doc = _model_doc(svc, model_id)
+    return FrfOut.model_validate(frf_payload(doc, model_id, frequency_grid(doc, fmin, fmax, n)))
+
+
+@router.get("/{model_id}/bode.png", response_class=Response,
+            responses={200: {"content": {"image/png": {"schema": {"type": "string", "format": "binary"}}}},
+                       404: ERRORS[404], 422: ERRORS[422]})
+def get_bode(model_id: str, svc: SvcDep, fmin: FreqQuery = None, fmax: FreqQuery = None,
+             n: Annotated[int, Query(ge=2, le=5000)] = 500) -> Response:
+    """A Bode plot of the model (PNG), its modes marked.
+    \f
+    Parameters
+    ----------
+    model_id : str
+        The model's id.
+    svc : Services
+        The service.
+    fmin, fmax : float or None
+        The band in Hz (``response.frequency_grid``).
+    n : int
+        Number of points.
+
+    Returns
+    -------
+    Response
+        The PNG, 800 x 600 pixels.
+    """
+    doc = _model_doc(svc, model_id)
+    return Response(bode_png(doc, model_id, frequency_grid(doc, fmin, fmax, n)), media_type="image/png")
