@@ -1,28 +1,138 @@
-"""Helpers of the service tests: a real ``antid serve`` in a subprocess, and small logs.
+"""Helpers of the service tests: databases to test on, small logs, a real ``antid serve``.
 
-The server runs as ``python -m antid serve`` on a free loopback port, in its own
-session (process group) so that its worker processes can be cleaned up with it.
-Logs come from ``antid.simulate.simulate_loop`` over a velocity-loop stand-in with
-one flexible mode whose frequency each test chooses, so that every log has its own,
-known answer.
+Most service tests run the app in process (``create_app`` under FastAPI's ``TestClient``,
+fixtures in ``conftest.py``); a few run ``python -m antid serve`` (``Server``) on a free
+loopback port, in its own session (process group) so that its worker processes can be
+cleaned up with it. Logs come from ``antid.simulate.simulate_loop`` over a velocity-loop
+stand-in with one flexible mode whose frequency each test chooses, so that every log has
+its own, known answer.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
 import subprocess
 import sys
 import time
+import uuid
+from collections.abc import Iterator
 from pathlib import Path
 
 import control
 import httpx
 import numpy as np
+import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 LAG_HZ = 8.0
 DAMPING = 0.03
+TOKEN = "s3cret-token"
+LIMIT = 1_000_000  # --max-upload of the shared app: the 60 s logs are ~0.46 MB
+TOPICS = {"/az/rate_cmd", "/az/encoder", "/az/tachometer", "/az/current"}
+
+# The schema today's code made with SQLAlchemy's ``create_all`` before there were migrations
+# (its DDL, SQLite and PostgreSQL differing in the date-time type): databases to adopt.
+LEGACY_DDL = """
+CREATE TABLE logs (id VARCHAR(32) NOT NULL, sha256 VARCHAR(64) NOT NULL, size BIGINT NOT NULL,
+  channels JSON NOT NULL, duration_s FLOAT, metadata JSON NOT NULL, info JSON NOT NULL, filename VARCHAR(255),
+  created_at {ts} NOT NULL, PRIMARY KEY (id), UNIQUE (sha256));
+CREATE TABLE jobs (id VARCHAR(32) NOT NULL, log_id VARCHAR(32) NOT NULL, params JSON NOT NULL,
+  state VARCHAR(16) NOT NULL, progress FLOAT NOT NULL, message VARCHAR(200), error TEXT, model_id VARCHAR(32),
+  attempt INTEGER NOT NULL, worker_pid INTEGER, created_at {ts} NOT NULL, started_at {ts}, finished_at {ts},
+  PRIMARY KEY (id), FOREIGN KEY(log_id) REFERENCES logs (id));
+CREATE INDEX ix_jobs_log_id ON jobs (log_id);
+CREATE INDEX ix_jobs_state ON jobs (state);
+CREATE TABLE models (id VARCHAR(32) NOT NULL, log_id VARCHAR(32) NOT NULL, job_id VARCHAR(32),
+  kind VARCHAR(16) NOT NULL, antenna VARCHAR(100), axis VARCHAR(100), document JSON NOT NULL,
+  created_at {ts} NOT NULL, PRIMARY KEY (id), FOREIGN KEY(log_id) REFERENCES logs (id));
+CREATE INDEX ix_models_antenna ON models (antenna);
+CREATE INDEX ix_models_axis ON models (axis);
+CREATE INDEX ix_models_log_id ON models (log_id);
+"""
+
+
+def legacy_ddl(dialect: str) -> list[str]:
+    """The statements of ``LEGACY_DDL`` for ``dialect`` (``sqlite`` or ``postgresql``)."""
+    ts = "DATETIME" if dialect == "sqlite" else "TIMESTAMP WITH TIME ZONE"
+    return [x.strip() for x in LEGACY_DDL.format(ts=ts).split(";") if x.strip()]
+
+
+@contextlib.contextmanager
+def database(kind: str) -> Iterator[str | None]:
+    """None (the server's default SQLite file in its store) or the URL of a fresh PostgreSQL database."""
+    if kind == "sqlite":
+        yield None
+        return
+    base = os.environ.get("ANTID_TEST_POSTGRES_URL")
+    if not base:
+        if os.environ.get("CI"):  # CI starts a server (.ci/run): a missing one is a failure there
+            pytest.fail("CI is set but ANTID_TEST_POSTGRES_URL is not: .ci/postgres.sh did not run")
+        pytest.skip("ANTID_TEST_POSTGRES_URL is not set; start a server with: eval \"$(.ci/postgres.sh)\"")
+    import psycopg
+    from sqlalchemy.engine import make_url
+
+    url = make_url(base)
+    name = f"antid_t_{uuid.uuid4().hex[:12]}"
+    admin = url.set(drivername="postgresql").render_as_string(hide_password=False)
+    with psycopg.connect(admin, autocommit=True) as conn:
+        conn.execute(f'CREATE DATABASE "{name}"')
+    try:
+        yield url.set(database=name).render_as_string(hide_password=False)
+    finally:
+        with psycopg.connect(admin, autocommit=True) as conn:
+            conn.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+
+
+def nearest_mode(doc: dict, f_hz: float) -> dict:
+    """The flexible mode of a model document nearest ``f_hz``."""
+    flexible = [m for m in doc["modes"] if m["kind"] == "flexible"]
+    assert flexible, doc["modes"]
+    return min(flexible, key=lambda m: abs(m["frequency_hz"] - f_hz))
+
+
+def store_files(store: Path) -> tuple[list, list]:
+    """(blob files, temporary files) in a store."""
+    return sorted(p for p in (store / "blobs").rglob("*") if p.is_file()), sorted((store / "tmp").iterdir())
+
+
+def proc_state(pid: int) -> str:
+    """The state letter of process ``pid`` in /proc (``Z`` when it is gone)."""
+    try:
+        return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return "Z"
+
+
+def alive(pids) -> list[int]:
+    """Those of ``pids`` that still run (not gone, not zombies)."""
+    return [p for p in pids if proc_state(p) != "Z"]
+
+
+def _children(pid: int) -> list[tuple[int, bytes]]:
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+            cmdline = (stat.parent / "cmdline").read_bytes()
+        except (OSError, ValueError, IndexError):
+            continue
+        if ppid == pid:
+            out.append((int(stat.parent.name), cmdline))
+    return out
+
+
+def worker_pids(server_pid: int) -> list[int]:
+    """Pids of the worker processes of the server ``server_pid``: the children of its fork server
+    (``multiprocessing.forkserver``), or its own ``spawn_main`` children."""
+    pids = []
+    for pid, cmdline in _children(server_pid):
+        if b"multiprocessing.forkserver" in cmdline:
+            pids += [p for p, _ in _children(pid)]
+        elif b"spawn_main" in cmdline:
+            pids.append(pid)
+    return pids
 
 
 def velocity_loop(mode_hz: float, damping: float = DAMPING) -> control.StateSpace:
@@ -87,7 +197,8 @@ class Server:
         if self.max_upload:
             cmd += ["--max-upload", self.max_upload]
         cmd += list(self.extra)
-        env = {k: v for k, v in os.environ.items() if k != "ANTID_TOKEN"}
+        # the server's settings come from its options here, not from this environment
+        env = {k: v for k, v in os.environ.items() if not k.startswith("ANTID_") or k.startswith("ANTID_TEST_")}
         if self.token:
             env["ANTID_TOKEN"] = self.token
         log = open(self.log_path, "ab")
@@ -111,17 +222,8 @@ class Server:
         return self.log_path.read_text(errors="replace")[-4000:] if self.log_path.exists() else ""
 
     def children(self) -> list[int]:
-        """Pids of the server's worker processes (children running multiprocessing's spawn_main)."""
-        pids = []
-        for stat in Path("/proc").glob("[0-9]*/stat"):
-            try:
-                ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
-                cmdline = (stat.parent / "cmdline").read_bytes()
-            except (OSError, ValueError, IndexError):
-                continue
-            if self.proc and ppid == self.proc.pid and b"spawn_main" in cmdline:
-                pids.append(int(stat.parent.name))
-        return pids
+        """Pids of the server's worker processes."""
+        return worker_pids(self.proc.pid) if self.proc else []
 
     def stop(self, sig: int = signal.SIGINT, timeout: float = 60.0) -> None:
         """Stop the server (SIGINT: graceful; SIGKILL: a crash of it and its workers at once)."""
@@ -160,3 +262,11 @@ def wait_job(client: httpx.Client, job_id: str, timeout: float = 120.0, until=("
             return seen
         time.sleep(0.05)
     raise AssertionError(f"job {job_id} still {seen[-1]['state']} after {timeout} s: {seen[-1]}")
+
+
+def wait_running(client: httpx.Client, job_id: str, timeout: float = 120.0) -> None:
+    """Wait until job ``job_id`` has left ``queued``; it must then be ``running``."""
+    deadline = time.monotonic() + timeout
+    while (state := client.get(f"/v1/jobs/{job_id}").json()["state"]) == "queued" and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert state == "running", state

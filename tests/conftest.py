@@ -46,3 +46,49 @@ def validate_model_document(model_schema):
         assert not errors, "; ".join(f"{list(e.path)}: {e.message}" for e in errors[:5])
 
     return check
+
+
+# --- the service (tests/test_service*.py; helpers in _service_server.py) -----------------------
+SERVICE_BACKENDS = ["sqlite", pytest.param("postgres", marks=pytest.mark.postgres)]
+
+
+@pytest.fixture(scope="module", params=SERVICE_BACKENDS)
+def service_db(request):
+    """A database for a module's service app: None (SQLite in the store) or a fresh PostgreSQL URL."""
+    from _service_server import database
+
+    with database(request.param) as db:
+        yield db
+
+
+@pytest.fixture(params=SERVICE_BACKENDS)
+def db_url(request):
+    """A database for one test: None (SQLite in the store) or a fresh PostgreSQL URL."""
+    from _service_server import database
+
+    with database(request.param) as db:
+        yield db
+
+
+@pytest.fixture(scope="module")
+def api(service_db, tmp_path_factory):
+    """The service in process (``create_app`` under ``TestClient``, its lifespan running), with a
+    token and an upload limit; the client sends the token. One app per module and backend."""
+    from _service_server import LIMIT, TOKEN
+    from fastapi.testclient import TestClient
+
+    from service import Settings, create_app
+
+    settings = Settings(store=tmp_path_factory.mktemp("api") / "store", db=service_db, token=TOKEN,
+                        max_upload=LIMIT, workers=2, shutdown_grace_s=0.0)
+    with TestClient(create_app(settings), headers={"Authorization": f"Bearer {TOKEN}"}) as client:
+        client.settings = settings
+        yield client
+
+
+@pytest.fixture(scope="session")
+def slow_log(tmp_path_factory) -> bytes:
+    """A 600 s log of one mode at 2.2 Hz: forced to 20 or 30 modes, its identification takes seconds."""
+    from _service_server import make_log
+
+    return make_log(tmp_path_factory.mktemp("slow") / "slow.mcap", mode_hz=2.2, seed=5, duration_s=600).read_bytes()

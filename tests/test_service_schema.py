@@ -1,45 +1,51 @@
-"""Schemathesis against the live server's OpenAPI document: generated requests, no 5xx,
+"""Schemathesis against the app's OpenAPI document, in process: generated requests, no 5xx,
 and responses that match the document (status codes, content types, bodies).
 
 Path ids are fixed to a real log, job and model so that the generated query strings and
-bodies reach the handlers instead of stopping at 404.
+bodies reach the handlers instead of stopping at 404. The app's lifespan runs under the
+fixture's ``TestClient``; schemathesis calls it through an HTTP-only wrapper (its own ASGI
+client would start the lifespan a second time).
 """
 from __future__ import annotations
 
 import pytest
 import schemathesis
+from _service_server import make_log, wait_job
+from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
 from hypothesis.errors import Unsatisfiable
 from schemathesis import checks
 from schemathesis.generation import GenerationMode
 
-from _service_server import Server, make_log, wait_job
-from test_service import BACKENDS, database
+from service import Settings, create_app
 
 TOKEN = "schema-token"
 CHECKS = [checks.not_a_server_error, checks.status_code_conformance, checks.content_type_conformance,
           checks.response_schema_conformance]
 
 
-@pytest.fixture(scope="module", params=BACKENDS)
-def live(request, tmp_path_factory):
+@pytest.fixture(scope="module")
+def live(service_db, tmp_path_factory):
     tmp = tmp_path_factory.mktemp("schema")
-    with database(request.param) as db:
-        server = Server(tmp / "store", db, token=TOKEN, max_upload="1MB")
-        try:
-            server.start()
-            with server.client() as c:
-                log_id = c.post("/v1/logs", content=make_log(tmp / "a.mcap", seed=11).read_bytes()).json()["id"]
-                job = wait_job(c, c.post(f"/v1/logs/{log_id}/identify", json={}).json()["job"])[-1]
-            assert job["state"] == "done", job
-            ids = {"log_id": log_id, "job_id": job["id"], "model_id": job["model"]}
-            yield server, schemathesis.openapi.from_url(server.url + "/openapi.json"), ids
-        finally:
-            server.stop()
+    settings = Settings(store=tmp / "store", db=service_db, token=TOKEN, max_upload="1MB", workers=2,
+                        shutdown_grace_s=0.0)
+    app = create_app(settings)
+
+    async def http_only(scope, receive, send):
+        if scope["type"] == "lifespan":   # refused before any message: "no lifespan support"
+            raise RuntimeError("the lifespan runs under the fixture's TestClient")
+        await app(scope, receive, send)
+
+    with TestClient(app, headers={"Authorization": f"Bearer {TOKEN}"}) as c:
+        log_id = c.post("/v1/logs", content=make_log(tmp / "a.mcap", seed=11).read_bytes()).json()["id"]
+        job = wait_job(c, c.post(f"/v1/logs/{log_id}/identify", json={}).json()["job"])[-1]
+        assert job["state"] == "done", job
+        ids = {"log_id": log_id, "job_id": job["id"], "model_id": job["model"]}
+        yield schemathesis.openapi.from_asgi("/openapi.json", http_only), ids
 
 
 def test_generated_requests_get_no_server_error(live):
-    server, schema, ids = live
+    schema, ids = live
     headers = {"Authorization": f"Bearer {TOKEN}"}
     operations = [result.ok() for result in schema.get_all_operations()]
     assert {op.label for op in operations} == {  # design.md, "HTTP API"
@@ -57,7 +63,7 @@ def test_generated_requests_get_no_server_error(live):
                       suppress_health_check=list(HealthCheck))
             @given(case=strategy)
             def check(case):
-                case.call_and_validate(base_url=server.url, headers=headers,
+                case.call_and_validate(headers=headers,
                                        checks=CHECKS if mode is GenerationMode.POSITIVE else CHECKS[:1])
 
             try:
