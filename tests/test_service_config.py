@@ -6,9 +6,9 @@ import socket
 
 import pytest
 
+from antid.errors import AntidError
 from antid_cli import main
 from antid_cli.serve import parse_size
-from antid.errors import AntidError
 from service.config import DEFAULT_MAX_UPLOAD, Settings, database_url, load_settings
 from service.config import parse_size as parse_size_setting
 
