@@ -161,10 +161,10 @@ def plot_validation(report, path) -> None:
     ax_mag = fig.add_subplot(gs[0])
     ax_ph = fig.add_subplot(gs[1], sharex=ax_mag)
     frf = report.frf
-    lo, hi = frf.band
+    lo, hi = report.excited
     keep = (frf.f >= lo / 1.5) & (frf.f <= hi * 1.5)  # out of band the estimate is noise
     plot_bode_overlay(ax_mag, ax_ph, frf.f[keep], [("model", report.frf_model[keep])],
-                      measured=frf.H[keep], coherence=frf.coherence[keep], band=frf.band)
+                      measured=frf.H[keep], coherence=frf.coherence[keep], band=report.excited)
     for b in report.bands:
         colour = "tab:gray" if not b.judged else "tab:green" if b.passed else "tab:red"
         ax_mag.axvspan(b.f_lo, b.f_hi, color=colour, alpha=0.08, zorder=0)

@@ -116,7 +116,7 @@ def test_a_chirp_s_tail_cannot_judge_the_modes_and_says_so():
     light = [m.frequency_hz for m in comparable(doc.modes, (0.0, RATE / 2))]
     assert tail.verdict == INCONCLUSIVE and not tail.consistent
     assert sorted(tail.unjudged_modes) == pytest.approx(sorted(light))
-    assert tail.frf.band[0] > max(light)            # the tail's sweep is above every mode
+    assert tail.excited[0] > max(light)             # the tail's sweep is above every mode
     assert re.search(r"no evidence.*--split-mode interleaved", tail.table())
     assert tail.table().splitlines()[-1].startswith("verdict: INCONCLUSIVE")
     assert inter.verdict == CONSISTENT and not inter.unjudged_modes, inter.table()
@@ -297,20 +297,13 @@ def test_twomass_double_integrator_held_out_validation(twomass_split):
     assert "Δ^2 y" in report.table()
 
 
-KNOWN_VERDICT_DEFECT = pytest.mark.xfail(strict=True, reason=(
-    "open in #19: the excited band is over-detected (a 0.05-0.3 Hz excitation reads as excited "
-    "to ~10 Hz), and the residual-coherence test loses its power against a grossly wrong model "
-    "(13 dB misfit, p = 0.39 at 200 Hz; 148 dB above the excitation at 2 kHz)"))
-
-
-@pytest.mark.parametrize("rate", [20.0, pytest.param(200.0, marks=KNOWN_VERDICT_DEFECT),
-                                  pytest.param(2000.0, marks=KNOWN_VERDICT_DEFECT)])
+@pytest.mark.parametrize("rate", [20.0, 200.0, 2000.0])
 def test_verdicts_at_any_rate(rate):
     # the same four answers at 20 Hz, 200 Hz and 2 kHz, the bands chosen from the log: the true
     # model consistent (0), one mode moved 5 % or another antenna's model not (1), and a log
     # excited only below the modes inconclusive (4): it holds no evidence about them
     cfg = load_antenna("dsn34")
-    duration = 240.0 if rate < 1000 else 60.0
+    duration = 240.0      # at every rate: what resolves the modes is the record's length, not its samples
     test = simulate_test(cfg, rate_hz=rate, excitation="white_noise", duration_s=duration, amplitude=0.05,
                          band=(0.05, min(20.0, 0.4 * rate)), wind=2000, seed=5)
     low = simulate_test(cfg, rate_hz=rate, excitation="white_noise", duration_s=duration, amplitude=0.05,
@@ -342,8 +335,7 @@ def test_cli_validate_bands_option_is_checked(tmp_path, capsys):
     assert re.search(r"frf error per band.*\n  1-3 Hz .*\n  3-6 Hz ", capsys.readouterr().out, re.I | re.S)
 
 
-@KNOWN_VERDICT_DEFECT
-def test_cli_validate_exit_4_when_the_log_cannot_judge_and_bands_override(tmp_path, capsys):
+def test_cli_validate_exit_4_when_the_log_cannot_judge(tmp_path, capsys):
     cfg = load_antenna("dsn34")
     log = tmp_path / "low.mcap"
     write_test(simulate_test(cfg, duration_s=120, band=(0.05, 0.3), seed=2), log)
@@ -351,5 +343,3 @@ def test_cli_validate_exit_4_when_the_log_cannot_judge_and_bands_override(tmp_pa
     analytical_document(cfg).save(model)
     assert main(["validate", str(log), str(model)]) == 4
     assert "verdict: INCONCLUSIVE" in capsys.readouterr().out
-    assert main(["validate", str(log), str(model), "--bands", "0.05-0.3,x"]) == 2
-    assert "not a band" in capsys.readouterr().err

@@ -591,8 +591,7 @@ def _start_validation(side: ThreadPoolExecutor, choice: _Choice, data: _Data, pr
     model is refitted on all the data."""
     report(progress, 0.8, "held-out validation")
     mf = modal_form(*choice.matrices, dt=1 / data.fs)   # well-scaled states: the filter's powers of A − KC stay exact
-    return side.submit(_held_out_validation, StateSpaceMatrices(mf.A, mf.B, mf.C, mf.D), data.fs, data.est,
-                       data.val, data.split, choice.name)
+    return side.submit(_held_out_validation, mf, data.fs, data.est, data.val, data.split, choice.name)
 
 
 def _refit_output_error(choice: _Choice, fit: ModalFit, data: _Data, progress: Progress | None) -> None:
@@ -752,10 +751,11 @@ def _scores(cands: dict, judge_records, fs: float, band: tuple[float, float], fr
             for name, m in cands.items()}, "coherence-weighted log-error on"
 
 
-def _held_out_validation(ss: StateSpaceMatrices, fs: float, est, val, split: str, chosen: str) -> dict:
-    """``antid.validation.verdict`` figures of the model estimated on ``est``, on the held-out ``val``."""
+def _held_out_validation(mf: ModalForm, fs: float, est, val, split: str, chosen: str) -> dict:
+    """``antid.validation.verdict`` figures of the model estimated on ``est`` (its modal form, so
+    that its modes get bands of their own), on the held-out ``val``."""
     split_doc = ModelDocument(kind="identified", input_selector=None, output_selector=None, sample_time_s=1 / fs,
-                              discrete=ss, modes=[])
+                              discrete=StateSpaceMatrices(*mf.matrices), modes=mf.modes)
     try:
         section = validate_arrays(split_doc, est, val, fs, split=split).to_dict()
     except AntidError as exc:

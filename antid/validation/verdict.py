@@ -67,6 +67,7 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
+import scipy.ndimage
 import scipy.signal
 import scipy.stats
 
@@ -256,6 +257,7 @@ class ValidationReport:
     checks: dict[str, bool]
     consistent: bool
     verdict: str = CONSISTENT             # CONSISTENT, NOT_CONSISTENT or INCONCLUSIVE
+    excited: tuple[float, float] = (0.0, 0.0)   # the band the validation data excite (excited_band), Hz
     unjudged_modes: list[float] = field(default_factory=list)   # lightly damped model modes no judged band holds
     # arrays for the plots (not in to_dict)
     frf: FRF | None = None
@@ -290,6 +292,7 @@ class ValidationReport:
             "checks": dict(self.checks),
             "consistent": self.consistent,
             "verdict": self.verdict,
+            "excited_band_hz": list(self.excited),
             "unjudged_modes_hz": list(self.unjudged_modes),
         }
 
@@ -300,7 +303,7 @@ class ValidationReport:
                  f"  {_rate_label(self.integrators):<21} {self.rate_fit_percent:8.2f} %   "
                  f"({self.integrators} integrator{'' if self.integrators == 1 else 's'})",
                  f"  excited-band fit      {self.band_fit_percent:8.2f} %   (y, ŷ band-passed"
-                 + (f" to {self.frf.band[0]:.3g}-{self.frf.band[1]:.3g} Hz)" if self.frf is not None else ")"),
+                 + f" to {self.excited[0]:.3g}-{self.excited[1]:.3g} Hz)",
                  f"  1-step prediction fit {self.prediction_fit_percent:8.2f} %",
                  f"  innovation whiteness  {_p_text(self.innovation_whiteness_p)}  (Ljung-Box, {N_LAGS} lags)",
                  f"  input-innovation xcorr {_p_text(self.input_innovation_xcorr_p)}  "
@@ -461,6 +464,46 @@ def nis_test(nis: np.ndarray, p: int) -> tuple[float, float]:
     return total / len(nis), float(2 * min(scipy.stats.chi2.cdf(total, dof), scipy.stats.chi2.sf(total, dof)))
 
 
+def excited_band(frf: FRF, floor_db: float = 20.0) -> tuple[float, float]:
+    """The band the data excite: from the first to the last line whose input PSD is within
+    ``floor_db`` of the input's peak level.
+
+    The peak level is the largest value of a 3-line running median of S_uu (a single-line
+    spike set aside), not a percentile of all lines: an excitation that fills a few percent
+    of the spectrum (0.05–0.3 Hz at 200 Hz) would put any percentile on the unexcited floor
+    and call everything within ``floor_db`` of that floor excited, and the verdict would
+    judge noise.
+
+    Parameters
+    ----------
+    frf : FRF
+        The measured FRF (its ``f`` and ``Suu``).
+    floor_db : float
+        How far below the peak a line still counts as excited.
+
+    Returns
+    -------
+    (float, float)
+        Hz.
+
+    Examples
+    --------
+    >>> import numpy as np, scipy.signal
+    >>> from antid import estimate_frf
+    >>> from antid.validation.verdict import excited_band
+    >>> rng = np.random.default_rng(0)
+    >>> u = scipy.signal.sosfilt(scipy.signal.butter(4, [0.05, 0.3], "bandpass", fs=200.0, output="sos"),
+    ...                          rng.standard_normal(48_000))
+    >>> lo, hi = excited_band(estimate_frf(u, u + 0.01 * rng.standard_normal(48_000), 200.0))
+    >>> bool(lo < 0.1 and hi < 1.0)
+    True
+    """
+    S = frf.Suu
+    level = float(np.max(scipy.ndimage.median_filter(S, size=3, mode="nearest"))) if len(S) >= 3 else float(np.max(S))
+    on = np.flatnonzero(S >= level * 10 ** (-floor_db / 10))
+    return float(frf.f[on[0]]), float(frf.f[on[-1]])
+
+
 def choose_bands(excited: tuple[float, float], modes_hz: Sequence[float]) -> list[tuple[float, float]]:
     """Bands (Hz) that cover the excited band and give every mode a band of its own.
 
@@ -515,7 +558,8 @@ def _decades(a: float, b: float) -> list[float]:
 
 
 def band_errors(measured: FRF, residual: FRF, H_model: np.ndarray, bands: Sequence[tuple[float, float]],
-                thresholds: Thresholds, modes_hz: Sequence[float] = ()) -> list[BandError]:
+                thresholds: Thresholds, modes_hz: Sequence[float] = (),
+                excited: tuple[float, float] | None = None) -> list[BandError]:
     """FRF error per band, judged against the measured output's noise.
 
     Parameters
@@ -526,13 +570,16 @@ def band_errors(measured: FRF, residual: FRF, H_model: np.ndarray, bands: Sequen
         u -> r of the simulation residual r = y − ŷ on the same lines, estimated with
         non-overlapping windows so that its n_d window averages are independent.
     H_model : numpy.ndarray
-        The model's response on ``measured.f``.
+        The model's response on ``measured.f`` as the estimator sees it: the FRF of the
+        simulated output with the same windows (leakage included), or the exact response.
     bands : sequence of (float, float)
         Bands (Hz), clipped to the excited band.
     thresholds : Thresholds
         ``band_p`` and ``band_tol_db``.
     modes_hz : sequence of float
         Modes to name in the bands that hold them.
+    excited : (float, float), optional
+        The excited band (:func:`excited_band`, the default).
 
     Returns
     -------
@@ -544,7 +591,7 @@ def band_errors(measured: FRF, residual: FRF, H_model: np.ndarray, bands: Sequen
 
     Notes
     -----
-    The lines of a band are those whose input is excited (within ``frf.band``) and whose
+    The lines of a band are those whose input is excited (within ``excited``) and whose
     measured coherence is significant (above 1 − 0.05^{1/(n_avg−1)}, the 95 % point of γ̂²
     for uncorrelated signals, Bendat & Piersol 9.71): where the data say something about the
     response; a band needs ``MIN_BAND_LINES`` of them to be judged, and its dB error is
@@ -562,7 +609,7 @@ def band_errors(measured: FRF, residual: FRF, H_model: np.ndarray, bands: Sequen
     misfit is significant (p < ``band_p``) and larger than ``band_tol_db``.
     """
     f, coh = measured.f, measured.coherence
-    lo, hi = measured.band
+    lo, hi = excited_band(measured) if excited is None else excited
     thr = 1 - 0.05 ** (1 / max(measured.n_averages - 1, 1))
     good = coh > thr
 
@@ -819,16 +866,20 @@ def validate_arrays(model: ModelDocument, train: Records, val: Records, fs: floa
     residual = estimate_frf(us, resid, fs, nperseg=nperseg, overlap=0.0)
     H_model = ss.frequency_response(measured.f, 1.0 / fs)
     measured_list = measured_modes.modes if measured_modes is not None and measured_modes.ok else []
-    modes_hz = sorted({m.frequency_hz for m in comparable(model.modes, measured.band)}
+    excited = excited_band(measured)
+    modes_hz = sorted({m.frequency_hz for m in comparable(model.modes, excited)}
                       | {m.frequency_hz for m in measured_list})
-    chosen = choose_bands(measured.band, modes_hz) if bands is None else bands
-    band_list = band_errors(measured, residual, H_model, chosen, thresholds, modes_hz)
-    in_band_fit = band_fit(ys, ysim, fs, measured.band)
+    chosen = choose_bands(excited, modes_hz) if bands is None else bands
+    # the model's response as the estimator sees it: the same windows over the simulated output,
+    # so leakage near a sharp resonance is in both and the dB error is the model's, not Welch's
+    seen = estimate_frf(us, ysim, fs, nperseg=nperseg).H
+    band_list = band_errors(measured, residual, seen, chosen, thresholds, modes_hz, excited)
+    in_band_fit = band_fit(ys, ysim, fs, excited)
 
     if measured_modes is None:
         modes, modes_source = [], "not compared (no measured modes given)"
     else:
-        modes = pair_modes(comparable(model.modes, measured.band), measured_modes.modes) if measured_modes.ok else []
+        modes = pair_modes(comparable(model.modes, excited), measured_modes.modes) if measured_modes.ok else []
         modes_source = measured_modes.source
 
     checks = {f"frf {b.f_lo:.3g}-{b.f_hi:.3g} Hz": b.passed for b in band_list if b.judged}
@@ -836,7 +887,7 @@ def validate_arrays(model: ModelDocument, train: Records, val: Records, fs: floa
     notes = informational_notes(white_p, xcorr_p, nis_p)
     if rate_note:
         notes.append(rate_note)
-    notes += _evidence_notes(band_list, unjudged, measured.band, split)
+    notes += _evidence_notes(band_list, unjudged, excited, split)
     longest = int(np.argmax([len(y) for y in ys]))
     series = {"t": np.arange(len(ys[longest])) / fs, "y": ys[longest], "y_sim": ysim[longest],
               "innovation": es[longest]}
@@ -850,8 +901,8 @@ def validate_arrays(model: ModelDocument, train: Records, val: Records, fs: floa
         notes=notes, split=split,
         noise={"method": noise.method, "Q_w": np.diag(noise.Q_w).tolist(), "R": np.diag(noise.R).tolist()},
         n_validation=N, thresholds=thresholds, checks=checks, consistent=verdict == CONSISTENT,
-        verdict=verdict, unjudged_modes=unjudged, frf=measured, frf_model=H_model, autocorr=autocorr, xcorr=xcorr,
-        series=series)
+        verdict=verdict, excited=excited, unjudged_modes=unjudged, frf=measured, frf_model=H_model,
+        autocorr=autocorr, xcorr=xcorr, series=series)
 
 
 def _nperseg(records: Sequence[np.ndarray]) -> int:
