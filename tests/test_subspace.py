@@ -77,7 +77,7 @@ def test_unstable_shift_invariance_estimate_is_stabilised(tmp_path):
     # overflowed (LinAlgError "SVD did not converge in Linear Least Squares")
     from _service_server import make_log
 
-    from antid.identification.subspace import _stabilise
+    from antid.identification.subspace import reflect_unstable_poles
     from fieldlogs import read_signals
     rec = read_signals(make_log(tmp_path / "l.mcap", mode_hz=3.3, seed=2, duration_s=240),
                        ["/az/rate_cmd", "/az/encoder"])
@@ -89,11 +89,14 @@ def test_unstable_shift_invariance_estimate_is_stabilised(tmp_path):
     assert np.sum(lam > 1 - 1e-9) == 1 and np.sort(lam)[-2] < 1   # the integrator, the rest stable
     # a near-Jordan block (repeated pole past |z| = 1): the reflection would not be A; the
     # guaranteed-stable fallback is used instead
-    assert _stabilise(np.array([[1.001, 1.0], [1e-14, 1.001]])) is None
+    assert reflect_unstable_poles(np.array([[1.001, 1.0], [1e-14, 1.001]])) is None
 
 
 def _hankel_t(pieces, i):
-    return np.vstack(list(subspace._hankel_chunks(pieces, i)))
+    """Hᵀ from its definition: one row [u_f, u_p, y_p, y_f] per window of 2i samples of each record."""
+    rows = [np.hstack([u[k + i:k + 2 * i], u[k:k + i], y[k:k + i], y[k + i:k + 2 * i]])
+            for u, y in pieces if len(u) >= 6 * i for k in range(len(u) - 2 * i + 1)]
+    return np.array(rows)
 
 
 def test_gram_cholesky_r_is_the_qr_r_of_the_hankel_matrix_with_its_ridge_rows(data):
@@ -103,7 +106,7 @@ def test_gram_cholesky_r_is_the_qr_r_of_the_hankel_matrix_with_its_ridge_rows(da
         pieces = prepare([(u, y)], q, 1)
         Ht = _hankel_t(pieces, i)
         D = np.sqrt(np.sum(Ht ** 2, axis=0))
-        R = subspace._lq_r(pieces, i)
+        R = subspace.hankel_r_factor(pieces, i)
         # Householder QR of [Hᵀ; √δ D]: the matrix whose exact factor the ridge is
         R_qr = np.linalg.qr(np.vstack([Ht, np.diag(subspace.RIDGE_RCOND * D)]), mode="r")
         R, R_qr = R * np.sign(np.diag(R))[:, None], R_qr * np.sign(np.diag(R_qr))[:, None]
@@ -146,11 +149,11 @@ def test_decimation_is_scipy_decimate():
         ref = x
         for step in ((6, 2) if q == 12 else (q,)):
             ref = signal.decimate(ref, step, ftype="fir", zero_phase=True)
-        np.testing.assert_allclose(subspace._decimate(x, q), ref, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(subspace.decimate(x, q), ref, rtol=0, atol=1e-12)
 
 
 def test_b_d_with_per_record_initial_states_equal_the_joint_least_squares():
-    # _bd projects each record's x0 columns out (Frisch–Waugh–Lovell); the joint least squares
+    # estimate_bd projects each record's x0 columns out (Frisch–Waugh–Lovell); the joint least squares
     # [Φ_s, u_s, C A^k in record s's own columns] solved whole must give the same B, D, and
     # (noise 1e-3) close to the true ones
     from antid.lti import simulate_discrete
@@ -170,14 +173,14 @@ def test_b_d_with_per_record_initial_states_equal_the_joint_least_squares():
     rows, rhs = [], []
     for s, (u, y) in enumerate(pieces):
         Phi = simulate_discrete(A.T, C.reshape(n, 1), np.eye(n), np.zeros((n, 1)), u[:, None])
-        Psi = np.zeros((len(u), n))     # C A^k, cut where _bd cuts it (20 n + 200 samples)
+        Psi = np.zeros((len(u), n))     # C A^k, cut where estimate_bd cuts it (20 n + 200 samples)
         Psi[:20 * n + 200] = [C.ravel() @ np.linalg.matrix_power(A, k) for k in range(20 * n + 200)]
         init = np.zeros((len(u), n * len(pieces)))
         init[:, s * n:(s + 1) * n] = Psi
         rows.append(np.hstack([Phi, u[:, None], init]))
         rhs.append(y)
     theta = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)[0]
-    Bh, Dh = subspace._bd(pieces, A, C, 0.02)
+    Bh, Dh = subspace.estimate_bd(pieces, A, C)
     np.testing.assert_allclose(Bh[:, 0], theta[:n], rtol=1e-6, atol=1e-9 * np.abs(theta[:n]).max())
     np.testing.assert_allclose(Dh[0, 0], theta[n], rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(Bh[:, 0], B[:, 0], rtol=0.05, atol=0.05 * np.abs(B).max())

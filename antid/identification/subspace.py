@@ -19,7 +19,7 @@ output noise such as wind does not bias it): rows of the block Hankel matrix
 [U_f; U_p; Y_p; Y_f] (i block rows each) are built chunk by chunk with
 ``numpy.lib.stride_tricks.sliding_window_view`` and reduced to Lᵀ of the LQ factorisation
 by the Cholesky factor of their accumulated Gram matrix, with a ridge that damps the
-directions of H below 10⁻⁵ of its largest singular value (``_lq_r``), so memory is
+directions of H below 10⁻⁵ of its largest singular value (``hankel_r_factor``), so memory is
 O(chunk · i), never O(N²). The SVD of L₃₂ (Y_f on the
 past, U_f removed) gives the extended observability matrix Γ = U₁ S₁^{1/2}; C = Γ[0],
 A = Γ↑⁺ Γ↓ (least squares, no explicit inverse); B, D by linear least squares on the
@@ -43,7 +43,8 @@ from antid.lti import StateSpaceMatrices, simulate_discrete
 Pieces = Sequence[tuple[np.ndarray, np.ndarray]]   # (u, y) records
 
 _CHUNK = 20000
-RIDGE_RCOND = 1e-5   # relative singular value of the Hankel matrix below which its directions are damped (_lq_r)
+# relative singular value of the Hankel matrix below which its directions are damped (hankel_r_factor)
+RIDGE_RCOND = 1e-5
 SAMPLES_PER_BLOCK_ROW = 40   # samples per Hankel block row: the LQ of 4i rows wants N ≫ 4i (10× here)
 EXCITED_GAIN = 2.0   # ``excited_samples``: a stretch this much richer in the band than the first samples wins
 EXCITED_MAX = 4      # ``excited_samples``: and a swept stretch grows to at most this many times the cap
@@ -166,9 +167,25 @@ def _decimation_filter(q: int) -> np.ndarray:
     return signal.firwin(20 * q + 1, 1.0 / q, window="hamming")
 
 
-def _decimate(x: np.ndarray, q: int) -> np.ndarray:
-    """Decimate the rows of x by q in stages of at most 10 where q factors so (scipy.signal.decimate's
-    advice): ``decimate(…, ftype="fir", zero_phase=True)``, its filter designed once per factor."""
+def decimate(x: np.ndarray, q: int) -> np.ndarray:
+    """x_d[k] = (h * x)[q k]: the rows of x low-pass filtered (FIR h, zero phase) and kept every q-th sample.
+
+    ``scipy.signal.decimate(x, q, ftype="fir", zero_phase=True)`` (h: order 20 q, Hamming),
+    in stages of at most 10 where q factors so (scipy's advice for large factors), by
+    ``scipy.signal.resample_poly`` with each stage's filter designed once per factor.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Signals along the last axis.
+    q : int
+        Decimation factor (1: x unchanged).
+
+    Returns
+    -------
+    numpy.ndarray
+        ⌈N/q⌉ samples along the last axis.
+    """
     while q > 1:
         step = next((s for s in range(10, 1, -1) if q % s == 0), q)
         x = signal.resample_poly(x, 1, step, axis=-1, window=_decimation_filter(step))
@@ -200,7 +217,7 @@ def prepare(pieces: Pieces, q: int, integrators: int) -> list[tuple[np.ndarray, 
     out = []
     trim = 30 if q > 1 else 0
     for u, y in pieces:
-        ud, yd = _decimate(np.stack([np.asarray(u, float) - np.mean(u), np.asarray(y, float) - y[0]]), q)
+        ud, yd = decimate(np.stack([np.asarray(u, float) - np.mean(u), np.asarray(y, float) - y[0]]), q)
         if trim:
             ud, yd = ud[trim:-trim], yd[trim:-trim]
         if integrators:
@@ -312,10 +329,13 @@ def excited_samples(pieces: Pieces, n: int | None, fs: float, band: tuple[float,
     return [(pieces[r][0][k * blk:(k + w) * blk], pieces[r][1][k * blk:(k + w) * blk]) for r, k, w in sorted(out)]
 
 
-def _lq_r(pieces: Sequence[tuple[np.ndarray, np.ndarray]], i: int) -> np.ndarray:
+def hankel_r_factor(pieces: Sequence[tuple[np.ndarray, np.ndarray]], i: int) -> np.ndarray:
     """R (4i × 4i, upper triangular) with RᵀR = HHᵀ + δ D², H = [U_f; U_p; Y_p; Y_f] the block
     Hankel matrix and D² its rows' squared norms: the transpose of the L of the LQ
     factorisation of [H, √δ D], up to the signs of its rows, δ = RIDGE_RCOND².
+
+    Column k of H (one per window of 2i samples of a record, the records side by side) is
+    [u[k+i:k+2i]; u[k:k+i]; y[k:k+i]; y[k+i:k+2i]]; records shorter than 6i are left out.
 
     By the Cholesky factor of the Gram matrix HHᵀ (accumulated chunk by chunk, its rows scaled
     to unit norm), one matrix product where a QR of Hᵀ takes Householder sweeps (an order of
@@ -326,7 +346,25 @@ def _lq_r(pieces: Sequence[tuple[np.ndarray, np.ndarray]], i: int) -> np.ndarray
     bounds every pivot below by √δ σ_max: directions of H above RIDGE_RCOND σ_max are kept to a
     relative error (RIDGE_RCOND/σ)², those below it — no excitation the data can tell from
     rounding and noise — are damped, as a truncated rank would drop them (Tikhonov: the
-    exact LQ of H with the rows √δ D appended, so the factor is that of a well-posed matrix)."""
+    exact LQ of H with the rows √δ D appended, so the factor is that of a well-posed matrix).
+
+    Parameters
+    ----------
+    pieces : sequence of (numpy.ndarray, numpy.ndarray)
+        (u, y) records, one input and one output.
+    i : int
+        Block rows of each of U_f, U_p, Y_p, Y_f.
+
+    Returns
+    -------
+    numpy.ndarray
+        R, (4i, 4i).
+
+    Raises
+    ------
+    IdentificationError
+        When no record has 6i samples.
+    """
     G = np.zeros((4 * i, 4 * i))
     for block in _hankel_chunks(pieces, i):
         G += block.T @ block
@@ -398,7 +436,7 @@ def _stable_flags(f, z, fp, zp, tol_f, tol_z):
             & (np.abs(zp[j] - z) <= tol_z * z))
 
 
-def _bd(pieces, A: np.ndarray, C: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+def estimate_bd(pieces: Pieces, A: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """B, D by least squares: y = Φ B + D u + C Aᵏ x₀, each record its own initial state x₀.
 
     Φ[k] = C (zI − A)⁻¹ e_j u, simulated as the transposed system x̃⁺ = Aᵀ x̃ + Cᵀ u
@@ -407,6 +445,22 @@ def _bd(pieces, A: np.ndarray, C: np.ndarray, dt: float) -> tuple[np.ndarray, np
     it is negligible. A record's x₀ columns touch only its rows, so they are projected out
     record by record (Frisch–Waugh–Lovell: the same B, D as the joint least squares, without
     its n columns per record) and B, D solve the stacked projected rows.
+
+    Parameters
+    ----------
+    pieces : sequence of (numpy.ndarray, numpy.ndarray)
+        (u, y) records, one input and one output.
+    A : numpy.ndarray
+        (n, n) state matrix.
+    C : numpy.ndarray
+        (1, n) output matrix.
+
+    Returns
+    -------
+    B : numpy.ndarray
+        (n, 1).
+    D : numpy.ndarray
+        (1, 1).
     """
     n = A.shape[0]
     X, Y = [], []
@@ -424,9 +478,10 @@ def _bd(pieces, A: np.ndarray, C: np.ndarray, dt: float) -> tuple[np.ndarray, np
     return theta[:n, None], theta[n:n + 1, None]
 
 
-def _stabilise(A: np.ndarray) -> np.ndarray | None:
-    """Reflect poles on or outside the unit circle to 0.999/z̄ (same frequency, damping sign
-    flipped): a u → Δ^k y model has none (the integrators are removed), and simulating one for
+def reflect_unstable_poles(A: np.ndarray) -> np.ndarray | None:
+    """A = V Λ V⁻¹ with every pole |λ| ≥ 1 replaced by 0.999/λ̄ (same frequency, damping sign flipped).
+
+    A u → Δ^k y model has no such pole (the integrators are removed), and simulating one for
     B, D diverges to inf (LAPACK then stops with "SVD did not converge").
 
     The reflection is done on the eigendecomposition when it is well conditioned. Near a
@@ -434,7 +489,19 @@ def _stabilise(A: np.ndarray) -> np.ndarray | None:
     too small) V is nearly singular and V Λ V⁻¹ is not A: then the shift-invariance least
     squares is solved again with a zero block appended to Γ↓, which is stable by construction
     (Maciejowski, "Guaranteed stability with subspace methods", Syst. Control Lett. 1995):
-    None is returned for the caller to do so."""
+    None is returned for the caller to do so.
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        Discrete state matrix.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        A itself when every pole is inside the unit circle, else the reflected matrix
+        (real, every pole inside), or None where the eigendecomposition cannot be trusted.
+    """
     lam, V = linalg.eig(A)
     out = np.abs(lam) >= 1
     if not np.any(out):
@@ -543,7 +610,7 @@ def po_moesp(pieces: Pieces, fs: float, *, f_top: float, order: int | None = Non
                                   f"need {SAMPLES_PER_BLOCK_ROW * need}")
     i = min(i, nsamp // SAMPLES_PER_BLOCK_ROW)
     top = max(order or 0, min(top, i - 1))
-    R = _lq_r(data, i)
+    R = hankel_r_factor(data, i)
     L = R.T
     L32 = L[3 * i:, i:3 * i]
     U1, s, _ = linalg.svd(L32, full_matrices=False, check_finite=False)
@@ -565,10 +632,10 @@ def po_moesp(pieces: Pieces, fs: float, *, f_top: float, order: int | None = Non
     diag = StabilisationDiagram(orders, fs_, zs_, st_, s, f_max=min(f_top, 0.45 / dt))
     n = order if order is not None else _auto_order(diag, tol_f)
     A, C = _ac(U1, s, n)
-    A = _stabilise(A)
+    A = reflect_unstable_poles(A)
     if A is None:
         A = _ac(U1, s, n, stable=True)[0]
-    B, D = _bd(data, A, C, dt)
+    B, D = estimate_bd(data, A, C)
     for _ in range(int(integrators)):
         A, B, C, D = augment_integrator(A, B, C, D)
     return SubspaceResult(A, B, C, D, dt, n, int(integrators), q, diag)
