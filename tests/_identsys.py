@@ -64,7 +64,8 @@ def _discrete(num, den, fs) -> control.StateSpace:
     return control.sample_system(control.ss(control.tf(num, den)), 1 / fs, "zoh")
 
 
-def _filter(num, den, fs, x):
+def zoh_filter(num, den, fs, x):
+    """x filtered by the ZOH discretisation of num(s)/den(s) at fs (scipy's dlsim)."""
     d = _discrete(num, den, fs)
     return signal.dlsim((d.A, d.B, d.C, d.D, 1 / fs), x)[1][:, 0]
 
@@ -89,8 +90,8 @@ def simulate(sys: TestSystem, duration_s: float, *, excitation: str = "white_noi
         u = 1e-3 * np.tile(one / one.std(), n // period + 1)[:n]
     else:
         raise ValueError(excitation)
-    y = _filter(sys.num, sys.den, sys.fs, u)
+    y = zoh_filter(sys.num, sys.den, sys.fs, u)
     if wind:
         w = signal.sosfilt(signal.butter(2, 0.5, fs=sys.fs, output="sos"), rng.standard_normal(n)) * wind
-        y = y + _filter(sys.numw, sys.denw, sys.fs, w)
+        y = y + zoh_filter(sys.numw, sys.denw, sys.fs, w)
     return u, y + noise_rad * rng.standard_normal(n)

@@ -1,7 +1,7 @@
 """antid.identification.frf against the exact response of known discrete systems (tests/_identsys.py)."""
 import numpy as np
 import pytest
-from _identsys import _filter, make_system, simulate
+from _identsys import make_system, simulate, zoh_filter
 
 from antid.errors import IdentificationError
 from antid.identification.frf import estimate_frf
@@ -80,7 +80,7 @@ def test_poor_coherence_reported_where_the_input_has_a_notch(system):
     u, y = simulate(system, 300, wind=0.0, noise_rad=1e-5, seed=5)
     sos = signal.butter(4, [7, 9], btype="bandstop", fs=FS, output="sos")
     u2 = signal.sosfiltfilt(sos, u)
-    y2 = _filter(system.num, system.den, FS, u2) + 1e-5 * np.random.default_rng(0).standard_normal(len(u2))
+    y2 = zoh_filter(system.num, system.den, FS, u2) + 1e-5 * np.random.default_rng(0).standard_normal(len(u2))
     frf = estimate_frf(u2, y2, FS)
     assert any(lo <= 8.0 <= hi for lo, hi in frf.poor_coherence)
 
