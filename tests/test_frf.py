@@ -57,10 +57,10 @@ def test_spectra_are_scipys_welch_and_csd_averaged_over_records(system, nperseg)
     # the batched Welch against scipy's, record by record, weighted by its segment count
     from scipy import signal
 
-    from antid.identification.frf import _welch
+    from antid.identification.frf import welch_spectra
     u, y = simulate(system, 60, wind=0.0, seed=5)
     pieces = [(u[:5000], y[:5000]), (u[5000:12000], y[5000:12000])]
-    sp = _welch(pieces, FS, nperseg, "hann", 0.5)
+    sp = welch_spectra(pieces, FS, nperseg, "hann", 0.5)
     f, Suu, Syy, Syu = sp.f, sp.Suu, sp.Syy, sp.Syu
     kw = dict(fs=FS, window="hann", nperseg=nperseg, noverlap=nperseg // 2 if nperseg % 2 == 0 else 500)
     ref, total = 0, 0

@@ -138,19 +138,60 @@ def _ranges_below(f: np.ndarray, x: np.ndarray, thr: float, band: tuple[float, f
 
 
 @dataclass
-class _Spectra:
-    """Welch auto- and cross-spectra of u and Δy (``_welch``), one-sided, per Hz."""
+class WelchSpectra:
+    """Welch auto- and cross-spectra of u and Δy (:func:`welch_spectra`), one-sided, per Hz.
+
+    Attributes
+    ----------
+    f : numpy.ndarray
+        Hz, DC to Nyquist.
+    Suu, Syy : numpy.ndarray
+        S_uu and S_ΔyΔy.
+    Syu : numpy.ndarray
+        S_uy in the y/u sense: mean conj(U) Y.
+    n_averages : int
+        Windows averaged, over every record.
+    """
 
     f: np.ndarray
     Suu: np.ndarray
     Syy: np.ndarray
-    Syu: np.ndarray               # S_uy in the y/u sense: mean conj(U) Y
-    n_averages: int               # windows averaged
+    Syu: np.ndarray
+    n_averages: int
 
 
-def _welch(pieces: list[tuple[np.ndarray, np.ndarray]], fs: float, nperseg: int | None, window: str,
-           overlap: float) -> _Spectra:
-    """The spectra of ``estimate_frf`` by Welch averaging over every record's windows."""
+def welch_spectra(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, nperseg: int | None = None,
+                  window: str = "hann", overlap: float = 0.5) -> WelchSpectra:
+    """S_uu, S_ΔyΔy, S_uΔy = (2 / (fs Σw²)) mean_s conj(U_s) Y_s over every record's windows s.
+
+    U_s, Y_s are the DFTs of the windowed, mean-removed segments of u[1:] and Δy (module
+    docstring); the mean runs over the segments of all records at once, so each record weighs
+    by its window count, as ``scipy.signal.welch``/``csd`` averaged record by record would
+    (their "density" scaling: DC and an even length's Nyquist line not doubled). Records
+    shorter than ``nperseg + 1`` samples are skipped.
+
+    Parameters
+    ----------
+    pieces : sequence of (numpy.ndarray, numpy.ndarray)
+        (u, y) records.
+    fs : float
+        Sample rate, Hz.
+    nperseg : int, optional
+        Window length; default the largest power of 2 ≤ N/8 (at least 256), N the longest record.
+    window : str
+        ``scipy.signal.get_window`` name.
+    overlap : float
+        Window overlap, fraction of ``nperseg``.
+
+    Returns
+    -------
+    WelchSpectra
+
+    Raises
+    ------
+    IdentificationError
+        When no record is longer than ``nperseg``.
+    """
     if nperseg is None:
         n = max(len(u) for u, _ in pieces)
         nperseg = int(2 ** np.floor(np.log2(max(n / 8, 256))))
@@ -171,7 +212,7 @@ def _welch(pieces: list[tuple[np.ndarray, np.ndarray]], fs: float, nperseg: int 
     Suu = np.mean(np.abs(U) ** 2, axis=0) * scale
     Syy = np.mean(np.abs(Y) ** 2, axis=0) * scale
     Syu = np.mean(np.conj(U) * Y, axis=0) * scale     # S_uy in the y/u sense
-    return _Spectra(np.fft.rfftfreq(nperseg, 1 / fs), Suu, Syy, Syu, U.shape[0])
+    return WelchSpectra(np.fft.rfftfreq(nperseg, 1 / fs), Suu, Syy, Syu, U.shape[0])
 
 
 def _detrended_segments(xs: list[np.ndarray], nperseg: int, step: int) -> np.ndarray:
@@ -252,7 +293,7 @@ def estimate_frf(u: ArrayOrList, y: ArrayOrList, fs: float, *, method: str = "H1
         _check_signal(a, b)
     if period is not None:
         return _periodic(pieces, fs, int(period), coherence_threshold)
-    sp = _welch(pieces, fs, nperseg, window, overlap)
+    sp = welch_spectra(pieces, fs, nperseg, window, overlap)
     f, Suu, Syy, Syu, navg = sp.f[1:], sp.Suu[1:], sp.Syy[1:], sp.Syu[1:], sp.n_averages
     diff = 1 - np.exp(-2j * np.pi * f / fs)           # Δy = (1 − z⁻¹) y
     with np.errstate(divide="ignore", invalid="ignore"):
