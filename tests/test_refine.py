@@ -66,21 +66,24 @@ def test_an_unpolished_selection_is_within_one_bic_unit_of_the_polished_one(line
     from antid.identification import refine
     s, data = lines
     start = (np.array(MODES_HZ) * [1.01, 0.99, 1.01, 0.99], np.array(DAMPING) * 1.5)
-    counts = []
-    solve = refine._Problem.solve
+    counts, last = [], [None]
+    solve = refine.ModalProblem.solve
 
     def counted(self, alpha, m):
-        if self._last is None or self._last[0] != (m, alpha.tobytes()):
+        # an evaluation is a solve at a new point (the Jacobian at the last one reuses its solve)
+        if last[0] != (m, alpha.tobytes()):
             counts[-1] += 1
+            last[0] = (m, alpha.tobytes())
         return solve(self, alpha, m)
     fits = []
     for polish in (True, False):
         counts.append(0)
-        refine._Problem.solve = counted
+        last[0] = None
+        refine.ModalProblem.solve = counted
         try:
             fits.append(refine_modal(data, 1 / FS, *start, [2 * np.pi * 8], polish=polish))
         finally:
-            refine._Problem.solve = solve
+            refine.ModalProblem.solve = solve
     polished, rough = fits
     _check(rough, s)
     assert len(rough.freq_hz) == len(polished.freq_hz) and len(rough.real_rates) == len(polished.real_rates)
@@ -100,13 +103,13 @@ def test_a_loosely_fitted_parent_selects_as_a_polished_one(lines, monkeypatch, s
     # to one unit (START_UNITS = 1)
     from antid.identification import refine
     s, data = lines
-    fit = refine._fit
+    fit = refine.fit_poles
     fits, calls = [], []
 
     def spy(prob, f0, z0, a0, *args, **kw):
         calls[-1].append((len(f0) + len(a0), kw.get("ftol")))
         return fit(prob, f0, z0, a0, *args, **kw)
-    monkeypatch.setattr(refine, "_fit", spy)
+    monkeypatch.setattr(refine, "fit_poles", spy)
     for units in (1.0, refine.START_UNITS):
         monkeypatch.setattr(refine, "START_UNITS", units)
         calls.append([])
@@ -155,10 +158,10 @@ def test_output_error_recovers_a_known_system_from_a_poor_start():
 def _full_least_squares_cost(prob, f, z, a) -> float:
     """numpy's least squares on the whole design of ``prob``'s records: shared G columns times
     U, one block of transient columns per record (the weights pooled as ``prob.data``)."""
-    from antid.identification.refine import _basis
+    from antid.identification.refine import modal_basis
     S, blocks, rhs = len(prob.data), [], []
     for k, d in enumerate(prob.data):
-        Phi = _basis(d.z, f, z, a, 1 / FS) / d.sigma[:, None]
+        Phi = modal_basis(d.z, f, z, a, 1 / FS) / d.sigma[:, None]
         M = np.zeros((len(d.z), Phi.shape[1] * (S + 1)), complex)
         M[:, :Phi.shape[1]] = Phi * d.U[:, None]
         M[:, Phi.shape[1] * (k + 1):Phi.shape[1] * (k + 2)] = Phi
@@ -172,11 +175,11 @@ def _full_least_squares_cost(prob, f, z, a) -> float:
 
 def test_projection_by_record_is_the_full_least_squares():
     # three records: the fit's residual equals numpy's least squares on the whole design
-    from antid.identification.refine import _Problem
+    from antid.identification.refine import ModalProblem
     s = make_system(FS)
     u, y = simulate(s, 90, seed=8)
     pieces = [(u[a:a + 5000], y[a:a + 5000]) for a in (0, 6000, 12000)]
-    prob = _Problem(line_data(pieces, FS, BAND), 1 / FS)
+    prob = ModalProblem(line_data(pieces, FS, BAND), 1 / FS)
     f, z, a = np.array([2.0, 3.0]), np.array([0.03, 0.02]), np.array([40.0])
     r = prob.residual(np.log(np.concatenate([f, z, a])), 2)
     np.testing.assert_allclose(r @ r, _full_least_squares_cost(prob, f, z, a), rtol=1e-9)
@@ -191,7 +194,7 @@ def test_normal_equations_and_qr_give_one_least_squares_and_one_jacobian(monkeyp
     s = make_system(FS)
     u, y = simulate(s, 120, seed=9)
     pieces = [(u[a:a + 5000], y[a:a + 5000]) for a in (0, 6000, 12000)] + [(u[17000:], y[17000:])]
-    prob = refine._Problem(line_data(pieces, FS, BAND), 1 / FS)
+    prob = refine.ModalProblem(line_data(pieces, FS, BAND), 1 / FS)
     f, z, a = np.array(MODES_HZ) * 1.01, np.array(DAMPING) * 1.2, np.array([40.0, 300.0])
     alpha, m = np.log(np.concatenate([f, z, a])), len(f)
     sol = prob.solve(alpha, m)
@@ -199,14 +202,14 @@ def test_normal_equations_and_qr_give_one_least_squares_and_one_jacobian(monkeyp
     J = prob.jac(alpha, m)
     assert proj.normal is not None
     monkeypatch.setattr(refine, "NORMAL_MAX_COND", 0.0)
-    prob._last = None
-    sol_qr = prob.solve(alpha, m)
+    prob_qr = refine.ModalProblem(line_data(pieces, FS, BAND), 1 / FS)
+    sol_qr = prob_qr.solve(alpha, m)
     r_qr, th_qr, proj_qr = sol_qr.residual, sol_qr.theta, sol_qr.projection
     assert proj_qr.normal is None
     # to 1e-13: 1e-14 measured; without the refinement step 7e-13 (r) and 2e-13 (θ)
     np.testing.assert_allclose(r, r_qr, rtol=0, atol=1e-13 * np.max(np.abs(r_qr)))
     np.testing.assert_allclose(th, th_qr, rtol=0, atol=1e-13 * np.max(np.abs(th_qr)))
-    np.testing.assert_allclose(J, prob.jac(alpha, m), rtol=0, atol=1e-8 * np.max(np.abs(J)))
+    np.testing.assert_allclose(J, prob_qr.jac(alpha, m), rtol=0, atol=1e-8 * np.max(np.abs(J)))
     monkeypatch.undo()
     a2 = np.array([40.0, 40.0 * (1 + 1e-7)])
     sol2 = prob.solve(np.log(np.concatenate([f, z, a2])), m)
@@ -218,11 +221,11 @@ def test_normal_equations_and_qr_give_one_least_squares_and_one_jacobian(monkeyp
 def test_removal_costs_are_the_held_least_squares_of_each_removal(monkeypatch):
     # every pole's removal with the others held, from the projection's factors: the cost rise equals
     # that of solving the least squares without the pole, for records of two lengths (two groups)
-    from antid.identification.refine import _Problem
+    from antid.identification.refine import ModalProblem
     s = make_system(FS)
     u, y = simulate(s, 120, seed=9)
     pieces = [(u[a:a + 5000], y[a:a + 5000]) for a in (0, 6000, 12000)] + [(u[17000:], y[17000:])]
-    prob = _Problem(line_data(pieces, FS, BAND), 1 / FS)
+    prob = ModalProblem(line_data(pieces, FS, BAND), 1 / FS)
     f, z, a = np.array(MODES_HZ) * 1.01, np.array(DAMPING) * 1.2, np.array([40.0, 300.0])
     alpha, m = np.log(np.concatenate([f, z, a])), len(f)
     r = prob.residual(alpha, m)
@@ -237,10 +240,10 @@ def test_removal_costs_are_the_held_least_squares_of_each_removal(monkeypatch):
     # past its size limit the held covariances are not formed, and the ranking solves instead: same choice
     from antid.identification import refine
     sigma0 = float(r @ r) / (2 * prob.L)
-    choice = refine._cheapest_removal(prob, alpha, m, sigma0, range(m + len(a)))
+    choice = refine.cheapest_removal(prob, alpha, m, sigma0, range(m + len(a)))
     monkeypatch.setattr(refine, "REMOVAL_MAX_RECORDS", 3)
     assert prob.removal_costs(alpha, m, range(m + len(a))) is None
-    again = refine._cheapest_removal(prob, alpha, m, sigma0, range(m + len(a)))
+    again = refine.cheapest_removal(prob, alpha, m, sigma0, range(m + len(a)))
     assert choice[0] == again[0] and choice[2] == again[2]
     np.testing.assert_array_equal(choice[1], again[1])
 
@@ -251,13 +254,13 @@ def test_jacobian_is_the_derivative_of_the_residual():
     # pooled group with unequal levels) and one of another length, against central differences
     from _identsys import LAG_HZ
 
-    from antid.identification.refine import _Problem
+    from antid.identification.refine import ModalProblem
     s = make_system(FS)
     u, y = simulate(s, 90, seed=8, noise_rad=0.0, wind=0.0)
     pieces = [(u[a:a + n], y[a:a + n]) for a, n in ((0, 5000), (6000, 5000), (12000, 5000), (17500, 4000))]
     data = line_data(pieces, FS, BAND, lambda f: np.full(len(f), 1e-12))
     data[1].sigma = 3 * data[1].sigma
-    prob = _Problem(data, 1 / FS)
+    prob = ModalProblem(data, 1 / FS)
     alpha = np.log(np.concatenate([MODES_HZ, DAMPING, [2 * np.pi * LAG_HZ]]))
     r = prob.residual(alpha, 4)
     assert r @ r < 1e-6 * sum(np.sum(np.abs(d.Y / d.sigma) ** 2) for d in prob.data)
@@ -272,13 +275,13 @@ def test_pooled_noise_keeps_each_record_level():
     # records with the same lines share one noise shape, scaled to each record's own level
     # (here white output noise, 3x as large in the second record); records with other lines
     # keep their own estimate
-    from antid.identification.refine import _Problem
+    from antid.identification.refine import ModalProblem
     rng = np.random.default_rng(3)
     u = rng.standard_normal(16000)
     pieces = [(u[a:a + n], k * 1e-3 * rng.standard_normal(n)) for k, a, n in ((1, 0, 5000), (3, 6000, 5000),
                                                                              (1, 12000, 4000))]
     raw = line_data(pieces, FS, BAND)
-    pooled = _Problem(raw, 1 / FS).data
+    pooled = ModalProblem(raw, 1 / FS).data
     ratio = pooled[1].sigma / pooled[0].sigma
     np.testing.assert_allclose(ratio, ratio[0], rtol=1e-12)                # proportional
     assert 2.5 < ratio[0] < 3.5                                             # 3 ± LPM scatter

@@ -52,7 +52,7 @@ BIT 15 (1975) 49-57.
 """
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -72,7 +72,7 @@ from antid.threads import one_blas_thread
 # trial can only be rejected wrongly, never accepted wrongly); the chosen model is polished
 TRIAL_NFEV = 12
 # a trial is given up, from its first evaluation on, once even TRIAL_HOPELESS × the reduction its
-# Gauss–Newton step predicts would leave its BIC above the current one (``_fit``'s give_up_above):
+# Gauss–Newton step predicts would leave its BIC above the current one (``fit_poles``'s give_up_above):
 # the first evaluation's prediction already tells a hopeless trial, a second one only costs solves
 TRIAL_HOPELESS = 2.0
 # the start of a selection, the parent of its removal trials, is fitted to this many BIC units
@@ -85,7 +85,7 @@ FTOL = 1e-6
 RATE_MIN, RATE_MAX_DT = 1e-3, 20.0   # bounds of a real pole's rate a: 1/s, and × 1/Δt
 CHOLQR_MAX_DRIFT = 0.1               # ``_qr``: largest |Q₁ᵀQ₁ − I| entry for which CholeskyQR2 is kept
 NORMAL_MAX_COND = 1e5                # ``_Projection``: largest bound of a scaled design's cond for the normal equations
-# ``_Problem.removal_costs``: most records for which it forms a pole's held covariance (its
+# ``ModalProblem.removal_costs``: most records for which it forms a pole's held covariance (its
 # columns in θ_G and in every record's transient coefficients: cubic in their number, where a
 # solve per pole stays linear)
 REMOVAL_MAX_RECORDS = 300
@@ -197,7 +197,7 @@ class ModalFit:
         numpy.ndarray
         """
         z = np.exp(2j * np.pi * np.asarray(f_hz) * self.dt)
-        return _basis(z, self.freq_hz, self.damping, self.real_rates, self.dt, self.integrators) @ self.theta
+        return modal_basis(z, self.freq_hz, self.damping, self.real_rates, self.dt, self.integrators) @ self.theta
 
 
 def _den(f: np.ndarray, zeta: np.ndarray, dt: float) -> np.ndarray:
@@ -209,8 +209,30 @@ def _den(f: np.ndarray, zeta: np.ndarray, dt: float) -> np.ndarray:
     return np.column_stack([-2 * rho * np.cos(wd * dt), rho ** 2]) if len(w) else np.zeros((0, 2))
 
 
-def _basis(z: np.ndarray, f, zeta, rates, dt, integrators: int = 1) -> np.ndarray:
-    """Columns [1, 1/(z−1)^l (l = 1..n_I), z/den_i, 1/den_i ..., 1/(z−p_j) ...] at the lines z."""
+def modal_basis(z: np.ndarray, f, zeta, rates, dt: float, integrators: int = 1) -> np.ndarray:
+    """Columns [1, 1/(z−1)^l (l = 1..n_I), z/den_i, 1/den_i ..., 1/(z−p_j) ...] at the lines z.
+
+    den_i = z² − 2 e^{−ζ_iω_iΔt} cos(ω_d,iΔt) z + e^{−2ζ_iω_iΔt} and p_j = e^{−a_jΔt}: G(z) of
+    the module docstring is this matrix times θ = [D, k_1..k_nI, (b_i1, b_i0)..., r_j...].
+
+    Parameters
+    ----------
+    z : numpy.ndarray
+        The lines e^{jωΔt}.
+    f, zeta : array_like
+        The m modes' frequencies (Hz) and damping ratios.
+    rates : array_like
+        The real poles' rates a_j, 1/s.
+    dt : float
+        Sample time Δt, s.
+    integrators : int
+        n_I, poles at z = 1.
+
+    Returns
+    -------
+    numpy.ndarray
+        (len(z), 1 + n_I + 2m + len(rates)), complex.
+    """
     m, r = len(np.atleast_1d(f)), len(np.atleast_1d(rates))
     c0 = 1 + integrators
     out = np.empty((len(z), c0 + 2 * m + r), complex)
@@ -306,7 +328,7 @@ def thin_lines(data: Sequence[LineData], max_lines: int, max_spacing_hz: float) 
 
 @dataclass
 class _Solution:
-    """The linear least squares at fixed poles (``_Problem.solve``)."""
+    """The linear least squares at fixed poles (``ModalProblem.solve``)."""
 
     residual: np.ndarray      # weighted, the [Re; Im] rows of every record in turn
     theta: np.ndarray         # [θ_G, t_1, ..., t_S]: the shared G coefficients, then each record's transient ones
@@ -314,7 +336,37 @@ class _Solution:
     projection: _Projection   # its factors, for the Jacobian and the removal costs
 
 
-class _Problem:
+class ModalProblem:
+    """The variable-projection problem of :func:`refine_modal`: min over the log-poles α of ‖r(α)‖²,
+    r the weighted residual of the linear least squares Y_s ≈ G(z) U_s + T_s(z) at those poles.
+
+    α = [ln f_1..ln f_m, ln ζ_1..ln ζ_m, ln a_1..]: every method takes α with m, the number of
+    modes. Records with the same lines pool their noise estimates (one shape at each record's
+    own level), and share one factorisation of their transient design; the last solve is kept,
+    so the Jacobian at the point whose residual was just computed costs no second solve.
+
+    Parameters
+    ----------
+    data : list of LineData
+        Each record's lines (:func:`line_data`).
+    dt : float
+        Sample time, s.
+    integrators : int
+        n_I, poles at z = 1 held fixed.
+
+    Attributes
+    ----------
+    data : list of LineData
+        The records, σ pooled as described.
+    dt : float
+    nI : int
+        n_I.
+    L : int
+        Complex lines in all.
+    f_lo, f_hi : float
+        Hz, the band a mode can be identified in (the fitted lines').
+    """
+
     def __init__(self, data: list[LineData], dt: float, integrators: int = 1):
         self.dt, self.nI = dt, integrators
         self.L = sum(len(d.z) for d in data)
@@ -330,6 +382,7 @@ class _Problem:
         self._y = [_ri(YW[:, :, None]) for YW in self._YW]      # (members, [Re; Im] lines, 1)
 
     def split(self, alpha: np.ndarray, m: int):
+        """(f Hz, ζ, a 1/s): the poles of the log-parameters α of m modes."""
         return np.exp(alpha[:m]), np.exp(alpha[m:2 * m]), np.exp(alpha[2 * m:])
 
     def solve(self, alpha: np.ndarray, m: int) -> _Solution:
@@ -345,7 +398,7 @@ class _Problem:
         f, zeta, rates = self.split(alpha, m)
         Phis, Gs = [], []
         for g, UW in zip(self._groups, self._UW):
-            basis = _basis(self.data[g[0]].z, f, zeta, rates, self.dt, self.nI)
+            basis = modal_basis(self.data[g[0]].z, f, zeta, rates, self.dt, self.nI)
             Phis.append(_ri(basis / self._sbar[g[0]][:, None]))
             Gs.append(_ri(basis[None] * UW[:, :, None]))
         proj = _Projection(self._groups, Phis, Gs)
@@ -360,6 +413,7 @@ class _Problem:
         return out
 
     def residual(self, alpha: np.ndarray, m: int) -> np.ndarray:
+        """r(α): the weighted residual of ``solve``, [Re; Im] of each record's lines in turn."""
         return self.solve(alpha, m).residual
 
     def removal_costs(self, alpha: np.ndarray, m: int, which) -> np.ndarray | None:
@@ -379,7 +433,7 @@ class _Problem:
         (block inversion by the Schur complement), of which only pole k's rows and columns are
         formed: 2 (1 + records) of them, where the joint normal matrix has p (1 + records).
         None when ``solve`` took the QR path (no normal factors), or past REMOVAL_MAX_RECORDS
-        records (``_cheapest_removal`` then solves)."""
+        records (``cheapest_removal`` then solves)."""
         sol = self.solve(alpha, m)
         th, p, proj = sol.theta, sol.n_shared, sol.projection
         S = len(self.data)
@@ -451,7 +505,7 @@ def _pool_noise(data: list[LineData]):
     mean of σ_s²/c_s²: stationary noise has one spectrum, and the per-record local
     polynomial estimates (a few degrees of freedom per line) average to a better weighting
     that keeps each record's level. Proportional weights give each group one transient range,
-    so ``_Problem.solve`` factorises once per group instead of once per record."""
+    so ``ModalProblem.solve`` factorises once per group instead of once per record."""
     groups: list[list[int]] = []
     for s, d in enumerate(data):
         g = next((g for g in groups if np.array_equal(data[g[0]].z, d.z)), None)
@@ -643,15 +697,35 @@ def _qr_solve(fac: _QR, b: np.ndarray) -> np.ndarray:
     return x / (fac.scale[:, None] if b.ndim == 2 else fac.scale)
 
 
-def _fit(prob: _Problem, f0, z0, a0, max_nfev: int = 60, give_up_above: float | None = None,
-         ftol: float = FTOL) -> LMResult:
-    """``levmar.levenberg_marquardt`` from the poles (f0 Hz, z0, a0 1/s) in their log-parameters α.
+def fit_poles(prob: ModalProblem, f0, z0, a0, max_nfev: int = 60, give_up_above: float | None = None,
+              ftol: float = FTOL) -> LMResult:
+    """min_α ‖r(α)‖² of ``prob`` by ``levmar.levenberg_marquardt`` from the poles (f0 Hz, z0, a0 1/s).
+
+    α their log-parameters, bounded: frequencies within the fitted band, 10⁻⁵ ≤ ζ ≤ 0.95,
+    RATE_MIN ≤ a ≤ RATE_MAX_DT/Δt (the start clipped inside).
 
     The result's ``x`` is α, ``cost`` the weighted ‖r‖², ``jac`` the Jacobian at α and ``gain``
     the Gauss–Newton predicted reduction left at α. ``converged`` is False when it stopped at
     ``max_nfev``, or gave up: with ``give_up_above``, at any accepted point (the first included)
     where F − TRIAL_HOPELESS × its Gauss–Newton predicted reduction is above it (the cost will not
-    get below it in the evaluations a trial has)."""
+    get below it in the evaluations a trial has).
+
+    Parameters
+    ----------
+    prob : ModalProblem
+    f0, z0, a0 : array_like
+        Start modes (Hz, damping) and real rates (1/s).
+    max_nfev : int
+        Residual evaluations at most.
+    give_up_above : float, optional
+        Cost a trial must be able to reach.
+    ftol : float
+        Relative cost change that ends the fit.
+
+    Returns
+    -------
+    LMResult
+    """
     m = len(f0)
     alpha0 = np.log(np.concatenate([f0, np.clip(z0, 1e-4, 0.9), a0]))
     lo = np.concatenate([np.full(m, np.log(prob.f_lo)), np.full(m, np.log(1e-5)), np.full(len(a0), np.log(RATE_MIN))])
@@ -678,7 +752,7 @@ def _bic_cost(bic: float, sigma0: float, p: int, L: int) -> float:
     return (bic - p * np.log(2 * L)) * sigma0
 
 
-def _n_params(prob: _Problem, m: int, r: int) -> int:
+def _n_params(prob: ModalProblem, m: int, r: int) -> int:
     """Real parameters of a model of m modes and r real poles: the poles, and the linear
     coefficients of G and of every record's transient."""
     return 2 * m + r + (1 + prob.nI + 2 * m + r) * (1 + len(prob.data))
@@ -730,7 +804,7 @@ def refine_modal(data: list[LineData], dt: float, freq0: Sequence[float], damp0:
     f0, z0 = np.asarray(freq0, float), np.asarray(damp0, float)
     # thousands of small least-squares solves: BLAS threads only add contention
     with one_blas_thread():
-        return _refine(_Problem(data, dt, integrators), f0, z0, rates0, select=select, max_add=max_add,
+        return _refine(ModalProblem(data, dt, integrators), f0, z0, rates0, select=select, max_add=max_add,
                        n_modes=n_modes, polish=polish, progress=progress)
 
 
@@ -741,7 +815,7 @@ class _Selection:
     ``done``: ``alpha`` is a converged fit of the current structure (a polish would not move it).
     ``loose``: ``alpha`` is still the start fitted to START_UNITS units of the BIC only (``_start``)."""
 
-    prob: _Problem
+    prob: ModalProblem
     alpha: np.ndarray               # log poles: m frequencies (Hz), m dampings, the real rates (1/s)
     m: int                          # modes
     cost: float                     # weighted ‖r‖² at alpha
@@ -779,7 +853,7 @@ class _Selection:
         return f"start: {self.m} modes, {self.n_real} real poles, BIC {self.bic:.1f}"
 
 
-def _refine(prob: _Problem, freq0, damp0, rates0, *, select: bool, max_add: int, n_modes: int | None,
+def _refine(prob: ModalProblem, freq0, damp0, rates0, *, select: bool, max_add: int, n_modes: int | None,
             polish: bool = True, progress: Callable[[float, str], None] | None = None) -> ModalFit:
     """``refine_modal`` on its problem: the start fit, then with a selection the BIC's removals
     (``_remove_poles``), additions (``_add_modes``) or the forced number of modes (``_force_modes``)
@@ -803,7 +877,7 @@ def _refine(prob: _Problem, freq0, damp0, rates0, *, select: bool, max_add: int,
     return _modal_fit(sel)
 
 
-def _start(prob: _Problem, freq0, damp0, rates0, *, select: bool, selecting: bool, polish: bool) -> _Selection:
+def _start(prob: ModalProblem, freq0, damp0, rates0, *, select: bool, selecting: bool, polish: bool) -> _Selection:
     """The fit of the start poles (modes sorted by frequency), and with ``selecting`` the BIC's reference.
 
     A fit that feeds a BIC decision needs its cost to one unit of the BIC's cost/σ₀, a relative
@@ -816,7 +890,7 @@ def _start(prob: _Problem, freq0, damp0, rates0, *, select: bool, selecting: boo
     f, z = f[order], z[order]
     m = len(f)
     ftol = max(FTOL, 1.0 / max(2 * prob.L - _n_params(prob, m, len(a)), 1)) if selecting else FTOL
-    fit = _fit(prob, f, z, a, max_nfev=25, ftol=START_UNITS * ftol if select else ftol)
+    fit = fit_poles(prob, f, z, a, max_nfev=25, ftol=START_UNITS * ftol if select else ftol)
     loose = select and fit.gain > ftol * fit.cost
     done = fit.converged and not loose and (not selecting or not polish)
     sel = _Selection(prob, fit.x, m, fit.cost, fit.jac, done=done, ftol=ftol, polish=polish, start=(f, z, a),
@@ -830,7 +904,7 @@ def _start(prob: _Problem, freq0, damp0, rates0, *, select: bool, selecting: boo
 def _remove_poles(sel: _Selection, *, first: int) -> None:
     """Remove poles (modes, then real poles, from index ``first`` on) one at a time while the BIC falls.
 
-    The removals are ranked by the cost with the other poles held (``_cheapest_removal``, from
+    The removals are ranked by the cost with the other poles held (``cheapest_removal``, from
     the projection's factors) and only the most dispensable one is refitted, as a trial of
     TRIAL_NFEV evaluations. A trial from a ``loose`` parent must beat it by TRIAL_HOPELESS × the
     parent's predicted gain left (the most its polish could still gain); if none does, the parent
@@ -841,10 +915,10 @@ def _remove_poles(sel: _Selection, *, first: int) -> None:
     while sel.m + sel.n_real > first or sel.loose:
         accepted = None
         if sel.m + sel.n_real > first:
-            k, keep, mm = _cheapest_removal(prob, sel.alpha, sel.m, sel.sigma0, range(first, sel.m + sel.n_real))
+            k, keep, mm = cheapest_removal(prob, sel.alpha, sel.m, sel.sigma0, range(first, sel.m + sel.n_real))
             p_trial = _n_params(prob, mm, len(keep) - 2 * mm)
             target = sel.bic - (TRIAL_HOPELESS * sel.left / sel.sigma0 if sel.loose else 0.0)
-            trial = _fit(prob, *prob.split(sel.alpha[keep], mm), max_nfev=TRIAL_NFEV,
+            trial = fit_poles(prob, *prob.split(sel.alpha[keep], mm), max_nfev=TRIAL_NFEV,
                          give_up_above=_bic_cost(target, sel.sigma0, p_trial, prob.L), ftol=sel.ftol)
             b = _bic(trial.cost, sel.sigma0, p_trial, prob.L)
             if b < target:
@@ -852,7 +926,7 @@ def _remove_poles(sel: _Selection, *, first: int) -> None:
         if accepted is None:
             if not sel.loose:
                 return
-            fit = _fit(prob, *sel.start, max_nfev=25, ftol=sel.ftol)
+            fit = fit_poles(prob, *sel.start, max_nfev=25, ftol=sel.ftol)
             sel.accept(fit, sel.m, done=fit.converged and not sel.polish)
             sel.loose = False
             sel.set_reference()
@@ -875,7 +949,7 @@ def _add_modes(sel: _Selection, max_add: int) -> None:
             return
         f, z, a = sel.poles
         p_trial = _n_params(prob, sel.m + 1, len(a))
-        trial = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, max_nfev=TRIAL_NFEV,
+        trial = fit_poles(prob, np.append(f, fa), np.append(z, 0.02), a, max_nfev=TRIAL_NFEV,
                      give_up_above=_bic_cost(sel.bic, sel.sigma0, p_trial, prob.L), ftol=sel.ftol)
         b = _bic(trial.cost, sel.sigma0, p_trial, prob.L)
         if b >= sel.bic:
@@ -886,19 +960,19 @@ def _add_modes(sel: _Selection, max_add: int) -> None:
 
 
 def _force_modes(sel: _Selection, n_modes: int) -> None:
-    """Remove the most dispensable mode (``_cheapest_removal``) or add one at the largest residual
+    """Remove the most dispensable mode (``cheapest_removal``) or add one at the largest residual
     excess until there are ``n_modes``, refitting after each."""
     prob = sel.prob
     while sel.m != n_modes:
         f, z, a = sel.poles
         if sel.m > n_modes:
-            k, keep, m = _cheapest_removal(prob, sel.alpha, sel.m, sel.sigma0, range(sel.m))
+            k, keep, m = cheapest_removal(prob, sel.alpha, sel.m, sel.sigma0, range(sel.m))
             sel.history.append(f"forced order: removed mode at {f[k]:.3f} Hz")
-            fit = _fit(prob, *prob.split(sel.alpha[keep], m), max_nfev=30, ftol=sel.ftol)
+            fit = fit_poles(prob, *prob.split(sel.alpha[keep], m), max_nfev=30, ftol=sel.ftol)
         else:
             fa = _largest_excess(prob, sel.alpha, sel.m, threshold=0.0)
             sel.history.append(f"forced order: added mode near {fa:.3f} Hz")
-            fit = _fit(prob, np.append(f, fa), np.append(z, 0.02), a, ftol=sel.ftol)
+            fit = fit_poles(prob, np.append(f, fa), np.append(z, 0.02), a, ftol=sel.ftol)
             m = sel.m + 1
         sel.accept(fit, m, done=fit.converged and not sel.polish)
 
@@ -914,7 +988,7 @@ def _polish(sel: _Selection, *, ftol: float, drop: bool) -> None:
     prob = sel.prob
     for attempt in range(3):
         if not sel.done:
-            fit = _fit(prob, *sel.poles, max_nfev=200, ftol=ftol)
+            fit = fit_poles(prob, *sel.poles, max_nfev=200, ftol=ftol)
             sel.accept(fit, sel.m, done=fit.converged)
         f, _, a = sel.poles
         edge = (f > prob.f_hi * 0.98) | (f < prob.f_lo * 1.02)
@@ -955,9 +1029,35 @@ def _modal_fit(sel: _Selection) -> ModalFit:
                     n_par, sel.history, prob.nI)
 
 
-def _cheapest_removal(prob: _Problem, alpha: np.ndarray, m: int, sigma0: float, which) -> tuple:
-    """The pole whose removal raises the penalised cost least, holding the other poles
-    (``_Problem.removal_costs``, else one linear solve each): (index, kept parameter indices, modes left)."""
+def cheapest_removal(prob: ModalProblem, alpha: np.ndarray, m: int, sigma0: float,
+                     which: Iterable[int]) -> tuple[int, np.ndarray, int]:
+    """argmin_k ‖r_k‖² + p_k ln(2L) σ₀: the pole whose removal raises the penalised cost least.
+
+    ‖r_k‖² is the cost without pole k, the other poles held (:meth:`ModalProblem.removal_costs`,
+    else one linear solve each), p_k the parameters left (the BIC of the module docstring, in
+    cost units).
+
+    Parameters
+    ----------
+    prob : ModalProblem
+    alpha : numpy.ndarray
+        Log-poles of the current model.
+    m : int
+        Its modes.
+    sigma0 : float
+        The BIC's noise level σ₀ (cost per degree of freedom).
+    which : iterable of int
+        Candidates k: k < m mode k, else real pole k − m.
+
+    Returns
+    -------
+    k : int
+        The pole to remove.
+    keep : numpy.ndarray
+        Indices into ``alpha`` of the parameters left.
+    m_left : int
+        Modes left.
+    """
     which = list(which)
     rise = prob.removal_costs(alpha, m, which)
     r = prob.residual(alpha, m)
@@ -973,10 +1073,10 @@ def _cheapest_removal(prob: _Problem, alpha: np.ndarray, m: int, sigma0: float, 
     return best[1:]
 
 
-def _smoothed_power(prob: _Problem, alpha: np.ndarray, m: int) -> list[np.ndarray]:
+def _smoothed_power(prob: ModalProblem, alpha: np.ndarray, m: int) -> list[np.ndarray]:
     r = prob.residual(alpha, m)
     out, i = [], 0
-    for d in prob.data:          # each record's rows: [Re; Im] of its lines (``_Problem.solve``)
+    for d in prob.data:          # each record's rows: [Re; Im] of its lines (``ModalProblem.solve``)
         n = len(d.z)
         e = r[i:i + n] ** 2 + r[i + n:i + 2 * n] ** 2
         out.append(uniform_filter1d(e, size=max(5, n // 400), mode="nearest") / 2)
@@ -984,7 +1084,7 @@ def _smoothed_power(prob: _Problem, alpha: np.ndarray, m: int) -> list[np.ndarra
     return out
 
 
-def _largest_excess(prob: _Problem, alpha: np.ndarray, m: int, threshold: float = 3.0) -> float | None:
+def _largest_excess(prob: ModalProblem, alpha: np.ndarray, m: int, threshold: float = 3.0) -> float | None:
     """Frequency where the smoothed weighted residual power is largest, if above ``threshold`` times
     its median (relative, so a uniformly mis-scaled noise estimate does not matter)."""
     best = (threshold, None)
