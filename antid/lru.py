@@ -12,9 +12,28 @@ from __future__ import annotations
 import threading
 from collections import OrderedDict
 from collections.abc import Hashable, Iterator
-from typing import Generic, TypeVar
+from typing import Generic, NamedTuple, TypeVar
 
 V = TypeVar("V")
+
+
+class CacheInfo(NamedTuple):
+    """What :meth:`LRUCache.info` reports, as ``functools.lru_cache``'s ``cache_info()`` does.
+
+    Attributes
+    ----------
+    hits, misses : int
+        ``get`` calls that found a value, and that did not, since the cache was made or cleared.
+    maxsize : int
+        Values kept at most.
+    currsize : int
+        Values kept now.
+    """
+
+    hits: int
+    misses: int
+    maxsize: int
+    currsize: int
 
 
 class LRUCache(Generic[V]):
@@ -37,12 +56,15 @@ class LRUCache(Generic[V]):
     >>> cache.put("c", 3)          # "b" is now the least recently used
     >>> sorted(cache)
     ['a', 'c']
+    >>> cache.info()
+    CacheInfo(hits=1, misses=0, maxsize=2, currsize=2)
     """
 
     def __init__(self, maxsize: int):
         self.maxsize = int(maxsize)
         self._data: OrderedDict[Hashable, V] = OrderedDict()
         self._lock = threading.Lock()
+        self._hits = self._misses = 0
 
     def get(self, key: Hashable) -> V | None:
         """The value stored under a key, which becomes the most recently used.
@@ -60,6 +82,9 @@ class LRUCache(Generic[V]):
             value = self._data.get(key)
             if value is not None:
                 self._data.move_to_end(key)
+                self._hits += 1
+            else:
+                self._misses += 1
             return value
 
     def put(self, key: Hashable, value: V) -> None:
@@ -77,9 +102,20 @@ class LRUCache(Generic[V]):
                 self._data.popitem(last=False)
 
     def clear(self) -> None:
-        """Drop every value."""
+        """Drop every value, and reset the counts of :meth:`info`."""
         with self._lock:
             self._data.clear()
+            self._hits = self._misses = 0
+
+    def info(self) -> CacheInfo:
+        """The hits, misses and sizes of the cache.
+
+        Returns
+        -------
+        CacheInfo
+        """
+        with self._lock:
+            return CacheInfo(self._hits, self._misses, self.maxsize, len(self._data))
 
     def __len__(self) -> int:
         with self._lock:

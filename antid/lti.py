@@ -16,7 +16,7 @@ import numpy as np
 from scipy import linalg
 
 from antid.errors import AntidError, IdentificationError
-from antid.lru import LRUCache
+from antid.lru import CacheInfo, LRUCache
 from fieldlogs.progress import Progress
 
 
@@ -90,6 +90,20 @@ def simulate_discrete(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray
 LIFTED_CACHE = 16            # systems whose lifted operators are kept: validation simulates one model on many records
 LIFTED_MAX_BYTES = 8 << 20   # and only those whose operators are smaller than this
 _LIFTED: LRUCache[tuple] = LRUCache(LIFTED_CACHE)
+
+
+def lifted_cache_info() -> CacheInfo:
+    """Hits and misses of the lifted operators :func:`simulate_discrete` keeps per system and block.
+
+    Each call of :func:`simulate_discrete` looks its operators up once, keyed on the bytes of
+    (A, B, C, D) and the block length: a hit reuses them, a miss builds them (and keeps them
+    unless larger than ``LIFTED_MAX_BYTES``; the ``LIFTED_CACHE`` most recently used are kept).
+
+    Returns
+    -------
+    antid.lru.CacheInfo
+    """
+    return _LIFTED.info()
 
 
 def _lifted(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, L: int):

@@ -169,14 +169,21 @@ def test_initial_conditions_with_offsets_recover_state_and_offsets_of_a_double_i
 
 def test_initial_conditions_are_numpys_least_squares_and_share_one_design_per_length():
     # the cached SVD solve is numpy's minimum-norm lstsq on the design [O, S, 1]; equal-length
-    # records of one system reuse its factorisation, another system or length gets its own
+    # records of one system reuse its factorisation (a hit), another system or length gets its
+    # own (a miss)
     from antid.validation import kalman
     ss = _plant()
     rng = np.random.default_rng(7)
-    kalman._ic_cache.clear()
+
+    def estimate(A, u, y):
+        before = kalman.initial_conditions_cache_info()
+        ic = kalman.estimate_initial_conditions(A, ss.B, ss.C, ss.D, u, y, offsets=True)
+        after = kalman.initial_conditions_cache_info()
+        return ic, (after.hits - before.hits, after.misses - before.misses)
+
     for k in range(3):
         u, y = rng.standard_normal(800), rng.standard_normal(800)
-        ic = kalman.estimate_initial_conditions(ss.A, ss.B, ss.C, ss.D, u, y, offsets=True)
+        ic, lookups = estimate(ss.A, u, y)
         N, n = len(u), ss.A.shape[0]
         X = np.hstack([kalman.free_response(ss.A, ss.C, N).reshape(-1, n),
                        simulate_discrete(ss.A, ss.B, ss.C, ss.D, np.ones((N, 1))), np.ones((N, 1))])
@@ -185,10 +192,9 @@ def test_initial_conditions_are_numpys_least_squares_and_share_one_design_per_le
         ref = np.linalg.lstsq(X / sc, resid, rcond=None)[0] / sc
         np.testing.assert_allclose(np.concatenate([ic.x0, ic.input_offset, ic.output_offset]), ref,
                                    rtol=1e-9, atol=1e-12 * np.max(np.abs(ref)))
-        assert len(kalman._ic_cache) == 1
-    kalman.estimate_initial_conditions(ss.A, ss.B, ss.C, ss.D, u[:700], y[:700], offsets=True)
-    kalman.estimate_initial_conditions(0.5 * ss.A, ss.B, ss.C, ss.D, u, y, offsets=True)
-    assert len(kalman._ic_cache) == 3
+        assert sum(lookups) == 1 and (k == 0 or lookups == (1, 0)), (k, lookups)
+    assert estimate(ss.A, u[:700], y[:700])[1] == (0, 1)
+    assert estimate(0.5 * ss.A, u, y)[1] == (0, 1)
 
 
 def test_lifted_runner_with_no_states_is_the_feedthrough():

@@ -337,23 +337,27 @@ def test_cli_simulate_unknown_antenna_exit_2(tmp_path, capsys):
 
 
 def test_simulate_discrete_reuses_a_system_s_operators_only_for_that_system():
-    # the lifted operators are kept per system (lti._lifted): a second record of the same system,
-    # then the same matrices changed in place, then another block length, each against dlsim
+    # the lifted operators are kept per system and block length: a second record of the same
+    # system reuses them (a hit), the same matrices changed in place and another block length
+    # do not (a miss each), and every result is dlsim's
     from antid import lti
     rng = np.random.default_rng(1)
     n = 6
     A = _random_system(rng, n)
     B, C, D = rng.normal(size=(n, 1)), rng.normal(size=(1, n)), rng.normal(size=(1, 1))
+    lookups = []
     for step in range(4):
         if step == 2:
             A *= 0.97                                  # same array, new system
         u = rng.normal(size=(700 + 50 * step, 1))
         block = 64 if step < 3 else 33
         _, y_ref, _ = scipy.signal.dlsim((A, B, C, D, 1.0), u)
+        before = lti.lifted_cache_info()
         y = simulate_discrete(A, B, C, D, u, block=block)
+        after = lti.lifted_cache_info()
+        lookups.append((after.hits - before.hits, after.misses - before.misses))
         assert np.max(np.abs(y - y_ref)) < 1e-9 * np.max(np.abs(y_ref)), step
-    keys = [k for k in lti._LIFTED if k[1] == (A.shape, A.tobytes())]
-    assert sorted(k[0] for k in keys) == [33, 64]
+    assert lookups == [(0, 1), (1, 0), (0, 1), (0, 1)], lookups
 
 
 def test_a_batch_of_records_is_each_record_simulated_alone():

@@ -41,7 +41,7 @@ import scipy.optimize
 import scipy.signal
 
 from antid.errors import AntidError
-from antid.lru import LRUCache
+from antid.lru import CacheInfo, LRUCache
 from antid.lti import StateSpaceMatrices, simulate_discrete
 from antid.records import lagged_products, map_by_length
 
@@ -114,7 +114,7 @@ def estimate_initial_conditions(F: np.ndarray, G: np.ndarray, H: np.ndarray, J: 
     free response and S the zero-state response to a unit step of each input, so they are the
     linear least-squares solution (minimum norm where they are not separable, e.g. c and an
     integrator's state; the design is factorised once per system and length,
-    :func:`_initial_conditions_design`), as MATLAB's
+    :func:`initial_conditions_cache_info`), as MATLAB's
     ``compare(..., 'InitialCondition', 'e')`` — which fits x0 only — on the first
     ``max_samples`` samples (the cap bounds memory, N·p·(n + m + p)).
     Equal-length records at once: w and y of shape (records, samples, channels); the fields
@@ -160,6 +160,19 @@ def estimate_initial_conditions(F: np.ndarray, G: np.ndarray, H: np.ndarray, J: 
 IC_CACHE_SIZE = 4
 IC_CACHE_MAX_ENTRIES = 2_000_000
 _ic_cache: LRUCache[_Design] = LRUCache(IC_CACHE_SIZE)
+
+
+def initial_conditions_cache_info() -> CacheInfo:
+    """Hits and misses of the designs :func:`estimate_initial_conditions` keeps.
+
+    Each call looks its design's factorisation up once, keyed on the bytes of the system's
+    matrices, the record length and ``offsets``: records of one length of one system share it.
+
+    Returns
+    -------
+    antid.lru.CacheInfo
+    """
+    return _ic_cache.info()
 
 
 @dataclass
