@@ -139,8 +139,8 @@ def plot_innovation_autocorr(ax, r, n_samples, xcorr=None):
 
 
 def plot_residuals(ax, t, y, y_sim, innovation=None):
-    """Measured output, simulated output (x0 and offsets estimated, antid.validation.verdict) and the residual y - ŷ, and the
-    one-step innovation if given, against time."""
+    """Measured output, simulated output (x0 and offsets estimated, antid.validation.verdict) and
+    the residual y - ŷ, and the one-step innovation if given, against time."""
     ax.plot(t, y, lw=0.8, label="measured")
     ax.plot(t, y_sim, lw=0.8, label="simulated")
     ax.plot(t, y - y_sim, lw=0.6, label="residual y - ŷ")
@@ -171,8 +171,8 @@ def plot_validation(report, path) -> None:
     verdict = report.verdict.upper() if report.verdict != "not consistent" else "NOT consistent"
     white = (f"whiteness p = {report.innovation_whiteness_p:.2g}" if report.innovation_whiteness_p >= 1e-3
              else "innovations coloured (informational)")
-    ax_mag.set_title(f"{verdict} — fit {report.fit_percent:.1f} % (in band {report.band_fit_percent:.1f} %), {white}, NIS {report.nis_mean:.2f} "
-                     f"({report.split})")
+    ax_mag.set_title(f"{verdict} — fit {report.fit_percent:.1f} % (in band {report.band_fit_percent:.1f} %), "
+                     f"{white}, NIS {report.nis_mean:.2f} ({report.split})")
     plot_innovation_autocorr(fig.add_subplot(gs[2]), report.autocorr, report.n_validation, report.xcorr)
     s = report.series
     plot_residuals(fig.add_subplot(gs[3]), s["t"], s["y"], s["y_sim"], s["innovation"])
@@ -185,8 +185,8 @@ def plot_stabilisation(diagram, path, *, frf=None, modes=None, f_max=None) -> No
     (frequency and damping agree with the order below) filled, the measured |H| behind it
     and the identified modes as vertical lines.
 
-    ``diagram`` is an ``antid.identification.subspace.StabilisationDiagram``, ``frf`` an ``antid.identification.frf.FRF``,
-    ``modes`` a list of ``antid.modeldoc.Mode``.
+    ``diagram`` is an ``antid.identification.subspace.StabilisationDiagram``, ``frf`` an
+    ``antid.identification.frf.FRF``, ``modes`` a list of ``antid.modeldoc.Mode``.
     """
     import numpy as np
     from matplotlib.figure import Figure

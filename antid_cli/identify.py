@@ -75,7 +75,8 @@ def format_summary(doc, fit_percent: float | None) -> str:
         ci = f" [{p.ci95[0]:.4g}, {p.ci95[1]:.4g}]" if p.ci95 else ""
         unit = f" {p.unit}" if p.unit else ""
         if p.identifiable is False:
-            lines.append(f"drive {name} = {p.value:.4g}{unit}  not identifiable from these data (analytical value kept)")
+            lines.append(f"drive {name} = {p.value:.4g}{unit}  "
+                         "not identifiable from these data (analytical value kept)")
             continue
         versus = ""
         if p.analytical:

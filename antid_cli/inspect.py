@@ -26,7 +26,9 @@ def _table(rows: list[list[str]], header: list[str]) -> list[str]:
 def format_info(info: LogInfo) -> str:
     """The human-readable description printed by ``antid inspect``."""
     def when(ns: int | None) -> str:
-        return "-" if ns is None else datetime.fromtimestamp(ns / 1e9, timezone.utc).strftime("%Y-%m-%d %H:%M:%S.%f UTC")
+        if ns is None:
+            return "-"
+        return datetime.fromtimestamp(ns / 1e9, timezone.utc).strftime("%Y-%m-%d %H:%M:%S.%f UTC")
 
     lines = [f"{info.path}: {info.size_bytes / 1e6:.2f} MB, summary {'yes' if info.has_summary else 'no'}, "
              f"chunks {', '.join(info.compression) or 'none'}",

@@ -43,8 +43,8 @@ def register(subparsers) -> None:
     p.add_argument("--band", metavar="LO,HI", help="excitation band in Hz (default {:g},{:g})".format(*DEFAULT_BAND))
     p.add_argument("--noise", metavar="SPEC",
                    help="sensor noise std: 'none' or any of encoder=RAD,tachometer=RAD_S,current=A "
-                        f"(default encoder={_DEFAULT_NOISE.encoder_rad:g},tachometer={_DEFAULT_NOISE.tachometer_rad_s:g},"
-                        f"current={_DEFAULT_NOISE.current_a:g})")
+                        f"(default encoder={_DEFAULT_NOISE.encoder_rad:g},"
+                        f"tachometer={_DEFAULT_NOISE.tachometer_rad_s:g},current={_DEFAULT_NOISE.current_a:g})")
     p.add_argument("--encoder-bits", metavar="B",
                    help=f"encoder resolution 2*pi/2^B (default {DEFAULT_ENCODER_BITS}; 'none': no quantisation)")
     p.add_argument("--wind", type=float, metavar="RMS",

@@ -29,6 +29,10 @@ from antid.simulate import simulate_test
 REALDATA = Path(os.environ.get("ANTID_SHARED", Path(__file__).resolve().parents[2] / "shared")) / "realdata"
 
 
+def _covers(ci95, value: float) -> bool:
+    return bool(ci95) and ci95[0] <= value <= ci95[1]
+
+
 def simulated(duration: float, seeds: int) -> None:
     nominal = load_antenna("dsn34")
     cases = [
@@ -48,11 +52,10 @@ def simulated(duration: float, seeds: int) -> None:
             t, c = time.perf_counter(), time.process_time()
             fit = fit_drive(frf, nominal, names)
             wall, cpu = time.perf_counter() - t, time.process_time() - c
-            errs = "  ".join(
-                f"{n} {100 * (fit.params[n].value / truth[n] - 1):+.2f}%"
-                f"{'' if fit.params[n].ci95 and fit.params[n].ci95[0] <= truth[n] <= fit.params[n].ci95[1] else ' (CI misses)'}"
-                for n in names)
-            print(f"{excitation:11s} seed {seed}  fit {wall:5.2f} s wall {cpu:5.2f} s cpu  s2 {fit.fit.s2:5.2f}  {errs}")
+            errs = "  ".join(f"{n} {100 * (fit.params[n].value / truth[n] - 1):+.2f}%"
+                             f"{'' if _covers(fit.params[n].ci95, truth[n]) else ' (CI misses)'}" for n in names)
+            print(f"{excitation:11s} seed {seed}  fit {wall:5.2f} s wall {cpu:5.2f} s cpu  "
+                  f"s2 {fit.fit.s2:5.2f}  {errs}")
 
 
 def real() -> None:
@@ -75,7 +78,8 @@ def real() -> None:
     v = fit.values
     print(f"EMPS ({time.perf_counter() - t:.2f} s): M {v['M']:.4f} (95.1089) Fv {v['Fv']:.4f} (203.5034) "
           f"Fc {v['Fc']:.4f} (20.3935) offset {v['offset']:.4f} (-3.1648); relative error "
-          f"{100 * fit.relative_error:.2f} % (4.08), validation {100 * fit.relative_error_on(*emps('DATA_EMPS_PULSES.mat')):.2f} % (5.98)")
+          f"{100 * fit.relative_error:.2f} % (4.08), "
+          f"validation {100 * fit.relative_error_on(*emps('DATA_EMPS_PULSES.mat')):.2f} % (5.98)")
 
 
 def main() -> None:

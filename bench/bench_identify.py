@@ -233,7 +233,8 @@ def bench_case(name, excitation, seed=5):
     Ht = discretize(rate_to_encoder(cfg), 1 / FS)(np.exp(2j * np.pi * F / FS))
     print(f"\n{name} {excitation}: {len(truth.modes)} true modes "
           + ", ".join(f"{f:.3f}/{z:.3f}" for f, z in truth.modes))
-    print(f"  {'method':<16} {'found':>5} {'worst df %':>10} {'worst dz %':>10} {'FRF dB':>8} {'time s':>7} {'peak MB':>8}")
+    print(f"  {'method':<16} {'found':>5} {'worst df %':>10} {'worst dz %':>10} {'FRF dB':>8} {'time s':>7} "
+          f"{'peak MB':>8}")
     for mname, fn in METHODS.items():
         # Timed without tracemalloc (its per-allocation cost would penalise Python-heavy code
         # unevenly), then run again under tracemalloc for the peak memory.
@@ -255,8 +256,8 @@ def bench_case(name, excitation, seed=5):
                 peak = tracemalloc.get_traced_memory()[1] / 2 ** 20
                 tracemalloc.stop()
             found, wf, wz = score(modes, truth.modes)
-            print(f"  {mname:<16} {found:>3}/{len(truth.modes)} {100 * wf:>10.2f} {100 * wz:>10.1f} {frf_err(H, Ht):>8.2f} "
-                  f"{dt:>7.2f} {peak:>8.0f}")
+            print(f"  {mname:<16} {found:>3}/{len(truth.modes)} {100 * wf:>10.2f} {100 * wz:>10.1f} "
+                  f"{frf_err(H, Ht):>8.2f} {dt:>7.2f} {peak:>8.0f}")
         except Exception as exc:  # a peer failing is a result
             tracemalloc.stop()
             print(f"  {mname:<16} failed: {type(exc).__name__}: {str(exc)[:60]} ({time.perf_counter() - t:.1f} s)")
@@ -285,8 +286,8 @@ def paired(u, y, truth, meta, rounds: int = PAIRED_ROUNDS) -> None:
     s = np.array(times["sippy-oracle"])
     for n in PAIRED[:-1]:
         r = s / np.array(times[n])
-        print(f"  paired, sippy-oracle time / {n + ' time:':<22} median {np.median(r):.2f}, range {r.min():.2f}-{r.max():.2f}, "
-              f"{n} faster in {int(np.sum(r > 1))} of {rounds} rounds")
+        print(f"  paired, sippy-oracle time / {n + ' time:':<22} median {np.median(r):.2f}, "
+              f"range {r.min():.2f}-{r.max():.2f}, {n} faster in {int(np.sum(r > 1))} of {rounds} rounds")
 
 
 def bench_scale():

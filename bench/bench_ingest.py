@@ -81,7 +81,8 @@ def bare_blocks(path: str) -> int:
 def bare_ros(path: str) -> int:
     pos, vel = [], []
     with open(path, "rb") as f:
-        for decoded in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(topics=["/joint_states"]):
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for decoded in reader.iter_decoded_messages(topics=["/joint_states"]):
             i = decoded.decoded_message.name.index("azimuth")
             pos.append(decoded.decoded_message.position[i])
             vel.append(decoded.decoded_message.velocity[i])

@@ -65,7 +65,8 @@ def _text_columns(path: str, columns: Sequence[str] | None) -> dict[str, np.ndar
     except (OSError, UnicodeDecodeError) as exc:
         raise FieldLogError(f"{path}: cannot read as text: {exc}") from None
     delimiter = next((d for d in (",", ";") if d in first), None)
-    names = list(columns) if columns else [h.strip().strip('"') for h in (first.split(delimiter) if delimiter else first.split())]
+    header = first.split(delimiter) if delimiter else first.split()
+    names = list(columns) if columns else [h.strip().strip('"') for h in header]
     if not columns and all(_is_float(h) for h in names):
         raise FieldLogError(f"{path}: the first line holds numbers, not column names: name the columns (--columns u,y)")
     try:
@@ -78,7 +79,8 @@ def _text_columns(path: str, columns: Sequence[str] | None) -> dict[str, np.ndar
     return {name: table[:, k].copy() for k, name in enumerate(names)}
 
 
-def load_table(path: str | os.PathLike, columns: Sequence[str] | None = None) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+def load_table(path: str | os.PathLike, columns: Sequence[str] | None = None
+               ) -> tuple[dict[str, np.ndarray], dict[str, str]]:
     """Columns of a legacy file (module docstring) and the metadata it carries.
 
     Returns

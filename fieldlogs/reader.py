@@ -134,7 +134,8 @@ class LogScan:
 
     def topics(self) -> str:
         """``/a (antid.SampleBlock), /b (...)`` for error messages."""
-        return ", ".join(sorted({f"{c.topic} ({c.schema_name or c.message_encoding})" for c in self.channels.values()})) or "none"
+        names = {f"{c.topic} ({c.schema_name or c.message_encoding})" for c in self.channels.values()}
+        return ", ".join(sorted(names)) or "none"
 
 
 def _loads_json(data: bytes) -> Any:
@@ -181,7 +182,8 @@ class _BlockSink:
         count = np.array(self.count, dtype=np.int64)
         period = np.array(self.period, dtype=np.int64)
         if np.any(period <= 0):
-            raise FieldLogError(f"{self.where}: {BLOCK_SCHEMA} with period_ns <= 0 at t0_ns {self.t0[int(np.argmax(period <= 0))]}")
+            first = self.t0[int(np.argmax(period <= 0))]
+            raise FieldLogError(f"{self.where}: {BLOCK_SCHEMA} with period_ns <= 0 at t0_ns {first}")
         values = np.concatenate(self.parts) if self.parts else np.empty(0)
         self.parts = []
         keep = count > 0
@@ -497,7 +499,8 @@ def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
             raise
         except _DAMAGE as exc:
             detail = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
-            raise FieldLogError(f"{path}: corrupt or truncated MCAP data near byte offset {f.tell()}: {detail}") from None
+            raise FieldLogError(f"{path}: corrupt or truncated MCAP data near byte offset {f.tell()}: "
+                                f"{detail}") from None
         if end != size:
             raise FieldLogError(f"{path}: {size - end} bytes after the end of the MCAP data at byte offset {end}; "
                                 f"refusing a file with a garbage tail")
@@ -507,7 +510,8 @@ def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
         raise FieldLogError(f"{path}: sample times outside the int64 nanosecond range: {exc}") from None
     if progress is not None:
         progress(1.0, "reading")
-    return LogScan(path, size, scan.has_summary, scan.compressions, scan.channels, scan.metadata, series, scan.undecoded)
+    return LogScan(path, size, scan.has_summary, scan.compressions, scan.channels, scan.metadata, series,
+                   scan.undecoded)
 
 
 def read_metadata(path: str | os.PathLike) -> dict[str, str]:

@@ -43,7 +43,8 @@ def test_inspect_json(log, capsys):
     assert sig["/az/rate_cmd"]["samples"] == 2000 and sig["/az/rate_cmd"]["start_ns"] == T0
 
 
-@pytest.mark.parametrize("content, words", [(b"", "empty file"), (b"hello world", "not an MCAP file"), (None, "truncated")])
+@pytest.mark.parametrize("content, words", [(b"", "empty file"), (b"hello world", "not an MCAP file"),
+                                            (None, "truncated")])
 def test_inspect_bad_files_exit_2_one_line(tmp_path, log, capsys, content, words):
     bad = tmp_path / "bad.mcap"
     bad.write_bytes(log.read_bytes()[:700] if content is None else content)
@@ -67,7 +68,8 @@ def test_import_csv_then_inspect(tmp_path, capsys):
     info = json.loads(capsys.readouterr().out)
     assert info["metadata"] == {"input": "/cmd", "output": "/enc", "sample_rate_hz": "250", "antenna": "lab",
                                 "unit:/enc": "mdeg"}
-    assert [(s["selector"], s["samples"], s["rate_hz"]) for s in info["signals"]] == [("/cmd", 300, 250), ("/enc", 300, 250)]
+    assert [(s["selector"], s["samples"], s["rate_hz"]) for s in info["signals"]] == [("/cmd", 300, 250),
+                                                                                      ("/enc", 300, 250)]
 
 
 def test_import_daisy_with_columns(tmp_path, realdata_dir, capsys):

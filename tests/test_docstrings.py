@@ -59,7 +59,8 @@ def test_public_examples_run(name):
 def test_import_is_lazy_and_names_resolve():
     # ``import antid`` loads none of the heavy libraries; every public name then resolves
     code = ("import sys, antid; heavy = [m for m in ('control', 'matplotlib', 'scipy') if m in sys.modules]; "
-            "print(heavy); [getattr(antid, n) for n in antid.__all__]; print(sorted(set(antid.__all__) - set(dir(antid))))")
+            "print(heavy); [getattr(antid, n) for n in antid.__all__]; "
+            "print(sorted(set(antid.__all__) - set(dir(antid))))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split("\n")
     assert out[0] == "[]" and out[1] == "[]"
     with pytest.raises(AttributeError):

@@ -43,7 +43,7 @@ def test_gap_splits_segments_is_reported_and_never_interpolated(tmp_path):
     np.testing.assert_array_equal(rec.signals["/u"][1500:], u2)
     np.testing.assert_array_equal(rec.signals["/y"], y)
     (issue,) = rec.issues
-    assert str(path) in issue and "/u" in issue and "gap of 0.501 s" in issue and "t=0.999 s" in issue and "t=1.5 s" in issue
+    assert all(word in issue for word in (str(path), "/u", "gap of 0.501 s", "t=0.999 s", "t=1.5 s")), issue
     parts = rec.segment_arrays(1000)
     assert [len(p["/y"]) for p in parts] == [1000, 1500]
     np.testing.assert_array_equal(parts[1]["/u"], u2)

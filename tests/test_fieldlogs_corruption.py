@@ -106,8 +106,10 @@ def test_garbage_tail_is_rejected_naming_the_offset(tmp_path, valid_files):
     data = valid_files["zstdTrue.mcap"]
     p = tmp_path / "tail.mcap"
     p.write_bytes(data + b"garbage!")
-    with pytest.raises(FieldLogError, match=rf"8 bytes after the end of the MCAP data \(end magic at byte offset {len(data) - 8}\)"):
+    end_magic = rf"\(end magic at byte offset {len(data) - 8}\)"
+    with pytest.raises(FieldLogError, match=rf"8 bytes after the end of the MCAP data {end_magic}"):
         read_signals(p, ["/u"])
     p.write_bytes(data + data)  # two files glued: the first footer is not the end
-    with pytest.raises(FieldLogError, match=rf"{len(data)} bytes after the end of the MCAP data at byte offset {len(data)}"):
+    with pytest.raises(FieldLogError,
+                       match=rf"{len(data)} bytes after the end of the MCAP data at byte offset {len(data)}"):
         inspect_log(p)

@@ -92,8 +92,8 @@ def test_other_topics_payload_is_not_parsed(tmp_path):
         good, bad = w.register_channel("/good", "json", s), w.register_channel("/bad", "json", s)
         for k in range(10):
             t = T0 + k * 10_000_000
-            w.add_message(good, log_time=t, publish_time=t,
-                          data=json.dumps({"t0_ns": t, "period_ns": 1_000_000, "values": [float(k + i) for i in range(10)]}).encode())
+            block = {"t0_ns": t, "period_ns": 1_000_000, "values": [float(k + i) for i in range(10)]}
+            w.add_message(good, log_time=t, publish_time=t, data=json.dumps(block).encode())
             w.add_message(bad, log_time=t, publish_time=t, data=b"\xff not json")
         w.finish()
     rec = read_signals(path, ["/good"], rate_hz=1000)

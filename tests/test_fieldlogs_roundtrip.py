@@ -30,7 +30,8 @@ def test_write_read_round_trip(tmp_path, channels, compression, block, summary, 
     for topic, (t0, period, v) in channels.items():
         np.testing.assert_array_equal(scan.series[topic].t_ns, t0 + period * np.arange(v.size, dtype=np.int64))
         np.testing.assert_array_equal(scan.series[topic].values, v)  # NaN == NaN here; inf and -0.0 kept
-        assert scan.channels[next(k for k, c in scan.channels.items() if c.topic == topic)].message_count == -(-v.size // block)
+        channel = next(c for c in scan.channels.values() if c.topic == topic)
+        assert channel.message_count == -(-v.size // block)
     assert read_metadata(path) == meta
     info = inspect_log(path)
     assert {s.selector: (s.samples, s.nonfinite) for s in info.signals} == \
@@ -62,5 +63,6 @@ def test_written_logs_read_by_mcap_itself(tmp_path, compression, summary):
         assert (reader.get_summary() is not None) is summary
         blocks = [json.loads(m.data) for _, _, m in reader.iter_messages()]
         assert [m.metadata for m in reader.iter_metadata() if m.name == "antid.test"] == [{"k": "v"}]
-    assert [(b["t0_ns"], b["period_ns"], len(b["values"])) for b in blocks] == [(7, 3, 100), (307, 3, 100), (607, 3, 50)]
+    assert [(b["t0_ns"], b["period_ns"], len(b["values"])) for b in blocks] == [(7, 3, 100), (307, 3, 100),
+                                                                                (607, 3, 50)]
     np.testing.assert_array_equal(np.concatenate([b["values"] for b in blocks]), v)

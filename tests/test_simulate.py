@@ -147,9 +147,9 @@ def test_same_seed_same_test_and_streams_are_independent():
 def test_metadata_names_the_test():
     test = run(excitation="multisine", amplitude=0.02, band=(0.1, 10.0), rate_hz=250.0, seed=9)
     m = test.metadata
-    assert {k: m[k] for k in ("antenna", "axis", "loop", "excitation", "input", "output", "sample_rate_hz", "seed")} == {
-        "antenna": "TEST-1", "axis": "azimuth", "loop": "velocity", "excitation": "multisine",
-        "input": "/az/rate_cmd", "output": "/az/encoder", "sample_rate_hz": "250", "seed": "9"}
+    expected = {"antenna": "TEST-1", "axis": "azimuth", "loop": "velocity", "excitation": "multisine",
+                "input": "/az/rate_cmd", "output": "/az/encoder", "sample_rate_hz": "250", "seed": "9"}
+    assert {k: m[k] for k in expected} == expected
     assert all(isinstance(v, str) for v in m.values())
     p = int(m["excitation_period_samples"])
     assert p == test.excitation_period and 250.0 / p <= 0.1

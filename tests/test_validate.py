@@ -166,7 +166,8 @@ def test_nrmse_fit_closed_form_and_ljung_box_on_known_sequences():
     rng = np.random.default_rng(0)
     y = np.sin(np.linspace(0, 20, 5000))
     e = 0.1 * rng.standard_normal(5000)
-    assert nrmse_fit([y + e], [y]) == pytest.approx(100 * (1 - np.linalg.norm(e) / np.linalg.norm(y + e - np.mean(y + e))))
+    nrmse = np.linalg.norm(e) / np.linalg.norm(y + e - np.mean(y + e))
+    assert nrmse_fit([y + e], [y]) == pytest.approx(100 * (1 - nrmse))
     assert ljung_box([rng.standard_normal(5000)]) > 1e-3
     ar = np.zeros(5000)
     for k in range(1, 5000):             # AR(1), clearly coloured

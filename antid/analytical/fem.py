@@ -50,9 +50,9 @@ def fe_modes(M, K, n_modes: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fe_to_modal(M, K, D=None, *, inputs: Sequence[int], displacement_outputs: Sequence[int] = (),
-                velocity_outputs: Sequence[int] = (), n_modes: int, modal_damping: float | Sequence[float] | None = None,
-                rigid_tol: float = 1e-6, input_names: Sequence[str] = (),
-                output_names: Sequence[str] = ()) -> ModalModel:
+                velocity_outputs: Sequence[int] = (), n_modes: int,
+                modal_damping: float | Sequence[float] | None = None, rigid_tol: float = 1e-6,
+                input_names: Sequence[str] = (), output_names: Sequence[str] = ()) -> ModalModel:
     """Modal model of an FE model with unit inputs at DOFs ``inputs`` and sensors at DOFs.
 
     Outputs are the displacement sensors, then the velocity sensors. ``modal_damping``
