@@ -24,8 +24,7 @@ Errors
 """
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from fieldlogs.lazy import lazy_exports
 
 __version__ = "0.1.0"
 
@@ -51,15 +50,4 @@ _WHERE = {
 __all__ = sorted(_WHERE)
 
 
-def __getattr__(name: str) -> Any:
-    try:
-        module = _WHERE[name]
-    except KeyError:
-        raise AttributeError(f"module 'antid' has no attribute {name!r}") from None
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(globals(), _WHERE)

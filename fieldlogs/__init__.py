@@ -7,8 +7,7 @@ data.  Imports nothing of ``antid``.
 """
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from fieldlogs.lazy import lazy_exports
 
 # public name -> module that defines it; loaded on first use (``import fieldlogs.errors``
 # for an error class must not cost the MCAP, zstd and scipy.io imports of the readers)
@@ -22,15 +21,4 @@ _WHERE = {
 __all__ = sorted(_WHERE)
 
 
-def __getattr__(name: str) -> Any:
-    try:
-        module = _WHERE[name]
-    except KeyError:
-        raise AttributeError(f"module 'fieldlogs' has no attribute {name!r}") from None
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(globals(), _WHERE)
