@@ -1,8 +1,8 @@
 """The ``antid`` command line.
 
 Each command lives in its own module of this package with two functions:
-``register(subparsers)`` adds its parser (and sets ``func=run``), ``run(args) -> int``
-does the work. Errors a user can cause (``AntidError``, ``FieldLogError``) end as one
+``register(subparsers)`` adds its parser (:func:`add_command`, which sets ``func=run``),
+``run(args) -> int`` does the work. Errors a user can cause (``AntidError``, ``FieldLogError``) end as one
 line ``error: ...`` on stderr with exit status 2 (design.md), never a traceback; anything
 else is a bug, reported as one line too, with exit status INTERNAL_ERROR.
 """
@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from antid.errors import AntidError
 from fieldlogs.errors import FieldLogError
@@ -28,6 +28,36 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # type: ignore[override]
         sys.stderr.write(f"error: {self.prog}: {message}\n")
         raise SystemExit(2)
+
+
+def add_command(subparsers, name: str, run: Callable[[argparse.Namespace], int], *, help: str, description: str,
+                antenna: bool = False) -> argparse.ArgumentParser:
+    """The parser of command ``name``, which runs ``run``; with ``antenna`` its first argument
+    is the antenna (a built-in name or a config file) that ``load_antenna`` reads.
+
+    Parameters
+    ----------
+    subparsers
+        What ``add_subparsers`` returned (``register``'s argument).
+    name : str
+        The command, as typed.
+    run : callable
+        ``run(args) -> int``, the exit status.
+    help, description : str
+        The one-line summary ``antid --help`` lists, and the text of ``antid NAME --help``.
+    antenna : bool
+        Add the positional ``antenna`` argument.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        For the command's own arguments.
+    """
+    p = subparsers.add_parser(name, help=help, description=description)
+    if antenna:
+        p.add_argument("antenna", metavar="dsn34|CONFIG.toml", help="built-in antenna name or antenna config file")
+    p.set_defaults(func=run)
+    return p
 
 
 def _command_name(module: str) -> str:

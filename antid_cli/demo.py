@@ -12,10 +12,12 @@ import argparse
 import shlex
 from pathlib import Path
 
+from antid_cli import add_command
+
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="simulate a field test, identify it and validate the model (the main job)",
-                       description=__doc__.splitlines()[0])
+    p = add_command(sub, "demo", run, help="simulate a field test, identify it and validate the model (the main job)",
+                    description=__doc__.splitlines()[0])
     p.add_argument("--dir", default="antid-demo", help="folder for the log, models and plots (default ./antid-demo)")
     p.add_argument("--antenna", default="dss26",
                    help="the antenna simulated as the field unit: built-in or config file (default dss26)")
@@ -24,7 +26,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--excitation", default="white_noise", help="test signal (default white_noise)")
     p.add_argument("--duration", default="300", help="test length in s (default 300)")
     p.add_argument("--seed", default="1", help="random seed (default 1)")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import argparse
 
+from antid_cli import add_command
 from antid_cli.progress import progress_bar
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("identify", help="identify a modal model of one axis from field logs",
-                              description="Identify the input -> output model (modes, state space, CIs) of one "
-                                          "antenna axis from one or more field logs of it.")
+    p = add_command(subparsers, "identify", run, help="identify a modal model of one axis from field logs",
+                    description="Identify the input -> output model (modes, state space, CIs) of one "
+                                "antenna axis from one or more field logs of it.")
     p.add_argument("logs", nargs="+", metavar="LOG.mcap")
     p.add_argument("--input", help="input selector (default: the log's antid.test metadata)")
     p.add_argument("--output", help="output selector (default: the log's antid.test metadata)")
@@ -27,7 +28,6 @@ def register(subparsers) -> None:
     p.add_argument("--drive", metavar="CONFIG.toml|NAME", help="also fit the drive parameters of this antenna")
     p.add_argument("--plot-stabilisation", metavar="FILE.png", help="write the stabilisation diagram")
     p.add_argument("-o", "--out", required=True, metavar="MODEL.json", help="where to write the model")
-    p.set_defaults(func=run)
 
 
 def holdout_arg(text: str) -> float | None:

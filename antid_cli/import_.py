@@ -1,8 +1,15 @@
-"""``antid import FILE --rate HZ --input NAME --output NAME -o LOG.mcap``: legacy data to a field log."""
+"""``antid import FILE --rate HZ --input NAME --output NAME -o LOG.mcap``: legacy data to a field log.
+
+Write the columns of a CSV / whitespace text table / MATLAB .mat (v5/v7) file as a native
+field log: column NAME becomes topic /NAME at --rate; --input and --output become the
+antid.test selectors. A text file's first line names its columns, unless --columns does (for
+headerless tables such as DaISy .dat files).
+"""
 from __future__ import annotations
 
 import argparse
 
+from antid_cli import add_command
 from antid_cli.paths import check_outputs
 from fieldlogs import FieldLogError, import_legacy
 
@@ -15,12 +22,10 @@ def _meta(text: str) -> tuple[str, str]:
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser(
-        "import", help="legacy measurements (CSV, text table, MATLAB .mat) into the field-log format",
-        description="Write the columns of a CSV / whitespace text table / MATLAB .mat (v5/v7) file as a native "
-                    "field log: column NAME becomes topic /NAME at --rate; --input and --output become the "
-                    "antid.test selectors. A text file's first line names its columns, unless --columns does "
-                    "(for headerless tables such as DaISy .dat files).")
+    p = add_command(
+        subparsers, "import", run,
+        help="legacy measurements (CSV, text table, MATLAB .mat) into the field-log format",
+        description=__doc__.partition("\n\n")[2])
     p.add_argument("file", metavar="FILE")
     p.add_argument("--rate", type=float, required=True, metavar="HZ", help="sample rate of the rows")
     p.add_argument("--input", required=True, metavar="NAME", help="column of the excitation")
@@ -32,7 +37,6 @@ def register(subparsers) -> None:
                    help="a further antid.test metadata entry (repeatable), e.g. antenna=DSS-26")
     p.add_argument("--start-ns", type=int, default=0, metavar="NS", help="time of the first row (Unix ns; default 0)")
     p.add_argument("-o", "--out", required=True, metavar="LOG.mcap")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

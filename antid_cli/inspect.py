@@ -5,17 +5,17 @@ import argparse
 import json
 from datetime import datetime, timezone
 
+from antid_cli import add_command
 from antid_cli.progress import progress_bar
 from fieldlogs import LogInfo, inspect_log
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("inspect", help="channels, message counts, rates, duration, gaps, NaN, metadata",
-                              description="Describe a field log: channels, message counts, per-signal rates, "
-                                          "duration, gaps, NaN/inf samples and the antid.test metadata.")
+    p = add_command(subparsers, "inspect", run, help="channels, message counts, rates, duration, gaps, NaN, metadata",
+                    description="Describe a field log: channels, message counts, per-signal rates, "
+                                "duration, gaps, NaN/inf samples and the antid.test metadata.")
     p.add_argument("log", metavar="LOG.mcap")
     p.add_argument("--json", action="store_true", help="print the description as JSON")
-    p.set_defaults(func=run)
 
 
 def _table(rows: list[list[str]], header: list[str]) -> list[str]:

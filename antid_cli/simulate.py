@@ -1,4 +1,10 @@
-"""``antid simulate``: a simulated field test of an antenna axis, written as a field log."""
+"""``antid simulate``: a simulated field test of an antenna axis, written as a field log.
+
+Simulate a field test of the velocity loop of dsn34 or of the antenna in CONFIG.toml:
+excitation at the rate command, wind-gust torque, sensor noise and encoder quantisation;
+write /<ax>/rate_cmd, /<ax>/encoder, /<ax>/tachometer, /<ax>/current and the antid.test
+metadata to an MCAP field log.
+"""
 from __future__ import annotations
 
 import argparse
@@ -16,6 +22,7 @@ from antid.simulate import (
     simulate_test,
     write_test,
 )
+from antid_cli import add_command
 from antid_cli.paths import check_outputs
 from antid_cli.progress import progress_bar
 from fieldlogs.progress import scaled
@@ -25,13 +32,10 @@ _NOISE_KEYS = {"encoder": "encoder_rad", "tachometer": "tachometer_rad_s", "curr
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser(
-        "simulate", help="simulate a field test of an axis's velocity loop and write it as a field log",
-        description="Simulate a field test of the velocity loop of dsn34 or of the antenna in CONFIG.toml: "
-                    "excitation at the rate command, wind-gust torque, sensor noise and encoder quantisation; "
-                    "write /<ax>/rate_cmd, /<ax>/encoder, /<ax>/tachometer, /<ax>/current and the antid.test "
-                    "metadata to an MCAP field log.")
-    p.add_argument("antenna", metavar="dsn34|CONFIG.toml", help="built-in antenna name or antenna config file")
+    p = add_command(
+        subparsers, "simulate", run, antenna=True,
+        help="simulate a field test of an axis's velocity loop and write it as a field log",
+        description=__doc__.partition("\n\n")[2])
     p.add_argument("-o", "--output", required=True, metavar="LOG.mcap", help="field log to write")
     p.add_argument("--excitation", choices=KINDS, default="white_noise", help="test signal (default white_noise)")
     p.add_argument("--duration", type=float, default=300.0, metavar="S", help="test length in s (default 300)")
@@ -52,7 +56,6 @@ def register(subparsers) -> None:
     p.add_argument("--ros2", action="store_true",
                    help="write ROS 2 messages (/joint_states JointState + Float64 rate command)")
     p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd", help="chunk compression")
-    p.set_defaults(func=run)
 
 
 def _parse_band(text: str) -> tuple[float, float]:

@@ -1,26 +1,29 @@
-"""``antid study``: the drive parameter study (antenna-model.md 2.5)."""
+"""``antid study``: the drive parameter study (antenna-model.md 2.5).
+
+Scale the gearbox stiffness k_g or the motor inertia J_m of the antenna's drive by each
+factor and report the velocity-loop bandwidth, the drive resonance and the structural
+fundamental; --plot overlays the rate responses.
+"""
 from __future__ import annotations
 
 import argparse
 import json
 import sys
 
+from antid_cli import add_command
 from antid_cli.progress import progress_bar
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser(
-        "study", help="the drive parameter study: gearbox stiffness or motor inertia scaled by factors",
-        description="Scale the gearbox stiffness k_g or the motor inertia J_m of the antenna's drive by each "
-                    "factor and report the velocity-loop bandwidth, the drive resonance and the structural "
-                    "fundamental; --plot overlays the rate responses.")
-    p.add_argument("antenna", metavar="dsn34|CONFIG.toml", help="built-in antenna name or antenna config file")
+    p = add_command(
+        subparsers, "study", run, antenna=True,
+        help="the drive parameter study: gearbox stiffness or motor inertia scaled by factors",
+        description=__doc__.partition("\n\n")[2])
     p.add_argument("--parameter", choices=("k_g", "J_m"), required=True, help="drive parameter to vary")
     p.add_argument("--factors", default="0.01,0.1,1,10,100", metavar="F,F,...",
                    help="factors applied to the parameter (default 0.01,0.1,1,10,100)")
     p.add_argument("--plot", metavar="FILE.png", help="write the overlaid Bode magnitudes")
     p.add_argument("--json", action="store_true", help="print the table as JSON")
-    p.set_defaults(func=run)
 
 
 def _factors(text: str) -> list[float]:

@@ -1,23 +1,26 @@
-"""``antid validate LOG.mcap MODEL.json``: is the model consistent with the log? (exit 0 yes, 1 no, 4 cannot tell)."""
+"""``antid validate LOG.mcap MODEL.json``: is the model consistent with the log? (exit 0 yes, 1 no, 4 cannot tell).
+
+Validate an antid.model/1 model (analytical or identified) on held-out data of a field log:
+simulation and prediction fit, innovation whiteness, NIS, measured FRF against the model per
+band, per-mode frequency and damping, and a verdict (exit 0 consistent, 1 not, 2 bad input,
+4 inconclusive: the log cannot judge the model). Signals come from --input/--output, else
+the log's antid.test metadata; the model's own selectors are provenance only.
+"""
 from __future__ import annotations
 
 import argparse
 import json
 
 from antid.errors import AntidError
+from antid_cli import add_command
 from antid_cli.progress import progress_bar
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser(
-        "validate",
+    p = add_command(
+        subparsers, "validate", run,
         help="compare a model with a field log (FRF, Kalman filter); exit 0 consistent, 1 not, 4 inconclusive",
-        description="Validate an antid.model/1 model (analytical or identified) on held-out data of a field log: "
-                    "simulation and prediction fit, innovation whiteness, NIS, measured FRF against the model per "
-                    "band, per-mode frequency and damping, and a verdict (exit 0 consistent, 1 not, 2 bad input, "
-                    "4 inconclusive: the log cannot judge the model). "
-                    "Signals come from --input/--output, else the log's antid.test metadata; the model's own "
-                    "selectors are provenance only.")
+        description=__doc__.partition("\n\n")[2])
     p.add_argument("log", metavar="LOG.mcap", help="field log")
     p.add_argument("model", metavar="MODEL.json", help="antid.model/1 document")
     p.add_argument("--input", metavar="SEL", help="input selector (default: the log's metadata)")
@@ -33,7 +36,6 @@ def register(subparsers) -> None:
                         "around the model's and the measured modes)")
     p.add_argument("--plot", metavar="FILE.png", help="write the validation plot")
     p.add_argument("--json", action="store_true", help="print the validation section as JSON instead of the table")
-    p.set_defaults(func=run)
 
 
 def _bands(text: str) -> list[tuple[float, float]]:
