@@ -93,16 +93,11 @@ def _parse_bits(text: str) -> int | None:
 def run(args: argparse.Namespace) -> int:
     check_outputs([args.output], [args.antenna])
     options = dict(excitation=args.excitation, duration_s=args.duration, rate_hz=args.rate, seed=args.seed)
-    if args.amplitude is not None:
-        options["amplitude"] = args.amplitude
-    if args.band is not None:
-        options["band"] = _parse_band(args.band)
-    if args.noise is not None:
-        options["noise"] = _parse_noise(args.noise)
-    if args.encoder_bits is not None:
-        options["encoder_bits"] = _parse_bits(args.encoder_bits)
-    if args.wind is not None:
-        options["wind"] = args.wind
+    # the options left out keep simulate_test's defaults
+    optional = {"amplitude": float, "band": _parse_band, "noise": _parse_noise, "encoder_bits": _parse_bits,
+                "wind": float}
+    options.update({name: parse(getattr(args, name)) for name, parse in optional.items()
+                    if getattr(args, name) is not None})
     cfg = load_antenna(args.antenna)
     bar = progress_bar()
     test = simulate_test(cfg, progress=scaled(bar, 0.0, 0.5), **options)
