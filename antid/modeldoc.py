@@ -400,6 +400,8 @@ def from_statespace(sys: control.StateSpace, *, kind: str = "identified", input_
     Returns
     -------
     ModelDocument
+        The discrete matrices as given, the continuous ones by :func:`antid.lti.d2c`, and the
+        modes from the continuous poles (a rigid mode for a pole at s = 0).
 
     Raises
     ------

@@ -167,13 +167,12 @@ def welch_spectra(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, np
     U_s, Y_s are the DFTs of the windowed, mean-removed segments of u[1:] and Δy (module
     docstring); the mean runs over the segments of all records at once, so each record weighs
     by its window count, as ``scipy.signal.welch``/``csd`` averaged record by record would
-    (their "density" scaling: DC and an even length's Nyquist line not doubled). Records
-    shorter than ``nperseg + 1`` samples are skipped.
+    (their "density" scaling: DC and an even length's Nyquist line not doubled).
 
     Parameters
     ----------
     pieces : sequence of (numpy.ndarray, numpy.ndarray)
-        (u, y) records.
+        (u, y) records; those shorter than ``nperseg + 1`` samples are skipped.
     fs : float
         Sample rate, Hz.
     nperseg : int, optional

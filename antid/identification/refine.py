@@ -189,12 +189,13 @@ class ModalFit:
 
         Parameters
         ----------
-        f_hz : numpy.ndarray
+        f_hz : array_like
             Frequencies, Hz.
 
         Returns
         -------
         numpy.ndarray
+            Complex, one per frequency.
         """
         z = np.exp(2j * np.pi * np.asarray(f_hz) * self.dt)
         return modal_basis(z, self.freq_hz, self.damping, self.real_rates, self.dt, self.integrators) @ self.theta
