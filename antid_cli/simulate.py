@@ -1,4 +1,10 @@
-"""``antid simulate``: a simulated field test of an antenna axis, written as a field log."""
+"""``antid simulate``: a simulated field test of an antenna axis, written as a field log.
+
+Simulate a field test of the velocity loop of dsn34 or of the antenna in CONFIG.toml:
+excitation at the rate command, wind-gust torque, sensor noise and encoder quantisation;
+write /<ax>/rate_cmd, /<ax>/encoder, /<ax>/tachometer, /<ax>/current and the antid.test
+metadata to an MCAP field log.
+"""
 from __future__ import annotations
 
 import argparse
@@ -16,6 +22,7 @@ from antid.simulate import (
     simulate_test,
     write_test,
 )
+from antid_cli import add_command
 from antid_cli.paths import check_outputs
 from antid_cli.progress import progress_bar
 from fieldlogs.progress import scaled
@@ -25,13 +32,10 @@ _NOISE_KEYS = {"encoder": "encoder_rad", "tachometer": "tachometer_rad_s", "curr
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser(
-        "simulate", help="simulate a field test of an axis's velocity loop and write it as a field log",
-        description="Simulate a field test of the velocity loop of dsn34 or of the antenna in CONFIG.toml: "
-                    "excitation at the rate command, wind-gust torque, sensor noise and encoder quantisation; "
-                    "write /<ax>/rate_cmd, /<ax>/encoder, /<ax>/tachometer, /<ax>/current and the antid.test "
-                    "metadata to an MCAP field log.")
-    p.add_argument("antenna", metavar="dsn34|CONFIG.toml", help="built-in antenna name or antenna config file")
+    p = add_command(
+        subparsers, "simulate", run, antenna=True,
+        help="simulate a field test of an axis's velocity loop and write it as a field log",
+        description=__doc__.partition("\n\n")[2])
     p.add_argument("-o", "--output", required=True, metavar="LOG.mcap", help="field log to write")
     p.add_argument("--excitation", choices=KINDS, default="white_noise", help="test signal (default white_noise)")
     p.add_argument("--duration", type=float, default=300.0, metavar="S", help="test length in s (default 300)")
@@ -43,8 +47,8 @@ def register(subparsers) -> None:
     p.add_argument("--band", metavar="LO,HI", help="excitation band in Hz (default {:g},{:g})".format(*DEFAULT_BAND))
     p.add_argument("--noise", metavar="SPEC",
                    help="sensor noise std: 'none' or any of encoder=RAD,tachometer=RAD_S,current=A "
-                        f"(default encoder={_DEFAULT_NOISE.encoder_rad:g},tachometer={_DEFAULT_NOISE.tachometer_rad_s:g},"
-                        f"current={_DEFAULT_NOISE.current_a:g})")
+                        f"(default encoder={_DEFAULT_NOISE.encoder_rad:g},"
+                        f"tachometer={_DEFAULT_NOISE.tachometer_rad_s:g},current={_DEFAULT_NOISE.current_a:g})")
     p.add_argument("--encoder-bits", metavar="B",
                    help=f"encoder resolution 2*pi/2^B (default {DEFAULT_ENCODER_BITS}; 'none': no quantisation)")
     p.add_argument("--wind", type=float, metavar="RMS",
@@ -52,7 +56,6 @@ def register(subparsers) -> None:
     p.add_argument("--ros2", action="store_true",
                    help="write ROS 2 messages (/joint_states JointState + Float64 rate command)")
     p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd", help="chunk compression")
-    p.set_defaults(func=run)
 
 
 def _parse_band(text: str) -> tuple[float, float]:
@@ -90,16 +93,11 @@ def _parse_bits(text: str) -> int | None:
 def run(args: argparse.Namespace) -> int:
     check_outputs([args.output], [args.antenna])
     options = dict(excitation=args.excitation, duration_s=args.duration, rate_hz=args.rate, seed=args.seed)
-    if args.amplitude is not None:
-        options["amplitude"] = args.amplitude
-    if args.band is not None:
-        options["band"] = _parse_band(args.band)
-    if args.noise is not None:
-        options["noise"] = _parse_noise(args.noise)
-    if args.encoder_bits is not None:
-        options["encoder_bits"] = _parse_bits(args.encoder_bits)
-    if args.wind is not None:
-        options["wind"] = args.wind
+    # the options left out keep simulate_test's defaults
+    optional = {"amplitude": float, "band": _parse_band, "noise": _parse_noise, "encoder_bits": _parse_bits,
+                "wind": float}
+    options.update({name: parse(getattr(args, name)) for name, parse in optional.items()
+                    if getattr(args, name) is not None})
     cfg = load_antenna(args.antenna)
     bar = progress_bar()
     test = simulate_test(cfg, progress=scaled(bar, 0.0, 0.5), **options)

@@ -1,7 +1,7 @@
 """antid.identification.frf against the exact response of known discrete systems (tests/_identsys.py)."""
 import numpy as np
 import pytest
-from _identsys import _filter, make_system, simulate
+from _identsys import make_system, simulate, zoh_filter
 
 from antid.errors import IdentificationError
 from antid.identification.frf import estimate_frf
@@ -57,10 +57,10 @@ def test_spectra_are_scipys_welch_and_csd_averaged_over_records(system, nperseg)
     # the batched Welch against scipy's, record by record, weighted by its segment count
     from scipy import signal
 
-    from antid.identification.frf import _welch
+    from antid.identification.frf import welch_spectra
     u, y = simulate(system, 60, wind=0.0, seed=5)
     pieces = [(u[:5000], y[:5000]), (u[5000:12000], y[5000:12000])]
-    sp = _welch(pieces, FS, nperseg, "hann", 0.5)
+    sp = welch_spectra(pieces, FS, nperseg, "hann", 0.5)
     f, Suu, Syy, Syu = sp.f, sp.Suu, sp.Syy, sp.Syu
     kw = dict(fs=FS, window="hann", nperseg=nperseg, noverlap=nperseg // 2 if nperseg % 2 == 0 else 500)
     ref, total = 0, 0
@@ -80,7 +80,7 @@ def test_poor_coherence_reported_where_the_input_has_a_notch(system):
     u, y = simulate(system, 300, wind=0.0, noise_rad=1e-5, seed=5)
     sos = signal.butter(4, [7, 9], btype="bandstop", fs=FS, output="sos")
     u2 = signal.sosfiltfilt(sos, u)
-    y2 = _filter(system.num, system.den, FS, u2) + 1e-5 * np.random.default_rng(0).standard_normal(len(u2))
+    y2 = zoh_filter(system.num, system.den, FS, u2) + 1e-5 * np.random.default_rng(0).standard_normal(len(u2))
     frf = estimate_frf(u2, y2, FS)
     assert any(lo <= 8.0 <= hi for lo, hi in frf.poor_coherence)
 

@@ -147,9 +147,9 @@ def test_same_seed_same_test_and_streams_are_independent():
 def test_metadata_names_the_test():
     test = run(excitation="multisine", amplitude=0.02, band=(0.1, 10.0), rate_hz=250.0, seed=9)
     m = test.metadata
-    assert {k: m[k] for k in ("antenna", "axis", "loop", "excitation", "input", "output", "sample_rate_hz", "seed")} == {
-        "antenna": "TEST-1", "axis": "azimuth", "loop": "velocity", "excitation": "multisine",
-        "input": "/az/rate_cmd", "output": "/az/encoder", "sample_rate_hz": "250", "seed": "9"}
+    expected = {"antenna": "TEST-1", "axis": "azimuth", "loop": "velocity", "excitation": "multisine",
+                "input": "/az/rate_cmd", "output": "/az/encoder", "sample_rate_hz": "250", "seed": "9"}
+    assert {k: m[k] for k in expected} == expected
     assert all(isinstance(v, str) for v in m.values())
     p = int(m["excitation_period_samples"])
     assert p == test.excitation_period and 250.0 / p <= 0.1
@@ -337,23 +337,27 @@ def test_cli_simulate_unknown_antenna_exit_2(tmp_path, capsys):
 
 
 def test_simulate_discrete_reuses_a_system_s_operators_only_for_that_system():
-    # the lifted operators are kept per system (lti._lifted): a second record of the same system,
-    # then the same matrices changed in place, then another block length, each against dlsim
+    # the lifted operators are kept per system and block length: a second record of the same
+    # system reuses them (a hit), the same matrices changed in place and another block length
+    # do not (a miss each), and every result is dlsim's
     from antid import lti
     rng = np.random.default_rng(1)
     n = 6
     A = _random_system(rng, n)
     B, C, D = rng.normal(size=(n, 1)), rng.normal(size=(1, n)), rng.normal(size=(1, 1))
+    lookups = []
     for step in range(4):
         if step == 2:
             A *= 0.97                                  # same array, new system
         u = rng.normal(size=(700 + 50 * step, 1))
         block = 64 if step < 3 else 33
         _, y_ref, _ = scipy.signal.dlsim((A, B, C, D, 1.0), u)
+        before = lti.lifted_cache_info()
         y = simulate_discrete(A, B, C, D, u, block=block)
+        after = lti.lifted_cache_info()
+        lookups.append((after.hits - before.hits, after.misses - before.misses))
         assert np.max(np.abs(y - y_ref)) < 1e-9 * np.max(np.abs(y_ref)), step
-    keys = [k for k in lti._LIFTED if k[1] == (A.shape, A.tobytes())]
-    assert sorted(k[0] for k in keys) == [33, 64]
+    assert lookups == [(0, 1), (1, 0), (0, 1), (0, 1)], lookups
 
 
 def test_a_batch_of_records_is_each_record_simulated_alone():
