@@ -12,7 +12,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic import Field, ValidationError, ValidationInfo, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from antid.errors import AntidError
@@ -94,6 +94,11 @@ def database_url(text: str | None, store: Path) -> str:
     return f"sqlite:///{Path(text).resolve()}"
 
 
+# the least value of each bounded setting and what the one-line error says below it
+_LEAST = {"workers": (1, "need at least one worker"), "max_upload": (1, "must be positive"),
+          "shutdown_grace_s": (0, "must be 0 or more seconds")}
+
+
 class Settings(BaseSettings):
     """Everything ``create_app`` needs; ``antid serve`` fills it from its options and the environment.
 
@@ -130,25 +135,12 @@ class Settings(BaseSettings):
     def _size(cls, value: Any) -> Any:
         return parse_size(value) if isinstance(value, str) else value
 
-    @field_validator("workers")
+    @field_validator("workers", "max_upload", "shutdown_grace_s")
     @classmethod
-    def _workers(cls, value: int) -> int:
-        if value < 1:
-            raise ValueError("need at least one worker")
-        return value
-
-    @field_validator("max_upload")
-    @classmethod
-    def _max_upload(cls, value: int) -> int:
-        if value < 1:
-            raise ValueError("must be positive")
-        return value
-
-    @field_validator("shutdown_grace_s")
-    @classmethod
-    def _grace(cls, value: float) -> float:
-        if not value >= 0:
-            raise ValueError("must be 0 or more seconds")
+    def _bounds(cls, value: float, info: ValidationInfo) -> float:
+        least, words = _LEAST[info.field_name]
+        if not value >= least:
+            raise ValueError(words)
         return value
 
     @field_validator("db")

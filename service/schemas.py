@@ -51,18 +51,7 @@ class LogOut(BaseModel):
 
     @classmethod
     def from_row(cls, row: LogRow) -> LogOut:
-        """The description of a stored log.
-
-        Parameters
-        ----------
-        row : LogRow
-            The log's row.
-
-        Returns
-        -------
-        LogOut
-            Its response body.
-        """
+        """The description of a stored log, from its database row."""
         return cls.model_validate({"id": row.id, "sha256": row.sha256, "size": row.size, "channels": row.channels,
                                    "duration_s": row.duration_s, "metadata": row.meta,
                                    "signals": row.info.get("signals", []), "issues": row.info.get("issues", []),
@@ -109,18 +98,7 @@ class JobOut(BaseModel):
 
     @classmethod
     def from_row(cls, row: JobRow) -> JobOut:
-        """The state of a job.
-
-        Parameters
-        ----------
-        row : JobRow
-            The job's row.
-
-        Returns
-        -------
-        JobOut
-            Its response body (progress clipped to 0..1).
-        """
+        """The state of a job, from its database row."""
         return cls.model_validate({"id": row.id, "log": row.log_id, "state": row.state,
                                    "progress": min(max(row.progress, 0.0), 1.0), "model": row.model_id,
                                    "error": row.error, "message": row.message, "attempt": row.attempt,
@@ -143,18 +121,7 @@ class ModelSummary(BaseModel):
 
     @classmethod
     def from_row(cls, row: ModelRow) -> ModelSummary:
-        """The list entry of a stored model.
-
-        Parameters
-        ----------
-        row : ModelRow
-            The model's row.
-
-        Returns
-        -------
-        ModelSummary
-            Its summary (selectors from its document).
-        """
+        """The list entry of a stored model, from its database row."""
         return cls.model_validate({"id": row.id, "kind": row.kind, "antenna": row.antenna, "axis": row.axis,
                                    "input": (row.document.get("input") or {}).get("selector"),
                                    "output": (row.document.get("output") or {}).get("selector"),

@@ -351,22 +351,19 @@ class Identification:
 
     Examples
     --------
-    >>> import numpy as np, scipy.signal
+    A simulated 120 s field test of the dsn34 axis (rate command → encoder, one integrator):
+
     >>> from fieldlogs import Recording
-    >>> from antid import identify
-    >>> fs, n = 100.0, 10_000
-    >>> u = np.random.default_rng(0).standard_normal(n)
-    >>> w, z = 2 * np.pi * 5.0, 0.02                           # a 5 Hz mode, ζ = 0.02
-    >>> A, B = np.array([[0, 1], [-w * w, -2 * z * w]]), np.array([[0], [w * w]])
-    >>> plant = scipy.signal.cont2discrete((A, B, np.array([[1, 0]]), np.zeros((1, 1))), 1 / fs)
-    >>> y = scipy.signal.dlsim(plant, u)[1][:, 0] + 1e-3 * np.random.default_rng(1).standard_normal(n)
-    >>> found = identify([Recording("sim", fs, 0, {"u": u, "y": y}, [(0, n)], {}, [])], "u", "y",
-    ...                  integrators=0, holdout=None)
-    >>> found.model.kind, round(float(found.fit.freq_hz[0]), 3), round(float(found.fit.damping[0]), 3)
-    ('identified', 5.0, 0.02)
-    >>> lo, hi = found.fit.ci_freq[0]                          # the 95 % CI holds the truth
-    >>> bool(lo < 5.0 < hi), found.frf.band[1]
-    (True, 50.0)
+    >>> from antid import identify, load_antenna, simulate_test
+    >>> test = simulate_test(load_antenna("dsn34"), duration_s=120.0, seed=1)
+    >>> u, y = test.signals["rate_cmd"], test.signals["encoder"]
+    >>> found = identify([Recording("sim", 200.0, 0, {"u": u, "y": y}, [(0, len(u))], {}, [])], "u", "y",
+    ...                  holdout=None)
+    >>> found.model.kind, found.model.provenance["integrators"], found.model.modes[0].kind
+    ('identified', 1, 'rigid')
+    >>> f = found.fit.freq_hz                                 # the refinement's modes, Hz
+    >>> bool(any(abs(fk - 2.93) < 0.05 for fk in f)), len(found.stabilisation.orders) > 5
+    (True, True)
     """
 
     model: ModelDocument
@@ -956,19 +953,14 @@ def measure_modes(recordings: Sequence, input: str, output: str, progress: Progr
 
     Examples
     --------
-    >>> import numpy as np, scipy.signal
     >>> from fieldlogs import Recording
-    >>> from antid import measure_modes
-    >>> fs, n = 100.0, 10_000
-    >>> u = np.random.default_rng(0).standard_normal(n)
-    >>> w, z = 2 * np.pi * 5.0, 0.02                           # a 5 Hz mode, ζ = 0.02
-    >>> A, B = np.array([[0, 1], [-w * w, -2 * z * w]]), np.array([[0], [w * w]])
-    >>> plant = scipy.signal.cont2discrete((A, B, np.array([[1, 0]]), np.zeros((1, 1))), 1 / fs)
-    >>> y = scipy.signal.dlsim(plant, u)[1][:, 0] + 1e-3 * np.random.default_rng(1).standard_normal(n)
-    >>> measured = measure_modes([Recording("sim", fs, 0, {"u": u, "y": y}, [(0, n)], {}, [])], "u", "y")
-    >>> measured.ok, [(round(m.frequency_hz, 3), round(m.damping, 3)) for m in measured.modes]
-    (True, [(5.0, 0.02)])
-    >>> short = Recording("short", fs, 0, {"u": u[:100], "y": y[:100]}, [(0, 100)], {}, [])
+    >>> from antid import load_antenna, measure_modes, simulate_test
+    >>> test = simulate_test(load_antenna("dsn70"), duration_s=120.0, seed=2)
+    >>> u, y = test.signals["rate_cmd"], test.signals["encoder"]
+    >>> measured = measure_modes([Recording("sim", 200.0, 0, {"u": u, "y": y}, [(0, len(u))], {}, [])], "u", "y")
+    >>> measured.ok, len(measured.modes) >= 3, all(m.damping < 0.2 and m.ci95 for m in measured.modes)
+    (True, True, True)
+    >>> short = Recording("short", 200.0, 0, {"u": u[:100], "y": y[:100]}, [(0, 100)], {}, [])
     >>> measure_modes([short], "u", "y").ok                    # reported, not raised
     False
     """

@@ -956,6 +956,7 @@ def validate(model: ModelDocument, recordings: Sequence, input: str, output: str
     Returns
     -------
     ValidationReport
+        Its ``split`` says what validated: the split of ``recordings`` or the second log.
 
     Raises
     ------

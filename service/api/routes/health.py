@@ -13,11 +13,5 @@ router = APIRouter(tags=["health"])
 @router.get("/healthz")
 async def healthz() -> dict[str, str]:
     """The server is up: ``{"status": "ok", "version": ...}``.
-    \f
-
-    Returns
-    -------
-    dict[str, str]
-        Status and antid's version.
     """
     return {"status": "ok", "version": __version__}

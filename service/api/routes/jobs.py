@@ -15,18 +15,6 @@ router = APIRouter(prefix="/jobs")
 @router.get("/{job_id}", response_model=JobOut, responses={404: ERRORS[404]})
 def get_job(job_id: str, svc: SvcDep) -> JobOut:
     """A job's state, progress and outcome (its model's id once ``done``).
-    \f
-    Parameters
-    ----------
-    job_id : str
-        The job's id.
-    svc : Services
-        The service.
-
-    Returns
-    -------
-    JobOut
-        The job (404 if there is none).
     """
     with svc.db.read() as s:
         return JobOut.from_row(get_or_404(s, JobRow, job_id, "job"))

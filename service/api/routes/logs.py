@@ -70,18 +70,6 @@ def _store_log(svc: Services, blob: TempBlob, filename: str | None) -> LogOut:
              responses={413: {"model": ErrorOut, "description": "larger than --max-upload"}, 422: ERRORS[422]})
 async def upload_log(request: Request, svc: SvcDep) -> LogOut:
     """Store a field log (raw body or multipart field ``file``); the same bytes give the same id.
-    \f
-    Parameters
-    ----------
-    request : Request
-        The upload, streamed (``service.uploads.receive_upload``).
-    svc : Services
-        The service.
-
-    Returns
-    -------
-    LogOut
-        The stored log (201), new or known.
     """
     blob = await run_in_threadpool(svc.store.temp)
     try:
@@ -99,18 +87,6 @@ async def upload_log(request: Request, svc: SvcDep) -> LogOut:
 @router.get("", response_model=list[LogOut])
 def list_logs(svc: SvcDep, limit: Limit = 100, offset: Offset = 0) -> list[LogOut]:
     """The stored logs, oldest first.
-    \f
-    Parameters
-    ----------
-    svc : Services
-        The service.
-    limit, offset : int
-        The page.
-
-    Returns
-    -------
-    list[LogOut]
-        The logs of the page.
     """
     with svc.db.read() as s:
         rows = s.scalars(select(LogRow).order_by(LogRow.created_at, LogRow.id).limit(limit).offset(offset))
@@ -120,18 +96,6 @@ def list_logs(svc: SvcDep, limit: Limit = 100, offset: Offset = 0) -> list[LogOu
 @router.get("/{log_id}", response_model=LogOut, responses={404: ERRORS[404]})
 def get_log(log_id: str, svc: SvcDep) -> LogOut:
     """One stored log, described as ``antid inspect --json`` does.
-    \f
-    Parameters
-    ----------
-    log_id : str
-        The log's id.
-    svc : Services
-        The service.
-
-    Returns
-    -------
-    LogOut
-        The log (404 if there is none).
     """
     with svc.db.read() as s:
         return LogOut.from_row(get_or_404(s, LogRow, log_id, "log"))
@@ -164,20 +128,6 @@ def _check_selectors(row: LogRow, params: dict[str, Any]) -> None:
              responses={404: ERRORS[404], 422: ERRORS[422]})
 def identify(log_id: str, svc: SvcDep, body: Annotated[IdentifyIn | None, Body()] = None) -> JobCreated:
     """Start identification of a model from the log; poll ``GET /v1/jobs/{job}``.
-    \f
-    Parameters
-    ----------
-    log_id : str
-        The log's id.
-    svc : Services
-        The service.
-    body : IdentifyIn or None
-        The options (``antid identify``'s); checked here so that a job fails only on its data.
-
-    Returns
-    -------
-    JobCreated
-        The queued job's id (202).
     """
     params = (body or IdentifyIn()).model_dump(exclude_none=True)
     _check_drive(params)

@@ -36,20 +36,6 @@ def _model_doc(svc: Services, model_id: str) -> ModelDocument:
 def list_models(svc: SvcDep, antenna: str | None = None, axis: str | None = None, log_id: Annotated[
         str | None, Query(alias="log")] = None, limit: Limit = 100, offset: Offset = 0) -> list[ModelSummary]:
     """The stored models, oldest first, filtered by antenna, axis and log.
-    \f
-    Parameters
-    ----------
-    svc : Services
-        The service.
-    antenna, axis, log_id : str or None
-        Filters (``?antenna=&axis=&log=``); None: any.
-    limit, offset : int
-        The page.
-
-    Returns
-    -------
-    list[ModelSummary]
-        The models of the page.
     """
     q = select(ModelRow).order_by(ModelRow.created_at, ModelRow.id)
     for column, value in ((ModelRow.antenna, antenna), (ModelRow.axis, axis), (ModelRow.log_id, log_id)):
@@ -64,18 +50,6 @@ def list_models(svc: SvcDep, antenna: str | None = None, axis: str | None = None
                                       404: ERRORS[404]})
 async def get_model(model_id: str, svc: SvcDep) -> Response:
     """One model's ``antid.model/1`` document.
-    \f
-    Parameters
-    ----------
-    model_id : str
-        The model's id.
-    svc : Services
-        The service.
-
-    Returns
-    -------
-    Response
-        The document as JSON (404 if there is none).
     """
     body = svc.model_json.get(model_id)
     if body is None:
@@ -96,22 +70,6 @@ def _load_model_json(svc: Services, model_id: str) -> bytes:
 def get_frf(model_id: str, svc: SvcDep, fmin: FreqQuery = None, fmax: FreqQuery = None,
             n: PointsQuery = 500) -> FrfOut:
     """Frequency response on ``n`` log-spaced points in [fmin, fmax] (default: 3 decades below Nyquist).
-    \f
-    Parameters
-    ----------
-    model_id : str
-        The model's id.
-    svc : Services
-        The service.
-    fmin, fmax : float or None
-        The band in Hz (``response.frequency_grid``).
-    n : int
-        Number of points.
-
-    Returns
-    -------
-    FrfOut
-        The response of the model's discrete input -> output map.
     """
     doc = _model_doc(svc, model_id)
     return FrfOut.model_validate(frf_payload(doc, model_id, frequency_grid(doc, fmin, fmax, n)))
@@ -123,22 +81,6 @@ def get_frf(model_id: str, svc: SvcDep, fmin: FreqQuery = None, fmax: FreqQuery 
 def get_bode(model_id: str, svc: SvcDep, fmin: FreqQuery = None, fmax: FreqQuery = None,
              n: Annotated[int, Query(ge=2, le=5000)] = 500) -> Response:
     """A Bode plot of the model (PNG), its modes marked.
-    \f
-    Parameters
-    ----------
-    model_id : str
-        The model's id.
-    svc : Services
-        The service.
-    fmin, fmax : float or None
-        The band in Hz (``response.frequency_grid``).
-    n : int
-        Number of points.
-
-    Returns
-    -------
-    Response
-        The PNG, 800 x 600 pixels.
     """
     doc = _model_doc(svc, model_id)
     return Response(bode_png(doc, model_id, frequency_grid(doc, fmin, fmax, n)), media_type="image/png")
