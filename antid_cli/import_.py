@@ -1,7 +1,8 @@
-"""``antid import FILE --rate HZ --input NAME --output NAME -o LOG.mcap``: legacy data to a field log.
+"""``antid import FILE [--rate HZ] --input NAME --output NAME -o LOG.mcap``: legacy data to a field log.
 
 Write the columns of a CSV / whitespace text table / MATLAB .mat (v5/v7) file as a native
-field log: column NAME becomes topic /NAME at --rate; --input and --output become the
+field log: column NAME becomes topic /NAME at --rate (default: the file's own fs/Ts variable
+or time column; a --rate that contradicts it needs --force-rate); --input and --output become the
 antid.test selectors. A text file's first line names its columns, unless --columns does (for
 headerless tables such as DaISy .dat files).
 """
@@ -11,7 +12,7 @@ import argparse
 
 from antid_cli import add_command
 from antid_cli.paths import check_outputs
-from fieldlogs import FieldLogError, import_legacy
+from fieldlogs import FieldLogError, import_legacy, read_metadata
 
 
 def _meta(text: str) -> tuple[str, str]:
@@ -27,7 +28,10 @@ def register(subparsers) -> None:
         help="legacy measurements (CSV, text table, MATLAB .mat) into the field-log format",
         description=__doc__.partition("\n\n")[2])
     p.add_argument("file", metavar="FILE")
-    p.add_argument("--rate", type=float, required=True, metavar="HZ", help="sample rate of the rows")
+    p.add_argument("--rate", type=float, metavar="HZ",
+                   help="sample rate of the rows (default: the file's own fs/Ts variable or time column)")
+    p.add_argument("--force-rate", action="store_true",
+                   help="write --rate even where it contradicts the file's own rate")
     p.add_argument("--input", required=True, metavar="NAME", help="column of the excitation")
     p.add_argument("--output", required=True, metavar="NAME", help="column of the response")
     p.add_argument("--signal", action="append", metavar="NAME",
@@ -45,8 +49,10 @@ def run(args: argparse.Namespace) -> int:
     if columns is not None and not all(columns):
         raise FieldLogError(f"--columns {args.columns!r} has an empty name")
     written = import_legacy(args.file, args.out, rate_hz=args.rate, input=args.input, output=args.output,
-                            signals=args.signal, columns=columns, metadata=dict(args.meta), t0_ns=args.start_ns)
+                            signals=args.signal, columns=columns, metadata=dict(args.meta), t0_ns=args.start_ns,
+                            force_rate=args.force_rate)
     n = next(iter(written.values())).size
+    rate = float(read_metadata(args.out)["sample_rate_hz"])
     print(f"{args.out}: {len(written)} signals ({', '.join('/' + k for k in written)}), {n} samples "
-          f"at {args.rate:g} Hz ({n / args.rate:.3f} s); input /{args.input}, output /{args.output}")
+          f"at {rate:g} Hz ({n / rate:.3f} s); input /{args.input}, output /{args.output}")
     return 0

@@ -100,10 +100,63 @@ def load_table(path: str | os.PathLike, columns: Sequence[str] | None = None
     return _text_columns(path, columns), {}
 
 
-def import_legacy(src: str | os.PathLike, dest: str | os.PathLike, *, rate_hz: float, input: str, output: str,
+#: .mat scalars that state the rows' sample rate (Hz) or sample time (s), by name
+RATE_NAMES = ("fs", "Fs", "FS", "fsamp", "sample_rate", "sample_rate_hz", "srate")
+PERIOD_NAMES = ("Ts", "ts", "dt", "DT", "sample_time", "sample_time_s")
+#: time columns whose steps give the rate
+TIME_NAMES = ("t", "time", "Time", "t_s")
+#: relative disagreement between a given rate and the file's own above which the import refuses
+RATE_TOLERANCE = 1e-3
+
+
+def file_rate(columns: Mapping[str, np.ndarray], metadata: Mapping[str, str]) -> tuple[float, str] | None:
+    """The sample rate a legacy file states itself, and where it states it.
+
+    A ``.mat`` scalar named like a rate (``fs``, ``Fs``, …: Hz) or a sample time (``Ts``,
+    ``dt``, …: s), else a time column (``t``, ``time``) whose steps are uniform to 1 %.
+
+    Parameters
+    ----------
+    columns : mapping
+        The file's columns (:func:`load_table`).
+    metadata : mapping
+        Its ``mat:<name>`` scalars.
+
+    Returns
+    -------
+    (float, str) or None
+        Hz and the variable it came from; None when the file states no rate.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from fieldlogs.legacy import file_rate
+    >>> file_rate({}, {"mat:fs": "2500.0"})
+    (2500.0, 'variable fs')
+    >>> file_rate({"t": np.arange(5) * 0.01}, {})
+    (100.0, 'time column t')
+    >>> file_rate({"u": np.zeros(5)}, {}) is None
+    True
+    """
+    for name in RATE_NAMES + PERIOD_NAMES:
+        value = metadata.get(f"mat:{name}")
+        if value is not None and float(value) > 0:
+            hz = float(value) if name in RATE_NAMES else 1.0 / float(value)
+            return hz, f"variable {name}"
+    for name in TIME_NAMES:
+        t = columns.get(name)
+        if t is not None and t.size >= 3:
+            steps = np.diff(t)
+            step = float(np.median(steps))
+            if step > 0 and np.all(np.abs(steps - step) <= 0.01 * step):
+                return float(round(1.0 / step, 9)), f"time column {name}"
+    return None
+
+
+def import_legacy(src: str | os.PathLike, dest: str | os.PathLike, *, rate_hz: float | None, input: str, output: str,
                   signals: Sequence[str] | None = None, columns: Sequence[str] | None = None,
-                  metadata: Mapping[str, str] | None = None, t0_ns: int = 0, compression: str = "zstd"
-                  ) -> dict[str, np.ndarray]:
+                  metadata: Mapping[str, str] | None = None, t0_ns: int = 0, compression: str = "zstd",
+                  force_rate: bool = False) -> dict[str, np.ndarray]:
     """Write a legacy file's columns as a native field log.
 
     Parameters
@@ -111,7 +164,8 @@ def import_legacy(src: str | os.PathLike, dest: str | os.PathLike, *, rate_hz: f
     src, dest
         Legacy file; MCAP file to write.
     rate_hz
-        Sample rate of the rows (the file has no times the import trusts).
+        Sample rate of the rows; None takes the file's own (:func:`file_rate`). A rate that
+        contradicts the file's own is refused unless ``force_rate``.
     input, output
         Column names of the excitation and the response: metadata ``input=/INPUT``,
         ``output=/OUTPUT``.
@@ -123,15 +177,16 @@ def import_legacy(src: str | os.PathLike, dest: str | os.PathLike, *, rate_hz: f
         Further ``antid.test`` entries (they override the file's ``mat:`` scalars).
     t0_ns
         Time of the first row.
+    force_rate
+        Write ``rate_hz`` even where the file states another rate.
 
     Returns
     -------
     dict
         The columns written, name -> samples.
     """
-    if not (np.isfinite(rate_hz) and rate_hz > 0):
-        raise FieldLogError(f"--rate must be a positive number of Hz, not {rate_hz!r}")
     table, found = load_table(src, columns)
+    rate_hz = _rate(os.fspath(src), rate_hz, file_rate(table, found), force_rate)
     wanted = list(dict.fromkeys([input, output, *(table if signals is None else signals)]))
     missing = [w for w in wanted if w not in table]
     if missing:
@@ -153,3 +208,18 @@ def import_legacy(src: str | os.PathLike, dest: str | os.PathLike, *, rate_hz: f
         write_log(tmp, {f"/{name}": (int(t0_ns), period, v) for name, v in chosen.items()}, meta,
                   compression=compression)
     return chosen
+
+
+def _rate(src: str, given: float | None, stated: tuple[float, str] | None, force: bool) -> float:
+    """The rate to write: the given one, checked against the file's own, or the file's."""
+    if given is None:
+        if stated is None:
+            raise FieldLogError(f"{src}: the file states no sample rate (no fs/Ts variable or time column): "
+                                f"give --rate")
+        return stated[0]
+    if not (np.isfinite(given) and given > 0):
+        raise FieldLogError(f"--rate must be a positive number of Hz, not {given!r}")
+    if stated is not None and not force and abs(given / stated[0] - 1) > RATE_TOLERANCE:
+        raise FieldLogError(f"{src}: --rate {given:g} Hz contradicts the file's own {stated[0]:g} Hz "
+                            f"({stated[1]}); leave --rate out, or give --force-rate")
+    return float(given)

@@ -96,3 +96,15 @@ def test_import_errors_exit_2_one_line(tmp_path, capsys, extra, words):
     assert code == 2
     (line,) = capsys.readouterr().err.splitlines()
     assert line.startswith("error: ") and words in line
+
+
+def test_import_takes_the_file_s_rate_and_refuses_a_contradicting_one(tmp_path, capsys, realdata_dir):
+    src = realdata_dir / "twomass-motorbench" / "MultisineTypeA.mat"
+    base = ["import", str(src), "--input", "iq_adx", "--output", "theta_mx", "-o"]
+    assert main(base + [str(tmp_path / "a.mcap")]) == 0
+    assert "at 2500 Hz" in capsys.readouterr().out
+    assert main(base + [str(tmp_path / "b.mcap"), "--rate", "1000"]) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert "contradicts the file's own 2500 Hz (variable fs)" in line and "--force-rate" in line
+    assert main(base + [str(tmp_path / "c.mcap"), "--rate", "1000", "--force-rate"]) == 0
+    assert "at 1000 Hz" in capsys.readouterr().out

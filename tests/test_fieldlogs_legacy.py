@@ -92,3 +92,32 @@ def test_bad_legacy_inputs(tmp_path):
     junk.write_bytes(b"\x00\x01garbage" * 10)
     with pytest.raises(FieldLogError, match=r"junk\.mat: not a readable MATLAB"):
         load_table(junk)
+
+
+@pytest.mark.parametrize("rel, rate, where", [
+    ("twomass-motorbench/MultisineTypeA.mat", 2500, "variable fs"),
+    ("emps/DATA_EMPS.mat", 1000, "time column t"),
+])
+def test_the_file_s_own_rate_is_used_and_a_contradicting_rate_refused(tmp_path, realdata_dir, rel, rate, where):
+    # the file states its rate (the bench's fs, EMPS's time column): --rate may be left out, a
+    # --rate that contradicts it is refused naming both, and --force-rate writes it all the same
+    src = realdata_dir / rel
+    cols = scipy.io.loadmat(src)
+    inp, out = ("iq_adx", "theta_mx") if "twomass" in rel else ("vir", "qm")
+    if "t" in cols:                                     # the independent reading of EMPS's rate
+        assert 1 / np.median(np.diff(cols["t"].ravel())) == pytest.approx(rate, rel=1e-4)
+    import_legacy(src, tmp_path / "own.mcap", rate_hz=None, input=inp, output=out)
+    assert read_signals(tmp_path / "own.mcap", [f"/{inp}"]).rate_hz == pytest.approx(rate, rel=1e-4)
+    with pytest.raises(FieldLogError, match=rf"--rate {2 * rate:g} Hz contradicts the file's own {rate:g}[.\d]* Hz "
+                                            rf"\({where}\)"):
+        import_legacy(src, tmp_path / "bad.mcap", rate_hz=2 * rate, input=inp, output=out)
+    assert not (tmp_path / "bad.mcap").exists()
+    import_legacy(src, tmp_path / "forced.mcap", rate_hz=2 * rate, input=inp, output=out, force_rate=True)
+    assert read_signals(tmp_path / "forced.mcap", [f"/{inp}"]).rate_hz == pytest.approx(2 * rate)
+
+
+def test_a_file_without_a_rate_needs_one(tmp_path):
+    src = tmp_path / "t.csv"
+    src.write_text("u,y\n" + "".join(f"{k},{2 * k}\n" for k in range(10)))
+    with pytest.raises(FieldLogError, match="states no sample rate.*give --rate"):
+        import_legacy(src, tmp_path / "o.mcap", rate_hz=None, input="u", output="y")
