@@ -393,3 +393,44 @@ def pole_frequency_damping(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if s.ndim == 0:
         return float(f), float(zeta)
     return f, zeta
+
+
+def transmission_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray) -> np.ndarray:
+    r"""Transmission zeros of the first input to the first output.
+
+    The finite generalised eigenvalues λ of the Rosenbrock system matrix,
+
+    .. math::
+
+        \begin{bmatrix} A & B \\ C & D \end{bmatrix} v
+        = \lambda \begin{bmatrix} I & 0 \\ 0 & 0 \end{bmatrix} v ,
+
+    where the response C (λI − A)⁻¹ B + D vanishes (scipy's QZ: no characteristic
+    polynomial is formed, so many lightly damped modes stay accurate).
+
+    Parameters
+    ----------
+    A, B, C, D : array_like
+        The model (discrete: zeros in z; continuous: in s).
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex zeros, each conjugate pair in full.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from antid.lti import transmission_zeros
+    >>> # (s + 2) / ((s + 1)(s + 3)) in controllable form: one zero at -2
+    >>> z = transmission_zeros([[0, 1], [-3, -4]], [[0], [1]], [[2, 1]], [[0]])
+    >>> np.round(z.real, 9).tolist()
+    [-2.0]
+    """
+    A, B, C, D = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, C, D))
+    n = A.shape[0]
+    M = np.block([[A, B[:, :1]], [C[:1], D[:1, :1]]])
+    N = np.zeros((n + 1, n + 1))
+    N[:n, :n] = np.eye(n)
+    lam = linalg.eig(M, N, right=False)
+    return lam[np.isfinite(lam) & (np.abs(lam) < 1e12)]

@@ -24,7 +24,8 @@ SCHEMA = "antid.model/1"
 # ``order``): the subspace diagrams end at 30 states, and each forced mode past them costs a
 # refinement fit of its own, tens of seconds on a long log
 MAX_MODES = 30
-MAX_ZOH_MISMATCH = 1e-4   # _check: relative response error between the ZOH of ``continuous`` and ``discrete``
+MAX_ZOH_MISMATCH = 1e-4
+MAX_ZERO_DAMPING = 0.3    # anti_resonances: a zero pair this damped makes no dip a drive engineer reads   # _check: relative response error between the ZOH of ``continuous`` and ``discrete``
 
 
 @dataclass
@@ -78,6 +79,70 @@ class Mode:
     def from_dict(cls, d: dict[str, Any]) -> "Mode":
         return cls(float(d["frequency_hz"]), float(d["damping"]), d.get("kind", "flexible"),
                    d.get("hankel_singular_value"), d.get("ci95"))
+
+
+@dataclass
+class Zero:
+    """An oscillatory transmission zero (anti-resonance) of one input → output element.
+
+    Attributes
+    ----------
+    frequency_hz, damping : float
+        Of the zero pair, as a mode's (2.32) with the zero in place of the pole.
+    input, output : int
+        The element (0, 0 for a single-input single-output model).
+
+    Examples
+    --------
+    >>> from antid.modeldoc import Zero
+    >>> Zero(53.9, 0.02).to_dict()
+    {'input': 0, 'output': 0, 'frequency_hz': 53.9, 'damping': 0.02}
+    """
+
+    frequency_hz: float
+    damping: float
+    input: int = 0
+    output: int = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        """The document's form (the ``zeros`` items of ``antid-model-2.schema.json``)."""
+        return {"input": int(self.input), "output": int(self.output), "frequency_hz": float(self.frequency_hz),
+                "damping": float(self.damping)}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Zero:
+        """The inverse of :meth:`to_dict`."""
+        return cls(float(d["frequency_hz"]), float(d["damping"]), int(d.get("input", 0)), int(d.get("output", 0)))
+
+
+def anti_resonances(ss: StateSpaceMatrices, dt: float, f_max: float) -> list[Zero]:
+    """The oscillatory transmission zeros of a discrete model below ``f_max``, by frequency.
+
+    Zeros z of the first input → output (:func:`antid.lti.transmission_zeros`) as continuous
+    s = log(z)/Δt, one per conjugate pair, frequency and damping as a pole's (2.32). Real
+    zeros (a rigid body's, a sampling zero on the negative real axis) and heavily damped ones
+    (ζ ≥ ``MAX_ZERO_DAMPING``: a compensator's, no dip in the response) are not anti-resonances.
+
+    Parameters
+    ----------
+    ss : StateSpaceMatrices
+        The discrete model.
+    dt : float
+        Its sample time (s).
+    f_max : float
+        Highest frequency reported (Hz): the band the model describes.
+
+    Returns
+    -------
+    list of Zero
+    """
+    from antid.lti import continuous_poles, pole_frequency_damping, transmission_zeros
+
+    z = transmission_zeros(*ss.matrices)
+    z = z[(z.imag > 1e-9 * np.maximum(1.0, np.abs(z))) & (np.abs(z) > 1e-12)]
+    f, zeta = pole_frequency_damping(continuous_poles(z, dt))
+    keep = np.argsort(f)
+    return [Zero(float(f[k]), float(zeta[k])) for k in keep if 0 < f[k] <= f_max and zeta[k] < MAX_ZERO_DAMPING]
 
 
 @dataclass
@@ -166,6 +231,8 @@ class ModelDocument:
         Units of u and y.
     drive : dict of str to Param
         Drive parameters (Table 2.1 names), analytical or fitted.
+    zeros : list of Zero
+        Anti-resonances (oscillatory transmission zeros) in the model's band.
     validation : dict
         The validation section (:meth:`ValidationReport.to_dict`), empty when not validated.
     provenance : dict
@@ -210,6 +277,7 @@ class ModelDocument:
     input_unit: str | None = None
     output_unit: str | None = None
     drive: dict[str, Param] = field(default_factory=dict)
+    zeros: list[Zero] = field(default_factory=list)
     validation: dict[str, Any] = field(default_factory=dict)
     provenance: dict[str, Any] = field(default_factory=dict)
     id: str | None = None
@@ -237,6 +305,8 @@ class ModelDocument:
         d["modes"] = [m.to_dict() for m in self.modes]
         if self.drive:
             d["drive"] = {k: p.to_dict() for k, p in self.drive.items()}
+        if self.zeros:
+            d["zeros"] = [z.to_dict() for z in self.zeros]
         if self.validation:
             d["validation"] = _jsonable(self.validation)
         if self.provenance:
@@ -271,6 +341,7 @@ class ModelDocument:
                 input_unit=d["input"].get("unit"),
                 output_unit=d["output"].get("unit"),
                 drive={k: Param.from_dict(v) for k, v in (d.get("drive") or {}).items()},
+                zeros=[Zero.from_dict(z) for z in d.get("zeros") or []],
                 validation=d.get("validation") or {},
                 provenance=d.get("provenance") or {},
                 id=d.get("id"),

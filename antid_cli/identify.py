@@ -54,6 +54,8 @@ def format_summary(doc, fit_percent: float | None) -> str:
                      f"[{fci[0]:.4f}, {fci[1]:.4f}]" if fci else "-", f"{m.damping:.4f}",
                      f"[{zci[0]:.4f}, {zci[1]:.4f}]" if zci else "-",
                      "-" if m.hankel_singular_value is None else f"{m.hankel_singular_value:.4g}"])
+    for z in doc.zeros:
+        rows.append(["anti-res", f"{z.frequency_hz:.4f}", "-", f"{z.damping:.4f}", "-", "-"])
     widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
     lines = [f"model {doc.input_selector} -> {doc.output_selector}, dt {doc.sample_time_s:g} s, "
              f"{doc.discrete.A.shape[0]} states"]

@@ -92,3 +92,35 @@ def test_inconsistent_documents_are_refused(tmp_path, break_it, message):
     with pytest.raises(AntidError, match=message) as err:
         ModelDocument.load(path)
     assert "\n" not in str(err.value) and str(path) in str(err.value)
+
+
+def test_anti_resonances_of_the_analytical_model_are_python_control_s_zeros():
+    # the discrete model's oscillatory transmission zeros (QZ of the Rosenbrock matrix) against
+    # python-control's zeros of the continuous loop: the ZOH moves them by far less than 0.1 %
+    import control
+
+    from antid import analytical_document, load_antenna
+    from antid.analytical.loop import rate_to_encoder
+    from antid.lti import pole_frequency_damping
+
+    cfg = load_antenna("dsn34")
+    z = control.zeros(rate_to_encoder(cfg))
+    f, zeta = pole_frequency_damping(z[(z.imag > 0)])
+    light = sorted((fk, zk) for fk, zk in zip(f, zeta) if zk < 0.3)
+    doc = analytical_document(cfg)
+    got = [(q.frequency_hz, q.damping) for q in doc.zeros]
+    assert len(got) == len(light) == 4
+    np.testing.assert_allclose(got, light, rtol=1e-3)
+    again = ModelDocument.from_dict(doc.to_dict())
+    assert [q.to_dict() for q in again.zeros] == doc.to_dict()["zeros"]
+
+
+def test_transmission_zeros_agree_with_scipy():
+    import scipy.signal
+
+    from antid.lti import transmission_zeros
+
+    num, den = np.polymul([1, 0.2, 4.0], [1, 3.0]), np.polymul([1, 0.1, 9.0], np.polymul([1, 0.3, 1.0], [1, 5.0]))
+    A, B, C, D = scipy.signal.tf2ss(num, den)
+    np.testing.assert_allclose(np.sort_complex(transmission_zeros(A, B, C, D)), np.sort_complex(np.roots(num)),
+                               rtol=1e-9)

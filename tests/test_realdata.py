@@ -112,6 +112,8 @@ def test_twomass_general_identification_shows_both(twomass):
     lm = np.log(np.abs(doc.frequency_response(f)) * (2 * np.pi * f) ** 2)
     assert 75.0 <= f[np.argmax(lm)] <= 77.0
     assert 53.0 <= f[np.argmin(lm)] <= 55.0
+    # the anti-resonance as a reported zero, within 2 % of the published 53-55 Hz
+    assert any(0.98 * 53.0 <= z.frequency_hz <= 1.02 * 55.0 and z.damping < 0.1 for z in doc.zeros), doc.zeros
 
 
 # --- EMPS (Janot, Gautier, Brunot 2019) ------------------------------------------------------

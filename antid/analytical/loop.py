@@ -23,7 +23,7 @@ from antid.analytical.antennas import AntennaConfig
 from antid.analytical.drive import UNITS, drive_system
 from antid.analytical.modal import check_sampling, discretize, modal_state_space
 from antid.lti import StateSpaceMatrices, pole_frequency_damping
-from antid.modeldoc import Mode, ModelDocument, Param
+from antid.modeldoc import Mode, ModelDocument, Param, anti_resonances
 
 INPUTS = ["rate_cmd", "wind_torque"]
 OUTPUTS = ["encoder", "tachometer", "current"]
@@ -141,6 +141,7 @@ def analytical_document(cfg: AntennaConfig, dt: float | None = None) -> ModelDoc
         discrete=StateSpaceMatrices(disc.A, disc.B, disc.C, disc.D),
         continuous=StateSpaceMatrices(siso.A, siso.B, siso.C, siso.D),
         modes=modes,
+        zeros=anti_resonances(StateSpaceMatrices(disc.A, disc.B, disc.C, disc.D), dt, 0.4 / dt),
         drive=drive,
         provenance={"method": "analytical velocity loop (drive + modal structure, Gawronski 2008 ch. 2)",
                     "config": cfg.source, "software": f"antid {__version__}"},

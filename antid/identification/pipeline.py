@@ -61,7 +61,7 @@ from antid.identification.subspace import (
     pole_modes,
 )
 from antid.lti import StateSpaceMatrices, c2d, d2c
-from antid.modeldoc import MAX_MODES, ModelDocument
+from antid.modeldoc import MAX_MODES, ModelDocument, anti_resonances
 from antid.records import Records, auto_split_mode, split_records
 from antid.threads import one_blas_thread
 from antid.validation.verdict import MeasuredModes, comparable, nrmse_fit, simulate_compare, validate_arrays
@@ -631,6 +631,7 @@ def _document(recordings: Sequence, input: str, output: str, data: _Data, mf: Mo
         validation=validation,
         provenance=_provenance(recordings, data, fit, choice, sub),
     )
+    doc.zeros = anti_resonances(doc.discrete, 1 / fs, data.band[1])
     doc.provenance["fit_percent_frf"] = _fit_percent(doc.frequency_response(data.frf.f), data.frf, data.band)
     doc.provenance["integrators"] = data.integrators   # z = 1 poles: given, or detect_integrators' count
     return doc
