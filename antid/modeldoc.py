@@ -24,8 +24,8 @@ SCHEMA = "antid.model/1"
 # ``order``): the subspace diagrams end at 30 states, and each forced mode past them costs a
 # refinement fit of its own, tens of seconds on a long log
 MAX_MODES = 30
-MAX_ZOH_MISMATCH = 1e-4
-MAX_ZERO_DAMPING = 0.3    # anti_resonances: a zero pair this damped makes no dip a drive engineer reads   # _check: relative response error between the ZOH of ``continuous`` and ``discrete``
+MAX_ZOH_MISMATCH = 1e-4   # _check: relative response error between the ZOH of ``continuous`` and ``discrete``
+MAX_ZERO_DAMPING = 0.3    # anti_resonances: a zero pair this damped makes no dip a drive engineer reads
 
 
 @dataclass
