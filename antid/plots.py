@@ -55,8 +55,10 @@ def plot_bode_overlay(ax_mag, ax_phase, f, models, *, measured=None, coherence=N
     where the noise dominates) and the coherence γ² on a twin axis of the magnitude plot. Its
     phase is drawn only on the lines with γ² ≥ ``min_coherence`` inside ``band`` (elsewhere
     the phase of noise is a random angle, and unwrapping through it runs off by thousands of
-    degrees), unwrapped over those lines and moved by a multiple of 360° onto the first
-    model's branch at the first of them. ``band`` (Hz) shades the excited band and limits the
+    degrees). With a model, the measured phase is drawn as the first model's unwrapped phase
+    plus the wrapped phase of H_measured / H_model (within ±180°): where they agree they lie
+    on one branch whatever the lines skipped between them; alone, it is unwrapped over its
+    lines. ``band`` (Hz) shades the excited band and limits the
     frequency axis to it (× 1.5 each side), ``modes`` (Hz) are marked by dashed vertical lines.
     Returns the coherence axis (None without ``measured``).
     Used by ``antid validate``'s plot and the service's ``/bode.png`` (model only).
@@ -75,10 +77,10 @@ def plot_bode_overlay(ax_mag, ax_phase, f, models, *, measured=None, coherence=N
                 good &= (f >= band[0]) & (f <= band[1])
             idx = np.flatnonzero(good)
             ph = np.full(len(f), np.nan)
-            if idx.size:
+            if idx.size and phases:
+                ph[idx] = phases[0][idx] + np.degrees(np.angle(H[idx] / np.asarray(models[0][1])[idx]))
+            elif idx.size:
                 ph[idx] = np.degrees(np.unwrap(np.angle(H[idx])))
-                if phases:
-                    ph += 360 * np.round((phases[0][idx[0]] - ph[idx[0]]) / 360)
             alpha = np.clip(0.15 + 0.85 * coh[1:], 0, 1)
             for ax, val in ((ax_mag, 20 * np.log10(np.abs(H))), (ax_phase, ph)):
                 pts = np.column_stack([f, val])

@@ -75,3 +75,23 @@ def test_measured_phase_only_on_coherent_lines_on_the_models_branch():
     assert np.allclose(drawn_ph, np.interp(drawn_f, f, model_ph), atol=1e-6)
     assert a1.get_xlim() == pytest.approx((0.2 / 1.5, 15.0))
     plt.close(fig)
+
+
+def test_measured_phase_stays_on_the_model_s_branch_across_a_gap():
+    # a delay rolls the phase through several turns across 1-5 Hz, where the measured lines are
+    # not coherent: unwrapping the coherent lines alone jumps the gap by a wrong number of
+    # turns; drawn against the model, the measured phase lies on its branch on both sides
+    f = np.geomspace(0.2, 10, 300)
+    H = np.exp(-2j * np.pi * f * 0.3) / (2j * np.pi * f)
+    coh = np.where((f > 1) & (f < 5), 0.1, 0.95)
+    meas = H * (1 + 0.02j)
+    fig, (a1, a2) = plt.subplots(2, 1)
+    plot_bode_overlay(a1, a2, f, [("model", H)], measured=meas, coherence=coh, band=(0.2, 10.0))
+    segs = a2.collections[0].get_segments()
+    drawn_f = np.concatenate([s[:, 0] for s in segs])
+    drawn_ph = np.concatenate([s[:, 1] for s in segs])
+    model_ph = np.interp(drawn_f, f, np.degrees(np.unwrap(np.angle(H))))
+    assert drawn_f.max() > 5 and np.max(np.abs(drawn_ph - model_ph)) < 2.0
+    naive = np.degrees(np.unwrap(np.angle(meas[coh > 0.5])))        # what unwrapping alone gives
+    assert np.max(np.abs(naive - np.degrees(np.unwrap(np.angle(H)))[coh > 0.5])) > 300
+    plt.close(fig)
