@@ -344,3 +344,19 @@ def test_cli_validate_exit_4_when_the_log_cannot_judge(tmp_path, capsys):
     analytical_document(cfg).save(model)
     assert main(["validate", str(log), str(model)]) == 4
     assert "verdict: INCONCLUSIVE" in capsys.readouterr().out
+
+
+def test_a_record_too_short_for_the_misfit_test_is_inconclusive(realdata_dir):
+    # the DaISy robot arm: 512 held-out samples give the residual 2 windows of 256, where the
+    # coherence test cannot tell a misfit from noise (Beta(1, 1)): the verdict says it cannot
+    # judge (exit 4) rather than passing a model 5 % off or failing a 96 %-fit one
+    from antid.identification.pipeline import identify
+    from fieldlogs import Recording
+    a = np.loadtxt(realdata_dir / "daisy-robot-arm" / "robot_arm.dat")
+    u, y = a[:, 0], a[:, 1]
+    rec = Recording("arm", 100.0, 0, {"u": u[:512], "y": y[:512]}, [(0, 512)], {}, [])
+    doc = identify([rec], "u", "y", holdout=None).model
+    report = validate_arrays(doc, [(u[:512], y[:512])], [(u[512:], y[512:])], 100.0, split="second half")
+    assert report.fit_percent > 90
+    assert report.verdict == INCONCLUSIVE and not report.checks
+    assert "too short" in report.table()

@@ -85,6 +85,9 @@ CONSISTENT, NOT_CONSISTENT, INCONCLUSIVE = "consistent", "not consistent", "inco
 EXIT_STATUS = {CONSISTENT: 0, NOT_CONSISTENT: 1, INCONCLUSIVE: 4}
 #: Excited and coherent lines a band needs to be judged.
 MIN_BAND_LINES = 5
+#: Independent (non-overlapping) windows the misfit test needs: its coherence is Beta(1, n_d − 1),
+#: and with fewer it cannot tell a misfit from noise (``band_errors``).
+MIN_TEST_WINDOWS = 4
 #: A mode's own band reaches this factor below and above it (half way to a neighbour at most).
 MODE_BAND_RATIO = 1.3
 #: Modes closer than this ratio share one band.
@@ -587,7 +590,8 @@ def band_errors(measured: FRF, residual: FRF, H_model: np.ndarray, bands: Sequen
         One per band that overlaps the excited band, a band with fewer than
         ``MIN_BAND_LINES`` excited, coherent lines merged with its thinner neighbour (the
         record's resolution, not the band, then sets what can be judged); ``judged`` False
-        only when all of them together have fewer.
+        when all of them together have fewer, or the residual has fewer than
+        ``MIN_TEST_WINDOWS`` windows (a record too short for the test).
 
     Notes
     -----
@@ -622,7 +626,7 @@ def band_errors(measured: FRF, residual: FRF, H_model: np.ndarray, bands: Sequen
     for a, b in spans:
         held = [m for m in modes_hz if a <= m <= b]
         sel = lines(a, b)
-        if sel.size < MIN_BAND_LINES:
+        if sel.size < MIN_BAND_LINES or residual.n_averages < MIN_TEST_WINDOWS:
             out.append(BandError(a, b, int(sel.size), float("nan"), float("nan"), float("nan"), False, False, held))
             continue
         w = coh[sel]
@@ -761,7 +765,8 @@ def _evidence_notes(bands: Sequence[BandError], unjudged: Sequence[float], excit
     notes = []
     thin = [b for b in bands if not b.judged]
     if thin:
-        notes.append("not judged (fewer than " f"{MIN_BAND_LINES} excited, coherent lines): "
+        notes.append(f"not judged (fewer than {MIN_BAND_LINES} excited, coherent lines, or a record too short "
+                     f"for {MIN_TEST_WINDOWS} independent windows): "
                      + ", ".join(f"{b.f_lo:.3g}-{b.f_hi:.3g} Hz" for b in thin))
     if unjudged:
         hint = (" (a swept test's tail holds only the top of its sweep: --split-mode interleaved or "
@@ -908,6 +913,7 @@ def validate_arrays(model: ModelDocument, train: Records, val: Records, fs: floa
 def _nperseg(records: Sequence[np.ndarray]) -> int:
     """Welch window: the largest power of 2 giving 4 windows of the longest record (≥ 256)."""
     return int(2 ** np.floor(np.log2(max(max(len(r) for r in records) / 4, 256))))
+
 
 
 def _records(recordings: Sequence, input: str, output: str, min_len: int) -> Records:
