@@ -707,8 +707,8 @@ def informational_notes(whiteness_p: float, xcorr_p: float, nis_p: float) -> lis
     """Plain words for the time-domain tests that fail (module docstring: they do not decide)."""
     notes = []
     if whiteness_p < INFO_P:
-        notes.append("innovations coloured: the disturbance is not white (e.g. wind), the Kalman filter's "
-                     "noise model assumes it is — informational, not part of the verdict")
+        notes.append("innovations coloured: the output's disturbance is not white, as the Kalman filter's "
+                     "noise model assumes — informational, not part of the verdict")
     if xcorr_p < INFO_P:
         notes.append("input-innovation cross-correlation significant; its χ² assumes white innovations — "
                      "informational, not part of the verdict")
@@ -769,8 +769,8 @@ def _evidence_notes(bands: Sequence[BandError], unjudged: Sequence[float], excit
                      f"for {MIN_TEST_WINDOWS} independent windows): "
                      + ", ".join(f"{b.f_lo:.3g}-{b.f_hi:.3g} Hz" for b in thin))
     if unjudged:
-        hint = (" (a swept test's tail holds only the top of its sweep: --split-mode interleaved or "
-                "--validation-log judge more)" if split.startswith("last") else "")
+        hint = (" (a tail split holds only what the end of the test excites — the top of a sweep: "
+                "--split-mode interleaved or --validation-log may judge more)" if split.startswith("last") else "")
         notes.append(f"the validation data excite {excited[0]:.3g}-{excited[1]:.3g} Hz; the model's mode(s) at "
                      + ", ".join(f"{f:.3g}" for f in unjudged) + f" Hz lie where they give no evidence{hint}")
     return notes
