@@ -95,3 +95,41 @@ def simulate(sys: TestSystem, duration_s: float, *, excitation: str = "white_noi
         w = signal.sosfilt(signal.butter(2, 0.5, fs=sys.fs, output="sos"), rng.standard_normal(n)) * wind
         y = y + zoh_filter(sys.numw, sys.denw, sys.fs, w)
     return u, y + noise_rad * rng.standard_normal(n)
+
+
+MANY_MODES_HZ = (2.1, 3.4, 4.6, 5.2, 5.25, 6.9, 8.3, 10.1, 12.4, 12.52)   # two pairs 1 % apart
+MANY_DAMPING = (0.02, 0.015, 0.03, 0.01, 0.012, 0.025, 0.02, 0.03, 0.015, 0.018)
+
+
+def many_mode_structure(seed: int, fs: float = 200.0, duration_s: float = 300.0, noise: float = 0.02):
+    """(u, y): a ground-vibration-test stand-in, force -> acceleration of a structure with the
+    modes MANY_MODES_HZ / MANY_DAMPING (no integrator: x'' is the output, a feedthrough D),
+    modal gains of random size and sign, white force, white sensor noise of ``noise`` × std(y);
+    discretised exactly (ZOH, control.sample_system)."""
+    rng = np.random.default_rng(seed)
+    gains = rng.uniform(0.3, 1.0, len(MANY_MODES_HZ)) * rng.choice([-1, 1], len(MANY_MODES_HZ))
+    n = 2 * len(MANY_MODES_HZ)
+    A, B, C, D = np.zeros((n, n)), np.zeros((n, 1)), np.zeros((1, n)), np.zeros((1, 1))
+    for i, (f, z, g) in enumerate(zip(MANY_MODES_HZ, MANY_DAMPING, gains)):
+        w = 2 * np.pi * f
+        A[2 * i:2 * i + 2, 2 * i:2 * i + 2] = [[0, 1], [-w * w, -2 * z * w]]
+        B[2 * i + 1, 0] = 1.0
+        C[0, 2 * i:2 * i + 2] = g * np.array([-w * w, -2 * z * w])
+        D[0, 0] += g
+    d = control.sample_system(control.ss(A, B, C, D), 1 / fs, "zoh")
+    N = int(duration_s * fs)
+    u = rng.standard_normal(N)
+    y = signal.dlsim((d.A, d.B, d.C, d.D, 1 / fs), u)[1][:, 0]
+    return u, y + noise * np.std(y) * rng.standard_normal(N)
+
+
+def match_modes(truth_hz, found_hz) -> list[tuple[int, int]]:
+    """One-to-one pairs (truth index, found index), nearest relative frequency first."""
+    dist = sorted((abs(g / f - 1), i, j) for i, f in enumerate(truth_hz) for j, g in enumerate(found_hz))
+    used_i, used_j, pairs = set(), set(), []
+    for _, i, j in dist:
+        if i not in used_i and j not in used_j:
+            used_i.add(i)
+            used_j.add(j)
+            pairs.append((i, j))
+    return sorted(pairs)

@@ -17,7 +17,7 @@ from antid.analytical.antennas import load_antenna
 from antid.analytical.loop import oscillatory_modes, rate_to_encoder
 from antid.analytical.modal import discretize
 from antid.errors import IdentificationError
-from antid.identification.pipeline import identify_logs
+from antid.identification.pipeline import identify, identify_logs
 from antid.simulate import simulate_test, write_test
 from antid_cli import main
 
@@ -391,3 +391,47 @@ def test_a_chirp_finds_the_modes_owned_by_the_capped_rungs(tmp_path):
     test = simulate_test(cfg, excitation="chirp", duration_s=300, rate_hz=200.0, seed=5, wind=WIND)
     write_test(test, tmp_path / "high.mcap")
     check_accuracy(identify_logs([tmp_path / "high.mcap"]).model.to_dict(), cfg)
+
+
+def _many_mode_fit(seed):
+    from _identsys import MANY_DAMPING, MANY_MODES_HZ, many_mode_structure, match_modes
+
+    from fieldlogs import Recording
+
+    u, y = many_mode_structure(seed)
+    doc = identify([Recording("gvt", 200.0, 0, {"u": u, "y": y}, [(0, len(u))], {}, [])], "u", "y").model
+    flex = [m for m in doc.modes if m.kind == "flexible" and m.damping < 0.3]
+    pairs = match_modes(MANY_MODES_HZ, [m.frequency_hz for m in flex])
+    rows = [(MANY_MODES_HZ[i], MANY_DAMPING[i], flex[j]) for i, j in pairs]
+    return doc, flex, rows
+
+
+def test_a_many_mode_structure_without_integrator_automatically():
+    # force -> acceleration of a 10-mode structure (2-12.5 Hz, two pairs 1 % apart): no
+    # integrator is invented from the noise below the first mode, every mode is found within
+    # 1 % / 30 % and nothing else, every interval finite and the damping in [0, 1]
+    doc, flex, rows = _many_mode_fit(0)
+    assert doc.provenance["integrators"] == 0 and not [m for m in doc.modes if m.kind == "rigid"]
+    assert len(rows) == len(flex) == 10
+    for f, z, m in rows:
+        assert abs(m.frequency_hz / f - 1) < 0.01 and abs(m.damping / z - 1) < 0.3, (f, z, m)
+        assert all(np.isfinite(v) for v in m.ci95["frequency_hz"] + m.ci95["damping"])
+        assert 0 <= m.ci95["damping"][0] <= m.damping <= m.ci95["damping"][1] <= 1
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "open in #19: over seeds 0-19, 197 of 200 modes found within 1 %/30 % (a close pair merged "
+    "once or twice), 2 spurious modes, and the 95 % intervals cover the truth for 86 % of the "
+    "frequencies and 87 % of the dampings, short of 90 %"))
+def test_a_many_mode_structure_over_seeds_none_spurious_intervals_cover():
+    found = spurious = cover_f = cover_z = 0
+    for seed in range(20):
+        _, flex, rows = _many_mode_fit(seed)
+        spurious += len(flex) - len(rows)
+        for f, z, m in rows:
+            found += abs(m.frequency_hz / f - 1) < 0.01 and abs(m.damping / z - 1) < 0.3
+            cover_f += m.ci95["frequency_hz"][0] <= f <= m.ci95["frequency_hz"][1]
+            cover_z += m.ci95["damping"][0] <= z <= m.ci95["damping"][1]
+    assert found == 200 and spurious == 0
+    assert cover_f >= 0.9 * found and cover_z >= 0.9 * found

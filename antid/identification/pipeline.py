@@ -190,9 +190,7 @@ def detect_integrators(frf: FRF, band: tuple[float, float], metadata: dict | Non
         if n not in (0, 1, 2):
             raise IdentificationError(f"metadata integrators={meta!r} is not 0, 1 or 2")
         return n
-    m = (frf.f >= band[0]) & (frf.f <= 3 * band[0])
-    if np.sum(m) < 3:
-        m = np.argsort(frf.f)[:3]
+    m = _low_coherent_lines(frf, band[0])
     w = frf.coherence[m]
     n_slope = -np.polyfit(np.log10(frf.f[m]), 20 * np.log10(np.abs(frf.H[m])), 1, w=np.sqrt(w))[0] / 20
     n_phase = -np.degrees(np.sum(w * np.unwrap(np.angle(frf.H[m]))) / np.sum(w)) / 90
@@ -200,6 +198,21 @@ def detect_integrators(frf: FRF, band: tuple[float, float], metadata: dict | Non
     n = int(np.clip(np.round(min(n_slope, n_phase)), 0, 2))
     off = (n_phase - n + 1) % 2 - 1                       # phase error of n integrators, modulo 180°
     return max(n - 1, 0) if abs(off) > 0.5 else n
+
+
+def _low_coherent_lines(frf: FRF, f_lo: float) -> np.ndarray:
+    """Indices of the lines that speak for the low-frequency asymptote: those in [f_0, 3 f_0]
+    whose coherence is significant (above 1 − 0.05^{1/(n_avg−1)}, as :func:`fit_band`'s top),
+    f_0 the first such line at or above ``f_lo``; at least the first three such lines. The
+    bottom of the fitted band need not be coherent (a force → acceleration FRF vanishes
+    towards 0 Hz), and a slope read off noise makes an integrator of nothing."""
+    thr = 1 - 0.05 ** (1 / max(frf.n_averages - 1, 1))
+    coherent = np.flatnonzero((frf.f >= f_lo) & (frf.coherence >= thr))
+    if coherent.size < 3:
+        return np.flatnonzero(frf.f >= f_lo)[:3] if np.sum(frf.f >= f_lo) >= 3 else np.argsort(frf.f)[:3]
+    f0 = frf.f[coherent[0]]
+    inside = coherent[frf.f[coherent] <= 3 * f0]
+    return inside if inside.size >= 3 else coherent[:3]
 
 
 def pole_candidates(records: Records, fs: float, f_hi: float, progress: Progress | None, where: str,
