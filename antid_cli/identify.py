@@ -66,9 +66,11 @@ def format_summary(doc, fit_percent: float | None) -> str:
     v = doc.validation
     if "fit_percent" in v:
         failed = [k for k, ok in v["checks"].items() if not ok]
+        verdict = v.get("verdict", "consistent" if v["consistent"] else "not consistent")
+        words = {"consistent": "consistent", "inconclusive": "inconclusive (the held-out part cannot judge it)",
+                 "not consistent": "NOT consistent (" + ", ".join(failed) + ")"}
         lines.append(f"held-out validation ({v['split']}, model estimated without it): simulation fit "
-                     f"{v['fit_percent']:.1f} %, rate fit {v['rate_fit_percent']:.1f} %, "
-                     + ("consistent" if v["consistent"] else "NOT consistent (" + ", ".join(failed) + ")"))
+                     f"{v['fit_percent']:.1f} %, rate fit {v['rate_fit_percent']:.1f} %, " + words[verdict])
     elif "skipped" in v:
         lines.append(v["skipped"])
     if "drive_warning" in doc.provenance:
