@@ -24,8 +24,7 @@ import numpy as np
 import scipy.signal
 
 from antid.errors import AntidError
-
-KINDS = ("white_noise", "chirp", "multisine", "prbs")
+from antid.fieldtest import KINDS
 
 
 def _check_common(n: int, fs: float, amplitude: float) -> None:

@@ -12,7 +12,6 @@ import argparse
 
 from antid_cli import add_command
 from antid_cli.paths import check_outputs
-from fieldlogs import FieldLogError, import_legacy, read_metadata
 
 
 def _meta(text: str) -> tuple[str, str]:
@@ -44,6 +43,8 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from fieldlogs import FieldLogError, import_legacy, read_metadata
+
     check_outputs([args.out], [args.file])
     columns = [c.strip() for c in args.columns.split(",")] if args.columns else None
     if columns is not None and not all(columns):

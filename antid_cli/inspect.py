@@ -4,10 +4,13 @@ from __future__ import annotations
 import argparse
 import json
 from datetime import datetime, timezone
+from typing import TYPE_CHECKING
 
 from antid_cli import add_command
 from antid_cli.progress import progress_bar
-from fieldlogs import LogInfo, inspect_log
+
+if TYPE_CHECKING:
+    from fieldlogs import LogInfo
 
 
 def register(subparsers) -> None:
@@ -48,6 +51,8 @@ def format_info(info: LogInfo) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from fieldlogs import inspect_log
+
     info = inspect_log(args.log, progress=progress_bar())
     print(json.dumps(info.to_dict(), indent=2) if args.json else format_info(info))
     return 0

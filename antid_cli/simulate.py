@@ -10,17 +10,14 @@ from __future__ import annotations
 import argparse
 import os
 
-from antid.analytical.antennas import load_antenna
 from antid.errors import AntidError
-from antid.excitation import KINDS
-from antid.simulate import (
+from antid.fieldtest import (
     DEFAULT_AMPLITUDE,
     DEFAULT_BAND,
     DEFAULT_ENCODER_BITS,
     DEFAULT_WIND_RMS,
+    KINDS,
     SensorNoise,
-    simulate_test,
-    write_test,
 )
 from antid_cli import add_command
 from antid_cli.paths import check_outputs
@@ -91,6 +88,9 @@ def _parse_bits(text: str) -> int | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from antid.analytical.antennas import load_antenna
+    from antid.simulate import simulate_test, write_test
+
     check_outputs([args.output], [args.antenna])
     options = dict(excitation=args.excitation, duration_s=args.duration, rate_hz=args.rate, seed=args.seed)
     # the options left out keep simulate_test's defaults
