@@ -12,6 +12,7 @@ from fieldlogs.lazy import lazy_exports
 # public name -> module that defines it; loaded on first use (``import fieldlogs.errors``
 # for an error class must not cost the MCAP, zstd and scipy.io imports of the readers)
 _WHERE = {
+    "DecodeLimits": "fieldlogs.reader",
     "Recording": "fieldlogs.align", "read_signals": "fieldlogs.align", "FieldLogError": "fieldlogs.errors",
     "LogInfo": "fieldlogs.inspect", "inspect_log": "fieldlogs.inspect", "import_legacy": "fieldlogs.legacy",
     "load_table": "fieldlogs.legacy", "read_metadata": "fieldlogs.reader", "Selector": "fieldlogs.selectors",

@@ -29,7 +29,7 @@ import numpy as np
 
 from fieldlogs.errors import FieldLogError
 from fieldlogs.progress import Progress, scaled
-from fieldlogs.reader import Series, scan_log
+from fieldlogs.reader import DecodeLimits, Series, scan_log
 from fieldlogs.selectors import parse_selector
 
 GAP_PERIODS = 2.0  # a spacing above this many nominal periods is a gap (fieldlogs-format.md)
@@ -265,7 +265,7 @@ def align(path: str, series: dict[str, Series], rate_hz: float, metadata: dict[s
 
 
 def read_signals(path: str | os.PathLike, selectors: Sequence[str], rate_hz: float | None = None, *,
-                 progress: Progress | None = None) -> Recording:
+                 progress: Progress | None = None, limits: DecodeLimits | None = None) -> Recording:
     """Read signals of a field log onto one uniform grid.
 
     Grid sample ``k`` is at ``t0_ns + k * round(1e9 / rate_hz)`` ns; each signal is placed
@@ -284,6 +284,9 @@ def read_signals(path: str | os.PathLike, selectors: Sequence[str], rate_hz: flo
         signal's median sample rate.
     progress : callable, optional
         Called with (fraction done, stage).
+    limits : DecodeLimits, optional
+        How much the log's chunks may decompress to (``fieldlogs.reader``); default: from
+        the environment.
 
     Returns
     -------
@@ -294,8 +297,8 @@ def read_signals(path: str | os.PathLike, selectors: Sequence[str], rate_hz: flo
     Raises
     ------
     FieldLogError
-        Damaged file, selector naming no signal (the message lists the topics), constant
-        or too short signal, bad ``sample_rate_hz``.
+        Damaged file, chunks that decompress beyond ``limits``, selector naming no signal (the
+        message lists the topics), constant or too short signal, bad ``sample_rate_hz``.
 
     Examples
     --------
@@ -321,7 +324,7 @@ def read_signals(path: str | os.PathLike, selectors: Sequence[str], rate_hz: flo
     sels = list(dict.fromkeys(parse_selector(s) for s in selectors))
     if not sels:
         raise FieldLogError(f"{path}: no signals selected")
-    scan = scan_log(path, sels, progress=scaled(progress, 0.0, 0.9))
+    scan = scan_log(path, sels, progress=scaled(progress, 0.0, 0.9), limits=limits)
     series = {}
     for sel in sels:
         key = str(sel)

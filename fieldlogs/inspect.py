@@ -8,7 +8,7 @@ import numpy as np
 
 from fieldlogs.align import series_issues, spacing
 from fieldlogs.progress import Progress
-from fieldlogs.reader import scan_log
+from fieldlogs.reader import DecodeLimits, scan_log
 
 
 @dataclass
@@ -54,16 +54,20 @@ class LogInfo:
         return asdict(self)
 
 
-def inspect_log(path: str | os.PathLike, progress: Progress | None = None) -> LogInfo:
+def inspect_log(path: str | os.PathLike, progress: Progress | None = None, *,
+                limits: DecodeLimits | None = None) -> LogInfo:
     """Describe a field log, decoding every channel it can (files without summary by streaming).
+
+    ``limits`` bounds what its chunks may decompress to (``fieldlogs.reader.DecodeLimits``;
+    default: from the environment).
 
     Raises
     ------
     FieldLogError
-        For an empty, truncated, corrupt or non-MCAP file.  Gaps, NaN and channels it
-        cannot decode are reported, not raised.
+        For an empty, truncated, corrupt or non-MCAP file, and chunks beyond ``limits``.
+        Gaps, NaN and channels it cannot decode are reported, not raised.
     """
-    scan = scan_log(path, None, progress)
+    scan = scan_log(path, None, progress, limits=limits)
     starts = [int(s.t_ns[0]) for s in scan.series.values() if s.t_ns.size]
     ends = [int(s.t_ns[-1]) for s in scan.series.values() if s.t_ns.size]
     t0 = min(starts) if starts else None

@@ -27,6 +27,19 @@ into one :class:`FieldLogError` naming the file and byte offset here, at the bou
 A file must end with the MCAP magic right after its footer: data after the end magic
 (a concatenation or a garbage tail) is rejected with the offset where it starts, rather
 than read in part, because a tail means the file is not what its writer produced.
+
+Decoding limits
+---------------
+A chunk's declared ``uncompressed_size`` comes from whoever wrote the file: 4 GiB of zeros
+is a 128 KB zstd chunk, 2 GiB an 8 MB lz4 one. So a chunk is decompressed by streaming
+into at most its declared size + 1 bytes (one byte more tells a chunk that holds more
+than it says), and is refused before any decompression when it declares more than
+:data:`MAX_CHUNK_BYTES` or more than is left of the log's budget: the decoded bytes of
+all its chunks together may reach :data:`MAX_DECODE_RATIO` times the file's size, and at
+least :data:`MIN_DECODE_BUDGET`. Whole chunks are decoded whichever channels are asked
+for (a field test's channels share every chunk), so the budget follows the file, not the
+selection. :class:`DecodeLimits` holds the three; ``ANTID_MAX_CHUNK_BYTES``,
+``ANTID_MAX_DECODE_RATIO`` and ``ANTID_MIN_DECODE_BUDGET`` set them from the environment.
 """
 from __future__ import annotations
 
@@ -34,9 +47,10 @@ import io
 import json
 import mmap
 import os
+import re
 import struct
 import zlib
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -60,6 +74,76 @@ METADATA_NAME = "antid.test"
 BLOCK_SCHEMA = "antid.SampleBlock"
 # The number a one-number-per-sample message carries, by schema name.
 SCALAR_FIELD = {"antid.Sample": "value", "std_msgs/msg/Float64": "data"}
+
+#: Most bytes one chunk may decompress to: 16x the 4 MiB chunks of the mcap CLI and
+#: rosbag2 (the mcap Python writer's are 1 MiB). A chunk of this many bytes of JSON zeros
+#: is 33 M samples: inspect_log peaks 1.0 GB above its start on it, read_signals too.
+MAX_CHUNK_BYTES = 64 * 2**20
+#: Decoded chunk bytes per byte of file. Field logs with sensor noise decompress 1.2x (lz4)
+#: to 2.7x (zstd), ROS 2 logs 1.9x; only constant channels go further (9x to 160x for a
+#: signal of zeros in 1000-sample blocks), and those small logs fit in MIN_DECODE_BUDGET.
+MAX_DECODE_RATIO = 100.0
+#: Budget of a log however small its file: 16 MiB of JSON is at most 8 M samples (64 MB of float64).
+MIN_DECODE_BUDGET = 16 * 2**20
+
+_SIZE = re.compile(r"\s*(\d+)\s*([kmg]?)(i?b)?\s*", re.IGNORECASE)
+
+
+@dataclass(frozen=True)
+class DecodeLimits:
+    """How much a log's chunks may decompress to: per chunk, and per log as a budget.
+
+    Parameters
+    ----------
+    max_chunk_bytes : int
+        Most bytes one chunk may decompress to (:data:`MAX_CHUNK_BYTES`).
+    max_ratio : float
+        The log's decoded chunk bytes may reach this many times its file size
+        (:data:`MAX_DECODE_RATIO`) ...
+    min_budget : int
+        ... and at least this many bytes (:data:`MIN_DECODE_BUDGET`).
+
+    Examples
+    --------
+    >>> limits = DecodeLimits()
+    >>> limits.budget(1_000_000) // 10**6, limits.budget(1_000) == MIN_DECODE_BUDGET
+    (100, True)
+    >>> DecodeLimits.from_env({"ANTID_MAX_CHUNK_BYTES": "8MiB"}).max_chunk_bytes
+    8388608
+    """
+
+    max_chunk_bytes: int = MAX_CHUNK_BYTES
+    max_ratio: float = MAX_DECODE_RATIO
+    min_budget: int = MIN_DECODE_BUDGET
+
+    def budget(self, file_size: int) -> int:
+        """Decoded bytes allowed for a file of ``file_size`` bytes."""
+        return max(self.min_budget, int(self.max_ratio * file_size))
+
+    @classmethod
+    def from_env(cls, environ: Mapping[str, str] = os.environ) -> DecodeLimits:
+        """The defaults, overridden by ``ANTID_MAX_CHUNK_BYTES`` and ``ANTID_MIN_DECODE_BUDGET`` (bytes,
+        or with a K/M/G or KiB/MiB/GiB suffix, all powers of 1024) and ``ANTID_MAX_DECODE_RATIO``."""
+        def size(name: str, default: int) -> int:
+            text = environ.get(name, "").strip()
+            if not text:
+                return default
+            m = _SIZE.fullmatch(text)
+            if not m or int(m.group(1)) <= 0:
+                raise FieldLogError(f"{name}={text!r}: not a size in bytes (e.g. 67108864, 64M, 64MiB)")
+            return int(m.group(1)) * 1024 ** " kmg".index((m.group(2) or " ").lower())
+
+        text = environ.get("ANTID_MAX_DECODE_RATIO", "").strip()
+        ratio = cls.max_ratio
+        if text:
+            try:
+                ratio = float(text)
+            except ValueError:
+                ratio = float("nan")
+            if not ratio > 0:
+                raise FieldLogError(f"ANTID_MAX_DECODE_RATIO={text!r}: not a number > 0")
+        return cls(size("ANTID_MAX_CHUNK_BYTES", cls.max_chunk_bytes), ratio,
+                   size("ANTID_MIN_DECODE_BUDGET", cls.min_budget))
 
 # What mcap and its codecs raise on damaged input (RuntimeError: lz4; ZstdError: zstd;
 # ValueError covers UnicodeDecodeError, JSON errors and mcap's CRCValidationError).
@@ -294,8 +378,11 @@ def _stamp(fields: dict[str, Any], log_time: int) -> int:
 class _Scan:
     """State of one pass: channels, sinks, metadata."""
 
-    def __init__(self, path: str, size: int, selectors: Sequence[Selector] | None) -> None:
+    def __init__(self, path: str, size: int, selectors: Sequence[Selector] | None, limits: DecodeLimits,
+                 tell: Callable[[], int]) -> None:
         self.path, self.size = path, size
+        self.limits, self.budget, self.decoded = limits, limits.budget(size), 0
+        self.tell = tell  # the file's position: just past the record being handled
         self.all = selectors is None
         self.by_topic: dict[str, list[Selector]] = {}
         for sel in selectors or ():
@@ -357,7 +444,7 @@ class _Scan:
         messages by channel id and took a block log's scan from 5.9 to 7.0 M samples/s.
         Other records in chunks (schemas, channels) go through mcap's record classes.
         """
-        data = _decompress(self.path, chunk)
+        data = self.decompress(chunk)
         pos, end = 0, len(data)
         while pos < end:
             opcode, length = _RECORD.unpack_from(data, pos)
@@ -372,12 +459,34 @@ class _Scan:
                 self.schema(Schema.read(ReadDataStream(io.BytesIO(data[pos:pos + length]))))
             elif opcode == Opcode.CHANNEL:
                 self.channel(Channel.read(ReadDataStream(io.BytesIO(data[pos:pos + length]))))
+            elif opcode == 0:  # reserved: a run of zeros, not records
+                raise FieldLogError(f"{self.path}: corrupt chunk (a record with the reserved opcode 0x00) "
+                                    f"with messages from log_time {chunk.message_start_time} ns")
             pos += length
         for sink in self.sinks.values():
             sink.flush()
 
     def schema(self, schema: Schema) -> None:
         self.schemas.setdefault(schema.id, schema)
+
+    def decompress(self, chunk: Chunk) -> bytes:
+        """A chunk's records within the limits (module docstring), which are checked on its declared
+        size before any decompression."""
+        declared = chunk.uncompressed_size
+        # the chunk record: opcode, length, 3 x u64 + u32, compression string, u64 data length, data
+        offset = self.tell() - (49 + len(chunk.compression.encode()) + len(chunk.data))
+        where = f"{self.path}: {chunk.compression or 'uncompressed'} chunk at byte offset {offset}"
+        if declared > self.limits.max_chunk_bytes:
+            raise FieldLogError(f"{where} declares {declared} bytes uncompressed, above the limit of "
+                                f"{self.limits.max_chunk_bytes} bytes a chunk (ANTID_MAX_CHUNK_BYTES)")
+        if self.decoded + declared > self.budget:
+            raise FieldLogError(f"{where}: its {declared} bytes uncompressed would bring the log's decoded "
+                                f"data to {self.decoded + declared} bytes, above the log's budget of {self.budget} "
+                                f"({self.limits.max_ratio:g} x its {self.size} bytes, at least "
+                                f"{self.limits.min_budget}; ANTID_MAX_DECODE_RATIO, ANTID_MIN_DECODE_BUDGET)")
+        data = _decompress(self.path, chunk, where)
+        self.decoded += len(data)
+        return data
 
     def records(self, records) -> None:
         for record in records:
@@ -399,17 +508,33 @@ class _Scan:
                 self.has_summary = record.summary_start != 0
 
 
-def _decompress(path: str, chunk: Chunk) -> bytes:
-    """A chunk's records, CRC-checked (as mcap's ``get_chunk_data_stream``, returning bytes)."""
-    if chunk.compression == "zstd":
-        data = zstandard.decompress(chunk.data, chunk.uncompressed_size)
+def _decompress(path: str, chunk: Chunk, where: str) -> bytes:
+    """A chunk's records, CRC-checked (as mcap's ``get_chunk_data_stream``, returning bytes),
+    never more than its declared size + 1 bytes of them."""
+    declared = chunk.uncompressed_size
+    if chunk.compression == "zstd" and zstandard.frame_content_size(chunk.data) == declared:
+        # the frame says what the chunk says (as every writer's one-shot compression does): one call,
+        # whose output libzstd holds to that size
+        try:
+            data = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=declared)
+        except zstandard.ZstdError as exc:
+            raise FieldLogError(f"{where} does not decompress to the {declared} bytes it and its zstd frame "
+                                f"declare (a compression bomb or a corrupt chunk): {exc}") from None
+    elif chunk.compression == "zstd":
+        with zstandard.ZstdDecompressor().stream_reader(chunk.data, read_across_frames=True) as reader:
+            data = reader.read(declared + 1)
+            while len(data) <= declared and (more := reader.read(declared + 1 - len(data))):
+                data += more
     elif chunk.compression == "lz4":
-        data = lz4.frame.decompress(chunk.data)
+        data = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data, max_length=declared + 1)
     elif chunk.compression == "":
         data = chunk.data
     else:
         raise FieldLogError(f"{path}: chunk compression {chunk.compression!r} is not one of zstd, lz4, none")
-    if len(data) != chunk.uncompressed_size or (chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc):
+    if len(data) > declared:
+        raise FieldLogError(f"{where} decompresses to more than the {declared} bytes it declares "
+                            f"(a compression bomb or a corrupt chunk); refused")
+    if len(data) != declared or (chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc):
         raise FieldLogError(f"{path}: corrupt chunk (size or CRC mismatch) with messages from "
                             f"log_time {chunk.message_start_time} ns")
     return data
@@ -458,7 +583,7 @@ def _collect(scan: _Scan) -> dict[str, Series]:
 
 
 def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
-             progress: Progress | None = None) -> LogScan:
+             progress: Progress | None = None, *, limits: DecodeLimits | None = None) -> LogScan:
     """Read a field log in one pass.
 
     Parameters
@@ -470,20 +595,24 @@ def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
         decompressed); ``None`` decodes every numeric signal of every channel (inspect).
     progress
         Called with (fraction of the file read, "reading") after each chunk.
+    limits
+        How much the chunks may decompress to; None: :meth:`DecodeLimits.from_env`.
 
     Raises
     ------
     FieldLogError
-        For any damaged file and for selectors that name no signal; nothing else escapes.
+        For any damaged file, for chunks beyond ``limits`` and for selectors that name no
+        signal; nothing else escapes.
     """
     path = os.fspath(path)
+    limits = DecodeLimits.from_env() if limits is None else limits
     try:
         f = open(path, "rb")
     except OSError as exc:
         raise FieldLogError(f"{path}: cannot open: {exc.strerror or exc}") from None
     with f:
         size = _check_frame(path, f)
-        scan = _Scan(path, size, selectors)
+        scan = _Scan(path, size, selectors, limits, f.tell)
         reader = StreamReader(f, emit_chunks=True, validate_crcs=True, record_size_limit=size)
 
         def records():
