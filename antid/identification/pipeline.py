@@ -42,13 +42,12 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from antid import __version__
-from antid.analytical.antennas import AntennaConfig
 from antid.errors import AntidError, IdentificationError
-from antid.identification.drivefit import fit_drive
 from antid.identification.frf import FRF, estimate_frf
 from antid.identification.modalform import ModalForm, modal_form
 from antid.identification.refine import ModalFit, line_data, output_error, refine_modal, thin_lines
@@ -67,6 +66,9 @@ from antid.threads import one_blas_thread
 from antid.validation.verdict import MeasuredModes, comparable, nrmse_fit, simulate_compare, validate_arrays
 from fieldlogs import parse_selector, read_metadata, read_signals
 from fieldlogs.progress import Progress, report, scaled
+
+if TYPE_CHECKING:
+    from antid.analytical.antennas import AntennaConfig
 
 MIN_STATES = 7      # smallest top order of a stabilisation diagram: two modes, two real poles, one spare
 OE_MAX_SAMPLES = 5000   # output-error candidate only up to this many estimation samples (a simulation per residual)
@@ -789,6 +791,9 @@ def _attach_ci(modes, fit: ModalFit) -> None:
 
 
 def _fit_drive(doc: ModelDocument, frf: FRF, cfg: AntennaConfig) -> None:
+    # the drive model is python-control's (and with it matplotlib's): paid for only by a drive fit
+    from antid.identification.drivefit import fit_drive
+
     doc.drive = fit_drive(frf, cfg).params
     if doc.axis and cfg.axis and doc.axis != cfg.axis:
         # fitted all the same (the user may mean it), but not silently: another axis's drive and
