@@ -21,7 +21,8 @@ def parse_size(text: str) -> int:
 def register(subparsers) -> None:
     p = subparsers.add_parser("serve", help="run the HTTP service",
                               description="Serve the antid HTTP API: upload logs, run identification jobs, "
-                                          "fetch models. Bearer-token auth when ANTID_TOKEN or --token-file is set. "
+                                          "fetch models. Bearer-token auth when ANTID_TOKEN or --token-file is set; "
+                                          "without a token the server binds loopback only. "
                                           "Every option but --host, --port and --log-level can also be set in the "
                                           "environment: ANTID_STORE, ANTID_DB, ANTID_WORKERS, ANTID_MAX_UPLOAD, "
                                           "ANTID_TOKEN_FILE, ANTID_SHUTDOWN_GRACE_S.")
@@ -36,6 +37,9 @@ def register(subparsers) -> None:
                         "for the next start (default 10)")
     p.add_argument("--max-upload", type=parse_size, metavar="SIZE", help="largest accepted log (default 2GiB)")
     p.add_argument("--token-file", metavar="FILE", help="file holding the bearer token (overrides ANTID_TOKEN)")
+    p.add_argument("--no-auth", action="store_true", default=None,
+                   help="serve without a token, explicitly (loopback only); an empty ANTID_TOKEN or token file "
+                        "is refused without it")
     p.add_argument("--log-level", default="info", choices=("critical", "error", "warning", "info", "debug"))
     p.set_defaults(func=run)
 
@@ -45,6 +49,7 @@ def run(args: argparse.Namespace) -> int:
     from service.main import serve
 
     settings = load_settings(store=args.store, db=args.db, workers=args.workers, max_upload=args.max_upload,
-                             token_file=args.token_file, shutdown_grace_s=args.shutdown_grace)
+                             token_file=args.token_file, shutdown_grace_s=args.shutdown_grace,
+                             no_auth=args.no_auth)
     serve(settings, host=args.host, port=args.port, log_level=args.log_level)
     return 0

@@ -21,7 +21,7 @@ import fieldlogs
 from antid import __version__
 from antid.errors import AntidError
 
-from .api.deps import Services
+from .api.deps import LOOPBACK_NAMES, Services
 from .api.main import api_router
 from .api.routes import health
 from .config import Settings
@@ -99,13 +99,16 @@ def _lifespan(settings: Settings):
     return lifespan
 
 
-def create_app(settings: Settings) -> FastAPI:
+def create_app(settings: Settings, host: str = "127.0.0.1") -> FastAPI:
     """The service over ``settings.store`` and ``settings.db``; workers start with the app.
 
     Parameters
     ----------
     settings : Settings
         Where the data live, the workers, the limits and the token.
+    host : str
+        The address or name the server is bound to: without a token, requests must name it (or
+        a loopback name) in their ``Host`` header (``service.api.deps``).
 
     Returns
     -------
@@ -116,6 +119,7 @@ def create_app(settings: Settings) -> FastAPI:
     app = FastAPI(title="antid", version=__version__, lifespan=_lifespan(settings),
                   description="System identification of antenna servo axes: upload MCAP field logs, "
                               "run identification jobs, fetch antid.model/1 documents.")
+    app.state.host_names = LOOPBACK_NAMES | {host.strip("[]").lower()}
     app.add_middleware(BoundedBodies)
     _add_error_handlers(app)
     app.include_router(health.router)

@@ -8,6 +8,7 @@ one-line ``AntidError`` of the command-line contract.
 """
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 from typing import Any
@@ -25,8 +26,11 @@ DEFAULT_SHUTDOWN_GRACE_S = 10.0   # then running jobs are put back in the queue 
 
 # How a field is named to the user: the ``antid serve`` option that sets it.
 OPTION_NAMES = {"store": "--store", "db": "--db", "workers": "--workers", "max_upload": "--max-upload",
-                "token": "ANTID_TOKEN", "token_file": "--token-file", "shutdown_grace_s": "--shutdown-grace"}
+                "token": "ANTID_TOKEN", "token_file": "--token-file", "shutdown_grace_s": "--shutdown-grace",
+                "no_auth": "--no-auth"}
+NO_AUTH_HINT = "give a token, or serve without one explicitly with --no-auth"
 
+TOKEN_CHARS = re.compile(r"[!-~]+")   # what a bearer token can be in a header: visible ASCII, no spaces
 _SIZE = re.compile(r"\s*(\d+(?:\.\d+)?)\s*([kmgt]?)(i?)b?\s*", re.IGNORECASE)
 
 
@@ -116,6 +120,10 @@ class Settings(BaseSettings):
         The bearer token every ``/v1`` route then needs (``ANTID_TOKEN``); None: no auth.
     token_file : Path or None
         A file holding the token (``--token-file``); it wins over ``token``.
+    no_auth : bool
+        Serve without a token, explicitly (``--no-auth``): an empty ``ANTID_TOKEN`` or token
+        file is refused otherwise (it would disable auth silently), and a token with it is
+        refused too (which was meant?).
     shutdown_grace_s : float
         On a stop, seconds running jobs get to finish before they go back to the queue.
     """
@@ -129,6 +137,7 @@ class Settings(BaseSettings):
     token: str | None = None
     token_file: Path | None = None
     shutdown_grace_s: float = DEFAULT_SHUTDOWN_GRACE_S
+    no_auth: bool = False
 
     @field_validator("max_upload", mode="before")
     @classmethod
@@ -157,17 +166,29 @@ class Settings(BaseSettings):
                 token = self.token_file.read_text().strip()
             except OSError as exc:
                 raise ValueError(f"--token-file {self.token_file}: {exc.strerror}") from None
-            if not token:
-                raise ValueError(f"--token-file {self.token_file}: the file is empty")
-            self.token = token
-        elif self.token is not None and not self.token.strip():
-            raise ValueError("the token (ANTID_TOKEN) is empty")
+            if not token and not self.no_auth:
+                raise ValueError(f"--token-file {self.token_file}: the file is empty; {NO_AUTH_HINT}")
+            self.token = token or None
+        elif self.token is not None and not self.token.strip() or self.token is None and _empty_env_token():
+            if not self.no_auth:   # ANTID_TOKEN= is dropped by env_ignore_empty: looked for here
+                raise ValueError(f"the token (ANTID_TOKEN) is empty; {NO_AUTH_HINT}")
+            self.token = None
+        if self.token is not None and not TOKEN_CHARS.fullmatch(self.token):
+            raise ValueError("the token (ANTID_TOKEN or --token-file) must be printable ASCII without spaces "
+                             "(it is sent as 'Authorization: Bearer <token>')")
+        if self.no_auth and self.token is not None:
+            raise ValueError("--no-auth: but a token is given too (ANTID_TOKEN or --token-file); give one or the other")
         return self
 
     @property
     def db_url(self) -> str:
         """The SQLAlchemy URL of the database (``database_url(db, store)``)."""
         return database_url(self.db, self.store)
+
+
+def _empty_env_token() -> bool:
+    """Whether the environment sets ``ANTID_TOKEN`` to nothing (or blanks): not the same as unset."""
+    return any(k.upper() == "ANTID_TOKEN" and not v.strip() for k, v in os.environ.items())
 
 
 def _one_line(exc: ValidationError) -> str:

@@ -6,9 +6,9 @@ taken (one server per store), the database opened and migrated, the port bound o
 """
 from __future__ import annotations
 
+import ipaddress
 import os
 import socket
-import sys
 
 from sqlalchemy.exc import SQLAlchemyError
 
@@ -18,9 +18,28 @@ from .config import Settings
 from .db import Database
 from .store import BlobStore
 
-__all__ = ["LOOPBACK", "check_port", "migrate_database", "serve"]
+__all__ = ["check_port", "is_loopback", "migrate_database", "serve"]
 
-LOOPBACK = ("127.0.0.1", "localhost", "::1")
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` is a loopback address (127.0.0.0/8, ::1) or ``localhost``.
+
+    Parameters
+    ----------
+    host : str
+        As given to ``--host``.
+
+    Returns
+    -------
+    bool
+        True for an address only this machine can reach.
+    """
+    if host.lower() == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False   # a name: it may resolve to anything
 
 
 def check_port(host: str, port: int) -> None:
@@ -87,7 +106,7 @@ def serve(settings: Settings, host: str = "127.0.0.1", port: int = 8000, log_lev
     settings : Settings
         The service's settings.
     host : str
-        Address to bind (a warning on stderr when it is not loopback and there is no token).
+        Address to bind: a server without a token binds only a loopback address.
     port : int
         TCP port.
     log_level : str
@@ -96,20 +115,22 @@ def serve(settings: Settings, host: str = "127.0.0.1", port: int = 8000, log_lev
     Raises
     ------
     AntidError
-        Another server holds the store, the database cannot be opened, the port is taken.
+        A non-loopback ``host`` without a token, another server holds the store, the database
+        cannot be opened, the port is taken.
     """
     import uvicorn
 
     from .app import create_app
 
+    if settings.token is None and not is_loopback(host):
+        raise AntidError(f"--host {host}: a server without a token binds only loopback (127.0.0.1, ::1, "
+                         "localhost); set ANTID_TOKEN or --token-file to serve beyond this machine")
     settings.store.mkdir(parents=True, exist_ok=True)
     store = BlobStore(settings.store)
     store.lock()   # held while serving: the app's startup finds it taken by this process
     try:
         migrate_database(settings)
         check_port(host, port)
-        if settings.token is None and host not in LOOPBACK:
-            sys.stderr.write(f"warning: serving on {host} without a token (set ANTID_TOKEN or --token-file)\n")
-        uvicorn.run(create_app(settings), host=host, port=port, log_level=log_level)
+        uvicorn.run(create_app(settings, host=host), host=host, port=port, log_level=log_level)
     finally:
         store.unlock()

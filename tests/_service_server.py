@@ -246,7 +246,8 @@ class Server:
 
     def client(self, token: str | None = "default", timeout: float = 60.0) -> httpx.Client:
         token = self.token if token == "default" else token
-        headers = {"Authorization": f"Bearer {token}"} if token else {}
+        # a program, not a web page: it says so (a token-less server refuses unmarked simple writes)
+        headers = {"Authorization": f"Bearer {token}"} if token else {"X-Antid-Request": "1"}
         return httpx.Client(base_url=self.url, headers=headers, timeout=timeout)
 
 

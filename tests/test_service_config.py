@@ -61,8 +61,9 @@ def test_token_file_wins_over_environment(tmp_path, clean_env):
         load_settings(token_file=str(tmp_path / "empty"))
     clean_env.delenv("ANTID_TOKEN")
     assert load_settings().token is None
-    clean_env.setenv("ANTID_TOKEN", "")   # an empty variable is no token, as unset
-    assert load_settings().token is None
+    clean_env.setenv("ANTID_TOKEN", "")   # an empty variable is refused (test_service_auth.py)
+    with pytest.raises(AntidError, match="--no-auth"):
+        load_settings()
 
 
 def test_settings_from_the_environment_and_options(tmp_path, clean_env):

@@ -28,7 +28,7 @@ pytestmark = pytest.mark.timeout(300)
 def one_worker(service_db, tmp_path_factory):
     settings = Settings(store=tmp_path_factory.mktemp("jobs") / "store", db=service_db, token=None, workers=1,
                         shutdown_grace_s=0.0)
-    with TestClient(create_app(settings)) as client:
+    with TestClient(create_app(settings), base_url="http://127.0.0.1", headers={"X-Antid-Request": "1"}) as client:
         client.settings = settings
         yield client
 
@@ -86,7 +86,7 @@ def test_an_idle_worker_killed_breaks_nothing(tmp_path, one_worker, caplog):
 def test_jobs_a_dead_server_left_running_are_requeued_at_most_three_times(tmp_path, db_url):
     settings = Settings(store=tmp_path / "store", db=db_url, token=None, workers=1, shutdown_grace_s=0.0)
     log = make_log(tmp_path / "r.mcap", mode_hz=2.4, seed=10).read_bytes()
-    with TestClient(create_app(settings)) as c:
+    with TestClient(create_app(settings), base_url="http://127.0.0.1", headers={"X-Antid-Request": "1"}) as c:
         log_id = c.post("/v1/logs", content=log).json()["id"]
         jobs = [wait_job(c, c.post(f"/v1/logs/{log_id}/identify", json={}).json()["job"])[-1]["id"] for _ in range(2)]
     db = Database(settings.db_url)
@@ -97,7 +97,7 @@ def test_jobs_a_dead_server_left_running_are_requeued_at_most_three_times(tmp_pa
                           .values(state=JobState.RUNNING, attempt=attempt, model_id=None, progress=0.4))
     finally:
         db.dispose()
-    with TestClient(create_app(settings)) as c:
+    with TestClient(create_app(settings), base_url="http://127.0.0.1", headers={"X-Antid-Request": "1"}) as c:
         retried, given_up = (c.get(f"/v1/jobs/{j}").json() for j in jobs)
         assert retried["attempt"] == 2 and retried["state"] in (JobState.QUEUED, JobState.RUNNING, JobState.DONE)
         assert given_up["state"] == JobState.FAILED and "interrupted 3 times" in given_up["error"], given_up

@@ -105,7 +105,7 @@ def test_a_database_made_before_migrations_is_adopted(tmp_path, db_url):
     finally:
         db.dispose()
     # an app on it: the old rows are served, the job its server left running is re-queued
-    with TestClient(create_app(settings)) as c:
+    with TestClient(create_app(settings), base_url="http://127.0.0.1", headers={"X-Antid-Request": "1"}) as c:
         assert [x["id"] for x in c.get("/v1/logs").json()] == ["l1"]
         assert [m["id"] for m in c.get("/v1/models", params={"antenna": "DSS-OLD"}).json()] == ["m1"]
         job = c.get("/v1/jobs/j1").json()

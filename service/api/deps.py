@@ -1,15 +1,22 @@
 """What the route handlers depend on: the service's parts, the bearer token, row lookups.
 
 ``Services`` is built by ``create_app``'s lifespan and kept in ``app.state``; handlers take
-it as ``SvcDep``. Every ``/v1`` router depends on ``require_token``.
+it as ``SvcDep``. Every ``/v1`` router depends on ``require_token``: with a token, the
+request must carry exactly ``Authorization: Bearer <token>``; without one (a loopback-only
+server), the request must be one a web page cannot make from another origin or through a
+rebound DNS name: its ``Host`` one of the server's names, its ``Origin`` (if any) that host,
+and a write (POST, DELETE) of a content type a browser cannot send cross-origin without a
+CORS preflight (``application/json``, ``application/octet-stream``), or with the custom
+header ``X-Antid-Request`` (which no simple request can carry): a multipart upload needs it.
 """
 from __future__ import annotations
 
 import hmac
+import re
 from dataclasses import dataclass, field
 from typing import Annotated, Any, TypeVar
 
-from fastapi import Depends, HTTPException, Query, Request
+from fastapi import Depends, Header, HTTPException, Query, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy.orm import Session
 
@@ -19,13 +26,23 @@ from ..jobs import JobRunner
 from ..schemas import ErrorOut
 from ..store import BlobStore
 
-__all__ = ["ERRORS", "MAX_OFFSET", "Limit", "Offset", "Services", "SvcDep", "get_or_404", "get_services",
-           "require_token"]
+__all__ = ["ERRORS", "LOOPBACK_NAMES", "MAX_OFFSET", "WRITE_CONTENT_TYPES", "Limit", "Offset", "Services",
+           "SvcDep", "get_or_404", "get_services", "require_token"]
 
 MAX_OFFSET = 2**53       # list offsets: the databases' integers overflow far above, and no store is near it
 
+LOOPBACK_NAMES = frozenset({"127.0.0.1", "localhost", "::1"})
+WRITE_CONTENT_TYPES = frozenset({"application/json", "application/octet-stream"})  # not CORS-safelisted
+SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
+_BEARER = re.compile(r"[Bb][Ee][Aa][Rr][Ee][Rr] ([!-~]+)")   # the scheme, one space, the token: nothing else
+
 ERRORS: dict[int | str, dict[str, Any]] = {
+    400: {"model": ErrorOut, "description": "server without a token: the Host header is not one of its names "
+                                            "(DNS rebinding)"},
     401: {"model": ErrorOut, "description": "missing or wrong bearer token"},
+    403: {"model": ErrorOut, "description": "server without a token: the Origin header is not the Host"},
+    415: {"model": ErrorOut, "description": "server without a token: a write that is neither application/json "
+                                            "nor application/octet-stream and has no X-Antid-Request header"},
     404: {"model": ErrorOut, "description": "no such resource"},
     422: {"model": ErrorOut, "description": "bad log or parameters"},
 }
@@ -81,26 +98,61 @@ SvcDep = Annotated[Services, Depends(get_services)]
 _bearer = HTTPBearer(auto_error=False, description="the server's token (ANTID_TOKEN or --token-file)")
 
 
+def _host_name(host: str) -> str:
+    """The name part of a ``Host`` header (``name``, ``name:port``, ``[v6]:port``), lower case."""
+    host = host.strip().lower()
+    if host.startswith("["):
+        return host[1:host.find("]")] if "]" in host else host
+    return host.rsplit(":", 1)[0] if host.count(":") == 1 else host
+
+
+def _check_unauthenticated(request: Request, marked: bool) -> None:
+    """The checks a server without a token makes instead (module docstring)."""
+    names = request.app.state.host_names
+    host = request.headers.get("host", "")
+    if _host_name(host) not in names:
+        raise HTTPException(400, f"Host {host[:100]!r} is not a name of this server "
+                                 f"({', '.join(sorted(names))}); a server without a token answers only those")
+    origin = request.headers.get("origin")
+    if origin is not None and origin.split("://", 1)[-1].rstrip("/").lower() != host.strip().lower():
+        raise HTTPException(403, f"Origin {origin[:100]!r} is not this server: cross-origin requests are refused")
+    if request.method not in SAFE_METHODS and not marked:
+        mime = request.headers.get("content-type", "").split(";", 1)[0].strip().lower()
+        if mime not in WRITE_CONTENT_TYPES:
+            raise HTTPException(415, f"a {request.method} needs Content-Type application/json or "
+                                     f"application/octet-stream, or the header X-Antid-Request: 1 "
+                                     f"(got {mime or 'none'!r})")
+
+
 async def require_token(request: Request,
-                        credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]) -> None:
-    """Refuse the request with 401 unless it carries the server's bearer token (if it has one).
+                        credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
+                        x_antid_request: Annotated[str | None, Header(
+                            description="any value: marks a write as not from a web page (a multipart upload "
+                                        "to a server without a token needs it)")] = None) -> None:
+    """Refuse the request unless it carries the server's bearer token (if it has one), or,
+    without a token, unless it passes the checks against cross-origin and rebound requests.
 
     Parameters
     ----------
     request : Request
         The request.
     credentials : HTTPAuthorizationCredentials or None
-        Its ``Authorization`` header, parsed.
+        Its ``Authorization`` header as FastAPI parses it (for the OpenAPI document; the header
+        itself is parsed strictly here: ``Bearer``, one space, the token).
+    x_antid_request : str or None
+        The ``X-Antid-Request`` header.
 
     Raises
     ------
     HTTPException
-        401 with ``WWW-Authenticate: Bearer``.
+        401 with ``WWW-Authenticate: Bearer``; without a token, 400 (Host), 403 (Origin) or 415.
     """
     token = request.app.state.services.settings.token
     if token is None:
+        _check_unauthenticated(request, x_antid_request is not None)
         return
-    given = credentials.credentials if credentials and credentials.scheme.lower() == "bearer" else ""
+    m = _BEARER.fullmatch(request.headers.get("authorization", ""))
+    given = m.group(1) if m else ""
     if not hmac.compare_digest(given.encode(), token.encode()):
         raise HTTPException(401, "missing or invalid bearer token", headers={"WWW-Authenticate": "Bearer"})
 

@@ -8,7 +8,8 @@ from .routes import jobs, logs, models
 
 __all__ = ["api_router"]
 
-api_router = APIRouter(prefix="/v1", dependencies=[Depends(require_token)], responses={401: ERRORS[401]})
+api_router = APIRouter(prefix="/v1", dependencies=[Depends(require_token)],
+                       responses={code: ERRORS[code] for code in (400, 401, 403, 415)})
 api_router.include_router(logs.router)
 api_router.include_router(jobs.router)
 api_router.include_router(models.router)
