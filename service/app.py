@@ -3,7 +3,8 @@
 Routes and fields are the contract of design.md ("HTTP API"); the routers are
 ``service.api.routes`` (one per resource), their dependencies ``service.api.deps``.
 The lifespan takes the store (one server per store), removes unfinished uploads,
-migrates the database and starts the workers; errors are JSON ``{"detail": str}``.
+takes the database's lease (one server per database, ``service.lease``), migrates the
+database and starts the workers; errors are JSON ``{"detail": str}``.
 """
 from __future__ import annotations
 
@@ -28,6 +29,7 @@ from .config import Settings
 from .db import Database
 from .jobs import JobRunner
 from .labels import one_line
+from .lease import acquire_lease, release_lease
 from .middleware import BoundedBodies
 from .store import BlobStore
 
@@ -81,8 +83,12 @@ def _lifespan(settings: Settings):
             if removed:
                 log.warning("removed %d unfinished upload(s) from %s", removed, store.tmp_dir)
             db = Database(settings.db_url)
+            # the database's lease before its jobs are recovered (one server per database);
+            # not before a migration made its table, or after ``antid serve`` took it
+            leased = await run_in_threadpool(acquire_lease, settings.db_url, settings.store, if_table=True)
             try:
                 await run_in_threadpool(db.migrate)
+                leased = leased or await run_in_threadpool(acquire_lease, settings.db_url, settings.store)
                 runner = JobRunner(db, store, settings.workers, settings.shutdown_grace_s)
                 app.state.services = Services(settings, db, store, runner)
                 await run_in_threadpool(runner.start)   # the first pool may start the fork server
@@ -91,6 +97,8 @@ def _lifespan(settings: Settings):
                 finally:
                     await run_in_threadpool(runner.shutdown)
             finally:
+                if leased:
+                    await run_in_threadpool(release_lease, settings.db_url)
                 db.dispose()
         finally:
             if took:
@@ -114,7 +122,8 @@ def create_app(settings: Settings, host: str = "127.0.0.1") -> FastAPI:
     -------
     FastAPI
         The application. Its lifespan (``TestClient`` as a context manager, or uvicorn) takes
-        the store, migrates the database, starts the workers and stops them at the end.
+        the store and the database's lease, migrates the database, starts the workers and stops
+        them at the end (``DatabaseInUse``, ``StoreInUse``: another server has them).
     """
     app = FastAPI(title="antid", version=__version__, lifespan=_lifespan(settings),
                   description="System identification of antenna servo axes: upload MCAP field logs, "

@@ -28,11 +28,12 @@ from antid.errors import AntidError
 
 from .tables import Base
 
-__all__ = ["INITIAL_REVISION", "MIGRATIONS", "Database", "alembic_config", "make_engine"]
+__all__ = ["INITIAL_REVISION", "LEGACY_TABLES", "MIGRATIONS", "Database", "alembic_config", "make_engine"]
 
 SQLITE_BUSY_TIMEOUT_S = 30.0
 MIGRATIONS = Path(__file__).with_name("migrations")
 INITIAL_REVISION = "0001"          # the tables as ``create_all`` made them before migrations
+LEGACY_TABLES = frozenset({"logs", "jobs", "models"})   # ...which were these
 MIGRATION_LOCK = 0x616E746964      # PostgreSQL advisory lock key ("antid"): one migrator at a time
 
 
@@ -94,12 +95,13 @@ def alembic_config(connection: Connection | None = None) -> Config:
 def _adoptable(conn: Connection, found: set[str]) -> None:
     """Refuse a database with only some of the antid tables, or with other columns than
     ``create_all`` made: stamping it would hide the difference until a query fails."""
-    missing = sorted(set(Base.metadata.tables) - found)
+    missing = sorted(LEGACY_TABLES - found)
     if missing:
         raise AntidError(f"--db: the database has antid tables but not {', '.join(missing)} "
                          "(and no alembic_version): not a database this service made")
     insp = inspect(conn)
-    for name, table in Base.metadata.tables.items():
+    for name in sorted(LEGACY_TABLES):
+        table = Base.metadata.tables[name]
         lacking = sorted({c.name for c in table.columns} - {c["name"] for c in insp.get_columns(name)})
         if lacking:
             raise AntidError(f"--db: table {name} lacks column(s) {', '.join(lacking)}: "
@@ -145,7 +147,7 @@ class Database:
             before = MigrationContext.configure(conn).get_current_revision()
             cfg = alembic_config(conn)
             outcome = "upgraded"
-            if before is None and found & set(Base.metadata.tables):
+            if before is None and found & LEGACY_TABLES:
                 _adoptable(conn, found)
                 command.stamp(cfg, INITIAL_REVISION)
                 outcome = "adopted"

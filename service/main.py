@@ -2,7 +2,8 @@
 
 Everything that can fail because of the options or the machine is checked before the
 workers start, so that it ends as one ``error: ...`` line (``AntidError``): the store is
-taken (one server per store), the database opened and migrated, the port bound once.
+taken (one server per store), the database's lease too (one server per database,
+``service.lease``), the database opened and migrated, the port bound once.
 """
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from antid.errors import AntidError
 
 from .config import Settings
 from .db import Database
+from .lease import acquire_lease, release_lease
 from .store import BlobStore
 
 __all__ = ["check_port", "is_loopback", "migrate_database", "serve"]
@@ -115,8 +117,8 @@ def serve(settings: Settings, host: str = "127.0.0.1", port: int = 8000, log_lev
     Raises
     ------
     AntidError
-        A non-loopback ``host`` without a token, another server holds the store, the database
-        cannot be opened, the port is taken.
+        A non-loopback ``host`` without a token, another server holds the store or the
+        database, the database cannot be opened, the port is taken.
     """
     import uvicorn
 
@@ -128,9 +130,23 @@ def serve(settings: Settings, host: str = "127.0.0.1", port: int = 8000, log_lev
     settings.store.mkdir(parents=True, exist_ok=True)
     store = BlobStore(settings.store)
     store.lock()   # held while serving: the app's startup finds it taken by this process
+    leased = False
     try:
+        # so is the database's lease: before a migration, which a second server must not run
+        leased = _take_lease(settings, if_table=True)
         migrate_database(settings)
+        leased = leased or _take_lease(settings)
         check_port(host, port)
         uvicorn.run(create_app(settings, host=host), host=host, port=port, log_level=log_level)
     finally:
+        if leased:
+            release_lease(settings.db_url)
         store.unlock()
+
+
+def _take_lease(settings: Settings, if_table: bool = False) -> bool:
+    try:
+        return acquire_lease(settings.db_url, settings.store, if_table=if_table)
+    except SQLAlchemyError as exc:
+        reason = str(getattr(exc, "orig", None) or exc).strip().splitlines()[0]
+        raise AntidError(f"--db: cannot open the database: {reason}") from None

@@ -1,4 +1,4 @@
-"""The database tables ``logs``, ``jobs``, ``models`` (SQLAlchemy 2 ORM) and the job states.
+"""The database tables ``logs``, ``jobs``, ``models``, ``server_lease`` (SQLAlchemy 2 ORM) and the job states.
 
 These classes are the ORM's view; the schema itself is made by the Alembic migrations in
 ``service/migrations`` (``service.db.Database.migrate``), which a test keeps equal to
@@ -14,7 +14,7 @@ from typing import Any
 from sqlalchemy import JSON, BigInteger, DateTime, Float, ForeignKey, Integer, String, Text, TypeDecorator
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
-__all__ = ["Base", "JobRow", "JobState", "LogRow", "ModelRow", "new_id", "utcnow"]
+__all__ = ["Base", "JobRow", "JobState", "LeaseRow", "LogRow", "ModelRow", "new_id", "utcnow"]
 
 
 class JobState(StrEnum):
@@ -131,3 +131,17 @@ class ModelRow(Base):
     axis: Mapped[str | None] = mapped_column(String(100), index=True)
     document: Mapped[dict[str, Any]] = mapped_column(JSON)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+
+class LeaseRow(Base):
+    """The lease of the server that serves this database (one row, ``id`` 1; ``service.lease``)."""
+
+    __tablename__ = "server_lease"
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=False)
+    holder: Mapped[str] = mapped_column(String(32))      # a random id per server run
+    machine: Mapped[str] = mapped_column(String(255))    # host, boot and pid namespace: where ``pid`` means something
+    hostname: Mapped[str] = mapped_column(String(255))
+    pid: Mapped[int] = mapped_column(Integer)
+    store: Mapped[str] = mapped_column(Text)
+    started_at: Mapped[datetime] = mapped_column(UTCDateTime())
+    expires_at: Mapped[datetime] = mapped_column(UTCDateTime())

@@ -21,7 +21,7 @@ from sqlalchemy import create_engine, inspect, text
 
 from antid.errors import AntidError
 from service import JobState, Settings, create_app
-from service.db import INITIAL_REVISION, MIGRATIONS, Database, alembic_config
+from service.db import INITIAL_REVISION, LEGACY_TABLES, MIGRATIONS, Database, alembic_config
 from service.tables import Base
 
 HEAD = ScriptDirectory.from_config(alembic_config()).get_current_head()
@@ -31,14 +31,14 @@ def _settings(tmp_path, db_url) -> Settings:
     return Settings(store=tmp_path / "store", db=db_url, token=None, workers=1, shutdown_grace_s=0.0)
 
 
-def _schema(url: str) -> dict:
-    """Each antid table as the database reflects it: columns (type, nullable, key), indexes,
-    unique constraints, foreign keys."""
+def _schema(url: str, tables=LEGACY_TABLES) -> dict:
+    """Each of antid's ``tables`` as the database reflects it: columns (type, nullable, key),
+    indexes, unique constraints, foreign keys."""
     engine = create_engine(url)
     try:
         insp = inspect(engine)
         out = {}
-        for t in sorted(Base.metadata.tables):
+        for t in sorted(tables):
             cols = {c["name"]: (str(c["type"]), c["nullable"]) for c in insp.get_columns(t)}
             out[t] = {"columns": cols, "pk": insp.get_pk_constraint(t)["constrained_columns"],
                       "indexes": sorted((i["name"], tuple(i["column_names"]), bool(i["unique"]))
@@ -81,7 +81,7 @@ def test_migrations_make_todays_tables_exactly(tmp_path, db_url):
             assert compare_metadata(ctx, Base.metadata) == []
     finally:
         db.dispose()
-    # ...and the schema is the one create_all made before migrations, in a second database
+    # ...and the tables of 0001 are the ones create_all made before migrations, in a second database
     with contextlib.ExitStack() as stack:
         if db_url is None:
             other = f"sqlite:///{tmp_path / 'legacy.sqlite3'}"
