@@ -155,13 +155,16 @@ class JobRunner:
         """
         with self.db.read() as s:
             job = s.get(JobRow, job_id)
-            logrow = s.get(LogRow, job.log_id)
+            logrow = s.get(LogRow, job.log_id) if job is not None else None
+            if logrow is None:
+                return   # deleted with its log meanwhile (DELETE /v1/logs/{id}?cascade=true)
             attempt, params = job.attempt, dict(job.params, log_id=job.log_id)
         path = str(self.store.path(logrow.sha256))
         with self._lock:
             if self._closed:
                 return
-            future, pool = self._schedule(job_id, attempt, [path], {path: f"log {logrow.id}"}, params)
+            future, pool = self._schedule(job_id, attempt, [path], {path: f"log {logrow.id}"}, params,
+                                          [(logrow.sha256, logrow.size)])
             self._submitted[future] = _Submitted(job_id, attempt, pool)
         future.add_done_callback(self._finished)
 

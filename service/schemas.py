@@ -16,13 +16,25 @@ from .tables import JobState
 if TYPE_CHECKING:
     from .tables import JobRow, LogRow, ModelRow
 
-__all__ = ["ChannelOut", "ErrorOut", "FrfOut", "IdentifyIn", "JobCreated", "JobOut", "LogOut", "ModelSummary"]
+__all__ = ["ChannelOut", "ConflictOut", "ErrorOut", "FrfOut", "IdentifyIn", "JobCreated", "JobOut", "LogOut",
+           "ModelSummary"]
 
 
 class ErrorOut(BaseModel):
     """An error: one line of text."""
 
     detail: str
+
+
+class ConflictOut(BaseModel):
+    """A log that others depend on: what they are (delete them first, or ``?cascade=true``)."""
+
+    detail: str
+    models: list[str] = Field(description="ids of the models identified from the log")
+    jobs: list[str] = Field(description="ids of the identification jobs of the log")
+
+
+StoredState = Literal["ok", "missing", "truncated", "corrupt", "unreadable"]
 
 
 class ChannelOut(BaseModel):
@@ -48,14 +60,19 @@ class LogOut(BaseModel):
     issues: list[str] = Field(description="gaps, NaN runs and undecodable channels, one line each")
     filename: str | None = None
     created_at: datetime
+    stored: StoredState | None = Field(None, description="whether the store holds the log's bytes (their SHA-256 "
+                                                         "checked); given by GET /v1/logs/{id} and uploads, not "
+                                                         "in lists")
+    store_error: str | None = Field(None, description="what is wrong with the stored bytes, and how to repair it")
 
     @classmethod
-    def from_row(cls, row: LogRow) -> LogOut:
-        """The description of a stored log, from its database row."""
+    def from_row(cls, row: LogRow, stored: StoredState | None = None, store_error: str | None = None) -> LogOut:
+        """The description of a stored log, from its database row (and what the store holds)."""
         return cls.model_validate({"id": row.id, "sha256": row.sha256, "size": row.size, "channels": row.channels,
                                    "duration_s": row.duration_s, "metadata": row.meta,
                                    "signals": row.info.get("signals", []), "issues": row.info.get("issues", []),
-                                   "filename": row.filename, "created_at": row.created_at})
+                                   "filename": row.filename, "created_at": row.created_at, "stored": stored,
+                                   "store_error": store_error})
 
 
 class IdentifyIn(BaseModel):

@@ -4,6 +4,12 @@ Bytes are streamed into a temporary file inside the store (same file system), th
 fsync'ed and renamed into place, and the directory is fsync'ed: a blob path exists
 only for complete bytes, so a crash or a failed upload leaves at most a temporary
 file, which ``clean_tmp`` removes at startup.
+
+Every read of a blob is checked against its SHA-256 (``check_blob``): a job refuses a blob
+that is missing, truncated or corrupt, naming it, rather than reading wrong bytes; an
+upload of the right bytes replaces a broken blob (``TempBlob.commit(replace=True)``);
+``GET /v1/logs/{id}`` says whether the bytes are there (``BlobStore.check``, which hashes a
+file again only when its size, mtime or inode changed since it last matched).
 """
 from __future__ import annotations
 
@@ -11,9 +17,59 @@ import fcntl
 import hashlib
 import os
 import tempfile
+import threading
+from dataclasses import dataclass
 from pathlib import Path
 
 from antid.errors import AntidError
+
+HASH_CHUNK = 1 << 20
+RESTORE_HINT = "upload the same log again to restore them"
+
+
+@dataclass(frozen=True)
+class BlobCheck:
+    """What ``check_blob`` found: ``state`` ``ok``, ``missing``, ``truncated``, ``corrupt`` or
+    ``unreadable``, and ``problem``, a phrase for the client (None when ok)."""
+
+    state: str
+    problem: str | None = None
+
+
+def check_blob(path: str | Path, sha256: str, size: int | None = None) -> BlobCheck:
+    """Whether the file ``path`` holds the bytes of SHA-256 ``sha256`` (and ``size`` bytes).
+
+    Parameters
+    ----------
+    path : str or Path
+        The blob's file.
+    sha256 : str
+        The expected SHA-256 (hex).
+    size : int or None
+        The expected size in bytes (a shorter file is reported as truncated).
+
+    Returns
+    -------
+    BlobCheck
+        ``ok``, or what is wrong, e.g. ``its stored bytes are truncated (10 of 2000 bytes); upload ...``.
+    """
+    try:
+        with open(path, "rb") as f:
+            st = os.fstat(f.fileno())
+            if size is not None and st.st_size != size:
+                state = "truncated" if st.st_size < size else "corrupt"
+                return BlobCheck(state, f"its stored bytes are {state} ({st.st_size} of {size} bytes); {RESTORE_HINT}")
+            h = hashlib.sha256()
+            while chunk := f.read(HASH_CHUNK):
+                h.update(chunk)
+    except FileNotFoundError:
+        return BlobCheck("missing", f"its bytes are missing from the store; {RESTORE_HINT}")
+    except OSError as exc:
+        return BlobCheck("unreadable", f"its stored bytes cannot be read ({exc.strerror}); {RESTORE_HINT}")
+    if h.hexdigest() != sha256:
+        return BlobCheck("corrupt", f"its stored bytes are corrupt (SHA-256 {h.hexdigest()[:12]}..., not "
+                                    f"{sha256[:12]}...); {RESTORE_HINT}")
+    return BlobCheck("ok")
 
 
 def _fsync_dir(path: Path) -> None:
@@ -47,10 +103,12 @@ class TempBlob:
         self._file.close()
         return self._hash.hexdigest()
 
-    def commit(self) -> Path:
-        """Move the finished bytes to their content address (idempotent for equal bytes)."""
+    def commit(self, replace: bool = False) -> Path:
+        """Move the finished bytes to their content address (idempotent for equal bytes).
+
+        ``replace``: put them there even if a file is there (a broken blob being restored)."""
         final = self._store.path(self._hash.hexdigest())
-        if final.exists():  # the same bytes were stored before, or by a concurrent upload
+        if final.exists() and not replace:  # the same bytes were stored before, or by a concurrent upload
             self.path.unlink(missing_ok=True)
             return final
         final.parent.mkdir(parents=True, exist_ok=True)
@@ -72,12 +130,62 @@ class StoreInUse(AntidError):
 
 
 class BlobStore:
+    """The store under ``root``: ``blobs/``, ``tmp/`` and the ``lock`` file.
+
+    ``mutex`` serialises what adds or removes a blob together with its database row (an
+    upload's commit, a delete), so that a delete cannot unlink the blob of an upload of the
+    same bytes that is being recorded (one server per store: a process lock suffices).
+    """
+
     def __init__(self, root: str | Path) -> None:
         self.root = Path(root)
         self.tmp_dir = self.root / "tmp"
         self.blob_dir = self.root / "blobs"
         self.tmp_dir.mkdir(parents=True, exist_ok=True)
         self.blob_dir.mkdir(parents=True, exist_ok=True)
+        self.mutex = threading.Lock()
+        self._verified: dict[str, tuple[int, int, int]] = {}   # sha -> (size, mtime_ns, inode) when it matched
+
+    def check(self, sha256: str, size: int | None = None) -> BlobCheck:
+        """``check_blob`` of a stored blob, not hashed again while its file is unchanged since it matched.
+
+        Parameters
+        ----------
+        sha256 : str
+            The blob's SHA-256.
+        size : int or None
+            Its size in bytes.
+
+        Returns
+        -------
+        BlobCheck
+            As ``check_blob``.
+        """
+        path = self.path(sha256)
+        try:
+            st = path.stat()
+        except FileNotFoundError:
+            self._verified.pop(sha256, None)
+            return check_blob(path, sha256, size)
+        key = (st.st_size, st.st_mtime_ns, st.st_ino)
+        if self._verified.get(sha256) == key:
+            return BlobCheck("ok")
+        found = check_blob(path, sha256, size)
+        if found.state == "ok":
+            self._verified[sha256] = key
+        else:
+            self._verified.pop(sha256, None)
+        return found
+
+    def remove(self, sha256: str) -> None:
+        """Delete a blob (nothing if it is not there)."""
+        path = self.path(sha256)
+        self._verified.pop(sha256, None)
+        try:
+            path.unlink()
+        except FileNotFoundError:
+            return
+        _fsync_dir(path.parent)
 
     def lock(self) -> bool:
         """Take the store for this process (an exclusive ``flock`` on ``root/lock``), before

@@ -25,6 +25,7 @@ from fieldlogs import FieldLogError
 
 from .db import Database
 from .labels import one_line, relabel
+from .store import check_blob
 from .tables import JobRow, JobState, ModelRow, new_id, utcnow
 
 __all__ = ["init_worker", "run_job", "warm"]
@@ -104,7 +105,7 @@ def _set(job_id: str, attempt: int, *, only_state: JobState | None = None, **val
 
 
 def run_job(job_id: str, attempt: int, paths: Sequence[str], labels: Mapping[str, str],
-            params: Mapping[str, Any]) -> JobState | None:
+            params: Mapping[str, Any], digests: Sequence[tuple[str, int]] | None = None) -> JobState | None:
     """Identify a model from ``paths`` for job ``job_id``, reporting through its row.
 
     Parameters
@@ -119,6 +120,9 @@ def run_job(job_id: str, attempt: int, paths: Sequence[str], labels: Mapping[str
         Client-facing names of ``paths`` (``log <id>``), for the document and errors.
     params : Mapping[str, Any]
         The job's ``IdentifyIn`` options and ``log_id``.
+    digests : Sequence[tuple[str, int]] or None
+        Each path's SHA-256 and size: the bytes are checked before they are read, and a
+        missing, truncated or corrupt log fails the job, naming it.
 
     Returns
     -------
@@ -146,6 +150,12 @@ def run_job(job_id: str, attempt: int, paths: Sequence[str], labels: Mapping[str
             raise _Superseded
 
     try:
+        for path, (sha, size) in zip(paths, digests or ()):
+            found = check_blob(path, sha, size)
+            if found.problem:
+                _set(job_id, attempt, state=JobState.FAILED, finished_at=utcnow(),
+                     error=f"{labels.get(path, 'a log')}: {found.problem}")
+                return JobState.FAILED
         drive = None
         if params.get("drive"):  # a built-in name, checked when the job was accepted
             from antid.analytical.antennas import load_antenna

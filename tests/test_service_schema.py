@@ -47,11 +47,13 @@ def live(service_db, tmp_path_factory):
 def test_generated_requests_get_no_server_error(live):
     schema, ids = live
     headers = {"Authorization": f"Bearer {TOKEN}"}
-    operations = [result.ok() for result in schema.get_all_operations()]
+    # the deletes last: a generated ?cascade=true removes the fixed log and model
+    operations = sorted((result.ok() for result in schema.get_all_operations()),
+                        key=lambda op: op.method.upper() == "DELETE")
     assert {op.label for op in operations} == {  # design.md, "HTTP API"
         "GET /healthz", "POST /v1/logs", "GET /v1/logs", "GET /v1/logs/{log_id}", "POST /v1/logs/{log_id}/identify",
         "GET /v1/jobs/{job_id}", "GET /v1/models", "GET /v1/models/{model_id}", "GET /v1/models/{model_id}/frf",
-        "GET /v1/models/{model_id}/bode.png"}
+        "GET /v1/models/{model_id}/bode.png", "DELETE /v1/logs/{log_id}", "DELETE /v1/models/{model_id}"}
     for op in operations:
         path_ids = {p: ids[p] for p in ids if "{" + p + "}" in op.path}
         # every generated identify request that is valid starts a real job: keep those few

@@ -1,23 +1,26 @@
-"""``/v1/logs``: upload, list and describe field logs; start an identification of one.
+"""``/v1/logs``: upload, list, describe and delete field logs; start an identification of one.
 
 Uploads are streamed to the store (``service.uploads``), validated by the log reader
-(``fieldlogs.inspect_log``) and only then recorded; the same bytes give the same log.
+(``fieldlogs.inspect_log``) and only then recorded; the same bytes give the same log, and
+restore its blob if the store lost or damaged it. A log that models or jobs refer to is
+deleted only with them (``?cascade=true``); otherwise 409 names them.
 """
 from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Body, HTTPException, Request
-from sqlalchemy import select
+from fastapi import APIRouter, Body, HTTPException, Query, Request
+from fastapi.responses import JSONResponse, Response
+from sqlalchemy import delete, select
 from sqlalchemy.exc import IntegrityError
 from starlette.concurrency import run_in_threadpool
 
 import fieldlogs
 
 from ...labels import one_line, relabel
-from ...schemas import ErrorOut, IdentifyIn, JobCreated, LogOut
+from ...schemas import ConflictOut, ErrorOut, IdentifyIn, JobCreated, LogOut
 from ...store import TempBlob
-from ...tables import JobRow, JobState, LogRow
+from ...tables import JobRow, JobState, LogRow, ModelRow
 from ...uploads import BadUpload, UploadTooLarge, receive_upload
 from ..deps import ERRORS, Limit, Offset, Services, SvcDep, get_or_404
 
@@ -46,24 +49,29 @@ def _inspect(path: str, name: str) -> dict[str, Any]:
 
 
 def _store_log(svc: Services, blob: TempBlob, filename: str | None) -> LogOut:
-    """Finish a received upload: known bytes give the known log; new ones are validated
-    by the reader, made durable in the store, and only then recorded."""
+    """Finish a received upload: known bytes give the known log (and restore its blob if the
+    store lost or damaged it); new ones are validated by the reader, made durable in the
+    store, and only then recorded."""
     sha = blob.finish()
     with svc.db.read() as s:
         existing = s.scalar(select(LogRow).where(LogRow.sha256 == sha))
-        if existing is not None:
-            return LogOut.from_row(existing)
+    if existing is not None:
+        with svc.store.mutex:
+            if svc.store.check(sha, existing.size).state != "ok":
+                blob.commit(replace=True)   # the upload's bytes are the right ones: their hash is the id
+        return LogOut.from_row(existing, stored="ok")
     info = _inspect(str(blob.path), filename or "upload")
-    blob.commit()
     row = LogRow(id=sha[:32], sha256=sha, size=blob.size, channels=info.get("channels") or [],
                  duration_s=info.get("duration_s"), meta=info.get("metadata") or {}, info=info, filename=filename)
-    try:
-        with svc.db.write() as s:
-            s.add(row)
-    except IntegrityError:  # a concurrent upload of the same bytes committed first
-        with svc.db.read() as s:
-            row = s.scalar(select(LogRow).where(LogRow.sha256 == sha))
-    return LogOut.from_row(row)
+    with svc.store.mutex:   # a delete of the same bytes cannot unlink the blob between commit and row
+        blob.commit(replace=svc.store.check(sha, blob.size).state != "ok")   # an orphan blob may be broken
+        try:
+            with svc.db.write() as s:
+                s.add(row)
+        except IntegrityError:  # a concurrent upload of the same bytes committed first
+            with svc.db.read() as s:
+                row = s.scalar(select(LogRow).where(LogRow.sha256 == sha))
+    return LogOut.from_row(row, stored="ok")
 
 
 @router.post("", status_code=201, response_model=LogOut, openapi_extra=UPLOAD_BODY,
@@ -95,10 +103,41 @@ def list_logs(svc: SvcDep, limit: Limit = 100, offset: Offset = 0) -> list[LogOu
 
 @router.get("/{log_id}", response_model=LogOut, responses={404: ERRORS[404]})
 def get_log(log_id: str, svc: SvcDep) -> LogOut:
-    """One stored log, described as ``antid inspect --json`` does.
+    """One stored log, described as ``antid inspect --json`` does, and whether the store holds its bytes
+    (``stored``; ``store_error`` says what is wrong: upload the same log again to restore them).
     """
     with svc.db.read() as s:
-        return LogOut.from_row(get_or_404(s, LogRow, log_id, "log"))
+        row = get_or_404(s, LogRow, log_id, "log")
+    found = svc.store.check(row.sha256, row.size)
+    return LogOut.from_row(row, stored=found.state, store_error=found.problem and f"log {row.id}: {found.problem}")
+
+
+@router.delete("/{log_id}", status_code=204, response_class=Response,
+               responses={404: ERRORS[404], 409: {"model": ConflictOut, "description": "models or jobs refer to the "
+                                                  "log (their ids); delete them too with ?cascade=true"}})
+def delete_log(log_id: str, svc: SvcDep, cascade: Annotated[bool, Query(
+        description="also delete the log's models and jobs (a running job stops at its next progress report)")]
+        = False) -> Response:
+    """Delete a log and its bytes; with ``cascade``, its models and jobs too (else 409 names them).
+    """
+    with svc.store.mutex:
+        with svc.db.write() as s:
+            row = get_or_404(s, LogRow, log_id, "log")
+            models = list(s.scalars(select(ModelRow.id).where(ModelRow.log_id == log_id).order_by(ModelRow.id)))
+            jobs = list(s.scalars(select(JobRow.id).where(JobRow.log_id == log_id).order_by(JobRow.id)))
+            if (models or jobs) and not cascade:
+                return JSONResponse(ConflictOut(
+                    detail=f"log {log_id} has {len(models)} model(s) and {len(jobs)} job(s): delete them first, "
+                           f"or DELETE /v1/logs/{log_id}?cascade=true", models=models, jobs=jobs).model_dump(),
+                    status_code=409)
+            s.execute(delete(ModelRow).where(ModelRow.log_id == log_id))
+            s.execute(delete(JobRow).where(JobRow.log_id == log_id))
+            s.delete(row)
+            sha = row.sha256
+        svc.store.remove(sha)   # after the rows: a crash between leaves a blob without a row, not the reverse
+    for model_id in models:
+        svc.model_json.pop(model_id, None)
+    return Response(status_code=204)
 
 
 def _check_drive(params: dict[str, Any]) -> None:

@@ -1,4 +1,4 @@
-"""``/v1/models``: list the identified models, fetch one, its frequency response and Bode plot."""
+"""``/v1/models``: list the identified models, fetch or delete one, its frequency response and Bode plot."""
 from __future__ import annotations
 
 import json
@@ -55,6 +55,16 @@ async def get_model(model_id: str, svc: SvcDep) -> Response:
     if body is None:
         body = await run_in_threadpool(_load_model_json, svc, model_id)
     return Response(body, media_type="application/json")
+
+
+@router.delete("/{model_id}", status_code=204, response_class=Response, responses={404: ERRORS[404]})
+def delete_model(model_id: str, svc: SvcDep) -> Response:
+    """Delete a model (nothing depends on one; its job keeps the id, which then gives 404).
+    """
+    with svc.db.write() as s:
+        s.delete(get_or_404(s, ModelRow, model_id, "model"))
+    svc.model_json.pop(model_id, None)
+    return Response(status_code=204)
 
 
 def _load_model_json(svc: Services, model_id: str) -> bytes:
