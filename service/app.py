@@ -9,12 +9,15 @@ database and starts the workers; errors are JSON ``{"detail": str}``.
 from __future__ import annotations
 
 import logging
+import os
+import shutil
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from sqlalchemy.exc import SQLAlchemyError
 from starlette.concurrency import run_in_threadpool
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
@@ -31,7 +34,7 @@ from .jobs import JobRunner
 from .labels import one_line
 from .lease import acquire_lease, release_lease
 from .middleware import BoundedBodies
-from .store import BlobStore
+from .store import DISK_FULL, BlobStore
 
 __all__ = ["create_app"]
 
@@ -64,12 +67,50 @@ async def _on_bug(_request: Request, exc: Exception) -> JSONResponse:
     return JSONResponse({"detail": f"internal error: {type(exc).__name__}"}, status_code=500)
 
 
+def _disk_full(request: Request, where: str) -> JSONResponse:
+    svc = getattr(request.app.state, "services", None)
+    free = ""
+    if svc is not None:
+        try:
+            free = f"; {shutil.disk_usage(svc.store.root).free} bytes free in the store"
+        except OSError:
+            pass
+    return JSONResponse({"detail": f"insufficient storage: {where} is full (no space left on device{free}); "
+                                   "nothing was stored, and stored data can still be read"}, status_code=507)
+
+
+async def _on_os_error(request: Request, exc: OSError) -> JSONResponse:
+    if exc.errno in DISK_FULL:
+        log.warning("%s %s: 507: %s", request.method, request.url.path, os.strerror(exc.errno))
+        return _disk_full(request, "the store's file system")
+    log.error("%s %s: %s", request.method, request.url.path, exc, exc_info=exc)
+    return await _on_bug(request, exc)
+
+
+def _db_disk_full(exc: SQLAlchemyError) -> bool:
+    """SQLite's SQLITE_FULL (13), PostgreSQL's disk_full (53100), or an OSError under them."""
+    orig = getattr(exc, "orig", None)
+    return (getattr(orig, "sqlite_errorcode", None) == 13 or getattr(orig, "sqlstate", None) == "53100"
+            or "database or disk is full" in str(orig) or getattr(orig, "errno", None) in DISK_FULL)
+
+
+async def _on_db_error(request: Request, exc: SQLAlchemyError) -> JSONResponse:
+    if _db_disk_full(exc):
+        log.warning("%s %s: 507: the database is full", request.method, request.url.path)
+        return _disk_full(request, "the database's disk")
+    log.error("%s %s: %s", request.method, request.url.path, exc, exc_info=exc)
+    return await _on_bug(request, exc)
+
+
 def _add_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(RequestValidationError, _on_validation)
     # the science's errors a client can cause (bad selector, parameters outside a model's range)
     app.add_exception_handler(AntidError, _on_user_error)
     app.add_exception_handler(fieldlogs.FieldLogError, _on_user_error)
     app.add_exception_handler(StarletteHTTPException, _on_http)
+    # a full disk is the server's state, not a bug: 507, no traceback, and reads go on
+    app.add_exception_handler(OSError, _on_os_error)
+    app.add_exception_handler(SQLAlchemyError, _on_db_error)
     app.add_exception_handler(Exception, _on_bug)
 
 

@@ -13,6 +13,7 @@ file again only when its size, mtime or inode changed since it last matched).
 """
 from __future__ import annotations
 
+import errno
 import fcntl
 import hashlib
 import os
@@ -24,6 +25,7 @@ from pathlib import Path
 from antid.errors import AntidError
 
 HASH_CHUNK = 1 << 20
+DISK_FULL = (errno.ENOSPC, errno.EDQUOT)
 RESTORE_HINT = "upload the same log again to restore them"
 
 
@@ -117,8 +119,12 @@ class TempBlob:
         return final
 
     def discard(self) -> None:
+        """Remove the temporary file (nothing once committed); never raises for a full disk."""
         if not self._file.closed:
-            self._file.close()
+            try:
+                self._file.close()   # flushes what is buffered: fails again on a full disk
+            except OSError:
+                pass
         self.path.unlink(missing_ok=True)
 
 

@@ -45,6 +45,7 @@ ERRORS: dict[int | str, dict[str, Any]] = {
                                             "nor application/octet-stream and has no X-Antid-Request header"},
     404: {"model": ErrorOut, "description": "no such resource"},
     422: {"model": ErrorOut, "description": "bad log or parameters"},
+    507: {"model": ErrorOut, "description": "the store's or the database's disk is full: nothing was stored"},
 }
 
 Limit = Annotated[int, Query(ge=1, le=1000)]

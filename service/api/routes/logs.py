@@ -12,7 +12,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Body, HTTPException, Query, Request
 from fastapi.responses import JSONResponse, Response
 from sqlalchemy import delete, select
-from sqlalchemy.exc import IntegrityError
+from sqlalchemy.exc import IntegrityError, SQLAlchemyError
 from starlette.concurrency import run_in_threadpool
 
 import fieldlogs
@@ -64,18 +64,24 @@ def _store_log(svc: Services, blob: TempBlob, filename: str | None) -> LogOut:
     row = LogRow(id=sha[:32], sha256=sha, size=blob.size, channels=info.get("channels") or [],
                  duration_s=info.get("duration_s"), meta=info.get("metadata") or {}, info=info, filename=filename)
     with svc.store.mutex:   # a delete of the same bytes cannot unlink the blob between commit and row
-        blob.commit(replace=svc.store.check(sha, blob.size).state != "ok")   # an orphan blob may be broken
+        placed = svc.store.check(sha, blob.size).state != "ok"   # else a blob left without its row, intact
+        blob.commit(replace=placed)
         try:
             with svc.db.write() as s:
                 s.add(row)
         except IntegrityError:  # a concurrent upload of the same bytes committed first
             with svc.db.read() as s:
                 row = s.scalar(select(LogRow).where(LogRow.sha256 == sha))
+        except SQLAlchemyError:   # e.g. the database's disk is full (507): no blob left without its row
+            if placed:
+                svc.store.remove(sha)
+            raise
     return LogOut.from_row(row, stored="ok")
 
 
 @router.post("", status_code=201, response_model=LogOut, openapi_extra=UPLOAD_BODY,
-             responses={413: {"model": ErrorOut, "description": "larger than --max-upload"}, 422: ERRORS[422]})
+             responses={413: {"model": ErrorOut, "description": "larger than --max-upload"}, 422: ERRORS[422],
+                        507: ERRORS[507]})
 async def upload_log(request: Request, svc: SvcDep) -> LogOut:
     """Store a field log (raw body or multipart field ``file``); the same bytes give the same id.
     """
@@ -114,7 +120,8 @@ def get_log(log_id: str, svc: SvcDep) -> LogOut:
 
 @router.delete("/{log_id}", status_code=204, response_class=Response,
                responses={404: ERRORS[404], 409: {"model": ConflictOut, "description": "models or jobs refer to the "
-                                                  "log (their ids); delete them too with ?cascade=true"}})
+                                                  "log (their ids); delete them too with ?cascade=true"},
+                          507: ERRORS[507]})
 def delete_log(log_id: str, svc: SvcDep, cascade: Annotated[bool, Query(
         description="also delete the log's models and jobs (a running job stops at its next progress report)")]
         = False) -> Response:
@@ -164,7 +171,7 @@ def _check_selectors(row: LogRow, params: dict[str, Any]) -> None:
 
 
 @router.post("/{log_id}/identify", status_code=202, response_model=JobCreated,
-             responses={404: ERRORS[404], 422: ERRORS[422]})
+             responses={404: ERRORS[404], 422: ERRORS[422], 507: ERRORS[507]})
 def identify(log_id: str, svc: SvcDep, body: Annotated[IdentifyIn | None, Body()] = None) -> JobCreated:
     """Start identification of a model from the log; poll ``GET /v1/jobs/{job}``.
     """

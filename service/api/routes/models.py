@@ -57,7 +57,8 @@ async def get_model(model_id: str, svc: SvcDep) -> Response:
     return Response(body, media_type="application/json")
 
 
-@router.delete("/{model_id}", status_code=204, response_class=Response, responses={404: ERRORS[404]})
+@router.delete("/{model_id}", status_code=204, response_class=Response,
+               responses={404: ERRORS[404], 507: ERRORS[507]})
 def delete_model(model_id: str, svc: SvcDep) -> Response:
     """Delete a model (nothing depends on one; its job keeps the id, which then gives 404).
     """
