@@ -81,7 +81,7 @@ class IdentifyIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
     input: str | None = Field(None, min_length=1, max_length=500, examples=["/az/rate_cmd"])
     output: str | None = Field(None, min_length=1, max_length=500, examples=["/az/encoder"])
-    order: int | None = Field(None, ge=1, le=MAX_MODES,
+    order: int | None = Field(None, ge=1, le=MAX_MODES, strict=True,   # strict: `true` is not 1, nor 2.0 2
                               description="number of oscillatory modes; chosen by BIC when absent")
     holdout: Annotated[float, Field(gt=0, lt=1)] | Literal["none"] = Field(
         0.3, description="fraction of the data held out to choose and validate the model (`antid identify "

@@ -9,7 +9,7 @@ from .routes import jobs, logs, models
 __all__ = ["api_router"]
 
 api_router = APIRouter(prefix="/v1", dependencies=[Depends(require_token)],
-                       responses={code: ERRORS[code] for code in (400, 401, 403, 415)})
+                       responses={code: ERRORS[code] for code in (400, 401, 403, 415, 422)})   # 422: ErrorOut
 api_router.include_router(logs.router)
 api_router.include_router(jobs.router)
 api_router.include_router(models.router)

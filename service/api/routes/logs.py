@@ -7,6 +7,7 @@ deleted only with them (``?cascade=true``); otherwise 409 names them.
 """
 from __future__ import annotations
 
+import logging
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, HTTPException, Query, Request
@@ -14,6 +15,7 @@ from fastapi.responses import JSONResponse, Response
 from sqlalchemy import delete, select
 from sqlalchemy.exc import IntegrityError, SQLAlchemyError
 from starlette.concurrency import run_in_threadpool
+from starlette.requests import ClientDisconnect
 
 import fieldlogs
 
@@ -25,6 +27,8 @@ from ...uploads import BadUpload, UploadTooLarge, receive_upload
 from ..deps import ERRORS, Limit, Offset, Services, SvcDep, get_or_404
 
 __all__ = ["router"]
+
+log = logging.getLogger("antid.service")
 
 router = APIRouter(prefix="/logs")
 
@@ -80,7 +84,8 @@ def _store_log(svc: Services, blob: TempBlob, filename: str | None) -> LogOut:
 
 
 @router.post("", status_code=201, response_model=LogOut, openapi_extra=UPLOAD_BODY,
-             responses={413: {"model": ErrorOut, "description": "larger than --max-upload"}, 422: ERRORS[422],
+             responses={408: {"model": ErrorOut, "description": "the body stalled (nothing for 30 s)"},
+                        413: {"model": ErrorOut, "description": "larger than --max-upload"}, 422: ERRORS[422],
                         507: ERRORS[507]})
 async def upload_log(request: Request, svc: SvcDep) -> LogOut:
     """Store a field log (raw body or multipart field ``file``); the same bytes give the same id.
@@ -93,6 +98,9 @@ async def upload_log(request: Request, svc: SvcDep) -> LogOut:
             raise HTTPException(413, f"upload larger than the limit of {svc.settings.max_upload} bytes") from None
         except BadUpload as exc:
             raise HTTPException(422, str(exc)) from None
+        except ClientDisconnect:   # the client went away mid-upload: nothing to answer, nothing stored
+            log.info("upload aborted by the client after %d bytes", blob.size)
+            raise HTTPException(400, "the upload was aborted by the client") from None
         return await run_in_threadpool(_store_log, svc, blob, filename)
     finally:
         await run_in_threadpool(blob.discard)  # no-op once committed
