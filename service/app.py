@@ -3,17 +3,21 @@
 Routes and fields are the contract of design.md ("HTTP API"); the routers are
 ``service.api.routes`` (one per resource), their dependencies ``service.api.deps``.
 The lifespan takes the store (one server per store), removes unfinished uploads,
-migrates the database and starts the workers; errors are JSON ``{"detail": str}``.
+takes the database's lease (one server per database, ``service.lease``), migrates the
+database and starts the workers; errors are JSON ``{"detail": str}``.
 """
 from __future__ import annotations
 
 import logging
+import os
+import shutil
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from sqlalchemy.exc import SQLAlchemyError
 from starlette.concurrency import run_in_threadpool
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
@@ -21,15 +25,16 @@ import fieldlogs
 from antid import __version__
 from antid.errors import AntidError
 
-from .api.deps import Services
+from .api.deps import LOOPBACK_NAMES, Services
 from .api.main import api_router
 from .api.routes import health
 from .config import Settings
 from .db import Database
 from .jobs import JobRunner
 from .labels import one_line
+from .lease import acquire_lease, release_lease
 from .middleware import BoundedBodies
-from .store import BlobStore
+from .store import DISK_FULL, BlobStore
 
 __all__ = ["create_app"]
 
@@ -62,12 +67,50 @@ async def _on_bug(_request: Request, exc: Exception) -> JSONResponse:
     return JSONResponse({"detail": f"internal error: {type(exc).__name__}"}, status_code=500)
 
 
+def _disk_full(request: Request, where: str) -> JSONResponse:
+    svc = getattr(request.app.state, "services", None)
+    free = ""
+    if svc is not None:
+        try:
+            free = f"; {shutil.disk_usage(svc.store.root).free} bytes free in the store"
+        except OSError:
+            pass
+    return JSONResponse({"detail": f"insufficient storage: {where} is full (no space left on device{free}); "
+                                   "nothing was stored, and stored data can still be read"}, status_code=507)
+
+
+async def _on_os_error(request: Request, exc: OSError) -> JSONResponse:
+    if exc.errno in DISK_FULL:
+        log.warning("%s %s: 507: %s", request.method, request.url.path, os.strerror(exc.errno))
+        return _disk_full(request, "the store's file system")
+    log.error("%s %s: %s", request.method, request.url.path, exc, exc_info=exc)
+    return await _on_bug(request, exc)
+
+
+def _db_disk_full(exc: SQLAlchemyError) -> bool:
+    """SQLite's SQLITE_FULL (13), PostgreSQL's disk_full (53100), or an OSError under them."""
+    orig = getattr(exc, "orig", None)
+    return (getattr(orig, "sqlite_errorcode", None) == 13 or getattr(orig, "sqlstate", None) == "53100"
+            or "database or disk is full" in str(orig) or getattr(orig, "errno", None) in DISK_FULL)
+
+
+async def _on_db_error(request: Request, exc: SQLAlchemyError) -> JSONResponse:
+    if _db_disk_full(exc):
+        log.warning("%s %s: 507: the database is full", request.method, request.url.path)
+        return _disk_full(request, "the database's disk")
+    log.error("%s %s: %s", request.method, request.url.path, exc, exc_info=exc)
+    return await _on_bug(request, exc)
+
+
 def _add_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(RequestValidationError, _on_validation)
     # the science's errors a client can cause (bad selector, parameters outside a model's range)
     app.add_exception_handler(AntidError, _on_user_error)
     app.add_exception_handler(fieldlogs.FieldLogError, _on_user_error)
     app.add_exception_handler(StarletteHTTPException, _on_http)
+    # a full disk is the server's state, not a bug: 507, no traceback, and reads go on
+    app.add_exception_handler(OSError, _on_os_error)
+    app.add_exception_handler(SQLAlchemyError, _on_db_error)
     app.add_exception_handler(Exception, _on_bug)
 
 
@@ -81,8 +124,12 @@ def _lifespan(settings: Settings):
             if removed:
                 log.warning("removed %d unfinished upload(s) from %s", removed, store.tmp_dir)
             db = Database(settings.db_url)
+            # the database's lease before its jobs are recovered (one server per database);
+            # not before a migration made its table, or after ``antid serve`` took it
+            leased = await run_in_threadpool(acquire_lease, settings.db_url, settings.store, if_table=True)
             try:
                 await run_in_threadpool(db.migrate)
+                leased = leased or await run_in_threadpool(acquire_lease, settings.db_url, settings.store)
                 runner = JobRunner(db, store, settings.workers, settings.shutdown_grace_s)
                 app.state.services = Services(settings, db, store, runner)
                 await run_in_threadpool(runner.start)   # the first pool may start the fork server
@@ -91,6 +138,8 @@ def _lifespan(settings: Settings):
                 finally:
                     await run_in_threadpool(runner.shutdown)
             finally:
+                if leased:
+                    await run_in_threadpool(release_lease, settings.db_url)
                 db.dispose()
         finally:
             if took:
@@ -99,23 +148,28 @@ def _lifespan(settings: Settings):
     return lifespan
 
 
-def create_app(settings: Settings) -> FastAPI:
+def create_app(settings: Settings, host: str = "127.0.0.1") -> FastAPI:
     """The service over ``settings.store`` and ``settings.db``; workers start with the app.
 
     Parameters
     ----------
     settings : Settings
         Where the data live, the workers, the limits and the token.
+    host : str
+        The address or name the server is bound to: without a token, requests must name it (or
+        a loopback name) in their ``Host`` header (``service.api.deps``).
 
     Returns
     -------
     FastAPI
         The application. Its lifespan (``TestClient`` as a context manager, or uvicorn) takes
-        the store, migrates the database, starts the workers and stops them at the end.
+        the store and the database's lease, migrates the database, starts the workers and stops
+        them at the end (``DatabaseInUse``, ``StoreInUse``: another server has them).
     """
     app = FastAPI(title="antid", version=__version__, lifespan=_lifespan(settings),
                   description="System identification of antenna servo axes: upload MCAP field logs, "
                               "run identification jobs, fetch antid.model/1 documents.")
+    app.state.host_names = LOOPBACK_NAMES | {host.strip("[]").lower()}
     app.add_middleware(BoundedBodies)
     _add_error_handlers(app)
     app.include_router(health.router)

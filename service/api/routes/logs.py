@@ -1,27 +1,34 @@
-"""``/v1/logs``: upload, list and describe field logs; start an identification of one.
+"""``/v1/logs``: upload, list, describe and delete field logs; start an identification of one.
 
 Uploads are streamed to the store (``service.uploads``), validated by the log reader
-(``fieldlogs.inspect_log``) and only then recorded; the same bytes give the same log.
+(``fieldlogs.inspect_log``) and only then recorded; the same bytes give the same log, and
+restore its blob if the store lost or damaged it. A log that models or jobs refer to is
+deleted only with them (``?cascade=true``); otherwise 409 names them.
 """
 from __future__ import annotations
 
+import logging
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Body, HTTPException, Request
-from sqlalchemy import select
-from sqlalchemy.exc import IntegrityError
+from fastapi import APIRouter, Body, HTTPException, Query, Request
+from fastapi.responses import JSONResponse, Response
+from sqlalchemy import delete, select
+from sqlalchemy.exc import IntegrityError, SQLAlchemyError
 from starlette.concurrency import run_in_threadpool
+from starlette.requests import ClientDisconnect
 
 import fieldlogs
 
 from ...labels import one_line, relabel
-from ...schemas import ErrorOut, IdentifyIn, JobCreated, LogOut
+from ...schemas import ConflictOut, ErrorOut, IdentifyIn, JobCreated, LogOut
 from ...store import TempBlob
-from ...tables import JobRow, JobState, LogRow
+from ...tables import JobRow, JobState, LogRow, ModelRow
 from ...uploads import BadUpload, UploadTooLarge, receive_upload
 from ..deps import ERRORS, Limit, Offset, Services, SvcDep, get_or_404
 
 __all__ = ["router"]
+
+log = logging.getLogger("antid.service")
 
 router = APIRouter(prefix="/logs")
 
@@ -46,28 +53,40 @@ def _inspect(path: str, name: str) -> dict[str, Any]:
 
 
 def _store_log(svc: Services, blob: TempBlob, filename: str | None) -> LogOut:
-    """Finish a received upload: known bytes give the known log; new ones are validated
-    by the reader, made durable in the store, and only then recorded."""
+    """Finish a received upload: known bytes give the known log (and restore its blob if the
+    store lost or damaged it); new ones are validated by the reader, made durable in the
+    store, and only then recorded."""
     sha = blob.finish()
     with svc.db.read() as s:
         existing = s.scalar(select(LogRow).where(LogRow.sha256 == sha))
-        if existing is not None:
-            return LogOut.from_row(existing)
+    if existing is not None:
+        with svc.store.mutex:
+            if svc.store.check(sha, existing.size).state != "ok":
+                blob.commit(replace=True)   # the upload's bytes are the right ones: their hash is the id
+        return LogOut.from_row(existing, stored="ok")
     info = _inspect(str(blob.path), filename or "upload")
-    blob.commit()
     row = LogRow(id=sha[:32], sha256=sha, size=blob.size, channels=info.get("channels") or [],
                  duration_s=info.get("duration_s"), meta=info.get("metadata") or {}, info=info, filename=filename)
-    try:
-        with svc.db.write() as s:
-            s.add(row)
-    except IntegrityError:  # a concurrent upload of the same bytes committed first
-        with svc.db.read() as s:
-            row = s.scalar(select(LogRow).where(LogRow.sha256 == sha))
-    return LogOut.from_row(row)
+    with svc.store.mutex:   # a delete of the same bytes cannot unlink the blob between commit and row
+        placed = svc.store.check(sha, blob.size).state != "ok"   # else a blob left without its row, intact
+        blob.commit(replace=placed)
+        try:
+            with svc.db.write() as s:
+                s.add(row)
+        except IntegrityError:  # a concurrent upload of the same bytes committed first
+            with svc.db.read() as s:
+                row = s.scalar(select(LogRow).where(LogRow.sha256 == sha))
+        except SQLAlchemyError:   # e.g. the database's disk is full (507): no blob left without its row
+            if placed:
+                svc.store.remove(sha)
+            raise
+    return LogOut.from_row(row, stored="ok")
 
 
 @router.post("", status_code=201, response_model=LogOut, openapi_extra=UPLOAD_BODY,
-             responses={413: {"model": ErrorOut, "description": "larger than --max-upload"}, 422: ERRORS[422]})
+             responses={408: {"model": ErrorOut, "description": "the body stalled (nothing for 30 s)"},
+                        413: {"model": ErrorOut, "description": "larger than --max-upload"}, 422: ERRORS[422],
+                        507: ERRORS[507]})
 async def upload_log(request: Request, svc: SvcDep) -> LogOut:
     """Store a field log (raw body or multipart field ``file``); the same bytes give the same id.
     """
@@ -79,6 +98,9 @@ async def upload_log(request: Request, svc: SvcDep) -> LogOut:
             raise HTTPException(413, f"upload larger than the limit of {svc.settings.max_upload} bytes") from None
         except BadUpload as exc:
             raise HTTPException(422, str(exc)) from None
+        except ClientDisconnect:   # the client went away mid-upload: nothing to answer, nothing stored
+            log.info("upload aborted by the client after %d bytes", blob.size)
+            raise HTTPException(400, "the upload was aborted by the client") from None
         return await run_in_threadpool(_store_log, svc, blob, filename)
     finally:
         await run_in_threadpool(blob.discard)  # no-op once committed
@@ -95,10 +117,42 @@ def list_logs(svc: SvcDep, limit: Limit = 100, offset: Offset = 0) -> list[LogOu
 
 @router.get("/{log_id}", response_model=LogOut, responses={404: ERRORS[404]})
 def get_log(log_id: str, svc: SvcDep) -> LogOut:
-    """One stored log, described as ``antid inspect --json`` does.
+    """One stored log, described as ``antid inspect --json`` does, and whether the store holds its bytes
+    (``stored``; ``store_error`` says what is wrong: upload the same log again to restore them).
     """
     with svc.db.read() as s:
-        return LogOut.from_row(get_or_404(s, LogRow, log_id, "log"))
+        row = get_or_404(s, LogRow, log_id, "log")
+    found = svc.store.check(row.sha256, row.size)
+    return LogOut.from_row(row, stored=found.state, store_error=found.problem and f"log {row.id}: {found.problem}")
+
+
+@router.delete("/{log_id}", status_code=204, response_class=Response,
+               responses={404: ERRORS[404], 409: {"model": ConflictOut, "description": "models or jobs refer to the "
+                                                  "log (their ids); delete them too with ?cascade=true"},
+                          507: ERRORS[507]})
+def delete_log(log_id: str, svc: SvcDep, cascade: Annotated[bool, Query(
+        description="also delete the log's models and jobs (a running job stops at its next progress report)")]
+        = False) -> Response:
+    """Delete a log and its bytes; with ``cascade``, its models and jobs too (else 409 names them).
+    """
+    with svc.store.mutex:
+        with svc.db.write() as s:
+            row = get_or_404(s, LogRow, log_id, "log")
+            models = list(s.scalars(select(ModelRow.id).where(ModelRow.log_id == log_id).order_by(ModelRow.id)))
+            jobs = list(s.scalars(select(JobRow.id).where(JobRow.log_id == log_id).order_by(JobRow.id)))
+            if (models or jobs) and not cascade:
+                return JSONResponse(ConflictOut(
+                    detail=f"log {log_id} has {len(models)} model(s) and {len(jobs)} job(s): delete them first, "
+                           f"or DELETE /v1/logs/{log_id}?cascade=true", models=models, jobs=jobs).model_dump(),
+                    status_code=409)
+            s.execute(delete(ModelRow).where(ModelRow.log_id == log_id))
+            s.execute(delete(JobRow).where(JobRow.log_id == log_id))
+            s.delete(row)
+            sha = row.sha256
+        svc.store.remove(sha)   # after the rows: a crash between leaves a blob without a row, not the reverse
+    for model_id in models:
+        svc.model_json.pop(model_id, None)
+    return Response(status_code=204)
 
 
 def _check_drive(params: dict[str, Any]) -> None:
@@ -125,7 +179,7 @@ def _check_selectors(row: LogRow, params: dict[str, Any]) -> None:
 
 
 @router.post("/{log_id}/identify", status_code=202, response_model=JobCreated,
-             responses={404: ERRORS[404], 422: ERRORS[422]})
+             responses={404: ERRORS[404], 422: ERRORS[422], 507: ERRORS[507]})
 def identify(log_id: str, svc: SvcDep, body: Annotated[IdentifyIn | None, Body()] = None) -> JobCreated:
     """Start identification of a model from the log; poll ``GET /v1/jobs/{job}``.
     """
