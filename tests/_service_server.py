@@ -271,3 +271,10 @@ def wait_running(client: httpx.Client, job_id: str, timeout: float = 120.0) -> N
     while (state := client.get(f"/v1/jobs/{job_id}").json()["state"]) == "queued" and time.monotonic() < deadline:
         time.sleep(0.01)
     assert state == "running", state
+
+
+#: the service tests' databases: SQLite, and PostgreSQL where ANTID_TEST_POSTGRES_URL is set
+SERVICE_BACKENDS = ["sqlite", pytest.param("postgres", marks=pytest.mark.postgres)]
+#: for the costliest end-to-end tests, whose PostgreSQL run repeats what the other PostgreSQL
+#: tests cover: that one runs with -m slow
+SERVICE_BACKENDS_PG_SLOW = ["sqlite", pytest.param("postgres", marks=[pytest.mark.postgres, pytest.mark.slow])]

@@ -49,7 +49,7 @@ def validate_model_document(model_schema):
 
 
 # --- the service (tests/test_service*.py; helpers in _service_server.py) -----------------------
-SERVICE_BACKENDS = ["sqlite", pytest.param("postgres", marks=pytest.mark.postgres)]
+from _service_server import SERVICE_BACKENDS  # noqa: E402
 
 
 @pytest.fixture(scope="module", params=SERVICE_BACKENDS)

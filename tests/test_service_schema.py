@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import pytest
 import schemathesis
-from _service_server import make_log, wait_job
+from _service_server import SERVICE_BACKENDS_PG_SLOW, make_log, wait_job
 from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
 from hypothesis.errors import Unsatisfiable
@@ -44,6 +44,7 @@ def live(service_db, tmp_path_factory):
         yield schemathesis.openapi.from_asgi("/openapi.json", http_only), ids
 
 
+@pytest.mark.parametrize("service_db", SERVICE_BACKENDS_PG_SLOW, indirect=True)
 def test_generated_requests_get_no_server_error(live):
     schema, ids = live
     headers = {"Authorization": f"Bearer {TOKEN}"}
