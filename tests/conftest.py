@@ -52,6 +52,17 @@ def validate_model_document(model_schema):
 from _service_server import SERVICE_BACKENDS  # noqa: E402
 
 
+@pytest.fixture
+def clean_env(monkeypatch):
+    """No ANTID_ settings from the environment the tests run in (the test database's excepted)."""
+    import os
+
+    for k in list(os.environ):
+        if k.startswith("ANTID_") and not k.startswith("ANTID_TEST_"):
+            monkeypatch.delenv(k)
+    return monkeypatch
+
+
 @pytest.fixture(scope="module", params=SERVICE_BACKENDS)
 def service_db(request):
     """A database for a module's service app: None (SQLite in the store) or a fresh PostgreSQL URL."""

@@ -8,8 +8,6 @@ to a token-less server on 127.0.0.1 (simple requests: no CORS preflight), and DN
 """
 from __future__ import annotations
 
-import os
-
 import pytest
 from _service_server import make_log, store_files
 from fastapi.testclient import TestClient
@@ -20,14 +18,6 @@ from service import Settings, create_app, load_settings
 
 pytestmark = pytest.mark.timeout(300)
 BASE = "http://127.0.0.1:8000"
-
-
-@pytest.fixture
-def clean_env(monkeypatch):
-    for k in list(os.environ):
-        if k.startswith("ANTID_") and not k.startswith("ANTID_TEST_"):
-            monkeypatch.delenv(k)
-    return monkeypatch
 
 
 def test_an_empty_token_is_refused_at_start(tmp_path, clean_env, capsys):

@@ -37,17 +37,6 @@ def test_database_urls(tmp_path):
         database_url("mysql://u@h/d", tmp_path)
 
 
-@pytest.fixture
-def clean_env(monkeypatch):
-    """No ANTID_ settings from the environment the tests run in."""
-    import os
-
-    for k in list(os.environ):
-        if k.startswith("ANTID_") and not k.startswith("ANTID_TEST_"):
-            monkeypatch.delenv(k)
-    return monkeypatch
-
-
 def test_token_file_wins_over_environment(tmp_path, clean_env):
     clean_env.setenv("ANTID_TOKEN", "from-env")
     assert load_settings().token == "from-env"
