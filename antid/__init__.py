@@ -12,7 +12,7 @@ Identification
     :func:`identify`, :func:`identify_logs`, :class:`Identification`, :func:`estimate_frf`, :class:`FRF`
 Validation
     :func:`validate`, :func:`validate_arrays`, :func:`measure_modes`, :class:`ValidationReport`
-Model documents (``antid.model/1``)
+Model documents (``antid.model/2``; ``/1`` read)
     :class:`ModelDocument`, :class:`Mode`, :class:`Param`, :func:`load_model`,
     :func:`to_statespace`, :func:`from_statespace`
 Linear systems

@@ -9,6 +9,7 @@ filter is itself an LTI system in (u, y) — and validation).
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -206,8 +207,31 @@ class StateSpaceMatrices:
         except (KeyError, TypeError, ValueError) as exc:
             raise AntidError(f"bad state-space matrices: {exc}") from None
 
-    def frequency_response(self, f_hz: np.ndarray, dt: float | None) -> np.ndarray:
-        r"""Complex response of the first input to the first output.
+    def frequency_response(self, f_hz: np.ndarray, dt: float | None, output: int = 0, input: int = 0
+                           ) -> np.ndarray:
+        r"""Complex response of one input to one output (by default the first of each).
+
+        The element ``[:, output, input]`` of :meth:`response_matrix`.
+
+        Parameters
+        ----------
+        f_hz : array_like
+            Frequencies (Hz).
+        dt : float or None
+            Sample time (s); None for a continuous model.
+        output, input : int
+            The element.
+
+        Returns
+        -------
+        numpy.ndarray
+            Complex response, one value per frequency.
+        """
+        return self.response_matrix(f_hz, dt, outputs=[output], inputs=[input])[:, 0, 0]
+
+    def response_matrix(self, f_hz: np.ndarray, dt: float | None, *, outputs: Sequence[int] | None = None,
+                        inputs: Sequence[int] | None = None) -> np.ndarray:
+        r"""Complex response matrix H(f), indexed [frequency, output, input].
 
         .. math::
 
@@ -225,27 +249,30 @@ class StateSpaceMatrices:
             Frequencies (Hz).
         dt : float or None
             Sample time (s); None for a continuous model.
+        outputs, inputs : sequence of int, optional
+            The rows and columns wanted (default all).
 
         Returns
         -------
         numpy.ndarray
-            Complex response, one value per frequency.
+            (len(f_hz), len(outputs), len(inputs)), complex.
         """
         f = np.atleast_1d(np.asarray(f_hz, dtype=float))
         w = 2j * np.pi * f
         lam = w if dt is None else np.exp(w * dt)
         n = self.A.shape[0]
-        b = self.B[:, :1]
-        c = self.C[:1, :]
+        rows = np.arange(self.C.shape[0]) if outputs is None else np.asarray(outputs, int)
+        cols = np.arange(self.B.shape[1]) if inputs is None else np.asarray(inputs, int)
+        b, c, d = self.B[:, cols], self.C[rows, :], self.D[np.ix_(rows, cols)]
         if n == 0:
-            return np.full(f.shape, self.D[0, 0], dtype=complex)
+            return np.broadcast_to(d.astype(complex), (len(f),) + d.shape).copy()
         ev, V = np.linalg.eig(self.A)
         if np.linalg.cond(V) <= EIG_MAX_COND:
-            r = (c @ V)[0] * np.linalg.solve(V, b)[:, 0]
-            return (1.0 / (lam[:, None] - ev[None, :])) @ r + self.D[0, 0]
+            cv, wb = c @ V, np.linalg.solve(V, b)
+            return np.einsum("fk,ok,ki->foi", 1.0 / (lam[:, None] - ev[None, :]), cv, wb) + d
         M = lam[:, None, None] * np.eye(n) - self.A[None, :, :]
-        x = np.linalg.solve(M, np.broadcast_to(b, (len(f), n, 1)).astype(complex))
-        return (c[None, :, :] @ x)[:, 0, 0] + self.D[0, 0]
+        x = np.linalg.solve(M, np.broadcast_to(b, (len(f),) + b.shape).astype(complex))
+        return c[None, :, :] @ x + d
 
 
 #: :meth:`StateSpaceMatrices.frequency_response`: eigenvector condition up to which the partial

@@ -1,12 +1,15 @@
-"""The ``antid.model/1`` document: one shape for analytical and identified models.
+"""The model document (``antid.model/2``, m inputs and p outputs): one shape for analytical and identified models.
 
-The schema is ``shared/antid-model.schema.json`` (copied to ``antid/data``). ``discrete``
-maps the input signal to the output signal in their units, with the rigid-body
-integrator included (rate command -> encoder angle has a pole at z = 1).
+The schemas are ``shared/antid-model-2.schema.json`` and, for the single-channel documents
+of earlier versions that are still read (and written where asked), ``antid-model.schema.json``
+(both copied to ``antid/data``). ``discrete`` maps the input signals to the output signals in
+their units, with the rigid-body integrators included (rate command -> encoder angle has a
+pole at z = 1); B's columns follow ``inputs`` and C's rows ``outputs``.
 """
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -19,7 +22,8 @@ from antid.lti import StateSpaceMatrices, c2d
 if TYPE_CHECKING:
     import control
 
-SCHEMA = "antid.model/1"
+SCHEMA = "antid.model/2"
+SCHEMA_V1 = "antid.model/1"     # one input, one output: read everywhere, written where a reader asks
 # most oscillatory modes an identification may be asked for (``identify(order=…)``, the service's
 # ``order``): the subspace diagrams end at 30 states, and each forced mode past them costs a
 # refinement fit of its own, tens of seconds on a long log
@@ -48,6 +52,14 @@ class Mode:
     ci95 : dict, optional
         95 % confidence intervals of an identified mode: ``"frequency_hz"`` and ``"damping"``,
         each ``[low, high]``.
+    shape : tuple of complex, optional
+        The mode's complex shape over the outputs, largest entry 1 + 0j.
+    participation : tuple of complex, optional
+        Over the inputs: the mode's residue matrix (of its pole s = −ζω + jω√(1 − ζ²), continuous)
+        is shape × participationᵀ.
+    resolved : bool, optional
+        False when the data cannot pin the mode (its frequency interval wider than its own
+        half-power bandwidth 2ζf).
 
     Examples
     --------
@@ -65,20 +77,39 @@ class Mode:
     kind: str = "flexible"  # or "rigid"
     hankel_singular_value: float | None = None
     ci95: dict[str, list[float]] | None = None
+    shape: tuple[complex, ...] | None = None
+    participation: tuple[complex, ...] | None = None
+    resolved: bool | None = None
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self, schema: str = SCHEMA) -> dict[str, Any]:
         d: dict[str, Any] = {"frequency_hz": float(self.frequency_hz), "damping": float(self.damping),
                              "kind": self.kind}
         if self.hankel_singular_value is not None:
             d["hankel_singular_value"] = float(self.hankel_singular_value)
         if self.ci95:
             d["ci95"] = {k: [float(v[0]), float(v[1])] for k, v in self.ci95.items()}
+        if schema == SCHEMA:
+            if self.resolved is not None:
+                d["resolved"] = bool(self.resolved)
+            for name in ("shape", "participation"):
+                v = getattr(self, name)
+                if v is not None:
+                    d[name] = {"re": [float(x.real) for x in v], "im": [float(x.imag) for x in v]}
         return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "Mode":
+        def vec(name: str) -> tuple[complex, ...] | None:
+            v = d.get(name)
+            if v is None:
+                return None
+            if len(v["re"]) != len(v["im"]):
+                raise ValueError(f"mode {name}: re and im of different lengths")
+            return tuple(complex(float(a), float(b)) for a, b in zip(v["re"], v["im"]))
+
         return cls(float(d["frequency_hz"]), float(d["damping"]), d.get("kind", "flexible"),
-                   d.get("hankel_singular_value"), d.get("ci95"))
+                   d.get("hankel_singular_value"), d.get("ci95"), vec("shape"), vec("participation"),
+                   d.get("resolved"))
 
 
 @dataclass
@@ -199,24 +230,94 @@ class Param:
 
 
 @dataclass
+class Channel:
+    """One input or output signal of a model.
+
+    Attributes
+    ----------
+    selector : str or None
+        The field-log signal (canonical selector text).
+    unit : str, optional
+        Its unit.
+    integrators : int, optional
+        Of an output: the rigid-body integrators between the inputs and it (encoder angle for
+        rate commands: 1; a tachometer, a current, an accelerometer: 0).
+
+    Examples
+    --------
+    >>> from antid.modeldoc import Channel
+    >>> Channel("/az/encoder", "rad", 1).to_dict()
+    {'selector': '/az/encoder', 'unit': 'rad', 'integrators': 1}
+    """
+
+    selector: str | None
+    unit: str | None = None
+    integrators: int | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The document's form (``signal``/``output`` of ``antid-model-2.schema.json``)."""
+        d: dict[str, Any] = {"selector": self.selector}
+        if self.unit:
+            d["unit"] = self.unit
+        if self.integrators is not None:
+            d["integrators"] = int(self.integrators)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Channel:
+        """The inverse of :meth:`to_dict`."""
+        k = d.get("integrators")
+        return cls(d.get("selector"), d.get("unit"), None if k is None else int(k))
+
+
+def channels(selectors: str | Sequence[str | None] | None, units: Sequence[str | None] | None = None
+             ) -> list[Channel]:
+    """Channels of selectors (one, or a list) and their units.
+
+    Parameters
+    ----------
+    selectors : str or sequence of str
+        One selector, or the channels' in order.
+    units : sequence of str, optional
+        Their units.
+
+    Returns
+    -------
+    list of Channel
+
+    Examples
+    --------
+    >>> from antid.modeldoc import channels
+    >>> [c.selector for c in channels("/az/rate_cmd")], len(channels(["/az/encoder", "/el/encoder"]))
+    (['/az/rate_cmd'], 2)
+    """
+    sels = [selectors] if selectors is None or isinstance(selectors, str) else list(selectors)
+    units = list(units) if units is not None else [None] * len(sels)
+    return [Channel(s, u) for s, u in zip(sels, units)]
+
+
+@dataclass
 class ModelDocument:
-    r"""An analytical or identified model of one antenna axis (``antid.model/1``).
+    r"""An analytical or identified model with m inputs and p outputs (``antid.model/2``).
 
     .. math::
 
         x[k+1] = A x[k] + B u[k], \quad y[k] = C x[k] + D u[k],
 
-    u the input signal and y the output signal in their units, at ``sample_time_s``, the
-    rigid-body integrator included (rate command -> encoder angle has a pole at z = 1). The
+    u the input signals and y the output signals in their units (B's columns and C's rows
+    in the order of ``inputs`` and ``outputs``), at ``sample_time_s``, the rigid-body
+    integrators included (rate command -> encoder angle has a pole at z = 1). The
     continuous model, when given, is the one whose exact ZOH (2.33-2.34) is the discrete one:
     :meth:`from_dict` and :meth:`load` check that, and finite numbers, beyond the schema.
+    ``antid.model/1`` documents (one input, one output) are read too, and written by
+    ``to_dict(schema="antid.model/1")``.
 
     Attributes
     ----------
     kind : str
         ``"analytical"`` or ``"identified"``.
-    input_selector, output_selector : str or None
-        The field-log signals u and y.
+    inputs, outputs : list of Channel
+        The field-log signals u and y, in the matrices' order.
     sample_time_s : float
         Sample time of ``discrete`` (s).
     discrete : StateSpaceMatrices
@@ -227,12 +328,10 @@ class ModelDocument:
         The continuous model.
     antenna, axis : str, optional
         The antenna and axis modelled.
-    input_unit, output_unit : str, optional
-        Units of u and y.
     drive : dict of str to Param
         Drive parameters (Table 2.1 names), analytical or fitted.
     zeros : list of Zero
-        Anti-resonances (oscillatory transmission zeros) in the model's band.
+        Anti-resonances (oscillatory transmission zeros) of each element in the model's band.
     validation : dict
         The validation section (:meth:`ValidationReport.to_dict`), empty when not validated.
     provenance : dict
@@ -243,9 +342,9 @@ class ModelDocument:
     Raises
     ------
     AntidError
-        From :meth:`from_dict` and :meth:`load`: not an ``antid.model/1`` document, missing or
-        malformed fields, non-finite numbers, or a continuous model that is not the
-        discrete one's.
+        From :meth:`from_dict` and :meth:`load`: not a model document, missing or malformed
+        fields, non-finite numbers, channels that do not fit the matrices, or a continuous
+        model that is not the discrete one's.
 
     Examples
     --------
@@ -253,56 +352,93 @@ class ModelDocument:
     >>> from antid import ModelDocument, analytical_document, load_antenna
     >>> doc = analytical_document(load_antenna("dsn34"))
     >>> copy = ModelDocument.from_dict(json.loads(doc.to_json()))
-    >>> copy.kind, copy.antenna, copy.discrete.A.shape, len(copy.modes)
-    ('analytical', 'dsn34', (17, 17), 7)
+    >>> copy.kind, copy.antenna, copy.discrete.A.shape, len(copy.modes), copy.to_dict()["schema"]
+    ('analytical', 'dsn34', (17, 17), 7, 'antid.model/2')
     >>> bool(abs(copy.frequency_response([1.0])[0] - doc.frequency_response([1.0])[0]) < 1e-12)
     True
+    >>> ModelDocument.from_dict(doc.to_dict(schema="antid.model/1")).input_selector
+    '/az/rate_cmd'
     >>> bad = doc.to_dict()
     >>> bad["sample_time_s"] = 0.01                      # not the dt the continuous model was sampled at
     >>> ModelDocument.from_dict(bad)
     Traceback (most recent call last):
     ...
-    antid.errors.AntidError: bad antid.model/1 document: the continuous model discretised at sample_time_s 0.01 s ...
+    antid.errors.AntidError: bad antid.model/2 document: the continuous model discretised at sample_time_s 0.01 s ...
     """
 
     kind: str
-    input_selector: str | None
-    output_selector: str | None
+    inputs: list[Channel]
+    outputs: list[Channel]
     sample_time_s: float
     discrete: StateSpaceMatrices
     modes: list[Mode]
     continuous: StateSpaceMatrices | None = None
     antenna: str | None = None
     axis: str | None = None
-    input_unit: str | None = None
-    output_unit: str | None = None
     drive: dict[str, Param] = field(default_factory=dict)
     zeros: list[Zero] = field(default_factory=list)
     validation: dict[str, Any] = field(default_factory=dict)
     provenance: dict[str, Any] = field(default_factory=dict)
     id: str | None = None
 
-    def to_dict(self) -> dict[str, Any]:
-        def sig(sel: str | None, unit: str | None) -> dict[str, Any]:
-            d: dict[str, Any] = {"selector": sel}
-            if unit:
-                d["unit"] = unit
-            return d
+    def _only(self, which: str) -> Channel:
+        chans = getattr(self, which)
+        if len(chans) != 1:
+            names = ", ".join(map(str, self.selectors(which)))
+            raise AntidError(f"the model has {len(chans)} {which}: name one ({names})")
+        return chans[0]
 
-        d: dict[str, Any] = {"schema": SCHEMA, "kind": self.kind}
+    def selectors(self, which: str) -> list[str | None]:
+        """The selectors of ``"inputs"`` or ``"outputs"``, in order."""
+        return [c.selector for c in getattr(self, which)]
+
+    @property
+    def input_selector(self) -> str | None:
+        """The selector of a single-input model (AntidError for several inputs)."""
+        return self._only("inputs").selector
+
+    @property
+    def output_selector(self) -> str | None:
+        """The selector of a single-output model (AntidError for several outputs)."""
+        return self._only("outputs").selector
+
+    @property
+    def input_unit(self) -> str | None:
+        """The unit of a single-input model's input."""
+        return self._only("inputs").unit
+
+    @property
+    def output_unit(self) -> str | None:
+        """The unit of a single-output model's output."""
+        return self._only("outputs").unit
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(p, m): outputs and inputs."""
+        return len(self.outputs), len(self.inputs)
+
+    def to_dict(self, schema: str = SCHEMA) -> dict[str, Any]:
+        """The JSON document: ``antid.model/2``, or ``antid.model/1`` for a 1 × 1 model when asked."""
+        if schema not in (SCHEMA, SCHEMA_V1):
+            raise AntidError(f"unknown model schema {schema!r}: {SCHEMA} or {SCHEMA_V1}")
+        d: dict[str, Any] = {"schema": schema, "kind": self.kind}
         if self.id is not None:
             d["id"] = self.id
         if self.antenna is not None:
             d["antenna"] = self.antenna
         if self.axis is not None:
             d["axis"] = self.axis
-        d["input"] = sig(self.input_selector, self.input_unit)
-        d["output"] = sig(self.output_selector, self.output_unit)
+        if schema == SCHEMA_V1:
+            d["input"] = Channel(self.input_selector, self.input_unit).to_dict()
+            d["output"] = Channel(self.output_selector, self.output_unit).to_dict()
+        else:
+            d["inputs"] = [c.to_dict() for c in self.inputs]
+            d["outputs"] = [c.to_dict() for c in self.outputs]
         d["sample_time_s"] = float(self.sample_time_s)
         d["discrete"] = self.discrete.to_dict()
         if self.continuous is not None:
             d["continuous"] = self.continuous.to_dict()
-        d["modes"] = [m.to_dict() for m in self.modes]
+        d["modes"] = [m.to_dict(schema) for m in self.modes]
         if self.drive:
             d["drive"] = {k: p.to_dict() for k, p in self.drive.items()}
         if self.zeros:
@@ -313,33 +449,35 @@ class ModelDocument:
             d["provenance"] = _jsonable(self.provenance)
         return d
 
-    def to_json(self, indent: int | None = 2) -> str:
-        return json.dumps(self.to_dict(), indent=indent, allow_nan=False)
+    def to_json(self, indent: int | None = 2, schema: str = SCHEMA) -> str:
+        return json.dumps(self.to_dict(schema), indent=indent, allow_nan=False)
 
-    def save(self, path: str | Path) -> None:
+    def save(self, path: str | Path, schema: str = SCHEMA) -> None:
         """Write atomically: a crash never leaves half a document (``fieldlogs.atomic_output``)."""
         from fieldlogs import atomic_output
         with atomic_output(path) as tmp:
-            tmp.write_text(self.to_json() + "\n")
+            tmp.write_text(self.to_json(schema=schema) + "\n")
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "ModelDocument":
-        if not isinstance(d, dict) or d.get("schema") != SCHEMA:
-            raise AntidError(f"not an {SCHEMA} document (schema field is {d.get('schema')!r})"
+        schema = d.get("schema") if isinstance(d, dict) else None
+        if schema not in (SCHEMA, SCHEMA_V1):
+            raise AntidError(f"not an {SCHEMA} (or {SCHEMA_V1}) document (schema field is {schema!r})"
                              if isinstance(d, dict) else f"not an {SCHEMA} document")
         try:
+            if schema == SCHEMA_V1:
+                ins, outs = [Channel.from_dict(d["input"])], [Channel.from_dict(d["output"])]
+            else:
+                ins = [Channel.from_dict(c) for c in d["inputs"]]
+                outs = [Channel.from_dict(c) for c in d["outputs"]]
             doc = cls(
-                kind=d["kind"],
-                input_selector=d["input"].get("selector"),
-                output_selector=d["output"].get("selector"),
+                kind=d["kind"], inputs=ins, outputs=outs,
                 sample_time_s=float(d["sample_time_s"]),
                 discrete=StateSpaceMatrices.from_dict(d["discrete"]),
                 modes=[Mode.from_dict(m) for m in d["modes"]],
                 continuous=StateSpaceMatrices.from_dict(d["continuous"]) if d.get("continuous") else None,
                 antenna=d.get("antenna"),
                 axis=d.get("axis"),
-                input_unit=d["input"].get("unit"),
-                output_unit=d["output"].get("unit"),
                 drive={k: Param.from_dict(v) for k, v in (d.get("drive") or {}).items()},
                 zeros=[Zero.from_dict(z) for z in d.get("zeros") or []],
                 validation=d.get("validation") or {},
@@ -347,28 +485,39 @@ class ModelDocument:
                 id=d.get("id"),
             )
         except (KeyError, TypeError, AttributeError, ValueError) as exc:
-            raise AntidError(f"bad {SCHEMA} document: missing or malformed {exc}") from None
-        doc._check()
+            raise AntidError(f"bad {schema} document: missing or malformed {exc}") from None
+        doc._check(schema)
         return doc
 
-    def _check(self) -> None:
-        """What the schema cannot say: finite numbers, a positive sample time, and a continuous
-        model whose ZOH discretisation (2.33–2.34) at ``sample_time_s`` is the discrete one."""
+    def _check(self, schema: str = SCHEMA) -> None:
+        """What the schema cannot say: finite numbers, a positive sample time, channels that fit
+        the matrices, and a continuous model whose ZOH discretisation (2.33–2.34) at
+        ``sample_time_s`` is the discrete one."""
         dt = self.sample_time_s
         if not (np.isfinite(dt) and dt > 0):
-            raise AntidError(f"bad {SCHEMA} document: sample_time_s must be positive, got {dt:g}")
+            raise AntidError(f"bad {schema} document: sample_time_s must be positive, got {dt:g}")
         for name, ss in (("discrete", self.discrete), ("continuous", self.continuous)):
             if ss is not None and not all(np.all(np.isfinite(getattr(ss, k))) for k in "ABCD"):
-                raise AntidError(f"bad {SCHEMA} document: {name} matrices hold NaN or infinity")
+                raise AntidError(f"bad {schema} document: {name} matrices hold NaN or infinity")
+            if ss is not None and ss.D.shape != self.shape:
+                raise AntidError(f"bad {schema} document: {name} D is {ss.D.shape[0]} x {ss.D.shape[1]} but the "
+                                 f"document has {len(self.outputs)} outputs and {len(self.inputs)} inputs")
+        for k, m in enumerate(self.modes):
+            for name, n in (("shape", len(self.outputs)), ("participation", len(self.inputs))):
+                v = getattr(m, name)
+                if v is not None and len(v) != n:
+                    raise AntidError(f"bad {schema} document: modes[{k}].{name} has {len(v)} entries, not {n}")
         if self.continuous is None or self.continuous.A.shape[0] == 0:
             return
         # the response, not the matrices: the two may be in different state bases
         f = np.geomspace(1e-3, 0.4, 16) / dt
-        Hd = self.discrete.frequency_response(f, dt)
-        Hc = StateSpaceMatrices(*c2d(*(getattr(self.continuous, k) for k in "ABCD"), dt)).frequency_response(f, dt)
-        err = np.max(np.abs(Hd - Hc) / np.maximum(np.abs(Hd), np.abs(Hd).max() * 1e-3))
+        Hd = self.discrete.response_matrix(f, dt)
+        Hc = StateSpaceMatrices(*c2d(*(getattr(self.continuous, k) for k in "ABCD"), dt)).response_matrix(f, dt)
+        scale = np.maximum(np.abs(Hd), np.abs(Hd).max(axis=0, keepdims=True) * 1e-3)
+        scale = np.where(scale > 0, scale, 1.0)
+        err = np.max(np.abs(Hd - Hc) / scale)
         if not err <= MAX_ZOH_MISMATCH:
-            raise AntidError(f"bad {SCHEMA} document: the continuous model discretised at sample_time_s "
+            raise AntidError(f"bad {schema} document: the continuous model discretised at sample_time_s "
                              f"{dt:g} s is not the discrete one (relative response error {err:.2g}): "
                              f"wrong sample time?")
 
@@ -389,9 +538,13 @@ class ModelDocument:
         except AntidError as exc:
             raise AntidError(f"{path}: {exc}") from None
 
-    def frequency_response(self, f_hz: np.ndarray) -> np.ndarray:
-        """Response of the discrete model (input -> output, units of the document)."""
-        return self.discrete.frequency_response(f_hz, self.sample_time_s)
+    def frequency_response(self, f_hz: np.ndarray, output: int = 0, input: int = 0) -> np.ndarray:
+        """Response of the discrete model of one element (default the first input -> the first output)."""
+        return self.discrete.frequency_response(f_hz, self.sample_time_s, output, input)
+
+    def response_matrix(self, f_hz: np.ndarray) -> np.ndarray:
+        """Response matrix of the discrete model, [frequency, output, input]."""
+        return self.discrete.response_matrix(f_hz, self.sample_time_s)
 
 
 def _jsonable(x: Any) -> Any:
@@ -425,7 +578,7 @@ def to_statespace(doc: ModelDocument, *, continuous: bool = False) -> control.St
     Returns
     -------
     control.StateSpace
-        Discrete with ``dt = doc.sample_time_s``, or continuous; the input and output are
+        Discrete with ``dt = doc.sample_time_s``, or continuous; the inputs and outputs are
         named by the document's selectors.
 
     Raises
@@ -445,12 +598,18 @@ def to_statespace(doc: ModelDocument, *, continuous: bool = False) -> control.St
     ss = doc.continuous if continuous else doc.discrete
     if ss is None:
         raise AntidError("the model document has no continuous model")
-    names = {"inputs": [doc.input_selector or "u"], "outputs": [doc.output_selector or "y"]}
-    return control.ss(*ss.matrices, 0 if continuous else doc.sample_time_s, **names)
+    def names(chans: list[Channel], default: str) -> list[str]:
+        if len(chans) == 1:
+            return [chans[0].selector or default]
+        return [c.selector or f"{default}[{k}]" for k, c in enumerate(chans)]
+
+    return control.ss(*ss.matrices, 0 if continuous else doc.sample_time_s,
+                      inputs=names(doc.inputs, "u"), outputs=names(doc.outputs, "y"))
 
 
-def from_statespace(sys: control.StateSpace, *, kind: str = "identified", input_selector: str | None = None,
-                    output_selector: str | None = None, **fields: Any) -> ModelDocument:
+def from_statespace(sys: control.StateSpace, *, kind: str = "identified",
+                    input_selector: str | Sequence[str] | None = None,
+                    output_selector: str | Sequence[str] | None = None, **fields: Any) -> ModelDocument:
     """A model document of a discrete python-control ``StateSpace`` (e.g. a reduced or designed model).
 
     The continuous model is its exact ZOH inverse (:func:`antid.lti.d2c`) and the modes
@@ -460,11 +619,11 @@ def from_statespace(sys: control.StateSpace, *, kind: str = "identified", input_
     Parameters
     ----------
     sys : control.StateSpace
-        A discrete, single-input single-output system (``sys.dt`` > 0).
+        A discrete system (``sys.dt`` > 0), any number of inputs and outputs.
     kind : str
         "identified" or "analytical".
-    input_selector, output_selector : str, optional
-        Signals; default to the system's input and output names.
+    input_selector, output_selector : str or sequence of str, optional
+        Signals (one per input/output); default to the system's input and output names.
     **fields
         Other :class:`ModelDocument` fields (``antenna``, ``axis``, ``provenance``, …).
 
@@ -477,7 +636,7 @@ def from_statespace(sys: control.StateSpace, *, kind: str = "identified", input_
     Raises
     ------
     AntidError
-        For a continuous or multi-channel system.
+        For a continuous system, or selectors that do not fit its inputs and outputs.
 
     Examples
     --------
@@ -494,8 +653,11 @@ def from_statespace(sys: control.StateSpace, *, kind: str = "identified", input_
 
     if not sys.isdtime(strict=True):
         raise AntidError("from_statespace takes a discrete system (dt > 0)")
-    if sys.ninputs != 1 or sys.noutputs != 1:
-        raise AntidError(f"from_statespace takes one input and one output, not {sys.ninputs} x {sys.noutputs}")
+    ins = channels(input_selector if input_selector is not None else sys.input_labels)
+    outs = channels(output_selector if output_selector is not None else sys.output_labels)
+    if (len(ins), len(outs)) != (sys.ninputs, sys.noutputs):
+        raise AntidError(f"from_statespace: {len(ins)} input and {len(outs)} output selectors for a system with "
+                         f"{sys.ninputs} inputs and {sys.noutputs} outputs")
     dt = float(sys.dt)
     A, B, C, D = (np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C, sys.D))
     s = continuous_poles(np.linalg.eigvals(A), dt)
@@ -503,14 +665,13 @@ def from_statespace(sys: control.StateSpace, *, kind: str = "identified", input_
     upper = s[s.imag > 1e-9 * np.maximum(1.0, np.abs(s))]
     f, zeta = pole_frequency_damping(upper[np.argsort(np.abs(upper))])
     modes += [Mode(float(fk), float(zk)) for fk, zk in zip(f, zeta)]
-    return ModelDocument(kind=kind, input_selector=input_selector or sys.input_labels[0],
-                         output_selector=output_selector or sys.output_labels[0], sample_time_s=dt,
+    return ModelDocument(kind=kind, inputs=ins, outputs=outs, sample_time_s=dt,
                          discrete=StateSpaceMatrices(A, B, C, D), continuous=StateSpaceMatrices(*d2c(A, B, C, D, dt)),
                          modes=modes, **fields)
 
 
 def load_model(path: str | Path) -> ModelDocument:
-    """Read a model document (``antid.model/1``) from a JSON file, checked (:meth:`ModelDocument.load`).
+    """Read a model document (``antid.model/2`` or ``/1``) from a JSON file, checked (:meth:`ModelDocument.load`).
 
     Parameters
     ----------

@@ -1,7 +1,7 @@
 """``antid model``: the analytical velocity-loop model of an antenna axis.
 
 Build the analytical velocity loop (drive + modal structure) of the built-in dsn34 antenna
-or of the antenna in CONFIG.toml and print a summary, or the antid.model/1 document with
+or of the antenna in CONFIG.toml and print a summary, or the antid.model/2 document with
 --json.
 """
 from __future__ import annotations
@@ -17,9 +17,9 @@ def register(subparsers) -> None:
         subparsers, "model", run, antenna=True,
         help="the analytical velocity-loop model of dsn34 or of an antenna config",
         description=__doc__.partition("\n\n")[2])
-    p.add_argument("--json", action="store_true", help="print the antid.model/1 document")
+    p.add_argument("--json", action="store_true", help="print the antid.model/2 document")
     p.add_argument("--rate", type=float, metavar="HZ", help="sample rate of the discrete model (default: the config's)")
-    p.add_argument("-o", "--output", metavar="FILE", help="also write the antid.model/1 document to FILE")
+    p.add_argument("-o", "--output", metavar="FILE", help="also write the antid.model/2 document to FILE")
 
 
 def run(args: argparse.Namespace) -> int:

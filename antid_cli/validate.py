@@ -22,7 +22,7 @@ def register(subparsers) -> None:
         help="compare a model with a field log (FRF, Kalman filter); exit 0 consistent, 1 not, 4 inconclusive",
         description=__doc__.partition("\n\n")[2])
     p.add_argument("log", metavar="LOG.mcap", help="field log")
-    p.add_argument("model", metavar="MODEL.json", help="antid.model/1 document")
+    p.add_argument("model", metavar="MODEL.json", help="antid.model/2 document")
     p.add_argument("--input", metavar="SEL", help="input selector (default: the log's metadata)")
     p.add_argument("--output", metavar="SEL", help="output selector (default: the log's metadata)")
     p.add_argument("--split", type=float, default=0.7, metavar="F",

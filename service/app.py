@@ -168,7 +168,7 @@ def create_app(settings: Settings, host: str = "127.0.0.1") -> FastAPI:
     """
     app = FastAPI(title="antid", version=__version__, lifespan=_lifespan(settings),
                   description="System identification of antenna servo axes: upload MCAP field logs, "
-                              "run identification jobs, fetch antid.model/1 documents.")
+                              "run identification jobs, fetch antid.model/2 documents.")
     app.state.host_names = LOOPBACK_NAMES | {host.strip("[]").lower()}
     app.add_middleware(BoundedBodies)
     _add_error_handlers(app)

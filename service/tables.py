@@ -120,7 +120,7 @@ class JobRow(Base):
 
 
 class ModelRow(Base):
-    """An identified model: its ``antid.model/1`` document and the fields it is listed by."""
+    """An identified model: its ``antid.model/2`` document and the fields it is listed by."""
 
     __tablename__ = "models"
     id: Mapped[str] = mapped_column(String(32), primary_key=True, default=new_id)

@@ -30,19 +30,23 @@ def realdata_dir() -> Path:
 
 
 @pytest.fixture(scope="session")
-def model_schema() -> dict:
-    return json.loads((REPO / "antid" / "data" / "antid-model.schema.json").read_text())
+def model_schemas() -> dict:
+    """The model document schemas by their ``schema`` value."""
+    data = REPO / "antid" / "data"
+    return {"antid.model/1": json.loads((data / "antid-model.schema.json").read_text()),
+            "antid.model/2": json.loads((data / "antid-model-2.schema.json").read_text())}
 
 
 @pytest.fixture(scope="session")
-def validate_model_document(model_schema):
-    """Check a dict against the antid.model/1 JSON schema (raises on mismatch)."""
+def validate_model_document(model_schemas):
+    """Check a dict against the JSON schema its ``schema`` field names (raises on mismatch)."""
     import jsonschema
 
-    validator = jsonschema.Draft202012Validator(model_schema)
+    validators = {k: jsonschema.Draft202012Validator(v) for k, v in model_schemas.items()}
 
     def check(doc: dict) -> None:
-        errors = sorted(validator.iter_errors(doc), key=lambda e: list(e.path))
+        assert doc.get("schema") in validators, doc.get("schema")
+        errors = sorted(validators[doc["schema"]].iter_errors(doc), key=lambda e: list(e.path))
         assert not errors, "; ".join(f"{list(e.path)}: {e.message}" for e in errors[:5])
 
     return check

@@ -9,7 +9,7 @@ def test_model_json_and_file(capsys, tmp_path, validate_model_document):
     assert main(["model", "dsn34", "--json", "--rate", "100", "-o", str(out)]) == 0
     doc = json.loads(capsys.readouterr().out)
     validate_model_document(doc)
-    assert doc["sample_time_s"] == 0.01 and doc["input"]["selector"] == "/az/rate_cmd"
+    assert doc["sample_time_s"] == 0.01 and doc["inputs"][0]["selector"] == "/az/rate_cmd"
     assert json.loads(out.read_text()) == doc
 
 

@@ -53,7 +53,7 @@ def test_a_symlinked_output_keeps_its_link(tmp_path, capsys):
     os.symlink(target, link)
     assert main(["model", "dsn34", "-o", str(link)]) == 0
     capsys.readouterr()
-    assert link.is_symlink() and json.loads(target.read_text())["schema"] == "antid.model/1"
+    assert link.is_symlink() and json.loads(target.read_text())["schema"] == "antid.model/2"
     assert [p.name for p in tmp_path.iterdir() if p.name.endswith(".tmp")] == []
 
 
@@ -61,7 +61,7 @@ def test_a_built_in_antenna_name_is_no_input_file(tmp_path, capsys, monkeypatch)
     monkeypatch.chdir(tmp_path)
     assert main(["model", "dsn34", "-o", "dsn34"]) == 0
     capsys.readouterr()
-    assert json.loads((tmp_path / "dsn34").read_text())["schema"] == "antid.model/1"
+    assert json.loads((tmp_path / "dsn34").read_text())["schema"] == "antid.model/2"
 
 
 def test_a_model_file_that_is_not_text_is_bad_input(tmp_path, capsys):

@@ -15,7 +15,7 @@ from antid.errors import IdentificationError
 from antid.identification.drivefit import fit_drive, loop_response, parameter_values, with_parameters
 from antid.identification.frf import estimate_frf
 from antid.lti import StateSpaceMatrices
-from antid.modeldoc import ModelDocument
+from antid.modeldoc import ModelDocument, channels
 from antid.simulate import simulate_test, write_test
 from fieldlogs import read_signals
 
@@ -86,7 +86,7 @@ def test_structural_mode_and_drive_from_a_multisine(nominal):
         assert lo - 0.5 * half <= want[n] <= hi + 0.5 * half, (n, want[n], p.ci95)
     assert fit.params["mode1.frequency_hz"].unit == "Hz"
     # ready for the model document
-    doc = ModelDocument(kind="identified", input_selector="/az/rate_cmd", output_selector="/az/encoder",
+    doc = ModelDocument(kind="identified", inputs=channels("/az/rate_cmd"), outputs=channels("/az/encoder"),
                         sample_time_s=1 / RATE, discrete=StateSpaceMatrices(np.eye(1), [[1.0]], [[1.0]], [[0.0]]),
                         modes=[], drive=fit.params)
     assert doc.to_dict()["drive"]["k_g"]["analytical"] == nominal.drive.k_g

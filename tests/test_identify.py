@@ -71,7 +71,7 @@ def test_cli_identify_dsn34_white_noise(dsn34_log, tmp_path, capsys, validate_mo
     assert "flexible" in text and "fit to the measured FRF" in text
     doc = json.loads(out.read_text())
     validate_model_document(doc)
-    assert doc["kind"] == "identified" and doc["input"]["selector"] == "/az/rate_cmd"
+    assert doc["kind"] == "identified" and doc["inputs"][0]["selector"] == "/az/rate_cmd"
     assert doc["provenance"]["software"] == "antid 0.1.0" and len(doc["provenance"]["log_sha256"]) == 64
     check_accuracy(doc, cfg)
     # the close pair of the structure (2.88/2.99 Hz -> 2.44/2.93 Hz in the loop) is two modes
@@ -188,7 +188,7 @@ def test_two_logs_of_one_axis_merge(tmp_path):
     _, b = _log(tmp_path, seed=2, duration=150.0, ros2=True)
     doc = identify_logs([a, b]).model.to_dict()
     assert len(doc["provenance"]["segments_ns"]) == 2
-    assert (doc["input"]["selector"], doc["output"]["selector"]) == ("/az/rate_cmd", "/az/encoder")
+    assert (doc["inputs"][0]["selector"], doc["outputs"][0]["selector"]) == ("/az/rate_cmd", "/az/encoder")
     check_accuracy(doc, cfg)
 
 

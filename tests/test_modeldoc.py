@@ -7,13 +7,13 @@ import pytest
 
 from antid.errors import AntidError
 from antid.lti import StateSpaceMatrices
-from antid.modeldoc import Mode, ModelDocument, Param
+from antid.modeldoc import Mode, ModelDocument, Param, channels
 
 
 def _doc() -> ModelDocument:
     A = np.array([[1.0, 0.01], [-0.2, 0.97]])
     return ModelDocument(
-        kind="identified", input_selector="/az/rate_cmd", output_selector="/az/encoder",
+        kind="identified", inputs=channels("/az/rate_cmd"), outputs=channels("/az/encoder"),
         sample_time_s=0.005, discrete=StateSpaceMatrices(A, [[0.0], [0.01]], [[1.0, 0.0]], [[0.0]]),
         modes=[Mode(2.1, 0.02, hankel_singular_value=0.4, ci95={"frequency_hz": [2.0, 2.2], "damping": [0.01, 0.03]})],
         drive={"k_g": Param(1.6e6, [1.5e6, 1.7e6], 1.7e6, True, "N m/rad")},

@@ -13,7 +13,7 @@ from antid.analytical.loop import analytical_document
 from antid.errors import AntidError
 from antid.identification.pipeline import measure_modes
 from antid.lti import StateSpaceMatrices
-from antid.modeldoc import Mode, ModelDocument
+from antid.modeldoc import Mode, ModelDocument, channels
 from antid.records import split_records
 from antid.simulate import SensorNoise, simulate_test, write_test
 from antid.validation.verdict import (
@@ -232,7 +232,7 @@ def _stable_document(dt: float) -> ModelDocument:
     w = 2 * np.pi * 5.0
     G = control.tf([w ** 2], [1, 2 * 0.1 * w, w ** 2]) * control.tf([2 * np.pi * 20], [1, 2 * np.pi * 20])
     d = control.c2d(control.ss(G), dt, method="zoh")
-    return ModelDocument(kind="analytical", input_selector="u", output_selector="y", sample_time_s=dt,
+    return ModelDocument(kind="analytical", inputs=channels("u"), outputs=channels("y"), sample_time_s=dt,
                          discrete=StateSpaceMatrices(d.A, d.B, d.C, d.D), modes=[])
 
 

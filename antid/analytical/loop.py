@@ -23,7 +23,7 @@ from antid.analytical.antennas import AntennaConfig
 from antid.analytical.drive import UNITS, drive_system
 from antid.analytical.modal import check_sampling, discretize, modal_state_space
 from antid.lti import StateSpaceMatrices, pole_frequency_damping
-from antid.modeldoc import Mode, ModelDocument, Param, anti_resonances
+from antid.modeldoc import Channel, Mode, ModelDocument, Param, anti_resonances
 
 INPUTS = ["rate_cmd", "wind_torque"]
 OUTPUTS = ["encoder", "tachometer", "current"]
@@ -86,7 +86,7 @@ def oscillatory_modes(poles: np.ndarray, f_max_hz: float = np.inf) -> list[Mode]
 
 
 def analytical_document(cfg: AntennaConfig, dt: float | None = None) -> ModelDocument:
-    """The analytical rate_cmd -> encoder model of ``cfg`` as an ``antid.model/1`` document.
+    """The analytical rate_cmd -> encoder model of ``cfg`` as an ``antid.model/2`` document.
 
     The discrete model is the exact ZOH of the continuous one (2.33-2.34). Modes: the
     rigid-body integrator (kind ``rigid``, 0 Hz) and the loop's oscillatory pole pairs below
@@ -133,10 +133,8 @@ def analytical_document(cfg: AntennaConfig, dt: float | None = None) -> ModelDoc
         kind="analytical",
         antenna=cfg.name,
         axis=cfg.axis,
-        input_selector=f"/{cfg.prefix}/rate_cmd",
-        output_selector=f"/{cfg.prefix}/encoder",
-        input_unit="rad/s",
-        output_unit="rad",
+        inputs=[Channel(f"/{cfg.prefix}/rate_cmd", "rad/s")],
+        outputs=[Channel(f"/{cfg.prefix}/encoder", "rad", 1)],
         sample_time_s=dt,
         discrete=StateSpaceMatrices(disc.A, disc.B, disc.C, disc.D),
         continuous=StateSpaceMatrices(siso.A, siso.B, siso.C, siso.D),

@@ -1,4 +1,4 @@
-"""The identification pipeline: recordings -> ``antid.model/1`` document (kind "identified").
+"""The identification pipeline: recordings -> ``antid.model/2`` document (kind "identified").
 
 1. FRF (``antid.identification.frf``, H1 Welch over all segments of all logs): the excited band, the
    significantly coherent band (the ML weighting is not Welch's: ``refine.line_data``).
@@ -60,7 +60,7 @@ from antid.identification.subspace import (
     pole_modes,
 )
 from antid.lti import StateSpaceMatrices, c2d, d2c
-from antid.modeldoc import MAX_MODES, ModelDocument, anti_resonances
+from antid.modeldoc import MAX_MODES, Channel, ModelDocument, anti_resonances, channels
 from antid.records import Records, auto_split_mode, split_records
 from antid.threads import one_blas_thread
 from antid.validation.verdict import MeasuredModes, comparable, nrmse_fit, simulate_compare, validate_arrays
@@ -639,10 +639,10 @@ def _document(recordings: Sequence, input: str, output: str, data: _Data, mf: Mo
         _attach_ci(mf.modes, fit)
     meta = recordings[0].metadata or {}
     doc = ModelDocument(
-        kind="identified", input_selector=input, output_selector=output, sample_time_s=1 / fs,
+        kind="identified", inputs=[Channel(input, meta.get(f"unit:{input}"))],
+        outputs=[Channel(output, meta.get(f"unit:{output}"), data.integrators)], sample_time_s=1 / fs,
         discrete=StateSpaceMatrices(mf.A, mf.B, mf.C, mf.D), continuous=StateSpaceMatrices(Ac, Bc, Cc, Dc),
         modes=mf.modes, antenna=meta.get("antenna"), axis=meta.get("axis"),
-        input_unit=meta.get(f"unit:{input}"), output_unit=meta.get(f"unit:{output}"),
         validation=validation,
         provenance=_provenance(recordings, data, fit, choice, sub),
     )
@@ -767,7 +767,7 @@ def _scores(cands: dict, judge_records, fs: float, band: tuple[float, float], fr
 def _held_out_validation(mf: ModalForm, fs: float, est, val, split: str, chosen: str) -> dict:
     """``antid.validation.verdict`` figures of the model estimated on ``est`` (its modal form, so
     that its modes get bands of their own), on the held-out ``val``."""
-    split_doc = ModelDocument(kind="identified", input_selector=None, output_selector=None, sample_time_s=1 / fs,
+    split_doc = ModelDocument(kind="identified", inputs=channels(None), outputs=channels(None), sample_time_s=1 / fs,
                               discrete=StateSpaceMatrices(*mf.matrices), modes=mf.modes)
     try:
         section = validate_arrays(split_doc, est, val, fs, split=split).to_dict()

@@ -1,4 +1,4 @@
-"""Steady-state Kalman state estimator for an ``antid.model/1`` model, and its noise covariances.
+"""Steady-state Kalman state estimator for an ``antid.model/2`` model, and its noise covariances.
 
 Model (discrete, the document's A, B, C, D) with process noise entering through G and white
 measurement noise::

@@ -45,11 +45,11 @@ def list_models(svc: SvcDep, antenna: str | None = None, axis: str | None = None
         return [ModelSummary.from_row(r) for r in s.scalars(q.limit(limit).offset(offset))]
 
 
-@router.get("/{model_id}", responses={200: {"description": "the antid.model/1 document",
+@router.get("/{model_id}", responses={200: {"description": "the antid.model/2 document",
                                             "content": {"application/json": {"schema": {"type": "object"}}}},
                                       404: ERRORS[404]})
 async def get_model(model_id: str, svc: SvcDep) -> Response:
-    """One model's ``antid.model/1`` document.
+    """One model's ``antid.model/2`` document.
     """
     body = svc.model_json.get(model_id)
     if body is None:
