@@ -9,14 +9,15 @@ Reading logs
 Analytical models (antenna-model.md, ch. 2)
     :func:`load_antenna`, :class:`AntennaConfig`, :func:`velocity_loop`, :func:`analytical_document`
 Identification
-    :func:`identify`, :func:`identify_logs`, :class:`Identification`, :func:`estimate_frf`, :class:`FRF`
+    :func:`identify`, :func:`identify_logs` (any m inputs × p outputs), :class:`Identification`,
+    :class:`MultiIdentification`, :func:`estimate_frf`, :class:`FRF`, :func:`frf_matrix`, :class:`FRFMatrix`
 Validation
     :func:`validate`, :func:`validate_arrays`, :func:`measure_modes`, :class:`ValidationReport`
 Model documents (``antid.model/2``; ``/1`` read)
-    :class:`ModelDocument`, :class:`Mode`, :class:`Param`, :func:`load_model`,
+    :class:`ModelDocument`, :class:`Channel`, :class:`Mode`, :class:`Param`, :func:`load_model`,
     :func:`to_statespace`, :func:`from_statespace`
 Linear systems
-    :class:`StateSpaceMatrices`, :func:`c2d`, :func:`d2c`, :func:`pole_frequency_damping`
+    :class:`StateSpaceMatrices`, :func:`c2d`, :func:`d2c`, :func:`pole_frequency_damping`, :func:`mode_shapes`
 Simulated field tests
     :func:`simulate_test`, :func:`write_test`
 Errors
@@ -34,8 +35,10 @@ _WHERE = {
     "FieldLogError": "fieldlogs",
     "load_antenna": "antid.analytical.antennas", "AntennaConfig": "antid.analytical.antennas",
     "velocity_loop": "antid.analytical.loop", "analytical_document": "antid.analytical.loop",
-    "identify": "antid.identification.pipeline", "identify_logs": "antid.identification.pipeline",
+    "identify": "antid.identification.multichannel", "identify_logs": "antid.identification.multichannel",
     "Identification": "antid.identification.pipeline", "measure_modes": "antid.identification.pipeline",
+    "MultiIdentification": "antid.identification.multichannel", "FRFMatrix": "antid.identification.multichannel",
+    "frf_matrix": "antid.identification.multichannel", "mode_shapes": "antid.lti", "Channel": "antid.modeldoc",
     "estimate_frf": "antid.identification.frf", "FRF": "antid.identification.frf",
     "validate": "antid.validation.verdict", "validate_arrays": "antid.validation.verdict",
     "ValidationReport": "antid.validation.verdict",

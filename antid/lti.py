@@ -461,3 +461,57 @@ def transmission_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarra
     N[:n, :n] = np.eye(n)
     lam = linalg.eig(M, N, right=False)
     return lam[np.isfinite(lam) & (np.abs(lam) < 1e12)]
+
+
+def mode_shapes(A: np.ndarray, B: np.ndarray, C: np.ndarray, dt: float | None = None
+                ) -> list[tuple[float, float, np.ndarray, np.ndarray]]:
+    r"""Frequency, damping, shape and participation of each oscillatory pole pair of (A, B, C).
+
+    With A = V Λ V⁻¹ and w_k the row of V⁻¹ of pole λ_k, C (λI − A)⁻¹ B has at λ_k the residue
+    matrix (C v_k)(w_k B): of rank one, the shape over the outputs times the participation
+    over the inputs,
+
+    .. math::
+
+        R_k = \psi_k L_k^T, \qquad \psi_k = C v_k / (C v_k)_{j}, \quad L_k = (C v_k)_{j} \, (w_k B)^T,
+
+    j the output of largest |C v_k| (so ψ's largest entry is 1 + 0j). Frequency and damping
+    of the continuous pole (2.32; :func:`continuous_poles` for a discrete model).
+
+    Parameters
+    ----------
+    A, B, C : array_like
+        n × n, n × m, p × n.
+    dt : float, optional
+        Sample time of a discrete model; None for a continuous one.
+
+    Returns
+    -------
+    list of (float, float, numpy.ndarray, numpy.ndarray)
+        (f Hz, ζ, ψ (p,), L (m,)) per pole pair (the pole with positive imaginary part), by frequency.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from antid.lti import mode_shapes
+    >>> w, z = 2 * np.pi * 2.0, 0.05                  # one mode seen by two outputs, 1 and -0.5
+    >>> A = np.array([[0, 1], [-w * w, -2 * z * w]]); B = np.array([[0], [1.0]])
+    >>> C = np.array([[1.0, 0], [-0.5, 0]])
+    >>> [(round(f, 6), round(zeta, 6), np.round(psi, 6).tolist()) for f, zeta, psi, _ in mode_shapes(A, B, C)]
+    [(2.0, 0.05, [(1+0j), (-0.5+0j)])]
+    """
+    A, B, C = (np.atleast_2d(np.asarray(M, float)) for M in (A, B, C))
+    if A.shape[0] == 0:
+        return []
+    lam, V = linalg.eig(A)
+    W = linalg.solve(V, np.eye(len(lam)))
+    s = continuous_poles(lam, dt)
+    out = []
+    for k in np.flatnonzero(s.imag > 1e-9 * np.maximum(1.0, np.abs(s))):
+        cv, wb = C @ V[:, k], W[k] @ B
+        j = np.argmax(np.abs(cv))
+        big, psi = cv[j], cv / cv[j]
+        psi[j] = 1.0
+        f, zeta = pole_frequency_damping(s[k])
+        out.append((float(f), float(zeta), psi, big * wb))
+    return sorted(out, key=lambda t: t[0])

@@ -364,7 +364,8 @@ def _local_residual_var(Uw: np.ndarray, Yw: np.ndarray, powers: np.ndarray) -> n
     them removed, twice. A column reduced below LPM_RANK_RTOL of its norm depends on the
     others: it is dropped, and dof = w − (d + 1) − the columns kept (the unbiased estimator;
     a QR would put a direction of rounding noise in its place)."""
-    K, w = Uw.shape
+    Uws = Uw if Uw.ndim == 3 else Uw[None]           # several inputs: (m, K, w), each its d + 1 columns
+    K, w = Uws.shape[1:]
     d1 = powers.shape[1]
     V = np.linalg.qr(powers, mode="complete")[0][:, d1:]
     r = V.T @ Yw.T                                  # (w − d1, K): one window per column
@@ -377,15 +378,16 @@ def _local_residual_var(Uw: np.ndarray, Yw: np.ndarray, powers: np.ndarray) -> n
                 np.multiply(q, np.einsum("nk,nk->k", qc, a), out=buf)
                 a -= buf
 
-    for j in range(d1):
-        a = (V * powers[:, j, None]).T @ Uw.T
-        n0 = _norm2(a)
-        remove(a)
-        n1 = _norm2(a)
-        ok = n1 > LPM_RANK_RTOL ** 2 * n0
-        a *= np.where(ok, 1 / np.sqrt(np.where(ok, n1, 1.0)), 0.0)
-        kept += ok
-        basis.append((a, a.conj()))
+    for Ui in Uws:
+        for j in range(d1):
+            a = (V * powers[:, j, None]).T @ Ui.T
+            n0 = _norm2(a)
+            remove(a)
+            n1 = _norm2(a)
+            ok = n1 > LPM_RANK_RTOL ** 2 * n0
+            a *= np.where(ok, 1 / np.sqrt(np.where(ok, n1, 1.0)), 0.0)
+            kept += ok
+            basis.append((a, a.conj()))
     remove(r)
     return _norm2(r) / (w - d1 - kept)
 
@@ -413,7 +415,9 @@ def lpm_noise_var(U: np.ndarray, Y: np.ndarray, *, half_width: int = 5, degree: 
     Parameters
     ----------
     U, Y : numpy.ndarray
-        Input and output DFT lines, (lines,) or (records, lines).
+        Input and output DFT lines, (lines,) or (records, lines); several inputs as U of
+        shape (records, m, lines), the local model then Σ_i g_i,s U_i (each input its
+        polynomial), so R must leave w − (m + 1)(d + 1) degrees of freedom.
     half_width : int
         R: each local fit spans 2R + 1 lines.
     degree : int
@@ -424,7 +428,7 @@ def lpm_noise_var(U: np.ndarray, Y: np.ndarray, *, half_width: int = 5, degree: 
     Returns
     -------
     numpy.ndarray
-        σ²(k), the shape of U.
+        σ²(k), the shape of Y.
 
     Raises
     ------
@@ -437,14 +441,17 @@ def lpm_noise_var(U: np.ndarray, Y: np.ndarray, *, half_width: int = 5, degree: 
     Wiley 2012, 7.2.2.
     """
     U, Y = np.asarray(U, complex), np.asarray(Y, complex)
-    n, w = U.shape[-1], 2 * half_width + 1
+    n, w = Y.shape[-1], 2 * half_width + 1
     if n < w:
         raise IdentificationError(f"only {n} lines: the local noise estimate needs {w}")
     # a shift of the polynomials' origin leaves the span of a window's columns, so its residual,
     # unchanged: each window is fitted once, and an end line takes the fit of its shifted window
     powers = ((np.arange(w) - half_width) / half_width)[:, None] ** np.arange(degree + 1)
-    Uw = sliding_window_view(U, w, axis=-1).reshape(-1, w)
     Yw = sliding_window_view(Y, w, axis=-1).reshape(-1, w)
-    var = _local_residual_var(Uw, Yw, powers).reshape(U.shape[:-1] + (n - w + 1,))
+    if U.ndim == Y.ndim + 1:      # several inputs: (..., m, lines), each input its own columns
+        Uw = np.stack([sliding_window_view(U[..., i, :], w, axis=-1).reshape(-1, w) for i in range(U.shape[-2])])
+    else:
+        Uw = sliding_window_view(U, w, axis=-1).reshape(-1, w)
+    var = _local_residual_var(Uw, Yw, powers).reshape(Y.shape[:-1] + (n - w + 1,))
     var = var[..., np.clip(np.arange(n) - half_width, 0, n - w)]
-    return median_filter(var, size=(1,) * (U.ndim - 1) + (min(smooth, n),), mode="nearest")
+    return median_filter(var, size=(1,) * (Y.ndim - 1) + (min(smooth, n),), mode="nearest")

@@ -892,7 +892,7 @@ def identify_logs(paths: Sequence[str | Path], input: str | None = None, output:
     """
     if not paths:
         raise IdentificationError("no logs given")
-    _check_distinct(paths)
+    check_distinct(paths)
     sels = [_selectors(p, input, output) for p in paths]
     recs = _read_logs(paths, sels, progress)
     sel_in, sel_out = sels[0]
@@ -900,7 +900,7 @@ def identify_logs(paths: Sequence[str | Path], input: str | None = None, output:
                     progress=scaled(progress, 0.3, 1.0), integrators=integrators)
 
 
-def _check_distinct(paths: Sequence[str | Path]) -> None:
+def check_distinct(paths: Sequence[str | Path]) -> None:
     """Refuse the same log (by SHA-256) given twice."""
     seen: dict[str, str] = {}
     for p in paths:

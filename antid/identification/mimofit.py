@@ -1,0 +1,531 @@
+"""Frequency-domain maximum-likelihood refinement of a modal model with m inputs and p outputs.
+
+The single-channel model of ``antid.identification.refine`` with poles common to every
+element (antenna-model.md 2.33–2.42, after ZOH): output o of record s obeys, on its
+full-record DFT lines z_k,
+
+    Y_o,s(k) = Σ_i G_oi(z_k) U_i,s(k) + T_o,s(z_k) + V_o,s(k),
+    G_oi(z) = D_oi + Σ_{l ≤ n_I,o} k_oil/(z − 1)^l + Σ_j (b_oij1 z + b_oij0)/den_j(z) + Σ_r c_oir/(z − p_r),
+
+one basis (``refine.modal_basis``) per output (its own integrators n_I,o: an encoder
+integrates a rate command, a tachometer does not), the poles (f_j, ζ_j, a_r) shared, the
+numerators free per element, and the transient T_o,s in the same basis. At fixed poles
+each output is a linear least squares in its coefficients (the inputs' columns side by
+side, so inputs excited together are separated by the fit itself, as the H1 estimator
+separates them with S_uu⁻¹); variable projection solves them inside the residual and a
+Levenberg–Marquardt (``antid.identification.levmar``) moves only the log-poles. Each output's
+lines are weighted by their own noise σ_o (local polynomial method with all the inputs,
+``antid.identification.frf.lpm_noise_var``), so the cost is χ²-scaled over every element.
+
+Uncertainty, order selection (BIC = cost/σ̂₀² + P ln 2L, modes pruned while it falls and
+added at the largest excess of residual power) and the Wald intervals in ln f, ln ζ are
+those of ``antid.identification.refine``.
+
+Mode shapes: a mode's numerators give its residue matrix at the discrete pole λ,
+R_oi = (b_oi1 λ + b_oi0)/(λ − λ̄); a structural mode has R = ψ Lᵀ of rank one (shape ×
+participation; the ZOH scales the participation, not the shape). The delivered state space
+realises each mode by two states with the rank-one part of R (its leading singular pair),
+each real pole by one, the integrators by a chain per output, and the transfer function's
+direct term D; ``rank_one_loss`` says how much of the numerators that drops.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import linalg
+from scipy.ndimage import uniform_filter1d
+
+from antid.errors import IdentificationError
+from antid.identification.greybox import Z95
+from antid.identification.levmar import levenberg_marquardt
+from antid.identification.refine import FTOL, RATE_MAX_DT, RATE_MIN, TRIAL_NFEV, _den, _ri, modal_basis
+from antid.threads import one_blas_thread
+from fieldlogs.progress import Progress, report
+
+MAX_ADD = 3            # modes added at residual excesses, at most
+PRUNE_TRIALS = 3       # removals refitted per pruning step (the cheapest by the held-poles cost)
+EXCESS = 3.0           # smoothed residual power over its median that marks a missing mode
+
+
+@dataclass
+class MimoLines:
+    """Full-record DFT lines of one record with m inputs and p outputs.
+
+    Attributes
+    ----------
+    z : numpy.ndarray
+        e^{jω_kΔt}, (L,).
+    f : numpy.ndarray
+        Hz, (L,).
+    U : numpy.ndarray
+        (L, m) input lines.
+    Y : numpy.ndarray
+        (L, p) output lines.
+    sigma : numpy.ndarray
+        (L, p) noise standard deviation of each output line.
+    """
+
+    z: np.ndarray
+    f: np.ndarray
+    U: np.ndarray
+    Y: np.ndarray
+    sigma: np.ndarray
+
+
+@dataclass
+class MimoFit:
+    """The refined m × p modal model: shared poles, each element's numerators, intervals.
+
+    Attributes
+    ----------
+    dt : float
+        Sample time, s.
+    freq_hz, damping : numpy.ndarray
+        The modes, by frequency.
+    real_rates : numpy.ndarray
+        Real poles' rates a_r (1/s).
+    integrators : list of int
+        n_I,o per output.
+    theta : list of numpy.ndarray
+        Per output, its G coefficients (basis columns × inputs).
+    ci_freq, ci_damping : numpy.ndarray
+        (modes, 2) 95 % intervals.
+    cost : float
+        χ²-scaled cost.
+    n_lines : int
+        Complex lines over every output.
+    n_params : int
+        Real parameters (poles, numerators, transients).
+    history : list of str
+        The selection's steps.
+    """
+
+    dt: float
+    freq_hz: np.ndarray
+    damping: np.ndarray
+    real_rates: np.ndarray
+    integrators: list[int]
+    theta: list[np.ndarray]
+    ci_freq: np.ndarray
+    ci_damping: np.ndarray
+    cost: float
+    n_lines: int
+    n_params: int
+    n_inputs: int
+    history: list[str] = field(default_factory=list)
+
+    def coefficients(self, o: int) -> np.ndarray:
+        """Output o's G coefficients as (basis columns, inputs)."""
+        return self.theta[o].reshape(-1, self.n_inputs)
+
+    def response(self, f_hz: np.ndarray) -> np.ndarray:
+        """G(e^{j2πfΔt}) with free numerators, [frequency, output, input].
+
+        Parameters
+        ----------
+        f_hz : array_like
+            Hz.
+
+        Returns
+        -------
+        numpy.ndarray
+        """
+        z = np.exp(2j * np.pi * np.asarray(f_hz, float) * self.dt)
+        return np.stack([modal_basis(z, self.freq_hz, self.damping, self.real_rates, self.dt, nI)
+                         @ self.coefficients(o) for o, nI in enumerate(self.integrators)], axis=1)
+
+    def residues(self) -> np.ndarray:
+        """(modes, p, m) complex residue matrices R at the discrete poles λ = e^{s Δt} (module docstring)."""
+        lam = _discrete_poles(self.freq_hz, self.damping, self.dt)
+        R = np.empty((len(lam), len(self.integrators), self.n_inputs), complex)
+        for o, nI in enumerate(self.integrators):
+            c = self.coefficients(o)
+            b1, b0 = c[1 + nI:1 + nI + 2 * len(lam):2], c[2 + nI:2 + nI + 2 * len(lam):2]
+            R[:, o, :] = (b1 * lam[:, None] + b0) / (lam - lam.conj())[:, None]
+        return R
+
+    def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+        """Discrete (A, B, C, D) with rank-one modes (module docstring), and the rank-one loss.
+
+        Returns
+        -------
+        (A, B, C, D, loss) : tuple
+            ``loss``: ‖R − ψLᵀ‖/‖R‖ over all modes (0 for exactly rank-one residues).
+        """
+        p, m = len(self.integrators), self.n_inputs
+        lam = _discrete_poles(self.freq_hz, self.damping, self.dt)
+        rates = np.exp(-self.real_rates * self.dt)
+        nI_tot = sum(self.integrators)
+        n = nI_tot + 2 * len(lam) + len(rates)
+        A, B, C, D = np.zeros((n, n)), np.zeros((n, m)), np.zeros((p, n)), np.zeros((p, m))
+        k = 0
+        for o, nI in enumerate(self.integrators):
+            c = self.coefficients(o)
+            D[o] = c[0]
+            # x_1⁺ = x_1 + Σ k_nI u, x_l⁺ = x_l + x_{l−1} + Σ k_{nI−l+1} u: y = x_nI spans k_l/(z − 1)^l
+            for j in range(nI):
+                A[k + j, k + j] = 1.0
+                if j:
+                    A[k + j, k + j - 1] = 1.0
+                B[k + j] = c[nI - j]
+            if nI:
+                C[o, k + nI - 1] = 1.0
+            k += nI
+        R = self.residues()
+        num, den = 0.0, 0.0
+        for j, lj in enumerate(lam):
+            psi, L = rank_one(R[j])
+            num += linalg.norm(R[j] - np.outer(psi, L)) ** 2
+            den += linalg.norm(R[j]) ** 2
+            s = slice(k + 2 * j, k + 2 * j + 2)
+            # ξ⁺ = λξ + Lᵀu, y = ψξ + conj(ψξ), in the real coordinates (Re ξ, Im ξ)
+            A[s, s] = [[lj.real, -lj.imag], [lj.imag, lj.real]]
+            B[s] = [L.real, L.imag]
+            C[:, s] = np.column_stack([2 * psi.real, -2 * psi.imag])
+        k += 2 * len(lam)
+        for r, pr in enumerate(rates):
+            col = [self.coefficients(o)[1 + nI + 2 * len(lam) + r] for o, nI in enumerate(self.integrators)]
+            u_, s_, vh = linalg.svd(np.array(col), full_matrices=False)
+            A[k + r, k + r], B[k + r], C[:, k + r] = pr, s_[0] * vh[0], u_[:, 0]
+        return A, B, C, D, float(np.sqrt(num / den)) if den else 0.0
+
+
+def rank_one(R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """ψ, L with ψ Lᵀ the best rank-one approximation of R (leading singular pair), ψ's largest entry 1.
+
+    Parameters
+    ----------
+    R : numpy.ndarray
+        (p, m) complex.
+
+    Returns
+    -------
+    psi : numpy.ndarray
+        (p,) complex, largest |entry| exactly 1 + 0j.
+    L : numpy.ndarray
+        (m,) complex.
+    """
+    u, s, vh = linalg.svd(R, full_matrices=False)
+    j = np.argmax(np.abs(u[:, 0]))
+    big, psi = u[j, 0], u[:, 0] / u[j, 0]
+    psi[j] = 1.0
+    return psi, s[0] * big * vh[0]
+
+
+def _discrete_poles(f: np.ndarray, zeta: np.ndarray, dt: float) -> np.ndarray:
+    w = 2 * np.pi * np.asarray(f)
+    zeta = np.asarray(zeta)
+    return np.exp((-zeta * w + 1j * w * np.sqrt(np.clip(1 - zeta ** 2, 0, None))) * dt)
+
+
+class MimoProblem:
+    """min over the log-poles α of ‖r(α)‖², r the weighted residual of every output's projected
+    least squares (module docstring). α = [ln f (M), ln ζ (M), ln a (R)].
+
+    Parameters
+    ----------
+    data : list of MimoLines
+        The records' lines.
+    dt : float
+        Sample time, s.
+    integrators : sequence of int
+        n_I,o per output.
+    """
+
+    def __init__(self, data: list[MimoLines], dt: float, integrators: Sequence[int]):
+        self.data, self.dt, self.nI = [d for d in data if len(d.z)], dt, list(integrators)
+        if not self.data:
+            raise IdentificationError("no lines in the fitted band")
+        self.m = self.data[0].U.shape[1]
+        self.p = len(self.nI)
+        self.L = sum(len(d.z) for d in self.data) * self.p
+        self.f_lo = min(d.f[0] for d in self.data)
+        self.f_hi = max(d.f[-1] for d in self.data)
+        self._last = None
+
+    def split(self, alpha: np.ndarray, M: int):
+        return np.exp(alpha[:M]), np.exp(alpha[M:2 * M]), np.exp(alpha[2 * M:])
+
+    def n_params(self, M: int, R: int) -> int:
+        nb = [1 + nI + 2 * M + R for nI in self.nI]
+        return 2 * M + R + sum(b * self.m for b in nb) + len(self.data) * sum(nb)
+
+    def solve(self, alpha: np.ndarray, M: int):
+        """Per output: residual, θ_G, each record's transient coefficients and the factors."""
+        key = (M, alpha.tobytes())
+        if self._last is not None and self._last[0] == key:
+            return self._last[1]
+        f, zeta, rates = self.split(alpha, M)
+        out = []
+        for o, nI in enumerate(self.nI):
+            Qs, Rs, Gp, yp, Gs, ys = [], [], [], [], [], []
+            for d in self.data:
+                w = 1.0 / d.sigma[:, o]
+                basis = modal_basis(d.z, f, zeta, rates, self.dt, nI)
+                T = _ri(basis * w[:, None])
+                G = _ri((basis[:, :, None] * d.U[:, None, :]).reshape(len(d.z), -1) * w[:, None])
+                y = _ri((d.Y[:, o] * w)[:, None])[:, 0]
+                Q, R = linalg.qr(T, mode="economic", check_finite=False)
+                Gp.append(G - Q @ (Q.T @ G))
+                yp.append(y - Q @ (Q.T @ y))
+                Qs.append(Q)
+                Rs.append(R)
+                Gs.append(G)
+                ys.append(y)
+            Gp_, yp_ = np.vstack(Gp), np.concatenate(yp)
+            QG, RG = linalg.qr(Gp_, mode="economic", check_finite=False)
+            diag = np.abs(np.diag(RG))
+            keep = diag > 1e-10 * max(diag.max(), 1e-300)
+            th = np.zeros(Gp_.shape[1])
+            if keep.all():
+                th = linalg.solve_triangular(RG, QG.T @ yp_, check_finite=False)
+            else:       # an input a record never moves leaves its columns empty: least squares on the rest
+                th[keep] = linalg.lstsq(Gp_[:, keep], yp_, check_finite=False)[0]
+                QG = linalg.qr(Gp_[:, keep], mode="economic", check_finite=False)[0]
+            r = yp_ - Gp_ @ th
+            # each record's transient coefficients: its T's least squares on y − G θ
+            ts = [linalg.solve_triangular(R, Q.T @ (y - G @ th), check_finite=False)
+                  for G, y, Q, R in zip(Gs, ys, Qs, Rs)]
+            out.append((r, th, ts, Qs, QG))
+        self._last = (key, out)
+        return out
+
+    def residual(self, alpha: np.ndarray, M: int) -> np.ndarray:
+        return np.concatenate([s[0] for s in self.solve(alpha, M)])
+
+    def jac(self, alpha: np.ndarray, M: int) -> np.ndarray:
+        """Kaufman's variable-projection Jacobian, −(I − P) (∂M/∂α) θ, per output stacked
+        (the derivatives of ``refine.ModalProblem.jac``)."""
+        sol = self.solve(alpha, M)
+        f, zeta, rates = self.split(alpha, M)
+        w_, dt = 2 * np.pi * f, self.dt
+        x, sq = zeta * w_ * dt, np.sqrt(1 - zeta ** 2)
+        rho, ph = np.exp(-x), w_ * sq * dt
+        a1, a2 = _den(f, zeta, dt).T
+        da1_f = 2 * rho * (x * np.cos(ph) + ph * np.sin(ph))
+        da1_z = 2 * rho * (x * np.cos(ph) - w_ * dt * zeta ** 2 / sq * np.sin(ph))
+        da2 = -2 * x * rho ** 2
+        pr = np.exp(-rates * dt)
+        blocks = []
+        for o, nI in enumerate(self.nI):
+            r, th, ts, Qs, QG = sol[o]
+            c = th.reshape(-1, self.m)
+            c0 = 1 + nI
+            Vs = []
+            for d, t, Q in zip(self.data, ts, Qs):
+                z, w = d.z[:, None], 1.0 / d.sigma[:, o][:, None]
+                inv_d2 = 1 / (z * z + a1 * z + a2) ** 2
+                b1 = d.U @ c[c0:c0 + 2 * M:2].T + t[c0:c0 + 2 * M:2]
+                b0 = d.U @ c[c0 + 1:c0 + 2 * M:2].T + t[c0 + 1:c0 + 2 * M:2]
+                num = -(b1 * z + b0) * inv_d2
+                cr = d.U @ c[c0 + 2 * M:].T + t[c0 + 2 * M:]
+                V = np.concatenate([num * (z * da1_f + da2), num * (z * da1_z + da2),
+                                    cr * (-rates * dt * pr) / (z - pr) ** 2], axis=1) * w
+                V = _ri(V)
+                Vs.append(V - Q @ (Q.T @ V))
+            V = np.vstack(Vs)
+            blocks.append(-(V - QG @ (QG.T @ V)))
+        return np.vstack(blocks)
+
+    def lines_residual_power(self, alpha: np.ndarray, M: int) -> tuple[np.ndarray, np.ndarray]:
+        """(f, power): each line's squared weighted residual summed over the outputs, by frequency."""
+        sol = self.solve(alpha, M)
+        fs, pw, start = [], [], 0
+        for d in self.data:
+            n = len(d.z)
+            pw.append(sum(s[0][start:start + n] ** 2 + s[0][start + n:start + 2 * n] ** 2 for s in sol))
+            fs.append(d.f)
+            start += 2 * n
+        f, p = np.concatenate(fs), np.concatenate(pw)
+        order = np.argsort(f, kind="stable")
+        return f[order], p[order]
+
+
+@dataclass
+class _State:
+    f: np.ndarray
+    z: np.ndarray
+    a: np.ndarray
+    cost: float
+    bic: float
+    jac: np.ndarray | None = None
+
+
+def _fit(prob: MimoProblem, f0, z0, a0, max_nfev: int, ftol: float) -> _State:
+    f0, z0, a0 = (np.atleast_1d(np.asarray(v, float)) for v in (f0, z0, a0))
+    M = len(f0)
+    x0 = np.concatenate([np.log(f0), np.log(np.clip(z0, 1e-4, 0.9)), np.log(a0)])
+    lo = np.concatenate([np.full(M, np.log(prob.f_lo * 0.5)), np.full(M, np.log(1e-4)),
+                         np.full(len(a0), np.log(RATE_MIN))])
+    hi = np.concatenate([np.full(M, np.log(min(prob.f_hi * 1.5, 0.49 / prob.dt))), np.full(M, np.log(0.95)),
+                         np.full(len(a0), np.log(RATE_MAX_DT / prob.dt))])
+    res = levenberg_marquardt(lambda a: prob.residual(a, M), lambda a: prob.jac(a, M), x0, lo, hi,
+                              max_nfev=max_nfev, ftol=ftol)
+    f, z, a = prob.split(res.x, M)
+    return _State(f, z, a, float(res.cost), np.nan, res.jac)
+
+
+def _bic(prob: MimoProblem, st: _State, sigma0: float) -> float:
+    P = prob.n_params(len(st.f), len(st.a))
+    return st.cost / sigma0 + P * np.log(2 * prob.L)
+
+
+def refine_mimo(data: list[MimoLines], dt: float, freq0: Sequence[float], damp0: Sequence[float],
+                rates0: Sequence[float], integrators: Sequence[int], *, select: bool = True,
+                n_modes: int | None = None, progress: Progress | None = None) -> MimoFit:
+    """The BIC-selected m × p modal model of the lines (module docstring).
+
+    Parameters
+    ----------
+    data : list of MimoLines
+        Each record's lines in the band.
+    dt : float
+        Sample time, s.
+    freq0, damp0 : sequence of float
+        Candidate modes (Hz, ζ).
+    rates0 : sequence of float
+        Candidate real poles' rates (1/s).
+    integrators : sequence of int
+        n_I,o per output.
+    select : bool
+        Prune and add modes by BIC; False fits the candidates as they are.
+    n_modes : int, optional
+        Force this many modes (prune the weakest, by BIC, down to it).
+    progress : callable, optional
+        ``progress(fraction, stage)``.
+
+    Returns
+    -------
+    MimoFit
+
+    Raises
+    ------
+    IdentificationError
+        No lines in the band.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from antid.identification.mimofit import MimoLines, refine_mimo
+    >>> dt, N = 0.01, 8192
+    >>> rng = np.random.default_rng(0)
+    >>> f = np.fft.rfftfreq(N, dt)[1:1500]; z = np.exp(2j * np.pi * f * dt)
+    >>> lam = np.exp((-0.02 * 2 * np.pi * 4 + 2j * np.pi * 4 * np.sqrt(1 - 0.02 ** 2)) * dt)   # 4 Hz, ζ 0.02
+    >>> psi, L = np.array([1.0, -0.5]), np.array([0.3, 0.1])
+    >>> R = np.outer(psi, L)
+    >>> G = (R[None] / (z - lam)[:, None, None] + R.conj()[None] / (z - lam.conj())[:, None, None])
+    >>> U = rng.standard_normal((len(z), 2)) + 1j * rng.standard_normal((len(z), 2))
+    >>> Y = np.einsum("kpm,km->kp", G, U)
+    >>> lines = [MimoLines(z, f, U, Y + 1e-4 * rng.standard_normal(Y.shape), np.full(Y.shape, 1e-4))]
+    >>> fit = refine_mimo(lines, dt, [4.1], [0.03], [], [0, 0], select=False)
+    >>> round(float(fit.freq_hz[0]), 4), round(float(fit.damping[0]), 4)
+    (4.0, 0.02)
+    """
+    with one_blas_thread():
+        prob = MimoProblem(data, dt, integrators)
+        keep = [(f, z) for f, z in zip(freq0, damp0) if prob.f_lo * 0.5 < f < prob.f_hi * 1.5]
+        keep.sort()
+        f0 = [f for f, _ in keep]
+        z0 = [z for _, z in keep]
+        a0 = list(rates0)
+        report(progress, 0.0, "refine: all candidates")
+        st = _fit(prob, f0, z0, a0, 60, FTOL)
+        P = prob.n_params(len(st.f), len(st.a))
+        sigma0 = max(st.cost / max(2 * prob.L - P, 1), 1e-300)
+        st.bic = _bic(prob, st, sigma0)
+        history = [f"start: {len(st.f)} modes, {len(st.a)} real poles, cost {st.cost:.4g}, BIC {st.bic:.6g}"]
+        if select or n_modes is not None:
+            st = _prune(prob, st, sigma0, history, n_modes, progress)
+            if select and n_modes is None:
+                st = _add(prob, st, sigma0, history, progress)
+        report(progress, 0.95, "refine: polish")
+        st = _fit(prob, st.f, st.z, st.a, 60, FTOL)
+        return _result(prob, st, history)
+
+
+def _removed(st: _State, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    M = len(st.f)
+    if k < M:
+        return np.delete(st.f, k), np.delete(st.z, k), st.a
+    return st.f, st.z, np.delete(st.a, k - M)
+
+
+def _prune(prob: MimoProblem, st: _State, sigma0: float, history: list[str], n_modes: int | None,
+           progress: Progress | None) -> _State:
+    """Remove the pole whose removal lowers BIC most, while one does (or down to ``n_modes``).
+
+    Each pole's removal is ranked by the cost at the other poles held (one solve, an upper
+    bound of the refitted cost); the PRUNE_TRIALS best are refitted (TRIAL_NFEV evaluations,
+    again an upper bound: a removal can only be refused wrongly, never accepted wrongly)."""
+    while len(st.f) + len(st.a) > 0:
+        M = len(st.f)
+        ks = [k for k in range(M + len(st.a)) if not (k < M and n_modes is not None and M <= n_modes)]
+        if not ks:
+            break
+        held = []
+        for k in ks:
+            f, z, a = _removed(st, k)
+            alpha = np.concatenate([np.log(f), np.log(z), np.log(a)])
+            held.append((float(np.sum(prob.residual(alpha, len(f)) ** 2)), k))
+        trials = []
+        for _, k in sorted(held)[:PRUNE_TRIALS]:
+            t = _fit(prob, *_removed(st, k), TRIAL_NFEV, FTOL)
+            t.bic = _bic(prob, t, sigma0)
+            trials.append((t.bic, k, t))
+        bic, k, t = min(trials, key=lambda x: x[0])
+        forced = n_modes is not None and M > n_modes and k < M
+        if bic >= st.bic and not forced:
+            break
+        what = f"mode {st.f[k]:.4g} Hz" if k < M else f"real pole {st.a[k - M]:.3g}/s"
+        st = _fit(prob, t.f, t.z, t.a, 40, FTOL * 10)
+        st.bic = _bic(prob, st, sigma0)
+        history.append(f"removed {what}: BIC {st.bic:.6g}")
+        report(progress, 0.5, f"refine: {len(st.f)} modes")
+    return st
+
+
+def _add(prob: MimoProblem, st: _State, sigma0: float, history: list[str], progress: Progress | None) -> _State:
+    """Add a mode at the largest excess of smoothed residual power while that lowers BIC."""
+    for _ in range(MAX_ADD):
+        alpha = np.concatenate([np.log(st.f), np.log(st.z), np.log(st.a)])
+        f, pw = prob.lines_residual_power(alpha, len(st.f))
+        sm = uniform_filter1d(pw, size=max(5, len(pw) // 200))
+        k = int(np.argmax(sm))
+        if not sm[k] > EXCESS * np.median(sm):
+            break
+        t = _fit(prob, np.append(st.f, f[k]), np.append(st.z, 0.02), st.a, 40, FTOL * 10)
+        t.bic = _bic(prob, t, sigma0)
+        if t.bic >= st.bic:
+            break
+        history.append(f"added mode at {f[k]:.4g} Hz → {t.f[-1]:.4g} Hz: BIC {t.bic:.6g}")
+        st = t
+        report(progress, 0.8, f"refine: {len(st.f)} modes")
+    return st
+
+
+def _result(prob: MimoProblem, st: _State, history: list[str]) -> MimoFit:
+    M = len(st.f)
+    alpha = np.concatenate([np.log(st.f), np.log(st.z), np.log(st.a)])
+    sol = prob.solve(alpha, M)
+    J = prob.jac(alpha, M)
+    P = prob.n_params(M, len(st.a))
+    s2 = st.cost / max(2 * prob.L - P, 1)
+    try:
+        cov = s2 * linalg.inv(J.T @ J)
+        sd = np.sqrt(np.clip(np.diag(cov), 0, None))
+    except linalg.LinAlgError:
+        sd = np.full(len(alpha), np.inf)
+    order = np.argsort(st.f)
+    ci_f = np.column_stack([st.f * np.exp(-Z95 * sd[:M]), st.f * np.exp(Z95 * sd[:M])])[order]
+    ci_z = np.column_stack([st.z * np.exp(-Z95 * sd[M:2 * M]), st.z * np.exp(Z95 * sd[M:2 * M])])[order]
+    # coefficients reordered with the modes
+    thetas = []
+    for o, nI in enumerate(prob.nI):
+        c = sol[o][1].reshape(-1, prob.m)
+        c0 = 1 + nI
+        modes = c[c0:c0 + 2 * M].reshape(M, 2, prob.m)[order].reshape(2 * M, prob.m)
+        thetas.append(np.vstack([c[:c0], modes, c[c0 + 2 * M:]]).ravel())
+    return MimoFit(prob.dt, st.f[order], st.z[order], st.a, list(prob.nI), thetas, ci_f, ci_z, st.cost,
+                   prob.L, P, prob.m, history)

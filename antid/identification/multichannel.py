@@ -1,0 +1,660 @@
+"""Identification with m inputs and p outputs: recordings -> an m × p ``antid.model/2`` document.
+
+The steps of ``antid.identification.pipeline`` over every element at once:
+
+1. records: each gap-free segment of each log, U (N × m) and Y (N × p); an input a log does
+   not record is zero there (a one-axis test of a two-axis model), an input no log excites
+   is an error;
+2. the H1 FRF matrix H = S_yu S_uu⁻¹ over every record's Welch windows (:func:`frf_matrix`:
+   inputs excited together are separated, logs exciting one input each are merged), the
+   fitted band (the union of each input's ``fit_band``) and the integrators of each output
+   (``detect_integrators`` on its best-coherent element, or the ``integrators:<selector>``
+   metadata entry);
+3. pole candidates: ``pipeline.pole_candidates`` (the subspace ladder) on the input → output
+   pairs that carry the most coherent response, merged;
+4. the frequency-domain ML refinement with common poles (``antid.identification.mimofit``),
+   BIC-selected on the estimation part's lines (every k-th line), refitted on every line of
+   all the data;
+5. the state space with rank-one modes, its continuous equivalent, the modes with 95 %
+   intervals, shapes and participations (:func:`antid.lti.mode_shapes`), the anti-resonances
+   of each element, and the held-out validation of the model estimated on the estimation part.
+
+Each log is split on its own (its tail, or interleaved blocks for a chirp), so that two
+one-axis tests both train and validate.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from scipy import signal
+
+from antid import __version__
+from antid.errors import AntidError, IdentificationError
+from antid.identification import pipeline
+from antid.identification.frf import FRF, estimate_frf, lpm_noise_var
+from antid.identification.mimofit import MimoFit, MimoLines, refine_mimo
+from antid.identification.pipeline import (
+    SELECT_LINES,
+    SELECT_SPACING_HZ,
+    detect_integrators,
+    fit_band,
+    min_samples,
+    pole_candidates,
+    pole_distance,
+)
+from antid.lti import StateSpaceMatrices, d2c, mode_shapes
+from antid.modeldoc import Channel, Mode, ModelDocument, Zero, anti_resonances
+from antid.records import auto_split_mode, by_length, split_records
+from antid.threads import one_blas_thread
+from fieldlogs import parse_selector, read_metadata, read_signals
+from fieldlogs.progress import Progress, report, scaled
+
+if TYPE_CHECKING:
+    from antid.analytical.antennas import AntennaConfig
+
+MERGE_DISTANCE = 0.02     # candidates closer than this (relative s-plane distance) are one
+CANDIDATE_PAIRS = 2       # outputs per input whose subspace ladder gives candidates
+
+
+@dataclass
+class FRFMatrix:
+    """The H1 FRF matrix of m inputs and p outputs (:func:`frf_matrix`).
+
+    Attributes
+    ----------
+    f : numpy.ndarray
+        Lines, Hz (DC excluded).
+    H : numpy.ndarray
+        (lines, p, m) complex.
+    coherence : numpy.ndarray
+        (lines, p): multiple coherence of each output with all the inputs.
+    Suu : numpy.ndarray
+        (lines, m, m) input cross-spectral matrix.
+    n_averages : int
+        Welch windows.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from antid import frf_matrix
+    >>> U = np.random.default_rng(1).standard_normal((20_000, 2))
+    >>> frf = frf_matrix([(U, U @ np.array([[1.0, 0.0], [0.5, 2.0]]).T)], 50.0)
+    >>> frf.H.shape[1:], bool(np.all(frf.coherence > 0.99))
+    ((2, 2), True)
+    """
+
+    f: np.ndarray
+    H: np.ndarray
+    coherence: np.ndarray
+    Suu: np.ndarray
+    n_averages: int
+
+
+def frf_matrix(records: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, nperseg: int | None = None
+               ) -> FRFMatrix:
+    """H(f) = S_yu(f) S_uu(f)⁻¹ with the Welch spectra of every record's windows.
+
+    S_uu[i, j] = mean conj(U_i) U_j and S_yu[o, j] = mean Y_o conj(U_j) over the Hann windows
+    (Y = H U gives S_yu = H S_uuᵀ); the multiple coherence of output o is
+    h_oᴴ S_uu h_o / S_yy,oo, the share of its power the inputs explain.
+
+    Parameters
+    ----------
+    records : sequence of (numpy.ndarray, numpy.ndarray)
+        (U (N × m), Y (N × p)) records.
+    fs : float
+        Hz.
+    nperseg : int, optional
+        Window length (default the largest power of 2 ≤ N/8, at least 256).
+
+    Returns
+    -------
+    FRFMatrix
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from antid.identification.multichannel import frf_matrix
+    >>> rng = np.random.default_rng(0)
+    >>> U = rng.standard_normal((40_000, 2))
+    >>> Y = np.column_stack([2 * U[:, 0] - U[:, 1], 0.5 * U[:, 1]])
+    >>> H = frf_matrix([(U, Y)], 100.0).H
+    >>> (np.round(np.median(H.real, axis=0), 3) + 0.0).tolist()
+    [[2.0, -1.0], [0.0, 0.5]]
+    """
+    n = max(len(u) for u, _ in records)
+    if nperseg is None:
+        nperseg = int(2 ** np.floor(np.log2(max(n / 8, 256))))
+    used = [(u, y) for u, y in records if len(u) >= nperseg]
+    if not used:
+        raise IdentificationError(f"records too short for the FRF: need {nperseg} samples, longest has {n}")
+    win = signal.get_window("hann", nperseg)
+    step = nperseg // 2
+    m, p = used[0][0].shape[1], used[0][1].shape[1]
+    F = nperseg // 2 + 1
+    Suu, Syu, Syy, count = np.zeros((F, m, m), complex), np.zeros((F, p, m), complex), np.zeros((F, p)), 0
+    for u, y in used:
+        for a in range(0, len(u) - nperseg + 1, step * 64):
+            b = min(len(u), a + step * 64 + nperseg - step)
+            wu = np.lib.stride_tricks.sliding_window_view(u[a:b], nperseg, axis=0)[::step]   # (W, m, nperseg)
+            wy = np.lib.stride_tricks.sliding_window_view(y[a:b], nperseg, axis=0)[::step]
+            Uf = np.fft.rfft((wu - wu.mean(axis=2, keepdims=True)) * win, axis=2)
+            Yf = np.fft.rfft((wy - wy.mean(axis=2, keepdims=True)) * win, axis=2)
+            Suu += np.einsum("wif,wjf->fij", Uf.conj(), Uf)
+            Syu += np.einsum("wof,wjf->foj", Yf, Uf.conj())
+            Syy += np.einsum("wof,wof->fo", Yf, Yf.conj()).real
+            count += Uf.shape[0]
+    f = np.fft.rfftfreq(nperseg, 1 / fs)
+    keep = slice(1, None)
+    Suu, Syu, Syy, f = Suu[keep], Syu[keep], Syy[keep], f[keep]
+    # Y = H U gives S_yu = H S_uuᵀ, so Hᵀ = S_uu⁻¹ S_yuᵀ (S_uu Hermitian)
+    ridge = 1e-12 * np.trace(Suu, axis1=1, axis2=2).real[:, None, None] * np.eye(m)
+    H = np.linalg.solve(Suu + ridge, Syu.transpose(0, 2, 1)).transpose(0, 2, 1)
+    explained = np.einsum("foi,foi->fo", H, Syu.conj()).real
+    coh = np.clip(explained / np.where(Syy > 0, Syy, 1.0), 0, 1)
+    return FRFMatrix(f, H, coh, Suu / count, count)
+
+
+@dataclass
+class MultiIdentification:
+    """What :func:`identify_multichannel` found.
+
+    Attributes
+    ----------
+    model : ModelDocument
+        The m × p identified model.
+    frf : FRFMatrix
+        The H1 FRF matrix of all the data.
+    stabilisation : list
+        The finest subspace rung's stabilisation diagram of each input → output pair used.
+    fit : MimoFit
+        The refinement (intervals, history).
+
+    Examples
+    --------
+    See :func:`identify` (two outputs of one mode).
+
+    >>> from antid import MultiIdentification
+    >>> sorted(MultiIdentification.__dataclass_fields__)
+    ['fit', 'frf', 'model', 'stabilisation']
+    """
+
+    model: ModelDocument
+    frf: FRFMatrix
+    stabilisation: list
+    fit: MimoFit
+
+
+def _signal(rec, sel: str, role: str, n: int) -> np.ndarray | None:
+    x = rec.signals.get(sel)
+    if x is None:
+        if role == "output":
+            raise IdentificationError(f"{rec.path}: output {sel} is not in the log")
+        return None
+    return np.asarray(x, float)
+
+
+def _records(recordings: Sequence, inputs: list[str], outputs: list[str], need: int):
+    """Per recording: its records (U, Y) and which inputs it excites."""
+    out = []
+    for rec in recordings:
+        n = len(next(iter(rec.signals.values())))
+        us = [_signal(rec, s, "input", n) for s in inputs]
+        ys = [_signal(rec, s, "output", n) for s in outputs]
+        if all(u is None for u in us):
+            raise IdentificationError(f"{rec.path}: none of the inputs {', '.join(inputs)} is in the log")
+        U = np.column_stack([np.zeros(n) if u is None else u for u in us])
+        Y = np.column_stack(ys)
+        recs = [(U[a:b], Y[a:b]) for a, b in rec.segments if b - a >= need]
+        excited = [u is not None and np.ptp(u) > 0 for u in us]
+        out.append((rec, recs, excited))
+    return out
+
+
+def _check_inputs(per_log, inputs: list[str]) -> None:
+    for i, name in enumerate(inputs):
+        if not any(exc[i] for _, recs, exc in per_log if recs):
+            raise IdentificationError(f"input {name} is not excited in any log (constant or absent): "
+                                      f"no column of the model can come from it")
+
+
+def _element_frf(records, fs: float, i: int, o: int) -> FRF:
+    return estimate_frf([u[:, i] for u, _ in records], [y[:, o] for _, y in records], fs)
+
+
+def _band_and_integrators(per_log, fs: float, outputs: list[str], metadata: dict,
+                          integrators: Sequence[int] | None) -> tuple[tuple[float, float], list[int], list]:
+    """The union of each input's fitted band, each output's integrators, and the (i, o) pairs by coherence."""
+    m = len(per_log[0][2])
+    p = len(outputs)
+    lo, hi, best = np.inf, 0.0, {}
+    pairs = []
+    for i in range(m):
+        recs = [r for _, rs, exc in per_log if exc[i] for r in rs]
+        T = max(len(u) for u, _ in recs) / fs
+        scored = []
+        for o in range(p):
+            frf = _element_frf(recs, fs, i, o)
+            try:
+                b = fit_band(frf, fs, T)
+            except IdentificationError:
+                continue
+            lo, hi = min(lo, b[0]), max(hi, b[1])
+            c = float(np.mean(frf.coherence[frf.in_band()]))
+            scored.append((c, o))
+            if c > best.get(o, (-1.0, None))[0]:
+                best[o] = (c, frf)
+        scored.sort(reverse=True)
+        pairs += [(i, o) for _, o in scored[:CANDIDATE_PAIRS]]
+    if not np.isfinite(lo):
+        raise IdentificationError("no coherent band: no output is correlated with any input")
+    band = (float(lo), float(hi))
+    if integrators is not None:
+        nI = [int(k) for k in integrators]
+        if len(nI) != p or any(k not in (0, 1, 2) for k in nI):
+            raise IdentificationError(f"integrators must be 0, 1 or 2 for each of the {p} outputs, got {list(nI)}")
+    else:
+        nI = []
+        for o, sel in enumerate(outputs):
+            meta = {"integrators": metadata[f"integrators:{sel}"]} if f"integrators:{sel}" in metadata else {}
+            if o not in best:
+                raise IdentificationError(f"output {sel} is uncorrelated with every input in the band")
+            nI.append(detect_integrators(best[o][1], band, meta))
+    return band, nI, pairs
+
+
+def _split(per_log, metadata: dict, holdout: float | None, need: int):
+    est, val, descs = [], [], []
+    for rec, recs, _ in per_log:
+        if holdout is None or not recs:
+            est += recs
+            continue
+        try:
+            e, v, desc = split_records(recs, 1 - holdout, auto_split_mode(rec.metadata or metadata))
+        except AntidError as exc:
+            est += recs
+            descs.append(f"{rec.path}: none ({exc})")
+            continue
+        est += [r for r in e if len(r[0]) >= need]
+        val += v
+        descs.append(desc)
+    split = "none asked for" if holdout is None else "; ".join(sorted(set(descs)))
+    return est, (val or None), split
+
+
+def _candidates(est, fs: float, band, pairs, nI, where: str, progress: Progress | None):
+    cands: list[tuple[float, float]] = []
+    diagrams = []
+    for k, (i, o) in enumerate(pairs):
+        recs = [(u[:, i], y[:, o]) for u, y in est if np.ptp(u[:, i]) > 0]
+        try:
+            cs, sub = pole_candidates(recs, fs, band[1], scaled(progress, k / len(pairs), (k + 1) / len(pairs)),
+                                      where, nI[o])
+        except IdentificationError:
+            continue
+        diagrams.append(sub.stabilisation)
+        for c in cs:
+            if band[0] <= c[0] <= band[1] and all(pole_distance(c, d) > MERGE_DISTANCE for d in cands):
+                cands.append(c)
+    if not diagrams:
+        raise IdentificationError(f"{where}: too few samples for any subspace model")
+    return sorted(cands), diagrams
+
+
+def mimo_line_data(records, fs: float, band: tuple[float, float]) -> list[MimoLines]:
+    """Each record's DFT lines in ``band`` and each output's noise σ by the local polynomial method
+    with all the inputs (``lpm_noise_var``, its half-width widened to keep five degrees of freedom).
+
+    Parameters
+    ----------
+    records : sequence of (numpy.ndarray, numpy.ndarray)
+        (U (N × m), Y (N × p)) records.
+    fs : float
+        Hz.
+    band : (float, float)
+        Hz.
+
+    Returns
+    -------
+    list of MimoLines
+    """
+    out: list = [None] * len(records)
+    m = records[0][0].shape[1]
+    R = max(5, -(-(3 * (m + 1) + 4) // 2))
+    for which in by_length(len(u) for u, _ in records):
+        N = len(records[which[0]][0])
+        f = np.fft.rfftfreq(N, 1 / fs)
+        k = np.flatnonzero((f >= band[0]) & (f <= band[1]))
+        U = np.fft.rfft(np.array([records[s][0] for s in which], float), axis=1)      # (S, F, m)
+        Y = np.fft.rfft(np.array([records[s][1] for s in which], float), axis=1)
+        a, b = max(k[0] - R, 1), min(k[-1] + R + 1, len(f))
+        var = np.stack([lpm_noise_var(U[:, a:b].transpose(0, 2, 1), Y[:, a:b, o], half_width=R)[:, k - a]
+                        for o in range(Y.shape[2])], axis=2)
+        sig = np.sqrt(np.maximum(var, 1e-300))
+        z = np.exp(2j * np.pi * f[k] / fs)
+        for row, s in enumerate(which):
+            out[s] = MimoLines(z, f[k], U[row][k], Y[row][k], sig[row])
+    return out
+
+
+def _thin(lines: list[MimoLines], max_lines: int, max_spacing_hz: float) -> list[MimoLines]:
+    df = max((d.f[1] - d.f[0] for d in lines if len(d.f) > 1), default=max_spacing_hz)
+    k = max(1, min(-(-sum(len(d.z) for d in lines) // max_lines), int(max_spacing_hz / df + 1e-9)))
+    return [MimoLines(d.z[::k], d.f[::k], d.U[::k], d.Y[::k], d.sigma[::k]) for d in lines]
+
+
+def _modes(fit: MimoFit, Ac, Bc, Cc, nI: list[int]) -> list[Mode]:
+    modes = [Mode(0.0, 0.0, kind="rigid")] if any(nI) else []
+    shapes = mode_shapes(Ac, Bc, Cc)
+    for j, (f, z) in enumerate(zip(fit.freq_hz, fit.damping)):
+        # the shape of the continuous model's pole pair nearest the fitted one
+        sh = min(shapes, key=lambda s: abs(s[0] - f) / f + abs(s[1] - z), default=None)
+        ci = {"frequency_hz": fit.ci_freq[j].tolist(), "damping": fit.ci_damping[j].tolist()}
+        resolved = bool(np.isfinite(fit.ci_freq[j]).all() and fit.ci_freq[j][1] - fit.ci_freq[j][0] <= 2 * z * f)
+        modes.append(Mode(float(f), float(z), ci95=ci, resolved=resolved,
+                          shape=None if sh is None else tuple(complex(x) for x in sh[2]),
+                          participation=None if sh is None else tuple(complex(x) for x in sh[3])))
+    return modes
+
+
+def _zeros(ss: StateSpaceMatrices, dt: float, f_max: float) -> list[Zero]:
+    out = []
+    for o in range(ss.C.shape[0]):
+        for i in range(ss.B.shape[1]):
+            el = StateSpaceMatrices(ss.A, ss.B[:, i:i + 1], ss.C[o:o + 1], ss.D[o:o + 1, i:i + 1])
+            out += [Zero(z.frequency_hz, z.damping, i, o) for z in anti_resonances(el, dt, f_max)]
+    return out
+
+
+def identify_multichannel(recordings: Sequence, inputs: Sequence[str], outputs: Sequence[str], *,
+                          order: int | None = None, holdout: float | None = 0.3,
+                          integrators: Sequence[int] | None = None,
+                          progress: Progress | None = None) -> MultiIdentification:
+    """Identify the m inputs → p outputs modal model of one antenna from one or more logs (module docstring).
+
+    Parameters
+    ----------
+    recordings : sequence of fieldlogs.Recording
+        Logs of the same antenna at the same rate; each may excite some of the inputs.
+    inputs, outputs : sequence of str
+        Selectors, in the model's order.
+    order : int, optional
+        Oscillatory modes to force; None chooses by BIC.
+    holdout : float or None
+        Fraction of each log held out to validate the model; None for none.
+    integrators : sequence of int, optional
+        z = 1 integrators of each output; None detects them.
+    progress : callable, optional
+        ``progress(fraction, stage)``.
+
+    Returns
+    -------
+    MultiIdentification
+
+    Raises
+    ------
+    IdentificationError
+        One line: a signal named twice or as both input and output, an input no log excites,
+        an output missing from a log, logs of different rates, too little data.
+
+    Examples
+    --------
+    See ``tests/test_multichannel.py``: a coupled two-axis simulated antenna.
+    """
+    inputs, outputs = list(inputs), list(outputs)
+    _check_names(inputs, outputs)
+    if not recordings:
+        raise IdentificationError("no recordings to identify")
+    fs = float(recordings[0].rate_hz)
+    if any(abs(r.rate_hz - fs) > 1e-6 * fs for r in recordings):
+        raise IdentificationError("recordings have different sample rates: "
+                                  + ", ".join(f"{r.path} {r.rate_hz:g} Hz" for r in recordings))
+    need = min_samples(order)
+    with one_blas_thread():
+        per_log = _records(recordings, inputs, outputs, need)
+        if not any(recs for _, recs, _ in per_log):
+            raise IdentificationError(f"{recordings[0].path}: too few samples: no segment has the {need} "
+                                      f"samples a model needs")
+        _check_inputs(per_log, inputs)
+        meta = recordings[0].metadata or {}
+        report(progress, 0.02, "frf")
+        records = [r for _, rs, _ in per_log for r in rs]
+        frf = frf_matrix(records, fs)
+        band, nI, pairs = _band_and_integrators(per_log, fs, outputs, meta, integrators)
+        est, val, split = _split(per_log, meta, holdout, need)
+        report(progress, 0.1, "subspace")
+        cands, diagrams = _candidates(est, fs, band, pairs, nI, recordings[0].path, scaled(progress, 0.1, 0.4))
+        report(progress, 0.4, "refine")
+        lines = mimo_line_data(est, fs, band)
+        fit = refine_mimo(_thin(lines, SELECT_LINES // len(outputs), SELECT_SPACING_HZ), 1 / fs, [c[0] for c in cands],
+                          [c[1] for c in cands], [band[1] * np.pi], nI, n_modes=order,
+                          progress=scaled(progress, 0.4, 0.75))
+        if order is not None and len(fit.freq_hz) < order:
+            raise IdentificationError(f"the data support only {len(fit.freq_hz)} modes in "
+                                      f"{band[0]:.3g}–{band[1]:.3g} Hz, not the {order} asked for")
+        validation = _validate(fit, est, val, fs, split, inputs, outputs, holdout)
+        report(progress, 0.8, "refine: all data")
+        selection = fit.history
+        all_lines = mimo_line_data(records, fs, band) if val is not None else lines
+        fit = refine_mimo(all_lines, 1 / fs, fit.freq_hz, fit.damping, fit.real_rates, nI, select=False,
+                          progress=scaled(progress, 0.8, 0.95))
+        fit.history = selection + [f"refitted on all the data: {fit.n_lines} lines"]
+        doc = _document(recordings, inputs, outputs, fit, frf, band, nI, validation, split)
+        report(progress, 1.0, "done")
+        return MultiIdentification(doc, frf, diagrams, fit)
+
+
+def _check_names(inputs: list[str], outputs: list[str]) -> None:
+    if not inputs or not outputs:
+        raise IdentificationError("name at least one input and one output")
+    seen: dict[str, str] = {}
+    for role, names in (("input", inputs), ("output", outputs)):
+        for s in names:
+            if s in seen:
+                raise IdentificationError(f"{s} is named twice (as {seen[s]} and as {role})")
+            seen[s] = role
+
+
+def _model(fit: MimoFit, fs: float):
+    A, B, C, D, loss = fit.state_space()
+    return StateSpaceMatrices(A, B, C, D), loss
+
+
+def _validate(fit: MimoFit, est, val, fs: float, split: str, inputs, outputs, holdout) -> dict:
+    """The held-out validation of the model estimated on the estimation part."""
+    if val is None:
+        return {} if holdout is None else {"skipped": f"no held-out validation: split {split}"}
+    from antid.validation.verdict import validate_arrays
+
+    ss, _ = _model(fit, fs)
+    split_doc = ModelDocument(kind="identified", inputs=[Channel(s) for s in inputs],
+                              outputs=[Channel(s) for s in outputs], sample_time_s=1 / fs, discrete=ss,
+                              modes=[Mode(float(f), float(z)) for f, z in zip(fit.freq_hz, fit.damping)])
+    try:
+        return validate_arrays(split_doc, est, val, fs, split=split).to_dict()
+    except (AntidError, ValueError, TypeError, IndexError) as exc:
+        return {"split": split, "skipped": f"held-out validation failed: {str(exc).splitlines()[0]}"}
+
+
+def _document(recordings, inputs, outputs, fit: MimoFit, frf: FRFMatrix, band, nI, validation, split
+              ) -> ModelDocument:
+    fs = 1 / fit.dt
+    ss, loss = _model(fit, fs)
+    Ac, Bc, Cc, Dc = d2c(*ss.matrices, fit.dt)
+    meta = recordings[0].metadata or {}
+    doc = ModelDocument(
+        kind="identified",
+        inputs=[Channel(s, meta.get(f"unit:{s}")) for s in inputs],
+        outputs=[Channel(s, meta.get(f"unit:{s}"), k) for s, k in zip(outputs, nI)],
+        sample_time_s=fit.dt, discrete=ss, continuous=StateSpaceMatrices(Ac, Bc, Cc, Dc),
+        modes=_modes(fit, Ac, Bc, Cc, nI), antenna=meta.get("antenna"), axis=meta.get("axis"),
+        validation=validation)
+    doc.zeros = _zeros(ss, fit.dt, band[1])
+    H = doc.response_matrix(frf.f)
+    m = (frf.f >= band[0]) & (frf.f <= band[1])
+    err = np.abs(20 * np.log10(np.abs(H[m]) / np.abs(frf.H[m])))
+    doc.provenance = {
+        "method": "multichannel frequency-domain ML modal fit (common poles, rank-one residues), "
+                  "subspace candidates, BIC",
+        "logs": [str(r.path) for r in recordings], "band_hz": list(band), "integrators": nI, "split": split,
+        "n_lines": fit.n_lines, "selection": fit.history, "rank_one_loss": loss,
+        "frf_median_error_db": float(np.median(err)),
+        "software": f"antid {__version__}",
+    }
+    return doc
+
+
+
+
+def _names(sel: str | Sequence[str] | None) -> list[str] | None:
+    """Selectors as a list: one, a comma list, or a sequence (canonical text)."""
+    if sel is None:
+        return None
+    items = sel.split(",") if isinstance(sel, str) else list(sel)
+    out = []
+    for x in items:
+        x = x.strip()
+        if not x:
+            raise IdentificationError(f"empty selector in {sel!r}")
+        out.append(str(parse_selector(x)))
+    return out
+
+
+def identify(recordings: Sequence, input: str | Sequence[str], output: str | Sequence[str], *,
+             order: int | None = None, drive: AntennaConfig | None = None, holdout: float | None = 0.3,
+             progress: Progress | None = None, integrators: int | Sequence[int] | None = None
+             ) -> pipeline.Identification | MultiIdentification:
+    """Identify the inputs → outputs model of an antenna from one or more recordings.
+
+    One input and one output: the single-channel pipeline
+    (:func:`antid.identification.pipeline.identify`, its result an ``Identification``);
+    several: :func:`identify_multichannel` (a ``MultiIdentification``). The model document is
+    ``antid.model/2`` either way.
+
+    Parameters
+    ----------
+    recordings : sequence of fieldlogs.Recording
+        Recordings of the same antenna, at the same rate.
+    input, output : str or sequence of str
+        Selectors: one, a comma list, or a list (keys of ``Recording.signals``).
+    order : int, optional
+        Oscillatory modes to force; None chooses by BIC.
+    drive : AntennaConfig, optional
+        Also fit the drive parameters (one input and one output only).
+    holdout : float or None
+        Fraction held out to validate; None for none.
+    progress : callable, optional
+        ``progress(fraction, stage)``.
+    integrators : int or sequence of int, optional
+        z = 1 integrators (per output for several); None detects them.
+
+    Returns
+    -------
+    Identification or MultiIdentification
+
+    Raises
+    ------
+    IdentificationError
+        One line, for data that cannot give a model or signals named twice.
+
+    Examples
+    --------
+    >>> import numpy as np, scipy.signal
+    >>> from fieldlogs import Recording
+    >>> from antid import identify
+    >>> fs, n = 100.0, 30_000
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal((n, 2))
+    >>> w, z = 2 * np.pi * 5.0, 0.02                                 # one 5 Hz mode seen by both outputs
+    >>> A, B = np.array([[0, 1], [-w * w, -2 * z * w]]), np.array([[0, 0], [w * w, 0.5 * w * w]])
+    >>> plant = scipy.signal.cont2discrete((A, B, np.array([[1, 0], [-0.4, 0]]), np.zeros((2, 2))), 1 / fs)
+    >>> y = scipy.signal.dlsim(plant, u)[1] + 1e-3 * rng.standard_normal((n, 2))
+    >>> rec = Recording("sim", fs, 0, {"u1": u[:, 0], "u2": u[:, 1], "y1": y[:, 0], "y2": y[:, 1]}, [(0, n)], {}, [])
+    >>> found = identify([rec], "u1,u2", ["y1", "y2"], integrators=0, holdout=None)
+    >>> [(round(m.frequency_hz, 2), np.round(m.shape, 2).tolist()) for m in found.model.modes]
+    [(5.0, [(1+0j), (-0.4+0j)])]
+    """
+    ins, outs = _names(input), _names(output)
+    if len(ins) == 1 and len(outs) == 1:
+        if integrators is not None and not isinstance(integrators, int):
+            integrators = list(integrators)[0]
+        return pipeline.identify(recordings, ins[0], outs[0], order=order, drive=drive, holdout=holdout,
+                                 progress=progress, integrators=integrators)
+    if drive is not None:
+        raise IdentificationError("the drive fit takes one input and one output: name them (--input/--output)")
+    if isinstance(integrators, int):
+        integrators = [integrators] * len(outs)
+    return identify_multichannel(recordings, ins, outs, order=order, holdout=holdout, integrators=integrators,
+                                 progress=progress)
+
+
+def identify_logs(paths: Sequence[str | Path], input: str | Sequence[str] | None = None,
+                  output: str | Sequence[str] | None = None, order: int | None = None,
+                  drive: AntennaConfig | None = None, progress: Progress | None = None,
+                  holdout: float | None = 0.3, integrators: int | Sequence[int] | None = None
+                  ) -> pipeline.Identification | MultiIdentification:
+    """Read field logs and :func:`identify` them as one experiment (each log one experiment of it).
+
+    Parameters
+    ----------
+    paths : sequence of path-like
+        Logs of one antenna; the same log twice is refused.
+    input, output : str or sequence of str, optional
+        Selectors (one, a comma list, or a list); default each log's ``antid.test`` metadata
+        (which may hold comma lists).
+    order, drive, holdout, integrators
+        As :func:`identify`.
+    progress : callable, optional
+        ``progress(fraction, stage)``: the first 30 % reading.
+
+    Returns
+    -------
+    Identification or MultiIdentification
+
+    Raises
+    ------
+    FieldLogError, IdentificationError
+        One-line messages naming the file.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from antid import identify_logs, load_antenna, simulate_test, write_test
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "dsn34.mcap"
+    >>> write_test(simulate_test(load_antenna("dsn34"), duration_s=120.0, seed=1), path)
+    >>> found = identify_logs([path])                           # selectors from the log's metadata
+    >>> found.model.input_selector, found.model.output_selector
+    ('/az/rate_cmd', '/az/encoder')
+    >>> [round(m.frequency_hz, 2) for m in found.model.modes]
+    [0.0, 1.49, 2.44, 2.68, 2.93, 3.2, 4.05]
+    """
+    if not paths:
+        raise IdentificationError("no logs given")
+    sels = []
+    for p in paths:
+        meta = {} if input is not None and output is not None else read_metadata(str(p))
+        i, o = _names(input or meta.get("input")), _names(output or meta.get("output"))
+        if not i or not o:
+            raise IdentificationError(f"{p}: no input/output selectors given and the log has no antid.test "
+                                      f"metadata naming them (use --input/--output)")
+        sels.append((i, o))
+    ins, outs = sels[0]
+    if len(ins) == 1 and len(outs) == 1:
+        return pipeline.identify_logs(paths, ins[0], outs[0], order=order, drive=drive, progress=progress,
+                                      holdout=holdout, integrators=integrators)
+    pipeline.check_distinct(paths)
+    _check_names(ins, outs)
+    for p, s in zip(paths[1:], sels[1:]):
+        if s != sels[0]:
+            raise IdentificationError(f"{p}: its signals {','.join(s[0])} -> {','.join(s[1])} are not "
+                                      f"{paths[0]}'s {','.join(ins)} -> {','.join(outs)}: name them (--input/--output)")
+    recs = []
+    for k, p in enumerate(paths):
+        part = scaled(progress, 0.3 * k / len(paths), 0.3 * (k + 1) / len(paths))
+        recs.append(read_signals(str(p), ins + outs, progress=part))
+    return identify(recs, ins, outs, order=order, drive=drive, holdout=holdout,
+                    progress=scaled(progress, 0.3, 1.0), integrators=integrators)
