@@ -60,6 +60,59 @@ def add_command(subparsers, name: str, run: Callable[[argparse.Namespace], int],
     return p
 
 
+def add_selector_flags(p: argparse.ArgumentParser, input_help: str, output_help: str, *, metavar: str = "SEL",
+                       required: bool = False) -> None:
+    """``--input`` and ``--output`` of a command: repeatable, each a selector or a comma list
+    (design.md, "Several inputs and outputs"); :func:`selector_values` reads them.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The command's parser.
+    input_help, output_help : str
+        What each flag names.
+    metavar : str
+        ``SEL`` for log selectors, ``NAME`` for the columns of a legacy file.
+    required : bool
+        Whether both flags must be given.
+
+    Returns
+    -------
+    None
+    """
+    for flag, text in (("--input", input_help), ("--output", output_help)):
+        p.add_argument(flag, action="append", required=required, metavar=metavar,
+                       help=f"{text}; repeat it, or give a comma list, for several")
+
+
+def selector_values(args: argparse.Namespace) -> tuple[str | list[str] | None, str | list[str] | None]:
+    """``--input`` / ``--output`` as the library takes them: one selector (or None) each, as
+    before there were several; lists as soon as either names several.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        With the lists :func:`add_selector_flags` collects.
+
+    Returns
+    -------
+    input, output : str, list of str or None
+        Canonical selectors (``fieldlogs.parse_selectors``); None where the flag was not
+        given.
+
+    Raises
+    ------
+    FieldLogError
+        An empty item, a signal named twice, an output that is also an input.
+    """
+    from fieldlogs.selectors import parse_selectors
+
+    ins, outs = parse_selectors(args.input, args.output, names=("--input", "--output"))
+    if len(ins) <= 1 and len(outs) <= 1:
+        return (ins[0] if ins else None), (outs[0] if outs else None)
+    return ins or None, outs or None
+
+
 def _command_name(module: str) -> str:
     return module.rstrip("_")
 

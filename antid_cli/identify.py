@@ -1,11 +1,11 @@
-"""``antid identify LOG.mcap [LOG2.mcap ...] [--input SEL --output SEL] [--order N]
+"""``antid identify LOG.mcap [LOG2.mcap ...] [--input SEL[,SEL...] --output SEL[,SEL...]] [--order N]
 [--integrators 0|1|2|auto] [--holdout F|none] [--drive CONFIG.toml|dsn34] [--plot-stabilisation FILE.png]
 -o MODEL.json``."""
 from __future__ import annotations
 
 import argparse
 
-from antid_cli import add_command
+from antid_cli import add_command, add_selector_flags, selector_values
 from antid_cli.progress import progress_bar
 
 
@@ -14,8 +14,8 @@ def register(subparsers) -> None:
                     description="Identify the input -> output model (modes, state space, CIs) of one "
                                 "antenna axis from one or more field logs of it.")
     p.add_argument("logs", nargs="+", metavar="LOG.mcap")
-    p.add_argument("--input", help="input selector (default: the log's antid.test metadata)")
-    p.add_argument("--output", help="output selector (default: the log's antid.test metadata)")
+    add_selector_flags(p, "input selector (default: the log's antid.test metadata)",
+                       "output selector (default: the log's antid.test metadata)")
     p.add_argument("--order", type=int, help="number of oscillatory modes to fit (default: chosen by BIC)")
     p.add_argument("--integrators", choices=["0", "1", "2", "auto"], default="auto",
                    help="z = 1 integrators (rigid-body mode) of the model: 0, 1 (rate -> angle), 2 (torque or "
@@ -94,11 +94,12 @@ def run(args: argparse.Namespace) -> int:
     from antid_cli.paths import check_outputs
 
     check_outputs([args.out], [*args.logs, *([args.drive] if args.drive else [])], plots=[args.plot_stabilisation])
+    inp, out = selector_values(args)
     drive = None
     if args.drive:
         from antid.analytical.antennas import load_antenna
         drive = load_antenna(args.drive)
-    found = identify_logs(args.logs, args.input, args.output, order=args.order, drive=drive,
+    found = identify_logs(args.logs, inp, out, order=args.order, drive=drive,
                           progress=progress_bar(), holdout=args.holdout,
                           integrators=None if args.integrators == "auto" else int(args.integrators))
     doc = found.model

@@ -12,7 +12,7 @@ import argparse
 import json
 
 from antid.errors import AntidError
-from antid_cli import add_command
+from antid_cli import add_command, add_selector_flags, selector_values
 from antid_cli.progress import progress_bar
 
 
@@ -23,8 +23,8 @@ def register(subparsers) -> None:
         description=__doc__.partition("\n\n")[2])
     p.add_argument("log", metavar="LOG.mcap", help="field log")
     p.add_argument("model", metavar="MODEL.json", help="antid.model/1 document")
-    p.add_argument("--input", metavar="SEL", help="input selector (default: the log's metadata)")
-    p.add_argument("--output", metavar="SEL", help="output selector (default: the log's metadata)")
+    add_selector_flags(p, "input selector (default: the log's metadata)",
+                       "output selector (default: the log's metadata)")
     p.add_argument("--split", type=float, default=0.7, metavar="F",
                    help="fraction of the data for the noise model; the rest validates (default 0.7)")
     p.add_argument("--split-mode", choices=("auto", "tail", "interleaved"), default="auto",
@@ -52,15 +52,18 @@ def _bands(text: str) -> list[tuple[float, float]]:
     return out
 
 
-def _read(path: str, input: str | None, output: str | None):
-    from fieldlogs import read_metadata, read_signals
+def _read(path: str, input: str | list[str] | None, output: str | list[str] | None):
+    from fieldlogs import parse_selectors, read_metadata, read_signals
 
     meta = read_metadata(path)
-    inp, out = input or meta.get("input"), output or meta.get("output")
-    if not inp or not out:
-        missing = "--input" if not inp else "--output"
+    ins, outs = parse_selectors(input or meta.get("input"), output or meta.get("output"), where=f"{path}: ")
+    if not ins or not outs:
+        missing = "--input" if not ins else "--output"
         raise AntidError(f"{path}: no antid.test metadata names the {missing[2:]} signal; give {missing}")
-    return read_signals(path, [inp, out]), inp, out
+    if len(ins) > 1 or len(outs) > 1:
+        raise AntidError(f"{path}: several inputs/outputs ({', '.join(ins)} -> {', '.join(outs)}): "
+                         f"not supported by this build of antid validate")
+    return read_signals(path, [ins[0], outs[0]]), ins[0], outs[0]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -73,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     check_outputs([], [args.log, args.model, *([args.validation_log] if args.validation_log else [])],
                   plots=[args.plot])
     model = ModelDocument.load(args.model)
-    rec, inp, out = _read(args.log, args.input, args.output)
+    rec, inp, out = _read(args.log, *selector_values(args))
     val = None
     if args.validation_log:
         val = [_read(args.validation_log, inp, out)[0]]

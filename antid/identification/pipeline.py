@@ -64,7 +64,7 @@ from antid.modeldoc import MAX_MODES, ModelDocument, anti_resonances
 from antid.records import Records, auto_split_mode, split_records
 from antid.threads import one_blas_thread
 from antid.validation.verdict import MeasuredModes, comparable, nrmse_fit, simulate_compare, validate_arrays
-from fieldlogs import parse_selector, read_metadata, read_signals
+from fieldlogs import FieldLogError, parse_selectors, read_metadata, read_signals
 from fieldlogs.progress import Progress, report, scaled
 
 if TYPE_CHECKING:
@@ -919,10 +919,14 @@ def _selectors(path: str | Path, input: str | None, output: str | None) -> tuple
     if not i or not o:
         raise IdentificationError(f"{path}: no input/output selectors given and the log has no antid.test "
                                   f"metadata naming them (use --input/--output)")
-    i, o = str(parse_selector(i)), str(parse_selector(o))
-    if i == o:
-        raise IdentificationError(f"{path}: input and output are the same signal {i}: nothing to identify")
-    return i, o
+    try:
+        ins, outs = parse_selectors(i, o, where=f"{path}: ")
+    except FieldLogError as exc:
+        raise IdentificationError(str(exc)) from None
+    if len(ins) > 1 or len(outs) > 1:
+        raise IdentificationError(f"{path}: several inputs/outputs ({', '.join(ins)} -> {', '.join(outs)}): "
+                                  f"not supported by this build")
+    return ins[0], outs[0]
 
 
 def _read_logs(paths: Sequence[str | Path], sels: list[tuple[str, str]], progress: Progress | None) -> list:
