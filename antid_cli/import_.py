@@ -1,16 +1,19 @@
-"""``antid import FILE [--rate HZ] --input NAME --output NAME -o LOG.mcap``: legacy data to a field log.
+"""``antid import FILE [--rate HZ] --input NAME[,NAME...] --output NAME[,NAME...] -o LOG.mcap``: legacy data to a
+field log.
 
 Write the columns of a CSV / whitespace text table / MATLAB .mat (v5/v7) file as a native
 field log: column NAME becomes topic /NAME at --rate (default: the file's own fs/Ts variable
 or time column; a --rate that contradicts it needs --force-rate); --input and --output become the
 antid.test selectors. A text file's first line names its columns, unless --columns does (for
-headerless tables such as DaISy .dat files).
+headerless tables such as DaISy .dat files). A .mat matrix of k signals is the columns
+NAME[0] .. NAME[k-1] (--input 'u[0],u[1]'); its samples run along its longer axis. Variables
+that cannot be imported, or have another length than the input, are listed with the reason.
 """
 from __future__ import annotations
 
 import argparse
 
-from antid_cli import add_command
+from antid_cli import add_command, add_selector_flags, selector_values
 from antid_cli.paths import check_outputs
 
 
@@ -31,8 +34,7 @@ def register(subparsers) -> None:
                    help="sample rate of the rows (default: the file's own fs/Ts variable or time column)")
     p.add_argument("--force-rate", action="store_true",
                    help="write --rate even where it contradicts the file's own rate")
-    p.add_argument("--input", required=True, metavar="NAME", help="column of the excitation")
-    p.add_argument("--output", required=True, metavar="NAME", help="column of the response")
+    add_selector_flags(p, "column of the excitation", "column of the response", metavar="NAME", required=True)
     p.add_argument("--signal", action="append", metavar="NAME",
                    help="a further column to write (repeatable; default: every column)")
     p.add_argument("--columns", metavar="A,B,...", help="names of a headerless text table's columns, in order")
@@ -44,16 +46,23 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from fieldlogs import FieldLogError, import_legacy, read_metadata
+    from fieldlogs.legacy import SKIPPED
 
     check_outputs([args.out], [args.file])
     columns = [c.strip() for c in args.columns.split(",")] if args.columns else None
     if columns is not None and not all(columns):
         raise FieldLogError(f"--columns {args.columns!r} has an empty name")
-    written = import_legacy(args.file, args.out, rate_hz=args.rate, input=args.input, output=args.output,
+    inp, out = selector_values(args)
+    written = import_legacy(args.file, args.out, rate_hz=args.rate, input=inp, output=out,
                             signals=args.signal, columns=columns, metadata=dict(args.meta), t0_ns=args.start_ns,
                             force_rate=args.force_rate)
     n = next(iter(written.values())).size
-    rate = float(read_metadata(args.out)["sample_rate_hz"])
+    meta = read_metadata(args.out)
+    rate = float(meta["sample_rate_hz"])
     print(f"{args.out}: {len(written)} signals ({', '.join('/' + k for k in written)}), {n} samples "
-          f"at {rate:g} Hz ({n / rate:.3f} s); input /{args.input}, output /{args.output}")
+          f"at {rate:g} Hz ({n / rate:.3f} s); input {meta['input'].replace(',', ', ')}, "
+          f"output {meta['output'].replace(',', ', ')}")
+    skipped = [f"{key[len(SKIPPED):]} ({why})" for key, why in meta.items() if key.startswith(SKIPPED)]
+    if skipped:
+        print(f"not imported: {'; '.join(skipped)}")
     return 0

@@ -108,3 +108,37 @@ def test_import_takes_the_file_s_rate_and_refuses_a_contradicting_one(tmp_path, 
     assert "contradicts the file's own 2500 Hz (variable fs)" in line and "--force-rate" in line
     assert main(base + [str(tmp_path / "c.mcap"), "--rate", "1000", "--force-rate"]) == 0
     assert "at 1000 Hz" in capsys.readouterr().out
+
+
+def test_import_several_inputs_and_matrix_columns(tmp_path, capsys):
+    import scipy.io
+    rng = np.random.default_rng(2)
+    u, y = rng.standard_normal((400, 2)), rng.standard_normal((2, 400))
+    src = tmp_path / "mimo.mat"
+    scipy.io.savemat(src, {"u": u, "y": y, "fs": 200.0, "opts": {"order": 4}, "ref": np.arange(40.0)})
+    out = tmp_path / "mimo.mcap"
+    assert main(["import", str(src), "--input", "u[0]", "--input", "u[1]", "--output", "y[0], y[1]",
+                 "-o", str(out)]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    assert "4 signals" in printed[0] and "input /u[0], /u[1], output /y[0], /y[1]" in printed[0]
+    assert printed[1].startswith("not imported: ")
+    assert "opts (a struct)" in printed[1] and "ref (40 samples" in printed[1]
+    assert main(["inspect", str(out), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["metadata"]["input"] == "/u[0],/u[1]" and info["metadata"]["output"] == "/y[0],/y[1]"
+    assert [s["selector"] for s in info["signals"]] == ["/u[0]", "/u[1]", "/y[0]", "/y[1]"]
+
+
+@pytest.mark.parametrize("flags, words", [
+    (["--input", "cmd,,enc2"], "--input 'cmd,,enc2' has an empty item"),
+    (["--input", "cmd", "--input", "cmd"], "--input cmd named twice"),
+    (["--input", "cmd", "--input", "enc"], "--input and --output are the same signal enc"),
+    (["--input", "cmd,nope"], "no column 'nope'; columns: cmd, enc"),
+])
+def test_import_bad_selector_lists_exit_2_one_line(tmp_path, capsys, flags, words):
+    src = tmp_path / "x.csv"
+    src.write_text("cmd,enc\n1,2\n2,3\n3,5\n")
+    argv = ["import", str(src), "--rate", "10", "--output", "enc", *flags, "-o", str(tmp_path / "x.mcap")]
+    assert main(argv) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith("error: ") and words in line

@@ -121,3 +121,111 @@ def test_a_file_without_a_rate_needs_one(tmp_path):
     src.write_text("u,y\n" + "".join(f"{k},{2 * k}\n" for k in range(10)))
     with pytest.raises(FieldLogError, match="states no sample rate.*give --rate"):
         import_legacy(src, tmp_path / "o.mcap", rate_hz=None, input="u", output="y")
+
+
+# --- matrix variables, several inputs and outputs ------------------------------------------------
+
+@pytest.fixture
+def matrices(tmp_path):
+    """A v5 .mat file: u N x 2 (a column per signal), y 3 x N (a row per signal), what else MATLAB
+    users save beside them, and the arrays it holds."""
+    rng = np.random.default_rng(4)
+    n = 500
+    data = {"u": rng.standard_normal((n, 2)), "y": rng.standard_normal((3, n)), "w": rng.standard_normal((n, 1)),
+            "fs": 100.0, "gain": np.eye(3), "cube": np.zeros((2, 3, 4)), "opts": {"order": 4}, "label": "run 7",
+            "cells": np.array([[1.0, "a"]], dtype=object), "ref": np.arange(50.0),
+            "wide": rng.standard_normal((10, 20)), "fft": np.fft.fft(rng.standard_normal(n)), "none": np.zeros((0, 3))}
+    src = tmp_path / "bench.mat"
+    scipy.io.savemat(src, data)
+    return src, data
+
+
+def test_matrix_columns_become_indexed_signals_named_as_inputs(matrices, tmp_path):
+    src, data = matrices
+    log = tmp_path / "m.mcap"
+    written = import_legacy(src, log, rate_hz=None, input="u[0], u[1]", output=["y[2]", "y[0]"])
+    u, y = data["u"], data["y"]
+    assert list(written)[:4] == ["u[0]", "u[1]", "y[2]", "y[0]"] and "y[1]" in written and "w" in written
+    sels = ["/u[0]", "/u[1]", "/y[0]", "/y[1]", "/y[2]", "/w"]
+    rec = read_signals(log, sels)
+    for sel, truth in zip(sels, [u[:, 0], u[:, 1], y[0], y[1], y[2], data["w"].ravel()]):
+        np.testing.assert_array_equal(rec.signals[sel], truth)
+    assert rec.rate_hz == 100.0 and rec.metadata["input"] == "/u[0],/u[1]" and rec.metadata["output"] == "/y[2],/y[0]"
+
+
+def test_variables_that_are_not_signals_are_listed_with_the_reason(matrices, tmp_path):
+    src, _ = matrices
+    log = tmp_path / "m.mcap"
+    import_legacy(src, log, rate_hz=None, input="u[0]", output="y[0]")
+    meta = read_signals(log, ["/u[0]"]).metadata
+    skipped = {k.removeprefix("skipped:"): v for k, v in meta.items() if k.startswith("skipped:")}
+    assert set(skipped) == {"gain", "cube", "opts", "label", "cells", "ref", "wide", "fft", "none"}
+    for name, words in (("gain", "square 3 x 3 matrix"), ("cube", "2 x 3 x 4 array"), ("opts", "struct"),
+                        ("label", "text"), ("cells", "cell array"), ("fft", "complex"), ("none", "empty"),
+                        ("ref", "50 samples, the input 'u[0]' has 500"), ("wide", "20 samples")):
+        assert words in skipped[name], (name, skipped[name])
+    assert "longer axis" in skipped["wide"]
+    assert {c.topic for c in inspect_log(log).channels} == {"/u[0]", "/u[1]", "/y[0]", "/y[1]", "/y[2]", "/w"}
+
+
+@pytest.mark.parametrize("kw, words", [
+    ({"output": "gain"}, r"variable 'gain' cannot be imported: a square 3 x 3 matrix"),
+    ({"output": "cube"}, r"variable 'cube' cannot be imported: a 2 x 3 x 4 array"),
+    ({"signals": ["opts"]}, r"variable 'opts' cannot be imported: a struct"),
+    ({"signals": ["label"]}, r"variable 'label' cannot be imported: text"),
+    ({"signals": ["cells"]}, r"variable 'cells' cannot be imported: a cell array"),
+    ({"output": "fft"}, r"variable 'fft' cannot be imported: complex"),
+    ({"output": "fs"}, r"variable 'fs' is a scalar \(written as metadata mat:fs\)"),
+    ({"output": "y"}, r"variable 'y' is a matrix of 3 signals: name its columns y\[0\] to y\[2\]"),
+    ({"output": "y[3]"}, r"no column 'y\[3\]'; columns: u\[0\], u\[1\], y\[0\]"),
+    ({"output": "ref"}, r"column 'ref' has 50 samples, 'u\[0\]' has 500: the signals of one log share one length"),
+    # 10 x 20 read along its longer axis: 10 signals of 20 samples, refused, not imported as 20 of 10
+    ({"signals": ["wide[0]"]}, r"column 'wide\[0\]' has 20 samples, 'u\[0\]' has 500"),
+    ({"output": "u[0]"}, r"input and output are the same signal u\[0\]"),
+    ({"output": "y[0],y[0]"}, r"output y\[0\] named twice"),
+    ({"output": "y[0],"}, r"output 'y\[0\],' has an empty item"),
+])
+def test_a_variable_asked_for_that_cannot_be_imported_is_an_error_naming_it(matrices, tmp_path, kw, words):
+    src, _ = matrices
+    args = {"input": "u[0]", "output": "y[0]", **kw}
+    with pytest.raises(FieldLogError, match=r"^" + str(src).replace(".", r"\.") + ": " + words):
+        import_legacy(src, tmp_path / "o.mcap", rate_hz=None, **args)
+    assert not (tmp_path / "o.mcap").exists()
+
+
+def test_inputs_of_different_lengths_are_refused(tmp_path):
+    src = tmp_path / "two.mat"
+    scipy.io.savemat(src, {"u1": np.ones(500), "u2": np.ones(499), "y": np.ones(500)})
+    with pytest.raises(FieldLogError, match=r"two\.mat: column 'u2' has 499 samples, 'u1' has 500: .*length and rate"):
+        import_legacy(src, tmp_path / "o.mcap", rate_hz=10, input=["u1", "u2"], output="y")
+
+
+def test_the_bench_s_vectors_import_as_before_and_the_rest_is_listed(tmp_path, realdata_dir):
+    src = realdata_dir / "twomass-motorbench/MultisineTypeA.mat"
+    log = tmp_path / "tm.mcap"
+    written = import_legacy(src, log, rate_hz=None, input="iq_adx", output="theta_mx")
+    truth = {k: v for k, v in scipy.io.loadmat(src).items() if not k.startswith("__")}
+    numeric = {k: v for k, v in truth.items() if type(v) is np.ndarray and v.dtype.kind in "biuf"}
+    vectors = [k for k, v in numeric.items() if v.shape == (50000, 1)]
+    scalars = [k for k, v in numeric.items() if v.size == 1]
+    assert sorted(written) == sorted(vectors)
+    for name in vectors:
+        np.testing.assert_array_equal(written[name], truth[name].ravel())
+    meta = read_signals(log, ["/iq_adx"]).metadata
+    skipped = {k.removeprefix("skipped:") for k in meta if k.startswith("skipped:")}
+    assert skipped == set(truth) - set(vectors) - set(scalars)      # None, ans, ctp, itp, ms, stp, ref, xf
+    assert {k.removeprefix("mat:") for k in meta if k.startswith("mat:")} == set(scalars)
+
+
+def test_csv_columns_as_several_inputs_and_outputs(tmp_path):
+    rng = np.random.default_rng(5)
+    table = rng.standard_normal((300, 4))
+    src = tmp_path / "mimo.csv"
+    src.write_text("u_az,u_el,y_az,y_el\n" + "".join(",".join(map(repr, row.tolist())) + "\n" for row in table))
+    log = tmp_path / "mimo.mcap"
+    import_legacy(src, log, rate_hz=50, input=["u_az", "u_el"], output="y_az,y_el")
+    sels = ["/u_az", "/u_el", "/y_az", "/y_el"]
+    rec = read_signals(log, sels)
+    for k, sel in enumerate(sels):
+        np.testing.assert_array_equal(rec.signals[sel], table[:, k])
+    assert rec.metadata == {"input": "/u_az,/u_el", "output": "/y_az,/y_el", "sample_rate_hz": "50"}
