@@ -4,6 +4,8 @@
 from __future__ import annotations
 
 import argparse
+import cmath
+import math
 
 from antid_cli import add_command, add_selector_flags, selector_values
 from antid_cli.progress import progress_bar
@@ -43,9 +45,17 @@ def holdout_arg(text: str) -> float | None:
     return value
 
 
+def _shape_text(shape) -> str:
+    """A mode shape as magnitude∠phase per output (largest 1∠0°)."""
+    if shape is None:
+        return "-"
+    return " ".join(f"{abs(c):.2f}∠{math.degrees(cmath.phase(c)):+.0f}°" for c in shape)
+
+
 def format_summary(doc, fit_percent: float | None) -> str:
     """The modes table and the fit printed by ``antid identify``."""
-    rows = [["kind", "f_Hz", "f_ci95", "damping", "damping_ci95", "HSV"]]
+    several = len(doc.outputs) > 1
+    rows = [["kind", "f_Hz", "f_ci95", "damping", "damping_ci95", "HSV"] + (["shape"] if several else [])]
     for m in doc.modes:
         ci = m.ci95 or {}
         fci = ci.get("frequency_hz")
@@ -53,12 +63,15 @@ def format_summary(doc, fit_percent: float | None) -> str:
         rows.append([m.kind, f"{m.frequency_hz:.4f}",
                      f"[{fci[0]:.4f}, {fci[1]:.4f}]" if fci else "-", f"{m.damping:.4f}",
                      f"[{zci[0]:.4f}, {zci[1]:.4f}]" if zci else "-",
-                     "-" if m.hankel_singular_value is None else f"{m.hankel_singular_value:.4g}"])
+                     "-" if m.hankel_singular_value is None else f"{m.hankel_singular_value:.4g}"]
+                    + ([_shape_text(m.shape)] if several else []))
     for z in doc.zeros:
-        rows.append(["anti-res", f"{z.frequency_hz:.4f}", "-", f"{z.damping:.4f}", "-", "-"])
+        where = f" {z.input}->{z.output}" if several or len(doc.inputs) > 1 else ""
+        rows.append([f"anti-res{where}", f"{z.frequency_hz:.4f}", "-", f"{z.damping:.4f}", "-", "-"]
+                    + (["-"] if several else []))
     widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
-    lines = [f"model {doc.input_selector} -> {doc.output_selector}, dt {doc.sample_time_s:g} s, "
-             f"{doc.discrete.A.shape[0]} states"]
+    names = ",".join(map(str, doc.selectors("inputs"))) + " -> " + ",".join(map(str, doc.selectors("outputs")))
+    lines = [f"model {names}, dt {doc.sample_time_s:g} s, {doc.discrete.A.shape[0]} states"]
     lines += ["  " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows]
     if fit_percent is not None:
         band = doc.provenance.get("band_hz", [0, 0])
@@ -90,7 +103,7 @@ def format_summary(doc, fit_percent: float | None) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from antid.identification.pipeline import identify_logs
+    from antid.identification.multichannel import identify_logs
     from antid_cli.paths import check_outputs
 
     check_outputs([args.out], [*args.logs, *([args.drive] if args.drive else [])], plots=[args.plot_stabilisation])
@@ -106,8 +119,9 @@ def run(args: argparse.Namespace) -> int:
     doc.save(args.out)
     if args.plot_stabilisation:
         from antid.plots import plot_stabilisation
-        plot_stabilisation(found.stabilisation, args.plot_stabilisation, frf=found.frf, modes=doc.modes,
-                           f_max=doc.provenance["band_hz"][1])
+        single = isinstance(found.stabilisation, list)
+        plot_stabilisation(found.stabilisation[0] if single else found.stabilisation, args.plot_stabilisation,
+                           frf=None if single else found.frf, modes=doc.modes, f_max=doc.provenance["band_hz"][1])
     print(format_summary(doc, doc.provenance.get("fit_percent_frf")))
     print(f"wrote {args.out}")
     return 0

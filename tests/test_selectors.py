@@ -160,7 +160,6 @@ def test_several_selectors_are_never_an_internal_error(two_axis_log, tmp_path, c
         assert code != INTERNAL_ERROR and (code == 0 or len(err) == 1), err
 
 
-@pytest.mark.xfail(strict=False, reason="MIMO identify lands separately")
 def test_identify_two_inputs_two_outputs(two_axis_log, tmp_path, capsys):
     from antid.analytical.loop import rate_to_encoder
     from antid.analytical.modal import discretize

@@ -40,11 +40,15 @@ from scipy.ndimage import uniform_filter1d
 from antid.errors import IdentificationError
 from antid.identification.greybox import Z95
 from antid.identification.levmar import levenberg_marquardt
-from antid.identification.refine import FTOL, RATE_MAX_DT, RATE_MIN, TRIAL_NFEV, _den, _ri, modal_basis
+from antid.identification.refine import FTOL, RATE_MAX_DT, RATE_MIN, TRIAL_NFEV, _den, modal_basis
 from antid.threads import one_blas_thread
 from fieldlogs.progress import Progress, report
 
 MAX_ADD = 3            # modes added at residual excesses, at most
+RIDGE = 1e-13          # _OutputSolve: on the unit-diagonal Grams, below any direction the data carry
+# relative cost change that ends a fit inside the selection: the cost is χ²-scaled over ~10⁴ lines,
+# so 10⁻⁴ of it is about one cost unit, below the BIC's ln(2L) per parameter; the chosen model is polished to FTOL
+SELECT_FTOL = 1e-4
 PRUNE_TRIALS = 3       # removals refitted per pruning step (the cheapest by the held-poles cost)
 EXCESS = 3.0           # smoothed residual power over its median that marks a missing mode
 
@@ -100,6 +104,11 @@ class MimoFit:
         Real parameters (poles, numerators, transients).
     history : list of str
         The selection's steps.
+    n_inputs : int
+        m.
+    residue_var : numpy.ndarray, optional
+        (modes, p, m): variance of each residue entry (the numerators' least-squares
+        covariance at the fitted poles), for :meth:`mode_parts`.
     """
 
     dt: float
@@ -115,6 +124,7 @@ class MimoFit:
     n_params: int
     n_inputs: int
     history: list[str] = field(default_factory=list)
+    residue_var: np.ndarray | None = None
 
     def coefficients(self, o: int) -> np.ndarray:
         """Output o's G coefficients as (basis columns, inputs)."""
@@ -146,19 +156,59 @@ class MimoFit:
             R[:, o, :] = (b1 * lam[:, None] + b0) / (lam - lam.conj())[:, None]
         return R
 
+    def mode_parts(self) -> list[list[tuple[np.ndarray, np.ndarray]]]:
+        """Each mode's residue as a sum of r rank-one parts ψ Lᵀ (ψ's largest entry 1), r the
+        smallest rank the residue's noise allows.
+
+        The residue R of a structural mode is ψ Lᵀ; two modes at one frequency (two identical
+        axes) sum to rank two. Rank r is accepted when Σ |R − R_r|²/var(R) (R_r the SVD
+        truncated to r, var from ``residue_var``) is below the 99.9 % point of χ² with
+        2 (p − r)(m − r) degrees of freedom (the real dimensions a rank-r fit leaves); without
+        variances, r = 1.
+
+        Returns
+        -------
+        list of list of (numpy.ndarray, numpy.ndarray)
+            Per mode, its parts (ψ (p,), L (m,)) at the discrete pole, largest first.
+        """
+        from scipy.stats import chi2
+
+        out = []
+        for j, R in enumerate(self.residues()):
+            u, sv, vh = linalg.svd(R, full_matrices=False)
+            r = 1
+            if self.residue_var is not None:
+                var = np.maximum(self.residue_var[j], 1e-300)
+                while r < len(sv):
+                    left = R - (u[:, :r] * sv[:r]) @ vh[:r]
+                    dof = 2 * (R.shape[0] - r) * (R.shape[1] - r)
+                    if np.sum(np.abs(left) ** 2 / var) <= chi2.ppf(0.999, dof):
+                        break
+                    r += 1
+            parts = []
+            for k in range(r):
+                i = np.argmax(np.abs(u[:, k]))
+                big, psi = u[i, k], u[:, k] / u[i, k]
+                psi[i] = 1.0
+                parts.append((psi, sv[k] * big * vh[k]))
+            out.append(parts)
+        return out
+
     def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
-        """Discrete (A, B, C, D) with rank-one modes (module docstring), and the rank-one loss.
+        """Discrete (A, B, C, D): integrator chains per output, each mode's rank-one parts
+        (:meth:`mode_parts`, two states each), the real poles (rank one), D; and the loss.
 
         Returns
         -------
         (A, B, C, D, loss) : tuple
-            ``loss``: ‖R − ψLᵀ‖/‖R‖ over all modes (0 for exactly rank-one residues).
+            ``loss``: ‖R − Σ ψLᵀ‖/‖R‖ over all modes (0 for residues of the rank kept).
         """
         p, m = len(self.integrators), self.n_inputs
         lam = _discrete_poles(self.freq_hz, self.damping, self.dt)
         rates = np.exp(-self.real_rates * self.dt)
+        parts = self.mode_parts()
         nI_tot = sum(self.integrators)
-        n = nI_tot + 2 * len(lam) + len(rates)
+        n = nI_tot + 2 * sum(len(pt) for pt in parts) + len(rates)
         A, B, C, D = np.zeros((n, n)), np.zeros((n, m)), np.zeros((p, n)), np.zeros((p, m))
         k = 0
         for o, nI in enumerate(self.integrators):
@@ -173,18 +223,17 @@ class MimoFit:
             if nI:
                 C[o, k + nI - 1] = 1.0
             k += nI
-        R = self.residues()
         num, den = 0.0, 0.0
-        for j, lj in enumerate(lam):
-            psi, L = rank_one(R[j])
-            num += linalg.norm(R[j] - np.outer(psi, L)) ** 2
-            den += linalg.norm(R[j]) ** 2
-            s = slice(k + 2 * j, k + 2 * j + 2)
-            # ξ⁺ = λξ + Lᵀu, y = ψξ + conj(ψξ), in the real coordinates (Re ξ, Im ξ)
-            A[s, s] = [[lj.real, -lj.imag], [lj.imag, lj.real]]
-            B[s] = [L.real, L.imag]
-            C[:, s] = np.column_stack([2 * psi.real, -2 * psi.imag])
-        k += 2 * len(lam)
+        for lj, R, pt in zip(lam, self.residues(), parts):
+            num += linalg.norm(R - sum(np.outer(psi, L) for psi, L in pt)) ** 2
+            den += linalg.norm(R) ** 2
+            for psi, L in pt:
+                s = slice(k, k + 2)
+                # ξ⁺ = λξ + Lᵀu, y = ψξ + conj(ψξ), in the real coordinates (Re ξ, Im ξ)
+                A[s, s] = [[lj.real, -lj.imag], [lj.imag, lj.real]]
+                B[s] = [L.real, L.imag]
+                C[:, s] = np.column_stack([2 * psi.real, -2 * psi.imag])
+                k += 2
         for r, pr in enumerate(rates):
             col = [self.coefficients(o)[1 + nI + 2 * len(lam) + r] for o, nI in enumerate(self.integrators)]
             u_, s_, vh = linalg.svd(np.array(col), full_matrices=False)
@@ -220,6 +269,89 @@ def _discrete_poles(f: np.ndarray, zeta: np.ndarray, dt: float) -> np.ndarray:
     return np.exp((-zeta * w + 1j * w * np.sqrt(np.clip(1 - zeta ** 2, 0, None))) * dt)
 
 
+def _cho(M: np.ndarray):
+    """Cholesky factor of a unit-diagonal Gram with the smallest ridge (RIDGE, ×10³ …) that
+    makes it positive definite in floating point."""
+    for ridge in (RIDGE, 1e3 * RIDGE, 1e6 * RIDGE):
+        try:
+            return linalg.cho_factor(M + ridge * np.eye(len(M)), check_finite=False)
+        except linalg.LinAlgError:
+            continue
+    raise IdentificationError("the fitted basis is rank-deficient at these poles")
+
+
+class _OutputSolve:
+    """One output's least squares at fixed poles, by the normal equations with each record's
+    transient columns eliminated (their Schur complement).
+
+    Record s's weighted lines y_s ≈ G_s θ + T_s t_s (G_s: the basis times each input, T_s: the
+    basis; complex rows, real coefficients, so every Gram is Re(Xᴴ X)). With the columns scaled
+    to unit norm, E = Σ_s (G_sᵀG_s − G_sᵀT_s (T_sᵀT_s)⁻¹ T_sᵀG_s) and θ = E⁻¹ Σ_s (G_sᵀy_s −
+    G_sᵀT_s (T_sᵀT_s)⁻¹ T_sᵀy_s), t_s = (T_sᵀT_s)⁻¹ T_sᵀ(y_s − G_s θ): the joint least squares,
+    at the cost of Gram products. A column no record moves (an input never excited) gets
+    a zero coefficient (RIDGE of the scaled Gram)."""
+
+    def __init__(self, data: list[MimoLines], bases: list[np.ndarray], o: int):
+        self._G, self._T, self._TT, self._GT, self._sT = [], [], [], [], []
+        ys, Gy, Ty = [], [], []
+        nbm = bases[0].shape[1] * data[0].U.shape[1]
+        GG = np.zeros((nbm, nbm))
+        for d, basis in zip(data, bases):
+            w = 1.0 / d.sigma[:, o]
+            T = basis * w[:, None]
+            G = (T[:, :, None] * d.U[:, None, :]).reshape(len(d.z), -1)
+            y = d.Y[:, o] * w
+            TT = (T.conj().T @ T).real
+            sT = np.sqrt(np.diag(TT))
+            sT[sT == 0] = 1.0
+            TTf = _cho(TT / np.outer(sT, sT))
+            GT = (G.conj().T @ T).real / sT
+            GG += (G.conj().T @ G).real
+            Gy.append((G.conj().T @ y).real)
+            Ty.append((T.conj().T @ y).real / sT)
+            self._G.append(G)
+            self._T.append(T)
+            self._TT.append(TTf)
+            self._GT.append(GT)
+            self._sT.append(sT)
+            ys.append(y)
+        E = GG - sum(GT @ linalg.cho_solve(TTf, GT.T, check_finite=False) for GT, TTf in zip(self._GT, self._TT))
+        sG = np.sqrt(np.clip(np.diag(E), 0, None))
+        sG[sG <= 1e-300] = 1.0
+        self._sG = sG
+        self._E = _cho(E / np.outer(sG, sG))
+        rhs = sum(gy - GT @ linalg.cho_solve(TTf, ty, check_finite=False)
+                  for gy, ty, GT, TTf in zip(Gy, Ty, self._GT, self._TT))
+        self.theta = linalg.cho_solve(self._E, rhs / sG, check_finite=False) / sG
+        self.ts, rs = [], []
+        for G, T, y, TTf, GT, sT, ty in zip(self._G, self._T, ys, self._TT, self._GT, self._sT, Ty):
+            t = linalg.cho_solve(TTf, ty - GT.T @ self.theta, check_finite=False) / sT
+            self.ts.append(t)
+            e = y - G @ self.theta - T @ t
+            rs.append(np.concatenate([e.real, e.imag]))
+        self.r = np.concatenate(rs)
+
+    def covariance(self) -> np.ndarray:
+        """(GᵀG − …)⁻¹ = E⁻¹ in the coefficients' own scale: cov(θ) = σ² E⁻¹."""
+        Ei = linalg.cho_solve(self._E, np.eye(len(self._sG)), check_finite=False)
+        return Ei / np.outer(self._sG, self._sG)
+
+    def project(self, Vs: list[np.ndarray]) -> np.ndarray:
+        """(I − P) V for each record's complex columns V_s, P the projector on the design's range:
+        the same elimination with V in place of y; [Re; Im] rows of every record in turn."""
+        GV = [(G.conj().T @ V).real for G, V in zip(self._G, Vs)]
+        TV = [(T.conj().T @ V).real / sT[:, None] for T, V, sT in zip(self._T, Vs, self._sT)]
+        rhs = sum(gv - GT @ linalg.cho_solve(TTf, tv, check_finite=False)
+                  for gv, tv, GT, TTf in zip(GV, TV, self._GT, self._TT))
+        thV = linalg.cho_solve(self._E, rhs / self._sG[:, None], check_finite=False) / self._sG[:, None]
+        out = []
+        for G, T, V, TTf, GT, sT, tv in zip(self._G, self._T, Vs, self._TT, self._GT, self._sT, TV):
+            tV = linalg.cho_solve(TTf, tv - GT.T @ thV, check_finite=False) / sT[:, None]
+            e = V - G @ thV - T @ tV
+            out.append(np.concatenate([e.real, e.imag]))
+        return np.vstack(out)
+
+
 class MimoProblem:
     """min over the log-poles α of ‖r(α)‖², r the weighted residual of every output's projected
     least squares (module docstring). α = [ln f (M), ln ζ (M), ln a (R)].
@@ -252,48 +384,21 @@ class MimoProblem:
         nb = [1 + nI + 2 * M + R for nI in self.nI]
         return 2 * M + R + sum(b * self.m for b in nb) + len(self.data) * sum(nb)
 
-    def solve(self, alpha: np.ndarray, M: int):
-        """Per output: residual, θ_G, each record's transient coefficients and the factors."""
+    def solve(self, alpha: np.ndarray, M: int) -> list[_OutputSolve]:
+        """Per output: the projected least squares at the poles ``alpha`` (:class:`_OutputSolve`).
+        The last is kept: the optimiser asks for the Jacobian where it has just asked for the residual."""
         key = (M, alpha.tobytes())
         if self._last is not None and self._last[0] == key:
             return self._last[1]
         f, zeta, rates = self.split(alpha, M)
-        out = []
-        for o, nI in enumerate(self.nI):
-            Qs, Rs, Gp, yp, Gs, ys = [], [], [], [], [], []
-            for d in self.data:
-                w = 1.0 / d.sigma[:, o]
-                basis = modal_basis(d.z, f, zeta, rates, self.dt, nI)
-                T = _ri(basis * w[:, None])
-                G = _ri((basis[:, :, None] * d.U[:, None, :]).reshape(len(d.z), -1) * w[:, None])
-                y = _ri((d.Y[:, o] * w)[:, None])[:, 0]
-                Q, R = linalg.qr(T, mode="economic", check_finite=False)
-                Gp.append(G - Q @ (Q.T @ G))
-                yp.append(y - Q @ (Q.T @ y))
-                Qs.append(Q)
-                Rs.append(R)
-                Gs.append(G)
-                ys.append(y)
-            Gp_, yp_ = np.vstack(Gp), np.concatenate(yp)
-            QG, RG = linalg.qr(Gp_, mode="economic", check_finite=False)
-            diag = np.abs(np.diag(RG))
-            keep = diag > 1e-10 * max(diag.max(), 1e-300)
-            th = np.zeros(Gp_.shape[1])
-            if keep.all():
-                th = linalg.solve_triangular(RG, QG.T @ yp_, check_finite=False)
-            else:       # an input a record never moves leaves its columns empty: least squares on the rest
-                th[keep] = linalg.lstsq(Gp_[:, keep], yp_, check_finite=False)[0]
-                QG = linalg.qr(Gp_[:, keep], mode="economic", check_finite=False)[0]
-            r = yp_ - Gp_ @ th
-            # each record's transient coefficients: its T's least squares on y − G θ
-            ts = [linalg.solve_triangular(R, Q.T @ (y - G @ th), check_finite=False)
-                  for G, y, Q, R in zip(Gs, ys, Qs, Rs)]
-            out.append((r, th, ts, Qs, QG))
+        bases = [[modal_basis(d.z, f, zeta, rates, self.dt, nI) for d in self.data] for nI in sorted(set(self.nI))]
+        by_nI = dict(zip(sorted(set(self.nI)), bases))
+        out = [_OutputSolve(self.data, by_nI[nI], o) for o, nI in enumerate(self.nI)]
         self._last = (key, out)
         return out
 
     def residual(self, alpha: np.ndarray, M: int) -> np.ndarray:
-        return np.concatenate([s[0] for s in self.solve(alpha, M)])
+        return np.concatenate([s.r for s in self.solve(alpha, M)])
 
     def jac(self, alpha: np.ndarray, M: int) -> np.ndarray:
         """Kaufman's variable-projection Jacobian, −(I − P) (∂M/∂α) θ, per output stacked
@@ -310,23 +415,20 @@ class MimoProblem:
         pr = np.exp(-rates * dt)
         blocks = []
         for o, nI in enumerate(self.nI):
-            r, th, ts, Qs, QG = sol[o]
-            c = th.reshape(-1, self.m)
+            so = sol[o]
+            c = so.theta.reshape(-1, self.m)
             c0 = 1 + nI
             Vs = []
-            for d, t, Q in zip(self.data, ts, Qs):
+            for d, t in zip(self.data, so.ts):
                 z, w = d.z[:, None], 1.0 / d.sigma[:, o][:, None]
                 inv_d2 = 1 / (z * z + a1 * z + a2) ** 2
                 b1 = d.U @ c[c0:c0 + 2 * M:2].T + t[c0:c0 + 2 * M:2]
                 b0 = d.U @ c[c0 + 1:c0 + 2 * M:2].T + t[c0 + 1:c0 + 2 * M:2]
                 num = -(b1 * z + b0) * inv_d2
                 cr = d.U @ c[c0 + 2 * M:].T + t[c0 + 2 * M:]
-                V = np.concatenate([num * (z * da1_f + da2), num * (z * da1_z + da2),
-                                    cr * (-rates * dt * pr) / (z - pr) ** 2], axis=1) * w
-                V = _ri(V)
-                Vs.append(V - Q @ (Q.T @ V))
-            V = np.vstack(Vs)
-            blocks.append(-(V - QG @ (QG.T @ V)))
+                Vs.append(np.concatenate([num * (z * da1_f + da2), num * (z * da1_z + da2),
+                                          cr * (-rates * dt * pr) / (z - pr) ** 2], axis=1) * w)
+            blocks.append(-so.project(Vs))
         return np.vstack(blocks)
 
     def lines_residual_power(self, alpha: np.ndarray, M: int) -> tuple[np.ndarray, np.ndarray]:
@@ -335,7 +437,7 @@ class MimoProblem:
         fs, pw, start = [], [], 0
         for d in self.data:
             n = len(d.z)
-            pw.append(sum(s[0][start:start + n] ** 2 + s[0][start + n:start + 2 * n] ** 2 for s in sol))
+            pw.append(sum(s.r[start:start + n] ** 2 + s.r[start + n:start + 2 * n] ** 2 for s in sol))
             fs.append(d.f)
             start += 2 * n
         f, p = np.concatenate(fs), np.concatenate(pw)
@@ -431,7 +533,7 @@ def refine_mimo(data: list[MimoLines], dt: float, freq0: Sequence[float], damp0:
         z0 = [z for _, z in keep]
         a0 = list(rates0)
         report(progress, 0.0, "refine: all candidates")
-        st = _fit(prob, f0, z0, a0, 60, FTOL)
+        st = _fit(prob, f0, z0, a0, 40, SELECT_FTOL)
         P = prob.n_params(len(st.f), len(st.a))
         sigma0 = max(st.cost / max(2 * prob.L - P, 1), 1e-300)
         st.bic = _bic(prob, st, sigma0)
@@ -479,7 +581,7 @@ def _prune(prob: MimoProblem, st: _State, sigma0: float, history: list[str], n_m
         if bic >= st.bic and not forced:
             break
         what = f"mode {st.f[k]:.4g} Hz" if k < M else f"real pole {st.a[k - M]:.3g}/s"
-        st = _fit(prob, t.f, t.z, t.a, 40, FTOL * 10)
+        st = _fit(prob, t.f, t.z, t.a, 20, SELECT_FTOL)
         st.bic = _bic(prob, st, sigma0)
         history.append(f"removed {what}: BIC {st.bic:.6g}")
         report(progress, 0.5, f"refine: {len(st.f)} modes")
@@ -495,7 +597,7 @@ def _add(prob: MimoProblem, st: _State, sigma0: float, history: list[str], progr
         k = int(np.argmax(sm))
         if not sm[k] > EXCESS * np.median(sm):
             break
-        t = _fit(prob, np.append(st.f, f[k]), np.append(st.z, 0.02), st.a, 40, FTOL * 10)
+        t = _fit(prob, np.append(st.f, f[k]), np.append(st.z, 0.02), st.a, 30, SELECT_FTOL)
         t.bic = _bic(prob, t, sigma0)
         if t.bic >= st.bic:
             break
@@ -522,10 +624,19 @@ def _result(prob: MimoProblem, st: _State, history: list[str]) -> MimoFit:
     ci_z = np.column_stack([st.z * np.exp(-Z95 * sd[M:2 * M]), st.z * np.exp(Z95 * sd[M:2 * M])])[order]
     # coefficients reordered with the modes
     thetas = []
+    lam = _discrete_poles(st.f[order], st.z[order], prob.dt)
+    var = np.empty((M, prob.p, prob.m))
     for o, nI in enumerate(prob.nI):
-        c = sol[o][1].reshape(-1, prob.m)
+        c = sol[o].theta.reshape(-1, prob.m)
         c0 = 1 + nI
         modes = c[c0:c0 + 2 * M].reshape(M, 2, prob.m)[order].reshape(2 * M, prob.m)
         thetas.append(np.vstack([c[:c0], modes, c[c0 + 2 * M:]]).ravel())
+        # var R = a C aᴴ / |λ − λ̄|², a = [λ, 1] on (b₁, b₀), C their covariance (σ̂² E⁻¹)
+        cov = s2 * sol[o].covariance()
+        for jj, j in enumerate(order):
+            for i in range(prob.m):
+                ix = [(c0 + 2 * j) * prob.m + i, (c0 + 2 * j + 1) * prob.m + i]
+                a = np.array([lam[jj], 1.0])
+                var[jj, o, i] = float((a @ cov[np.ix_(ix, ix)] @ a.conj()).real) / abs(lam[jj] - lam[jj].conj()) ** 2
     return MimoFit(prob.dt, st.f[order], st.z[order], st.a, list(prob.nI), thetas, ci_f, ci_z, st.cost,
-                   prob.L, P, prob.m, history)
+                   prob.L, P, prob.m, history, var)

@@ -46,11 +46,11 @@ from antid.identification.pipeline import (
     pole_candidates,
     pole_distance,
 )
-from antid.lti import StateSpaceMatrices, d2c, mode_shapes
+from antid.lti import StateSpaceMatrices, d2c
 from antid.modeldoc import Channel, Mode, ModelDocument, Zero, anti_resonances
 from antid.records import auto_split_mode, by_length, split_records
 from antid.threads import one_blas_thread
-from fieldlogs import parse_selector, read_metadata, read_signals
+from fieldlogs import FieldLogError, parse_selectors, read_metadata, read_signals
 from fieldlogs.progress import Progress, report, scaled
 
 if TYPE_CHECKING:
@@ -347,17 +347,21 @@ def _thin(lines: list[MimoLines], max_lines: int, max_spacing_hz: float) -> list
     return [MimoLines(d.z[::k], d.f[::k], d.U[::k], d.Y[::k], d.sigma[::k]) for d in lines]
 
 
-def _modes(fit: MimoFit, Ac, Bc, Cc, nI: list[int]) -> list[Mode]:
+def _modes(fit: MimoFit, nI: list[int]) -> list[Mode]:
+    """The rigid body and one entry per rank-one part of each mode (two modes at one frequency,
+    e.g. of two identical axes, are two entries), with the shape and the participation of the
+    continuous residue: a ZOH scales the discrete one by (e^{sΔt} − 1)/s (2.33–2.34)."""
     modes = [Mode(0.0, 0.0, kind="rigid")] if any(nI) else []
-    shapes = mode_shapes(Ac, Bc, Cc)
-    for j, (f, z) in enumerate(zip(fit.freq_hz, fit.damping)):
-        # the shape of the continuous model's pole pair nearest the fitted one
-        sh = min(shapes, key=lambda s: abs(s[0] - f) / f + abs(s[1] - z), default=None)
+    for j, parts in enumerate(fit.mode_parts()):
+        f, z = float(fit.freq_hz[j]), float(fit.damping[j])
+        w = 2 * np.pi * f
+        sc = complex(-z * w, w * np.sqrt(1 - z * z))
+        zoh = sc / (np.exp(sc * fit.dt) - 1)
         ci = {"frequency_hz": fit.ci_freq[j].tolist(), "damping": fit.ci_damping[j].tolist()}
         resolved = bool(np.isfinite(fit.ci_freq[j]).all() and fit.ci_freq[j][1] - fit.ci_freq[j][0] <= 2 * z * f)
-        modes.append(Mode(float(f), float(z), ci95=ci, resolved=resolved,
-                          shape=None if sh is None else tuple(complex(x) for x in sh[2]),
-                          participation=None if sh is None else tuple(complex(x) for x in sh[3])))
+        for psi, L in parts:
+            modes.append(Mode(f, z, ci95=ci, resolved=resolved, shape=tuple(complex(x) for x in psi),
+                              participation=tuple(complex(x) for x in L * zoh)))
     return modes
 
 
@@ -405,8 +409,7 @@ def identify_multichannel(recordings: Sequence, inputs: Sequence[str], outputs: 
     --------
     See ``tests/test_multichannel.py``: a coupled two-axis simulated antenna.
     """
-    inputs, outputs = list(inputs), list(outputs)
-    _check_names(inputs, outputs)
+    inputs, outputs = _selector_lists(list(inputs), list(outputs))
     if not recordings:
         raise IdentificationError("no recordings to identify")
     fs = float(recordings[0].rate_hz)
@@ -448,17 +451,6 @@ def identify_multichannel(recordings: Sequence, inputs: Sequence[str], outputs: 
         return MultiIdentification(doc, frf, diagrams, fit)
 
 
-def _check_names(inputs: list[str], outputs: list[str]) -> None:
-    if not inputs or not outputs:
-        raise IdentificationError("name at least one input and one output")
-    seen: dict[str, str] = {}
-    for role, names in (("input", inputs), ("output", outputs)):
-        for s in names:
-            if s in seen:
-                raise IdentificationError(f"{s} is named twice (as {seen[s]} and as {role})")
-            seen[s] = role
-
-
 def _model(fit: MimoFit, fs: float):
     A, B, C, D, loss = fit.state_space()
     return StateSpaceMatrices(A, B, C, D), loss
@@ -491,7 +483,7 @@ def _document(recordings, inputs, outputs, fit: MimoFit, frf: FRFMatrix, band, n
         inputs=[Channel(s, meta.get(f"unit:{s}")) for s in inputs],
         outputs=[Channel(s, meta.get(f"unit:{s}"), k) for s, k in zip(outputs, nI)],
         sample_time_s=fit.dt, discrete=ss, continuous=StateSpaceMatrices(Ac, Bc, Cc, Dc),
-        modes=_modes(fit, Ac, Bc, Cc, nI), antenna=meta.get("antenna"), axis=meta.get("axis"),
+        modes=_modes(fit, nI), antenna=meta.get("antenna"), axis=meta.get("axis"),
         validation=validation)
     doc.zeros = _zeros(ss, fit.dt, band[1])
     H = doc.response_matrix(frf.f)
@@ -510,18 +502,12 @@ def _document(recordings, inputs, outputs, fit: MimoFit, frf: FRFMatrix, band, n
 
 
 
-def _names(sel: str | Sequence[str] | None) -> list[str] | None:
-    """Selectors as a list: one, a comma list, or a sequence (canonical text)."""
-    if sel is None:
-        return None
-    items = sel.split(",") if isinstance(sel, str) else list(sel)
-    out = []
-    for x in items:
-        x = x.strip()
-        if not x:
-            raise IdentificationError(f"empty selector in {sel!r}")
-        out.append(str(parse_selector(x)))
-    return out
+def _selector_lists(input, output, where: str = "") -> tuple[list[str], list[str]]:
+    """``fieldlogs.parse_selectors`` with its error as an IdentificationError."""
+    try:
+        return parse_selectors(input, output, where=where)
+    except FieldLogError as exc:
+        raise IdentificationError(str(exc)) from None
 
 
 def identify(recordings: Sequence, input: str | Sequence[str], output: str | Sequence[str], *,
@@ -578,7 +564,7 @@ def identify(recordings: Sequence, input: str | Sequence[str], output: str | Seq
     >>> [(round(m.frequency_hz, 2), np.round(m.shape, 2).tolist()) for m in found.model.modes]
     [(5.0, [(1+0j), (-0.4+0j)])]
     """
-    ins, outs = _names(input), _names(output)
+    ins, outs = _selector_lists(input, output)
     if len(ins) == 1 and len(outs) == 1:
         if integrators is not None and not isinstance(integrators, int):
             integrators = list(integrators)[0]
@@ -637,17 +623,16 @@ def identify_logs(paths: Sequence[str | Path], input: str | Sequence[str] | None
     sels = []
     for p in paths:
         meta = {} if input is not None and output is not None else read_metadata(str(p))
-        i, o = _names(input or meta.get("input")), _names(output or meta.get("output"))
+        i, o = input or meta.get("input"), output or meta.get("output")
         if not i or not o:
             raise IdentificationError(f"{p}: no input/output selectors given and the log has no antid.test "
                                       f"metadata naming them (use --input/--output)")
-        sels.append((i, o))
+        sels.append(_selector_lists(i, o, where=f"{p}: "))
     ins, outs = sels[0]
     if len(ins) == 1 and len(outs) == 1:
         return pipeline.identify_logs(paths, ins[0], outs[0], order=order, drive=drive, progress=progress,
                                       holdout=holdout, integrators=integrators)
     pipeline.check_distinct(paths)
-    _check_names(ins, outs)
     for p, s in zip(paths[1:], sels[1:]):
         if s != sels[0]:
             raise IdentificationError(f"{p}: its signals {','.join(s[0])} -> {','.join(s[1])} are not "

@@ -923,9 +923,9 @@ def _selectors(path: str | Path, input: str | None, output: str | None) -> tuple
         ins, outs = parse_selectors(i, o, where=f"{path}: ")
     except FieldLogError as exc:
         raise IdentificationError(str(exc)) from None
-    if len(ins) > 1 or len(outs) > 1:
+    if len(ins) > 1 or len(outs) > 1:       # antid.identification.multichannel.identify_logs takes those
         raise IdentificationError(f"{path}: several inputs/outputs ({', '.join(ins)} -> {', '.join(outs)}): "
-                                  f"not supported by this build")
+                                  f"the single-channel pipeline takes one of each")
     return ins[0], outs[0]
 
 

@@ -1,0 +1,76 @@
+"""Multichannel identification (m inputs × p outputs) against a known coupled structure."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from _coupled import FREQ, INPUTS, OUTPUTS, continuous, mac, recording
+
+from antid import IdentificationError, identify, mode_shapes
+from antid.identification.multichannel import frf_matrix
+
+
+def _check_against_truth(doc, fs: float):
+    truth = continuous()
+    shapes = mode_shapes(*truth.matrices[:3])
+    flexible = [m for m in doc.modes if m.kind == "flexible"]
+    assert len(flexible) == len(FREQ), [round(m.frequency_hz, 3) for m in flexible]
+    for (f, z, psi, _), m in zip(shapes, flexible):
+        assert abs(m.frequency_hz / f - 1) < 0.01 and abs(m.damping / z - 1) < 0.3, (f, z, m)
+        assert mac(m.shape, psi) >= 0.95, (f, m.shape, psi)
+        lo, hi = m.ci95["frequency_hz"]
+        assert lo < m.frequency_hz < hi
+    f = np.linspace(0.2, 8.0, 400)
+    H = doc.response_matrix(f)
+    Ht = truth.response_matrix(f, None)
+    err_db = np.abs(20 * np.log10(np.abs(H / Ht)))
+    assert np.median(err_db) <= 0.05, np.median(err_db, axis=0)
+    assert [o.integrators for o in doc.outputs] == [1, 1]
+    return err_db
+
+
+def test_frf_matrix_separates_inputs_excited_together():
+    rec = recording(duration_s=200.0)
+    U = np.column_stack([rec.signals[s] for s in INPUTS])
+    Y = np.column_stack([rec.signals[s] for s in OUTPUTS])
+    frf = frf_matrix([(U, Y)], rec.rate_hz, nperseg=4096)
+    k = (frf.f > 0.5) & (frf.f < 6)
+    Ht = continuous().response_matrix(frf.f[k], None)
+    # the ZOH's half-sample delay is below 0.6 % of magnitude here; the estimate's noise dominates
+    assert np.median(np.abs(np.log(np.abs(frf.H[k] / Ht)))) < 0.03
+
+
+def test_both_axes_excited_together(validate_model_document):
+    found = identify([recording()], INPUTS, OUTPUTS, holdout=None)
+    doc = found.model
+    _check_against_truth(doc, 200.0)
+    d = doc.to_dict()
+    validate_model_document(d)
+    assert [c["selector"] for c in d["inputs"]] == INPUTS and d["outputs"][1]["integrators"] == 1
+    assert doc.discrete.B.shape[1] == 2 and doc.discrete.C.shape[0] == 2
+    json.dumps(d)
+
+
+def test_two_one_axis_tests_merged():
+    az = recording(seed=2, excite=(0,), name="az")
+    el = recording(seed=3, excite=(1,), name="el")
+    found = identify([az, el], ",".join(INPUTS), ",".join(OUTPUTS))
+    _check_against_truth(found.model, 200.0)
+    assert "split" in found.model.provenance
+
+
+def test_bad_input_one_line_errors():
+    rec = recording(duration_s=60.0)
+    with pytest.raises(IdentificationError, match="/az/encoder"):
+        identify([rec], [INPUTS[0], OUTPUTS[0]], OUTPUTS)
+    with pytest.raises(IdentificationError, match="twice"):
+        identify([rec], [INPUTS[0], INPUTS[0]], OUTPUTS)
+    still = recording(duration_s=60.0, excite=(0,))
+    with pytest.raises(IdentificationError, match="/el/rate_cmd is not excited"):
+        identify([still], INPUTS, OUTPUTS)
+    other = recording(duration_s=60.0, fs=100.0)
+    with pytest.raises(IdentificationError, match="different sample rates"):
+        identify([rec, other], INPUTS, OUTPUTS)
+    with pytest.raises(IdentificationError, match="/el/tachometer"):
+        identify([rec], INPUTS, [OUTPUTS[0], "/el/tachometer"])
