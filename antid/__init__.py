@@ -16,7 +16,7 @@ Model documents (``antid.model/1``)
     :class:`ModelDocument`, :class:`Mode`, :class:`Param`, :func:`load_model`,
     :func:`to_statespace`, :func:`from_statespace`
 Linear systems
-    :class:`StateSpaceMatrices`, :func:`c2d`, :func:`d2c`, :func:`pole_frequency_damping`
+    :class:`StateSpaceMatrices`, :func:`c2d`, :func:`d2c`, :func:`pole_frequency_damping`, :func:`mode_shapes`
 Simulated field tests
     :func:`simulate_test`, :func:`write_test`
 Errors
@@ -42,7 +42,7 @@ _WHERE = {
     "ModelDocument": "antid.modeldoc", "Mode": "antid.modeldoc", "Param": "antid.modeldoc",
     "load_model": "antid.modeldoc", "to_statespace": "antid.modeldoc", "from_statespace": "antid.modeldoc",
     "StateSpaceMatrices": "antid.lti", "c2d": "antid.lti", "d2c": "antid.lti",
-    "pole_frequency_damping": "antid.lti",
+    "pole_frequency_damping": "antid.lti", "mode_shapes": "antid.lti",
     "simulate_test": "antid.simulate", "write_test": "antid.simulate",
     "AntidError": "antid.errors", "IdentificationError": "antid.errors",
 }

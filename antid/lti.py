@@ -10,7 +10,7 @@ filter is itself an LTI system in (u, y) — and validation).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy import linalg
@@ -393,6 +393,88 @@ def pole_frequency_damping(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if s.ndim == 0:
         return float(f), float(zeta)
     return f, zeta
+
+
+class ModeShape(NamedTuple):
+    """One oscillatory mode of a linear system (:func:`mode_shapes`): frequency (Hz), damping ratio,
+    complex shape over the outputs (largest entry 1 + 0j) and participation over the inputs."""
+
+    frequency_hz: float
+    damping: float
+    shape: np.ndarray
+    participation: np.ndarray
+
+
+def mode_shapes(A: np.ndarray, B: np.ndarray, C: np.ndarray, dt: float | None = None) -> list[ModeShape]:
+    r"""The oscillatory modes of x' = A x + B u, y = C x (or x[k+1] = A x[k] + B u[k]) with their shapes.
+
+    With A = V Λ V⁻¹ (right eigenvectors v_i, rows w_i of V⁻¹), the transfer matrix is a sum of
+    rank-one residues,
+
+    .. math::
+
+        C (\lambda I - A)^{-1} B = \sum_i \frac{R_i}{\lambda - \lambda_i}, \qquad
+        R_i = (C v_i)(w_i B) = \phi_i \, \psi_i^{\mathsf T},
+
+    λ = s (continuous) or z (discrete). The shape φ_i = C v_i / c is C v_i scaled so that its
+    largest entry is 1 + 0j (c that entry), the participation ψ_i = c (w_i B)ᵀ, so that the
+    residue matrix is exactly φ_i ψ_iᵀ: a shape over the outputs, a participation over the
+    inputs, as the ``antid.model/2`` document gives them. The eigenvectors of A_d = e^{A Δt} are
+    A's, so the shapes of a ZOH discretisation equal the continuous ones; its participations
+    are scaled by (e^{λΔt} − 1)/λ (B_d, 2.34). Frequency and damping are those of the
+    continuous pole (:func:`continuous_poles`, :func:`pole_frequency_damping`, 2.32).
+
+    One mode per complex-conjugate pair (the pole in the upper half-plane); real poles
+    (integrators, overdamped ones) are left out. A repeated oscillatory pole (two modes at
+    one frequency) has no rank-one residue: its eigenvectors are reported one by one.
+
+    Parameters
+    ----------
+    A, B, C : array_like
+        n × n, n × m, p × n.
+    dt : float, optional
+        Sample time (s) of a discrete system; None (default) for a continuous one.
+
+    Returns
+    -------
+    list of ModeShape
+        ``(frequency_hz, damping, shape (p,), participation (m,))`` per mode, by frequency.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from antid.lti import mode_shapes
+    >>> # two masses (1 kg) on springs ground-m1-m2 of 1 N/m: modes 0.618 and 1.618 rad/s,
+    >>> # shapes (1, 1.618) and (1, -0.618); inputs the forces, outputs the positions
+    >>> K = np.array([[2.0, -1.0], [-1.0, 1.0]])
+    >>> A = np.block([[np.zeros((2, 2)), np.eye(2)], [-K, np.zeros((2, 2))]])
+    >>> B, C = np.vstack([np.zeros((2, 2)), np.eye(2)]), np.hstack([np.eye(2), np.zeros((2, 2))])
+    >>> modes = mode_shapes(A, B, C)
+    >>> [round(m.frequency_hz * 2 * np.pi, 3) for m in modes]
+    [0.618, 1.618]
+    >>> np.round(modes[0].shape, 3)
+    array([0.618+0.j, 1.   +0.j])
+    >>> R = np.outer(modes[1].shape, modes[1].participation)     # the residue at the pole 1.618j
+    >>> bool(np.allclose(R, np.outer([1, -0.618], [1, -0.618]) / (1.382 * 2j * 1.618), rtol=1e-3))
+    True
+    """
+    A, B, C = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, C))
+    if A.shape[0] == 0:
+        return []
+    ev, V = np.linalg.eig(A)
+    upper = np.flatnonzero(ev.imag > 1e-9 * np.maximum(1.0, np.abs(ev)))
+    s = continuous_poles(ev[upper], dt)
+    W = np.linalg.solve(V, B.astype(complex))[upper]          # w_i B for the modes kept
+    CV = C @ V[:, upper]
+    f, zeta = pole_frequency_damping(s)
+    out = []
+    for j in np.argsort(f, kind="stable"):
+        k = int(np.argmax(np.abs(CV[:, j])))
+        c = CV[k, j]
+        shape = CV[:, j] / c
+        shape[k] = 1.0                       # exactly 1 + 0j, not its rounding
+        out.append(ModeShape(float(f[j]), float(zeta[j]), shape, W[j] * c))
+    return out
 
 
 def transmission_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray) -> np.ndarray:
