@@ -7,7 +7,8 @@ so ``import antid`` costs nothing the caller does not use.
 Reading logs
     :func:`read_signals`, :func:`read_metadata`, :class:`Recording` (from ``fieldlogs``)
 Analytical models (antenna-model.md, ch. 2)
-    :func:`load_antenna`, :class:`AntennaConfig`, :func:`velocity_loop`, :func:`analytical_document`
+    :func:`load_antenna`, :class:`AntennaConfig`, :func:`velocity_loop`, :func:`analytical_document`;
+    several axes on one structure: :class:`MultiAxisConfig`, :func:`coupled_velocity_loops`
 Identification
     :func:`identify`, :func:`identify_logs`, :class:`Identification`, :func:`estimate_frf`, :class:`FRF`
 Validation
@@ -33,7 +34,9 @@ _WHERE = {
     "read_signals": "fieldlogs", "read_metadata": "fieldlogs", "Recording": "fieldlogs",
     "FieldLogError": "fieldlogs",
     "load_antenna": "antid.analytical.antennas", "AntennaConfig": "antid.analytical.antennas",
+    "MultiAxisConfig": "antid.analytical.antennas",
     "velocity_loop": "antid.analytical.loop", "analytical_document": "antid.analytical.loop",
+    "coupled_velocity_loops": "antid.analytical.axes",
     "identify": "antid.identification.pipeline", "identify_logs": "antid.identification.pipeline",
     "Identification": "antid.identification.pipeline", "measure_modes": "antid.identification.pipeline",
     "estimate_frf": "antid.identification.frf", "FRF": "antid.identification.frf",

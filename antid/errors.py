@@ -22,7 +22,7 @@ class AntidError(ValueError):
     ...     load_antenna("nope")
     ... except AntidError as exc:
     ...     print(exc)
-    nope: no such antenna (built-in: dsn34, dsn70, dss26; or a .toml config file)
+    nope: no such antenna (built-in: dsn34, dsn34-2axis, dsn70, dss26; or a .toml config file)
     >>> issubclass(AntidError, ValueError)
     True
     """

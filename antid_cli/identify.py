@@ -96,8 +96,8 @@ def run(args: argparse.Namespace) -> int:
     check_outputs([args.out], [*args.logs, *([args.drive] if args.drive else [])], plots=[args.plot_stabilisation])
     drive = None
     if args.drive:
-        from antid.analytical.antennas import load_antenna
-        drive = load_antenna(args.drive)
+        from antid.analytical.antennas import load_axis
+        drive = load_axis(args.drive, "--drive")
     found = identify_logs(args.logs, args.input, args.output, order=args.order, drive=drive,
                           progress=progress_bar(), holdout=args.holdout,
                           integrators=None if args.integrators == "auto" else int(args.integrators))

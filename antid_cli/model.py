@@ -23,14 +23,14 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from antid.analytical.antennas import load_antenna
+    from antid.analytical.antennas import load_axis
     from antid.analytical.loop import analytical_document, rate_to_encoder
     from antid.analytical.study import bandwidth_hz
     from antid.errors import AntidError
     from antid_cli.paths import check_outputs
 
     check_outputs([args.output], [args.antenna])
-    cfg = load_antenna(args.antenna)
+    cfg = load_axis(args.antenna, "antid model")
     if args.rate is not None and not args.rate > 0:
         raise AntidError(f"--rate must be > 0 Hz, got {args.rate}")
     doc = analytical_document(cfg, None if args.rate is None else 1.0 / args.rate)

@@ -36,12 +36,12 @@ def _factors(text: str) -> list[float]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from antid.analytical.antennas import load_antenna
+    from antid.analytical.antennas import load_axis
     from antid.analytical.study import drive_study, study_curves
     from antid_cli.paths import check_outputs
 
     check_outputs([], [args.antenna], plots=[args.plot])
-    cfg = load_antenna(args.antenna)
+    cfg = load_axis(args.antenna, "antid study")
     factors = _factors(args.factors)
     rows = drive_study(cfg, args.parameter, factors, progress=progress_bar())
     if args.plot:

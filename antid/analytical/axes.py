@@ -1,0 +1,89 @@
+"""Coupled velocity loops: the drives of several axes on one structure (antenna-model.md 2.4-2.5, 2.17-2.32).
+
+Each axis has its own drive (:mod:`antid.analytical.drive`, 2.43-2.47) closing its velocity loop
+on its own tachometer; the drives act on one structure (:meth:`MultiAxisConfig.structure_model`),
+whose flexible modes every axis's pinion and encoder see::
+
+    az_rate_cmd ─► az drive ─ az_gear_torque ─►┐              ┌─► az_encoder
+                      ▲ ◄──── az_pinion_rate ──┤  structure   │
+    el_rate_cmd ─► el drive ─ el_gear_torque ─►┤ (shared      ├─► el_encoder
+                      ▲ ◄──── el_pinion_rate ──┘  modes)      │
+                                  az_wind_torque, el_wind_torque
+
+A structural mode with shape values at both axes carries one drive's torque to the other
+axis's pinion and encoder: that is the coupling, and the only one (each rigid-body mode is
+seen by its own axis only). With one axis this is :func:`antid.analytical.loop.velocity_loop`,
+state for state.
+"""
+from __future__ import annotations
+
+import control
+
+from antid.analytical.antennas import AntennaConfig, AxisParams, MultiAxisConfig, signal_name
+from antid.analytical.drive import drive_system
+from antid.analytical.loop import INPUTS, OUTPUTS
+from antid.analytical.modal import modal_state_space
+
+
+def _axis_drive(axis: AxisParams) -> control.StateSpace:
+    """The drive of ``axis`` (2.43-2.47) with its signals named for that axis (``az_gear_torque``, ...)."""
+    d = drive_system(axis.drive)
+    name = signal_name(axis.axis, "")
+    return control.ss(d.A, d.B, d.C, d.D, inputs=[name + s for s in d.input_labels],
+                      outputs=[name + s for s in d.output_labels], states=[name + s for s in d.state_labels],
+                      name=name + "drive")
+
+
+def coupled_velocity_loops(cfg: MultiAxisConfig | AntennaConfig) -> control.StateSpace:
+    r"""Continuous velocity loops of all of ``cfg``'s axes on their shared structure (2.4-2.5).
+
+    .. math::
+
+        \dot x = A x + B \begin{bmatrix} r \\ w \end{bmatrix}, \qquad
+        \begin{bmatrix} \theta_{e,a} \\ \omega_{t,a} \\ i_a \end{bmatrix}_{a = az, el}
+        = C x + D \begin{bmatrix} r \\ w \end{bmatrix},
+
+    x the drives' states (each axis's, :mod:`antid.analytical.drive`) and the structure's
+    modal ones (:func:`antid.analytical.modal.modal_state_space`, 2.23-2.32), r the rate
+    commands and w the wind torques of the axes. Each drive is joined to the structure at its
+    own gear torque and pinion rate (module docstring); the structure's rigid-body angles
+    enter no state equation, so the loops have exact poles at s = 0, one per axis.
+
+    Parameters
+    ----------
+    cfg : MultiAxisConfig or AntennaConfig
+        The antenna's axes (one axis: an :class:`AntennaConfig` or a one-axis config).
+
+    Returns
+    -------
+    control.StateSpace
+        Inputs ``<ax>_rate_cmd`` of every axis, then ``<ax>_wind_torque`` (rad/s, N·m);
+        outputs per axis ``<ax>_encoder``, ``<ax>_tachometer``, ``<ax>_current`` (as
+        :func:`antid.analytical.loop.velocity_loop`'s); ``<ax>`` is ``az`` / ``el``, axes in
+        the config's order (azimuth first).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from antid import coupled_velocity_loops, load_antenna, velocity_loop
+    >>> loops = coupled_velocity_loops(load_antenna("dsn34-2axis"))
+    >>> loops.input_labels
+    ['az_rate_cmd', 'el_rate_cmd', 'az_wind_torque', 'el_wind_torque']
+    >>> loops.output_labels
+    ['az_encoder', 'az_tachometer', 'az_current', 'el_encoder', 'el_tachometer', 'el_current']
+    >>> poles = loops.poles()
+    >>> int(np.sum(poles == 0)), bool(np.all(poles[poles != 0].real < 0))   # an integrator per axis
+    (2, True)
+    >>> one = coupled_velocity_loops(load_antenna("dsn34"))                  # one axis: today's loop
+    >>> bool(np.allclose(one(3j), velocity_loop(load_antenna("dsn34"))(3j), rtol=1e-12))
+    True
+    """
+    if isinstance(cfg, AntennaConfig):
+        cfg = MultiAxisConfig.from_single(cfg)
+    names = cfg.axis_names
+    structure = modal_state_space(cfg.structure_model(), name="structure")
+    rate_cmd, wind = INPUTS
+    inputs = [signal_name(a, rate_cmd) for a in names] + [signal_name(a, wind) for a in names]
+    outputs = [signal_name(a, y) for a in names for y in OUTPUTS]
+    return control.interconnect([*(_axis_drive(a) for a in cfg.axes), structure], inputs=inputs,
+                                outputs=outputs, name=f"{cfg.name}_velocity_loops")
