@@ -12,10 +12,12 @@ from dataclasses import dataclass
 from antid.errors import AntidError
 
 __all__ = ["DEFAULT_AMPLITUDE", "DEFAULT_BAND", "DEFAULT_ENCODER_BITS", "DEFAULT_T0_NS", "DEFAULT_WIND_CORNER_HZ",
-           "DEFAULT_WIND_RMS", "KINDS", "OUTPUTS", "SensorNoise"]
+           "DEFAULT_WIND_RMS", "EXCITE", "KINDS", "OUTPUTS", "SensorNoise"]
 
 #: The excitation signals :class:`antid.excitation.Excitation` generates.
 KINDS = ("white_noise", "chirp", "multisine", "prbs")
+#: Which rate commands carry the excitation: every axis of the antenna, or one.
+EXCITE = ("both", "azimuth", "elevation")
 #: 2026-01-01T00:00:00Z: a fixed start time keeps the written log deterministic.
 DEFAULT_T0_NS = 1_767_225_600 * 10**9
 #: Excitation amplitude at the rate command (rad/s; RMS or peak, see antid.excitation).

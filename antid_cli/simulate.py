@@ -3,7 +3,8 @@
 Simulate a field test of the velocity loop of dsn34 or of the antenna in CONFIG.toml:
 excitation at the rate command, wind-gust torque, sensor noise and encoder quantisation;
 write /<ax>/rate_cmd, /<ax>/encoder, /<ax>/tachometer, /<ax>/current and the antid.test
-metadata to an MCAP field log.
+metadata to an MCAP field log. An antenna of two axes (dsn34-2axis) records both, the
+structure coupling them; --excite chooses the rate commands that carry the excitation.
 """
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from antid.fieldtest import (
     DEFAULT_BAND,
     DEFAULT_ENCODER_BITS,
     DEFAULT_WIND_RMS,
+    EXCITE,
     KINDS,
     SensorNoise,
 )
@@ -35,6 +37,9 @@ def register(subparsers) -> None:
         description=__doc__.partition("\n\n")[2])
     p.add_argument("-o", "--output", required=True, metavar="LOG.mcap", help="field log to write")
     p.add_argument("--excitation", choices=KINDS, default="white_noise", help="test signal (default white_noise)")
+    p.add_argument("--excite", choices=EXCITE, default="both",
+                   help="the axes whose rate command carries it, the other's held at 0 (default both: every axis "
+                        "of the antenna, each its own realisation)")
     p.add_argument("--duration", type=float, default=300.0, metavar="S", help="test length in s (default 300)")
     p.add_argument("--rate", type=float, metavar="HZ", help="log sample rate (default: the antenna's, 200 for dsn34)")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="random seed (default 0)")
@@ -92,7 +97,8 @@ def run(args: argparse.Namespace) -> int:
     from antid.simulate import simulate_test, write_test
 
     check_outputs([args.output], [args.antenna])
-    options = dict(excitation=args.excitation, duration_s=args.duration, rate_hz=args.rate, seed=args.seed)
+    options = dict(excitation=args.excitation, excite=args.excite, duration_s=args.duration, rate_hz=args.rate,
+                   seed=args.seed)
     # the options left out keep simulate_test's defaults
     optional = {"amplitude": float, "band": _parse_band, "noise": _parse_noise, "encoder_bits": _parse_bits,
                 "wind": float}
@@ -105,8 +111,10 @@ def run(args: argparse.Namespace) -> int:
     exc = test.excitation
     kind = "peak" if exc.kind in ("chirp", "prbs") else "RMS"
     size = os.path.getsize(args.output)
-    print(f"Simulated a {test.duration_s:g} s velocity-loop test of {test.antenna} {test.axis}: "
-          f"{exc.kind} at the rate command ({exc.amplitude:g} rad/s {kind}, {exc.f_lo:g}-{exc.f_hi:g} Hz), "
+    axes = test.axis if len(test.axes) == 1 else f"{' and '.join(test.axes)} (excited: {', '.join(test.excited)})"
+    commands = "the rate command" + ("s" if len(test.excited) > 1 else "")
+    print(f"Simulated a {test.duration_s:g} s velocity-loop test of {test.antenna} {axes}: "
+          f"{exc.kind} at {commands} ({exc.amplitude:g} rad/s {kind}, {exc.f_lo:g}-{exc.f_hi:g} Hz), "
           f"{test.n_samples} samples at {test.rate_hz:g} Hz, seed {test.metadata['seed']}; wrote {args.output} "
           f"({size / 1e6:.2f} MB, {'ROS 2' if args.ros2 else 'native'}, {args.compression}).")
     return 0
