@@ -7,7 +7,8 @@ so ``import antid`` costs nothing the caller does not use.
 Reading logs
     :func:`read_signals`, :func:`read_metadata`, :class:`Recording` (from ``fieldlogs``)
 Analytical models (antenna-model.md, ch. 2)
-    :func:`load_antenna`, :class:`AntennaConfig`, :func:`velocity_loop`, :func:`analytical_document`
+    :func:`load_antenna`, :class:`AntennaConfig`, :func:`velocity_loop`, :func:`analytical_document`;
+    several axes on one structure: :class:`MultiAxisConfig`, :func:`coupled_velocity_loops`
 Identification
     :func:`identify`, :func:`identify_logs` (any m inputs × p outputs), :class:`Identification`,
     :class:`MultiIdentification`, :func:`estimate_frf`, :class:`FRF`, :func:`frf_matrix`, :class:`FRFMatrix`
@@ -34,18 +35,20 @@ _WHERE = {
     "read_signals": "fieldlogs", "read_metadata": "fieldlogs", "Recording": "fieldlogs",
     "FieldLogError": "fieldlogs",
     "load_antenna": "antid.analytical.antennas", "AntennaConfig": "antid.analytical.antennas",
+    "MultiAxisConfig": "antid.analytical.antennas",
     "velocity_loop": "antid.analytical.loop", "analytical_document": "antid.analytical.loop",
+    "coupled_velocity_loops": "antid.analytical.axes",
     "identify": "antid.identification.multichannel", "identify_logs": "antid.identification.multichannel",
     "Identification": "antid.identification.pipeline", "measure_modes": "antid.identification.pipeline",
     "MultiIdentification": "antid.identification.multichannel", "FRFMatrix": "antid.identification.multichannel",
-    "frf_matrix": "antid.identification.multichannel", "mode_shapes": "antid.lti", "Channel": "antid.modeldoc",
+    "frf_matrix": "antid.identification.multichannel", "Channel": "antid.modeldoc",
     "estimate_frf": "antid.identification.frf", "FRF": "antid.identification.frf",
     "validate": "antid.validation.verdict", "validate_arrays": "antid.validation.verdict",
     "ValidationReport": "antid.validation.verdict",
     "ModelDocument": "antid.modeldoc", "Mode": "antid.modeldoc", "Param": "antid.modeldoc",
     "load_model": "antid.modeldoc", "to_statespace": "antid.modeldoc", "from_statespace": "antid.modeldoc",
     "StateSpaceMatrices": "antid.lti", "c2d": "antid.lti", "d2c": "antid.lti",
-    "pole_frequency_damping": "antid.lti",
+    "pole_frequency_damping": "antid.lti", "mode_shapes": "antid.lti",
     "simulate_test": "antid.simulate", "write_test": "antid.simulate",
     "AntidError": "antid.errors", "IdentificationError": "antid.errors",
 }

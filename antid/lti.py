@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy import linalg
@@ -422,6 +422,88 @@ def pole_frequency_damping(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return f, zeta
 
 
+class ModeShape(NamedTuple):
+    """One oscillatory mode of a linear system (:func:`mode_shapes`): frequency (Hz), damping ratio,
+    complex shape over the outputs (largest entry 1 + 0j) and participation over the inputs."""
+
+    frequency_hz: float
+    damping: float
+    shape: np.ndarray
+    participation: np.ndarray
+
+
+def mode_shapes(A: np.ndarray, B: np.ndarray, C: np.ndarray, dt: float | None = None) -> list[ModeShape]:
+    r"""The oscillatory modes of x' = A x + B u, y = C x (or x[k+1] = A x[k] + B u[k]) with their shapes.
+
+    With A = V Λ V⁻¹ (right eigenvectors v_i, rows w_i of V⁻¹), the transfer matrix is a sum of
+    rank-one residues,
+
+    .. math::
+
+        C (\lambda I - A)^{-1} B = \sum_i \frac{R_i}{\lambda - \lambda_i}, \qquad
+        R_i = (C v_i)(w_i B) = \phi_i \, \psi_i^{\mathsf T},
+
+    λ = s (continuous) or z (discrete). The shape φ_i = C v_i / c is C v_i scaled so that its
+    largest entry is 1 + 0j (c that entry), the participation ψ_i = c (w_i B)ᵀ, so that the
+    residue matrix is exactly φ_i ψ_iᵀ: a shape over the outputs, a participation over the
+    inputs, as the ``antid.model/2`` document gives them. The eigenvectors of A_d = e^{A Δt} are
+    A's, so the shapes of a ZOH discretisation equal the continuous ones; its participations
+    are scaled by (e^{λΔt} − 1)/λ (B_d, 2.34). Frequency and damping are those of the
+    continuous pole (:func:`continuous_poles`, :func:`pole_frequency_damping`, 2.32).
+
+    One mode per complex-conjugate pair (the pole in the upper half-plane); real poles
+    (integrators, overdamped ones) are left out. A repeated oscillatory pole (two modes at
+    one frequency) has no rank-one residue: its eigenvectors are reported one by one.
+
+    Parameters
+    ----------
+    A, B, C : array_like
+        n × n, n × m, p × n.
+    dt : float, optional
+        Sample time (s) of a discrete system; None (default) for a continuous one.
+
+    Returns
+    -------
+    list of ModeShape
+        ``(frequency_hz, damping, shape (p,), participation (m,))`` per mode, by frequency.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from antid.lti import mode_shapes
+    >>> # two masses (1 kg) on springs ground-m1-m2 of 1 N/m: modes 0.618 and 1.618 rad/s,
+    >>> # shapes (1, 1.618) and (1, -0.618); inputs the forces, outputs the positions
+    >>> K = np.array([[2.0, -1.0], [-1.0, 1.0]])
+    >>> A = np.block([[np.zeros((2, 2)), np.eye(2)], [-K, np.zeros((2, 2))]])
+    >>> B, C = np.vstack([np.zeros((2, 2)), np.eye(2)]), np.hstack([np.eye(2), np.zeros((2, 2))])
+    >>> modes = mode_shapes(A, B, C)
+    >>> [round(m.frequency_hz * 2 * np.pi, 3) for m in modes]
+    [0.618, 1.618]
+    >>> np.round(modes[0].shape, 3)
+    array([0.618+0.j, 1.   +0.j])
+    >>> R = np.outer(modes[1].shape, modes[1].participation)     # the residue at the pole 1.618j
+    >>> bool(np.allclose(R, np.outer([1, -0.618], [1, -0.618]) / (1.382 * 2j * 1.618), rtol=1e-3))
+    True
+    """
+    A, B, C = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, C))
+    if A.shape[0] == 0:
+        return []
+    ev, V = np.linalg.eig(A)
+    upper = np.flatnonzero(ev.imag > 1e-9 * np.maximum(1.0, np.abs(ev)))
+    s = continuous_poles(ev[upper], dt)
+    W = np.linalg.solve(V, B.astype(complex))[upper]          # w_i B for the modes kept
+    CV = C @ V[:, upper]
+    f, zeta = pole_frequency_damping(s)
+    out = []
+    for j in np.argsort(f, kind="stable"):
+        k = int(np.argmax(np.abs(CV[:, j])))
+        c = CV[k, j]
+        shape = CV[:, j] / c
+        shape[k] = 1.0                       # exactly 1 + 0j, not its rounding
+        out.append(ModeShape(float(f[j]), float(zeta[j]), shape, W[j] * c))
+    return out
+
+
 def transmission_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray) -> np.ndarray:
     r"""Transmission zeros of the first input to the first output.
 
@@ -462,56 +544,3 @@ def transmission_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarra
     lam = linalg.eig(M, N, right=False)
     return lam[np.isfinite(lam) & (np.abs(lam) < 1e12)]
 
-
-def mode_shapes(A: np.ndarray, B: np.ndarray, C: np.ndarray, dt: float | None = None
-                ) -> list[tuple[float, float, np.ndarray, np.ndarray]]:
-    r"""Frequency, damping, shape and participation of each oscillatory pole pair of (A, B, C).
-
-    With A = V Λ V⁻¹ and w_k the row of V⁻¹ of pole λ_k, C (λI − A)⁻¹ B has at λ_k the residue
-    matrix (C v_k)(w_k B): of rank one, the shape over the outputs times the participation
-    over the inputs,
-
-    .. math::
-
-        R_k = \psi_k L_k^T, \qquad \psi_k = C v_k / (C v_k)_{j}, \quad L_k = (C v_k)_{j} \, (w_k B)^T,
-
-    j the output of largest |C v_k| (so ψ's largest entry is 1 + 0j). Frequency and damping
-    of the continuous pole (2.32; :func:`continuous_poles` for a discrete model).
-
-    Parameters
-    ----------
-    A, B, C : array_like
-        n × n, n × m, p × n.
-    dt : float, optional
-        Sample time of a discrete model; None for a continuous one.
-
-    Returns
-    -------
-    list of (float, float, numpy.ndarray, numpy.ndarray)
-        (f Hz, ζ, ψ (p,), L (m,)) per pole pair (the pole with positive imaginary part), by frequency.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from antid.lti import mode_shapes
-    >>> w, z = 2 * np.pi * 2.0, 0.05                  # one mode seen by two outputs, 1 and -0.5
-    >>> A = np.array([[0, 1], [-w * w, -2 * z * w]]); B = np.array([[0], [1.0]])
-    >>> C = np.array([[1.0, 0], [-0.5, 0]])
-    >>> [(round(f, 6), round(zeta, 6), np.round(psi, 6).tolist()) for f, zeta, psi, _ in mode_shapes(A, B, C)]
-    [(2.0, 0.05, [(1+0j), (-0.5+0j)])]
-    """
-    A, B, C = (np.atleast_2d(np.asarray(M, float)) for M in (A, B, C))
-    if A.shape[0] == 0:
-        return []
-    lam, V = linalg.eig(A)
-    W = linalg.solve(V, np.eye(len(lam)))
-    s = continuous_poles(lam, dt)
-    out = []
-    for k in np.flatnonzero(s.imag > 1e-9 * np.maximum(1.0, np.abs(s))):
-        cv, wb = C @ V[:, k], W[k] @ B
-        j = np.argmax(np.abs(cv))
-        big, psi = cv[j], cv / cv[j]
-        psi[j] = 1.0
-        f, zeta = pole_frequency_damping(s[k])
-        out.append((float(f), float(zeta), psi, big * wb))
-    return sorted(out, key=lambda t: t[0])

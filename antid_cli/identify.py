@@ -110,8 +110,8 @@ def run(args: argparse.Namespace) -> int:
     inp, out = selector_values(args)
     drive = None
     if args.drive:
-        from antid.analytical.antennas import load_antenna
-        drive = load_antenna(args.drive)
+        from antid.analytical.antennas import load_axis
+        drive = load_axis(args.drive, "--drive")
     found = identify_logs(args.logs, inp, out, order=args.order, drive=drive,
                           progress=progress_bar(), holdout=args.holdout,
                           integrators=None if args.integrators == "auto" else int(args.integrators))

@@ -16,7 +16,7 @@ The steps of ``antid.identification.pipeline`` over every element at once:
    BIC-selected on the estimation part's lines (every k-th line), refitted on every line of
    all the data;
 5. the state space with rank-one modes, its continuous equivalent, the modes with 95 %
-   intervals, shapes and participations (:func:`antid.lti.mode_shapes`), the anti-resonances
+   intervals, shapes and participations (``mimofit.MimoFit.mode_parts``), the anti-resonances
    of each element, and the held-out validation of the model estimated on the estimation part.
 
 Each log is split on its own (its tail, or interleaved blocks for a chirp), so that two
