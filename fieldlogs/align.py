@@ -215,14 +215,15 @@ def place_on_grid(t_ns: np.ndarray, values: np.ndarray, nominal_ns: float, t0_ns
     return out
 
 
-def align(path: str, series: dict[str, Series], rate_hz: float, metadata: dict[str, str] | None = None) -> Recording:
+def align(path: str, series: dict[str, Series], rate_hz: float, metadata: dict[str, str] | None = None,
+          constant_ok: Sequence[str] = ()) -> Recording:
     """Put recorded signals on one grid at ``rate_hz`` (module docstring); consumes ``series``.
 
     Raises
     ------
     FieldLogError
-        For a signal with fewer than MIN_SAMPLES finite samples or without variance, and
-        for a grid far denser than the signals.
+        For a signal with fewer than MIN_SAMPLES finite samples or without variance (unless
+        named in ``constant_ok``), and for a grid far denser than the signals.
     """
     if not (np.isfinite(rate_hz) and rate_hz > 0):
         raise FieldLogError(f"{path}: sample rate must be a positive number of Hz, not {rate_hz!r}")
@@ -233,7 +234,7 @@ def align(path: str, series: dict[str, Series], rate_hz: float, metadata: dict[s
         if count < MIN_SAMPLES:
             raise FieldLogError(f"{path}: {name}: too few samples ({count} finite of {s.values.size})")
         low = np.min(s.values, where=finite, initial=np.inf)
-        if low == np.max(s.values, where=finite, initial=-np.inf):
+        if name not in constant_ok and low == np.max(s.values, where=finite, initial=-np.inf):
             first, last = s.span()
             raise FieldLogError(f"{path}: {name}: constant signal (every sample is {low:g} from "
                                 f"t_ns={first} to t_ns={last}): no variance to identify from")
@@ -265,7 +266,8 @@ def align(path: str, series: dict[str, Series], rate_hz: float, metadata: dict[s
 
 
 def read_signals(path: str | os.PathLike, selectors: Sequence[str], rate_hz: float | None = None, *,
-                 progress: Progress | None = None, limits: DecodeLimits | None = None) -> Recording:
+                 progress: Progress | None = None, limits: DecodeLimits | None = None,
+                 constant_ok: Sequence[str] = ()) -> Recording:
     """Read signals of a field log onto one uniform grid.
 
     Grid sample ``k`` is at ``t0_ns + k * round(1e9 / rate_hz)`` ns; each signal is placed
@@ -287,6 +289,9 @@ def read_signals(path: str | os.PathLike, selectors: Sequence[str], rate_hz: flo
     limits : DecodeLimits, optional
         How much the log's chunks may decompress to (``fieldlogs.reader``); default: from
         the environment.
+    constant_ok : sequence of str
+        Selectors that may be constant: the command of an axis held still while another is
+        tested (the caller decides whether any log excites it).
 
     Returns
     -------
@@ -353,7 +358,7 @@ def read_signals(path: str | os.PathLike, selectors: Sequence[str], rate_hz: flo
         rate_hz = 1e9 / period
     if progress is not None:
         progress(0.9, "aligning")
-    rec = align(path, series, rate_hz, scan.metadata)
+    rec = align(path, series, rate_hz, scan.metadata, {str(parse_selector(c)) for c in constant_ok})
     if progress is not None:
         progress(1.0, "done")
     return rec

@@ -109,6 +109,8 @@ class MimoFit:
     residue_var : numpy.ndarray, optional
         (modes, p, m): variance of each residue entry (the numerators' least-squares
         covariance at the fitted poles), for :meth:`mode_parts`.
+    real_var : numpy.ndarray, optional
+        (real poles, p, m): likewise for the real poles' coefficients (:meth:`real_parts`).
     """
 
     dt: float
@@ -125,6 +127,7 @@ class MimoFit:
     n_inputs: int
     history: list[str] = field(default_factory=list)
     residue_var: np.ndarray | None = None
+    real_var: np.ndarray | None = None
 
     def coefficients(self, o: int) -> np.ndarray:
         """Output o's G coefficients as (basis columns, inputs)."""
@@ -158,40 +161,23 @@ class MimoFit:
 
     def mode_parts(self) -> list[list[tuple[np.ndarray, np.ndarray]]]:
         """Each mode's residue as a sum of r rank-one parts ψ Lᵀ (ψ's largest entry 1), r the
-        smallest rank the residue's noise allows.
-
-        The residue R of a structural mode is ψ Lᵀ; two modes at one frequency (two identical
-        axes) sum to rank two. Rank r is accepted when Σ |R − R_r|²/var(R) (R_r the SVD
-        truncated to r, var from ``residue_var``) is below the 99.9 % point of χ² with
-        2 (p − r)(m − r) degrees of freedom (the real dimensions a rank-r fit leaves); without
-        variances, r = 1.
+        smallest rank the residue's noise allows (:func:`rank_parts`).
 
         Returns
         -------
         list of list of (numpy.ndarray, numpy.ndarray)
             Per mode, its parts (ψ (p,), L (m,)) at the discrete pole, largest first.
         """
-        from scipy.stats import chi2
+        var = self.residue_var
+        return [rank_parts(R, None if var is None else var[j], complex_=True) for j, R in enumerate(self.residues())]
 
+    def real_parts(self) -> list[list[tuple[np.ndarray, np.ndarray]]]:
+        """Each real pole's (real) residue matrix in rank-one parts, as :meth:`mode_parts`."""
+        M = len(self.freq_hz)
         out = []
-        for j, R in enumerate(self.residues()):
-            u, sv, vh = linalg.svd(R, full_matrices=False)
-            r = 1
-            if self.residue_var is not None:
-                var = np.maximum(self.residue_var[j], 1e-300)
-                while r < len(sv):
-                    left = R - (u[:, :r] * sv[:r]) @ vh[:r]
-                    dof = 2 * (R.shape[0] - r) * (R.shape[1] - r)
-                    if np.sum(np.abs(left) ** 2 / var) <= chi2.ppf(0.999, dof):
-                        break
-                    r += 1
-            parts = []
-            for k in range(r):
-                i = np.argmax(np.abs(u[:, k]))
-                big, psi = u[i, k], u[:, k] / u[i, k]
-                psi[i] = 1.0
-                parts.append((psi, sv[k] * big * vh[k]))
-            out.append(parts)
+        for r in range(len(self.real_rates)):
+            R = np.array([self.coefficients(o)[1 + nI + 2 * M + r] for o, nI in enumerate(self.integrators)])
+            out.append(rank_parts(R, None if self.real_var is None else self.real_var[r], complex_=False))
         return out
 
     def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
@@ -208,7 +194,7 @@ class MimoFit:
         rates = np.exp(-self.real_rates * self.dt)
         parts = self.mode_parts()
         nI_tot = sum(self.integrators)
-        n = nI_tot + 2 * sum(len(pt) for pt in parts) + len(rates)
+        n = nI_tot + 2 * sum(len(pt) for pt in parts) + sum(len(pt) for pt in self.real_parts())
         A, B, C, D = np.zeros((n, n)), np.zeros((n, m)), np.zeros((p, n)), np.zeros((p, m))
         k = 0
         for o, nI in enumerate(self.integrators):
@@ -234,33 +220,65 @@ class MimoFit:
                 B[s] = [L.real, L.imag]
                 C[:, s] = np.column_stack([2 * psi.real, -2 * psi.imag])
                 k += 2
-        for r, pr in enumerate(rates):
-            col = [self.coefficients(o)[1 + nI + 2 * len(lam) + r] for o, nI in enumerate(self.integrators)]
-            u_, s_, vh = linalg.svd(np.array(col), full_matrices=False)
-            A[k + r, k + r], B[k + r], C[:, k + r] = pr, s_[0] * vh[0], u_[:, 0]
+        for pr, pt in zip(rates, self.real_parts()):
+            for psi, L in pt:
+                A[k, k], B[k], C[:, k] = pr, L, psi
+                k += 1
         return A, B, C, D, float(np.sqrt(num / den)) if den else 0.0
 
 
-def rank_one(R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """ψ, L with ψ Lᵀ the best rank-one approximation of R (leading singular pair), ψ's largest entry 1.
+def rank_parts(R: np.ndarray, var: np.ndarray | None, complex_: bool = True) -> list[tuple[np.ndarray, np.ndarray]]:
+    """R as Σ_k ψ_k L_kᵀ over its leading singular pairs, as many as its noise needs.
+
+    Rank r is accepted when Σ |R − R_r|²/var(R) (R_r the SVD truncated to r) is below the
+    99.9 % point of χ² with (p − r)(m − r) degrees of freedom per real dimension of an entry
+    (2 complex, 1 real): what a rank-r fit leaves free. A structural mode's residue is of
+    rank one; two modes at one frequency (two identical axes) sum to rank two. Without
+    ``var``, rank one.
 
     Parameters
     ----------
     R : numpy.ndarray
-        (p, m) complex.
+        (p, m) residue matrix.
+    var : numpy.ndarray or None
+        (p, m) variance of each entry.
+    complex_ : bool
+        Whether R is complex (a mode) or real (a real pole).
 
     Returns
     -------
-    psi : numpy.ndarray
-        (p,) complex, largest |entry| exactly 1 + 0j.
-    L : numpy.ndarray
-        (m,) complex.
+    list of (numpy.ndarray, numpy.ndarray)
+        (ψ (p,), L (m,)) with ψ's largest entry exactly 1.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from antid.identification.mimofit import rank_parts
+    >>> R = np.outer([1.0, -0.5], [0.2, 0.1]) + 0j
+    >>> [(np.round(psi.real, 3).tolist(), np.round(L.real, 3).tolist()) for psi, L in rank_parts(R, np.full((2, 2), 1e-6))]
+    [([1.0, -0.5], [0.2, 0.1])]
+    >>> len(rank_parts(np.eye(2) + 0j, np.full((2, 2), 1e-6)))          # two independent modes at one pole
+    2
     """
-    u, s, vh = linalg.svd(R, full_matrices=False)
-    j = np.argmax(np.abs(u[:, 0]))
-    big, psi = u[j, 0], u[:, 0] / u[j, 0]
-    psi[j] = 1.0
-    return psi, s[0] * big * vh[0]
+    from scipy.stats import chi2
+
+    u, sv, vh = linalg.svd(R, full_matrices=False)
+    r = 1
+    if var is not None:
+        var = np.maximum(var, 1e-300)
+        while r < len(sv):
+            left = R - (u[:, :r] * sv[:r]) @ vh[:r]
+            dof = (2 if complex_ else 1) * (R.shape[0] - r) * (R.shape[1] - r)
+            if np.sum(np.abs(left) ** 2 / var) <= chi2.ppf(0.999, dof):
+                break
+            r += 1
+    parts = []
+    for k in range(r):
+        i = np.argmax(np.abs(u[:, k]))
+        big, psi = u[i, k], u[:, k] / u[i, k]
+        psi[i] = 1.0
+        parts.append((psi, sv[k] * big * vh[k]))
+    return parts
 
 
 def _discrete_poles(f: np.ndarray, zeta: np.ndarray, dt: float) -> np.ndarray:
@@ -626,6 +644,7 @@ def _result(prob: MimoProblem, st: _State, history: list[str]) -> MimoFit:
     thetas = []
     lam = _discrete_poles(st.f[order], st.z[order], prob.dt)
     var = np.empty((M, prob.p, prob.m))
+    rvar = np.empty((len(st.a), prob.p, prob.m))
     for o, nI in enumerate(prob.nI):
         c = sol[o].theta.reshape(-1, prob.m)
         c0 = 1 + nI
@@ -638,5 +657,8 @@ def _result(prob: MimoProblem, st: _State, history: list[str]) -> MimoFit:
                 ix = [(c0 + 2 * j) * prob.m + i, (c0 + 2 * j + 1) * prob.m + i]
                 a = np.array([lam[jj], 1.0])
                 var[jj, o, i] = float((a @ cov[np.ix_(ix, ix)] @ a.conj()).real) / abs(lam[jj] - lam[jj].conj()) ** 2
+        for r in range(len(st.a)):
+            ix = [(c0 + 2 * M + r) * prob.m + i for i in range(prob.m)]
+            rvar[r, o] = np.diag(cov)[ix]
     return MimoFit(prob.dt, st.f[order], st.z[order], st.a, list(prob.nI), thetas, ci_f, ci_z, st.cost,
-                   prob.L, P, prob.m, history, var)
+                   prob.L, P, prob.m, history, var, rvar)

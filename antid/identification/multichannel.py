@@ -640,6 +640,6 @@ def identify_logs(paths: Sequence[str | Path], input: str | Sequence[str] | None
     recs = []
     for k, p in enumerate(paths):
         part = scaled(progress, 0.3 * k / len(paths), 0.3 * (k + 1) / len(paths))
-        recs.append(read_signals(str(p), ins + outs, progress=part))
+        recs.append(read_signals(str(p), ins + outs, progress=part, constant_ok=ins))
     return identify(recs, ins, outs, order=order, drive=drive, holdout=holdout,
                     progress=scaled(progress, 0.3, 1.0), integrators=integrators)
