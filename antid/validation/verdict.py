@@ -57,6 +57,19 @@ too (measured on simulated dsn34 logs: p < 1e-3 for the true model). The report 
 next to those numbers (:attr:`ValidationReport.notes`): on a wind-driven log the Ljung–Box
 p is 0 for every model, because the wind is coloured and the filter's disturbance is white.
 
+A model of m inputs and p outputs (records u: N × m, y: N × p) is validated the same way,
+channel by channel where the metric is a channel's: the Kalman filter runs on all outputs
+at once (ALS estimates Q_w and a diagonal p × p R, the NIS is tested against χ²_p), the
+fits, the Ljung–Box test and the cross-correlation tests are per output (and per input),
+with Hosking's multivariate portmanteau test (:func:`hosking`) as the joint whiteness
+test; the FRF is the p × m H1 = S_yu S_uu⁻¹ of :mod:`antid.validation.frfmatrix` (inputs
+excited together are separated), and each element (o, i) is judged as a SISO FRF is, with
+its partial coherence in place of the coherence — the one whose null law (Beta(1, n_d − m))
+and error formula carry over (that module's docstring). An element whose input the data do
+not excite is not judged; the verdict takes every judged band of every element, and a
+failed check names its element (``frf /el/encoder <- /az/rate_cmd 2.1-3.5 Hz``). Paired
+modes with shapes over the outputs get their MAC (:func:`mac`).
+
 antenna-model.md has no validation equations; the numbers above cite the literature.
 """
 from __future__ import annotations
@@ -77,6 +90,7 @@ from antid.identification.subspace import first_samples
 from antid.lti import StateSpaceMatrices, c2d, simulate_discrete
 from antid.modeldoc import Mode, ModelDocument
 from antid.records import Records, auto_split_mode, lagged_products, map_by_length, split_records
+from antid.validation.frfmatrix import estimate_frf_matrix
 from antid.validation.kalman import estimate_initial_conditions, kalman_from_data
 from fieldlogs.progress import Progress
 
@@ -139,7 +153,11 @@ class BandError:
 
 @dataclass
 class MeasuredModes:
-    """The flexible modes identified on the validation data, or why there are none."""
+    """The flexible modes identified on the validation data, or why there are none.
+
+    A mode's ``shape`` (over the outputs, ``Mode.shape``), where given, is compared with the
+    model's by :func:`mac`.
+    """
 
     modes: list[Mode]     # with ci95 from the identification
     source: str           # what was identified, or the identification's error message
@@ -148,13 +166,19 @@ class MeasuredModes:
 
 @dataclass
 class ModeComparison:
-    """One model mode and the measured mode paired with it (either side None: unmatched)."""
+    """One model mode and the measured mode paired with it (either side None: unmatched).
+
+    With both shapes over two or more outputs, ``mac`` is their modal assurance criterion
+    (:func:`mac`); a one-output shape is a scalar and says nothing (MAC 1), so it is not kept.
+    """
 
     model_hz: float | None
     model_damping: float | None
     measured_hz: float | None
     measured_damping: float | None
     measured_ci95: dict[str, list[float]] | None = None   # "frequency_hz", "damping"
+    model_shape: tuple[complex, ...] | None = None         # over the outputs (two or more)
+    measured_shape: tuple[complex, ...] | None = None
 
     @property
     def frequency_error_percent(self) -> float | None:
@@ -162,8 +186,90 @@ class ModeComparison:
             return None
         return 100 * (self.model_hz / self.measured_hz - 1)
 
+    @property
+    def mac(self) -> float | None:
+        """MAC of the model's and the measured shape (None without both)."""
+        if self.model_shape is None or self.measured_shape is None:
+            return None
+        return mac(self.model_shape, self.measured_shape)
+
     def to_dict(self) -> dict[str, Any]:
-        return dict(self.__dict__, frequency_error_percent=self.frequency_error_percent)
+        d = {k: v for k, v in self.__dict__.items() if k not in ("model_shape", "measured_shape")}
+        d["frequency_error_percent"] = self.frequency_error_percent
+        for name in ("model_shape", "measured_shape"):
+            v = getattr(self, name)
+            if v is not None:
+                d[name] = {"re": [float(x.real) for x in v], "im": [float(x.imag) for x in v]}
+        if self.mac is not None:
+            d["mac"] = self.mac
+        return d
+
+
+@dataclass
+class OutputMetrics:
+    """The time-domain metrics of one output of a model with several channels (``ValidationReport``'s).
+
+    Attributes
+    ----------
+    name : str
+        The output's selector.
+    fit_percent, rate_fit_percent, band_fit_percent, prediction_fit_percent : float
+        As ``ValidationReport``, of this output.
+    integrators : int
+        k of its rate fit Δ^k y: the channel's ``integrators``, else the model's.
+    innovation_whiteness_p : float
+        Ljung–Box p of this output's innovations.
+    input_innovation_xcorr_p, input_innovation_xcorr_max : list of float
+        Per input, the cross-correlation test of this output's innovations.
+    """
+
+    name: str
+    fit_percent: float
+    rate_fit_percent: float
+    band_fit_percent: float
+    integrators: int
+    prediction_fit_percent: float
+    innovation_whiteness_p: float
+    input_innovation_xcorr_p: list[float]
+    input_innovation_xcorr_max: list[float]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"output": self.name, **{k: v for k, v in self.__dict__.items() if k != "name"}}
+
+
+@dataclass
+class ElementResult:
+    """The FRF misfit of one element (output ← input) of a model with several channels.
+
+    Attributes
+    ----------
+    output, input : int
+        The element's indices.
+    name : str
+        ``"<output> <- <input>"`` by selector.
+    bands : list of BandError
+        As ``ValidationReport.bands``, of this element.
+    excited : (float, float) or None
+        The band its input excites (Hz); None when the input is not excited.
+    reason : str
+        Why no band is judged ("" when one is).
+    """
+
+    output: int
+    input: int
+    name: str
+    bands: list[BandError]
+    excited: tuple[float, float] | None
+    reason: str = ""
+
+    @property
+    def judged(self) -> bool:
+        return any(b.judged for b in self.bands)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"element": self.name, "output": self.output, "input": self.input, "judged": self.judged,
+                "reason": self.reason, "excited_band_hz": list(self.excited) if self.excited else None,
+                "frf_bands": [b.to_dict() for b in self.bands]}
 
 
 @dataclass
@@ -217,10 +323,22 @@ class ValidationReport:
         Each band's pass, by name (``"frf 1-3 Hz"``).
     consistent : bool
         The verdict.
+    outputs : list of OutputMetrics
+        With several inputs or outputs: each output's time-domain metrics (empty for SISO).
+    elements : list of ElementResult
+        With several inputs or outputs: each element's FRF bands (empty for SISO).
     frf, frf_model, autocorr, xcorr, series
         Arrays for the plots (not in :meth:`to_dict`): the measured FRF and the model's on
         its lines, r_ee(τ) for τ = 0..M, r_ue(τ) for τ = -M..M, and t, y, y_sim, innovation
         of the longest validation record.
+
+    With several inputs or outputs the top-level numbers sum the channels up — the fits are
+    the means over the outputs, ``innovation_whiteness_p`` is Hosking's joint test of all of
+    them (:func:`hosking`), the cross-correlation p the smallest over the (output, input)
+    pairs times their number (Bonferroni), the NIS against χ²_p; ``bands`` is empty (each
+    element has its own, in ``elements``; the verdict takes them all), ``frf`` and
+    ``frf_model`` are the first judged element's, ``autocorr`` and ``xcorr`` the first
+    output's (and input's), and ``series`` holds samples × channels.
 
     Examples
     --------
@@ -268,10 +386,12 @@ class ValidationReport:
     autocorr: np.ndarray | None = None    # r_ee(τ), τ = 0..M
     xcorr: np.ndarray | None = None       # r_ue(τ), τ = -M..M
     series: dict[str, np.ndarray] = field(default_factory=dict)  # t, y, y_sim, innovation of one record
+    outputs: list[OutputMetrics] = field(default_factory=list)    # several channels: per output
+    elements: list[ElementResult] = field(default_factory=list)   # several channels: per element
 
     def to_dict(self) -> dict[str, Any]:
-        """The model document's ``validation`` section."""
-        return {
+        """The model document's ``validation`` section (``outputs`` and ``elements`` with several channels)."""
+        d = {
             "fit_percent": self.fit_percent,
             "rate_fit_percent": self.rate_fit_percent,
             "band_fit_percent": self.band_fit_percent,
@@ -298,6 +418,10 @@ class ValidationReport:
             "excited_band_hz": list(self.excited),
             "unjudged_modes_hz": list(self.unjudged_modes),
         }
+        if self.outputs or self.elements:
+            d["outputs"] = [o.to_dict() for o in self.outputs]
+            d["elements"] = [e.to_dict() for e in self.elements]
+        return d
 
     def table(self) -> str:
         """Plain-text summary: metrics, FRF error per band, modes, verdict."""
@@ -308,24 +432,30 @@ class ValidationReport:
                  f"  excited-band fit      {self.band_fit_percent:8.2f} %   (y, ŷ band-passed"
                  + f" to {self.excited[0]:.3g}-{self.excited[1]:.3g} Hz)",
                  f"  1-step prediction fit {self.prediction_fit_percent:8.2f} %",
-                 f"  innovation whiteness  {_p_text(self.innovation_whiteness_p)}  (Ljung-Box, {N_LAGS} lags)",
+                 f"  innovation whiteness  {_p_text(self.innovation_whiteness_p)}  "
+                 + (f"(Hosking, all outputs, {N_LAGS} lags)" if self.outputs else f"(Ljung-Box, {N_LAGS} lags)"),
                  f"  input-innovation xcorr {_p_text(self.input_innovation_xcorr_p)}  "
-                 f"(max |r|·√N = {self.input_innovation_xcorr_max:.2f}, 99 % band 2.58)",
+                 + ("(smallest pair's, Bonferroni) " if self.outputs else "")
+                 + f"(max |r|·√N = {self.input_innovation_xcorr_max:.2f}, 99 % band 2.58)",
                  f"  NIS mean              {self.nis_mean:8.3f}   (χ² {_p_text(self.nis_p)})"]
         lines += [f"  note: {n}" for n in self.notes]
-        lines += ["",
-                 "FRF error per band      lines  error dB  1σ dB   p        ok"]
-        for b in self.bands:
-            where = f"  {_hz(b.f_lo)}-{_hz(b.f_hi)} Hz".ljust(22)
-            if not b.judged:
-                lines.append(f"{where}  {b.n_lines:5d}  not judged: fewer than {MIN_BAND_LINES} excited, coherent lines"
-                             + _modes_text(b.modes_hz))
-                continue
-            lines.append(f"{where}  {b.n_lines:5d}  {b.error_db:8.2f}  {b.sigma_db:6.2f}"
-                         f"  {b.p_value:8.2g}  {'yes' if b.passed else 'NO'}" + _modes_text(b.modes_hz))
+        if self.outputs:
+            lines += ["", "per output              fit %  rate fit %  band fit %  1-step %  whiteness p  xcorr p"]
+            lines += [f"  {o.name:<20} {o.fit_percent:7.2f}  {o.rate_fit_percent:10.2f}  {o.band_fit_percent:10.2f}"
+                      f"  {o.prediction_fit_percent:8.2f}  {o.innovation_whiteness_p:11.3g}"
+                      f"  {np.nanmin(o.input_innovation_xcorr_p):7.3g}" for o in self.outputs]
+        if self.elements:
+            for e in self.elements:
+                lines += ["", f"FRF error per band of {e.name}", " " * 24 + "lines  error dB  1σ dB   p        ok"]
+                lines += _band_rows(e.bands) if e.bands else [f"  not judged: {e.reason}"]
+        else:
+            lines += ["", "FRF error per band      lines  error dB  1σ dB   p        ok"]
+            lines += _band_rows(self.bands)
         lines += ["", f"modes: measured = {self.modes_source}"]
         if self.modes:
-            lines.append("mode  model Hz  measured Hz [95 % CI]      error %  model ζ  measured ζ [95 % CI]")
+            shapes = any(m.mac is not None for m in self.modes)
+            lines.append("mode  model Hz  measured Hz [95 % CI]      error %  model ζ  measured ζ [95 % CI]"
+                         + ("      MAC" if shapes else ""))
             for i, m in enumerate(self.modes, 1):
                 ci = m.measured_ci95 or {}
                 cf, cz = ci.get("frequency_hz"), ci.get("damping")
@@ -333,6 +463,7 @@ class ValidationReport:
                              f"{f'[{cf[0]:.3f}, {cf[1]:.3f}]' if cf else '':<14}"
                              f"{_num(m.frequency_error_percent, 7, 2)}  {_num(m.model_damping, 7, 4)}  "
                              f"{_num(m.measured_damping, 10, 4)} {f'[{cz[0]:.4f}, {cz[1]:.4f}]' if cz else ''}"
+                             + (f"  {_num(m.mac, 7, 3)}" if shapes else "")
                              + ("   (unmatched)" if m.model_hz is None or m.measured_hz is None else ""))
         lines += ["", "verdict: " + self.verdict_text()]
         return "\n".join(lines)
@@ -347,6 +478,20 @@ class ValidationReport:
             return ("INCONCLUSIVE (the judged bands agree, but the log has no evidence at the model's mode(s) "
                     + ", ".join(f"{f:.3g}" for f in self.unjudged_modes) + " Hz)")
         return "CONSISTENT"
+
+
+def _band_rows(bands: Sequence[BandError]) -> list[str]:
+    """The table's rows of FRF bands."""
+    lines = []
+    for b in bands:
+        where = f"  {_hz(b.f_lo)}-{_hz(b.f_hi)} Hz".ljust(22)
+        if not b.judged:
+            lines.append(f"{where}  {b.n_lines:5d}  not judged: fewer than {MIN_BAND_LINES} excited, coherent lines"
+                         + _modes_text(b.modes_hz))
+            continue
+        lines.append(f"{where}  {b.n_lines:5d}  {b.error_db:8.2f}  {b.sigma_db:6.2f}"
+                     f"  {b.p_value:8.2g}  {'yes' if b.passed else 'NO'}" + _modes_text(b.modes_hz))
+    return lines
 
 
 def _hz(f: float) -> str:
@@ -445,6 +590,85 @@ def _ljung_box_p(r: np.ndarray, N: int) -> float:
     n_lags = len(r) - 1
     Q = N * (N + 2) * np.sum(r[1:] ** 2 / (N - np.arange(1, n_lags + 1)))
     return float(scipy.stats.chi2.sf(Q, n_lags))
+
+
+def hosking(e: Sequence[np.ndarray], n_lags: int = N_LAGS) -> float:
+    """Hosking's multivariate portmanteau test of the whiteness of p-channel e (records pooled).
+
+    With Ĉ_τ = Σ_k e[k+τ] e[k]ᵀ / N (means removed per record) and N samples in all::
+
+        Q = N² Σ_{τ=1..M} tr(Ĉ_τᵀ Ĉ_0⁻¹ Ĉ_τ Ĉ_0⁻¹) / (N − τ)  ~  χ²_{p² M}
+
+    for white e (Hosking 1980, the multivariate Ljung–Box; for p = 1 it is Ljung–Box's
+    statistic times N / (N + 2)). It sees what the channels' own tests cannot: innovations
+    white one by one but correlated across channels at a lag.
+
+    Parameters
+    ----------
+    e : sequence of numpy.ndarray
+        Records, samples × p (1-D: one channel).
+    n_lags : int
+        M.
+
+    Returns
+    -------
+    float
+        p-value.
+
+    References
+    ----------
+    J. R. M. Hosking, "The multivariate portmanteau statistic", J. Amer. Statist. Assoc. 75
+    (1980) 602-608.
+
+    Examples
+    --------
+    Two white channels, the second the first delayed by 3 samples plus as much noise: each
+    alone is white, together they are not.
+
+    >>> import numpy as np
+    >>> from antid.validation.verdict import hosking, ljung_box
+    >>> w = np.random.default_rng(0).standard_normal((2, 5003))
+    >>> e = np.column_stack([w[0, 3:], w[0, :-3] + w[1, 3:]])
+    >>> bool(ljung_box([e[:, 0]]) > 0.01), bool(ljung_box([e[:, 1]]) > 0.01), bool(hosking([e]) < 1e-10)
+    (True, True, True)
+    """
+    es = [np.asarray(x, dtype=float).reshape(len(x), -1) for x in e]
+    N, p = sum(len(x) for x in es), es[0].shape[1]
+    centred = [x - x.mean(axis=0) for x in es]
+    C = lagged_products(centred, centred, n_lags)[n_lags:] / N       # Ĉ_τ, τ = 0..M
+    C0inv = np.linalg.inv(C[0])
+    tau = np.arange(1, n_lags + 1)
+    terms = np.einsum("tji,jk,tkl,li->t", C[1:], C0inv, C[1:], C0inv)
+    Q = N ** 2 * float(np.sum(terms / (N - tau)))
+    return float(scipy.stats.chi2.sf(Q, p * p * n_lags))
+
+
+def mac(a: Sequence[complex], b: Sequence[complex]) -> float:
+    """Modal assurance criterion MAC = |aᴴb|² / (aᴴa · bᴴb) of two complex mode shapes.
+
+    1 for shapes equal up to a complex factor, 0 for orthogonal ones (Allemang & Brown 1982).
+
+    Parameters
+    ----------
+    a, b : sequence of complex
+        Shapes over the same outputs.
+
+    Returns
+    -------
+    float
+        0..1 (NaN when a shape is zero).
+
+    Examples
+    --------
+    >>> from antid.validation.verdict import mac
+    >>> mac([1, -0.8j], [2j, 1.6]), mac([1, 0], [0, 1]), round(mac([1, 1], [1, 0]), 3)
+    (1.0, 0.0, 0.5)
+    """
+    a, b = np.asarray(a, dtype=complex), np.asarray(b, dtype=complex)
+    if a.shape != b.shape:
+        raise AntidError(f"mode shapes over different outputs: {a.size} and {b.size} entries")
+    den = float(np.real(np.vdot(a, a)) * np.real(np.vdot(b, b)))
+    return float(abs(np.vdot(a, b)) ** 2 / den) if den > 0 else float("nan")
 
 
 def cross_correlation_test(u: Sequence[np.ndarray], e: Sequence[np.ndarray], n_lags: int = N_LAGS
@@ -611,6 +835,11 @@ def band_errors(measured: FRF, residual: FRF, H_model: np.ndarray, bands: Sequen
     and carry the materiality limit: coherence-weighted RMS of 20 log10 |H_model/H|, and the
     measured FRF's 1σ in dB, 20 log10(e)·√((1 − γ²)/(2 n_avg γ²)). A band fails when its
     misfit is significant (p < ``band_p``) and larger than ``band_tol_db``.
+
+    For an element of a model with m inputs, ``measured`` and ``residual`` are the element's
+    (:meth:`antid.validation.frfmatrix.FRFMatrix.element`): partial coherences, whose null
+    law Beta(1, n_d − m) is that of an ordinary coherence of n_d − m + 1 windows, the
+    ``n_averages`` they carry — so every formula above holds as written.
     """
     f, coh = measured.f, measured.coherence
     lo, hi = excited_band(measured) if excited is None else excited
@@ -703,8 +932,9 @@ def decide(bands: Sequence[BandError], model_modes: Sequence[Mode]) -> tuple[str
     return CONSISTENT, unjudged
 
 
-def informational_notes(whiteness_p: float, xcorr_p: float, nis_p: float) -> list[str]:
-    """Plain words for the time-domain tests that fail (module docstring: they do not decide)."""
+def informational_notes(whiteness_p: float, xcorr_p: float, nis_p: float, p: int = 1) -> list[str]:
+    """Plain words for the time-domain tests that fail (module docstring: they do not decide);
+    ``p`` outputs."""
     notes = []
     if whiteness_p < INFO_P:
         notes.append("innovations coloured: the output's disturbance is not white, as the Kalman filter's "
@@ -713,9 +943,13 @@ def informational_notes(whiteness_p: float, xcorr_p: float, nis_p: float) -> lis
         notes.append("input-innovation cross-correlation significant; its χ² assumes white innovations — "
                      "informational, not part of the verdict")
     if nis_p < INFO_P:
-        notes.append("NIS inconsistent with χ²₁: the noise model's covariances do not match the data — "
+        notes.append(f"NIS inconsistent with χ²{_subscript(p)}: the noise model's covariances do not match the data — "
                      "informational, not part of the verdict")
     return notes
+
+
+def _subscript(n: int) -> str:
+    return str(n).translate(str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉"))
 
 
 def comparable(modes: Sequence[Mode], band: tuple[float, float]) -> list[Mode]:
@@ -738,11 +972,18 @@ def pair_modes(model: Sequence[Mode], measured: Sequence[Mode]) -> list[ModeComp
             used_i.add(i)
             used_j.add(j)
             out.append(ModeComparison(model[i].frequency_hz, model[i].damping, measured[j].frequency_hz,
-                                      measured[j].damping, measured[j].ci95))
+                                      measured[j].damping, measured[j].ci95, *_shapes(model[i], measured[j])))
     out += [ModeComparison(m.frequency_hz, m.damping, None, None) for i, m in enumerate(model) if i not in used_i]
     out += [ModeComparison(None, None, m.frequency_hz, m.damping, m.ci95)
             for j, m in enumerate(measured) if j not in used_j]
     return sorted(out, key=lambda c: c.model_hz if c.model_hz is not None else c.measured_hz)
+
+
+def _shapes(a: Mode, b: Mode) -> tuple[tuple[complex, ...] | None, tuple[complex, ...] | None]:
+    """The two modes' shapes when both span the same two or more outputs, else (None, None)."""
+    if a.shape is None or b.shape is None or len(a.shape) < 2 or len(a.shape) != len(b.shape):
+        return None, None
+    return tuple(a.shape), tuple(b.shape)
 
 
 def _model_at_rate(model: ModelDocument, fs: float) -> tuple[StateSpaceMatrices, str | None]:
@@ -759,15 +1000,17 @@ def _model_at_rate(model: ModelDocument, fs: float) -> tuple[StateSpaceMatrices,
     return StateSpaceMatrices(*c2d(*model.continuous.matrices, dt)), note
 
 
-def _evidence_notes(bands: Sequence[BandError], unjudged: Sequence[float], excited: tuple[float, float],
-                    split: str) -> list[str]:
-    """Plain words for what the verdict could not judge, and why."""
+def _evidence_notes(groups: Sequence[tuple[str, Sequence[BandError]]], unjudged: Sequence[float],
+                    excited: tuple[float, float], split: str) -> list[str]:
+    """Plain words for what the verdict could not judge, and why; ``groups`` are (label, bands)
+    of each element ("" for a SISO model)."""
     notes = []
-    thin = [b for b in bands if not b.judged]
-    if thin:
-        notes.append(f"not judged (fewer than {MIN_BAND_LINES} excited, coherent lines, or a record too short "
-                     f"for {MIN_TEST_WINDOWS} independent windows): "
-                     + ", ".join(f"{b.f_lo:.3g}-{b.f_hi:.3g} Hz" for b in thin))
+    for label, bands in groups:
+        thin = [b for b in bands if not b.judged]
+        if thin:
+            notes.append(f"{label}not judged (fewer than {MIN_BAND_LINES} excited, coherent lines, or a record too "
+                         f"short for {MIN_TEST_WINDOWS} independent windows): "
+                         + ", ".join(f"{b.f_lo:.3g}-{b.f_hi:.3g} Hz" for b in thin))
     if unjudged:
         hint = (" (a tail split holds only what the end of the test excites — the top of a sweep: "
                 "--split-mode interleaved or --validation-log may judge more)" if split.startswith("last") else "")
@@ -776,26 +1019,123 @@ def _evidence_notes(bands: Sequence[BandError], unjudged: Sequence[float], excit
     return notes
 
 
-def _siso(ss: StateSpaceMatrices) -> StateSpaceMatrices:
-    """First input to first output (the document's input and output signals)."""
-    return StateSpaceMatrices(ss.A, ss.B[:, :1], ss.C[:1], ss.D[:1, :1])
+def _as_channels(records: Records, m: int, p: int, what: str) -> Records:
+    """Records as (N × m, N × p) arrays (1-D: one channel), their channel counts the model's."""
+    out: Records = []
+    for u, y in records:
+        u, y = np.asarray(u, dtype=float), np.asarray(y, dtype=float)
+        u2, y2 = u.reshape(len(u), -1), y.reshape(len(y), -1)
+        if u.ndim > 2 or y.ndim > 2 or u2.shape[1] != m or y2.shape[1] != p:
+            raise AntidError(f"{what} records have {u2.shape[1]} input(s) and {y2.shape[1]} output(s); "
+                             f"the model has {m} and {p}")
+        out.append((u2, y2))
+    return out
+
+
+def _names(selectors: Sequence[str | None], prefix: str) -> list[str]:
+    return [s or f"{prefix}{k}" for k, s in enumerate(selectors)]
+
+
+def _columns(records: Sequence[np.ndarray], j: int) -> list[np.ndarray]:
+    """Channel j of each record."""
+    return [x[:, j] for x in records]
+
+
+def _output_metrics(name: str, us: Sequence[np.ndarray], y: list[np.ndarray], ysim: list[np.ndarray],
+                    e: list[np.ndarray], fs: float, excited: tuple[float, float], k: int
+                    ) -> tuple[OutputMetrics, np.ndarray, np.ndarray]:
+    """One output's time-domain metrics (module docstring), its r_ee(τ) and r_ue(τ) of the first input
+    (NaN for an input constant in every record: it has no correlation to test)."""
+    N = sum(len(x) for x in y)
+    autocorr = autocorrelation(e)
+    nan = (np.full(2 * N_LAGS + 1, np.nan), float("nan"))
+    xc = [cross_correlation_test(ui, e) if any(np.ptp(x) > 0 for x in ui) else nan
+          for ui in (_columns(us, i) for i in range(us[0].shape[1]))]
+    metrics = OutputMetrics(
+        name=name, fit_percent=nrmse_fit(y, ysim),
+        rate_fit_percent=nrmse_fit([np.diff(a, k) for a in y], [np.diff(a, k) for a in ysim]),   # Δ⁰ y = y
+        band_fit_percent=band_fit(y, ysim, fs, excited), integrators=k,
+        prediction_fit_percent=nrmse_fit(y, [a - b for a, b in zip(y, e)]),
+        innovation_whiteness_p=_ljung_box_p(autocorr, N),
+        input_innovation_xcorr_p=[q for _, q in xc],
+        input_innovation_xcorr_max=[float(np.max(np.abs(r)) * np.sqrt(N)) for r, _ in xc])
+    return metrics, autocorr, xc[0][0]
+
+
+def _element_frfs(us: list[np.ndarray], ys: list[np.ndarray], ysim: list[np.ndarray], fs: float
+                  ) -> tuple[list[list[FRF | None]], list[list[FRF | None]], list[list[np.ndarray | None]]]:
+    """Per element (output, input): the measured FRF, the simulation residual's (non-overlapping
+    windows, :func:`band_errors`) and the simulated output's H; None where the input is not
+    excited. SISO: ``estimate_frf``; else H1 with the input cross-spectrum
+    (:func:`antid.validation.frfmatrix.estimate_frf_matrix`), element by its partial coherence."""
+    nperseg = _nperseg(ys, us[0].shape[1])
+    resid = [y - s for y, s in zip(ys, ysim)]
+    m, p = us[0].shape[1], ys[0].shape[1]
+    if m == p == 1:
+        u0 = _columns(us, 0)
+        return ([[estimate_frf(u0, _columns(ys, 0), fs, nperseg=nperseg)]],
+                [[estimate_frf(u0, _columns(resid, 0), fs, nperseg=nperseg, overlap=0.0)]],
+                # the model's response as the estimator sees it: the same windows over the simulated
+                # output, so leakage near a sharp resonance is in both and the dB error is the model's
+                [[estimate_frf(u0, _columns(ysim, 0), fs, nperseg=nperseg).H]])
+    measured, residual, seen = (estimate_frf_matrix(us, x, fs, nperseg=nperseg, overlap=ov)
+                                for x, ov in ((ys, 0.5), (resid, 0.0), (ysim, 0.5)))
+    on = measured.excited
+    return ([[measured.element(o, i) if on[i] else None for i in range(m)] for o in range(p)],
+            [[residual.element(o, i) if on[i] else None for i in range(m)] for o in range(p)],
+            [[seen.H[:, o, i] if on[i] else None for i in range(m)] for o in range(p)])
+
+
+def _element_result(o: int, i: int, name: str, measured: FRF | None, residual: FRF | None, seen: np.ndarray | None,
+                    model_modes: Sequence[Mode], measured_list: Sequence[Mode],
+                    bands: Sequence[tuple[float, float]] | None, thresholds: Thresholds) -> ElementResult:
+    """One element's FRF bands: chosen from its input's excited band and the modes (:func:`choose_bands`)
+    unless given, judged by :func:`band_errors`."""
+    if measured is None or residual is None or seen is None:
+        return ElementResult(o, i, name, [], None, "its input is not excited in the validation data")
+    excited = excited_band(measured)
+    modes_hz = sorted({m.frequency_hz for m in comparable(model_modes, excited)}
+                      | {m.frequency_hz for m in measured_list})
+    chosen = choose_bands(excited, modes_hz) if bands is None else bands
+    band_list = band_errors(measured, residual, seen, chosen, thresholds, modes_hz, excited)
+    return ElementResult(o, i, name, band_list, excited,
+                         "" if any(b.judged for b in band_list) else "no band has enough excited, coherent lines")
+
+
+def _summary(outputs: Sequence[OutputMetrics], es: Sequence[np.ndarray]) -> dict[str, float]:
+    """The top-level numbers of several channels (``ValidationReport``): means of the fits, Hosking's
+    joint whiteness, the Bonferroni-corrected smallest cross-correlation p."""
+    xps = [q for o in outputs for q in o.input_innovation_xcorr_p if np.isfinite(q)]
+    return {"fit_percent": float(np.mean([o.fit_percent for o in outputs])),
+            "rate_fit_percent": float(np.mean([o.rate_fit_percent for o in outputs])),
+            "band_fit_percent": float(np.mean([o.band_fit_percent for o in outputs])),
+            "prediction_fit_percent": float(np.mean([o.prediction_fit_percent for o in outputs])),
+            "innovation_whiteness_p": hosking(es),
+            "input_innovation_xcorr_p": min(1.0, min(xps) * len(xps)),
+            "input_innovation_xcorr_max": float(np.nanmax([o.input_innovation_xcorr_max for o in outputs]))}
 
 
 def validate_arrays(model: ModelDocument, train: Records, val: Records, fs: float, *, split: str = "given",
                     bands: Sequence[tuple[float, float]] | None = None, thresholds: Thresholds = Thresholds(),
-                    measured_modes: MeasuredModes | None = None,
-                    progress: Progress | None = None) -> ValidationReport:
+                    measured_modes: MeasuredModes | None = None, progress: Progress | None = None,
+                    names: tuple[Sequence[str], Sequence[str]] | None = None) -> ValidationReport:
     """Validate ``model`` on (u, y) records sampled at ``fs`` Hz: noise covariances from
     ``train``, every metric on ``val`` (module docstring). ``measured_modes`` (:func:`measure_modes`)
     gives the modes the model's are compared with; None compares none.
+
+    A model of m inputs and p outputs takes records of u, N × m, and y, N × p: its Kalman
+    filter runs on all outputs (R p × p, NIS against χ²_p), the time-domain metrics are
+    reported per output, and the FRF bands per element (output, input) from H1 with the
+    input cross-spectrum (:mod:`antid.validation.frfmatrix`); an element whose input the
+    validation data do not excite is not judged; the verdict takes every judged band.
 
     Parameters
     ----------
     model : ModelDocument
         The model; re-sampled from its continuous matrices when its sample time is not 1 / ``fs``.
     train, val : list of (numpy.ndarray, numpy.ndarray)
-        Gap-free (u, y) records: the noise covariances are estimated on ``train`` (its first
-        ``NOISE_MAX_SAMPLES`` samples), every metric on ``val``.
+        Gap-free (u, y) records, u N × m and y N × p (1-D: one channel): the noise covariances
+        are estimated on ``train`` (its first ``NOISE_MAX_SAMPLES`` samples), every metric on ``val``.
     fs : float
         Sample rate (Hz).
     split : str
@@ -810,6 +1150,8 @@ def validate_arrays(model: ModelDocument, train: Records, val: Records, fs: floa
         The modes to compare the model's with.
     progress : callable, optional
         ``progress(fraction, stage)``.
+    names : (sequence of str, sequence of str), optional
+        The inputs' and outputs' names in the report (default the model's selectors).
 
     Returns
     -------
@@ -818,7 +1160,8 @@ def validate_arrays(model: ModelDocument, train: Records, val: Records, fs: floa
     Raises
     ------
     AntidError
-        The model cannot be re-sampled to ``fs`` (another sample time and no continuous model).
+        The model cannot be re-sampled to ``fs`` (another sample time and no continuous model),
+        or the records' channels are not the model's.
 
     Examples
     --------
@@ -839,47 +1182,47 @@ def validate_arrays(model: ModelDocument, train: Records, val: Records, fs: floa
         if progress is not None:
             progress(x, msg)
 
-    at_rate, rate_note = _model_at_rate(model, fs)
-    ss = _siso(at_rate)
+    ss, rate_note = _model_at_rate(model, fs)
+    p, m = ss.C.shape[0], ss.B.shape[1]
+    mimo = m > 1 or p > 1
+    names_in, names_out = names or (_names(model.selectors("inputs"), "u"), _names(model.selectors("outputs"), "y"))
+    train, val = _as_channels(train, m, p, "training"), _as_channels(val, m, p, "validation")
     step(0.05, "estimating noise covariances")
     noise_data = first_samples(train, NOISE_MAX_SAMPLES)
     kf, noise = kalman_from_data(ss, [u for u, _ in noise_data], [y for _, y in noise_data])
     step(0.4, "filtering")
     us, ys = [u for u, _ in val], [y for _, y in val]
 
-    def blocks(u, y):       # the equal-length blocks of a split at once (records × samples)
-        u3, y3 = u[:, :, None], y[:, :, None]
-        yhat, d, c = simulate_compare(ss, u3, y3)
-        res = kf.filter(u3, y3, x0="estimate")
-        return yhat[..., 0], res.innovations[..., 0], res.nis, d[:, 0], c[:, 0]
+    def blocks(u, y):       # the equal-length blocks of a split at once (records × samples × channels)
+        yhat, d, c = simulate_compare(ss, u, y)
+        res = kf.filter(u, y, x0="estimate")
+        return yhat, res.innovations, res.nis, d, c
     ysim, es, nis, d_in, c_out = zip(*map_by_length(blocks, us, ys))
-    offsets = {"input": [float(d) for d in d_in], "output": [float(c) for c in c_out]}
+    if mimo:
+        offsets = {"input": [[float(x) for x in d] for d in d_in], "output": [[float(x) for x in c] for c in c_out]}
+    else:
+        offsets = {"input": [float(d[0]) for d in d_in], "output": [float(c[0]) for c in c_out]}
     N = sum(len(y) for y in ys)
-    fit = nrmse_fit(ys, ysim)
     k = count_integrators(ss.A)
-    rate_fit = nrmse_fit([np.diff(y, k) for y in ys], [np.diff(y, k) for y in ysim])   # Δ⁰ y = y
-    pred_fit = nrmse_fit(ys, [y - e for y, e in zip(ys, es)])
-    autocorr = autocorrelation(es)
-    white_p = _ljung_box_p(autocorr, N)
-    xcorr, xcorr_p = cross_correlation_test(us, es)
-    nis_mean, nis_p = nis_test(np.concatenate(nis), 1)
+    nis_mean, nis_p = nis_test(np.concatenate(nis), p)
 
     step(0.7, "frequency responses")
-    nperseg = _nperseg(ys)
-    measured = estimate_frf(us, ys, fs, nperseg=nperseg)
-    resid = [y - s for y, s in zip(ys, ysim)]
-    residual = estimate_frf(us, resid, fs, nperseg=nperseg, overlap=0.0)
-    H_model = ss.frequency_response(measured.f, 1.0 / fs)
+    measured_frf, residual_frf, seen = _element_frfs(us, ys, ysim, fs)
     measured_list = measured_modes.modes if measured_modes is not None and measured_modes.ok else []
-    excited = excited_band(measured)
-    modes_hz = sorted({m.frequency_hz for m in comparable(model.modes, excited)}
-                      | {m.frequency_hz for m in measured_list})
-    chosen = choose_bands(excited, modes_hz) if bands is None else bands
-    # the model's response as the estimator sees it: the same windows over the simulated output,
-    # so leakage near a sharp resonance is in both and the dB error is the model's, not Welch's
-    seen = estimate_frf(us, ysim, fs, nperseg=nperseg).H
-    band_list = band_errors(measured, residual, seen, chosen, thresholds, modes_hz, excited)
-    in_band_fit = band_fit(ys, ysim, fs, excited)
+    elements = [_element_result(o, i, f"{names_out[o]} <- {names_in[i]}", measured_frf[o][i], residual_frf[o][i],
+                                seen[o][i], model.modes, measured_list, bands, thresholds)
+                for o in range(p) for i in range(m)]
+    spans = [e.excited for e in elements if e.excited is not None]
+    excited = (min(a for a, _ in spans), max(b for _, b in spans))
+    per_output = [_output_metrics(names_out[o], us, _columns(ys, o), _columns(ysim, o), _columns(es, o), fs,
+                                  excited, k if model.outputs[o].integrators is None else model.outputs[o].integrators)
+                  for o in range(p)]
+    outputs = [x[0] for x in per_output]
+    top = _summary(outputs, es) if mimo else {key: getattr(outputs[0], key) for key in (
+        "fit_percent", "rate_fit_percent", "band_fit_percent", "prediction_fit_percent", "innovation_whiteness_p")}
+    if not mimo:
+        top["input_innovation_xcorr_p"] = outputs[0].input_innovation_xcorr_p[0]
+        top["input_innovation_xcorr_max"] = outputs[0].input_innovation_xcorr_max[0]
 
     if measured_modes is None:
         modes, modes_source = [], "not compared (no measured modes given)"
@@ -887,47 +1230,73 @@ def validate_arrays(model: ModelDocument, train: Records, val: Records, fs: floa
         modes = pair_modes(comparable(model.modes, excited), measured_modes.modes) if measured_modes.ok else []
         modes_source = measured_modes.source
 
-    checks = {f"frf {b.f_lo:.3g}-{b.f_hi:.3g} Hz": b.passed for b in band_list if b.judged}
-    verdict, unjudged = decide(band_list, model.modes)
-    notes = informational_notes(white_p, xcorr_p, nis_p)
+    label = (lambda e: f"{e.name} ") if mimo else (lambda e: "")
+    checks = {f"frf {label(e)}{b.f_lo:.3g}-{b.f_hi:.3g} Hz": b.passed for e in elements for b in e.bands if b.judged}
+    verdict, unjudged = decide([b for e in elements for b in e.bands], model.modes)
+    notes = informational_notes(top["innovation_whiteness_p"], top["input_innovation_xcorr_p"], nis_p, p)
     if rate_note:
         notes.append(rate_note)
-    notes += _evidence_notes(band_list, unjudged, excited, split)
+    notes += [f"{e.name}: not judged: {e.reason}" for e in elements if e.excited is None]
+    notes += _evidence_notes([(f"{e.name}: " if mimo else "", e.bands) for e in elements], unjudged, excited, split)
+    shown = next((e for e in elements if e.judged), next(e for e in elements if e.excited is not None))
+    frf = measured_frf[shown.output][shown.input]
     longest = int(np.argmax([len(y) for y in ys]))
     series = {"t": np.arange(len(ys[longest])) / fs, "y": ys[longest], "y_sim": ysim[longest],
               "innovation": es[longest]}
+    if not mimo:
+        series = {key: v[:, 0] if v.ndim == 2 else v for key, v in series.items()}
     step(1.0, "validated")
     return ValidationReport(
-        fit_percent=fit, rate_fit_percent=rate_fit, band_fit_percent=in_band_fit, integrators=k,
-        offsets=offsets, prediction_fit_percent=pred_fit,
-        innovation_whiteness_p=white_p, input_innovation_xcorr_p=xcorr_p,
-        input_innovation_xcorr_max=float(np.max(np.abs(xcorr)) * np.sqrt(N)),
-        nis_mean=nis_mean, nis_p=nis_p, bands=band_list, modes=modes, modes_source=modes_source,
-        notes=notes, split=split,
+        **top, integrators=k, offsets=offsets, nis_mean=nis_mean, nis_p=nis_p,
+        bands=[] if mimo else elements[0].bands, modes=modes, modes_source=modes_source, notes=notes, split=split,
         noise={"method": noise.method, "Q_w": np.diag(noise.Q_w).tolist(), "R": np.diag(noise.R).tolist()},
         n_validation=N, thresholds=thresholds, checks=checks, consistent=verdict == CONSISTENT,
-        verdict=verdict, excited=excited, unjudged_modes=unjudged, frf=measured, frf_model=H_model,
-        autocorr=autocorr, xcorr=xcorr, series=series)
+        verdict=verdict, excited=excited, unjudged_modes=unjudged, frf=frf,
+        frf_model=ss.frequency_response(frf.f, 1.0 / fs, shown.output, shown.input),
+        autocorr=per_output[0][1], xcorr=per_output[0][2], series=series,
+        outputs=outputs if mimo else [], elements=elements if mimo else [])
 
 
-def _nperseg(records: Sequence[np.ndarray]) -> int:
-    """Welch window: the largest power of 2 giving 4 windows of the longest record (≥ 256)."""
-    return int(2 ** np.floor(np.log2(max(max(len(r) for r in records) / 4, 256))))
+def _nperseg(records: Sequence[np.ndarray], m: int = 1) -> int:
+    """Welch window: the largest power of 2 giving MIN_TEST_WINDOWS + m − 1 windows of the longest
+    record (≥ 256): with m inputs the misfit test of an element has m − 1 windows fewer (:func:`band_errors`)."""
+    return int(2 ** np.floor(np.log2(max(max(len(r) for r in records) / (MIN_TEST_WINDOWS + m - 1), 256))))
 
 
 
-def _records(recordings: Sequence, input: str, output: str, min_len: int) -> Records:
+def _records(recordings: Sequence, input: str | Sequence[str], output: str | Sequence[str], min_len: int) -> Records:
+    """(u, y) of every long enough gap-free segment; a list of selectors gives samples × channels."""
+    def take(seg, sel):
+        if isinstance(sel, str):
+            return np.asarray(seg[sel], dtype=float)
+        return np.column_stack([np.asarray(seg[x], dtype=float) for x in sel])
+
     records: Records = []
     for rec in recordings:
         for seg in rec.segment_arrays(min_len):
-            records.append((np.asarray(seg[input], dtype=float), np.asarray(seg[output], dtype=float)))
+            records.append((take(seg, input), take(seg, output)))
     if not records:
         raise AntidError(f"{recordings[0].path}: no gap-free segment of at least {min_len} samples "
-                         f"of {input} and {output}")
+                         f"of {_joined(input)} and {_joined(output)}")
     return records
 
 
-def validate(model: ModelDocument, recordings: Sequence, input: str, output: str, *, split: float = 0.7,
+def _joined(sel: str | Sequence[str]) -> str:
+    return sel if isinstance(sel, str) else ", ".join(sel)
+
+
+def _check_selectors(model: ModelDocument, input: str | Sequence[str], output: str | Sequence[str]) -> None:
+    """One selector per model input and output (a str is one)."""
+    for which, sel in (("inputs", input), ("outputs", output)):
+        given = [sel] if isinstance(sel, str) else list(sel)
+        have = len(getattr(model, which))
+        if len(given) != have:
+            raise AntidError(f"the model has {have} {which} ({_joined([str(x) for x in model.selectors(which)])}); "
+                             f"{len(given)} {which[:-1]} selector(s) given ({_joined(given)})")
+
+
+def validate(model: ModelDocument, recordings: Sequence, input: str | Sequence[str], output: str | Sequence[str], *,
+             split: float = 0.7,
              split_mode: str = "auto", validation_recordings: Sequence | None = None,
              bands: Sequence[tuple[float, float]] | None = None, thresholds: Thresholds = Thresholds(),
              measured_modes: MeasuredModes | None = None, progress: Progress | None = None) -> ValidationReport:
@@ -948,8 +1317,9 @@ def validate(model: ModelDocument, recordings: Sequence, input: str, output: str
         The model.
     recordings : sequence of fieldlogs.Recording
         Logs of the axis; only gap-free segments of at least 256 samples are used.
-    input, output : str
-        Selectors: keys of ``Recording.signals``.
+    input, output : str or sequence of str
+        Selectors: keys of ``Recording.signals``; a list names the channels of a model with
+        several, in the model's order (as many as it has).
     split : float
         Fraction of the data that trains (without ``validation_recordings``).
     split_mode : str
@@ -967,8 +1337,8 @@ def validate(model: ModelDocument, recordings: Sequence, input: str, output: str
     Raises
     ------
     AntidError
-        No long enough gap-free segment, a bad ``split`` or ``split_mode``, a log too short
-        to split, or as :func:`validate_arrays`.
+        Not one selector per model channel, no long enough gap-free segment, a bad ``split``
+        or ``split_mode``, a log too short to split, or as :func:`validate_arrays`.
 
     Examples
     --------
@@ -983,6 +1353,7 @@ def validate(model: ModelDocument, recordings: Sequence, input: str, output: str
     >>> report.split, report.n_validation, report.consistent
     ('last 30 % of the log', 3600, True)
     """
+    _check_selectors(model, input, output)
     fs = float(recordings[0].rate_hz)
     min_len = 256
     records = _records(recordings, input, output, min_len)
@@ -993,5 +1364,6 @@ def validate(model: ModelDocument, recordings: Sequence, input: str, output: str
         if split_mode == "auto":
             split_mode = auto_split_mode(recordings[0].metadata)
         train, val, desc = split_records(records, split, split_mode, min_len=min_len)
+    names = ([input] if isinstance(input, str) else list(input), [output] if isinstance(output, str) else list(output))
     return validate_arrays(model, train, val, fs, split=desc, bands=bands, thresholds=thresholds,
-                           measured_modes=measured_modes, progress=progress)
+                           measured_modes=measured_modes, progress=progress, names=names)
