@@ -1,10 +1,13 @@
 """``antid validate LOG.mcap MODEL.json``: is the model consistent with the log? (exit 0 yes, 1 no, 4 cannot tell).
 
-Validate an antid.model/1 model (analytical or identified) on held-out data of a field log:
+Validate an antid.model/2 model (analytical or identified) on held-out data of a field log:
 simulation and prediction fit, innovation whiteness, NIS, measured FRF against the model per
 band, per-mode frequency and damping, and a verdict (exit 0 consistent, 1 not, 2 bad input,
 4 inconclusive: the log cannot judge the model). Signals come from --input/--output, else
-the log's antid.test metadata; the model's own selectors are provenance only.
+the log's antid.test metadata; the model's own selectors are provenance only, except for a
+model of several inputs or outputs, whose channels (comma lists in --input/--output or the
+metadata, in the model's order) default to its own selectors; each element of its FRF is
+judged, those of inputs the log does not excite are not.
 """
 from __future__ import annotations
 
@@ -23,8 +26,10 @@ def register(subparsers) -> None:
         description=__doc__.partition("\n\n")[2])
     p.add_argument("log", metavar="LOG.mcap", help="field log")
     p.add_argument("model", metavar="MODEL.json", help="antid.model/2 document")
-    p.add_argument("--input", metavar="SEL", help="input selector (default: the log's metadata)")
-    p.add_argument("--output", metavar="SEL", help="output selector (default: the log's metadata)")
+    p.add_argument("--input", metavar="SEL",
+                   help="input selector, a comma list for a model of several (default: the log's metadata)")
+    p.add_argument("--output", metavar="SEL",
+                   help="output selector, a comma list for a model of several (default: the log's metadata)")
     p.add_argument("--split", type=float, default=0.7, metavar="F",
                    help="fraction of the data for the noise model; the rest validates (default 0.7)")
     p.add_argument("--split-mode", choices=("auto", "tail", "interleaved"), default="auto",
@@ -52,15 +57,32 @@ def _bands(text: str) -> list[tuple[float, float]]:
     return out
 
 
-def _read(path: str, input: str | None, output: str | None):
+def _read(path: str, input, output, model):
+    """The log's recording of the signals, and the selectors: --input/--output, else the log's
+    metadata; a model with several channels takes comma lists, else its own selectors."""
     from fieldlogs import read_metadata, read_signals
 
     meta = read_metadata(path)
     inp, out = input or meta.get("input"), output or meta.get("output")
+    if len(model.inputs) > 1 or len(model.outputs) > 1:
+        inp, out = (_list(sel) if sel else model.selectors(which) for sel, which in ((inp, "inputs"), (out, "outputs")))
+        if None in inp or None in out:
+            raise AntidError(f"{path}: the model has a channel without a selector and no --input/--output or "
+                             f"antid.test metadata names them; give --input and --output")
+        return read_signals(path, [*inp, *out]), inp, out
     if not inp or not out:
         missing = "--input" if not inp else "--output"
         raise AntidError(f"{path}: no antid.test metadata names the {missing[2:]} signal; give {missing}")
     return read_signals(path, [inp, out]), inp, out
+
+
+def _list(sel) -> list[str]:
+    """A comma list of selectors (or a list already) as a list."""
+    return list(sel) if isinstance(sel, list) else [x.strip() for x in sel.split(",") if x.strip()]
+
+
+def _joined(sel) -> str:
+    return sel if isinstance(sel, str) else ",".join(sel)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -73,13 +95,14 @@ def run(args: argparse.Namespace) -> int:
     check_outputs([], [args.log, args.model, *([args.validation_log] if args.validation_log else [])],
                   plots=[args.plot])
     model = ModelDocument.load(args.model)
-    rec, inp, out = _read(args.log, args.input, args.output)
+    rec, inp, out = _read(args.log, args.input, args.output, model)
     val = None
     if args.validation_log:
-        val = [_read(args.validation_log, inp, out)[0]]
+        val = [_read(args.validation_log, inp, out, model)[0]]
     progress = progress_bar()
-    # a second log is independent data: its modes, not those of the log the noise model saw
-    measured = measure_modes(val or [rec], inp, out, scaled(progress, 0.0, 0.6))
+    # a second log is independent data: its modes, not those of the log the noise model saw;
+    # the identification that measures them takes one input and one output
+    measured = measure_modes(val or [rec], inp, out, scaled(progress, 0.0, 0.6)) if isinstance(inp, str) else None
     report = validate(model, [rec], inp, out, split=args.split, split_mode=args.split_mode,
                       validation_recordings=val, measured_modes=measured, bands=args.bands,
                       progress=scaled(progress, 0.6, 1.0))
@@ -93,6 +116,6 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(_jsonable(report.to_dict()), indent=2, allow_nan=False))
     else:
         print(f"model {args.model} ({model.kind}, {model.antenna or '?'} {model.axis or ''}) "
-              f"on {args.log}: {inp} -> {out}")
+              f"on {args.log}: {_joined(inp)} -> {_joined(out)}")
         print(report.table())
     return EXIT_STATUS[report.verdict]

@@ -1,6 +1,8 @@
 """Validation of a 2 × 2 model: a known simulated system, both inputs excited at once and one at a time."""
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 import scipy.linalg
@@ -277,3 +279,29 @@ def test_validate_takes_lists_of_selectors_and_checks_their_count(together):
         validate(_document(TRUE), [rec], "/u0", OUTPUTS)
     with pytest.raises(AntidError, match="^validation records have 1 input"):
         validate_arrays(_document(TRUE), together[0], [(vu[:, 0], vy)], FS)
+
+
+def test_cli_validates_a_2x2_model_with_channels_from_flags_metadata_or_model(together, tmp_path, capsys):
+    from antid_cli import main
+    from fieldlogs import write_log
+
+    u = np.vstack([together[0][0][0], together[1][0][0]])
+    y = np.vstack([together[0][0][1], together[1][0][1]])
+    period = int(round(1e9 / FS))
+    chans = {**{s: (0, period, u[:, i]) for i, s in enumerate(INPUTS)},
+             **{s: (0, period, y[:, o]) for o, s in enumerate(OUTPUTS)}}
+    write_log(tmp_path / "meta.mcap", chans, {"input": ",".join(INPUTS), "output": ",".join(OUTPUTS)})
+    write_log(tmp_path / "bare.mcap", chans)
+    _document(TRUE).save(tmp_path / "true.json")
+    _document(_gain_off(TRUE, 1, 0, 1.3)).save(tmp_path / "off.json")
+    assert main(["validate", str(tmp_path / "meta.mcap"), str(tmp_path / "true.json"), "--split", "0.5"]) == 0
+    assert "/u0,/u1 -> /y0,/y1" in capsys.readouterr().out
+    assert main(["validate", str(tmp_path / "bare.mcap"), str(tmp_path / "off.json"), "--split", "0.5"]) == 1
+    out = capsys.readouterr().out
+    assert "verdict: NOT consistent (frf /y1 <- /u0" in out
+    assert main(["validate", str(tmp_path / "bare.mcap"), str(tmp_path / "true.json"), "--split", "0.5",
+                 "--input", "/u0,/u1", "--output", "/y0,/y1", "--json"]) == 0
+    assert len(json.loads(capsys.readouterr().out)["elements"]) == 4
+    assert main(["validate", str(tmp_path / "bare.mcap"), str(tmp_path / "true.json"), "--input", "/u0"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "2 inputs" in err and len(err.strip().splitlines()) == 1
