@@ -255,7 +255,8 @@ def rank_parts(R: np.ndarray, var: np.ndarray | None, complex_: bool = True) -> 
     >>> import numpy as np
     >>> from antid.identification.mimofit import rank_parts
     >>> R = np.outer([1.0, -0.5], [0.2, 0.1]) + 0j
-    >>> [(np.round(psi.real, 3).tolist(), np.round(L.real, 3).tolist()) for psi, L in rank_parts(R, np.full((2, 2), 1e-6))]
+    >>> parts = rank_parts(R, np.full((2, 2), 1e-6))
+    >>> [(np.round(psi.real, 3).tolist(), np.round(L.real, 3).tolist()) for psi, L in parts]
     [([1.0, -0.5], [0.2, 0.1])]
     >>> len(rank_parts(np.eye(2) + 0j, np.full((2, 2), 1e-6)))          # two independent modes at one pole
     2
