@@ -160,7 +160,7 @@ class StateSpaceMatrices:
     ----------
     A, B, C, D : array_like
         n × n, n × m, p × n and p × m. B and C are reshaped to fit A (a state-less model
-        has B 0 × 1 and C 1 × 0).
+        has B 0 × m and C p × 0, m and p those of D).
 
     Raises
     ------
@@ -183,9 +183,9 @@ class StateSpaceMatrices:
     def __post_init__(self) -> None:
         self.A = np.atleast_2d(np.asarray(self.A, dtype=float))
         n = self.A.shape[0]
-        self.B = np.asarray(self.B, dtype=float).reshape(n, -1) if n else np.zeros((0, 1))
-        self.C = np.asarray(self.C, dtype=float).reshape(-1, n) if n else np.zeros((1, 0))
         self.D = np.atleast_2d(np.asarray(self.D, dtype=float))
+        self.B = np.asarray(self.B, dtype=float).reshape(n, -1) if n else np.zeros((0, self.D.shape[1]))
+        self.C = np.asarray(self.C, dtype=float).reshape(-1, n) if n else np.zeros((self.D.shape[0], 0))
         if self.A.shape != (n, n) or self.D.shape != (self.C.shape[0], self.B.shape[1]):
             raise AntidError(f"state-space matrices do not fit: A {self.A.shape}, B {self.B.shape}, "
                              f"C {self.C.shape}, D {self.D.shape}")

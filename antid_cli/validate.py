@@ -64,6 +64,12 @@ def _read(path: str, input, output, model):
     several = len(model.inputs) > 1 or len(model.outputs) > 1
     ins, outs = parse_selectors(input or meta.get("input"), output or meta.get("output"), where=f"{path}: ")
     if several:
+        for given, chans, which in ((input, model.inputs, "inputs"), (output, model.outputs, "outputs")):
+            named = parse_selectors(given, None)[0] if given else []
+            if named and len(named) != len(chans):
+                raise AntidError(f"{path}: {len(named)} {which} named but the model has {len(chans)} {which} "
+                                 f"({', '.join(map(str, model.selectors(which)))})")
+        # the log's metadata may name another test's channels: the model's own then
         ins = ins if len(ins) == len(model.inputs) else model.selectors("inputs")
         outs = outs if len(outs) == len(model.outputs) else model.selectors("outputs")
         if None in ins or None in outs:
@@ -77,11 +83,6 @@ def _read(path: str, input, output, model):
         raise AntidError(f"{path}: several inputs/outputs ({', '.join(ins)} -> {', '.join(outs)}) for a model "
                          f"of one input and one output: name one of each")
     return read_signals(path, [ins[0], outs[0]]), ins[0], outs[0]
-
-
-def _list(sel) -> list[str]:
-    """A comma list of selectors (or a list already) as a list."""
-    return list(sel) if isinstance(sel, list) else [x.strip() for x in sel.split(",") if x.strip()]
 
 
 def _joined(sel) -> str:

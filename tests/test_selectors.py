@@ -102,7 +102,7 @@ def test_bad_selector_flags_exit_2_with_one_line(tiny_log, tmp_path, capsys, com
 
 
 def test_identify_passes_one_selector_as_before_and_several_as_lists(tiny_log, tmp_path, capsys, monkeypatch):
-    import antid.identification.pipeline as pipeline
+    import antid.identification.multichannel as multichannel
 
     calls = []
 
@@ -110,7 +110,7 @@ def test_identify_passes_one_selector_as_before_and_several_as_lists(tiny_log, t
         calls.append((input, output))
         raise AntidError("stop here")
 
-    monkeypatch.setattr(pipeline, "identify_logs", identify_logs)
+    monkeypatch.setattr(multichannel, "identify_logs", identify_logs)
     out = ["-o", str(tmp_path / "m.json")]
     for flags in ([], ["--input", " /az/rate_cmd"], ["--input", "/az/rate_cmd", "--output", "/az/encoder"],
                   ["--input", "/az/rate_cmd,/el/rate_cmd"],

@@ -45,6 +45,8 @@ from antid.threads import one_blas_thread
 from fieldlogs.progress import Progress, report
 
 MAX_ADD = 3            # modes added at residual excesses, at most
+F_MAX_NYQUIST = 0.9     # modes up to this fraction of the Nyquist frequency (MimoProblem.f_max)
+ZETA_MIN = 1e-5         # damping bound: a mode pinned at it is undamped ringing, not identified
 RIDGE = 1e-13          # _OutputSolve: on the unit-diagonal Grams, below any direction the data carry
 # relative cost change that ends a fit inside the selection: the cost is χ²-scaled over ~10⁴ lines,
 # so 10⁻⁴ of it is about one cost unit, below the BIC's ln(2L) per parameter; the chosen model is polished to FTOL
@@ -394,6 +396,9 @@ class MimoProblem:
         self.L = sum(len(d.z) for d in self.data) * self.p
         self.f_lo = min(d.f[0] for d in self.data)
         self.f_hi = max(d.f[-1] for d in self.data)
+        # a mode above the fitted lines, up to F_MAX_NYQUIST of Nyquist, is one whose skirt the
+        # band's top holds (the CD player arm's 435 Hz mode above its 398 Hz coherent band)
+        self.f_max = max(self.f_hi, F_MAX_NYQUIST * 0.5 / dt)
         self._last = None
 
     def split(self, alpha: np.ndarray, M: int):
@@ -478,10 +483,11 @@ def _fit(prob: MimoProblem, f0, z0, a0, max_nfev: int, ftol: float) -> _State:
     f0, z0, a0 = (np.atleast_1d(np.asarray(v, float)) for v in (f0, z0, a0))
     M = len(f0)
     x0 = np.concatenate([np.log(f0), np.log(np.clip(z0, 1e-4, 0.9)), np.log(a0)])
-    lo = np.concatenate([np.full(M, np.log(prob.f_lo * 0.5)), np.full(M, np.log(1e-4)),
+    lo = np.concatenate([np.full(M, np.log(prob.f_lo)), np.full(M, np.log(ZETA_MIN)),
                          np.full(len(a0), np.log(RATE_MIN))])
-    hi = np.concatenate([np.full(M, np.log(min(prob.f_hi * 1.5, 0.49 / prob.dt))), np.full(M, np.log(0.95)),
+    hi = np.concatenate([np.full(M, np.log(prob.f_max)), np.full(M, np.log(0.95)),
                          np.full(len(a0), np.log(RATE_MAX_DT / prob.dt))])
+    x0 = np.clip(x0, lo, hi)
     res = levenberg_marquardt(lambda a: prob.residual(a, M), lambda a: prob.jac(a, M), x0, lo, hi,
                               max_nfev=max_nfev, ftol=ftol)
     f, z, a = prob.split(res.x, M)
@@ -546,7 +552,7 @@ def refine_mimo(data: list[MimoLines], dt: float, freq0: Sequence[float], damp0:
     """
     with one_blas_thread():
         prob = MimoProblem(data, dt, integrators)
-        keep = [(f, z) for f, z in zip(freq0, damp0) if prob.f_lo * 0.5 < f < prob.f_hi * 1.5]
+        keep = [(f, z) for f, z in zip(freq0, damp0) if prob.f_lo < f < prob.f_max]
         keep.sort()
         f0 = [f for f, _ in keep]
         z0 = [z for _, z in keep]
@@ -562,8 +568,31 @@ def refine_mimo(data: list[MimoLines], dt: float, freq0: Sequence[float], damp0:
             if select and n_modes is None:
                 st = _add(prob, st, sigma0, history, progress)
         report(progress, 0.95, "refine: polish")
-        st = _fit(prob, st.f, st.z, st.a, 60, FTOL)
+        st = _polish(prob, st, history)
         return _result(prob, st, history)
+
+
+def _pinned(prob: MimoProblem, st: _State) -> tuple[np.ndarray, np.ndarray]:
+    """Modes at the band's edge and real poles at a rate bound: not identified (``refine._polish``)."""
+    edge = (st.f > prob.f_max * 0.98) | (st.f < prob.f_lo * 1.02) | (st.z < ZETA_MIN * 1.05)
+    pinned = (st.a < RATE_MIN * 1.05) | (st.a > RATE_MAX_DT / prob.dt / 1.05)
+    return edge, pinned
+
+
+def _polish(prob: MimoProblem, st: _State, history: list[str]) -> _State:
+    """The fit to FTOL; modes pinned at the band edge and real poles at a rate bound dropped and
+    the rest refitted (three attempts)."""
+    for attempt in range(3):
+        st = _fit(prob, st.f, st.z, st.a, 60, FTOL)
+        edge, pinned = _pinned(prob, st)
+        if not (edge.any() or pinned.any()) or attempt == 2:
+            return st
+        if edge.any():
+            history.append("dropped mode(s) at the band edge: " + ", ".join(f"{x:.4g} Hz" for x in st.f[edge]))
+        if pinned.any():
+            history.append("dropped real pole(s) at a rate bound: " + ", ".join(f"{x:.3g}/s" for x in st.a[pinned]))
+        st = _State(st.f[~edge], st.z[~edge], st.a[~pinned], st.cost, st.bic)
+    return st
 
 
 def _removed(st: _State, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -618,7 +647,7 @@ def _add(prob: MimoProblem, st: _State, sigma0: float, history: list[str], progr
             break
         t = _fit(prob, np.append(st.f, f[k]), np.append(st.z, 0.02), st.a, 30, SELECT_FTOL)
         t.bic = _bic(prob, t, sigma0)
-        if t.bic >= st.bic:
+        if t.bic >= st.bic or _pinned(prob, t)[0].any():
             break
         history.append(f"added mode at {f[k]:.4g} Hz → {t.f[-1]:.4g} Hz: BIC {t.bic:.6g}")
         st = t

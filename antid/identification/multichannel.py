@@ -10,8 +10,7 @@ The steps of ``antid.identification.pipeline`` over every element at once:
    fitted band (the union of each input's ``fit_band``) and the integrators of each output
    (``detect_integrators`` on its best-coherent element, or the ``integrators:<selector>``
    metadata entry);
-3. pole candidates: ``pipeline.pole_candidates`` (the subspace ladder) on the input → output
-   pairs that carry the most coherent response, merged;
+3. pole candidates: a ladder of multichannel subspace rungs (``antid.identification.mimosubspace``);
 4. the frequency-domain ML refinement with common poles (``antid.identification.mimofit``),
    BIC-selected on the estimation part's lines (every k-th line), refitted on every line of
    all the data;
@@ -37,19 +36,24 @@ from antid.errors import AntidError, IdentificationError
 from antid.identification import pipeline
 from antid.identification.frf import FRF, estimate_frf, lpm_noise_var
 from antid.identification.mimofit import MimoFit, MimoLines, refine_mimo
+from antid.identification.mimosubspace import diagram
 from antid.identification.pipeline import (
+    OE_MAX_SAMPLES,
     SELECT_LINES,
     SELECT_SPACING_HZ,
     detect_integrators,
+    drifts,
     fit_band,
     min_samples,
-    pole_candidates,
     pole_distance,
 )
-from antid.lti import StateSpaceMatrices, d2c
+from antid.identification.refine import output_error
+from antid.identification.subspace import decimation_factor
+from antid.lti import StateSpaceMatrices, d2c, mode_shapes
 from antid.modeldoc import Channel, Mode, ModelDocument, Zero, anti_resonances
 from antid.records import auto_split_mode, by_length, split_records
 from antid.threads import one_blas_thread
+from antid.validation.verdict import nrmse_fit, simulate_compare, validate_arrays
 from fieldlogs import FieldLogError, parse_selectors, read_metadata, read_signals
 from fieldlogs.progress import Progress, report, scaled
 
@@ -57,7 +61,6 @@ if TYPE_CHECKING:
     from antid.analytical.antennas import AntennaConfig
 
 MERGE_DISTANCE = 0.02     # candidates closer than this (relative s-plane distance) are one
-CANDIDATE_PAIRS = 2       # outputs per input whose subspace ladder gives candidates
 
 
 @dataclass
@@ -226,17 +229,47 @@ def _element_frf(records, fs: float, i: int, o: int) -> FRF:
     return estimate_frf([u[:, i] for u, _ in records], [y[:, o] for _, y in records], fs)
 
 
+def coherent_top(frf: FRFMatrix, lo: float, fs: float) -> float:
+    """The highest line (Hz, at most 0.4 fs) above ``lo`` where some output's multiple coherence,
+    smoothed over 9 lines, is significant: above the 95 % point of its null law Beta(m, n − m)
+    (n Welch windows, m inputs; Bendat & Piersol 9.3). A coloured input (a low-passed noise
+    60 dB down at the top) still measures the system wherever the outputs cohere with it;
+    the input level alone would stop the band where the input falls 20 dB below its peak.
+
+    Parameters
+    ----------
+    frf : FRFMatrix
+        The data's H1 matrix.
+    lo : float
+        Bottom of the band, Hz.
+    fs : float
+        Sample rate, Hz.
+
+    Returns
+    -------
+    float
+        Hz; ``lo`` when no line above it is coherent.
+    """
+    from scipy.stats import beta
+
+    m = frf.H.shape[2]
+    thr = beta.ppf(0.95, m, max(frf.n_averages - m, 1))
+    coh = np.convolve(frf.coherence.max(axis=1), np.ones(9) / 9, mode="same")
+    good = (frf.f >= lo) & (coh >= thr) & (frf.f <= 0.4 * fs)
+    return float(frf.f[good][-1]) if good.any() else lo
+
+
 def _band_and_integrators(per_log, fs: float, outputs: list[str], metadata: dict,
-                          integrators: Sequence[int] | None) -> tuple[tuple[float, float], list[int], list]:
-    """The union of each input's fitted band, each output's integrators, and the (i, o) pairs by coherence."""
+                          integrators: Sequence[int] | None, matrix: FRFMatrix
+                          ) -> tuple[tuple[float, float], list[int]]:
+    """The band (from the lowest of each input's fitted band to the top of the matrix's coherent
+    lines, :func:`coherent_top`) and each output's integrators (on its most coherent element)."""
     m = len(per_log[0][2])
     p = len(outputs)
     lo, hi, best = np.inf, 0.0, {}
-    pairs = []
     for i in range(m):
         recs = [r for _, rs, exc in per_log if exc[i] for r in rs]
         T = max(len(u) for u, _ in recs) / fs
-        scored = []
         for o in range(p):
             frf = _element_frf(recs, fs, i, o)
             try:
@@ -245,14 +278,11 @@ def _band_and_integrators(per_log, fs: float, outputs: list[str], metadata: dict
                 continue
             lo, hi = min(lo, b[0]), max(hi, b[1])
             c = float(np.mean(frf.coherence[frf.in_band()]))
-            scored.append((c, o))
             if c > best.get(o, (-1.0, None))[0]:
                 best[o] = (c, frf)
-        scored.sort(reverse=True)
-        pairs += [(i, o) for _, o in scored[:CANDIDATE_PAIRS]]
     if not np.isfinite(lo):
         raise IdentificationError("no coherent band: no output is correlated with any input")
-    band = (float(lo), float(hi))
+    band = (float(lo), max(float(hi), coherent_top(matrix, lo, fs)))
     if integrators is not None:
         nI = [int(k) for k in integrators]
         if len(nI) != p or any(k not in (0, 1, 2) for k in nI):
@@ -264,7 +294,7 @@ def _band_and_integrators(per_log, fs: float, outputs: list[str], metadata: dict
             if o not in best:
                 raise IdentificationError(f"output {sel} is uncorrelated with every input in the band")
             nI.append(detect_integrators(best[o][1], band, meta))
-    return band, nI, pairs
+    return band, nI
 
 
 def _split(per_log, metadata: dict, holdout: float | None, need: int):
@@ -286,20 +316,30 @@ def _split(per_log, metadata: dict, holdout: float | None, need: int):
     return est, (val or None), split
 
 
-def _candidates(est, fs: float, band, pairs, nI, where: str, progress: Progress | None):
+def _candidates(est, fs: float, band, nI, where: str, progress: Progress | None):
+    """Step 3: the modes of a ladder of multichannel subspace rungs (``mimosubspace.diagram``),
+    f_top = f_hi, f_hi/2.5, f_hi/6.25, each rung's stable modes and automatic-order poles in
+    the band it owns (``pipeline.pole_candidates``: above the next rung's fs_d/4, up to its own
+    fs_d/4 and 0.8 f_hi; the last rung all below), duplicates within MERGE_DISTANCE merged."""
     cands: list[tuple[float, float]] = []
     diagrams = []
-    for k, (i, o) in enumerate(pairs):
-        recs = [(u[:, i], y[:, o]) for u, y in est if np.ptp(u[:, i]) > 0]
+    f_top = band[1]
+    while len(diagrams) < 3 and (not diagrams or f_top * 5 <= fs):
+        last = len(diagrams) == 2 or f_top / 2.5 * 5 > fs
         try:
-            cs, sub = pole_candidates(recs, fs, band[1], scaled(progress, k / len(pairs), (k + 1) / len(pairs)),
-                                      where, nI[o])
+            diag, poles = diagram(est, fs, f_top, nI)
         except IdentificationError:
-            continue
-        diagrams.append(sub.stabilisation)
-        for c in cs:
-            if band[0] <= c[0] <= band[1] and all(pole_distance(c, d) > MERGE_DISTANCE for d in cands):
-                cands.append(c)
+            break
+        q, q_next = decimation_factor(fs, f_top), decimation_factor(fs, f_top / 2.5)
+        lo = 0.0 if last else fs / (4 * q_next)
+        hi = min(fs / (4 * q), 0.8 * band[1]) if diagrams else band[1]
+        found = list(diag.stable_modes(f_max=hi)) + [tuple(r) for r in poles]
+        for c in found:
+            if lo <= c[0] <= hi and all(pole_distance(c, d) > MERGE_DISTANCE for d in cands):
+                cands.append((float(c[0]), float(c[1])))
+        diagrams.append(diag)
+        report(progress, len(diagrams) / 3, f"subspace: rung {len(diagrams)}")
+        f_top /= 2.5
     if not diagrams:
         raise IdentificationError(f"{where}: too few samples for any subspace model")
     return sorted(cands), diagrams
@@ -365,6 +405,16 @@ def _modes(fit: MimoFit, nI: list[int]) -> list[Mode]:
     return modes
 
 
+def _own_modes(Ac, Bc, Cc, nI: list[int]) -> list[Mode]:
+    """The modes of a model not from the refinement (an output-error polish): its oscillatory
+    pole pairs with their shapes (``antid.lti.mode_shapes``), no intervals."""
+    modes = [Mode(0.0, 0.0, kind="rigid")] if any(nI) else []
+    for ms in mode_shapes(Ac, Bc, Cc):
+        modes.append(Mode(ms.frequency_hz, ms.damping, shape=tuple(complex(x) for x in ms.shape),
+                          participation=tuple(complex(x) for x in ms.participation)))
+    return modes
+
+
 def _zeros(ss: StateSpaceMatrices, dt: float, f_max: float) -> list[Zero]:
     out = []
     for o in range(ss.C.shape[0]):
@@ -427,10 +477,10 @@ def identify_multichannel(recordings: Sequence, inputs: Sequence[str], outputs: 
         report(progress, 0.02, "frf")
         records = [r for _, rs, _ in per_log for r in rs]
         frf = frf_matrix(records, fs)
-        band, nI, pairs = _band_and_integrators(per_log, fs, outputs, meta, integrators)
+        band, nI = _band_and_integrators(per_log, fs, outputs, meta, integrators, frf)
         est, val, split = _split(per_log, meta, holdout, need)
         report(progress, 0.1, "subspace")
-        cands, diagrams = _candidates(est, fs, band, pairs, nI, recordings[0].path, scaled(progress, 0.1, 0.4))
+        cands, diagrams = _candidates(est, fs, band, nI, recordings[0].path, scaled(progress, 0.1, 0.4))
         report(progress, 0.4, "refine")
         lines = mimo_line_data(est, fs, band)
         fit = refine_mimo(_thin(lines, SELECT_LINES // len(outputs), SELECT_SPACING_HZ), 1 / fs, [c[0] for c in cands],
@@ -439,14 +489,22 @@ def identify_multichannel(recordings: Sequence, inputs: Sequence[str], outputs: 
         if order is not None and len(fit.freq_hz) < order:
             raise IdentificationError(f"the data support only {len(fit.freq_hz)} modes in "
                                       f"{band[0]:.3g}–{band[1]:.3g} Hz, not the {order} asked for")
-        validation = _validate(fit, est, val, fs, split, inputs, outputs, holdout)
+        chosen, scores = _choose(fit, est, val, fs, nI)
+        validation = _validate(chosen[1], fit, est, val, fs, split, inputs, outputs, holdout)
         report(progress, 0.8, "refine: all data")
         selection = fit.history
         all_lines = mimo_line_data(records, fs, band) if val is not None else lines
         fit = refine_mimo(all_lines, 1 / fs, fit.freq_hz, fit.damping, fit.real_rates, nI, select=False,
                           progress=scaled(progress, 0.8, 0.95))
         fit.history = selection + [f"refitted on all the data: {fit.n_lines} lines"]
-        doc = _document(recordings, inputs, outputs, fit, frf, band, nI, validation, split)
+        ss, loss = _model(fit, fs)
+        if chosen[0] != "refined":
+            oe = output_error(*chosen[1].matrices, _centred(records), 1 / fs)
+            ss = StateSpaceMatrices(*(chosen[1].matrices if drifts(oe[0], sum(nI)) else oe))
+        doc = _document(recordings, inputs, outputs, fit, ss, chosen[0], frf, band, nI, validation, split)
+        doc.provenance["rank_one_loss"] = loss
+        doc.provenance["chosen"] = {"model": chosen[0], "scores": scores,
+                                    "judged": "held-out simulation fit" if len(scores) > 1 else "only candidate"}
         report(progress, 1.0, "done")
         return MultiIdentification(doc, frf, diagrams, fit)
 
@@ -456,13 +514,43 @@ def _model(fit: MimoFit, fs: float):
     return StateSpaceMatrices(A, B, C, D), loss
 
 
-def _validate(fit: MimoFit, est, val, fs: float, split: str, inputs, outputs, holdout) -> dict:
+def _centred(records):
+    """Each record less its means: the output-error model has no offsets."""
+    return [(u - u.mean(axis=0), y - y.mean(axis=0)) for u, y in records]
+
+
+def _choose(fit: MimoFit, est, val, fs: float, nI: list[int]) -> tuple[tuple[str, StateSpaceMatrices], dict]:
+    """The refined model, or on short records (≤ ``pipeline.OE_MAX_SAMPLES``) with a held-out
+    part its output-error polish (``refine.output_error``) when that simulates the held-out part
+    better (100 − the simulation fit, mean over the outputs, ``verdict.simulate_compare``):
+    the rule of ``pipeline._candidates``, for the records where few lines and few Welch
+    averages leave the frequency-domain fit noisy."""
+    ss, _ = _model(fit, fs)
+    cands = {"refined": ss}
+    if val is not None and sum(len(u) for u, _ in est) <= OE_MAX_SAMPLES:
+        oe = output_error(*ss.matrices, _centred(est), 1 / fs)
+        try:
+            d2c(*oe, 1 / fs)
+            if not drifts(oe[0], sum(nI)):
+                cands["output-error (from refined)"] = StateSpaceMatrices(*oe)
+        except IdentificationError:
+            pass
+    if len(cands) == 1:
+        return ("refined", ss), {}
+    scores = {}
+    for name, m in cands.items():
+        fits = [nrmse_fit([y[:, o] for _, y in val], [simulate_compare(m, u, y)[0][:, o] for u, y in val])
+                for o in range(ss.C.shape[0])]
+        scores[name] = 100 - float(np.mean(fits))
+    name = min(scores, key=scores.get)
+    return (name, cands[name]), scores
+
+
+def _validate(ss: StateSpaceMatrices, fit: MimoFit, est, val, fs: float, split: str, inputs, outputs,
+              holdout) -> dict:
     """The held-out validation of the model estimated on the estimation part."""
     if val is None:
         return {} if holdout is None else {"skipped": f"no held-out validation: split {split}"}
-    from antid.validation.verdict import validate_arrays
-
-    ss, _ = _model(fit, fs)
     split_doc = ModelDocument(kind="identified", inputs=[Channel(s) for s in inputs],
                               outputs=[Channel(s) for s in outputs], sample_time_s=1 / fs, discrete=ss,
                               modes=[Mode(float(f), float(z)) for f, z in zip(fit.freq_hz, fit.damping)])
@@ -472,10 +560,8 @@ def _validate(fit: MimoFit, est, val, fs: float, split: str, inputs, outputs, ho
         return {"split": split, "skipped": f"held-out validation failed: {str(exc).splitlines()[0]}"}
 
 
-def _document(recordings, inputs, outputs, fit: MimoFit, frf: FRFMatrix, band, nI, validation, split
-              ) -> ModelDocument:
-    fs = 1 / fit.dt
-    ss, loss = _model(fit, fs)
+def _document(recordings, inputs, outputs, fit: MimoFit, ss: StateSpaceMatrices, chosen: str, frf: FRFMatrix,
+              band, nI, validation, split) -> ModelDocument:
     Ac, Bc, Cc, Dc = d2c(*ss.matrices, fit.dt)
     meta = recordings[0].metadata or {}
     doc = ModelDocument(
@@ -483,7 +569,8 @@ def _document(recordings, inputs, outputs, fit: MimoFit, frf: FRFMatrix, band, n
         inputs=[Channel(s, meta.get(f"unit:{s}")) for s in inputs],
         outputs=[Channel(s, meta.get(f"unit:{s}"), k) for s, k in zip(outputs, nI)],
         sample_time_s=fit.dt, discrete=ss, continuous=StateSpaceMatrices(Ac, Bc, Cc, Dc),
-        modes=_modes(fit, nI), antenna=meta.get("antenna"), axis=meta.get("axis"),
+        modes=_modes(fit, nI) if chosen == "refined" else _own_modes(Ac, Bc, Cc, nI),
+        antenna=meta.get("antenna"), axis=meta.get("axis"),
         validation=validation)
     doc.zeros = _zeros(ss, fit.dt, band[1])
     H = doc.response_matrix(frf.f)
@@ -493,7 +580,7 @@ def _document(recordings, inputs, outputs, fit: MimoFit, frf: FRFMatrix, band, n
         "method": "multichannel frequency-domain ML modal fit (common poles, rank-one residues), "
                   "subspace candidates, BIC",
         "logs": [str(r.path) for r in recordings], "band_hz": list(band), "integrators": nI, "split": split,
-        "n_lines": fit.n_lines, "selection": fit.history, "rank_one_loss": loss,
+        "n_lines": fit.n_lines, "selection": fit.history,
         "frf_median_error_db": float(np.median(err)),
         "software": f"antid {__version__}",
     }

@@ -1115,9 +1115,9 @@ def output_error(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
     Parameters
     ----------
     A, B, C, D : numpy.ndarray
-        The start model at ``dt`` (one input, one output).
+        The start model at ``dt`` (m inputs, p outputs).
     pieces : sequence of (numpy.ndarray, numpy.ndarray)
-        (u, y) records at ``dt``.
+        (u, y) records at ``dt``: u (N,) or (N, m), y (N,) or (N, p).
     dt : float
         Sample time, s.
     max_nfev : int
@@ -1147,8 +1147,9 @@ def output_error(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
             lo.append(-1 + 1e-7)
             hi.append(1 - 1e-7)
     na = len(p0)
+    m, p = mf.B.shape[1], mf.C.shape[0]
     x0 = [np.zeros(n) for _ in pieces]
-    theta0 = np.concatenate([p0, mf.B[:, 0], mf.C[0], mf.D.ravel()[:1], *x0])
+    theta0 = np.concatenate([p0, mf.B.ravel(), mf.C.ravel(), mf.D.ravel(), *x0])
     lo = np.concatenate([lo, np.full(len(theta0) - na, -np.inf)])
     hi = np.concatenate([hi, np.full(len(theta0) - na, np.inf)])
 
@@ -1163,17 +1164,19 @@ def output_error(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
             elif kind == "real":
                 Am[sl, sl] = th[i]
                 i += 1
-        Bm = th[na:na + n, None]
-        Cm = th[na + n:na + 2 * n][None, :]
-        Dm = th[na + 2 * n:na + 2 * n + 1][None, :]
-        return Am, Bm, Cm, Dm, th[na + 2 * n + 1:].reshape(len(pieces), n)
+        k = na
+        Bm = th[k:k + n * m].reshape(n, m)
+        Cm = th[k + n * m:k + n * m + p * n].reshape(p, n)
+        k += n * m + p * n
+        Dm = th[k:k + p * m].reshape(p, m)
+        return Am, Bm, Cm, Dm, th[k + p * m:].reshape(len(pieces), n)
 
     def residual(th):
         Am, Bm, Cm, Dm, X0 = unpack(th)
         out = []
         for (u, y), x in zip(pieces, X0):
-            ys = simulate_discrete(Am, Bm, Cm, Dm, u, x)[:, 0]
-            out.append(y - ys)
+            ys = simulate_discrete(Am, Bm, Cm, Dm, u, x)
+            out.append((y - ys[:, 0]) if np.ndim(y) == 1 else (y - ys).ravel())
         return np.concatenate(out)
 
     theta0 = np.clip(theta0, lo, hi)
