@@ -25,6 +25,7 @@ from ..db import Database
 from ..jobs import JobRunner
 from ..schemas import ErrorOut
 from ..store import BlobStore
+from ..trend import Digest
 
 __all__ = ["ERRORS", "LOOPBACK_NAMES", "MAX_OFFSET", "WRITE_CONTENT_TYPES", "Limit", "Offset", "Services",
            "SvcDep", "get_or_404", "get_services", "require_token"]
@@ -70,6 +71,8 @@ class Services:
         The identification workers.
     model_json : dict[str, bytes]
         Model id -> its document serialised (a model never changes once written).
+    digests : dict[str, Digest]
+        Model id -> what the fleet and trend views need of it (``service.digests``).
     """
 
     settings: Settings
@@ -77,6 +80,7 @@ class Services:
     store: BlobStore
     runner: JobRunner
     model_json: dict[str, bytes] = field(default_factory=dict)
+    digests: dict[str, Digest] = field(default_factory=dict)
 
 
 async def get_services(request: Request) -> Services:  # async: trivial dependencies skip the thread pool

@@ -4,7 +4,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Depends
 
 from .deps import ERRORS, require_token
-from .routes import jobs, logs, models
+from .routes import fleet, jobs, logs, models, references
 
 __all__ = ["api_router"]
 
@@ -13,3 +13,5 @@ api_router = APIRouter(prefix="/v1", dependencies=[Depends(require_token)],
 api_router.include_router(logs.router)
 api_router.include_router(jobs.router)
 api_router.include_router(models.router)
+api_router.include_router(references.router)
+api_router.include_router(fleet.router)
