@@ -54,7 +54,11 @@ def test_generated_requests_get_no_server_error(live):
     assert {op.label for op in operations} == {  # design.md, "HTTP API"
         "GET /healthz", "POST /v1/logs", "GET /v1/logs", "GET /v1/logs/{log_id}", "POST /v1/logs/{log_id}/identify",
         "GET /v1/jobs/{job_id}", "GET /v1/models", "GET /v1/models/{model_id}", "GET /v1/models/{model_id}/frf",
-        "GET /v1/models/{model_id}/bode.png", "DELETE /v1/logs/{log_id}", "DELETE /v1/models/{model_id}"}
+        "GET /v1/models/{model_id}/bode.png", "DELETE /v1/logs/{log_id}", "DELETE /v1/models/{model_id}",
+        # the web page's (issue 21)
+        "GET /v1/antennas", "GET /v1/antennas/{antenna}/axes/{axis}/trend", "GET /v1/designs",
+        "GET /v1/designs/{name}", "GET /v1/designs/{name}/frf", "GET /v1/models/{model_id}/reference",
+        "GET /v1/models/{model_id}/reference/frf", "GET /v1/models/{model_id}/measured", "GET /v1/compare"}
     for op in operations:
         path_ids = {p: ids[p] for p in ids if "{" + p + "}" in op.path}
         # every generated identify request that is valid starts a real job: keep those few

@@ -38,9 +38,12 @@ def _fleet(svc: Services) -> list[dict[str, Any]]:
         tests = [d for d in ds if d.kind != "analytical"]
         latest = max(tests, key=lambda d: (d.time, d.created_at, d.id)) if tests else None
         flags = [{"parameter": p["name"], "label": p["label"], **f} for p in trend["parameters"] for f in p["flags"]]
+        history = [{"model": d.id, "kind": d.kind, "time": t["time"], "log": d.log, "verdict": d.verdict}
+                   for d, t in zip(ds, (d.summary() for d in ds))]
+        history.sort(key=lambda h: h["time"])
         out.append({"antenna": antenna, "axis": axis, "tests": len(tests), "models": len(ds),
                     "analytical": trend["analytical"], "latest": latest.summary() if latest else None,
-                    "flags": flags})
+                    "flags": flags, "history": history})
     out.sort(key=lambda a: (a["antenna"] or "", a["axis"] or ""))
     return out
 
@@ -48,7 +51,8 @@ def _fleet(svc: Services) -> list[dict[str, Any]]:
 @router.get("")
 def fleet(svc: SvcDep) -> dict[str, Any]:
     """Every antenna axis with its latest identified model (test time, modes, drive against
-    analytical, verdict) and the changes its trend flags.
+    analytical, verdict), the changes its trend flags, and its models (``history``: id, kind,
+    test time, log, verdict, in time order).
     """
     return {"axes": _fleet(svc)}
 

@@ -6,9 +6,11 @@
   stored analytical model of its axis, else the design its drive was fitted against).
 - ``/v1/models/{id}/measured``: the H1 FRF of the model's log over its signals
   (``service.measured``), for the Bode overlay.
+- ``/v1/compare?a=&b=``: two models (or a model and ``design:NAME``), modes matched by frequency.
 """
 from __future__ import annotations
 
+from datetime import datetime, timezone
 from typing import Annotated, Any
 
 import orjson
@@ -24,13 +26,15 @@ from ...labels import one_line
 from ...measured import measured_frf
 from ...response import frequency_grid, frf_payload
 from ...tables import JobRow, LogRow, ModelRow
-from ...trend import signal_names
+from ...trend import MODE_TOLERANCE, digest, intervals_disjoint, match_modes, signal_names
 from ..deps import ERRORS, Services, SvcDep, get_or_404
 from .models import FreqQuery, PointsQuery
 
 __all__ = ["router"]
 
 router = APIRouter(tags=["references"])
+
+_EPOCH = datetime(1970, 1, 1, tzinfo=timezone.utc)   # a design has no test time
 
 
 def _design(name: str) -> ModelDocument:
@@ -123,3 +127,56 @@ def _measured(svc: Services, model_id: str, n: int) -> dict[str, Any]:
                 **measured_frf(path, sha, inputs, outputs, n)}
     except ValueError as exc:   # FieldLogError, AntidError: the log cannot give it
         raise HTTPException(422, one_line(exc, {str(path): f"log {log_id}"})) from None
+
+
+def _compared(svc: Services, ref: str) -> tuple[dict[str, Any], Any]:
+    """(what a side is, its digest) for a model id or ``design:NAME``."""
+    if ref.startswith("design:"):
+        name = ref.split(":", 1)[1]
+        doc = _design(name).to_dict()
+        return {"ref": ref, "model": None, "design": name}, digest(ref, doc, _EPOCH, design=name)
+    with svc.db.read() as s:
+        row = get_or_404(s, ModelRow, ref, "model")
+        meta = (s.get(LogRow, row.log_id).meta or {}) if row.log_id else {}
+        return ({"ref": ref, "model": ref, "design": None},
+                digest(ref, row.document, row.created_at, meta=meta, log=row.log_id))
+
+
+def _side(what: dict[str, Any], d) -> dict[str, Any]:
+    return {**what, "kind": d.kind, "antenna": d.antenna, "axis": d.axis,
+            "time": None if what["design"] else d.summary()["time"], "verdict": d.verdict,
+            "inputs": d.inputs, "outputs": d.outputs}
+
+
+def _pair(a: dict[str, Any] | None, b: dict[str, Any] | None) -> dict[str, Any]:
+    both = a is not None and b is not None
+    return {"a": a, "b": b,
+            "delta_hz": b["frequency_hz"] - a["frequency_hz"] if both else None,
+            "delta_percent": 100 * (b["frequency_hz"] / a["frequency_hz"] - 1) if both else None,
+            "delta_damping": b["damping"] - a["damping"] if both else None,
+            "changed": both and (intervals_disjoint(a["ci95"]["frequency_hz"], b["ci95"]["frequency_hz"])
+                                 or intervals_disjoint(a["ci95"]["damping"], b["ci95"]["damping"]))}
+
+
+@router.get("/compare", responses={404: ERRORS[404]})
+def compare(svc: SvcDep, a: Annotated[str, Query(max_length=100, description="a model id, or design:NAME")],
+            b: Annotated[str, Query(max_length=100, description="a model id, or design:NAME")]) -> dict[str, Any]:
+    """Two models side by side: their modes matched by frequency as the trend matches them
+    (``service.trend.match_modes``) with the differences b − a (``changed``: 95 % intervals apart),
+    and their drive parameters with the differences.
+    """
+    (wa, da), (wb, db) = _compared(svc, a), _compared(svc, b)
+    matched = match_modes([m["frequency_hz"] for m in da.modes], [m["frequency_hz"] for m in db.modes])
+    by_a = {i: j for j, i in matched.items()}
+    rows = [_pair(m, db.modes[by_a[i]] if i in by_a else None) for i, m in enumerate(da.modes)]
+    rows += [_pair(None, m) for j, m in enumerate(db.modes) if j not in matched]
+    rows.sort(key=lambda r: (r["a"] or r["b"])["frequency_hz"])
+    drive = []
+    for name in dict.fromkeys([*da.drive, *db.drive]):
+        pa, pb = da.drive.get(name), db.drive.get(name)
+        delta = pb["value"] - pa["value"] if pa and pb else None
+        drive.append({"name": name, "a": pa, "b": pb, "delta": delta,
+                      "delta_percent": 100 * delta / pa["value"] if delta is not None and pa["value"] else None,
+                      "changed": bool(pa and pb and intervals_disjoint(pa["ci95"], pb["ci95"]))})
+    return {"a": _side(wa, da), "b": _side(wb, db), "modes": rows, "drive": drive,
+            "rule": f"modes matched by frequency, nearest first, within {100 * MODE_TOLERANCE:g} %"}
