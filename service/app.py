@@ -35,6 +35,7 @@ from .labels import one_line
 from .lease import acquire_lease, release_lease
 from .middleware import BoundedBodies
 from .store import DISK_FULL, BlobStore
+from .web.router import router as web_router
 
 __all__ = ["create_app"]
 
@@ -174,4 +175,5 @@ def create_app(settings: Settings, host: str = "127.0.0.1") -> FastAPI:
     _add_error_handlers(app)
     app.include_router(health.router)
     app.include_router(api_router)
+    app.include_router(web_router)   # the page at /: service.web
     return app

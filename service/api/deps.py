@@ -8,6 +8,8 @@ rebound DNS name: its ``Host`` one of the server's names, its ``Origin`` (if any
 and a write (POST, DELETE) of a content type a browser cannot send cross-origin without a
 CORS preflight (``application/json``, ``application/octet-stream``), or with the custom
 header ``X-Antid-Request`` (which no simple request can carry): a multipart upload needs it.
+With a token, the page's session cookie stands for it (``service.web.session``), with its own
+rules against other sites' requests.
 """
 from __future__ import annotations
 
@@ -26,6 +28,7 @@ from ..jobs import JobRunner
 from ..schemas import ErrorOut
 from ..store import BlobStore
 from ..trend import Digest
+from ..web.session import COOKIE, check_cookie_request, valid_session
 
 __all__ = ["ERRORS", "LOOPBACK_NAMES", "MAX_OFFSET", "WRITE_CONTENT_TYPES", "Limit", "Offset", "Services",
            "SvcDep", "get_or_404", "get_services", "require_token"]
@@ -134,7 +137,8 @@ async def require_token(request: Request,
                         x_antid_request: Annotated[str | None, Header(
                             description="any value: marks a write as not from a web page (a multipart upload "
                                         "to a server without a token needs it)")] = None) -> None:
-    """Refuse the request unless it carries the server's bearer token (if it has one), or,
+    """Refuse the request unless it carries the server's bearer token (if it has one) or the
+    page's session cookie (``service.web.session``: then also from this server's own page), or,
     without a token, unless it passes the checks against cross-origin and rebound requests.
 
     Parameters
@@ -150,13 +154,18 @@ async def require_token(request: Request,
     Raises
     ------
     HTTPException
-        401 with ``WWW-Authenticate: Bearer``; without a token, 400 (Host), 403 (Origin) or 415.
+        401 with ``WWW-Authenticate: Bearer``; with the cookie, 403 (another site's request); without
+        a token, 400 (Host), 403 (Origin) or 415.
     """
     token = request.app.state.services.settings.token
     if token is None:
         _check_unauthenticated(request, x_antid_request is not None)
         return
-    m = _BEARER.fullmatch(request.headers.get("authorization", ""))
+    header = request.headers.get("authorization")
+    if header is None and valid_session(token, request.cookies.get(COOKIE)):   # the page (service.web)
+        check_cookie_request(request)
+        return
+    m = _BEARER.fullmatch(header or "")
     given = m.group(1) if m else ""
     if not hmac.compare_digest(given.encode(), token.encode()):
         raise HTTPException(401, "missing or invalid bearer token", headers={"WWW-Authenticate": "Bearer"})
