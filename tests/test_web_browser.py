@@ -15,16 +15,14 @@ where ``.ci/run`` installs it.
 from __future__ import annotations
 
 import os
-import random
 import shutil
 import statistics
-from datetime import datetime, timedelta, timezone
 from pathlib import Path
 
 import httpx
 import pytest
 from _service_server import Server, wait_job
-from _web import FACTORS, drifted_logs
+from _web import FACTORS, browser_page, drifted_logs, load_times, stored_fleet, wait_ready
 
 pytestmark = [pytest.mark.timeout(600)]
 
@@ -71,26 +69,10 @@ def server(tmp_path_factory):
         srv.stop()
 
 
-def _page(chromium, viewport=(1400, 950)):
-    context = chromium.new_context(viewport={"width": viewport[0], "height": viewport[1]})
-    page = context.new_page()
-    errors: list[str] = []
-    page.on("pageerror", lambda exc: errors.append(str(exc)))
-    # the login form is a 401 document, which the console reports: expected, not an error of the page
-    page.on("console", lambda msg: errors.append(msg.text)
-            if msg.type == "error" and "status of 401" not in msg.text else None)
-    return context, page, errors
-
-
-def _ready(page, timeout_ms: float = 30_000) -> None:
-    page.wait_for_selector("body[data-ready='1']", timeout=timeout_ms)
-    assert page.get_attribute("body", "data-error") is None, page.inner_text("main")
-
-
 def test_the_page_end_to_end(chromium, server, shots, tmp_path):
     logs = drifted_logs(tmp_path)
     api = server.client()
-    context, page, errors = _page(chromium)
+    context, page, errors = browser_page(chromium)
     url = server.url
 
     # without the token: the login form, 401; the API too
@@ -103,14 +85,14 @@ def test_the_page_end_to_end(chromium, server, shots, tmp_path):
     assert "not the token" in page.inner_text("form")
     page.fill("input[name=token]", TOKEN)
     page.click("button[type=submit]")
-    _ready(page)
+    wait_ready(page)
     assert page.url == url + "/"
     cookie = next(c for c in context.cookies() if c["name"] == "antid_session")
     assert cookie["httpOnly"] and cookie["sameSite"] == "Strict" and TOKEN not in cookie["value"]
 
     # upload the first test by the page, identify it against the design, watch the job
     page.click("nav a[data-nav=logs]")
-    _ready(page)
+    wait_ready(page)
     page.set_input_files("#log-file", str(logs[0]))
     page.wait_for_selector("#log-summary")
     log_id = page.get_attribute("#log-summary", "data-log")
@@ -132,7 +114,7 @@ def test_the_page_end_to_end(chromium, server, shots, tmp_path):
 
     # the model: a mode's frequency read off the page is the JSON's
     page.click("#open-model")
-    _ready(page)
+    wait_ready(page)
     page.wait_for_selector("body[data-overlays='1']", timeout=30_000)
     model_id = page.url.rsplit("/", 1)[1]
     doc = api.get(f"/v1/models/{model_id}").json()
@@ -163,9 +145,9 @@ def test_the_page_end_to_end(chromium, server, shots, tmp_path):
 
     # the trend: k_g falls, both steps flagged; the page's values are the JSON's
     page.goto(url + "/")
-    _ready(page)
+    wait_ready(page)
     page.click("#fleet a[href='/axes/dsn34/azimuth']")
-    _ready(page)
+    wait_ready(page)
     trend = api.get("/v1/antennas/dsn34/axes/azimuth/trend").json()
     k_g = next(p for p in trend["parameters"] if p["name"] == "k_g")
     assert [p["model"] for p in k_g["points"]] == models
@@ -179,7 +161,7 @@ def test_the_page_end_to_end(chromium, server, shots, tmp_path):
 
     # compare the first and the last test: the modes matched, differences B - A
     page.click("text=compare first and latest")
-    _ready(page)
+    wait_ready(page)
     cmp = api.get("/v1/compare", params={"a": models[0], "b": models[-1]}).json()
     rows = page.query_selector_all("#compare-modes tbody tr")
     assert len(rows) == len(cmp["modes"])
@@ -192,12 +174,12 @@ def test_the_page_end_to_end(chromium, server, shots, tmp_path):
     page.screenshot(path=shots / "web-compare.png", full_page=True)
     # a model against its design
     page.goto(url + f"/compare?a={models[-1]}&b=design:dsn34")
-    _ready(page)
+    wait_ready(page)
     assert "design dsn34" in page.inner_text("main")
 
     # the fleet, filtered
     page.goto(url + "/")
-    _ready(page)
+    wait_ready(page)
     page.fill("#fleet-filter", "dsn34")
     assert len(page.query_selector_all("#fleet tbody tr:not([hidden])")) == 1
     assert "k_g" in page.inner_text("#fleet tbody tr:not([hidden])")
@@ -214,58 +196,6 @@ def test_the_page_end_to_end(chromium, server, shots, tmp_path):
     context.close()
 
 
-def _stored_fleet(store: Path, doc: dict, n: int) -> tuple[str, list[str]]:
-    """``n`` models of ``doc``'s shape over 50 antennas x 2 axes, two tests each, values perturbed,
-    written to the database of ``store`` as the service stores them; (an axis path, model ids)."""
-    import copy
-
-    from service.db import Database
-    from service.tables import LogRow, ModelRow
-
-    db = Database(f"sqlite:///{store / 'antid.sqlite3'}")
-    db.migrate()
-    rng = random.Random(7)
-    ids = []
-    t0 = datetime(2024, 1, 1, tzinfo=timezone.utc)
-    with db.write() as s:
-        s.add(LogRow(id="f" * 32, sha256="f" * 64, size=1, channels=[], duration_s=60.0, meta={}, info={}))
-        for k in range(n):
-            d = copy.deepcopy(doc)
-            d["antenna"], d["axis"] = f"DSS-{k // 4:02d}", ("azimuth", "elevation")[(k // 2) % 2]
-            for m in d["modes"]:
-                m["frequency_hz"] *= 1 + 0.01 * rng.uniform(-1, 1)
-            d["drive"]["k_g"]["value"] *= 1 + 0.05 * rng.uniform(-1, 1)
-            start = int((t0 + timedelta(days=365 * (k % 2))).timestamp() * 1e9)
-            d["provenance"]["time_range_ns"] = [start, start + 60 * 10**9]
-            ids.append(f"{k:032x}")
-            s.add(ModelRow(id=ids[-1], log_id="f" * 32, kind="identified", antenna=d["antenna"], axis=d["axis"],
-                           document=d))
-    db.dispose()
-    return "/axes/DSS-07/elevation", ids
-
-
-def load_times(chromium, url: str, paths: list[str], rounds: int = 3) -> dict[str, list[float]]:
-    """Per path, the time from navigation to the page drawn (ms, ``window.antidReady``), ``rounds``
-    loads each after one to warm the server's caches and the browser's (a control room's second look)."""
-    context, page, errors = _page(chromium)
-    page.goto(url + "/login")
-    page.fill("input[name=token]", TOKEN)
-    page.click("button[type=submit]")
-    _ready(page)
-    out = {}
-    for path in paths:
-        times = []
-        for _ in range(rounds + 1):
-            page.goto(url + path, wait_until="commit")
-            _ready(page)
-            times.append(page.evaluate("window.antidReady"))
-        out[path] = times[1:]
-    # the stored models have no log bytes and no design: their overlays' 404s are expected
-    assert not [e for e in errors if "status of 404" not in e], errors
-    context.close()
-    return out
-
-
 def test_pages_load_within_the_budget_with_200_models(chromium, shots, tmp_path):
     from antid import load_antenna
     from antid.identification.pipeline import identify_logs
@@ -274,13 +204,13 @@ def test_pages_load_within_the_budget_with_200_models(chromium, shots, tmp_path)
                         drive=load_antenna("dsn34")).model.to_dict()
     store = tmp_path / "store"
     store.mkdir()
-    axis, ids = _stored_fleet(store, doc, N_MODELS)
+    axis, ids = stored_fleet(store, doc, N_MODELS)
     srv = Server(store, token=TOKEN, workers=1).start()
     try:
         with srv.client() as c:
             assert len(c.get("/v1/models", params={"limit": 1000}).json()) == N_MODELS
         paths = ["/", axis, f"/models/{ids[-1]}", f"/compare?a={ids[0]}&b={ids[1]}", "/logs"]
-        times = load_times(chromium, srv.url, paths)
+        times = load_times(chromium, srv.url, paths, TOKEN, shots=shots)
     finally:
         srv.stop()
     # the best of the rounds: the page's own cost, not the other tests' load on the shared cores

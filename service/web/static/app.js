@@ -192,8 +192,11 @@ async function fleetPage() {
   const body = el("tbody");
   const rows = axes.map((a) => {
     const l = a.latest;
-    const flags = a.flags.map((f) => el("span", {class: "badge bad", title: `${f.label}: ${fmtPct(f.delta_percent)} at ${day(f.time)}`,
-                                                 text: `${f.label} ${fmtPct(f.delta_percent)}`}));
+    const byParam = {};
+    for (const f of a.flags) (byParam[f.label] = byParam[f.label] || []).push(f);
+    const flags = Object.entries(byParam).map(([label, fs]) => el("span", {class: "badge bad", dataset: {param: fs[0].parameter},
+      title: fs.map((f) => `${fmtPct(f.delta_percent)} at ${day(f.time)}`).join("; "),
+      text: `${label} ${fmtPct(fs[fs.length - 1].delta_percent)}${fs.length > 1 ? ` (${fs.length} changes)` : ""}`}));
     const tr = el("tr", {class: a.flags.length ? "flagged" : null, dataset: {antenna: a.antenna ?? "", axis: a.axis ?? ""}},
       el("td", {}, el("a", {href: axisPath(a.antenna, a.axis), text: a.antenna ?? "(unnamed)"})),
       el("td", {text: a.axis ?? "—"}),
