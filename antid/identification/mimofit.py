@@ -45,7 +45,6 @@ from antid.threads import one_blas_thread
 from fieldlogs.progress import Progress, report
 
 MAX_ADD = 3            # modes added at residual excesses, at most
-F_MAX_NYQUIST = 0.9     # modes up to this fraction of the Nyquist frequency (MimoProblem.f_max)
 ZETA_MIN = 1e-5         # damping bound: a mode pinned at it is undamped ringing, not identified
 RIDGE = 1e-13          # _OutputSolve: on the unit-diagonal Grams, below any direction the data carry
 # relative cost change that ends a fit inside the selection: the cost is χ²-scaled over ~10⁴ lines,
@@ -113,6 +112,8 @@ class MimoFit:
         covariance at the fitted poles), for :meth:`mode_parts`.
     real_var : numpy.ndarray, optional
         (real poles, p, m): likewise for the real poles' coefficients (:meth:`real_parts`).
+    rigid_var : list, optional
+        Per output, (n_I,o, m): likewise for the integrator coefficients (:meth:`rigid_parts`).
     """
 
     dt: float
@@ -130,6 +131,7 @@ class MimoFit:
     history: list[str] = field(default_factory=list)
     residue_var: np.ndarray | None = None
     real_var: np.ndarray | None = None
+    rigid_var: list | None = None
 
     def coefficients(self, o: int) -> np.ndarray:
         """Output o's G coefficients as (basis columns, inputs)."""
@@ -182,8 +184,29 @@ class MimoFit:
             out.append(rank_parts(R, None if self.real_var is None else self.real_var[r], complex_=False))
         return out
 
+    def rigid_parts(self) -> list[tuple[int, list[tuple[np.ndarray, np.ndarray]]]]:
+        """The rigid body: for the outputs of each integrator count n_I, the coefficients
+        [K_1; …; K_nI] of 1/(z − 1)^l stacked (one residue matrix of the z = 1 pole's Jordan
+        chain), in rank-one parts as :meth:`mode_parts` (a rigid body seen by every output is
+        of rank one: one chain of n_I states, not one per output).
+
+        Returns
+        -------
+        list of (int, list of (numpy.ndarray, numpy.ndarray))
+            (n_I, parts): ψ over the stacked rows (level 1's outputs, then level 2's), L over the inputs.
+        """
+        out = []
+        for nI in sorted({q for q in self.integrators if q}):
+            rows = [o for o, q in enumerate(self.integrators) if q == nI]
+            K = np.vstack([[self.coefficients(o)[lev] for o in rows] for lev in range(1, nI + 1)])
+            var = None
+            if self.rigid_var is not None:
+                var = np.vstack([[self.rigid_var[o][lev - 1] for o in rows] for lev in range(1, nI + 1)])
+            out.append((nI, rank_parts(K, var, complex_=False)))
+        return out
+
     def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
-        """Discrete (A, B, C, D): integrator chains per output, each mode's rank-one parts
+        """Discrete (A, B, C, D): the rigid body's chains (:meth:`rigid_parts`), each mode's rank-one parts
         (:meth:`mode_parts`, two states each), the real poles (rank one), D; and the loss.
 
         Returns
@@ -195,22 +218,24 @@ class MimoFit:
         lam = _discrete_poles(self.freq_hz, self.damping, self.dt)
         rates = np.exp(-self.real_rates * self.dt)
         parts = self.mode_parts()
-        nI_tot = sum(self.integrators)
-        n = nI_tot + 2 * sum(len(pt) for pt in parts) + sum(len(pt) for pt in self.real_parts())
+        rigid = self.rigid_parts()
+        n = (sum(k * len(pt) for k, pt in rigid) + 2 * sum(len(pt) for pt in parts)
+             + sum(len(pt) for pt in self.real_parts()))
         A, B, C, D = np.zeros((n, n)), np.zeros((n, m)), np.zeros((p, n)), np.zeros((p, m))
+        for o in range(p):
+            D[o] = self.coefficients(o)[0]
         k = 0
-        for o, nI in enumerate(self.integrators):
-            c = self.coefficients(o)
-            D[o] = c[0]
-            # x_1⁺ = x_1 + Σ k_nI u, x_l⁺ = x_l + x_{l−1} + Σ k_{nI−l+1} u: y = x_nI spans k_l/(z − 1)^l
-            for j in range(nI):
-                A[k + j, k + j] = 1.0
-                if j:
-                    A[k + j, k + j - 1] = 1.0
-                B[k + j] = c[nI - j]
-            if nI:
-                C[o, k + nI - 1] = 1.0
-            k += nI
+        for nI, pt in rigid:
+            rows = [o for o, q in enumerate(self.integrators) if q == nI]
+            # a chain ξ_1⁺ = ξ_1 + L u, ξ_l⁺ = ξ_l + ξ_{l−1}: ξ_l = L u/(z − 1)^l, seen by ψ's level-l rows
+            for psi, L in pt:
+                for j in range(nI):
+                    A[k + j, k + j] = 1.0
+                    if j:
+                        A[k + j, k + j - 1] = 1.0
+                    C[rows, k + j] = psi[j * len(rows):(j + 1) * len(rows)]
+                B[k] = L
+                k += nI
         num, den = 0.0, 0.0
         for lj, R, pt in zip(lam, self.residues(), parts):
             num += linalg.norm(R - sum(np.outer(psi, L) for psi, L in pt)) ** 2
@@ -396,9 +421,6 @@ class MimoProblem:
         self.L = sum(len(d.z) for d in self.data) * self.p
         self.f_lo = min(d.f[0] for d in self.data)
         self.f_hi = max(d.f[-1] for d in self.data)
-        # a mode above the fitted lines, up to F_MAX_NYQUIST of Nyquist, is one whose skirt the
-        # band's top holds (the CD player arm's 435 Hz mode above its 398 Hz coherent band)
-        self.f_max = max(self.f_hi, F_MAX_NYQUIST * 0.5 / dt)
         self._last = None
 
     def split(self, alpha: np.ndarray, M: int):
@@ -483,9 +505,10 @@ def _fit(prob: MimoProblem, f0, z0, a0, max_nfev: int, ftol: float) -> _State:
     f0, z0, a0 = (np.atleast_1d(np.asarray(v, float)) for v in (f0, z0, a0))
     M = len(f0)
     x0 = np.concatenate([np.log(f0), np.log(np.clip(z0, 1e-4, 0.9)), np.log(a0)])
+    # modes only inside the fitted lines (``refine.fit_poles``)
     lo = np.concatenate([np.full(M, np.log(prob.f_lo)), np.full(M, np.log(ZETA_MIN)),
                          np.full(len(a0), np.log(RATE_MIN))])
-    hi = np.concatenate([np.full(M, np.log(prob.f_max)), np.full(M, np.log(0.95)),
+    hi = np.concatenate([np.full(M, np.log(prob.f_hi)), np.full(M, np.log(0.95)),
                          np.full(len(a0), np.log(RATE_MAX_DT / prob.dt))])
     x0 = np.clip(x0, lo, hi)
     res = levenberg_marquardt(lambda a: prob.residual(a, M), lambda a: prob.jac(a, M), x0, lo, hi,
@@ -552,7 +575,7 @@ def refine_mimo(data: list[MimoLines], dt: float, freq0: Sequence[float], damp0:
     """
     with one_blas_thread():
         prob = MimoProblem(data, dt, integrators)
-        keep = [(f, z) for f, z in zip(freq0, damp0) if prob.f_lo < f < prob.f_max]
+        keep = [(f, z) for f, z in zip(freq0, damp0) if prob.f_lo < f < prob.f_hi]
         keep.sort()
         f0 = [f for f, _ in keep]
         z0 = [z for _, z in keep]
@@ -574,7 +597,7 @@ def refine_mimo(data: list[MimoLines], dt: float, freq0: Sequence[float], damp0:
 
 def _pinned(prob: MimoProblem, st: _State) -> tuple[np.ndarray, np.ndarray]:
     """Modes at the band's edge and real poles at a rate bound: not identified (``refine._polish``)."""
-    edge = (st.f > prob.f_max * 0.98) | (st.f < prob.f_lo * 1.02) | (st.z < ZETA_MIN * 1.05)
+    edge = (st.f > prob.f_hi * 0.98) | (st.f < prob.f_lo * 1.02) | (st.z < ZETA_MIN * 1.05)
     pinned = (st.a < RATE_MIN * 1.05) | (st.a > RATE_MAX_DT / prob.dt / 1.05)
     return edge, pinned
 
@@ -675,6 +698,7 @@ def _result(prob: MimoProblem, st: _State, history: list[str]) -> MimoFit:
     lam = _discrete_poles(st.f[order], st.z[order], prob.dt)
     var = np.empty((M, prob.p, prob.m))
     rvar = np.empty((len(st.a), prob.p, prob.m))
+    gvar = []
     for o, nI in enumerate(prob.nI):
         c = sol[o].theta.reshape(-1, prob.m)
         c0 = 1 + nI
@@ -690,5 +714,6 @@ def _result(prob: MimoProblem, st: _State, history: list[str]) -> MimoFit:
         for r in range(len(st.a)):
             ix = [(c0 + 2 * M + r) * prob.m + i for i in range(prob.m)]
             rvar[r, o] = np.diag(cov)[ix]
+        gvar.append(np.array([np.diag(cov)[[lev * prob.m + i for i in range(prob.m)]] for lev in range(1, nI + 1)]))
     return MimoFit(prob.dt, st.f[order], st.z[order], st.a, list(prob.nI), thetas, ci_f, ci_z, st.cost,
-                   prob.L, P, prob.m, history, var, rvar)
+                   prob.L, P, prob.m, history, var, rvar, gvar)

@@ -229,41 +229,10 @@ def _element_frf(records, fs: float, i: int, o: int) -> FRF:
     return estimate_frf([u[:, i] for u, _ in records], [y[:, o] for _, y in records], fs)
 
 
-def coherent_top(frf: FRFMatrix, lo: float, fs: float) -> float:
-    """The highest line (Hz, at most 0.4 fs) above ``lo`` where some output's multiple coherence,
-    smoothed over 9 lines, is significant: above the 95 % point of its null law Beta(m, n − m)
-    (n Welch windows, m inputs; Bendat & Piersol 9.3). A coloured input (a low-passed noise
-    60 dB down at the top) still measures the system wherever the outputs cohere with it;
-    the input level alone would stop the band where the input falls 20 dB below its peak.
-
-    Parameters
-    ----------
-    frf : FRFMatrix
-        The data's H1 matrix.
-    lo : float
-        Bottom of the band, Hz.
-    fs : float
-        Sample rate, Hz.
-
-    Returns
-    -------
-    float
-        Hz; ``lo`` when no line above it is coherent.
-    """
-    from scipy.stats import beta
-
-    m = frf.H.shape[2]
-    thr = beta.ppf(0.95, m, max(frf.n_averages - m, 1))
-    coh = np.convolve(frf.coherence.max(axis=1), np.ones(9) / 9, mode="same")
-    good = (frf.f >= lo) & (coh >= thr) & (frf.f <= 0.4 * fs)
-    return float(frf.f[good][-1]) if good.any() else lo
-
-
 def _band_and_integrators(per_log, fs: float, outputs: list[str], metadata: dict,
-                          integrators: Sequence[int] | None, matrix: FRFMatrix
-                          ) -> tuple[tuple[float, float], list[int]]:
-    """The band (from the lowest of each input's fitted band to the top of the matrix's coherent
-    lines, :func:`coherent_top`) and each output's integrators (on its most coherent element)."""
+                          integrators: Sequence[int] | None) -> tuple[tuple[float, float], list[int]]:
+    """The band (the union of each input's fitted band, ``pipeline.fit_band``) and each output's
+    integrators (``detect_integrators`` on its most coherent element)."""
     m = len(per_log[0][2])
     p = len(outputs)
     lo, hi, best = np.inf, 0.0, {}
@@ -282,7 +251,7 @@ def _band_and_integrators(per_log, fs: float, outputs: list[str], metadata: dict
                 best[o] = (c, frf)
     if not np.isfinite(lo):
         raise IdentificationError("no coherent band: no output is correlated with any input")
-    band = (float(lo), max(float(hi), coherent_top(matrix, lo, fs)))
+    band = (float(lo), float(hi))
     if integrators is not None:
         nI = [int(k) for k in integrators]
         if len(nI) != p or any(k not in (0, 1, 2) for k in nI):
@@ -477,7 +446,7 @@ def identify_multichannel(recordings: Sequence, inputs: Sequence[str], outputs: 
         report(progress, 0.02, "frf")
         records = [r for _, rs, _ in per_log for r in rs]
         frf = frf_matrix(records, fs)
-        band, nI = _band_and_integrators(per_log, fs, outputs, meta, integrators, frf)
+        band, nI = _band_and_integrators(per_log, fs, outputs, meta, integrators)
         est, val, split = _split(per_log, meta, holdout, need)
         report(progress, 0.1, "subspace")
         cands, diagrams = _candidates(est, fs, band, nI, recordings[0].path, scaled(progress, 0.1, 0.4))
@@ -499,7 +468,7 @@ def identify_multichannel(recordings: Sequence, inputs: Sequence[str], outputs: 
         fit.history = selection + [f"refitted on all the data: {fit.n_lines} lines"]
         ss, loss = _model(fit, fs)
         if chosen[0] != "refined":
-            oe = output_error(*chosen[1].matrices, _centred(records), 1 / fs)
+            oe = output_error(*chosen[1].matrices, _centred(records), 1 / fs, ftol=1e-6)
             ss = StateSpaceMatrices(*(chosen[1].matrices if drifts(oe[0], sum(nI)) else oe))
         doc = _document(recordings, inputs, outputs, fit, ss, chosen[0], frf, band, nI, validation, split)
         doc.provenance["rank_one_loss"] = loss
@@ -528,7 +497,7 @@ def _choose(fit: MimoFit, est, val, fs: float, nI: list[int]) -> tuple[tuple[str
     ss, _ = _model(fit, fs)
     cands = {"refined": ss}
     if val is not None and sum(len(u) for u, _ in est) <= OE_MAX_SAMPLES:
-        oe = output_error(*ss.matrices, _centred(est), 1 / fs)
+        oe = output_error(*ss.matrices, _centred(est), 1 / fs, ftol=1e-6)
         try:
             d2c(*oe, 1 / fs)
             if not drifts(oe[0], sum(nI)):

@@ -1099,7 +1099,7 @@ def _largest_excess(prob: ModalProblem, alpha: np.ndarray, m: int, threshold: fl
 
 def output_error(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
                  pieces: Sequence[tuple[np.ndarray, np.ndarray]], dt: float, *,
-                 max_nfev: int = 300) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                 max_nfev: int = 300, ftol: float = 1e-8) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Minimise Σ_s Σ_k (y_s[k] − ŷ_s[k])² over a discrete model: output-error (PEM) refinement.
 
     ŷ_s is the simulation of the model from the input u_s alone (x[k+1] = A x[k] + B u[k],
@@ -1122,6 +1122,8 @@ def output_error(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
         Sample time, s.
     max_nfev : int
         Residual evaluations at most (``least_squares``'s).
+    ftol : float
+        ``least_squares``'s relative cost change that ends the fit.
 
     Returns
     -------
@@ -1180,6 +1182,7 @@ def output_error(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
         return np.concatenate(out)
 
     theta0 = np.clip(theta0, lo, hi)
-    res = optimize.least_squares(residual, theta0, bounds=(lo, hi), x_scale="jac", max_nfev=max_nfev, method="trf")
+    res = optimize.least_squares(residual, theta0, bounds=(lo, hi), x_scale="jac", max_nfev=max_nfev, method="trf",
+                                 ftol=ftol)
     Am, Bm, Cm, Dm, _ = unpack(res.x)
     return Am, Bm, Cm, Dm
