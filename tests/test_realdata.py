@@ -241,3 +241,62 @@ def test_daisy_robot_arm_short_record_through_antid_identify(realdata_dir, tmp_p
     # low end but its phase (-165 deg) says 0 or 2, so none is detected
     frf = estimate_frf(u, y, 1 / dt)
     assert detect_integrators(frf, fit_band(frf, 1 / dt, u.size * dt)) == 0
+
+
+# --- multichannel: the two-mass bench's two angles, the DaISy CD player arm (2 x 2) ----------
+
+def test_twomass_one_model_of_both_angles(realdata_dir, tmp_path):
+    # current -> motor angle and load angle as one 1 x 2 model: one rigid body (a double
+    # integrator seen by both angles), and on the motor side the published resonance and
+    # anti-resonance; both FRFs within their noise (every band of each element consistent)
+    from antid import identify as identify_any
+
+    src = realdata_dir / "twomass-motorbench" / "MultisineTypeA.mat"
+    import_legacy(src, tmp_path / "tm.mcap", rate_hz=TWOMASS_FS, input="iq_adx", output="theta_mx,theta_my")
+    rec = read_signals(tmp_path / "tm.mcap", ["/iq_adx", "/theta_mx", "/theta_my"])
+    span = slice(TWOMASS_PERIOD, 6 * TWOMASS_PERIOD)
+    rec = dataclasses.replace(rec, signals={k: v[span] for k, v in rec.signals.items()},
+                              segments=[(0, 5 * TWOMASS_PERIOD)])
+    doc = identify_any([rec], "/iq_adx", ["/theta_mx", "/theta_my"]).model
+    assert [c.integrators for c in doc.outputs] == [2, 2] and count_integrators(doc.discrete.A) == 2
+    f = np.arange(11.0, 251.0, 0.25)
+    lm = np.log(np.abs(doc.response_matrix(f)[:, 0, 0]) * (2 * np.pi * f) ** 2)
+    assert 75.0 <= f[np.argmax(lm)] <= 77.0 and 53.0 <= f[np.argmin(lm)] <= 55.0
+    assert any(z.output == 0 and 0.98 * 53.0 <= z.frequency_hz <= 1.02 * 55.0 for z in doc.zeros)
+    checks = doc.validation["checks"]
+    for o in ("/theta_mx", "/theta_my"):
+        bands = [ok for name, ok in checks.items() if name.startswith(f"frf {o} <- ")]
+        assert bands and all(bands), checks
+
+
+def _vaf(A, B, C, D, u, y) -> np.ndarray:
+    """Variance accounted for per output, 100 (1 − var(y − ŷ)/var(y)), the initial state by least
+    squares (the README's protocol)."""
+    from antid.lti import simulate_discrete
+
+    forced = simulate_discrete(A, B, C, D, u)
+    O = np.empty((len(u), *C.shape))
+    M = np.eye(A.shape[0])
+    for k in range(len(u)):
+        O[k] = C @ M
+        M = A @ M
+    O = O.reshape(-1, A.shape[0])
+    x0 = np.linalg.lstsq(O, (y - forced).ravel(), rcond=None)[0]
+    yhat = forced + (O @ x0).reshape(y.shape)
+    return 100 * (1 - np.var(y - yhat, axis=0) / np.var(y, axis=0))
+
+
+def test_cd_player_arm_held_out_vaf_beats_slicot(realdata_dir):
+    # ../shared/realdata/README.md: the first 70 % estimate (antid holds out its own 30 % of
+    # them to choose, as a user must), the last 30 % judge; SLICOT 92.7 % mean (min 89.8 %),
+    # SIPPY 88.5 %, nfoursid 86.4 %. Any nominal rate: 1 kHz.
+    from antid import identify as identify_any
+    from fieldlogs import Recording
+
+    d = np.loadtxt(realdata_dir / "daisy-cdplayer" / "CD_player_arm.dat")
+    u, y = d[:, :2], d[:, 2:]
+    ne = int(0.7 * len(u))
+    sig = {"u1": u[:ne, 0], "u2": u[:ne, 1], "y1": y[:ne, 0], "y2": y[:ne, 1]}
+    doc = identify_any([Recording("cd", 1000.0, 0, sig, [(0, ne)], {}, [])], "u1,u2", "y1,y2").model
+    vaf = _vaf(*doc.discrete.matrices, u[ne:], y[ne:])
+    assert vaf.mean() >= 92.7 and vaf.min() >= 89.8, vaf

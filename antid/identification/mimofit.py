@@ -45,6 +45,7 @@ from antid.threads import one_blas_thread
 from fieldlogs.progress import Progress, report
 
 MAX_ADD = 3            # modes added at residual excesses, at most
+F_MAX_NYQUIST = 0.9     # MimoProblem.f_max
 ZETA_MIN = 1e-5         # damping bound: a mode pinned at it is undamped ringing, not identified
 RIDGE = 1e-13          # _OutputSolve: on the unit-diagonal Grams, below any direction the data carry
 # relative cost change that ends a fit inside the selection: the cost is χ²-scaled over ~10⁴ lines,
@@ -421,6 +422,10 @@ class MimoProblem:
         self.L = sum(len(d.z) for d in self.data) * self.p
         self.f_lo = min(d.f[0] for d in self.data)
         self.f_hi = max(d.f[-1] for d in self.data)
+        # modes above the fitted lines, up to F_MAX_NYQUIST of Nyquist: dynamics whose skirt the
+        # band's top holds (the two-mass bench's shaft above its 11-250 Hz multisine); such a
+        # mode is kept in the model but reported unresolved (its peak is not in the data)
+        self.f_max = max(self.f_hi, F_MAX_NYQUIST * 0.5 / dt)
         self._last = None
 
     def split(self, alpha: np.ndarray, M: int):
@@ -505,10 +510,9 @@ def _fit(prob: MimoProblem, f0, z0, a0, max_nfev: int, ftol: float) -> _State:
     f0, z0, a0 = (np.atleast_1d(np.asarray(v, float)) for v in (f0, z0, a0))
     M = len(f0)
     x0 = np.concatenate([np.log(f0), np.log(np.clip(z0, 1e-4, 0.9)), np.log(a0)])
-    # modes only inside the fitted lines (``refine.fit_poles``)
     lo = np.concatenate([np.full(M, np.log(prob.f_lo)), np.full(M, np.log(ZETA_MIN)),
                          np.full(len(a0), np.log(RATE_MIN))])
-    hi = np.concatenate([np.full(M, np.log(prob.f_hi)), np.full(M, np.log(0.95)),
+    hi = np.concatenate([np.full(M, np.log(prob.f_max)), np.full(M, np.log(0.95)),
                          np.full(len(a0), np.log(RATE_MAX_DT / prob.dt))])
     x0 = np.clip(x0, lo, hi)
     res = levenberg_marquardt(lambda a: prob.residual(a, M), lambda a: prob.jac(a, M), x0, lo, hi,
@@ -575,7 +579,7 @@ def refine_mimo(data: list[MimoLines], dt: float, freq0: Sequence[float], damp0:
     """
     with one_blas_thread():
         prob = MimoProblem(data, dt, integrators)
-        keep = [(f, z) for f, z in zip(freq0, damp0) if prob.f_lo < f < prob.f_hi]
+        keep = [(f, z) for f, z in zip(freq0, damp0) if prob.f_lo < f < prob.f_max]
         keep.sort()
         f0 = [f for f, _ in keep]
         z0 = [z for _, z in keep]
@@ -597,7 +601,7 @@ def refine_mimo(data: list[MimoLines], dt: float, freq0: Sequence[float], damp0:
 
 def _pinned(prob: MimoProblem, st: _State) -> tuple[np.ndarray, np.ndarray]:
     """Modes at the band's edge and real poles at a rate bound: not identified (``refine._polish``)."""
-    edge = (st.f > prob.f_hi * 0.98) | (st.f < prob.f_lo * 1.02) | (st.z < ZETA_MIN * 1.05)
+    edge = (st.f > prob.f_max * 0.98) | (st.f < prob.f_lo * 1.02) | (st.z < ZETA_MIN * 1.05)
     pinned = (st.a < RATE_MIN * 1.05) | (st.a > RATE_MAX_DT / prob.dt / 1.05)
     return edge, pinned
 

@@ -356,7 +356,7 @@ def _thin(lines: list[MimoLines], max_lines: int, max_spacing_hz: float) -> list
     return [MimoLines(d.z[::k], d.f[::k], d.U[::k], d.Y[::k], d.sigma[::k]) for d in lines]
 
 
-def _modes(fit: MimoFit, nI: list[int]) -> list[Mode]:
+def _modes(fit: MimoFit, nI: list[int], band: tuple[float, float]) -> list[Mode]:
     """The rigid body and one entry per rank-one part of each mode (two modes at one frequency,
     e.g. of two identical axes, are two entries), with the shape and the participation of the
     continuous residue: a ZOH scales the discrete one by (e^{sΔt} − 1)/s (2.33–2.34)."""
@@ -367,7 +367,9 @@ def _modes(fit: MimoFit, nI: list[int]) -> list[Mode]:
         sc = complex(-z * w, w * np.sqrt(1 - z * z))
         zoh = sc / (np.exp(sc * fit.dt) - 1)
         ci = {"frequency_hz": fit.ci_freq[j].tolist(), "damping": fit.ci_damping[j].tolist()}
-        resolved = bool(np.isfinite(fit.ci_freq[j]).all() and fit.ci_freq[j][1] - fit.ci_freq[j][0] <= 2 * z * f)
+        # resolved: inside the fitted band, its frequency interval within its half-power bandwidth
+        resolved = bool(f <= band[1] and np.isfinite(fit.ci_freq[j]).all()
+                        and fit.ci_freq[j][1] - fit.ci_freq[j][0] <= 2 * z * f)
         for psi, L in parts:
             modes.append(Mode(f, z, ci95=ci, resolved=resolved, shape=tuple(complex(x) for x in psi),
                               participation=tuple(complex(x) for x in L * zoh)))
@@ -538,7 +540,7 @@ def _document(recordings, inputs, outputs, fit: MimoFit, ss: StateSpaceMatrices,
         inputs=[Channel(s, meta.get(f"unit:{s}")) for s in inputs],
         outputs=[Channel(s, meta.get(f"unit:{s}"), k) for s, k in zip(outputs, nI)],
         sample_time_s=fit.dt, discrete=ss, continuous=StateSpaceMatrices(Ac, Bc, Cc, Dc),
-        modes=_modes(fit, nI) if chosen == "refined" else _own_modes(Ac, Bc, Cc, nI),
+        modes=_modes(fit, nI, band) if chosen == "refined" else _own_modes(Ac, Bc, Cc, nI),
         antenna=meta.get("antenna"), axis=meta.get("axis"),
         validation=validation)
     doc.zeros = _zeros(ss, fit.dt, band[1])
