@@ -1,5 +1,5 @@
-"""The multichannel benchmark's figures of merit (bench/_metrics.py) against closed forms,
-python-control and scipy."""
+"""The multichannel benchmark's figures of merit (bench/_metrics.py) and its order-scan protocol
+(bench/_peers.py), against closed forms, python-control and scipy."""
 from __future__ import annotations
 
 import doctest
@@ -13,6 +13,7 @@ import scipy.signal
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 
 import _metrics  # noqa: E402
+import _peers  # noqa: E402
 from _metrics import (  # noqa: E402
     Modes,
     frf_error_db,
@@ -189,3 +190,25 @@ def test_vaf_with_output_noise_is_one_minus_the_noise_share():
 def test_vaf_of_a_diverging_model_is_minus_infinity():
     u = np.ones((5000, 1))
     assert vaf([[1.5]], [[1.0]], [[1.0]], [[0.0]], [(u, u)]).tolist() == [-np.inf]
+
+
+def test_peer_scans_on_the_last_30_percent_and_refits_on_all(monkeypatch):
+    # a fake peer: order 4 is the true model, the others a poorer one; the scan must keep 4 on
+    # the validation slice (the last 30 %) and refit it on all the data it was given
+    rng = np.random.default_rng(7)
+    A, B = np.diag([0.9, 0.5, -0.3, 0.7]), rng.standard_normal((4, 2))
+    C, D = rng.standard_normal((2, 4)), np.zeros((2, 2))
+    u = rng.standard_normal((1000, 2))
+    y = _simulate(A, B, C, D, u, np.zeros(4)) + 0.01 * rng.standard_normal((1000, 2))
+    calls = []
+
+    def fake(u_, y_, dt, orders, horizon=None):
+        calls.append((len(u_), list(orders)))
+        return [(A, B, C, D) if n == 4 else (0.5 * A, B, C, D) for n in orders]
+
+    monkeypatch.setitem(_peers.FITTERS, "fake", fake)
+    peer = _peers.Peer("fake", [2, 4, 6])
+    model = peer(u, y, 10.0)
+    assert peer.chosen == 4 and model[0] is A
+    assert calls == [(700, [2, 4, 6]), (1000, [4])]
+    assert peer.scan[4] > 99.9 > max(peer.scan[2], peer.scan[6])
