@@ -1,5 +1,5 @@
-"""The multichannel benchmark's figures of merit (bench/_metrics.py) and its order-scan protocol
-(bench/_peers.py), against closed forms, python-control and scipy."""
+"""The multichannel benchmark's figures of merit (bench/_metrics.py), its order-scan protocol
+(bench/_peers.py) and its two-axis stand-in, against closed forms, python-control and scipy."""
 from __future__ import annotations
 
 import doctest
@@ -212,3 +212,50 @@ def test_peer_scans_on_the_last_30_percent_and_refits_on_all(monkeypatch):
     assert peer.chosen == 4 and model[0] is A
     assert calls == [(700, [2, 4, 6]), (1000, [4])]
     assert peer.scan[4] > 99.9 > max(peer.scan[2], peer.scan[6])
+
+
+def test_two_axis_stand_in_truth_is_its_own_model():
+    from _twoaxis import make_two_axis_case
+    u, y, fs, truth = make_two_axis_case(0, "azimuth", 2.0)
+    assert u.shape == y.shape == (400, 2) and fs == 200.0 and not u[:, 1].any()
+    A, B, C, D = truth.discrete
+    found = model_modes(A, C, 1 / fs, truth.band)
+    np.testing.assert_allclose(found.f, truth.modes.f, rtol=1e-9)
+    np.testing.assert_allclose(found.zeta, truth.modes.zeta, rtol=1e-6)
+    assert min(mac(a, b) for a, b in zip(found.shapes, truth.modes.shapes)) > 1 - 1e-12
+    assert np.sum(np.isclose(np.linalg.eigvals(A), 1.0)) == truth.integrators
+
+
+def test_cdplayer_protocol_gives_the_identifier_the_first_70_percent(realdata_dir):
+    from bench_mimo import cdplayer_protocol
+    seen = []
+
+    def nothing(u, y, fs):                # a model with no response: VAF 0 on every output
+        seen.append((u.shape, y.shape, fs))
+        return np.eye(1), np.zeros((1, 2)), np.zeros((2, 1)), np.zeros((2, 2))
+
+    res = cdplayer_protocol(nothing, realdata_dir / "daisy-cdplayer" / "CD_player_arm.dat")
+    assert seen == [((1434, 2), (1434, 2), 1.0)]
+    assert res.vaf == pytest.approx([0.0, 0.0], abs=1e-12)
+
+
+def test_bench_scores_the_true_model_perfectly(monkeypatch):
+    # antid's slot fed the stand-in's own model and modes: every mode found with no error, MAC 1,
+    # FRF error 0, held-out VAF 100 less the encoder noise's share
+    import types
+
+    import bench_mimo
+    from _twoaxis import NOISE_RAD, make_two_axis_case
+    u, y, fs, truth = make_two_axis_case(3, "both", 60.0)
+    (ue, ye), (uv, yv) = bench_mimo._split(u, y)
+    judge = bench_mimo._sim_judge([(ue, ye)], [(uv, yv)], fs, truth)
+    A, B, C, D = truth.discrete
+    modes = [types.SimpleNamespace(kind="flexible", frequency_hz=f, damping=z, shape=s)
+             for f, z, s in zip(truth.modes.f, truth.modes.zeta, truth.modes.shapes)]
+    doc = types.SimpleNamespace(discrete=types.SimpleNamespace(A=A, B=B, C=C, D=D), sample_time_s=1 / fs,
+                                modes=modes)
+    monkeypatch.setattr(bench_mimo, "antid_identify", lambda us, ys, fs_: doc)
+    row = bench_mimo.run_antid(judge, [ue], [ye], fs)
+    assert (row.modes.found, row.modes.within(1e-9, 1e-9)) == (8, 8) and row.modes.min_mac == pytest.approx(1.0)
+    assert row.frf_db == pytest.approx(0.0, abs=1e-9) and np.nanmax(row.frf_elements) < 1e-9
+    assert row.vaf == pytest.approx(100 * (1 - NOISE_RAD ** 2 / yv.var(axis=0)), abs=1e-3)
