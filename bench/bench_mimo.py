@@ -13,16 +13,17 @@ Cases:
 a. DaISy CD player arm (2 × 2, ../shared/realdata/daisy-cdplayer), the protocol of
    ../shared/realdata/README.md (:func:`cdplayer_protocol`): the first 70 % to the identifier,
    orders 8–32, judged on the last 30 % by VAF per output with x₀ by least squares; nominal
-   rate 1 Hz. FRF error against the H1 estimate of the whole record, lines where the output's
+   rate 1 kHz (antid's frequency floors are in Hz; the discrete peers do not see the rate). FRF
+   error against the H1 estimate of the whole record, lines where the output's
    multiple coherence γ² ≥ 0.5. ``--sensitivity`` repeats it over each peer's horizon.
-b. A coupled two-axis antenna (bench/_twoaxis.py: a STAND-IN until the project's simulator is
-   on main): 8 modes 1.3–5.1 Hz seen by both encoders, 300 s at 200 Hz, both rate commands
+b. The coupled two-axis antenna of the project's simulator (bench/_twoaxis.py, ``dsn34-2axis``):
+   structural modes 1.3–5.1 Hz seen by both encoders, 300 s at 200 Hz, both rate commands
    excited at once, or two one-axis tests of half the length merged (the peers get them
    concatenated, antid gets two recordings); seeds 1–3 (``--quick``: 1). 70 % of each test
    estimates, its last 30 % judges the VAF. The peers get the data decimated 6× (to 33 Hz; at
    200 Hz SLICOT found 2 of the 8 modes, at 67 Hz 1, at 33 Hz 8: subspace fits at the loop rate
    put every pole near z = 1, as design.md found on the SISO loops), orders 10–40 step 2; each
-   model is judged at its own rate (the held-out data decimated alike). Modes (ζ ≤ 0.3, 1–6 Hz)
+   model is judged at its own rate (the held-out data decimated alike). Modes (ζ ≤ 0.3, 0.1–8 Hz)
    matched to the truth within 5 % in frequency (``modes``; ``1%/30%``: those also within 1 %
    in f and 30 % in ζ; the worst errors run over all matched); MAC of C v against the true
    shape; FRF error against the true response on the lines of 1–6 Hz where the estimation
@@ -75,7 +76,8 @@ ESTIMATION = 0.7            # the first 70 % estimates, the rest judges
 COHERENT = 0.5              # γ² of a line used for the FRF error
 GOOD_MODE = (1.0, 30.0)     # a mode found "within 1 % / 30 %" in frequency / damping (issue 18's mark)
 CD_ORDERS = range(8, 33)
-SIM_ORDERS = range(10, 41, 2)   # the two-axis stand-in has 18 states
+CD_FS = 1000.0              # the CD player's nominal rate (the file states none)
+SIM_ORDERS = range(10, 41, 2)   # the two-axis loop (rate commands -> encoders) has 10 modes below 8 Hz
 SIM_Q = 6                   # the peers' decimation on the two-axis case
 SIM_SECONDS = 300.0
 SIM_SEEDS, SIM_SEEDS_QUICK = (1, 2, 3), (1,)
@@ -93,9 +95,8 @@ def antid_identify(u_list: Sequence[np.ndarray], y_list: Sequence[np.ndarray], f
     """antid's multichannel identification of records (u N × m, y N × p): the model document.
 
     One recording per record, signals ``u0..`` and ``y0..``, identified with antid's defaults.
-    Raises TypeError while ``antid.identify`` takes a single selector only.
     """
-    from antid.identification.pipeline import identify
+    from antid import identify
     from fieldlogs import Recording
     recs = []
     for k, (u, y) in enumerate(zip(u_list, y_list)):
@@ -146,7 +147,7 @@ def load_cdplayer(path: Path = CDPLAYER) -> tuple[np.ndarray, np.ndarray]:
     return d[:, :2], d[:, 2:]
 
 
-def cdplayer_protocol(identifier: Identifier, path: Path = CDPLAYER, fs: float = 1.0) -> ProtocolResult:
+def cdplayer_protocol(identifier: Identifier, path: Path = CDPLAYER, fs: float = CD_FS) -> ProtocolResult:
     """The CD player arm protocol of ../shared/realdata/README.md for any identifier.
 
     ``identifier(u, y, fs) -> (A, B, C, D)`` gets the first 70 % of the samples (it chooses its
@@ -307,7 +308,7 @@ def run_antid(judge: Judge, u_list: list, y_list: list, fs: float) -> Row:
 
 def bench_cdplayer(sensitivity: bool = False) -> None:
     u, y = load_cdplayer()
-    fs = 1.0
+    fs = CD_FS
     ne = int(round(ESTIMATION * len(u)))
     frf = h1_matrix([(u, y)], fs, 256)
     judge = Judge(fs, [(u[ne:], y[ne:])], frf.f, frf.H, frf.coherence >= COHERENT, (0.0, fs / 2))
@@ -358,8 +359,9 @@ def bench_two_axis(variant: str, seconds: float, orders, peers: Sequence[str] = 
     rows.append(run_antid(judge, [u for u, _ in est], [y for _, y in est], fs))
     what = ("both commands excited at once" if variant == "both" else
             "two one-axis tests (az, then el) merged: the peers get them concatenated")
-    print_table(f"two-axis STAND-IN ({what}), seed {seed}, {seconds:.0f} s at {fs:.0f} Hz, {len(truth.modes.f)} modes "
-                f"{truth.modes.f.min()}-{truth.modes.f.max()} Hz; peers decimated {SIM_Q}x, orders "
+    print_table(f"two-axis dsn34-2axis ({what}), seed {seed}, {seconds:.0f} s at {fs:.0f} Hz, "
+                f"{len(truth.modes.f)} modes {truth.modes.f.min():.2f}-{truth.modes.f.max():.2f} Hz; "
+                f"peers decimated {SIM_Q}x, orders "
                 f"{orders.start}-{orders.stop - 1} step {orders.step}", rows, truth_modes=True)
 
 

@@ -31,6 +31,7 @@ direct term D; ``rank_one_loss`` says how much of the numerators that drops.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -44,6 +45,7 @@ from antid.identification.refine import FTOL, RATE_MAX_DT, RATE_MIN, TRIAL_NFEV,
 from antid.threads import one_blas_thread
 from fieldlogs.progress import Progress, report
 
+OUTPUT_THREADS = 2     # threads over the outputs' least squares (the machines antid runs on have 2+ cores)
 MAX_ADD = 3            # modes added at residual excesses, at most
 F_MAX_NYQUIST = 0.9     # MimoProblem.f_max
 ZETA_MIN = 1e-5         # damping bound: a mode pinned at it is undamped ringing, not identified
@@ -174,7 +176,8 @@ class MimoFit:
             Per mode, its parts (ψ (p,), L (m,)) at the discrete pole, largest first.
         """
         var = self.residue_var
-        return [rank_parts(R, None if var is None else var[j], complex_=True) for j, R in enumerate(self.residues())]
+        return [rank_parts(R, None if var is None else var[j], True, self.n_lines)
+                for j, R in enumerate(self.residues())]
 
     def real_parts(self) -> list[list[tuple[np.ndarray, np.ndarray]]]:
         """Each real pole's (real) residue matrix in rank-one parts, as :meth:`mode_parts`."""
@@ -182,7 +185,7 @@ class MimoFit:
         out = []
         for r in range(len(self.real_rates)):
             R = np.array([self.coefficients(o)[1 + nI + 2 * M + r] for o, nI in enumerate(self.integrators)])
-            out.append(rank_parts(R, None if self.real_var is None else self.real_var[r], complex_=False))
+            out.append(rank_parts(R, None if self.real_var is None else self.real_var[r], False, self.n_lines))
         return out
 
     def rigid_parts(self) -> list[tuple[int, list[tuple[np.ndarray, np.ndarray]]]]:
@@ -203,7 +206,7 @@ class MimoFit:
             var = None
             if self.rigid_var is not None:
                 var = np.vstack([[self.rigid_var[o][lev - 1] for o in rows] for lev in range(1, nI + 1)])
-            out.append((nI, rank_parts(K, var, complex_=False)))
+            out.append((nI, rank_parts(K, var, False, self.n_lines)))
         return out
 
     def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
@@ -255,13 +258,17 @@ class MimoFit:
         return A, B, C, D, float(np.sqrt(num / den)) if den else 0.0
 
 
-def rank_parts(R: np.ndarray, var: np.ndarray | None, complex_: bool = True) -> list[tuple[np.ndarray, np.ndarray]]:
-    """R as Σ_k ψ_k L_kᵀ over its leading singular pairs, as many as its noise needs.
+def rank_parts(R: np.ndarray, var: np.ndarray | None, complex_: bool = True, n_lines: int = 1
+               ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """R as Σ_k ψ_k L_kᵀ over its leading singular pairs, as many as the data support.
 
-    Rank r is accepted when Σ |R − R_r|²/var(R) (R_r the SVD truncated to r) is below the
-    99.9 % point of χ² with (p − r)(m − r) degrees of freedom per real dimension of an entry
-    (2 complex, 1 real): what a rank-r fit leaves free. A structural mode's residue is of
-    rank one; two modes at one frequency (two identical axes) sum to rank two. Without
+    Rank r is kept when the remainder's χ² = Σ |R − R_r|²/var(R) (R_r the SVD truncated to r)
+    is below what one more rank-one part must explain to pay for itself by the selection's
+    criterion (BIC: ln 2L per real parameter, 2L the real residuals; a part adds
+    (p − r) + (m − r) − 1 dimensions, ×2 complex), and at least below the 99.9 % point of χ²
+    with (p − r)(m − r) dimensions (×2 complex) of noise alone. A structural mode's residue is
+    of rank one; two modes at one frequency (two identical axes) sum to rank two; a remainder
+    of model error alone (a heavily damped pole close by) does not pay for a part. Without
     ``var``, rank one.
 
     Parameters
@@ -272,6 +279,8 @@ def rank_parts(R: np.ndarray, var: np.ndarray | None, complex_: bool = True) -> 
         (p, m) variance of each entry.
     complex_ : bool
         Whether R is complex (a mode) or real (a real pole).
+    n_lines : int
+        L, the complex lines fitted (for the BIC's ln 2L).
 
     Returns
     -------
@@ -295,10 +304,12 @@ def rank_parts(R: np.ndarray, var: np.ndarray | None, complex_: bool = True) -> 
     r = 1
     if var is not None:
         var = np.maximum(var, 1e-300)
+        k = 2 if complex_ else 1
         while r < len(sv):
             left = R - (u[:, :r] * sv[:r]) @ vh[:r]
-            dof = (2 if complex_ else 1) * (R.shape[0] - r) * (R.shape[1] - r)
-            if np.sum(np.abs(left) ** 2 / var) <= chi2.ppf(0.999, dof):
+            p, m = R.shape[0] - r, R.shape[1] - r
+            need = max(chi2.ppf(0.999, k * p * m), k * (p + m - 1) * np.log(2 * n_lines))
+            if np.sum(np.abs(left) ** 2 / var) <= need:
                 break
             r += 1
     parts = []
@@ -348,14 +359,17 @@ class _OutputSolve:
             T = basis * w[:, None]
             G = (T[:, :, None] * d.U[:, None, :]).reshape(len(d.z), -1)
             y = d.Y[:, o] * w
-            TT = (T.conj().T @ T).real
+            X = np.hstack([G, T, y[:, None]])
+            XX = (X.conj().T @ X).real      # every Gram in one product: [G T y]ᴴ[G T y]
+            nb = T.shape[1]
+            TT = XX[nbm:nbm + nb, nbm:nbm + nb]
             sT = np.sqrt(np.diag(TT))
             sT[sT == 0] = 1.0
             TTf = _cho(TT / np.outer(sT, sT))
-            GT = (G.conj().T @ T).real / sT
-            GG += (G.conj().T @ G).real
-            Gy.append((G.conj().T @ y).real)
-            Ty.append((T.conj().T @ y).real / sT)
+            GT = XX[:nbm, nbm:nbm + nb] / sT
+            GG += XX[:nbm, :nbm]
+            Gy.append(XX[:nbm, -1])
+            Ty.append(XX[nbm:nbm + nb, -1] / sT)
             self._G.append(G)
             self._T.append(T)
             self._TT.append(TTf)
@@ -427,6 +441,7 @@ class MimoProblem:
         # mode is kept in the model but reported unresolved (its peak is not in the data)
         self.f_max = max(self.f_hi, F_MAX_NYQUIST * 0.5 / dt)
         self._last = None
+        self._pool: ThreadPoolExecutor | None = None
 
     def split(self, alpha: np.ndarray, M: int):
         return np.exp(alpha[:M]), np.exp(alpha[M:2 * M]), np.exp(alpha[2 * M:])
@@ -444,7 +459,7 @@ class MimoProblem:
         f, zeta, rates = self.split(alpha, M)
         bases = [[modal_basis(d.z, f, zeta, rates, self.dt, nI) for d in self.data] for nI in sorted(set(self.nI))]
         by_nI = dict(zip(sorted(set(self.nI)), bases))
-        out = [_OutputSolve(self.data, by_nI[nI], o) for o, nI in enumerate(self.nI)]
+        out = self._map(lambda o: _OutputSolve(self.data, by_nI[self.nI[o]], o), range(self.p))
         self._last = (key, out)
         return out
 
@@ -464,9 +479,8 @@ class MimoProblem:
         da1_z = 2 * rho * (x * np.cos(ph) - w_ * dt * zeta ** 2 / sq * np.sin(ph))
         da2 = -2 * x * rho ** 2
         pr = np.exp(-rates * dt)
-        blocks = []
-        for o, nI in enumerate(self.nI):
-            so = sol[o]
+        def block(o: int) -> np.ndarray:
+            nI, so = self.nI[o], sol[o]
             c = so.theta.reshape(-1, self.m)
             c0 = 1 + nI
             Vs = []
@@ -479,8 +493,25 @@ class MimoProblem:
                 cr = d.U @ c[c0 + 2 * M:].T + t[c0 + 2 * M:]
                 Vs.append(np.concatenate([num * (z * da1_f + da2), num * (z * da1_z + da2),
                                           cr * (-rates * dt * pr) / (z - pr) ** 2], axis=1) * w)
-            blocks.append(-so.project(Vs))
-        return np.vstack(blocks)
+            return -so.project(Vs)
+
+        return np.vstack(self._map(block, range(self.p)))
+
+    def _map(self, fn, items) -> list:
+        """fn over the outputs, on both cores when there are several (numpy's BLAS and LAPACK
+        release the GIL; each output's solve is independent of the others')."""
+        items = list(items)
+        if len(items) < 2:
+            return [fn(x) for x in items]
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=OUTPUT_THREADS)
+        return list(self._pool.map(fn, items))
+
+    def close(self) -> None:
+        """Stop the threads of :meth:`_map`."""
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
 
     def lines_residual_power(self, alpha: np.ndarray, M: int) -> tuple[np.ndarray, np.ndarray]:
         """(f, power): each line's squared weighted residual summed over the outputs, by frequency."""
@@ -579,24 +610,34 @@ def refine_mimo(data: list[MimoLines], dt: float, freq0: Sequence[float], damp0:
     """
     with one_blas_thread():
         prob = MimoProblem(data, dt, integrators)
-        keep = [(f, z) for f, z in zip(freq0, damp0) if prob.f_lo < f < prob.f_max]
-        keep.sort()
-        f0 = [f for f, _ in keep]
-        z0 = [z for _, z in keep]
-        a0 = list(rates0)
-        report(progress, 0.0, "refine: all candidates")
-        st = _fit(prob, f0, z0, a0, 40, SELECT_FTOL)
-        P = prob.n_params(len(st.f), len(st.a))
-        sigma0 = max(st.cost / max(2 * prob.L - P, 1), 1e-300)
-        st.bic = _bic(prob, st, sigma0)
-        history = [f"start: {len(st.f)} modes, {len(st.a)} real poles, cost {st.cost:.4g}, BIC {st.bic:.6g}"]
-        if select or n_modes is not None:
-            st = _prune(prob, st, sigma0, history, n_modes, progress)
-            if select and n_modes is None:
-                st = _add(prob, st, sigma0, history, progress)
-        report(progress, 0.95, "refine: polish")
-        st = _polish(prob, st, history)
-        return _result(prob, st, history)
+        try:
+            return _refine(prob, freq0, damp0, rates0, select=select, n_modes=n_modes, progress=progress)
+        finally:
+            prob.close()
+
+
+def _refine(prob: MimoProblem, freq0, damp0, rates0, *, select: bool, n_modes: int | None,
+            progress: Progress | None) -> MimoFit:
+    """The selection and polish of :func:`refine_mimo` on its problem."""
+    keep = [(f, z) for f, z in zip(freq0, damp0) if prob.f_lo < f < prob.f_max]
+    keep.sort()
+    f0 = [f for f, _ in keep]
+    z0 = [z for _, z in keep]
+    a0 = list(rates0)
+    report(progress, 0.0, "refine: all candidates")
+    st = _fit(prob, f0, z0, a0, 40, SELECT_FTOL)
+    P = prob.n_params(len(st.f), len(st.a))
+    sigma0 = max(st.cost / max(2 * prob.L - P, 1), 1e-300)
+    st.bic = _bic(prob, st, sigma0)
+    history = [f"start: {len(st.f)} modes, {len(st.a)} real poles, cost {st.cost:.4g}, BIC {st.bic:.6g}"]
+    if select or n_modes is not None:
+        st = _prune(prob, st, sigma0, history, n_modes, progress)
+        if select and n_modes is None:
+            st = _add(prob, st, sigma0, history, progress)
+            st = _split_modes(prob, st, sigma0, history)
+    report(progress, 0.95, "refine: polish")
+    st = _polish(prob, st, history)
+    return _result(prob, st, history)
 
 
 def _pinned(prob: MimoProblem, st: _State) -> tuple[np.ndarray, np.ndarray]:
@@ -679,6 +720,27 @@ def _add(prob: MimoProblem, st: _State, sigma0: float, history: list[str], progr
         history.append(f"added mode at {f[k]:.4g} Hz → {t.f[-1]:.4g} Hz: BIC {t.bic:.6g}")
         st = t
         report(progress, 0.8, f"refine: {len(st.f)} modes")
+    return st
+
+
+def _split_modes(prob: MimoProblem, st: _State, sigma0: float, history: list[str]) -> _State:
+    """A mode whose residue needs more than rank one (:meth:`MimoFit.mode_parts`) is two modes
+    close together (the two drives of two axes, a mode pair the band cannot separate by
+    frequency alone): it is split into two poles, 0.5 % apart, kept when that lowers BIC (the
+    selection's criterion), so that each mode is one pole with one shape."""
+    for _ in range(MAX_ADD):
+        fit = _result(prob, st, [])
+        wide = [j for j, parts in enumerate(fit.mode_parts()) if len(parts) > 1]
+        if not wide:
+            break
+        j = max(wide, key=lambda j: np.linalg.svd(fit.residues()[j], compute_uv=False)[1])
+        f, z = fit.freq_hz[j], fit.damping[j]
+        t = _fit(prob, np.append(fit.freq_hz, f * 1.005), np.append(fit.damping, z), st.a, 30, SELECT_FTOL)
+        t.bic = _bic(prob, t, sigma0)
+        if t.bic >= st.bic or _pinned(prob, t)[0].any():
+            break
+        history.append(f"split mode {f:.4g} Hz (residue of rank {len(fit.mode_parts()[j])}): BIC {t.bic:.6g}")
+        st = t
     return st
 
 

@@ -24,6 +24,7 @@ one-axis tests both train and validate.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -461,12 +462,15 @@ def identify_multichannel(recordings: Sequence, inputs: Sequence[str], outputs: 
             raise IdentificationError(f"the data support only {len(fit.freq_hz)} modes in "
                                       f"{band[0]:.3g}–{band[1]:.3g} Hz, not the {order} asked for")
         chosen, scores = _choose(fit, est, val, fs, nI)
-        validation = _validate(chosen[1], fit, est, val, fs, split, inputs, outputs, holdout)
         report(progress, 0.8, "refine: all data")
         selection = fit.history
-        all_lines = mimo_line_data(records, fs, band) if val is not None else lines
-        fit = refine_mimo(all_lines, 1 / fs, fit.freq_hz, fit.damping, fit.real_rates, nI, select=False,
-                          progress=scaled(progress, 0.8, 0.95))
+        # the held-out validation depends on nothing the all-data refit does: the second core's
+        with ThreadPoolExecutor(max_workers=1) as side:
+            checking = side.submit(_validate, chosen[1], fit, est, val, fs, split, inputs, outputs, holdout)
+            all_lines = mimo_line_data(records, fs, band) if val is not None else lines
+            fit = refine_mimo(all_lines, 1 / fs, fit.freq_hz, fit.damping, fit.real_rates, nI, select=False,
+                              progress=scaled(progress, 0.8, 0.95))
+            validation = checking.result()
         fit.history = selection + [f"refitted on all the data: {fit.n_lines} lines"]
         ss, loss = _model(fit, fs)
         if chosen[0] != "refined":
