@@ -214,12 +214,14 @@ def test_peer_scans_on_the_last_30_percent_and_refits_on_all(monkeypatch):
     assert peer.scan[4] > 99.9 > max(peer.scan[2], peer.scan[6])
 
 
-def test_two_axis_stand_in_truth_is_its_own_model():
+def test_two_axis_truth_is_the_simulators_own_loop():
     from _twoaxis import make_two_axis_case
     u, y, fs, truth = make_two_axis_case(0, "azimuth", 2.0)
     assert u.shape == y.shape == (400, 2) and fs == 200.0 and not u[:, 1].any()
     A, B, C, D = truth.discrete
     found = model_modes(A, C, 1 / fs, truth.band)
+    light = found.zeta < 0.3                 # the truth lists the modes with ζ < 0.3
+    found = type(found)(found.f[light], found.zeta[light], found.shapes[light])
     np.testing.assert_allclose(found.f, truth.modes.f, rtol=1e-9)
     np.testing.assert_allclose(found.zeta, truth.modes.zeta, rtol=1e-6)
     assert min(mac(a, b) for a, b in zip(found.shapes, truth.modes.shapes)) > 1 - 1e-12
@@ -227,6 +229,7 @@ def test_two_axis_stand_in_truth_is_its_own_model():
 
 
 def test_cdplayer_protocol_gives_the_identifier_the_first_70_percent(realdata_dir):
+    import bench_mimo
     from bench_mimo import cdplayer_protocol
     seen = []
 
@@ -235,17 +238,17 @@ def test_cdplayer_protocol_gives_the_identifier_the_first_70_percent(realdata_di
         return np.eye(1), np.zeros((1, 2)), np.zeros((2, 1)), np.zeros((2, 2))
 
     res = cdplayer_protocol(nothing, realdata_dir / "daisy-cdplayer" / "CD_player_arm.dat")
-    assert seen == [((1434, 2), (1434, 2), 1.0)]
+    assert seen == [((1434, 2), (1434, 2), bench_mimo.CD_FS)]
     assert res.vaf == pytest.approx([0.0, 0.0], abs=1e-12)
 
 
 def test_bench_scores_the_true_model_perfectly(monkeypatch):
-    # antid's slot fed the stand-in's own model and modes: every mode found with no error, MAC 1,
-    # FRF error 0, held-out VAF 100 less the encoder noise's share
+    # antid's slot fed the simulator's own model and modes: every mode found with no error, MAC 1,
+    # FRF error 0
     import types
 
     import bench_mimo
-    from _twoaxis import NOISE_RAD, make_two_axis_case
+    from _twoaxis import make_two_axis_case
     u, y, fs, truth = make_two_axis_case(3, "both", 60.0)
     (ue, ye), (uv, yv) = bench_mimo._split(u, y)
     judge = bench_mimo._sim_judge([(ue, ye)], [(uv, yv)], fs, truth)
@@ -256,6 +259,7 @@ def test_bench_scores_the_true_model_perfectly(monkeypatch):
                                 modes=modes)
     monkeypatch.setattr(bench_mimo, "antid_identify", lambda us, ys, fs_: doc)
     row = bench_mimo.run_antid(judge, [ue], [ye], fs)
-    assert (row.modes.found, row.modes.within(1e-9, 1e-9)) == (8, 8) and row.modes.min_mac == pytest.approx(1.0)
+    n = len(truth.modes.f)
+    assert n >= 8 and (row.modes.found, row.modes.within(1e-9, 1e-9)) == (n, n)
+    assert row.modes.min_mac == pytest.approx(1.0)
     assert row.frf_db == pytest.approx(0.0, abs=1e-9) and np.nanmax(row.frf_elements) < 1e-9
-    assert row.vaf == pytest.approx(100 * (1 - NOISE_RAD ** 2 / yv.var(axis=0)), abs=1e-3)

@@ -48,7 +48,10 @@ def _figures(doc, truth_sys):
     df = dz = 0.0
     least = 1.0
     for t in truth:
-        near = min(flex, key=lambda m: abs(np.log(m.frequency_hz / t.frequency_hz)) + 0.1 * abs(np.log(m.damping / t.damping)))
+        def distance(m, t=t):
+            return abs(np.log(m.frequency_hz / t.frequency_hz)) + 0.1 * abs(np.log(m.damping / t.damping))
+
+        near = min(flex, key=distance)
         df = max(df, abs(near.frequency_hz / t.frequency_hz - 1))
         dz = max(dz, abs(near.damping / t.damping - 1))
         least = min(least, mac(near.shape, t.shape))

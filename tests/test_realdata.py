@@ -296,14 +296,14 @@ def _vaf(A, B, C, D, u, y) -> np.ndarray:
     from antid.lti import simulate_discrete
 
     forced = simulate_discrete(A, B, C, D, u)
-    O = np.empty((len(u), *C.shape))
+    obs = np.empty((len(u), *C.shape))          # C A^k: the free response of each initial state
     M = np.eye(A.shape[0])
     for k in range(len(u)):
-        O[k] = C @ M
+        obs[k] = C @ M
         M = A @ M
-    O = O.reshape(-1, A.shape[0])
-    x0 = np.linalg.lstsq(O, (y - forced).ravel(), rcond=None)[0]
-    yhat = forced + (O @ x0).reshape(y.shape)
+    obs = obs.reshape(-1, A.shape[0])
+    x0 = np.linalg.lstsq(obs, (y - forced).ravel(), rcond=None)[0]
+    yhat = forced + (obs @ x0).reshape(y.shape)
     return 100 * (1 - np.var(y - yhat, axis=0) / np.var(y, axis=0))
 
 
