@@ -23,17 +23,22 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from antid.analytical.antennas import load_axis
+    from antid.analytical.antennas import MultiAxisConfig, load_antenna, load_axis
+    from antid.analytical.axes import coupled_document
     from antid.analytical.loop import analytical_document, rate_to_encoder
     from antid.analytical.study import bandwidth_hz
     from antid.errors import AntidError
     from antid_cli.paths import check_outputs
 
     check_outputs([args.output], [args.antenna])
-    cfg = load_axis(args.antenna, "antid model")
     if args.rate is not None and not args.rate > 0:
         raise AntidError(f"--rate must be > 0 Hz, got {args.rate}")
-    doc = analytical_document(cfg, None if args.rate is None else 1.0 / args.rate)
+    dt = None if args.rate is None else 1.0 / args.rate
+    several = load_antenna(args.antenna)
+    if isinstance(several, MultiAxisConfig) and len(several.axes) > 1:
+        return _several(args, coupled_document(several, dt))
+    cfg = load_axis(args.antenna, "antid model")
+    doc = analytical_document(cfg, dt)
     if args.output:
         doc.save(args.output)
     if args.json:
@@ -51,6 +56,30 @@ def run(args: argparse.Namespace) -> int:
     out += [f"  {m.frequency_hz:8.3f} Hz  damping {m.damping:.4f}  {m.kind}" for m in doc.modes]
     out.append("drive parameters:")
     out += [f"  {k:6s} = {p.value:<12.6g} {p.unit}" for k, p in doc.drive.items()]
+    if args.output:
+        out.append(f"wrote {args.output}")
+    sys.stdout.write("\n".join(out) + "\n")
+    return 0
+
+
+def _several(args: argparse.Namespace, doc) -> int:
+    """``antid model`` of an antenna with several axes: the coupled loops' m × m document."""
+    import cmath
+    import math
+
+    if args.output:
+        doc.save(args.output)
+    if args.json:
+        sys.stdout.write(doc.to_json() + "\n")
+        return 0
+    names = ",".join(doc.selectors("inputs")) + " -> " + ",".join(doc.selectors("outputs"))
+    out = [f"antenna {doc.antenna}, axes {doc.axis}: {names}",
+           f"sample time {doc.sample_time_s:g} s, {doc.continuous.A.shape[0]} states",
+           "closed-loop modes (shape over the encoders):"]
+    for m in doc.modes:
+        shape = "" if m.shape is None else "  " + " ".join(
+            f"{abs(c):.2f}∠{math.degrees(cmath.phase(c)):+.0f}°" for c in m.shape)
+        out.append(f"  {m.frequency_hz:8.3f} Hz  damping {m.damping:.4f}  {m.kind}{shape}")
     if args.output:
         out.append(f"wrote {args.output}")
     sys.stdout.write("\n".join(out) + "\n")

@@ -19,10 +19,13 @@ from __future__ import annotations
 
 import control
 
-from antid.analytical.antennas import AntennaConfig, AxisParams, MultiAxisConfig, signal_name
+from antid import __version__
+from antid.analytical.antennas import AXES, AntennaConfig, AxisParams, MultiAxisConfig, signal_name
 from antid.analytical.drive import drive_system
 from antid.analytical.loop import INPUTS, OUTPUTS
-from antid.analytical.modal import modal_state_space
+from antid.analytical.modal import check_sampling, discretize, modal_state_space
+from antid.lti import StateSpaceMatrices, mode_shapes
+from antid.modeldoc import Channel, Mode, ModelDocument, Zero, anti_resonances
 
 
 def _axis_drive(axis: AxisParams) -> control.StateSpace:
@@ -87,3 +90,69 @@ def coupled_velocity_loops(cfg: MultiAxisConfig | AntennaConfig) -> control.Stat
     outputs = [signal_name(a, y) for a in names for y in OUTPUTS]
     return control.interconnect([*(_axis_drive(a) for a in cfg.axes), structure], inputs=inputs,
                                 outputs=outputs, name=f"{cfg.name}_velocity_loops")
+
+
+def coupled_document(cfg: MultiAxisConfig, dt: float | None = None) -> ModelDocument:
+    """The analytical rate commands → encoders model of every axis of ``cfg`` as an m × m
+    ``antid.model/2`` document.
+
+    The discrete model is the exact ZOH of :func:`coupled_velocity_loops`' rate_cmd → encoder
+    block (2.33-2.34). Modes: the rigid body (each encoder integrates its own rate command) and
+    the loops' oscillatory pole pairs below the Nyquist frequency (2.32) with their shapes over
+    the encoders and participations over the commands (:func:`antid.lti.mode_shapes`): what an
+    identified model's shapes are compared with (MAC).
+
+    Parameters
+    ----------
+    cfg : MultiAxisConfig
+        The antenna.
+    dt : float, optional
+        Sample time (s); defaults to ``1 / cfg.sample_rate_hz``.
+
+    Returns
+    -------
+    ModelDocument
+        Kind ``analytical``; inputs ``/<ax>/rate_cmd`` (rad/s), outputs ``/<ax>/encoder`` (rad),
+        one integrator each.
+
+    Raises
+    ------
+    AntidError
+        When ``dt`` is too long for the structure's modes (2.41).
+
+    Examples
+    --------
+    >>> from antid import load_antenna
+    >>> from antid.analytical.axes import coupled_document
+    >>> doc = coupled_document(load_antenna("dsn34-2axis"))
+    >>> doc.shape, doc.selectors("inputs"), sum(m.kind == "rigid" for m in doc.modes)
+    ((2, 2), ['/az/rate_cmd', '/el/rate_cmd'], 1)
+    >>> m = next(m for m in doc.modes if abs(m.frequency_hz - 4.06) < 0.01)   # seen by both encoders
+    >>> round(abs(m.shape[1]), 2)
+    0.39
+    """
+    dt = 1.0 / cfg.sample_rate_hz if dt is None else float(dt)
+    check_sampling(cfg.structure_model().omega, dt)
+    loops = coupled_velocity_loops(cfg)
+    prefixes = [AXES[a] for a in cfg.axis_names]
+    ins = [loops.input_labels.index(f"{p}_rate_cmd") for p in prefixes]
+    outs = [loops.output_labels.index(f"{p}_encoder") for p in prefixes]
+    sub = loops[outs, ins]
+    disc = discretize(sub, dt)
+    modes = [Mode(0.0, 0.0, kind="rigid")]
+    for ms in mode_shapes(sub.A, sub.B, sub.C):
+        if ms.frequency_hz < 0.5 / dt:
+            modes.append(Mode(ms.frequency_hz, ms.damping, shape=tuple(complex(x) for x in ms.shape),
+                              participation=tuple(complex(x) for x in ms.participation)))
+    ss = StateSpaceMatrices(disc.A, disc.B, disc.C, disc.D)
+    zeros = [Zero(z.frequency_hz, z.damping, i, o) for o in range(len(outs)) for i in range(len(ins))
+             for z in anti_resonances(StateSpaceMatrices(ss.A, ss.B[:, i:i + 1], ss.C[o:o + 1], ss.D[o:o + 1, i:i + 1]),
+                                      dt, 0.4 / dt)]
+    return ModelDocument(
+        kind="analytical", antenna=cfg.name, axis=",".join(cfg.axis_names),
+        inputs=[Channel(f"/{p}/rate_cmd", "rad/s") for p in prefixes],
+        outputs=[Channel(f"/{p}/encoder", "rad", 1) for p in prefixes],
+        sample_time_s=dt, discrete=ss, continuous=StateSpaceMatrices(sub.A, sub.B, sub.C, sub.D),
+        modes=modes, zeros=zeros,
+        provenance={"method": "analytical coupled velocity loops (drives + shared modal structure, "
+                              "Gawronski 2008 ch. 2)", "config": cfg.source, "software": f"antid {__version__}"})
