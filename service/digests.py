@@ -16,7 +16,7 @@ from typing import Any
 
 from sqlalchemy import select
 
-from antid.analytical.antennas import builtin_names, load_antenna
+from antid.analytical.antennas import MultiAxisConfig, builtin_names, load_antenna
 from antid.analytical.loop import analytical_document
 from antid.modeldoc import ModelDocument
 
@@ -135,7 +135,10 @@ def design_document(name: str) -> ModelDocument:
     """
     if name not in builtin_names():
         raise KeyError(name)
-    return analytical_document(load_antenna(name))
+    cfg = load_antenna(name)
+    if isinstance(cfg, MultiAxisConfig):   # the analytical model is one axis's (``antid model`` refuses it too)
+        cfg = cfg.single("a design's analytical model")
+    return analytical_document(cfg)
 
 
 @functools.lru_cache(maxsize=16)

@@ -37,7 +37,7 @@ __all__ = ["DIED", "MAX_ATTEMPTS", "JobRunner", "requeue_interrupted"]
 log = logging.getLogger("antid.service")
 
 MAX_ATTEMPTS = 3  # a job interrupted this often (restarts, broken pools) is failed, not retried
-PRELOAD = ["antid.identification.pipeline", "service.worker"]   # imported once, in the fork server
+PRELOAD = ["antid.identification.multichannel", "service.worker"]   # imported once, in the fork server
 DIED = "the worker process died while running this job (killed by a signal or out of memory)"
 
 
@@ -45,9 +45,10 @@ def worker_context() -> multiprocessing.context.BaseContext:
     """The ``forkserver`` start method, the science preloaded in the fork server.
 
     Not ``fork``: the server process has threads (event loop, thread pool, DB pool). A fork
-    server is started once per server process, single-threaded, imports ``antid.identification.pipeline``
-    once, and forks every worker from there: a worker (a replacement for a dead one, or a
-    new pool's) is ready at once instead of importing the science anew as ``spawn`` would.
+    server is started once per server process, single-threaded, imports
+    ``antid.identification.multichannel`` once, and forks every worker from there: a worker (a
+    replacement for a dead one, or a new pool's) is ready at once instead of importing the
+    science anew as ``spawn`` would.
 
     Returns
     -------
@@ -155,16 +156,19 @@ class JobRunner:
         """
         with self.db.read() as s:
             job = s.get(JobRow, job_id)
-            logrow = s.get(LogRow, job.log_id) if job is not None else None
-            if logrow is None:
+            if job is None:
                 return   # deleted with its log meanwhile (DELETE /v1/logs/{id}?cascade=true)
+            logrows = [s.get(LogRow, log_id) for log_id in job.params.get("logs") or [job.log_id]]
+            if None in logrows:
+                return
             attempt, params = job.attempt, dict(job.params, log_id=job.log_id)
-        path = str(self.store.path(logrow.sha256))
+        paths = [str(self.store.path(row.sha256)) for row in logrows]
         with self._lock:
             if self._closed:
                 return
-            future, pool = self._schedule(job_id, attempt, [path], {path: f"log {logrow.id}"}, params,
-                                          [(logrow.sha256, logrow.size)])
+            future, pool = self._schedule(job_id, attempt, paths,
+                                          {p: f"log {row.id}" for p, row in zip(paths, logrows)}, params,
+                                          [(row.sha256, row.size) for row in logrows])
             self._submitted[future] = _Submitted(job_id, attempt, pool)
         future.add_done_callback(self._finished)
 

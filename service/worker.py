@@ -85,7 +85,7 @@ def _exit_with_server(server_pid: int) -> None:
 
 def warm() -> None:
     """Import the science now, so that the first job does not wait for it."""
-    importlib.import_module("antid.identification.pipeline")
+    importlib.import_module("antid.identification.multichannel")
 
 
 def _on_sigterm(_signum, _frame) -> None:
@@ -119,7 +119,7 @@ def run_job(job_id: str, attempt: int, paths: Sequence[str], labels: Mapping[str
     labels : Mapping[str, str]
         Client-facing names of ``paths`` (``log <id>``), for the document and errors.
     params : Mapping[str, Any]
-        The job's ``IdentifyIn`` options and ``log_id``.
+        The job's ``IdentifyIn`` options and ``log_id`` (the first log's: the model's row names it).
     digests : Sequence[tuple[str, int]] or None
         Each path's SHA-256 and size: the bytes are checked before they are read, and a
         missing, truncated or corrupt log fails the job, naming it.
@@ -131,7 +131,7 @@ def run_job(job_id: str, attempt: int, paths: Sequence[str], labels: Mapping[str
         the job (it was re-queued meanwhile) and this run wrote nothing more.
     """
     global _current_job
-    from antid.identification.pipeline import identify_logs
+    from antid.identification.multichannel import identify_logs
 
     if not _set(job_id, attempt, only_state=JobState.QUEUED, state=JobState.RUNNING, progress=0.0,
                 worker_pid=os.getpid(), started_at=utcnow(), message="starting"):

@@ -53,6 +53,7 @@ def test_generated_requests_get_no_server_error(live):
                         key=lambda op: op.method.upper() == "DELETE")
     assert {op.label for op in operations} == {  # design.md, "HTTP API"
         "GET /healthz", "POST /v1/logs", "GET /v1/logs", "GET /v1/logs/{log_id}", "POST /v1/logs/{log_id}/identify",
+        "POST /v1/identify",
         "GET /v1/jobs/{job_id}", "GET /v1/models", "GET /v1/models/{model_id}", "GET /v1/models/{model_id}/frf",
         "GET /v1/models/{model_id}/bode.png", "DELETE /v1/logs/{log_id}", "DELETE /v1/models/{model_id}",
         # the web page's (issue 21)

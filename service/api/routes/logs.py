@@ -12,8 +12,9 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, HTTPException, Query, Request
 from fastapi.responses import JSONResponse, Response
-from sqlalchemy import delete, select
+from sqlalchemy import Text, cast, delete, or_, select
 from sqlalchemy.exc import IntegrityError, SQLAlchemyError
+from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 from starlette.requests import ClientDisconnect
 
@@ -22,9 +23,10 @@ import fieldlogs
 from ...labels import one_line, relabel
 from ...schemas import ConflictOut, ErrorOut, IdentifyIn, JobCreated, LogOut
 from ...store import TempBlob
-from ...tables import JobRow, JobState, LogRow, ModelRow
+from ...tables import JobRow, LogRow, ModelRow
 from ...uploads import BadUpload, UploadTooLarge, receive_upload
 from ..deps import ERRORS, Limit, Offset, Services, SvcDep, get_or_404
+from .identify import queue_identification
 
 __all__ = ["router"]
 
@@ -126,6 +128,16 @@ def get_log(log_id: str, svc: SvcDep) -> LogOut:
     return LogOut.from_row(row, stored=found.state, store_error=found.problem and f"log {row.id}: {found.problem}")
 
 
+def _jobs_of(s: Session, log_id: str) -> list[str]:
+    """The jobs of a log: those of it alone, and those that merged it with others (``logs`` in
+    their parameters; found by the text of the JSON, then checked)."""
+    own = select(JobRow.id).where(JobRow.log_id == log_id)
+    merged = select(JobRow.id, JobRow.params).where(JobRow.log_id != log_id,
+                                                    cast(JobRow.params, Text).contains(log_id))
+    return sorted({*s.scalars(own),
+                   *(j for j, params in s.execute(merged) if log_id in (params or {}).get("logs", ()))})
+
+
 @router.delete("/{log_id}", status_code=204, response_class=Response,
                responses={404: ERRORS[404], 409: {"model": ConflictOut, "description": "models or jobs refer to the "
                                                   "log (their ids); delete them too with ?cascade=true"},
@@ -138,15 +150,16 @@ def delete_log(log_id: str, svc: SvcDep, cascade: Annotated[bool, Query(
     with svc.store.mutex:
         with svc.db.write() as s:
             row = get_or_404(s, LogRow, log_id, "log")
-            models = list(s.scalars(select(ModelRow.id).where(ModelRow.log_id == log_id).order_by(ModelRow.id)))
-            jobs = list(s.scalars(select(JobRow.id).where(JobRow.log_id == log_id).order_by(JobRow.id)))
+            jobs = _jobs_of(s, log_id)
+            models = list(s.scalars(select(ModelRow.id).where(or_(ModelRow.log_id == log_id, ModelRow.job_id.in_(jobs)))
+                                    .order_by(ModelRow.id)))
             if (models or jobs) and not cascade:
                 return JSONResponse(ConflictOut(
                     detail=f"log {log_id} has {len(models)} model(s) and {len(jobs)} job(s): delete them first, "
                            f"or DELETE /v1/logs/{log_id}?cascade=true", models=models, jobs=jobs).model_dump(),
                     status_code=409)
-            s.execute(delete(ModelRow).where(ModelRow.log_id == log_id))
-            s.execute(delete(JobRow).where(JobRow.log_id == log_id))
+            s.execute(delete(ModelRow).where(ModelRow.id.in_(models)))
+            s.execute(delete(JobRow).where(JobRow.id.in_(jobs)))
             s.delete(row)
             sha = row.sha256
         svc.store.remove(sha)   # after the rows: a crash between leaves a blob without a row, not the reverse
@@ -155,42 +168,9 @@ def delete_log(log_id: str, svc: SvcDep, cascade: Annotated[bool, Query(
     return Response(status_code=204)
 
 
-def _check_drive(params: dict[str, Any]) -> None:
-    if "drive" in params:
-        from antid.analytical.antennas import builtin_names
-
-        if params["drive"] not in builtin_names():
-            raise HTTPException(422, f"drive {params['drive']!r}: no such built-in antenna "
-                                     f"(built-in: {', '.join(builtin_names())})")
-
-
-def _check_selectors(row: LogRow, params: dict[str, Any]) -> None:
-    """Refuse at once a selector whose topic the log lacks, or one neither given nor in the log's
-    ``antid.test`` record (the job would only fail later)."""
-    topics = sorted(c["topic"] for c in row.channels)
-    for key in ("input", "output"):
-        if key not in params and not (row.meta or {}).get(key):
-            raise HTTPException(422, f"{key}: not given, and log {row.id} has no antid.test metadata naming it")
-        if key in params:
-            topic = fieldlogs.parse_selector(params[key]).topic
-            if topic not in topics:
-                raise HTTPException(422, f"{key} {params[key]!r}: log {row.id} has no topic {topic!r} "
-                                         f"(topics: {', '.join(topics) or 'none'})")
-
-
 @router.post("/{log_id}/identify", status_code=202, response_model=JobCreated,
              responses={404: ERRORS[404], 422: ERRORS[422], 507: ERRORS[507]})
 def identify(log_id: str, svc: SvcDep, body: Annotated[IdentifyIn | None, Body()] = None) -> JobCreated:
     """Start identification of a model from the log; poll ``GET /v1/jobs/{job}``.
     """
-    params = (body or IdentifyIn()).model_dump(exclude_none=True)
-    _check_drive(params)
-    with svc.db.write() as s:
-        logrow = get_or_404(s, LogRow, log_id, "log")
-        _check_selectors(logrow, params)
-        job = JobRow(log_id=log_id, params=params, state=JobState.QUEUED, progress=0.0, attempt=1)
-        s.add(job)
-        s.flush()
-        job_id = job.id
-    svc.runner.submit(job_id)
-    return JobCreated(job=job_id)
+    return queue_identification(svc, [log_id], (body or IdentifyIn()).model_dump(exclude_none=True))

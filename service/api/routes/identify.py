@@ -1,0 +1,119 @@
+"""``/v1/identify``: several stored logs identified as one experiment; the queueing both
+identification routes share (``POST /v1/logs/{id}/identify`` is the one-log case).
+
+What can be judged before a log is read is judged here, at the request (422): the body's
+schema, a signal named twice or as both an input and an output (``IdentifyIn``), those
+checks again on the selectors a log's ``antid.test`` record supplies, a selector whose topic
+no log has, an unknown drive; an unknown log is 404, as it is in a path. What only the
+identification finds (an input that no log excites, logs of different rates, too little
+data) fails the job, with the library's one-line message.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from fastapi import APIRouter, HTTPException
+
+import fieldlogs
+
+from ...schemas import IdentifyLogsIn, JobCreated
+from ...tables import JobRow, JobState, LogRow
+from ..deps import ERRORS, Services, SvcDep, get_or_404
+
+__all__ = ["queue_identification", "router"]
+
+router = APIRouter(tags=["identify"])
+
+
+def _check_drive(params: dict[str, Any]) -> None:
+    """A drive fit needs a built-in design of one axis (its drive parameters are one axis's)."""
+    if "drive" in params:
+        from antid.analytical.antennas import MultiAxisConfig, builtin_names, load_antenna
+
+        if params["drive"] not in builtin_names():
+            raise HTTPException(422, f"drive {params['drive']!r}: no such built-in antenna "
+                                     f"(built-in: {', '.join(builtin_names())})")
+        cfg = load_antenna(params["drive"])
+        if isinstance(cfg, MultiAxisConfig):
+            raise HTTPException(422, f"drive {params['drive']!r}: a design of the {' and '.join(cfg.axis_names)} "
+                                     f"axes; a drive fit takes one axis's design")
+
+
+def _selectors(row: LogRow, params: dict[str, Any]) -> tuple[list[str], list[str]]:
+    """The log's canonical (inputs, outputs): the request's, else its ``antid.test`` record's."""
+    given = {}
+    for key in ("input", "output"):
+        given[key] = params.get(key) or (row.meta or {}).get(key)
+        if not given[key]:
+            raise HTTPException(422, f"{key}: not given, and log {row.id} has no antid.test metadata naming it")
+    try:
+        return fieldlogs.parse_selectors(given["input"], given["output"], where=f"log {row.id}: ")
+    except fieldlogs.FieldLogError as exc:
+        raise HTTPException(422, str(exc)) from None
+
+
+def _check_topics(rows: Sequence[LogRow], params: dict[str, Any]) -> None:
+    """Refuse at once a selector whose topic the logs lack (the job would only fail later): an
+    output must be in every log, an input in one at least (a log of one axis's test need not
+    record the other axis's command); and a drive fit of several signals."""
+    for row in rows:
+        ins, outs = _selectors(row, params)
+        if "drive" in params and (len(ins), len(outs)) != (1, 1):
+            raise HTTPException(422, f"drive: the drive fit takes one input and one output, log {row.id} gives "
+                                     f"{len(ins)} × {len(outs)} ({', '.join(ins)} -> {', '.join(outs)})")
+        for key, sels, logs in (("input", ins, rows), ("output", outs, [row])):
+            for sel in sels:
+                topic = fieldlogs.parse_selector(sel).topic
+                if not any(topic in {c["topic"] for c in r.channels} for r in logs):
+                    topics = sorted(c["topic"] for c in row.channels)
+                    where = f"log {row.id} has" if len(logs) == 1 else "none of the logs has"
+                    raise HTTPException(422, f"{key} {sel!r}: {where} no topic {topic!r} "
+                                             f"(topics of log {row.id}: {', '.join(topics) or 'none'})")
+
+
+def queue_identification(svc: Services, log_ids: Sequence[str], params: dict[str, Any]) -> JobCreated:
+    """Check an identification of the stored logs ``log_ids`` and queue it.
+
+    Parameters
+    ----------
+    svc : Services
+        The service.
+    log_ids : sequence of str
+        The logs, one experiment each; the job's ``log`` is the first.
+    params : dict
+        The request's options (``IdentifyIn.model_dump(exclude_none=True)``); several logs
+        are kept in it as ``logs``.
+
+    Returns
+    -------
+    JobCreated
+        The queued job's id.
+
+    Raises
+    ------
+    HTTPException
+        404 for an unknown log, 422 for options that cannot apply to the logs.
+    """
+    _check_drive(params)
+    if len(log_ids) > 1:
+        params = {**params, "logs": list(log_ids)}
+    with svc.db.write() as s:
+        rows = [get_or_404(s, LogRow, log_id, "log") for log_id in log_ids]
+        _check_topics(rows, params)
+        job = JobRow(log_id=log_ids[0], params=params, state=JobState.QUEUED, progress=0.0, attempt=1)
+        s.add(job)
+        s.flush()
+        job_id = job.id
+    svc.runner.submit(job_id)
+    return JobCreated(job=job_id)
+
+
+@router.post("/identify", status_code=202, response_model=JobCreated,
+             responses={404: ERRORS[404], 422: ERRORS[422], 507: ERRORS[507]})
+def identify_logs(body: IdentifyLogsIn, svc: SvcDep) -> JobCreated:
+    """Start identification of one model from several stored logs, each one experiment of it
+    (an input a log does not excite is allowed); poll ``GET /v1/jobs/{job}``.
+    """
+    params = body.model_dump(exclude_none=True)
+    return queue_identification(svc, params.pop("logs"), params)
