@@ -31,8 +31,9 @@ def frequency_grid(doc: ModelDocument, fmin: float | None, fmax: float | None, n
 
 
 def frequency_response(doc: ModelDocument, f: np.ndarray) -> np.ndarray:
+    """The model's response matrix on ``f``, [frequency, output, input]."""
     try:
-        return doc.frequency_response(f)
+        return doc.response_matrix(f)
     except np.linalg.LinAlgError:
         raise AntidError("the model has a pole on the unit circle inside the requested band") from None
 
@@ -42,30 +43,58 @@ def _finite(x: np.ndarray) -> list[float | None]:
 
 
 def frf_payload(doc: ModelDocument, model_id: str, f: np.ndarray) -> dict:
-    h = frequency_response(doc, f)
-    with np.errstate(divide="ignore"):
-        mag_db = 20 * np.log10(np.abs(h))
-    return {"model": model_id, "frequency_hz": f.tolist(), "real": _finite(h.real), "imag": _finite(h.imag),
-            "magnitude_db": _finite(mag_db), "phase_deg": _finite(np.degrees(np.unwrap(np.angle(h))))}
+    """``/frf``: a 1 × 1 model's ``real``/``imag``/``magnitude_db``/``phase_deg`` (the response of
+    ``antid.model/1`` days), or, for several inputs or outputs, every element as ``H[output][input]``
+    of ``{"re", "im"}`` with the channels' selectors."""
+    H = frequency_response(doc, f)
+    if doc.shape == (1, 1):
+        h = H[:, 0, 0]
+        with np.errstate(divide="ignore"):
+            mag_db = 20 * np.log10(np.abs(h))
+        return {"model": model_id, "frequency_hz": f.tolist(), "real": _finite(h.real), "imag": _finite(h.imag),
+                "magnitude_db": _finite(mag_db), "phase_deg": _finite(np.degrees(np.unwrap(np.angle(h))))}
+    p, m = doc.shape
+    return {"model": model_id, "f": f.tolist(), "frequency_hz": f.tolist(),
+            "inputs": doc.selectors("inputs"), "outputs": doc.selectors("outputs"),
+            "H": [[{"re": _finite(H[:, o, i].real), "im": _finite(H[:, o, i].imag)} for i in range(m)]
+                  for o in range(p)]}
 
 
-def bode_png(doc: ModelDocument, model_id: str, f: np.ndarray) -> bytes:
-    """Magnitude and phase of the model, its modes marked (``antid.plots.plot_bode_overlay``
-    without a measured FRF; matplotlib's object API, no pyplot state)."""
+def bode_figure(doc: ModelDocument, model_id: str, f: np.ndarray):
+    """The Bode plot of the model as a matplotlib ``Figure`` (object API, no pyplot state): for
+    p outputs × m inputs a grid of 2p rows (magnitude above phase for each output) by m columns,
+    outputs down, inputs across; each element drawn by ``antid.plots.plot_bode_overlay`` without
+    a measured FRF, the modes marked. Call under ``_plot_lock``."""
     from matplotlib.figure import Figure
 
     from antid.plots import plot_bode_overlay
 
-    h = frequency_response(doc, f)
+    H = frequency_response(doc, f)
+    p, m = doc.shape
+    modes = [x.frequency_hz for x in doc.modes if x.kind != "rigid"]
+    fig = Figure(figsize=(8, 6) if (p, m) == (1, 1) else (1 + 4.5 * m, 1 + 4.5 * p), dpi=100,
+                 layout=None if (p, m) == (1, 1) else "constrained")
+    axes = fig.subplots(2 * p, m, sharex=True, squeeze=False)
+    for o, out in enumerate(doc.outputs):
+        for i, inp in enumerate(doc.inputs):
+            ax_mag, ax_ph = axes[2 * o, i], axes[2 * o + 1, i]
+            plot_bode_overlay(ax_mag, ax_ph, f, [("model", H[:, o, i])], modes=modes)
+            ax_mag.set_ylabel(f"|H| [dB {out.unit or 'output'}/{inp.unit or 'input'}]")
+            if (p, m) != (1, 1):
+                ax_mag.set_title(f"{inp.selector} -> {out.selector}", fontsize="medium")
+                if ax_mag.get_legend() is not None and (o, i) != (0, 0):
+                    ax_mag.get_legend().remove()   # one legend for the grid
+    title = " ".join(x for x in (doc.antenna, doc.axis, doc.kind, "model", model_id[:8]) if x)
+    if (p, m) == (1, 1):
+        axes[0, 0].set_title(f"{title}: {doc.inputs[0].selector} -> {doc.outputs[0].selector}")
+    else:
+        fig.suptitle(f"{title}: {m} inputs × {p} outputs")
+    return fig
+
+
+def bode_png(doc: ModelDocument, model_id: str, f: np.ndarray) -> bytes:
+    """``bode.png``: :func:`bode_figure` as a PNG."""
     with _plot_lock:
-        fig = Figure(figsize=(8, 6), dpi=100)
-        ax_mag, ax_ph = fig.subplots(2, 1, sharex=True)
-        plot_bode_overlay(ax_mag, ax_ph, f, [("model", h)],
-                          modes=[m.frequency_hz for m in doc.modes if m.kind != "rigid"])
-        unit_in, unit_out = doc.input_unit or "input", doc.output_unit or "output"
-        ax_mag.set_ylabel(f"|H| [dB {unit_out}/{unit_in}]")
-        title = " ".join(x for x in (doc.antenna, doc.axis, doc.kind, "model", model_id[:8]) if x)
-        ax_mag.set_title(f"{title}: {doc.input_selector} -> {doc.output_selector}")
         buf = io.BytesIO()
-        fig.savefig(buf, format="png")
+        bode_figure(doc, model_id, f).savefig(buf, format="png")
     return buf.getvalue()

@@ -2,11 +2,14 @@
 
 Logs: simulated one-minute tests of the two-axis reference antenna (``dsn34-2axis``), both axes
 excited at once, or one test per axis (the other's command held at zero). Truth: the selectors
-asked for, scipy's ``dfreqresp`` of each served element against the document's matrices, the
+asked for, python-control's frequency response of the document's matrices for every served element, the
 ``antid.model/2`` schema, the library's own one-line errors for what only identification finds.
 """
 from __future__ import annotations
 
+import io
+
+import control
 import numpy as np
 import pytest
 from _service_server import wait_job
@@ -74,6 +77,57 @@ def test_identify_a_log_with_lists_of_signals(api, ids, both_model, validate_mod
     assert (summary["input"], summary["output"]) == (",".join(INPUTS), ",".join(OUTPUTS))
 
 
+def test_frf_of_a_matrix_model_is_every_element(api, both_model):
+    from antid.modeldoc import ModelDocument
+
+    job, doc = both_model
+    f = np.geomspace(0.1, 20.0, 80)
+    r = api.get(f"/v1/models/{job['model']}/frf", params={"fmin": 0.1, "fmax": 20.0, "n": 80})
+    assert r.status_code == 200, r.text
+    frf = r.json()
+    np.testing.assert_allclose(frf["f"], f, rtol=1e-12)
+    assert frf["frequency_hz"] == frf["f"]
+    assert (frf["inputs"], frf["outputs"]) == (INPUTS, OUTPUTS)
+    assert "real" not in frf
+    H = np.array([[np.array(e["re"]) + 1j * np.array(e["im"]) for e in row] for row in frf["H"]])   # [out, in, f]
+    assert H.shape == (2, 2, 80)
+    np.testing.assert_allclose(H, ModelDocument.from_dict(doc).response_matrix(f).transpose(1, 2, 0), rtol=1e-10)
+    d = doc["discrete"]
+    sys = control.ss(d["A"], d["B"], d["C"], d["D"], doc["sample_time_s"])
+    np.testing.assert_allclose(H, sys.frequency_response(2 * np.pi * f).complex, rtol=1e-8)
+
+
+def test_frf_of_a_one_by_one_model_keeps_its_shape(api, ids):
+    r = api.post(f"/v1/logs/{ids['azimuth']}/identify", json={"input": AZ[0], "output": [AZ[1]]})
+    assert r.status_code == 202, r.text
+    job = wait_job(api, r.json()["job"])[-1]
+    assert job["state"] == "done", job
+    frf = api.get(f"/v1/models/{job['model']}/frf", params={"n": 50}).json()
+    assert set(frf) == {"model", "frequency_hz", "real", "imag", "magnitude_db", "phase_deg"}
+
+
+def test_bode_png_of_a_matrix_model_is_a_grid(api, both_model):
+    from matplotlib.image import imread
+
+    from antid.modeldoc import ModelDocument
+    from service.response import bode_figure, frequency_grid
+
+    job, doc = both_model
+    r = api.get(f"/v1/models/{job['model']}/bode.png", params={"n": 200})
+    assert r.status_code == 200 and r.headers["content-type"] == "image/png"
+    image = imread(io.BytesIO(r.content), format="png")
+    model = ModelDocument.from_dict(doc)
+    fig = bode_figure(model, job["model"], frequency_grid(model, None, None, 200))
+    w, h = fig.get_size_inches() * fig.dpi
+    assert image.shape[:2] == (round(h), round(w)) and h == pytest.approx(w)   # 2 × 2: a square grid
+    axes = fig.get_axes()
+    assert len(axes) == 8   # magnitude and phase of each of the four elements
+    titles = [ax.get_title() for ax in axes if ax.get_title()]
+    assert titles == [f"{i} -> {o}" for o in OUTPUTS for i in INPUTS]   # outputs down, inputs across
+    one = api.get(f"/v1/models/{job['model']}/bode.png").content
+    assert imread(io.BytesIO(one), format="png").shape == image.shape
+
+
 def test_identify_several_logs_as_one_experiment(api, ids, validate_model_document):
     body = {"logs": [ids["azimuth"], ids["elevation"]], "input": ",".join(INPUTS), "output": OUTPUTS}
     r = api.post("/v1/identify", json=body)
@@ -88,6 +142,8 @@ def test_identify_several_logs_as_one_experiment(api, ids, validate_model_docume
     validate_model_document(doc)
     assert (_selectors(doc, "inputs"), _selectors(doc, "outputs")) == (INPUTS, OUTPUTS)
     assert doc["provenance"]["logs"] == [f"log {ids['azimuth']}", f"log {ids['elevation']}"]
+    frf = api.get(f"/v1/models/{job['model']}/frf", params={"n": 20}).json()
+    assert len(frf["H"]) == 2 and all(len(row) == 2 for row in frf["H"])
 
     # a log merged into another's job: deleting it needs the job and model gone too
     r = api.delete(f"/v1/logs/{ids['elevation']}")

@@ -12,7 +12,7 @@ from starlette.concurrency import run_in_threadpool
 from antid.modeldoc import ModelDocument
 
 from ...response import bode_png, frequency_grid, frf_payload
-from ...schemas import FrfOut, ModelSummary
+from ...schemas import FrfMatrixOut, FrfOut, ModelSummary
 from ...tables import ModelRow
 from ..deps import ERRORS, Limit, Offset, Services, SvcDep, get_or_404
 
@@ -77,13 +77,16 @@ def _load_model_json(svc: Services, model_id: str) -> bytes:
     return body
 
 
-@router.get("/{model_id}/frf", response_model=FrfOut, responses={404: ERRORS[404], 422: ERRORS[422]})
+@router.get("/{model_id}/frf", response_model=FrfOut | FrfMatrixOut, responses={404: ERRORS[404], 422: ERRORS[422]})
 def get_frf(model_id: str, svc: SvcDep, fmin: FreqQuery = None, fmax: FreqQuery = None,
-            n: PointsQuery = 500) -> FrfOut:
-    """Frequency response on ``n`` log-spaced points in [fmin, fmax] (default: 3 decades below Nyquist).
+            n: PointsQuery = 500) -> FrfOut | FrfMatrixOut:
+    """Frequency response on ``n`` log-spaced points in [fmin, fmax] (default: 3 decades below Nyquist):
+    a 1 × 1 model's ``real``/``imag``/``magnitude_db``/``phase_deg``; for several inputs or outputs
+    every element, ``H[output][input]`` of ``{"re", "im"}``, with the ``inputs`` and ``outputs``.
     """
     doc = _model_doc(svc, model_id)
-    return FrfOut.model_validate(frf_payload(doc, model_id, frequency_grid(doc, fmin, fmax, n)))
+    payload = frf_payload(doc, model_id, frequency_grid(doc, fmin, fmax, n))
+    return (FrfOut if doc.shape == (1, 1) else FrfMatrixOut).model_validate(payload)
 
 
 @router.get("/{model_id}/bode.png", response_class=Response,
@@ -91,7 +94,8 @@ def get_frf(model_id: str, svc: SvcDep, fmin: FreqQuery = None, fmax: FreqQuery 
                        404: ERRORS[404], 422: ERRORS[422]})
 def get_bode(model_id: str, svc: SvcDep, fmin: FreqQuery = None, fmax: FreqQuery = None,
              n: Annotated[int, Query(ge=2, le=5000)] = 500) -> Response:
-    """A Bode plot of the model (PNG), its modes marked.
+    """A Bode plot of the model (PNG), its modes marked; for several inputs or outputs a grid of
+    elements, outputs down and inputs across (magnitude above phase).
     """
     doc = _model_doc(svc, model_id)
     return Response(bode_png(doc, model_id, frequency_grid(doc, fmin, fmax, n)), media_type="image/png")
