@@ -219,3 +219,71 @@ def test_pages_load_within_the_budget_with_200_models(chromium, shots, tmp_path)
           {p: (round(best[p]), round(statistics.median(t))) for p, t in times.items()})
     slow = {p: v for p, v in best.items() if v > LOAD_BUDGET_MS}
     assert not slow, f"pages over {LOAD_BUDGET_MS} ms: {slow} (all: {times})"
+
+
+def test_a_two_by_two_model_on_the_page(chromium, shots, tmp_path):
+    # a two-axis test, both axes excited: identified by the page's form with both inputs and
+    # outputs (the log's metadata preselects them), the model drawn as its 2 x 2 matrix
+    import math
+
+    from antid import load_antenna, simulate_test
+    from antid.simulate import write_test
+
+    inputs, outputs = ["/az/rate_cmd", "/el/rate_cmd"], ["/az/encoder", "/el/encoder"]
+    log = tmp_path / "dsn34-2axis.mcap"
+    write_test(simulate_test(load_antenna("dsn34-2axis"), excite="both", duration_s=60.0, seed=3), log)
+    srv = Server(tmp_path / "store", token=TOKEN, workers=1).start()
+    try:
+        api = srv.client()
+        context, page, errors = browser_page(chromium)
+        page.goto(srv.url + "/login")
+        page.fill("input[name=token]", TOKEN)
+        page.click("button[type=submit]")
+        wait_ready(page)
+        page.goto(srv.url + "/logs")
+        wait_ready(page)
+        page.set_input_files("#log-file", str(log))
+        page.wait_for_selector("#log-summary")
+        chosen = "(s) => [...s.selectedOptions].map((o) => o.value)"
+        assert page.eval_on_selector("#identify-input", chosen) == inputs
+        assert page.eval_on_selector("#identify-output", chosen) == outputs
+        page.select_option("#identify-output", outputs)   # as a user would pick them
+        page.click("#identify-start")
+        for _ in range(1200):
+            if page.get_attribute("body", "data-job") or page.inner_text("#identify .error"):
+                break
+            page.wait_for_timeout(100)
+        assert page.get_attribute("body", "data-job") == "done", page.inner_text("#selected")
+        job = api.get(f"/v1/jobs/{page.get_attribute('#jobs .card', 'data-job')}").json()
+        assert (job["params"]["input"], job["params"]["output"]) == (inputs, outputs)
+
+        page.click("#open-model")
+        wait_ready(page)
+        page.wait_for_selector("body[data-overlays='1']", timeout=30_000)
+        model_id = page.url.rsplit("/", 1)[1]
+        assert model_id == job["model"]
+        doc = api.get(f"/v1/models/{model_id}").json()
+        cells = page.query_selector_all("#bode .chart[data-element]")
+        assert [c.get_attribute("data-element") for c in cells] == ["0,0", "0,1", "1,0", "1,1"]
+        assert [c.query_selector("h3").inner_text() for c in cells] == [f"{i} → {o}" for o in outputs for i in inputs]
+        assert all(len(c.query_selector_all(".uplot")) == 2 for c in cells)   # magnitude and phase each
+        assert "measured: H1" in page.inner_text("#overlays")
+        # the modes table: each mode's shape over the outputs, magnitude and phase, as the JSON's
+        heads = [th.inner_text() for th in page.query_selector_all("#modes thead th")]
+        assert heads[-2:] == [f"shape {o}" for o in outputs]
+        rows = page.query_selector_all("#modes tbody tr")
+        assert len(rows) == len(doc["modes"])
+        for row, mode in zip(rows, doc["modes"]):
+            shown = [td.inner_text() for td in row.query_selector_all("td")][-2:]
+            if mode.get("shape") is None:
+                assert shown == ["—", "—"]
+                continue
+            want = [f"{page.evaluate('(v) => fmt(v, 3)', math.hypot(re, im))} ∠{math.degrees(math.atan2(im, re)):.0f}°"
+                    for re, im in zip(mode["shape"]["re"], mode["shape"]["im"])]
+            assert shown == want
+        page.screenshot(path=shots / "web-model-2x2.png", full_page=True)
+        # no analytical reference of a two-axis model (no design of one axis): its 404 is expected
+        assert not [e for e in errors if "status of 404" not in e], errors
+        context.close()
+    finally:
+        srv.stop()

@@ -499,17 +499,31 @@ function logSummary(log) {
       el("dl", {class: "kv"}, Object.entries(meta).flatMap(([k, v]) => [el("dt", {text: k}), el("dd", {text: v})]))) : "");
 }
 
+function commaList(text) {   // "a, b" -> ["a", "b"]; a comma inside [NAME] is the name's (fieldlogs.parse_selectors)
+  return (text || "").split(/,(?![^\[\]]*\])/).map((x) => x.trim()).filter(Boolean);
+}
+
 function identifyForm(log, designs, onJob) {
   const meta = log.metadata || {};
   const sels = [...new Set((log.signals || []).map((s) => s.selector).concat(log.channels.map((c) => c.topic)))];
-  const select = (name, def) => el("select", {name, id: `identify-${name}`},
-    sels.map((s) => el("option", {value: s, selected: s === def, text: s})));
+  // several inputs and outputs (m × p): the metadata's comma lists preselected; Ctrl/Shift-click for more
+  const select = (name, def) => {
+    const want = new Set(commaList(def));
+    return el("select", {name, id: `identify-${name}`, multiple: true, size: Math.min(Math.max(sels.length, 2), 6)},
+      sels.map((s) => el("option", {value: s, selected: want.has(s), text: s})));
+  };
   const input = select("input", meta.input), output = select("output", meta.output);
+  const chosen = (sel) => {   // one selector as a string (as before), several as a list
+    const v = [...sel.selectedOptions].map((o) => o.value);
+    return v.length === 1 ? v[0] : v.length ? v : undefined;
+  };
   const order = el("input", {type: "number", name: "order", id: "identify-order", min: 1, max: 40, placeholder: "auto (BIC)"});
   const holdout = el("input", {type: "number", name: "holdout", id: "identify-holdout", min: 0.05, max: 0.9, step: 0.05, value: 0.3});
   const noHoldout = el("input", {type: "checkbox", id: "identify-no-holdout"});
+  // the drive fit is one input's and one output's: its design preselected only for a one-axis test
+  const single = commaList(meta.input).length === 1 && commaList(meta.output).length === 1;
   const drive = el("select", {name: "drive", id: "identify-drive"}, el("option", {value: "", text: "none"}),
-    designs.map((d) => el("option", {value: d, selected: meta.antenna === d, text: d})));
+    designs.map((d) => el("option", {value: d, selected: single && meta.antenna === d, text: d})));
   const error = el("p", {class: "error", role: "alert"});
   const button = el("button", {type: "submit", class: "primary", id: "identify-start", text: "Identify"});
   const form = el("form", {id: "identify"},
@@ -519,7 +533,7 @@ function identifyForm(log, designs, onJob) {
   form.addEventListener("submit", async (e) => {
     e.preventDefault();
     error.textContent = "";
-    const body = {input: input.value, output: output.value,
+    const body = {input: chosen(input), output: chosen(output),
                   holdout: noHoldout.checked ? "none" : Number(holdout.value || 0.3)};
     if (order.value) body.order = Number(order.value);
     if (drive.value) body.drive = drive.value;
