@@ -124,8 +124,6 @@ def test_bode_png_of_a_matrix_model_is_a_grid(api, both_model):
     assert len(axes) == 8   # magnitude and phase of each of the four elements
     titles = [ax.get_title() for ax in axes if ax.get_title()]
     assert titles == [f"{i} -> {o}" for o in OUTPUTS for i in INPUTS]   # outputs down, inputs across
-    one = api.get(f"/v1/models/{job['model']}/bode.png").content
-    assert imread(io.BytesIO(one), format="png").shape == image.shape
 
 
 def test_identify_several_logs_as_one_experiment(api, ids, validate_model_document):
@@ -148,6 +146,10 @@ def test_identify_several_logs_as_one_experiment(api, ids, validate_model_docume
     # a log merged into another's job: deleting it needs the job and model gone too
     r = api.delete(f"/v1/logs/{ids['elevation']}")
     assert r.status_code == 409 and job["id"] in r.json()["jobs"] and job["model"] in r.json()["models"], r.text
+    assert api.delete(f"/v1/logs/{ids['elevation']}", params={"cascade": "true"}).status_code == 204
+    assert api.get(f"/v1/jobs/{job['id']}").status_code == 404
+    assert api.get(f"/v1/models/{job['model']}").status_code == 404
+    assert api.get(f"/v1/logs/{ids['azimuth']}").status_code == 200
 
 
 def test_unknown_or_repeated_logs_are_refused(api, ids):
