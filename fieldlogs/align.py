@@ -267,7 +267,7 @@ def align(path: str, series: dict[str, Series], rate_hz: float, metadata: dict[s
 
 def read_signals(path: str | os.PathLike, selectors: Sequence[str], rate_hz: float | None = None, *,
                  progress: Progress | None = None, limits: DecodeLimits | None = None,
-                 constant_ok: Sequence[str] = ()) -> Recording:
+                 constant_ok: Sequence[str] = (), optional: Sequence[str] = ()) -> Recording:
     """Read signals of a field log onto one uniform grid.
 
     Grid sample ``k`` is at ``t0_ns + k * round(1e9 / rate_hz)`` ns; each signal is placed
@@ -292,6 +292,9 @@ def read_signals(path: str | os.PathLike, selectors: Sequence[str], rate_hz: flo
     constant_ok : sequence of str
         Selectors that may be constant: the command of an axis held still while another is
         tested (the caller decides whether any log excites it).
+    optional : sequence of str
+        Selectors that may be absent from the log (an axis's command a one-axis test did not
+        record): left out of ``Recording.signals`` instead of an error.
 
     Returns
     -------
@@ -331,8 +334,11 @@ def read_signals(path: str | os.PathLike, selectors: Sequence[str], rate_hz: flo
         raise FieldLogError(f"{path}: no signals selected")
     scan = scan_log(path, sels, progress=scaled(progress, 0.0, 0.9), limits=limits)
     series = {}
+    absent_ok = {str(parse_selector(c)) for c in optional}
     for sel in sels:
         key = str(sel)
+        if key not in scan.series and key in absent_ok:
+            continue
         if key not in scan.series:
             topics = {c.topic for c in scan.channels.values()}
             if sel.topic in scan.undecoded:

@@ -74,3 +74,31 @@ def test_bad_input_one_line_errors():
         identify([rec, other], INPUTS, OUTPUTS)
     with pytest.raises(IdentificationError, match="/el/tachometer"):
         identify([rec], INPUTS, [OUTPUTS[0], "/el/tachometer"])
+
+
+def test_a_log_without_the_other_axis_command_is_one_experiment(tmp_path):
+    # a one-axis test that never recorded the other axis's command: that input is absent from
+    # the log (design.md: allowed), the model's column for it comes from the other log
+    from antid import identify_logs
+    from fieldlogs import write_log
+
+    paths = []
+    for k, excite in enumerate(((0,), (1,))):
+        rec = recording(duration_s=150.0, seed=5 + k, excite=excite)
+        keep = [INPUTS[excite[0]], *OUTPUTS]
+        period = int(round(1e9 / rec.rate_hz))
+        path = tmp_path / f"axis{k}.mcap"
+        write_log(path, {s: (0, period, rec.signals[s]) for s in keep}, {"sample_rate_hz": "200"})
+        paths.append(path)
+    doc = identify_logs(paths, INPUTS, OUTPUTS).model
+    assert doc.shape == (2, 2)
+    f = np.linspace(0.5, 6.0, 200)
+    err = np.abs(20 * np.log10(np.abs(doc.response_matrix(f) / continuous().response_matrix(f, None))))
+    assert np.median(err) < 0.1
+
+
+def test_the_drive_fit_refuses_a_two_axis_design():
+    from antid import load_antenna
+
+    with pytest.raises(IdentificationError, match="one axis"):
+        identify([recording(duration_s=60.0)], INPUTS[0], OUTPUTS[0], drive=load_antenna("dsn34-2axis"))

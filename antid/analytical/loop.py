@@ -22,6 +22,7 @@ from antid import __version__
 from antid.analytical.antennas import AntennaConfig
 from antid.analytical.drive import UNITS, drive_system
 from antid.analytical.modal import check_sampling, discretize, modal_state_space
+from antid.errors import AntidError
 from antid.lti import StateSpaceMatrices, pole_frequency_damping
 from antid.modeldoc import Channel, Mode, ModelDocument, Param, anti_resonances
 
@@ -123,6 +124,9 @@ def analytical_document(cfg: AntennaConfig, dt: float | None = None) -> ModelDoc
     ...
     antid.errors.AntidError: sample time 0.2 s is longer than pi/max(omega) = 0.129199 s (mode at 3.87 Hz, ...)
     """
+    if not isinstance(cfg, AntennaConfig):
+        raise AntidError(f"{cfg.source}: {cfg.name} has the axes {', '.join(cfg.axis_names)}: its analytical "
+                         f"model is antid.analytical.axes.coupled_document")
     dt = 1.0 / cfg.sample_rate_hz if dt is None else float(dt)
     check_sampling(cfg.structure_model().omega, dt)
     siso = rate_to_encoder(cfg)

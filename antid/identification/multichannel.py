@@ -627,6 +627,9 @@ def identify(recordings: Sequence, input: str | Sequence[str], output: str | Seq
     [(5.0, [(1+0j), (-0.4+0j)])]
     """
     ins, outs = _selector_lists(input, output)
+    if drive is not None and not hasattr(drive, "drive"):
+        raise IdentificationError(f"the drive fit takes the configuration of one axis; {drive.name} has the axes "
+                                  f"{', '.join(drive.axis_names)}")
     if len(ins) == 1 and len(outs) == 1:
         if integrators is not None and not isinstance(integrators, int):
             integrators = list(integrators)[0]
@@ -702,6 +705,6 @@ def identify_logs(paths: Sequence[str | Path], input: str | Sequence[str] | None
     recs = []
     for k, p in enumerate(paths):
         part = scaled(progress, 0.3 * k / len(paths), 0.3 * (k + 1) / len(paths))
-        recs.append(read_signals(str(p), ins + outs, progress=part, constant_ok=ins))
+        recs.append(read_signals(str(p), ins + outs, progress=part, constant_ok=ins, optional=ins))
     return identify(recs, ins, outs, order=order, drive=drive, holdout=holdout,
                     progress=scaled(progress, 0.3, 1.0), integrators=integrators)
