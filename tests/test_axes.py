@@ -163,9 +163,9 @@ def test_commands_of_one_axis_refuse_two_with_one_line():
     assert load_axis("dsn34", "antid model") == load_antenna("dsn34")
 
 
-def test_cli_model_and_study_refuse_a_two_axis_antenna(capsys):
+def test_cli_study_refuses_a_two_axis_antenna(capsys):
+    # the drive study varies one axis's drive; ``antid model`` gives the coupled document instead
     from antid_cli import main
-    assert main(["model", "dsn34-2axis"]) == 2
     assert main(["study", "dsn34-2axis", "--parameter", "k_g", "--factors", "1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 2 and all(line.startswith("error: built-in dsn34-2axis: describes") for line in err)
+    assert len(err) == 1 and err[0].startswith("error: built-in dsn34-2axis: describes")
