@@ -9,6 +9,7 @@ from _coupled import FREQ, INPUTS, OUTPUTS, continuous, mac, recording
 
 from antid import IdentificationError, identify, mode_shapes
 from antid.identification.multichannel import frf_matrix
+from fieldlogs import Recording
 
 
 def _check_against_truth(doc, fs: float):
@@ -102,3 +103,36 @@ def test_the_drive_fit_refuses_a_two_axis_design():
 
     with pytest.raises(IdentificationError, match="one axis"):
         identify([recording(duration_s=60.0)], INPUTS[0], OUTPUTS[0], drive=load_antenna("dsn34-2axis"))
+
+
+def test_one_force_28_accelerometers_short_log():
+    # a beam-like structure at 1 kHz, 4 s: one force, 28 accelerometers (no integrator), six
+    # modes with sine shapes over the sensors; every mode found with its shape. The short record
+    # leaves the coarsest subspace rung too few samples for 29 channels: the finer rung below it
+    # owns the low modes (12, 19 Hz)
+    from antid.lti import c2d, simulate_discrete
+
+    rng = np.random.default_rng(0)
+    fs, N, p = 1000.0, 4000, 28
+    f = np.array([12.0, 19.0, 27.0, 41.0, 55.0, 73.0])
+    zeta = np.array([0.02, 0.015, 0.02, 0.01, 0.02, 0.015])
+    shapes = np.array([np.sin((k + 1) * np.pi * np.linspace(0.03, 0.97, p)) for k in range(len(f))])
+    n = 2 * len(f)
+    A, B, C, D = np.zeros((n, n)), np.zeros((n, 1)), np.zeros((p, n)), np.zeros((p, 1))
+    for k, (fk, zk) in enumerate(zip(f, zeta)):
+        w = 2 * np.pi * fk
+        A[2 * k:2 * k + 2, 2 * k:2 * k + 2] = [[0, 1], [-w * w, -2 * zk * w]]
+        B[2 * k + 1, 0] = shapes[k, 3]                  # the force at sensor 3
+        C[:, 2 * k], C[:, 2 * k + 1] = -w * w * shapes[k], -2 * zk * w * shapes[k]   # acceleration
+        D[:, 0] += shapes[k] * shapes[k, 3]
+    u = rng.standard_normal(N)
+    y = simulate_discrete(*c2d(A, B, C, D, 1 / fs), u[:, None])
+    y += 0.01 * y.std(axis=0) * rng.standard_normal(y.shape)
+    names = [f"/acc{j}" for j in range(p)]
+    rec = Recording("beam", fs, 0, {"/force": u, **dict(zip(names, y.T))}, [(0, N)], {}, [])
+    doc = identify([rec], "/force", names, integrators=0).model
+    flexible = [m for m in doc.modes if m.kind == "flexible"]
+    for fk, zk, shape in zip(f, zeta, shapes):
+        m = min(flexible, key=lambda m: abs(m.frequency_hz - fk))
+        assert abs(m.frequency_hz / fk - 1) < 0.005 and abs(m.damping / zk - 1) < 0.1, (fk, m)
+        assert mac(m.shape, shape) > 0.99

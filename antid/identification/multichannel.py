@@ -62,6 +62,7 @@ if TYPE_CHECKING:
     from antid.analytical.antennas import AntennaConfig
 
 MERGE_DISTANCE = 0.02     # candidates closer than this (relative s-plane distance) are one
+OE_SISO_PARAMS = 60       # _choose: parameters of a single-channel output-error polish (12 states, one record)
 
 
 @dataclass
@@ -241,7 +242,10 @@ def _band_and_integrators(per_log, fs: float, outputs: list[str], metadata: dict
         recs = [r for _, rs, exc in per_log if exc[i] for r in rs]
         T = max(len(u) for u, _ in recs) / fs
         for o in range(p):
-            frf = _element_frf(recs, fs, i, o)
+            try:
+                frf = _element_frf(recs, fs, i, o)
+            except IdentificationError as exc:      # a constant output, NaN: name the signal
+                raise IdentificationError(f"{outputs[o]}: {exc}") from None
             try:
                 b = fit_band(frf, fs, T)
             except IdentificationError:
@@ -291,25 +295,27 @@ def _candidates(est, fs: float, band, nI, where: str, progress: Progress | None)
     f_top = f_hi, f_hi/2.5, f_hi/6.25, each rung's stable modes and automatic-order poles in
     the band it owns (``pipeline.pole_candidates``: above the next rung's fs_d/4, up to its own
     fs_d/4 and 0.8 f_hi; the last rung all below), duplicates within MERGE_DISTANCE merged."""
-    cands: list[tuple[float, float]] = []
-    diagrams = []
+    rungs = []
     f_top = band[1]
-    while len(diagrams) < 3 and (not diagrams or f_top * 5 <= fs):
-        last = len(diagrams) == 2 or f_top / 2.5 * 5 > fs
+    while len(rungs) < 3 and (not rungs or f_top * 5 <= fs):
+        last = len(rungs) == 2 or f_top / 2.5 * 5 > fs
         try:
             diag, poles = diagram(est, fs, f_top, nI)
         except IdentificationError:
-            break
+            break               # too few samples at this rate: the rung before owns the rest
         q, q_next = decimation_factor(fs, f_top), decimation_factor(fs, f_top / 2.5)
         lo = 0.0 if last else fs / (4 * q_next)
-        hi = min(fs / (4 * q), 0.8 * band[1]) if diagrams else band[1]
-        found = list(diag.stable_modes(f_max=hi)) + [tuple(r) for r in poles]
-        for c in found:
+        hi = min(fs / (4 * q), 0.8 * band[1]) if rungs else band[1]
+        rungs.append((lo, hi, diag, poles))
+        report(progress, len(rungs) / 3, f"subspace: rung {len(rungs)}")
+        f_top /= 2.5
+    cands: list[tuple[float, float]] = []
+    for k, (lo, hi, diag, poles) in enumerate(rungs):
+        lo = 0.0 if k == len(rungs) - 1 else lo
+        for c in list(diag.stable_modes(f_max=hi)) + [tuple(r) for r in poles]:
             if lo <= c[0] <= hi and all(pole_distance(c, d) > MERGE_DISTANCE for d in cands):
                 cands.append((float(c[0]), float(c[1])))
-        diagrams.append(diag)
-        report(progress, len(diagrams) / 3, f"subspace: rung {len(diagrams)}")
-        f_top /= 2.5
+    diagrams = [r[2] for r in rungs]
     if not diagrams:
         raise IdentificationError(f"{where}: too few samples for any subspace model")
     return sorted(cands), diagrams
@@ -495,14 +501,20 @@ def _centred(records):
 
 
 def _choose(fit: MimoFit, est, val, fs: float, nI: list[int]) -> tuple[tuple[str, StateSpaceMatrices], dict]:
-    """The refined model, or on short records (≤ ``pipeline.OE_MAX_SAMPLES``) with a held-out
-    part its output-error polish (``refine.output_error``) when that simulates the held-out part
-    better (100 − the simulation fit, mean over the outputs, ``verdict.simulate_compare``):
-    the rule of ``pipeline._candidates``, for the records where few lines and few Welch
-    averages leave the frequency-domain fit noisy."""
+    """The refined model, or on short records (≤ ``pipeline.OE_MAX_SAMPLES``, and no more work
+    than a single-channel polish of that many samples) with a held-out part its output-error
+    polish (``refine.output_error``) when that simulates the held-out part better (100 − the
+    simulation fit, mean over the outputs, ``verdict.simulate_compare``): the rule of
+    ``pipeline._candidates``, for the records where few lines and few Welch averages leave
+    the frequency-domain fit noisy."""
     ss, _ = _model(fit, fs)
     cands = {"refined": ss}
-    if val is not None and sum(len(u) for u, _ in est) <= OE_MAX_SAMPLES:
+    n, m, p = ss.A.shape[0], ss.B.shape[1], ss.C.shape[0]
+    samples = sum(len(u) for u, _ in est)
+    # its parameters: the poles, B, C, D, each record's initial state; the work (a simulation per
+    # parameter and iteration) bounded by the single-channel polish's at its sample limit
+    params = n + n * m + p * n + p * m + len(est) * n
+    if val is not None and samples <= OE_MAX_SAMPLES and samples * params <= OE_MAX_SAMPLES * OE_SISO_PARAMS:
         oe = output_error(*ss.matrices, _centred(est), 1 / fs, ftol=1e-6)
         try:
             d2c(*oe, 1 / fs)
