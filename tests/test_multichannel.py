@@ -53,6 +53,7 @@ def test_both_axes_excited_together(validate_model_document):
     json.dumps(d)
 
 
+@pytest.mark.slow   # the project's simulator's merged case runs by default (test_multichannel_antenna)
 def test_two_one_axis_tests_merged():
     az = recording(seed=2, excite=(0,), name="az")
     el = recording(seed=3, excite=(1,), name="el")
@@ -85,7 +86,7 @@ def test_a_log_without_the_other_axis_command_is_one_experiment(tmp_path):
 
     paths = []
     for k, excite in enumerate(((0,), (1,))):
-        rec = recording(duration_s=150.0, seed=5 + k, excite=excite)
+        rec = recording(duration_s=60.0, seed=5 + k, excite=excite)
         keep = [INPUTS[excite[0]], *OUTPUTS]
         period = int(round(1e9 / rec.rate_hz))
         path = tmp_path / f"axis{k}.mcap"
