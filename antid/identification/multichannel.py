@@ -62,6 +62,7 @@ if TYPE_CHECKING:
     from antid.analytical.antennas import AntennaConfig
 
 MERGE_DISTANCE = 0.02     # candidates closer than this (relative s-plane distance) are one
+REFIT_MAX_LINES = 40_000  # lines of the all-data refit, at most (every k-th: 1 kHz x 1 h holds 10⁵ in 0.05-29 Hz)
 OE_SISO_PARAMS = 60       # _choose: parameters of a single-channel output-error polish (12 states, one record)
 
 
@@ -474,6 +475,9 @@ def identify_multichannel(recordings: Sequence, inputs: Sequence[str], outputs: 
         with ThreadPoolExecutor(max_workers=1) as side:
             checking = side.submit(_validate, chosen[1], fit, est, val, fs, split, inputs, outputs, holdout)
             all_lines = mimo_line_data(records, fs, band) if val is not None else lines
+            # a subset of the lines is the same ML criterion with the same per-line noise (``refine.thin_lines``):
+            # memory bounded by the line count, not by the log's length
+            all_lines = _thin(all_lines, REFIT_MAX_LINES, SELECT_SPACING_HZ)
             fit = refine_mimo(all_lines, 1 / fs, fit.freq_hz, fit.damping, fit.real_rates, nI, select=False,
                               progress=scaled(progress, 0.8, 0.95))
             validation = checking.result()
