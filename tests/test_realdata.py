@@ -284,7 +284,8 @@ def test_twomass_one_model_of_both_angles(twomass_both_angles):
 
 
 @pytest.mark.xfail(strict=True, reason="the 1 x 2 model misses the 101-254 Hz band of both angles, which each "
-                                       "single-output model fits (a 300 Hz mode the shared search does not find)")
+                                       "single-output model fits: with poles common to both angles the fit's cost is "
+                                       "~30 x its noise, and a pole added near 300 Hz runs undamped to 406 Hz")
 def test_twomass_one_model_of_both_angles_whole_band(twomass_both_angles):
     for o in ("/theta_mx", "/theta_my"):
         assert all(ok for _, ok in _frf_checks(twomass_both_angles, o))

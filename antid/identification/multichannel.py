@@ -365,9 +365,11 @@ def _thin(lines: list[MimoLines], max_lines: int, max_spacing_hz: float) -> list
 
 
 def _modes(fit: MimoFit, nI: list[int], band: tuple[float, float]) -> list[Mode]:
-    """The rigid body and one entry per rank-one part of each mode (two modes at one frequency,
-    e.g. of two identical axes, are two entries), with the shape and the participation of the
-    continuous residue: a ZOH scales the discrete one by (e^{sΔt} − 1)/s (2.33–2.34)."""
+    """The rigid body and each pole pair once (design.md), with the shape and participation of
+    its residue's leading part, continuous: a ZOH scales the discrete participation by
+    (e^{sΔt} − 1)/s (2.33–2.34). A pole whose residue keeps rank two (two modes at one frequency,
+    e.g. the drives of two identical axes; :meth:`MimoFit.mode_parts`) has no single shape the
+    data can pin: ``resolved`` is false, and the state space holds both parts."""
     modes = [Mode(0.0, 0.0, kind="rigid")] if any(nI) else []
     for j, parts in enumerate(fit.mode_parts()):
         f, z = float(fit.freq_hz[j]), float(fit.damping[j])
@@ -375,12 +377,12 @@ def _modes(fit: MimoFit, nI: list[int], band: tuple[float, float]) -> list[Mode]
         sc = complex(-z * w, w * np.sqrt(1 - z * z))
         zoh = sc / (np.exp(sc * fit.dt) - 1)
         ci = {"frequency_hz": fit.ci_freq[j].tolist(), "damping": fit.ci_damping[j].tolist()}
-        # resolved: inside the fitted band, its frequency interval within its half-power bandwidth
-        resolved = bool(f <= band[1] and np.isfinite(fit.ci_freq[j]).all()
+        # resolved: one shape, inside the fitted band, its frequency interval within its half-power bandwidth
+        resolved = bool(len(parts) == 1 and f <= band[1] and np.isfinite(fit.ci_freq[j]).all()
                         and fit.ci_freq[j][1] - fit.ci_freq[j][0] <= 2 * z * f)
-        for psi, L in parts:
-            modes.append(Mode(f, z, ci95=ci, resolved=resolved, shape=tuple(complex(x) for x in psi),
-                              participation=tuple(complex(x) for x in L * zoh)))
+        psi, L = parts[0]
+        modes.append(Mode(f, z, ci95=ci, resolved=resolved, shape=tuple(complex(x) for x in psi),
+                          participation=tuple(complex(x) for x in L * zoh)))
     return modes
 
 
