@@ -149,6 +149,22 @@ def _lifespan(settings: Settings):
     return lifespan
 
 
+def _add_docs(app: FastAPI) -> None:
+    """``/openapi.json`` and ``/docs`` (Swagger UI) behind :func:`service.api.deps.require_token`."""
+    from fastapi import Depends
+    from fastapi.openapi.docs import get_swagger_ui_html
+
+    from service.api.deps import require_token
+
+    @app.get("/openapi.json", include_in_schema=False, dependencies=[Depends(require_token)])
+    async def openapi_document() -> JSONResponse:
+        return JSONResponse(app.openapi())
+
+    @app.get("/docs", include_in_schema=False, dependencies=[Depends(require_token)])
+    async def docs_page():
+        return get_swagger_ui_html(openapi_url="/openapi.json", title="antid API")
+
+
 def create_app(settings: Settings, host: str = "127.0.0.1") -> FastAPI:
     """The service over ``settings.store`` and ``settings.db``; workers start with the app.
 
@@ -167,9 +183,13 @@ def create_app(settings: Settings, host: str = "127.0.0.1") -> FastAPI:
         the store and the database's lease, migrates the database, starts the workers and stops
         them at the end (``DatabaseInUse``, ``StoreInUse``: another server has them).
     """
+    # the OpenAPI document and its docs page are served like every /v1 route: with a token
+    # configured, only to its holder (or the page's session)
     app = FastAPI(title="antid", version=__version__, lifespan=_lifespan(settings),
+                  docs_url=None, redoc_url=None, openapi_url=None,
                   description="System identification of antenna servo axes: upload MCAP field logs, "
                               "run identification jobs, fetch antid.model/2 documents.")
+    _add_docs(app)
     app.state.host_names = LOOPBACK_NAMES | {host.strip("[]").lower()}
     app.add_middleware(BoundedBodies)
     _add_error_handlers(app)

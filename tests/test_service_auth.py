@@ -135,3 +135,11 @@ def test_openapi_documents_the_auth_errors(open_api):
             assert responses[code]["content"]["application/json"]["schema"] == {"$ref": "#/components/schemas/ErrorOut"}
     params = {p["name"] for p in doc["paths"]["/v1/logs"]["post"].get("parameters", [])}
     assert "x-antid-request" in params
+
+
+def test_the_openapi_document_and_docs_need_the_token(api):
+    # with a token, the API's own description is the token holder's too (issue 21: every route 401)
+    bare = TestClient(api.app)
+    for path in ("/openapi.json", "/docs"):
+        assert bare.get(path).status_code == 401, path
+        assert api.get(path).status_code == 200, path

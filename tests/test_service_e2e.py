@@ -17,6 +17,7 @@ pytestmark = pytest.mark.timeout(300)
 TOKEN = "e2e-token"
 
 
+@pytest.mark.parametrize("db_url", SERVICE_BACKENDS_PG_SLOW, indirect=True)
 def test_killed_worker_and_crashed_server_never_leave_jobs_running(tmp_path, db_url, slow_log):
     small = make_log(tmp_path / "small.mcap", mode_hz=3.1, seed=6).read_bytes()
     server = Server(tmp_path / "store", db_url, workers=1).start()

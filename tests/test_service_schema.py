@@ -41,7 +41,8 @@ def live(service_db, tmp_path_factory):
         job = wait_job(c, c.post(f"/v1/logs/{log_id}/identify", json={}).json()["job"])[-1]
         assert job["state"] == "done", job
         ids = {"log_id": log_id, "job_id": job["id"], "model_id": job["model"]}
-        yield schemathesis.openapi.from_asgi("/openapi.json", http_only), ids
+        yield schemathesis.openapi.from_asgi("/openapi.json", http_only,
+                                             headers={"Authorization": f"Bearer {TOKEN}"}), ids
 
 
 @pytest.mark.parametrize("service_db", SERVICE_BACKENDS_PG_SLOW, indirect=True)

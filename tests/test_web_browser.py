@@ -196,6 +196,7 @@ def test_the_page_end_to_end(chromium, server, shots, tmp_path):
     context.close()
 
 
+@pytest.mark.slow   # a timed check; bench/bench_web.py prints the figures
 def test_pages_load_within_the_budget_with_200_models(chromium, shots, tmp_path):
     from antid import load_antenna
     from antid.identification.pipeline import identify_logs
@@ -221,6 +222,7 @@ def test_pages_load_within_the_budget_with_200_models(chromium, shots, tmp_path)
     assert not slow, f"pages over {LOAD_BUDGET_MS} ms: {slow} (all: {times})"
 
 
+@pytest.mark.slow   # 19 s: a 2 x 2 job to done, then the page; the walk of test_the_page_end_to_end stays default
 def test_a_two_by_two_model_on_the_page(chromium, shots, tmp_path):
     # a two-axis test, both axes excited: identified by the page's form with both inputs and
     # outputs (the log's metadata preselects them), the model drawn as its 2 x 2 matrix
