@@ -23,6 +23,7 @@ class SignalInfo:
     gaps: int                  # spacings above 2 nominal periods
     gap_s: float               # time inside those gaps
     nonfinite: int             # NaN / inf samples
+    constant: bool = False     # every finite sample equal (or none): a command held still excites nothing
 
 
 @dataclass
@@ -54,6 +55,13 @@ class LogInfo:
         return asdict(self)
 
 
+def _constant(values: np.ndarray) -> bool:
+    finite = np.isfinite(values)
+    if not finite.any():
+        return True
+    return bool(np.min(values, where=finite, initial=np.inf) == np.max(values, where=finite, initial=-np.inf))
+
+
 def inspect_log(path: str | os.PathLike, progress: Progress | None = None, *,
                 limits: DecodeLimits | None = None) -> LogInfo:
     """Describe a field log, decoding every channel it can (files without summary by streaming).
@@ -79,7 +87,7 @@ def inspect_log(path: str | os.PathLike, progress: Progress | None = None, *,
             rate_hz=1e9 / period if period > 0 else None,
             start_ns=int(s.t_ns[0]) if s.t_ns.size else None, end_ns=int(s.t_ns[-1]) if s.t_ns.size else None,
             gaps=int(gaps.size), gap_s=float(np.sum(s.t_ns[gaps + 1] - s.t_ns[gaps])) / 1e9,
-            nonfinite=int(np.count_nonzero(~np.isfinite(s.values)))))
+            nonfinite=int(np.count_nonzero(~np.isfinite(s.values))), constant=_constant(s.values)))
         if s.t_ns.size:
             issues += series_issues(f"{scan.path}: {name}", s.t_ns, s.values, gaps, t0)
     issues += [f"{scan.path}: {topic}: not decoded: {why}" for topic, why in scan.undecoded.items()]

@@ -197,20 +197,16 @@ def test_signals_the_logs_cannot_give_are_refused_at_once(api, ids):
     assert r.status_code == 422 and "a drive fit takes one axis's design" in r.json()["detail"], r.text
 
 
-def test_what_only_identification_finds_fails_the_job(api, ids):
-    # the azimuth test holds the elevation command at zero: no column can come from it
+def test_an_unexcited_input_or_mixed_rates_are_refused_at_once(api, ids):
+    # the azimuth test holds the elevation command at zero: no column can come from it, and the
+    # upload's inspect report already says the signal is constant; 200 Hz and 100 Hz logs are no one grid
     r = api.post(f"/v1/logs/{ids['azimuth']}/identify", json={"input": INPUTS, "output": OUTPUTS})
-    assert r.status_code == 202, r.text
-    job = wait_job(api, r.json()["job"])[-1]
-    assert job["state"] == "failed" and job["error"] == (
-        "input /el/rate_cmd is not excited in any log (constant or absent): no column of the model can come "
-        "from it"), job
+    assert r.status_code == 422 and r.json()["detail"] == (
+        "input '/el/rate_cmd' is constant in every log: nothing excites it"), r.text
     r = api.post("/v1/identify", json={"logs": [ids["azimuth"], ids["elevation-100"]], "input": INPUTS,
                                        "output": OUTPUTS})
-    assert r.status_code == 202, r.text
-    job = wait_job(api, r.json()["job"])[-1]
-    assert job["state"] == "failed" and job["error"].startswith("recordings have different sample rates"), job
-    assert "\n" not in job["error"] and str(api.settings.store) not in job["error"]
+    assert r.status_code == 422 and r.json()["detail"].startswith("the logs have different sample rates: "), r.text
+    assert "\n" not in r.json()["detail"]
 
 
 def test_a_design_of_two_axes_is_refused_with_one_line(api):

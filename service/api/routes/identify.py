@@ -4,9 +4,10 @@ identification routes share (``POST /v1/logs/{id}/identify`` is the one-log case
 What can be judged before a log is read is judged here, at the request (422): the body's
 schema, a signal named twice or as both an input and an output (``IdentifyIn``), those
 checks again on the selectors a log's ``antid.test`` record supplies, a selector whose topic
-no log has, an unknown drive; an unknown log is 404, as it is in a path. What only the
-identification finds (an input that no log excites, logs of different rates, too little
-data) fails the job, with the library's one-line message.
+no log has, an input held constant in every log (the upload's inspect report says so), logs
+of different rates, an unknown drive; an unknown log is 404, as it is in a path. What only
+the identification finds (too little data, no coherent band) fails the job, with the
+library's one-line message.
 """
 from __future__ import annotations
 
@@ -72,6 +73,42 @@ def _check_topics(rows: Sequence[LogRow], params: dict[str, Any]) -> None:
                                              f"(topics of log {row.id}: {', '.join(topics) or 'none'})")
 
 
+def _signal(row: LogRow, sel: str) -> dict | None:
+    """The upload's inspect report of one signal of the log (``fieldlogs.SignalInfo``), if any."""
+    return next((s for s in (row.info or {}).get("signals", []) if s.get("selector") == sel), None)
+
+
+def _rate(row: LogRow, sels: Sequence[str]) -> float | None:
+    """The log's sample rate as ``read_signals`` takes it: its ``sample_rate_hz`` metadata, else
+    the first selected signal's recorded rate."""
+    meta = (row.meta or {}).get("sample_rate_hz")
+    try:
+        if meta is not None:
+            return float(meta)
+    except ValueError:
+        return None
+    for sel in sels:
+        info = _signal(row, sel)
+        if info and info.get("rate_hz"):
+            return float(info["rate_hz"])
+    return None
+
+
+def _check_data(rows: Sequence[LogRow], params: dict[str, Any]) -> None:
+    """Refuse at once what the logs' inspect reports already tell: an input constant (or absent)
+    in every log excites no column of the model, and logs of different rates are no one grid."""
+    sels = [_selectors(row, params) for row in rows]
+    for sel in sels[0][0]:
+        known = [i for i in (_signal(row, sel) for row in rows) if i is not None]
+        if known and all(i.get("constant") for i in known):      # reports of older uploads say nothing
+            raise HTTPException(422, f"input {sel!r} is constant in every log: nothing excites it")
+    rates = [(row.id, _rate(row, ins + outs)) for row, (ins, outs) in zip(rows, sels)]
+    known = [(i, r) for i, r in rates if r]
+    if known and any(abs(r - known[0][1]) > 1e-6 * known[0][1] for _, r in known):
+        raise HTTPException(422, "the logs have different sample rates: "
+                                 + ", ".join(f"log {i} {r:g} Hz" for i, r in known))
+
+
 def queue_identification(svc: Services, log_ids: Sequence[str], params: dict[str, Any]) -> JobCreated:
     """Check an identification of the stored logs ``log_ids`` and queue it.
 
@@ -101,6 +138,7 @@ def queue_identification(svc: Services, log_ids: Sequence[str], params: dict[str
     with svc.db.write() as s:
         rows = [get_or_404(s, LogRow, log_id, "log") for log_id in log_ids]
         _check_topics(rows, params)
+        _check_data(rows, params)
         job = JobRow(log_id=log_ids[0], params=params, state=JobState.QUEUED, progress=0.0, attempt=1)
         s.add(job)
         s.flush()
