@@ -215,3 +215,59 @@ def plot_stabilisation(diagram, path, *, frf=None, modes=None, f_max=None) -> No
                  fontsize=9)
     fig.tight_layout()
     _save(fig, path, 110)
+
+
+def plot_frf_matrix(frf, doc, path, *, band=None) -> None:
+    """The p × m FRF matrix as a grid (outputs down, inputs across), magnitude above phase per
+    element: the measured H1 (``antid.identification.multichannel.FRFMatrix``, faint where the
+    output's multiple coherence is low, with the coherence behind it) and the model ``doc``'s
+    response, the model's modes marked.
+    """
+    import numpy as np
+    from matplotlib.figure import Figure
+
+    p, m = doc.shape
+    f = frf.f if band is None else frf.f[(frf.f >= band[0] / 1.5) & (frf.f <= band[1] * 1.5)]
+    keep = np.isin(frf.f, f)
+    H = doc.response_matrix(f)
+    fig = Figure(figsize=(5.0 * m, 5.0 * p))
+    grid = fig.add_gridspec(2 * p, m, hspace=0.55, wspace=0.45)
+    modes = [md.frequency_hz for md in doc.modes if md.kind == "flexible"]
+    for o in range(p):
+        for i in range(m):
+            ax_mag = fig.add_subplot(grid[2 * o, i])
+            ax_ph = fig.add_subplot(grid[2 * o + 1, i], sharex=ax_mag)
+            plot_bode_overlay(ax_mag, ax_ph, f, [("model", H[:, o, i])], measured=frf.H[keep, o, i],
+                              coherence=frf.coherence[keep, o], band=band, modes=modes)
+            ax_mag.set_title(f"{doc.outputs[o].selector} ← {doc.inputs[i].selector}", fontsize=9)
+    fig.suptitle(f"FRF matrix: measured (H1, faint where γ² is low) and model ({doc.kind})")
+    _save(fig, path, 90)
+
+
+def plot_mode_shapes(doc, path) -> None:
+    """Each mode's shape over the outputs (``Mode.shape``, largest entry 1∠0°): magnitude bars
+    and phase markers per output, one panel per mode (unresolved modes hatched)."""
+    import numpy as np
+    from matplotlib.figure import Figure
+
+    modes = [md for md in doc.modes if md.shape is not None]
+    n = max(len(modes), 1)
+    cols = min(n, 4)
+    rows = -(-n // cols)
+    fig = Figure(figsize=(3.2 * cols, 2.6 * rows))
+    names = [o.selector or f"y{k}" for k, o in enumerate(doc.outputs)]
+    x = np.arange(len(names))
+    for k, md in enumerate(modes):
+        ax = fig.add_subplot(rows, cols, k + 1)
+        shape = np.asarray(md.shape)
+        ax.bar(x, np.abs(shape), color="tab:blue", alpha=0.7, hatch=None if md.resolved is not False else "//")
+        ax.set_ylim(0, 1.1)
+        ax2 = ax.twinx()
+        ax2.plot(x, np.degrees(np.angle(shape)), "o", color="tab:red", ms=4)
+        ax2.set_ylim(-190, 190)
+        ax2.set_yticks([-180, 0, 180])
+        ax.set_xticks(x, names, rotation=60, fontsize=6)
+        ax.set_title(f"{md.frequency_hz:.3f} Hz, ζ {md.damping:.3f}", fontsize=8)
+    fig.suptitle("mode shapes: |ψ| (bars), phase ° (dots)")
+    fig.tight_layout()
+    _save(fig, path, 100)

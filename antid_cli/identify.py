@@ -18,6 +18,9 @@ def register(subparsers) -> None:
     p.add_argument("logs", nargs="+", metavar="LOG.mcap")
     add_selector_flags(p, "input selector (default: the log's antid.test metadata)",
                        "output selector (default: the log's antid.test metadata)")
+    p.add_argument("--plot-frf", metavar="FILE.png",
+                   help="the FRF matrix (measured and model, every element) as a grid")
+    p.add_argument("--plot-shapes", metavar="FILE.png", help="each mode's shape over the outputs")
     p.add_argument("--order", type=int, help="number of oscillatory modes to fit (default: chosen by BIC)")
     p.add_argument("--integrators", choices=["0", "1", "2", "auto"], default="auto",
                    help="z = 1 integrators (rigid-body mode) of the model: 0, 1 (rate -> angle), 2 (torque or "
@@ -106,7 +109,8 @@ def run(args: argparse.Namespace) -> int:
     from antid.identification.multichannel import identify_logs
     from antid_cli.paths import check_outputs
 
-    check_outputs([args.out], [*args.logs, *([args.drive] if args.drive else [])], plots=[args.plot_stabilisation])
+    check_outputs([args.out], [*args.logs, *([args.drive] if args.drive else [])],
+                  plots=[args.plot_stabilisation, args.plot_frf, args.plot_shapes])
     inp, out = selector_values(args)
     drive = None
     if args.drive:
@@ -122,6 +126,17 @@ def run(args: argparse.Namespace) -> int:
         single = isinstance(found.stabilisation, list)
         plot_stabilisation(found.stabilisation[0] if single else found.stabilisation, args.plot_stabilisation,
                            frf=None if single else found.frf, modes=doc.modes, f_max=doc.provenance["band_hz"][1])
+    if args.plot_frf:
+        from antid.identification.multichannel import FRFMatrix
+        from antid.plots import plot_frf_matrix
+        frf = found.frf
+        if not isinstance(frf, FRFMatrix):       # one input, one output: its 1 × 1 matrix
+            frf = FRFMatrix(frf.f, frf.H[:, None, None], frf.coherence[:, None], frf.Suu[:, None, None],
+                            frf.n_averages)
+        plot_frf_matrix(frf, doc, args.plot_frf, band=tuple(doc.provenance["band_hz"]))
+    if args.plot_shapes:
+        from antid.plots import plot_mode_shapes
+        plot_mode_shapes(doc, args.plot_shapes)
     print(format_summary(doc, doc.provenance.get("fit_percent_frf")))
     print(f"wrote {args.out}")
     return 0

@@ -1,6 +1,8 @@
 """The validation plots: non-empty PNGs with the expected axes."""
 from __future__ import annotations
 
+import json
+
 import matplotlib.pyplot as plt
 import numpy as np
 import pytest
@@ -95,3 +97,27 @@ def test_measured_phase_stays_on_the_model_s_branch_across_a_gap():
     naive = np.degrees(np.unwrap(np.angle(meas[coh > 0.5])))        # what unwrapping alone gives
     assert np.max(np.abs(naive - np.degrees(np.unwrap(np.angle(H)))[coh > 0.5])) > 300
     plt.close(fig)
+
+
+def test_frf_matrix_and_mode_shape_plots_of_a_2x2_model(tmp_path, monkeypatch):
+    # antid identify --plot-frf / --plot-shapes on a two-axis log: a grid of 2 x 2 elements, each
+    # magnitude and phase (8 axes, plus each magnitude's coherence twin), and one shape panel per mode
+    import matplotlib.figure
+
+    from antid import load_antenna, simulate_test, write_test
+    from antid_cli import main
+
+    log = tmp_path / "both.mcap"
+    write_test(simulate_test(load_antenna("dsn34-2axis"), excite="both", duration_s=60.0, seed=2), log)
+    saved = []
+    real = matplotlib.figure.Figure.savefig
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig",
+                        lambda self, *a, **k: (saved.append(len(self.axes)), real(self, *a, **k))[1])
+    out = [tmp_path / n for n in ("m.json", "frf.png", "shapes.png")]
+    assert main(["identify", str(log), "-o", str(out[0]), "--plot-frf", str(out[1]), "--plot-shapes",
+                 str(out[2])]) == 0
+    for png in out[1:]:
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    doc = json.loads(out[0].read_text())
+    flexible = [m for m in doc["modes"] if "shape" in m]
+    assert saved[0] == 8 + 4 and saved[1] == 2 * len(flexible)
