@@ -271,7 +271,7 @@ def _frf_checks(doc, output: str) -> list[tuple[float, bool]]:
 
 def test_twomass_one_model_of_both_angles(twomass_both_angles):
     # one rigid body (a double integrator seen by both angles), the published resonance and
-    # anti-resonance on the motor side, and both FRFs within their noise up to 100 Hz
+    # anti-resonance on the motor side, and both FRFs within their noise in every band
     doc = twomass_both_angles
     assert [c.integrators for c in doc.outputs] == [2, 2] and count_integrators(doc.discrete.A) == 2
     f = np.arange(11.0, 251.0, 0.25)
@@ -279,16 +279,8 @@ def test_twomass_one_model_of_both_angles(twomass_both_angles):
     assert 75.0 <= f[np.argmax(lm)] <= 77.0 and 53.0 <= f[np.argmin(lm)] <= 55.0
     assert any(z.output == 0 and 0.98 * 53.0 <= z.frequency_hz <= 1.02 * 55.0 for z in doc.zeros)
     for o in ("/theta_mx", "/theta_my"):
-        low = [ok for top, ok in _frf_checks(doc, o) if top <= 110.0]
-        assert low and all(low), (o, doc.validation["checks"])
-
-
-@pytest.mark.xfail(strict=True, reason="the 1 x 2 model misses the 101-254 Hz band of both angles, which each "
-                                       "single-output model fits: with poles common to both angles the fit's cost is "
-                                       "~30 x its noise, and a pole added near 300 Hz runs undamped to 406 Hz")
-def test_twomass_one_model_of_both_angles_whole_band(twomass_both_angles):
-    for o in ("/theta_mx", "/theta_my"):
-        assert all(ok for _, ok in _frf_checks(twomass_both_angles, o))
+        bands = _frf_checks(doc, o)
+        assert len(bands) >= 3 and all(ok for _, ok in bands), (o, doc.validation["checks"])
 
 
 def _vaf(A, B, C, D, u, y) -> np.ndarray:

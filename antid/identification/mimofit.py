@@ -343,25 +343,30 @@ class _OutputSolve:
     transient columns eliminated (their Schur complement).
 
     Record s's weighted lines y_s ≈ G_s θ + T_s t_s (G_s: the basis times each input, T_s: the
-    basis; complex rows, real coefficients, so every Gram is Re(Xᴴ X)). With the columns scaled
+    basis; complex rows, real coefficients, so every Gram is Re(Xᴴ X), computed on the [Re; Im]
+    rows in real arithmetic). With the columns scaled
     to unit norm, E = Σ_s (G_sᵀG_s − G_sᵀT_s (T_sᵀT_s)⁻¹ T_sᵀG_s) and θ = E⁻¹ Σ_s (G_sᵀy_s −
     G_sᵀT_s (T_sᵀT_s)⁻¹ T_sᵀy_s), t_s = (T_sᵀT_s)⁻¹ T_sᵀ(y_s − G_s θ): the joint least squares,
     at the cost of Gram products. A column no record moves (an input never excited) gets
     a zero coefficient (RIDGE of the scaled Gram)."""
 
     def __init__(self, data: list[MimoLines], bases: list[np.ndarray], o: int):
-        self._G, self._T, self._TT, self._GT, self._sT = [], [], [], [], []
-        ys, Gy, Ty = [], [], []
-        nbm = bases[0].shape[1] * data[0].U.shape[1]
+        self._X, self._TT, self._GT, self._sT = [], [], [], []
+        Gy, Ty = [], []
+        m = data[0].U.shape[1]
+        nb = bases[0].shape[1]
+        nbm = nb * m
+        self._cols = nbm, nb
         GG = np.zeros((nbm, nbm))
         for d, basis in zip(data, bases):
             w = 1.0 / d.sigma[:, o]
-            T = basis * w[:, None]
-            G = (T[:, :, None] * d.U[:, None, :]).reshape(len(d.z), -1)
-            y = d.Y[:, o] * w
-            X = np.hstack([G, T, y[:, None]])
-            XX = (X.conj().T @ X).real      # every Gram in one product: [G T y]ᴴ[G T y]
-            nb = T.shape[1]
+            L = len(d.z)
+            X = np.empty((L, nbm + nb + 1), complex)      # [G T y]: G the basis times each input
+            np.multiply((basis * w[:, None])[:, :, None], d.U[:, None, :], out=X[:, :nbm].reshape(L, nb, m))
+            X[:, nbm:nbm + nb] = basis * w[:, None]
+            X[:, -1] = d.Y[:, o] * w
+            Xr = np.concatenate([X.real, X.imag])       # real rows: Re(XᴴX) = XrᵀXr, half a complex product's work
+            XX = Xr.T @ Xr
             TT = XX[nbm:nbm + nb, nbm:nbm + nb]
             sT = np.sqrt(np.diag(TT))
             sT[sT == 0] = 1.0
@@ -370,12 +375,10 @@ class _OutputSolve:
             GG += XX[:nbm, :nbm]
             Gy.append(XX[:nbm, -1])
             Ty.append(XX[nbm:nbm + nb, -1] / sT)
-            self._G.append(G)
-            self._T.append(T)
+            self._X.append(Xr)
             self._TT.append(TTf)
             self._GT.append(GT)
             self._sT.append(sT)
-            ys.append(y)
         E = GG - sum(GT @ linalg.cho_solve(TTf, GT.T, check_finite=False) for GT, TTf in zip(self._GT, self._TT))
         sG = np.sqrt(np.clip(np.diag(E), 0, None))
         sG[sG <= 1e-300] = 1.0
@@ -385,11 +388,10 @@ class _OutputSolve:
                   for gy, ty, GT, TTf in zip(Gy, Ty, self._GT, self._TT))
         self.theta = linalg.cho_solve(self._E, rhs / sG, check_finite=False) / sG
         self.ts, rs = [], []
-        for G, T, y, TTf, GT, sT, ty in zip(self._G, self._T, ys, self._TT, self._GT, self._sT, Ty):
+        for Xr, TTf, GT, sT, ty in zip(self._X, self._TT, self._GT, self._sT, Ty):
             t = linalg.cho_solve(TTf, ty - GT.T @ self.theta, check_finite=False) / sT
             self.ts.append(t)
-            e = y - G @ self.theta - T @ t
-            rs.append(np.concatenate([e.real, e.imag]))
+            rs.append(Xr[:, -1] - Xr[:, :nbm] @ self.theta - Xr[:, nbm:nbm + nb] @ t)   # [Re; Im] rows
         self.r = np.concatenate(rs)
 
     def covariance(self) -> np.ndarray:
@@ -400,16 +402,17 @@ class _OutputSolve:
     def project(self, Vs: list[np.ndarray]) -> np.ndarray:
         """(I − P) V for each record's complex columns V_s, P the projector on the design's range:
         the same elimination with V in place of y; [Re; Im] rows of every record in turn."""
-        GV = [(G.conj().T @ V).real for G, V in zip(self._G, Vs)]
-        TV = [(T.conj().T @ V).real / sT[:, None] for T, V, sT in zip(self._T, Vs, self._sT)]
+        nbm, nb = self._cols
+        Vrs = [np.concatenate([V.real, V.imag]) for V in Vs]
+        GV = [Xr[:, :nbm].T @ Vr for Xr, Vr in zip(self._X, Vrs)]
+        TV = [Xr[:, nbm:nbm + nb].T @ Vr / sT[:, None] for Xr, Vr, sT in zip(self._X, Vrs, self._sT)]
         rhs = sum(gv - GT @ linalg.cho_solve(TTf, tv, check_finite=False)
                   for gv, tv, GT, TTf in zip(GV, TV, self._GT, self._TT))
         thV = linalg.cho_solve(self._E, rhs / self._sG[:, None], check_finite=False) / self._sG[:, None]
         out = []
-        for G, T, V, TTf, GT, sT, tv in zip(self._G, self._T, Vs, self._TT, self._GT, self._sT, TV):
+        for Xr, Vr, TTf, GT, sT, tv in zip(self._X, Vrs, self._TT, self._GT, self._sT, TV):
             tV = linalg.cho_solve(TTf, tv - GT.T @ thV, check_finite=False) / sT[:, None]
-            e = V - G @ thV - T @ tV
-            out.append(np.concatenate([e.real, e.imag]))
+            out.append(Vr - Xr[:, :nbm] @ thV - Xr[:, nbm:nbm + nb] @ tV)
         return np.vstack(out)
 
 
