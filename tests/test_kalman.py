@@ -241,3 +241,30 @@ def test_noise_estimate_of_records_filtered_by_length_is_that_of_records_filtere
     alone = kalman.estimate_noise(ss, list(us), list(ys))
     np.testing.assert_allclose(np.diag(grouped.Q_w), np.diag(alone.Q_w), rtol=1e-6)
     np.testing.assert_allclose(np.diag(grouped.R), np.diag(alone.R), rtol=1e-6)
+
+
+def test_a_long_record_gets_the_same_fit_from_blocks_of_normal_equations(monkeypatch):
+    # above IC_DIRECT_MAX_ENTRIES the design is not factorised whole (N p (n + m + p) entries:
+    # gigabytes for an hour at 1 kHz) but summed block by block; the fitted output is the
+    # direct one's, the double integrator's inseparable c and x0[0] included
+    from antid.validation import kalman
+
+    dt = 1e-3
+    A = np.array([[1.0, dt], [0.0, 1.0]])
+    B = np.array([[dt ** 2 / 2], [dt]])
+    C, D = np.array([[1.0, 0.0]]), np.zeros((1, 1))
+    rng = np.random.default_rng(8)
+    u = rng.standard_normal(23_000)
+    y = simulate_discrete(A, B, C, D, u[:, None] + 0.3, np.array([0.2, -1.0]))[:, 0]
+    y += 1e-6 * rng.standard_normal(len(u))
+
+    def fitted():
+        ic = kalman.estimate_initial_conditions(A, B, C, D, u, y, offsets=True, max_samples=len(u))
+        return simulate_discrete(A, B, C, D, u[:, None] + ic.input_offset, ic.x0)[:, 0] + ic.output_offset[0]
+
+    direct = fitted()
+    monkeypatch.setattr(kalman, "IC_DIRECT_MAX_ENTRIES", 1000)
+    monkeypatch.setattr(kalman, "IC_BLOCK", 5000)
+    blocks = fitted()
+    assert np.max(np.abs(blocks - direct)) < 1e-6 * np.max(np.abs(y))
+    assert np.sqrt(np.mean((blocks - y) ** 2)) < 2e-6

@@ -145,14 +145,58 @@ def estimate_initial_conditions(F: np.ndarray, G: np.ndarray, H: np.ndarray, J: 
     w, y = w[..., :max_samples, :], y[..., :max_samples, :]
     N, m, p, n = w.shape[-2], w.shape[-1], y.shape[-1], F.shape[0]
     resid = (y - simulate_discrete(F, G, H, J, w)).reshape(-1, N * p)
-    d = _initial_conditions_design(F, G, H, J, N, m, offsets)
-    theta = ((resid @ d.U) * d.s_inv) @ d.Vt / d.scale     # one row per record
+    if N * p * (n + m + p) > IC_DIRECT_MAX_ENTRIES:
+        theta = _initial_conditions_by_blocks(F, G, H, J, resid, N, m, offsets)
+    else:
+        d = _initial_conditions_design(F, G, H, J, N, m, offsets)
+        theta = ((resid @ d.U) * d.s_inv) @ d.Vt / d.scale     # one row per record
     if not batched:
         theta = theta[0]
     x0, d, c = theta[..., :n], theta[..., n:n + m], theta[..., n + m:]
     if not offsets:
         d, c = np.zeros(x0.shape[:-1] + (m,)), np.zeros(x0.shape[:-1] + (p,))
     return InitialConditions(x0, d, c)
+
+
+#: Largest design (entries of N p × (n + m + p)) :func:`estimate_initial_conditions` factorises
+#: whole; a longer record's normal equations are summed block by block
+#: (:func:`_initial_conditions_by_blocks`), in memory bounded by IC_BLOCK samples
+IC_DIRECT_MAX_ENTRIES = 8_000_000
+IC_BLOCK = 50_000
+
+
+def _initial_conditions_by_blocks(F, G, H, J, resid: np.ndarray, N: int, m: int, offsets: bool) -> np.ndarray:
+    """The minimum-norm least squares of :func:`estimate_initial_conditions` for a long record,
+    from its normal equations summed over blocks of IC_BLOCK samples: XᵀX and Xᵀr of the
+    column-scaled design X = [O, S, 1] (O[k] = H F^k = (H F^{k₀}) F^{k − k₀} in the block from
+    k₀), solved by the eigenvectors of XᵀX above a cut-off of 100 k eps λ_max (the rounding of
+    a Gram's eigenvalues: directions below ~10⁻⁶ s₁ are dropped, where the direct SVD keeps
+    those above eps max(X.shape) s₁; the fit they leave out is below that level). The memory
+    is a block's, not the record's N p (n + m + p)."""
+    F, G, H, J = (np.asarray(x, dtype=float) for x in (F, G, H, J))
+    p, n = H.shape
+    k = n + (m + p if offsets else 0)
+    steps = ([simulate_discrete(F, G[:, [i]], H, J[:, [i]], np.ones((N, 1))) for i in range(m)]
+             if offsets else [])
+    XtX, XtR = np.zeros((k, k)), np.zeros((k, resid.shape[0]))
+    Hk = H.copy()
+    Fb = np.linalg.matrix_power(F, IC_BLOCK)
+    for a in range(0, N, IC_BLOCK):
+        b = min(N, a + IC_BLOCK)
+        cols = [free_response(F, Hk, b - a).reshape(-1, n)]
+        if offsets:
+            cols.append(np.stack([st[a:b].reshape(-1) for st in steps], axis=1))
+            cols.append(np.tile(np.eye(p), (b - a, 1)))
+        X = np.hstack(cols)
+        XtX += X.T @ X
+        XtR += X.T @ resid[:, a * p:b * p].T
+        Hk = Hk @ Fb
+    scale = np.sqrt(np.diag(XtX))
+    scale[scale == 0] = 1.0
+    ev, V = np.linalg.eigh(XtX / np.outer(scale, scale))
+    tol = 100 * k * np.finfo(float).eps * ev.max()
+    inv = np.where(ev > tol, 1.0 / np.where(ev > tol, ev, 1.0), 0.0)
+    return ((V * inv) @ (V.T @ (XtR / scale[:, None]))).T / scale
 
 
 #: Designs of :func:`estimate_initial_conditions` kept (the equal-length blocks of one split
