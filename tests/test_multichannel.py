@@ -42,6 +42,7 @@ def test_frf_matrix_separates_inputs_excited_together():
     assert np.median(np.abs(np.log(np.abs(frf.H[k] / Ht)))) < 0.03
 
 
+@pytest.mark.slow   # the project's simulator's both-axes case runs by default (test_multichannel_antenna)
 def test_both_axes_excited_together(validate_model_document):
     found = identify([recording()], INPUTS, OUTPUTS, holdout=None)
     doc = found.model

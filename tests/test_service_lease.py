@@ -15,7 +15,7 @@ from datetime import timedelta
 from pathlib import Path
 
 import pytest
-from _service_server import REPO, make_log
+from _service_server import REPO, SERVICE_BACKENDS_PG_SLOW, make_log
 from sqlalchemy import select, update
 
 from service import lease as lease_mod
@@ -26,6 +26,7 @@ from service.tables import JobRow, JobState, LeaseRow, utcnow
 pytestmark = pytest.mark.timeout(300)
 
 
+@pytest.mark.parametrize("service_db", SERVICE_BACKENDS_PG_SLOW, indirect=True)
 def test_a_second_server_on_the_same_database_is_refused_and_touches_nothing(api, tmp_path):
     # a job of the live server, running (as its worker left it): a second server's start would
     # re-queue it (attempt 2) and run it against its own store

@@ -15,7 +15,7 @@ from datetime import datetime, timezone
 import control
 import numpy as np
 import pytest
-from _service_server import wait_job
+from _service_server import SERVICE_BACKENDS_PG_SLOW, wait_job
 from _web import FACTORS, YEARS, drifted_logs
 
 import service.measured
@@ -83,6 +83,7 @@ def drifted(api, tmp_path_factory):
     return models[::-1]
 
 
+@pytest.mark.parametrize("service_db", SERVICE_BACKENDS_PG_SLOW, indirect=True)
 def test_trend_follows_the_gearbox_and_flags_it(api, drifted):
     design = load_antenna("dsn34")
     r = api.get("/v1/antennas/dsn34/axes/azimuth/trend")
