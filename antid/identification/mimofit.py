@@ -41,7 +41,7 @@ from scipy.ndimage import uniform_filter1d
 from antid.errors import IdentificationError
 from antid.identification.greybox import Z95
 from antid.identification.levmar import levenberg_marquardt
-from antid.identification.refine import FTOL, RATE_MAX_DT, RATE_MIN, TRIAL_NFEV, _den, modal_basis
+from antid.identification.refine import FTOL, RATE_MAX_DT, RATE_MIN, TRIAL_NFEV, modal_basis, pole_derivatives
 from antid.threads import one_blas_thread
 from fieldlogs.progress import Progress, report
 
@@ -474,14 +474,8 @@ class MimoProblem:
         (the derivatives of ``refine.ModalProblem.jac``)."""
         sol = self.solve(alpha, M)
         f, zeta, rates = self.split(alpha, M)
-        w_, dt = 2 * np.pi * f, self.dt
-        x, sq = zeta * w_ * dt, np.sqrt(1 - zeta ** 2)
-        rho, ph = np.exp(-x), w_ * sq * dt
-        a1, a2 = _den(f, zeta, dt).T
-        da1_f = 2 * rho * (x * np.cos(ph) + ph * np.sin(ph))
-        da1_z = 2 * rho * (x * np.cos(ph) - w_ * dt * zeta ** 2 / sq * np.sin(ph))
-        da2 = -2 * x * rho ** 2
-        pr = np.exp(-rates * dt)
+        dt = self.dt
+        a1, a2, da1_f, da1_z, da2, pr = pole_derivatives(f, zeta, rates, dt)
         def block(o: int) -> np.ndarray:
             nI, so = self.nI[o], sol[o]
             c = so.theta.reshape(-1, self.m)

@@ -23,19 +23,17 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 from scipy import linalg
 
 from antid.errors import IdentificationError
 from antid.identification.subspace import (
-    _CHUNK,
-    RIDGE_RCOND,
     SAMPLES_PER_BLOCK_ROW,
     StabilisationDiagram,
     _auto_order,
     _stable_flags,
     decimate,
     decimation_factor,
+    hankel_r_factor,
     pole_modes,
 )
 
@@ -76,25 +74,9 @@ def prepare(records: Sequence[tuple[np.ndarray, np.ndarray]], q: int, integrator
     return out
 
 
-def _chunks(records, i: int):
-    for U, Y in records:
-        if len(U) < 6 * i:
-            continue
-        Wu = sliding_window_view(U, 2 * i, axis=0)     # (K, m, 2i)
-        Wy = sliding_window_view(Y, 2 * i, axis=0)
-        for a in range(0, len(Wu), _CHUNK):
-            wu, wy = Wu[a:a + _CHUNK], Wy[a:a + _CHUNK]
-            K = len(wu)
-
-            def block(w, lo, hi):
-                return w[:, :, lo:hi].transpose(0, 2, 1).reshape(K, -1)   # time-major: t, then channel
-
-            yield np.hstack([block(wu, i, 2 * i), block(wu, 0, i), block(wy, 0, i), block(wy, i, 2 * i)])
-
-
 def observability(records, i: int, m: int, p: int) -> tuple[np.ndarray, np.ndarray]:
-    """U₁, s of the SVD of L₃₂ (module docstring), by the ridge-regularised Cholesky of the Hankel
-    Gram (``subspace.hankel_r_factor``).
+    """U₁, s of the SVD of L₃₂ (module docstring), L the ridge-regularised factor of the block
+    Hankel matrix with m and p channels a row block (``subspace.hankel_r_factor``).
 
     Parameters
     ----------
@@ -112,17 +94,7 @@ def observability(records, i: int, m: int, p: int) -> tuple[np.ndarray, np.ndarr
     s : numpy.ndarray
         Singular values.
     """
-    n = 2 * i * (m + p)
-    G = np.zeros((n, n))
-    for block in _chunks(records, i):
-        G += block.T @ block
-    if not G.any():
-        raise IdentificationError(f"too few samples for subspace identification with {i} block rows")
-    scale = np.sqrt(np.diag(G))
-    scale[scale == 0] = 1.0
-    Gs = G / np.outer(scale, scale)
-    Gs[np.diag_indices_from(Gs)] += RIDGE_RCOND ** 2
-    R = linalg.cholesky(Gs, lower=False, check_finite=False) * scale
+    R = hankel_r_factor(records, i)
     L = R.T
     a, b = 2 * i * m + i * p, i * m
     U1, s, _ = linalg.svd(L[a:, b:a], full_matrices=False, check_finite=False)

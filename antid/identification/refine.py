@@ -296,7 +296,7 @@ def line_data(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, band: 
     return out
 
 
-def thin_lines(data: Sequence[LineData], max_lines: int, max_spacing_hz: float) -> list[LineData]:
+def thin_lines(data: Sequence, max_lines: int, max_spacing_hz: float) -> list:
     """Every k-th line of each record: the smallest stride k leaving at most ``max_lines`` in
     all, but no larger than keeps the line spacing k/T within ``max_spacing_hz``.
 
@@ -324,7 +324,8 @@ def thin_lines(data: Sequence[LineData], max_lines: int, max_spacing_hz: float) 
     df = max((d.f[1] - d.f[0] for d in data if len(d.f) > 1), default=max_spacing_hz)
     k = min(-(-sum(len(d.z) for d in data) // max_lines), int(max_spacing_hz / df + 1e-9))
     k = max(k, 1)
-    return [LineData(d.z[::k], d.f[::k], d.U[::k], d.Y[::k], d.sigma[::k]) for d in data]
+    # any record type with these fields (``mimofit.MimoLines``: U, Y, σ with a channel axis)
+    return [type(d)(d.z[::k], d.f[::k], d.U[::k], d.Y[::k], d.sigma[::k]) for d in data]
 
 
 @dataclass
@@ -472,14 +473,8 @@ class ModalProblem:
         sol = self.solve(alpha, m)
         th, p, proj = sol.theta, sol.n_shared, sol.projection
         f, zeta, rates = self.split(alpha, m)
-        w, dt = 2 * np.pi * f, self.dt
-        x, sq = zeta * w * dt, np.sqrt(1 - zeta ** 2)
-        rho, ph = np.exp(-x), w * sq * dt
-        a1, a2 = _den(f, zeta, dt).T
-        da1_f = 2 * rho * (x * np.cos(ph) + ph * np.sin(ph))
-        da1_z = 2 * rho * (x * np.cos(ph) - w * dt * zeta ** 2 / sq * np.sin(ph))
-        da2 = -2 * x * rho ** 2
-        pr = np.exp(-rates * dt)
+        dt = self.dt
+        a1, a2, da1_f, da1_z, da2, pr = pole_derivatives(f, zeta, rates, dt)
         c0 = 1 + self.nI          # first pole column
         Vs = []
         thT = th[p:].reshape(len(self.data), p)       # each record's transient coefficients
@@ -496,6 +491,34 @@ class ModalProblem:
             rr = th[c0 + 2 * m:p] * U + t[:, :, c0 + 2 * m:p] * Wc
             Vs.append(_ri(np.concatenate([num * dd_f, num * dd_z, rr * dreal], axis=2)))
         return -proj.project(Vs)
+
+
+def pole_derivatives(f: np.ndarray, zeta: np.ndarray, rates: np.ndarray, dt: float) -> tuple[np.ndarray, ...]:
+    """(a₁, a₂, ω ∂a₁/∂ω, ζ ∂a₁/∂ζ, ω ∂a₂/∂ω = ζ ∂a₂/∂ζ, p) of each mode's denominator
+    z² + a₁z + a₂ and each real pole p = e^{−aΔt}: the derivatives of ``ModalProblem.jac``'s
+    docstring, which ``mimofit.MimoProblem.jac`` shares.
+
+    Parameters
+    ----------
+    f, zeta : numpy.ndarray
+        Modes, Hz and damping.
+    rates : numpy.ndarray
+        Real poles' rates, 1/s.
+    dt : float
+        Sample time, s.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+    """
+    w = 2 * np.pi * f
+    x, sq = zeta * w * dt, np.sqrt(1 - zeta ** 2)
+    rho, ph = np.exp(-x), w * sq * dt
+    a1, a2 = _den(f, zeta, dt).T
+    da1_f = 2 * rho * (x * np.cos(ph) + ph * np.sin(ph))
+    da1_z = 2 * rho * (x * np.cos(ph) - w * dt * zeta ** 2 / sq * np.sin(ph))
+    da2 = -2 * x * rho ** 2
+    return a1, a2, da1_f, da1_z, da2, np.exp(-rates * dt)
 
 
 def _pool_noise(data: list[LineData]):

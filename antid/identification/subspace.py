@@ -351,21 +351,23 @@ def hankel_r_factor(pieces: Sequence[tuple[np.ndarray, np.ndarray]], i: int) -> 
     Parameters
     ----------
     pieces : sequence of (numpy.ndarray, numpy.ndarray)
-        (u, y) records, one input and one output.
+        (u, y) records: one input and one output, or u N × m and y N × p.
     i : int
         Block rows of each of U_f, U_p, Y_p, Y_f.
 
     Returns
     -------
     numpy.ndarray
-        R, (4i, 4i).
+        R, (2i(m + p), 2i(m + p)): 4i × 4i for one input and one output.
 
     Raises
     ------
     IdentificationError
         When no record has 6i samples.
     """
-    G = np.zeros((4 * i, 4 * i))
+    first = pieces[0] if len(pieces) else (np.zeros(0), np.zeros(0))
+    m, p = (1 if np.ndim(x) == 1 else np.shape(x)[1] for x in first)
+    G = np.zeros((2 * i * (m + p), 2 * i * (m + p)))
     for block in _hankel_chunks(pieces, i):
         G += block.T @ block
     if not G.any():
@@ -378,14 +380,22 @@ def hankel_r_factor(pieces: Sequence[tuple[np.ndarray, np.ndarray]], i: int) -> 
 
 
 def _hankel_chunks(pieces: Sequence[tuple[np.ndarray, np.ndarray]], i: int):
-    """Rows of Hᵀ = [U_f; U_p; Y_p; Y_f]ᵀ, _CHUNK at a time (records shorter than 6i skipped)."""
+    """Rows of Hᵀ = [U_f; U_p; Y_p; Y_f]ᵀ, _CHUNK at a time (records shorter than 6i skipped);
+    with several channels (u N × m, y N × p) each block row stacks them by time, then channel
+    (``antid.identification.mimosubspace``)."""
     for u, y in pieces:
         if len(u) < 2 * i + 4 * i:
             continue
-        Wu, Wy = sliding_window_view(u, 2 * i), sliding_window_view(y, 2 * i)
+        Wu = sliding_window_view(np.reshape(u, (len(u), -1)), 2 * i, axis=0)     # (K, m, 2i)
+        Wy = sliding_window_view(np.reshape(y, (len(y), -1)), 2 * i, axis=0)
         for a in range(0, len(Wu), _CHUNK):
             wu, wy = Wu[a:a + _CHUNK], Wy[a:a + _CHUNK]
-            yield np.hstack([wu[:, i:], wu[:, :i], wy[:, :i], wy[:, i:]])
+            K = len(wu)
+
+            def block(w, lo, hi, K=K):
+                return w[:, :, lo:hi].transpose(0, 2, 1).reshape(K, -1)      # time-major: t, then channel
+
+            yield np.hstack([block(wu, i, 2 * i), block(wu, 0, i), block(wy, 0, i), block(wy, i, 2 * i)])
 
 
 def _ac(U1: np.ndarray, s: np.ndarray, n: int, stable: bool = False) -> tuple[np.ndarray, np.ndarray]:
