@@ -11,7 +11,7 @@ Analytical models (antenna-model.md, ch. 2)
     several axes on one structure: :class:`MultiAxisConfig`, :func:`coupled_velocity_loops`
 Identification
     :func:`identify`, :func:`identify_logs` (any m inputs × p outputs), :class:`Identification`,
-    :class:`MultiIdentification`, :func:`estimate_frf`, :class:`FRF`, :func:`frf_matrix`, :class:`FRFMatrix`
+    :class:`MultiIdentification`, :func:`estimate_frf`, :class:`FRF`, :func:`estimate_frf_matrix`, :class:`FRFMatrix`
 Validation
     :func:`validate`, :func:`validate_arrays`, :func:`measure_modes`, :class:`ValidationReport`
 Model documents (``antid.model/2``; ``/1`` read)
@@ -40,8 +40,8 @@ _WHERE = {
     "coupled_velocity_loops": "antid.analytical.axes",
     "identify": "antid.identification.multichannel", "identify_logs": "antid.identification.multichannel",
     "Identification": "antid.identification.pipeline", "measure_modes": "antid.identification.pipeline",
-    "MultiIdentification": "antid.identification.multichannel", "FRFMatrix": "antid.identification.multichannel",
-    "frf_matrix": "antid.identification.multichannel", "Channel": "antid.modeldoc",
+    "MultiIdentification": "antid.identification.multichannel", "FRFMatrix": "antid.validation.frfmatrix",
+    "estimate_frf_matrix": "antid.validation.frfmatrix", "Channel": "antid.modeldoc",
     "estimate_frf": "antid.identification.frf", "FRF": "antid.identification.frf",
     "validate": "antid.validation.verdict", "validate_arrays": "antid.validation.verdict",
     "ValidationReport": "antid.validation.verdict",

@@ -147,9 +147,10 @@ class Zero:
 
 
 def anti_resonances(ss: StateSpaceMatrices, dt: float, f_max: float) -> list[Zero]:
-    """The oscillatory transmission zeros of a discrete model below ``f_max``, by frequency.
+    """The oscillatory transmission zeros of each input → output element of a discrete model
+    below ``f_max``: by element (output, then input), then by frequency.
 
-    Zeros z of the first input → output (:func:`antid.lti.transmission_zeros`) as continuous
+    Zeros z of an element (:func:`antid.lti.transmission_zeros`) as continuous
     s = log(z)/Δt, one per conjugate pair, frequency and damping as a pole's (2.32). Real
     zeros (a rigid body's, a sampling zero on the negative real axis) and heavily damped ones
     (ζ ≥ ``MAX_ZERO_DAMPING``: a compensator's, no dip in the response) are not anti-resonances.
@@ -169,11 +170,37 @@ def anti_resonances(ss: StateSpaceMatrices, dt: float, f_max: float) -> list[Zer
     """
     from antid.lti import continuous_poles, pole_frequency_damping, transmission_zeros
 
-    z = transmission_zeros(*ss.matrices)
-    z = z[(z.imag > 1e-9 * np.maximum(1.0, np.abs(z))) & (np.abs(z) > 1e-12)]
-    f, zeta = pole_frequency_damping(continuous_poles(z, dt))
-    keep = np.argsort(f)
-    return [Zero(float(f[k]), float(zeta[k])) for k in keep if 0 < f[k] <= f_max and zeta[k] < MAX_ZERO_DAMPING]
+    out = []
+    for o in range(ss.C.shape[0]):
+        for i in range(ss.B.shape[1]):
+            z = transmission_zeros(ss.A, ss.B[:, i:i + 1], ss.C[o:o + 1], ss.D[o:o + 1, i:i + 1])
+            z = z[(z.imag > 1e-9 * np.maximum(1.0, np.abs(z))) & (np.abs(z) > 1e-12)]
+            f, zeta = pole_frequency_damping(continuous_poles(z, dt))
+            out += [Zero(float(f[k]), float(zeta[k]), i, o) for k in np.argsort(f)
+                    if 0 < f[k] <= f_max and zeta[k] < MAX_ZERO_DAMPING]
+    return out
+
+
+def shaped_modes(A: np.ndarray, B: np.ndarray, C: np.ndarray, f_max: float = np.inf) -> list[Mode]:
+    """The oscillatory pole pairs of a continuous model below ``f_max`` as modes with their shape
+    over the outputs and participation over the inputs (:func:`antid.lti.mode_shapes`), by frequency.
+
+    Parameters
+    ----------
+    A, B, C : numpy.ndarray
+        The continuous model.
+    f_max : float
+        Hz.
+
+    Returns
+    -------
+    list of Mode
+    """
+    from antid.lti import mode_shapes
+
+    return [Mode(ms.frequency_hz, ms.damping, shape=tuple(complex(x) for x in ms.shape),
+                 participation=tuple(complex(x) for x in ms.participation))
+            for ms in mode_shapes(A, B, C) if ms.frequency_hz < f_max]
 
 
 @dataclass

@@ -217,18 +217,18 @@ def plot_stabilisation(diagram, path, *, frf=None, modes=None, f_max=None) -> No
     _save(fig, path, 110)
 
 
-def plot_frf_matrix(frf, doc, path, *, band=None) -> None:
+def plot_frf_matrix(f, H_measured, coherence, doc, path, *, band=None) -> None:
     """The p × m FRF matrix as a grid (outputs down, inputs across), magnitude above phase per
-    element: the measured H1 (``antid.identification.multichannel.FRFMatrix``, faint where the
-    output's multiple coherence is low, with the coherence behind it) and the model ``doc``'s
-    response, the model's modes marked.
+    element: the measured H_measured[f, output, input] (faint where ``coherence[f, output]`` is
+    low, drawn behind) and the model ``doc``'s response, the model's modes marked.
     """
     import numpy as np
     from matplotlib.figure import Figure
 
     p, m = doc.shape
-    f = frf.f if band is None else frf.f[(frf.f >= band[0] / 1.5) & (frf.f <= band[1] * 1.5)]
-    keep = np.isin(frf.f, f)
+    f_all = np.asarray(f)
+    keep = np.ones(len(f_all), bool) if band is None else (f_all >= band[0] / 1.5) & (f_all <= band[1] * 1.5)
+    f = f_all[keep]
     H = doc.response_matrix(f)
     fig = Figure(figsize=(5.0 * m, 5.0 * p))
     grid = fig.add_gridspec(2 * p, m, hspace=0.55, wspace=0.45)
@@ -237,8 +237,8 @@ def plot_frf_matrix(frf, doc, path, *, band=None) -> None:
         for i in range(m):
             ax_mag = fig.add_subplot(grid[2 * o, i])
             ax_ph = fig.add_subplot(grid[2 * o + 1, i], sharex=ax_mag)
-            plot_bode_overlay(ax_mag, ax_ph, f, [("model", H[:, o, i])], measured=frf.H[keep, o, i],
-                              coherence=frf.coherence[keep, o], band=band, modes=modes)
+            plot_bode_overlay(ax_mag, ax_ph, f, [("model", H[:, o, i])], measured=H_measured[keep, o, i],
+                              coherence=coherence[keep, o], band=band, modes=modes)
             ax_mag.set_title(f"{doc.outputs[o].selector} ← {doc.inputs[i].selector}", fontsize=9)
     fig.suptitle(f"FRF matrix: measured (H1, faint where γ² is low) and model ({doc.kind})")
     _save(fig, path, 90)

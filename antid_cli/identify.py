@@ -127,13 +127,13 @@ def run(args: argparse.Namespace) -> int:
         plot_stabilisation(found.stabilisation[0] if single else found.stabilisation, args.plot_stabilisation,
                            frf=None if single else found.frf, modes=doc.modes, f_max=doc.provenance["band_hz"][1])
     if args.plot_frf:
-        from antid.identification.multichannel import FRFMatrix
         from antid.plots import plot_frf_matrix
         frf = found.frf
-        if not isinstance(frf, FRFMatrix):       # one input, one output: its 1 × 1 matrix
-            frf = FRFMatrix(frf.f, frf.H[:, None, None], frf.coherence[:, None], frf.Suu[:, None, None],
-                            frf.n_averages)
-        plot_frf_matrix(frf, doc, args.plot_frf, band=tuple(doc.provenance["band_hz"]))
+        if frf.H.ndim == 1:        # one input, one output: its 1 × 1 matrix
+            H, coherence = frf.H[:, None, None], frf.coherence[:, None]
+        else:
+            H, coherence = frf.H, frf.multiple_coherence
+        plot_frf_matrix(frf.f, H, coherence, doc, args.plot_frf, band=tuple(doc.provenance["band_hz"]))
     if args.plot_shapes:
         from antid.plots import plot_mode_shapes
         plot_mode_shapes(doc, args.plot_shapes)

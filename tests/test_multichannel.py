@@ -8,7 +8,8 @@ import pytest
 from _coupled import FREQ, INPUTS, OUTPUTS, continuous, mac, recording
 
 from antid import IdentificationError, identify, mode_shapes
-from antid.identification.multichannel import frf_matrix
+from antid.lti import StateSpaceMatrices, c2d
+from antid.validation.frfmatrix import estimate_frf_matrix
 from fieldlogs import Recording
 
 
@@ -32,13 +33,13 @@ def _check_against_truth(doc, fs: float):
 
 
 def test_frf_matrix_separates_inputs_excited_together():
-    rec = recording(duration_s=200.0)
+    rec = recording(duration_s=300.0)
     U = np.column_stack([rec.signals[s] for s in INPUTS])
     Y = np.column_stack([rec.signals[s] for s in OUTPUTS])
-    frf = frf_matrix([(U, Y)], rec.rate_hz, nperseg=4096)
+    frf = estimate_frf_matrix([U], [Y], rec.rate_hz, nperseg=4096)
     k = (frf.f > 0.5) & (frf.f < 6)
-    Ht = continuous().response_matrix(frf.f[k], None)
-    # the ZOH's half-sample delay is below 0.6 % of magnitude here; the estimate's noise dominates
+    # the log's own truth: the ZOH-sampled structure (antenna-model.md 2.33-2.34)
+    Ht = StateSpaceMatrices(*c2d(*continuous().matrices, 1 / rec.rate_hz)).response_matrix(frf.f[k], 1 / rec.rate_hz)
     assert np.median(np.abs(np.log(np.abs(frf.H[k] / Ht)))) < 0.03
 
 

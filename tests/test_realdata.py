@@ -287,14 +287,10 @@ def _vaf(A, B, C, D, u, y) -> np.ndarray:
     """Variance accounted for per output, 100 (1 − var(y − ŷ)/var(y)), the initial state by least
     squares (the README's protocol)."""
     from antid.lti import simulate_discrete
+    from antid.validation.kalman import free_response
 
     forced = simulate_discrete(A, B, C, D, u)
-    obs = np.empty((len(u), *C.shape))          # C A^k: the free response of each initial state
-    M = np.eye(A.shape[0])
-    for k in range(len(u)):
-        obs[k] = C @ M
-        M = A @ M
-    obs = obs.reshape(-1, A.shape[0])
+    obs = free_response(A, C, len(u)).reshape(-1, A.shape[0])     # C A^k: each initial state's response
     x0 = np.linalg.lstsq(obs, (y - forced).ravel(), rcond=None)[0]
     yhat = forced + (obs @ x0).reshape(y.shape)
     return 100 * (1 - np.var(y - yhat, axis=0) / np.var(y, axis=0))

@@ -24,8 +24,8 @@ from antid.analytical.antennas import AXES, AntennaConfig, AxisParams, MultiAxis
 from antid.analytical.drive import drive_system
 from antid.analytical.loop import INPUTS, OUTPUTS
 from antid.analytical.modal import check_sampling, discretize, modal_state_space
-from antid.lti import StateSpaceMatrices, mode_shapes
-from antid.modeldoc import Channel, Mode, ModelDocument, Zero, anti_resonances
+from antid.lti import StateSpaceMatrices
+from antid.modeldoc import Channel, Mode, ModelDocument, anti_resonances, shaped_modes
 
 
 def _axis_drive(axis: AxisParams) -> control.StateSpace:
@@ -139,15 +139,9 @@ def coupled_document(cfg: MultiAxisConfig, dt: float | None = None) -> ModelDocu
     outs = [loops.output_labels.index(f"{p}_encoder") for p in prefixes]
     sub = loops[outs, ins]
     disc = discretize(sub, dt)
-    modes = [Mode(0.0, 0.0, kind="rigid")]
-    for ms in mode_shapes(sub.A, sub.B, sub.C):
-        if ms.frequency_hz < 0.5 / dt:
-            modes.append(Mode(ms.frequency_hz, ms.damping, shape=tuple(complex(x) for x in ms.shape),
-                              participation=tuple(complex(x) for x in ms.participation)))
+    modes = [Mode(0.0, 0.0, kind="rigid")] + shaped_modes(sub.A, sub.B, sub.C, 0.5 / dt)
     ss = StateSpaceMatrices(disc.A, disc.B, disc.C, disc.D)
-    zeros = [Zero(z.frequency_hz, z.damping, i, o) for o in range(len(outs)) for i in range(len(ins))
-             for z in anti_resonances(StateSpaceMatrices(ss.A, ss.B[:, i:i + 1], ss.C[o:o + 1], ss.D[o:o + 1, i:i + 1]),
-                                      dt, 0.4 / dt)]
+    zeros = anti_resonances(ss, dt, 0.4 / dt)
     return ModelDocument(
         kind="analytical", antenna=cfg.name, axis=",".join(cfg.axis_names),
         inputs=[Channel(f"/{p}/rate_cmd", "rad/s") for p in prefixes],

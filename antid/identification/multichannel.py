@@ -5,7 +5,8 @@ The steps of ``antid.identification.pipeline`` over every element at once:
 1. records: each gap-free segment of each log, U (N × m) and Y (N × p); an input a log does
    not record is zero there (a one-axis test of a two-axis model), an input no log excites
    is an error;
-2. the H1 FRF matrix H = S_yu S_uu⁻¹ over every record's Welch windows (:func:`frf_matrix`:
+2. the H1 FRF matrix H = S_yu S_uu⁻¹ over every record's Welch windows
+   (:func:`antid.validation.frfmatrix.estimate_frf_matrix`:
    inputs excited together are separated, logs exciting one input each are merged), the
    fitted band (the union of each input's ``fit_band``) and the integrators of each output
    (``detect_integrators`` on its best-coherent element, or the ``integrators:<selector>``
@@ -30,7 +31,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy import signal
 
 from antid import __version__
 from antid.errors import AntidError, IdentificationError
@@ -42,18 +42,20 @@ from antid.identification.pipeline import (
     OE_MAX_SAMPLES,
     SELECT_LINES,
     SELECT_SPACING_HZ,
+    centred,
     detect_integrators,
     drifts,
     fit_band,
     min_samples,
     pole_distance,
 )
-from antid.identification.refine import output_error
+from antid.identification.refine import output_error, thin_lines
 from antid.identification.subspace import decimation_factor
-from antid.lti import StateSpaceMatrices, d2c, mode_shapes
-from antid.modeldoc import Channel, Mode, ModelDocument, Zero, anti_resonances
+from antid.lti import StateSpaceMatrices, d2c
+from antid.modeldoc import Channel, Mode, ModelDocument, anti_resonances, shaped_modes
 from antid.records import auto_split_mode, by_length, split_records
 from antid.threads import one_blas_thread
+from antid.validation.frfmatrix import FRFMatrix, estimate_frf_matrix
 from antid.validation.verdict import nrmse_fit, simulate_compare, validate_arrays
 from fieldlogs import FieldLogError, parse_selectors, read_metadata, read_signals
 from fieldlogs.progress import Progress, report, scaled
@@ -67,105 +69,6 @@ OE_SISO_PARAMS = 60       # _choose: parameters of a single-channel output-error
 
 
 @dataclass
-class FRFMatrix:
-    """The H1 FRF matrix of m inputs and p outputs (:func:`frf_matrix`).
-
-    Attributes
-    ----------
-    f : numpy.ndarray
-        Lines, Hz (DC excluded).
-    H : numpy.ndarray
-        (lines, p, m) complex.
-    coherence : numpy.ndarray
-        (lines, p): multiple coherence of each output with all the inputs.
-    Suu : numpy.ndarray
-        (lines, m, m) input cross-spectral matrix.
-    n_averages : int
-        Welch windows.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from antid import frf_matrix
-    >>> U = np.random.default_rng(1).standard_normal((20_000, 2))
-    >>> frf = frf_matrix([(U, U @ np.array([[1.0, 0.0], [0.5, 2.0]]).T)], 50.0)
-    >>> frf.H.shape[1:], bool(np.all(frf.coherence > 0.99))
-    ((2, 2), True)
-    """
-
-    f: np.ndarray
-    H: np.ndarray
-    coherence: np.ndarray
-    Suu: np.ndarray
-    n_averages: int
-
-
-def frf_matrix(records: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, nperseg: int | None = None
-               ) -> FRFMatrix:
-    """H(f) = S_yu(f) S_uu(f)⁻¹ with the Welch spectra of every record's windows.
-
-    S_uu[i, j] = mean conj(U_i) U_j and S_yu[o, j] = mean Y_o conj(U_j) over the Hann windows
-    (Y = H U gives S_yu = H S_uuᵀ); the multiple coherence of output o is
-    h_oᴴ S_uu h_o / S_yy,oo, the share of its power the inputs explain.
-
-    Parameters
-    ----------
-    records : sequence of (numpy.ndarray, numpy.ndarray)
-        (U (N × m), Y (N × p)) records.
-    fs : float
-        Hz.
-    nperseg : int, optional
-        Window length (default the largest power of 2 ≤ N/8, at least 256).
-
-    Returns
-    -------
-    FRFMatrix
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from antid.identification.multichannel import frf_matrix
-    >>> rng = np.random.default_rng(0)
-    >>> U = rng.standard_normal((40_000, 2))
-    >>> Y = np.column_stack([2 * U[:, 0] - U[:, 1], 0.5 * U[:, 1]])
-    >>> H = frf_matrix([(U, Y)], 100.0).H
-    >>> (np.round(np.median(H.real, axis=0), 3) + 0.0).tolist()
-    [[2.0, -1.0], [0.0, 0.5]]
-    """
-    n = max(len(u) for u, _ in records)
-    if nperseg is None:
-        nperseg = int(2 ** np.floor(np.log2(max(n / 8, 256))))
-    used = [(u, y) for u, y in records if len(u) >= nperseg]
-    if not used:
-        raise IdentificationError(f"records too short for the FRF: need {nperseg} samples, longest has {n}")
-    win = signal.get_window("hann", nperseg)
-    step = nperseg // 2
-    m, p = used[0][0].shape[1], used[0][1].shape[1]
-    F = nperseg // 2 + 1
-    Suu, Syu, Syy, count = np.zeros((F, m, m), complex), np.zeros((F, p, m), complex), np.zeros((F, p)), 0
-    for u, y in used:
-        for a in range(0, len(u) - nperseg + 1, step * 64):
-            b = min(len(u), a + step * 64 + nperseg - step)
-            wu = np.lib.stride_tricks.sliding_window_view(u[a:b], nperseg, axis=0)[::step]   # (W, m, nperseg)
-            wy = np.lib.stride_tricks.sliding_window_view(y[a:b], nperseg, axis=0)[::step]
-            Uf = np.fft.rfft((wu - wu.mean(axis=2, keepdims=True)) * win, axis=2)
-            Yf = np.fft.rfft((wy - wy.mean(axis=2, keepdims=True)) * win, axis=2)
-            Suu += np.einsum("wif,wjf->fij", Uf.conj(), Uf)
-            Syu += np.einsum("wof,wjf->foj", Yf, Uf.conj())
-            Syy += np.einsum("wof,wof->fo", Yf, Yf.conj()).real
-            count += Uf.shape[0]
-    f = np.fft.rfftfreq(nperseg, 1 / fs)
-    keep = slice(1, None)
-    Suu, Syu, Syy, f = Suu[keep], Syu[keep], Syy[keep], f[keep]
-    # Y = H U gives S_yu = H S_uuᵀ, so Hᵀ = S_uu⁻¹ S_yuᵀ (S_uu Hermitian)
-    ridge = 1e-12 * np.trace(Suu, axis1=1, axis2=2).real[:, None, None] * np.eye(m)
-    H = np.linalg.solve(Suu + ridge, Syu.transpose(0, 2, 1)).transpose(0, 2, 1)
-    explained = np.einsum("foi,foi->fo", H, Syu.conj()).real
-    coh = np.clip(explained / np.where(Syy > 0, Syy, 1.0), 0, 1)
-    return FRFMatrix(f, H, coh, Suu / count, count)
-
-
-@dataclass
 class MultiIdentification:
     """What :func:`identify_multichannel` found.
 
@@ -173,7 +76,7 @@ class MultiIdentification:
     ----------
     model : ModelDocument
         The m × p identified model.
-    frf : FRFMatrix
+    frf : antid.validation.frfmatrix.FRFMatrix
         The H1 FRF matrix of all the data.
     stabilisation : list
         The finest subspace rung's stabilisation diagram of each input → output pair used.
@@ -358,12 +261,6 @@ def mimo_line_data(records, fs: float, band: tuple[float, float]) -> list[MimoLi
     return out
 
 
-def _thin(lines: list[MimoLines], max_lines: int, max_spacing_hz: float) -> list[MimoLines]:
-    df = max((d.f[1] - d.f[0] for d in lines if len(d.f) > 1), default=max_spacing_hz)
-    k = max(1, min(-(-sum(len(d.z) for d in lines) // max_lines), int(max_spacing_hz / df + 1e-9)))
-    return [MimoLines(d.z[::k], d.f[::k], d.U[::k], d.Y[::k], d.sigma[::k]) for d in lines]
-
-
 def _modes(fit: MimoFit, nI: list[int], band: tuple[float, float]) -> list[Mode]:
     """The rigid body and each pole pair once (design.md), with the shape and participation of
     its residue's leading part, continuous: a ZOH scales the discrete participation by
@@ -384,25 +281,6 @@ def _modes(fit: MimoFit, nI: list[int], band: tuple[float, float]) -> list[Mode]
         modes.append(Mode(f, z, ci95=ci, resolved=resolved, shape=tuple(complex(x) for x in psi),
                           participation=tuple(complex(x) for x in L * zoh)))
     return modes
-
-
-def _own_modes(Ac, Bc, Cc, nI: list[int]) -> list[Mode]:
-    """The modes of a model not from the refinement (an output-error polish): its oscillatory
-    pole pairs with their shapes (``antid.lti.mode_shapes``), no intervals."""
-    modes = [Mode(0.0, 0.0, kind="rigid")] if any(nI) else []
-    for ms in mode_shapes(Ac, Bc, Cc):
-        modes.append(Mode(ms.frequency_hz, ms.damping, shape=tuple(complex(x) for x in ms.shape),
-                          participation=tuple(complex(x) for x in ms.participation)))
-    return modes
-
-
-def _zeros(ss: StateSpaceMatrices, dt: float, f_max: float) -> list[Zero]:
-    out = []
-    for o in range(ss.C.shape[0]):
-        for i in range(ss.B.shape[1]):
-            el = StateSpaceMatrices(ss.A, ss.B[:, i:i + 1], ss.C[o:o + 1], ss.D[o:o + 1, i:i + 1])
-            out += [Zero(z.frequency_hz, z.damping, i, o) for z in anti_resonances(el, dt, f_max)]
-    return out
 
 
 def identify_multichannel(recordings: Sequence, inputs: Sequence[str], outputs: Sequence[str], *,
@@ -457,15 +335,15 @@ def identify_multichannel(recordings: Sequence, inputs: Sequence[str], outputs: 
         meta = recordings[0].metadata or {}
         report(progress, 0.02, "frf")
         records = [r for _, rs, _ in per_log for r in rs]
-        frf = frf_matrix(records, fs)
+        frf = estimate_frf_matrix([u for u, _ in records], [y for _, y in records], fs)
         band, nI = _band_and_integrators(per_log, fs, outputs, meta, integrators)
         est, val, split = _split(per_log, meta, holdout, need)
         report(progress, 0.1, "subspace")
         cands, diagrams = _candidates(est, fs, band, nI, recordings[0].path, scaled(progress, 0.1, 0.4))
         report(progress, 0.4, "refine")
         lines = mimo_line_data(est, fs, band)
-        fit = refine_mimo(_thin(lines, SELECT_LINES // len(outputs), SELECT_SPACING_HZ), 1 / fs, [c[0] for c in cands],
-                          [c[1] for c in cands], [band[1] * np.pi], nI, n_modes=order,
+        fit = refine_mimo(thin_lines(lines, SELECT_LINES // len(outputs), SELECT_SPACING_HZ), 1 / fs,
+                          [c[0] for c in cands], [c[1] for c in cands], [band[1] * np.pi], nI, n_modes=order,
                           progress=scaled(progress, 0.4, 0.75))
         if order is not None and len(fit.freq_hz) < order:
             raise IdentificationError(f"the data support only {len(fit.freq_hz)} modes in "
@@ -479,14 +357,14 @@ def identify_multichannel(recordings: Sequence, inputs: Sequence[str], outputs: 
             all_lines = mimo_line_data(records, fs, band) if val is not None else lines
             # a subset of the lines is the same ML criterion with the same per-line noise (``refine.thin_lines``):
             # memory bounded by the line count, not by the log's length
-            all_lines = _thin(all_lines, REFIT_MAX_LINES, SELECT_SPACING_HZ)
+            all_lines = thin_lines(all_lines, REFIT_MAX_LINES, SELECT_SPACING_HZ)
             fit = refine_mimo(all_lines, 1 / fs, fit.freq_hz, fit.damping, fit.real_rates, nI, select=False,
                               progress=scaled(progress, 0.8, 0.95))
             validation = checking.result()
         fit.history = selection + [f"refitted on all the data: {fit.n_lines} lines"]
         ss, loss = _model(fit, fs)
         if chosen[0] != "refined":
-            oe = output_error(*chosen[1].matrices, _centred(records), 1 / fs, ftol=1e-6)
+            oe = output_error(*chosen[1].matrices, centred(records), 1 / fs, ftol=1e-6)
             ss = StateSpaceMatrices(*(chosen[1].matrices if drifts(oe[0], sum(nI)) else oe))
         doc = _document(recordings, inputs, outputs, fit, ss, chosen[0], frf, band, nI, validation, split)
         doc.provenance["rank_one_loss"] = loss
@@ -499,11 +377,6 @@ def identify_multichannel(recordings: Sequence, inputs: Sequence[str], outputs: 
 def _model(fit: MimoFit, fs: float):
     A, B, C, D, loss = fit.state_space()
     return StateSpaceMatrices(A, B, C, D), loss
-
-
-def _centred(records):
-    """Each record less its means: the output-error model has no offsets."""
-    return [(u - u.mean(axis=0), y - y.mean(axis=0)) for u, y in records]
 
 
 def _choose(fit: MimoFit, est, val, fs: float, nI: list[int]) -> tuple[tuple[str, StateSpaceMatrices], dict]:
@@ -521,7 +394,7 @@ def _choose(fit: MimoFit, est, val, fs: float, nI: list[int]) -> tuple[tuple[str
     # parameter and iteration) bounded by the single-channel polish's at its sample limit
     params = n + n * m + p * n + p * m + len(est) * n
     if val is not None and samples <= OE_MAX_SAMPLES and samples * params <= OE_MAX_SAMPLES * OE_SISO_PARAMS:
-        oe = output_error(*ss.matrices, _centred(est), 1 / fs, ftol=1e-6)
+        oe = output_error(*ss.matrices, centred(est), 1 / fs, ftol=1e-6)
         try:
             d2c(*oe, 1 / fs)
             if not drifts(oe[0], sum(nI)):
@@ -562,10 +435,11 @@ def _document(recordings, inputs, outputs, fit: MimoFit, ss: StateSpaceMatrices,
         inputs=[Channel(s, meta.get(f"unit:{s}")) for s in inputs],
         outputs=[Channel(s, meta.get(f"unit:{s}"), k) for s, k in zip(outputs, nI)],
         sample_time_s=fit.dt, discrete=ss, continuous=StateSpaceMatrices(Ac, Bc, Cc, Dc),
-        modes=_modes(fit, nI, band) if chosen == "refined" else _own_modes(Ac, Bc, Cc, nI),
+        modes=(_modes(fit, nI, band) if chosen == "refined"
+               else [Mode(0.0, 0.0, kind="rigid")] * any(nI) + shaped_modes(Ac, Bc, Cc)),
         antenna=meta.get("antenna"), axis=meta.get("axis"),
         validation=validation)
-    doc.zeros = _zeros(ss, fit.dt, band[1])
+    doc.zeros = anti_resonances(ss, fit.dt, band[1])
     H = doc.response_matrix(frf.f)
     m = (frf.f >= band[0]) & (frf.f <= band[1])
     err = np.abs(20 * np.log10(np.abs(H[m]) / np.abs(frf.H[m])))
@@ -691,15 +565,16 @@ def identify_logs(paths: Sequence[str | Path], input: str | Sequence[str] | None
 
     Examples
     --------
+    A two-axis antenna's test, both rate commands excited (one log a single-channel test is in
+    :func:`antid.identification.pipeline.identify_logs`):
+
     >>> import pathlib, tempfile
     >>> from antid import identify_logs, load_antenna, simulate_test, write_test
-    >>> path = pathlib.Path(tempfile.mkdtemp()) / "dsn34.mcap"
-    >>> write_test(simulate_test(load_antenna("dsn34"), duration_s=120.0, seed=1), path)
-    >>> found = identify_logs([path])                           # selectors from the log's metadata
-    >>> found.model.input_selector, found.model.output_selector
-    ('/az/rate_cmd', '/az/encoder')
-    >>> [round(m.frequency_hz, 2) for m in found.model.modes]
-    [0.0, 1.49, 2.44, 2.68, 2.93, 3.2, 4.05]
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "both.mcap"
+    >>> write_test(simulate_test(load_antenna("dsn34-2axis"), excite="both", duration_s=60.0, seed=1), path)
+    >>> found = identify_logs([path])                           # selectors from the log's comma lists
+    >>> found.model.selectors("inputs"), found.model.shape
+    (['/az/rate_cmd', '/el/rate_cmd'], (2, 2))
     """
     if not paths:
         raise IdentificationError("no logs given")

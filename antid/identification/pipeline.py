@@ -612,7 +612,7 @@ def _refit_output_error(choice: _Choice, fit: ModalFit, data: _Data, progress: P
     if not choice.name.startswith("output-error"):
         return
     report(progress, 0.85, "output error: all data")
-    oe = output_error(*choice.matrices, _centred(data.records), 1 / data.fs)
+    oe = output_error(*choice.matrices, centred(data.records), 1 / data.fs)
     if drifts(oe[0], data.integrators):
         fit.history.append("output-error refit on all the data put a pole at its stability bound: "
                            "the estimation part's model kept")
@@ -690,10 +690,20 @@ def holdout_split(records: Records, metadata: dict, holdout: float | None, order
     return est, val, desc
 
 
-def _centred(records):
-    """(u − mean u, y − mean y) per record: the output-error model has no offsets (an
-    integrator's initial state takes up y's)."""
-    return [(u - np.mean(u), y - np.mean(y)) for u, y in records]
+def centred(records: Records) -> Records:
+    """(u − mean u, y − mean y) per record, per channel: the output-error model has no offsets
+    (an integrator's initial state takes up y's).
+
+    Parameters
+    ----------
+    records : list of (u, y)
+        1-D or samples × channels.
+
+    Returns
+    -------
+    list of (u, y)
+    """
+    return [(u - np.mean(u, axis=0), y - np.mean(y, axis=0)) for u, y in records]
 
 
 def _candidates(fit: ModalFit, sub: SubspaceResult, est, fs: float, order: int | None) -> dict:
@@ -710,7 +720,7 @@ def _candidates(fit: ModalFit, sub: SubspaceResult, est, fs: float, order: int |
         except IdentificationError:
             pass
     if sum(len(u) for u, _ in est) <= OE_MAX_SAMPLES:
-        data = _centred(est)
+        data = centred(est)
         for name, m in list(cands.items()):
             oe = output_error(*m, data, 1 / fs)
             if drifts(oe[0], fit.integrators):

@@ -67,6 +67,15 @@ class FRFMatrix:
         m booleans: the input varies in some record.
     fs : float
         Sample rate, Hz.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from antid import estimate_frf_matrix
+    >>> U = np.random.default_rng(1).standard_normal((20_000, 2))
+    >>> frf = estimate_frf_matrix([U], [U @ np.array([[1.0, 0.0], [0.5, 2.0]]).T], 50.0)
+    >>> frf.H.shape[1:], bool(np.all(frf.multiple_coherence[frf.f > 1] > 0.99))
+    ((2, 2), True)
     """
 
     f: np.ndarray
