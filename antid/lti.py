@@ -115,24 +115,45 @@ def _lifted(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, L: int):
     hit = _LIFTED.get(key)
     if hit is not None:
         return hit
-    n, m, p = A.shape[0], B.shape[1], C.shape[0]
+    m, p = B.shape[1], C.shape[0]
+    L, powers = _powers(A, L)
+    obs = C @ powers[:L]                                    # (L, p, n): C A^j
+    markov = obs @ B                                        # (L, p, m): C A^j B
+    # 𝒯[i, :, j, :] = D on the diagonal, C A^{i-j-1} B below it: one gather by lag i − j
+    lag = np.subtract.outer(np.arange(L), np.arange(L))
+    toeplitz = np.concatenate([D[None], markov[:L - 1]])[np.clip(lag, 0, None)]
+    toeplitz[lag < 0] = 0.0
+    toeplitz = toeplitz.transpose(0, 2, 1, 3)               # (L, p, L, m)
+    reach = np.concatenate(list(powers[L - 1::-1] @ B), axis=1)  # (n, L m): A^{L-1-i} B
+    out = (L, powers[L], reach, toeplitz.reshape(L * p, L * m).T, obs.reshape(L * p, A.shape[0]).T)
+    if sum(M.nbytes for M in out[1:]) <= LIFTED_MAX_BYTES:
+        for M in out[1:]:
+            M.flags.writeable = False
+        _LIFTED.put(key, out)
+    return out
+
+
+_POWERS: LRUCache[tuple] = LRUCache(LIFTED_CACHE)
+
+
+def _powers(A: np.ndarray, L: int) -> tuple[int, np.ndarray]:
+    """(L', [I, A, …, A^L']) with L' = ``_trusted_block``: kept per A and L apart from the rest
+    of the operators, since an output-error fit's finite differences change B, C, D and the
+    initial states far more often than A."""
+    key = (L, A.shape, A.tobytes())
+    hit = _POWERS.get(key)
+    if hit is not None:
+        return hit
+    n = A.shape[0]
     powers = np.empty((L + 1, n, n))
     powers[0] = np.eye(n)
     for j in range(1, L + 1):
         powers[j] = A @ powers[j - 1]
     L = _trusted_block(powers, L)
-    obs = C @ powers[:L]                                    # (L, p, n): C A^j
-    markov = obs @ B                                        # (L, p, m): C A^j B
-    toeplitz = np.zeros((L, p, L, m))
-    toeplitz[np.arange(L), :, np.arange(L), :] = D
-    for lag in range(1, L):
-        toeplitz[np.arange(lag, L), :, np.arange(L - lag), :] = markov[lag - 1]
-    reach = np.concatenate(list(powers[L - 1::-1] @ B), axis=1)  # (n, L m): A^{L-1-i} B
-    out = (L, powers[L], reach, toeplitz.reshape(L * p, L * m).T, obs.reshape(L * p, n).T)
-    if sum(M.nbytes for M in out[1:]) <= LIFTED_MAX_BYTES:
-        for M in out[1:]:
-            M.flags.writeable = False
-        _LIFTED.put(key, out)
+    out = (L, powers[:L + 1])
+    if out[1].nbytes <= LIFTED_MAX_BYTES:
+        out[1].flags.writeable = False
+        _POWERS.put(key, out)
     return out
 
 
