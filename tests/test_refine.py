@@ -334,3 +334,37 @@ def test_records_of_one_length_get_the_lines_and_noise_each_would_get_alone():
         a = max(k[0] - 5, 1)
         var = lpm_noise_var(U[a:k[-1] + 6], Y[a:k[-1] + 6], half_width=5)[k - a]
         np.testing.assert_allclose(d.sigma, np.sqrt(var), rtol=1e-12)
+
+
+@pytest.mark.parametrize("m, p, records", [(1, 1, 1), (2, 2, 2), (1, 3, 1)])
+def test_output_error_jacobian_is_the_finite_difference_one(m, p, records):
+    # the analytic Jacobian of the output-error fit (poles, B, C, D, each record's x0) against
+    # scipy's central differences: equal to their truncation error, which shrinks as h² (a 17x
+    # larger step gives about 300x the discrepancy)
+    import scipy.signal
+    from scipy.optimize._numdiff import approx_derivative
+
+    from antid.identification.refine import OutputErrorProblem
+    from antid.lti import c2d
+    rng = np.random.default_rng(2)
+    dt = 0.01
+    Ac = np.zeros((5, 5))
+    for k, (w, z) in enumerate(zip(2 * np.pi * np.array([3.0, 7.0]), (0.02, 0.05))):
+        Ac[2 * k:2 * k + 2, 2 * k:2 * k + 2] = [[0, 1], [-w ** 2, -2 * z * w]]
+    Ac[4, 4] = -20.0
+    A, B, C, D = c2d(Ac, rng.normal(size=(5, m)), rng.normal(size=(p, 5)), 0.1 * rng.normal(size=(p, m)), dt)
+    pieces = []
+    for s in range(records):
+        u = rng.normal(size=(300 + 50 * s, m))
+        y = scipy.signal.dlsim((A, B, C, D, dt), u)[1] + 0.01 * rng.normal(size=(len(u), p))
+        pieces.append((u if m > 1 else u[:, 0], y if p > 1 else y[:, 0]))
+    prob = OutputErrorProblem(A, B, C, D, pieces, dt)
+    th = np.clip(prob.theta0 * (1 + 0.01 * rng.normal(size=prob.theta0.size)), prob.lo + 1e-9, prob.hi - 1e-9)
+    J = prob.jacobian(th)
+    assert J.shape == (len(prob.residual(th)), len(th))
+    scale = np.max(np.abs(J), axis=0)
+    err = [np.max(np.abs(J - approx_derivative(prob.residual, th, abs_step=h * np.maximum(1, np.abs(th)))),
+                   axis=0) / scale
+           for h in (6e-6, 1e-4)]
+    assert np.max(err[0]) < 1e-6 and np.max(err[0][prob.na:]) < 1e-8
+    assert np.max(err[1][:prob.na]) > 30 * np.max(err[0][:prob.na])

@@ -1127,13 +1127,13 @@ def output_error(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
 
     ŷ_s is the simulation of the model from the input u_s alone (x[k+1] = A x[k] + B u[k],
     ŷ = C x + D u, its own initial state x_s,0 per record), by ``scipy.optimize.least_squares``
-    (trf, finite-difference Jacobian). The model is parametrised in the real modal form of
-    ``antid.identification.modalform`` (2.23–2.32): each pole pair as
+    (trf, the Jacobian of :class:`OutputErrorProblem`). The model is parametrised in the real
+    modal form of ``antid.identification.modalform`` (2.23–2.32): each pole pair as
     r·[[cos θ, sin θ], [−sin θ, cos θ]] with 0 < r < 1, each real pole λ with |λ| < 1, so every
     iterate is stable; rigid blocks (z = 1) stay fixed; B, C, D and the x_s,0 are free.
     This is what MATLAB's ``oe``/``pem`` refine after ``n4sid``: subspace estimates are not
-    the minimum of the simulation error, this is. Meant for records of up to ~10⁵ samples
-    (each residual is one simulation).
+    the minimum of the simulation error, this is. Meant for records of up to ~10⁴ samples
+    (the Jacobian holds a simulation per pole parameter, entry of B and state).
 
     Parameters
     ----------
@@ -1153,35 +1153,72 @@ def output_error(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
     (A, B, C, D) : tuple of numpy.ndarray
         The refined model, in modal form.
     """
-    from antid.identification.modalform import modal_form
+    prob = OutputErrorProblem(A, B, C, D, pieces, dt)
+    res = optimize.least_squares(prob.residual, prob.theta0, jac=prob.jacobian, bounds=(prob.lo, prob.hi),
+                                 x_scale="jac", max_nfev=max_nfev, method="trf", ftol=ftol)
+    return prob.unpack(res.x)[:4]
 
-    mf = modal_form(A, B, C, D, dt=dt)
-    rigid = len(mf.modes) and mf.modes[0].kind == "rigid"
-    blocks = [(sl, "fixed" if (rigid and k == 0) else ("pair" if sl.stop - sl.start == 2 else "real"))
-              for k, sl in enumerate(mf.blocks)]
-    n = mf.A.shape[0]
-    p0, lo, hi = [], [], []
-    for sl, kind in blocks:
-        if kind == "pair":
-            s_, w_ = mf.A[sl.start, sl.start], mf.A[sl.start, sl.start + 1]
-            p0 += [min(np.hypot(s_, w_), 1 - 1e-6), np.arctan2(w_, s_)]
-            lo += [0.0, -np.pi]
-            hi += [1 - 1e-7, np.pi]
-        elif kind == "real":
-            p0.append(float(np.clip(mf.A[sl.start, sl.start], -1 + 1e-6, 1 - 1e-6)))
-            lo.append(-1 + 1e-7)
-            hi.append(1 - 1e-7)
-    na = len(p0)
-    m, p = mf.B.shape[1], mf.C.shape[0]
-    x0 = [np.zeros(n) for _ in pieces]
-    theta0 = np.concatenate([p0, mf.B.ravel(), mf.C.ravel(), mf.D.ravel(), *x0])
-    lo = np.concatenate([lo, np.full(len(theta0) - na, -np.inf)])
-    hi = np.concatenate([hi, np.full(len(theta0) - na, np.inf)])
 
-    def unpack(th):
-        Am = mf.A.copy()
+class OutputErrorProblem:
+    r"""The residual and Jacobian of :func:`output_error` in its parameters θ = [poles, B, C, D, x_s,0].
+
+    Every derivative of the simulated output is itself a response of the model's (A, C):
+    with x[k] the simulated state and E[l] a sequence driving the state,
+
+    .. math::
+
+        \partial\hat y[k] = \sum_{l<k} C A^{k-1-l} E[l] \;(+\, C A^k \partial x_0),
+
+    E = (∂A/∂a) x for a pole parameter a, E = e_i u_j for B_ij, and ∂x_0 = e_i for an initial
+    state (its own record only); ∂ŷ/∂C_oj = x_j and ∂ŷ/∂D_oj = u_j on output o. So one batched
+    :func:`antid.lti.simulate_discrete` of (A, I, C, 0) per record gives them all: exact where
+    finite differences are not, and one simulation's overhead instead of one per parameter.
+
+    Parameters
+    ----------
+    A, B, C, D : numpy.ndarray
+        The start model.
+    pieces : sequence of (numpy.ndarray, numpy.ndarray)
+        (u, y) records.
+    dt : float
+        Sample time, s.
+    """
+
+    def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
+                 pieces: Sequence[tuple[np.ndarray, np.ndarray]], dt: float):
+        from antid.identification.modalform import modal_form
+
+        mf = modal_form(A, B, C, D, dt=dt)
+        rigid = len(mf.modes) and mf.modes[0].kind == "rigid"
+        self.blocks = [(sl, "fixed" if (rigid and k == 0) else ("pair" if sl.stop - sl.start == 2 else "real"))
+                       for k, sl in enumerate(mf.blocks)]
+        self.A0 = mf.A
+        n = mf.A.shape[0]
+        p0, lo, hi = [], [], []
+        for sl, kind in self.blocks:
+            if kind == "pair":
+                s_, w_ = mf.A[sl.start, sl.start], mf.A[sl.start, sl.start + 1]
+                p0 += [min(np.hypot(s_, w_), 1 - 1e-6), np.arctan2(w_, s_)]
+                lo += [0.0, -np.pi]
+                hi += [1 - 1e-7, np.pi]
+            elif kind == "real":
+                p0.append(float(np.clip(mf.A[sl.start, sl.start], -1 + 1e-6, 1 - 1e-6)))
+                lo.append(-1 + 1e-7)
+                hi.append(1 - 1e-7)
+        self.na = len(p0)
+        self.n, self.m, self.p = n, mf.B.shape[1], mf.C.shape[0]
+        self.pieces = [(np.asarray(u, float).reshape(len(u), -1), np.asarray(y, float)) for u, y in pieces]
+        theta0 = np.concatenate([p0, mf.B.ravel(), mf.C.ravel(), mf.D.ravel(), np.zeros(len(pieces) * n)])
+        self.lo = np.concatenate([lo, np.full(len(theta0) - self.na, -np.inf)])
+        self.hi = np.concatenate([hi, np.full(len(theta0) - self.na, np.inf)])
+        self.theta0 = np.clip(theta0, self.lo, self.hi)
+
+    def unpack(self, th: np.ndarray):
+        """(A, B, C, D, X0 (records × n)) of θ."""
+        n, m, p, na = self.n, self.m, self.p, self.na
+        Am = self.A0.copy()
         i = 0
-        for sl, kind in blocks:
+        for sl, kind in self.blocks:
             if kind == "pair":
                 r, t = th[i:i + 2]
                 Am[sl, sl] = r * np.array([[np.cos(t), np.sin(t)], [-np.sin(t), np.cos(t)]])
@@ -1194,18 +1231,64 @@ def output_error(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
         Cm = th[k + n * m:k + n * m + p * n].reshape(p, n)
         k += n * m + p * n
         Dm = th[k:k + p * m].reshape(p, m)
-        return Am, Bm, Cm, Dm, th[k + p * m:].reshape(len(pieces), n)
+        return Am, Bm, Cm, Dm, th[k + p * m:].reshape(len(self.pieces), n)
 
-    def residual(th):
-        Am, Bm, Cm, Dm, X0 = unpack(th)
+    def residual(self, th: np.ndarray) -> np.ndarray:
+        """y − ŷ of every record, each (N,) or its (N, p) raveled, concatenated."""
+        Am, Bm, Cm, Dm, X0 = self.unpack(th)
         out = []
-        for (u, y), x in zip(pieces, X0):
+        for (u, y), x in zip(self.pieces, X0):
             ys = simulate_discrete(Am, Bm, Cm, Dm, u, x)
             out.append((y - ys[:, 0]) if np.ndim(y) == 1 else (y - ys).ravel())
         return np.concatenate(out)
 
-    theta0 = np.clip(theta0, lo, hi)
-    res = optimize.least_squares(residual, theta0, bounds=(lo, hi), x_scale="jac", max_nfev=max_nfev, method="trf",
-                                 ftol=ftol)
-    Am, Bm, Cm, Dm, _ = unpack(res.x)
-    return Am, Bm, Cm, Dm
+    def _pole_derivatives(self, th: np.ndarray) -> list[np.ndarray]:
+        """∂A/∂a for each pole parameter a, in θ's order."""
+        out, i = [], 0
+        for sl, kind in self.blocks:
+            if kind == "fixed":
+                continue
+            if kind == "pair":
+                r, t = th[i:i + 2]
+                c, s_ = np.cos(t), np.sin(t)
+                for blk in (np.array([[c, s_], [-s_, c]]), r * np.array([[-s_, c], [-c, -s_]])):
+                    dA = np.zeros((self.n, self.n))
+                    dA[sl, sl] = blk
+                    out.append(dA)
+                i += 2
+            else:
+                dA = np.zeros((self.n, self.n))
+                dA[sl, sl] = 1.0
+                out.append(dA)
+                i += 1
+        return out
+
+    def jacobian(self, th: np.ndarray) -> np.ndarray:
+        """∂(y − ŷ)/∂θ, the rows of :meth:`residual` (class docstring)."""
+        Am, Bm, Cm, Dm, X0 = self.unpack(th)
+        n, m, p, na, S = self.n, self.m, self.p, self.na, len(self.pieces)
+        dAs = self._pole_derivatives(th)
+        eye, cols = np.eye(n), len(th)
+        rows = []
+        for s, ((u, _), x0) in enumerate(zip(self.pieces, X0)):
+            N = len(u)
+            X = simulate_discrete(Am, Bm, eye, np.zeros((n, m)), u, x0)          # (N, n) states
+            # batch: pole parameters, B's entries, then the initial states
+            E = np.zeros((na + n * m + n, N, n))
+            for a, dA in enumerate(dAs):
+                E[a] = X @ dA.T
+            for i in range(n):
+                E[na + i * m:na + (i + 1) * m, :, i] = u.T
+            starts = np.zeros((len(E), n))
+            starts[na + n * m:] = eye
+            dY = simulate_discrete(Am, eye, Cm, np.zeros((p, n)), E, starts)    # (batch, N, p)
+            J = np.zeros((N, p, cols))
+            J[:, :, :na + n * m] = dY[:na + n * m].transpose(1, 2, 0)
+            k = na + n * m
+            for o in range(p):
+                J[:, o, k + o * n:k + (o + 1) * n] = X
+                J[:, o, k + p * n + o * m:k + p * n + (o + 1) * m] = u
+            k += p * n + p * m
+            J[:, :, k + s * n:k + (s + 1) * n] = dY[na + n * m:].transpose(1, 2, 0)
+            rows.append(J.reshape(N * p, cols))
+        return -np.concatenate(rows) if S else np.zeros((0, cols))
