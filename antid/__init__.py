@@ -39,7 +39,7 @@ _WHERE = {
     "velocity_loop": "antid.analytical.loop", "analytical_document": "antid.analytical.loop",
     "coupled_velocity_loops": "antid.analytical.axes",
     "identify": "antid.identification.multichannel", "identify_logs": "antid.identification.multichannel",
-    "Identification": "antid.identification.pipeline", "measure_modes": "antid.identification.pipeline",
+    "Identification": "antid.identification.pipeline", "measure_modes": "antid.identification.multichannel",
     "MultiIdentification": "antid.identification.multichannel", "FRFMatrix": "antid.validation.frfmatrix",
     "estimate_frf_matrix": "antid.validation.frfmatrix", "Channel": "antid.modeldoc",
     "estimate_frf": "antid.identification.frf", "FRF": "antid.identification.frf",

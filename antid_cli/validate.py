@@ -90,7 +90,7 @@ def _joined(sel) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from antid.identification.pipeline import measure_modes
+    from antid.identification.multichannel import measure_modes
     from antid.modeldoc import ModelDocument
     from antid.validation.verdict import EXIT_STATUS, validate
     from antid_cli.paths import check_outputs
@@ -104,9 +104,8 @@ def run(args: argparse.Namespace) -> int:
     if args.validation_log:
         val = [_read(args.validation_log, inp, out, model)[0]]
     progress = progress_bar()
-    # a second log is independent data: its modes, not those of the log the noise model saw;
-    # the identification that measures them takes one input and one output
-    measured = measure_modes(val or [rec], inp, out, scaled(progress, 0.0, 0.6)) if isinstance(inp, str) else None
+    # a second log is independent data: its modes, not those of the log the noise model saw
+    measured = measure_modes(val or [rec], inp, out, scaled(progress, 0.0, 0.6))
     report = validate(model, [rec], inp, out, split=args.split, split_mode=args.split_mode,
                       validation_recordings=val, measured_modes=measured, bands=args.bands,
                       progress=scaled(progress, 0.6, 1.0))

@@ -305,3 +305,23 @@ def test_cli_validates_a_2x2_model_with_channels_from_flags_metadata_or_model(to
     assert main(["validate", str(tmp_path / "bare.mcap"), str(tmp_path / "true.json"), "--input", "/u0"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "2 inputs" in err and len(err.strip().splitlines()) == 1
+
+
+def test_modes_measured_on_a_2x2_log_carry_shapes_that_mac_compares(together):
+    # measure_modes of several inputs and outputs identifies the log as m x p: the true modes
+    # with their true shapes, which validation then compares with the model's by MAC; a model
+    # whose 5 Hz shape has the wrong sign on output 1 shows MAC (1 - 0.64)^2 / 1.64^2
+    from antid import measure_modes
+    (tu, ty), (vu, vy) = together[0][0], together[1][0]
+    rec = _recording(np.vstack([tu, vu]), np.vstack([ty, vy]))
+    measured = measure_modes([rec], INPUTS, OUTPUTS)
+    assert measured.ok and "2 x 2" in measured.source
+    found = sorted(measured.modes, key=lambda m: m.frequency_hz)
+    np.testing.assert_allclose([m.frequency_hz for m in found], [2.0, 5.0], rtol=0.01)
+    for m, (_, _, phi, _) in zip(found, MODES):
+        assert mac(m.shape, phi) > 0.99
+    report = validate(_document(TRUE), [rec], INPUTS, OUTPUTS, split=0.5, measured_modes=measured)
+    assert [round(c.mac, 2) for c in report.modes] == [1.0, 1.0]
+    wrong = [MODES[0], (5.0, 0.03, (1.0, 0.8), MODES[1][3])]
+    report = validate(_document(TRUE, modes=wrong), [rec], INPUTS, OUTPUTS, split=0.5, measured_modes=measured)
+    assert report.modes[1].mac == pytest.approx((1 - 0.8 * 0.8) ** 2 / (1.64 * 1.64), abs=0.02)

@@ -56,7 +56,7 @@ from antid.modeldoc import Channel, Mode, ModelDocument, anti_resonances, shaped
 from antid.records import auto_split_mode, by_length, split_records
 from antid.threads import one_blas_thread
 from antid.validation.frfmatrix import FRFMatrix, estimate_frf_matrix
-from antid.validation.verdict import nrmse_fit, simulate_compare, validate_arrays
+from antid.validation.verdict import MeasuredModes, comparable, nrmse_fit, simulate_compare, validate_arrays
 from fieldlogs import FieldLogError, parse_selectors, read_metadata, read_signals
 from fieldlogs.progress import Progress, report, scaled
 
@@ -462,6 +462,53 @@ def _selector_lists(input, output, where: str = "") -> tuple[list[str], list[str
         return parse_selectors(input, output, where=where)
     except FieldLogError as exc:
         raise IdentificationError(str(exc)) from None
+
+
+def measure_modes(recordings: Sequence, input: str | Sequence[str], output: str | Sequence[str],
+                  progress: Progress | None = None) -> MeasuredModes:
+    """The lightly damped modes :func:`identify` finds on all of ``recordings``, with their shapes
+    over the outputs when there are several: what a model's modes (and, by MAC, their shapes)
+    are compared with in validation (``antid.validation.verdict.validate``).
+
+    One input and one output: :func:`antid.identification.pipeline.measure_modes`; several:
+    :func:`identify_multichannel` with no held-out split. An identification error is reported
+    in the result, not raised: the other validation figures do not depend on it.
+
+    Parameters
+    ----------
+    recordings : sequence of fieldlogs.Recording
+        The validation data.
+    input, output : str or sequence of str
+        Selectors: one, a comma list, or a list.
+    progress : callable, optional
+        ``progress(fraction, stage)``.
+
+    Returns
+    -------
+    MeasuredModes
+        The modes (``verdict.comparable``: flexible, in the band, ζ < 0.2) with their CIs and,
+        for several outputs, their shapes; ``ok`` False with the error when identification failed.
+
+    Examples
+    --------
+    >>> from antid import load_antenna, measure_modes, simulate_test
+    >>> from fieldlogs import Recording
+    >>> test = simulate_test(load_antenna("dsn34-2axis"), duration_s=120.0, seed=2)
+    >>> rec = Recording("sim", 200.0, 0, test.signals, [(0, len(test.signals["az_rate_cmd"]))], {}, [])
+    >>> measured = measure_modes([rec], ["az_rate_cmd", "el_rate_cmd"], ["az_encoder", "el_encoder"])
+    >>> measured.ok, len(measured.modes) >= 6, all(len(m.shape) == 2 for m in measured.modes)
+    (True, True, True)
+    """
+    try:
+        ins, outs = _selector_lists(input, output)
+        if len(ins) == 1 and len(outs) == 1:
+            return pipeline.measure_modes(recordings, ins[0], outs[0], progress=progress)
+        doc = identify_multichannel(recordings, ins, outs, holdout=None, progress=progress).model
+    except AntidError as exc:
+        return MeasuredModes([], f"none: identification failed on the data ({exc})", ok=False)
+    band = doc.provenance["band_hz"]
+    return MeasuredModes(comparable(doc.modes, band), f"identified on all of the data (antid.identification, "
+                         f"{len(ins)} x {len(outs)}, {band[0]:.3g}-{band[1]:.3g} Hz)", ok=True)
 
 
 def identify(recordings: Sequence, input: str | Sequence[str], output: str | Sequence[str], *,
