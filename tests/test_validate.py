@@ -11,7 +11,7 @@ import pytest
 from antid.analytical.antennas import load_antenna
 from antid.analytical.loop import analytical_document
 from antid.errors import AntidError
-from antid.identification.pipeline import measure_modes
+from antid.identification.multichannel import measure_modes
 from antid.lti import StateSpaceMatrices
 from antid.modeldoc import Mode, ModelDocument, channels
 from antid.records import split_records

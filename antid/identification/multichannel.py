@@ -470,9 +470,9 @@ def measure_modes(recordings: Sequence, input: str | Sequence[str], output: str 
     over the outputs when there are several: what a model's modes (and, by MAC, their shapes)
     are compared with in validation (``antid.validation.verdict.validate``).
 
-    One input and one output: :func:`antid.identification.pipeline.measure_modes`; several:
-    :func:`identify_multichannel` with no held-out split. An identification error is reported
-    in the result, not raised: the other validation figures do not depend on it.
+    No held-out split: only the modes are wanted (one input and one output:
+    ``pipeline.identify``; several: :func:`identify_multichannel`). An identification error is
+    reported in the result, not raised: the other validation figures do not depend on it.
 
     Parameters
     ----------
@@ -493,6 +493,14 @@ def measure_modes(recordings: Sequence, input: str | Sequence[str], output: str 
     --------
     >>> from antid import load_antenna, measure_modes, simulate_test
     >>> from fieldlogs import Recording
+    >>> test = simulate_test(load_antenna("dsn70"), duration_s=120.0, seed=2)
+    >>> u, y = test.signals["rate_cmd"], test.signals["encoder"]
+    >>> measured = measure_modes([Recording("sim", 200.0, 0, {"u": u, "y": y}, [(0, len(u))], {}, [])], "u", "y")
+    >>> measured.ok, len(measured.modes) >= 3, all(m.damping < 0.2 and m.ci95 for m in measured.modes)
+    (True, True, True)
+    >>> short = Recording("short", 200.0, 0, {"u": u[:100], "y": y[:100]}, [(0, 100)], {}, [])
+    >>> measure_modes([short], "u", "y").ok                    # reported, not raised
+    False
     >>> test = simulate_test(load_antenna("dsn34-2axis"), duration_s=120.0, seed=2)
     >>> rec = Recording("sim", 200.0, 0, test.signals, [(0, len(test.signals["az_rate_cmd"]))], {}, [])
     >>> measured = measure_modes([rec], ["az_rate_cmd", "el_rate_cmd"], ["az_encoder", "el_encoder"])
@@ -502,13 +510,15 @@ def measure_modes(recordings: Sequence, input: str | Sequence[str], output: str 
     try:
         ins, outs = _selector_lists(input, output)
         if len(ins) == 1 and len(outs) == 1:
-            return pipeline.measure_modes(recordings, ins[0], outs[0], progress=progress)
-        doc = identify_multichannel(recordings, ins, outs, holdout=None, progress=progress).model
+            doc = pipeline.identify(recordings, ins[0], outs[0], holdout=None, progress=progress).model
+        else:
+            doc = identify_multichannel(recordings, ins, outs, holdout=None, progress=progress).model
     except AntidError as exc:
         return MeasuredModes([], f"none: identification failed on the data ({exc})", ok=False)
     band = doc.provenance["band_hz"]
+    size = "" if len(ins) == len(outs) == 1 else f"{len(ins)} x {len(outs)}, "
     return MeasuredModes(comparable(doc.modes, band), f"identified on all of the data (antid.identification, "
-                         f"{len(ins)} x {len(outs)}, {band[0]:.3g}-{band[1]:.3g} Hz)", ok=True)
+                         f"{size}{band[0]:.3g}-{band[1]:.3g} Hz)", ok=True)
 
 
 def identify(recordings: Sequence, input: str | Sequence[str], output: str | Sequence[str], *,

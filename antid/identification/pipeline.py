@@ -28,7 +28,7 @@
    less data widens every CI by ~20 % for nothing, while the held-out figures stay those of
    a model that never saw the held-out part. A subspace model, if kept, is delivered as
    estimated on the estimation part. ``holdout=None`` estimates on everything and leaves
-   ``validation`` empty (:func:`measure_modes` uses that to identify the measured modes of validation data).
+   ``validation`` empty (``multichannel.measure_modes`` uses that to identify the measured modes of validation data).
 5. Modal form (``antid.identification.modalform``), continuous model by the exact ZOH inverse (logm).
 ``order`` forces the number of modes (oscillatory pairs) of the refined model.
 """
@@ -63,7 +63,7 @@ from antid.lti import StateSpaceMatrices, c2d, d2c
 from antid.modeldoc import MAX_MODES, Channel, ModelDocument, anti_resonances, channels
 from antid.records import Records, auto_split_mode, split_records
 from antid.threads import one_blas_thread
-from antid.validation.verdict import MeasuredModes, comparable, nrmse_fit, simulate_compare, validate_arrays
+from antid.validation.verdict import nrmse_fit, simulate_compare, validate_arrays
 from fieldlogs import FieldLogError, parse_selectors, read_metadata, read_signals
 from fieldlogs.progress import Progress, report, scaled
 
@@ -959,48 +959,3 @@ def _read_logs(paths: Sequence[str | Path], sels: list[tuple[str, str]], progres
             rec = dataclasses.replace(rec, signals={sel_in: rec.signals[si], sel_out: rec.signals[so]})
         recs.append(rec)
     return recs
-
-
-def measure_modes(recordings: Sequence, input: str, output: str, progress: Progress | None = None
-                  ) -> MeasuredModes:
-    """The lightly damped modes :func:`identify` finds on all of ``recordings``: what a
-    model's modes are compared with in validation (``antid.validation.verdict.validate``).
-
-    No held-out split: only the modes are wanted. An identification error is reported in
-    the result, not raised: the other validation figures do not depend on it.
-
-    Parameters
-    ----------
-    recordings : sequence of fieldlogs.Recording
-        The validation data.
-    input, output : str
-        Selectors.
-    progress : callable, optional
-        ``progress(fraction, stage)``.
-
-    Returns
-    -------
-    MeasuredModes
-        The modes (``verdict.comparable``: flexible, in the band, ζ < 0.2) with their CIs,
-        and where they come from; ``ok`` False with the error when identification failed.
-
-    Examples
-    --------
-    >>> from fieldlogs import Recording
-    >>> from antid import load_antenna, measure_modes, simulate_test
-    >>> test = simulate_test(load_antenna("dsn70"), duration_s=120.0, seed=2)
-    >>> u, y = test.signals["rate_cmd"], test.signals["encoder"]
-    >>> measured = measure_modes([Recording("sim", 200.0, 0, {"u": u, "y": y}, [(0, len(u))], {}, [])], "u", "y")
-    >>> measured.ok, len(measured.modes) >= 3, all(m.damping < 0.2 and m.ci95 for m in measured.modes)
-    (True, True, True)
-    >>> short = Recording("short", 200.0, 0, {"u": u[:100], "y": y[:100]}, [(0, 100)], {}, [])
-    >>> measure_modes([short], "u", "y").ok                    # reported, not raised
-    False
-    """
-    try:
-        doc = identify(recordings, input, output, holdout=None, progress=progress).model
-    except AntidError as exc:
-        return MeasuredModes([], f"none: identification failed on the data ({exc})", ok=False)
-    band = doc.provenance["band_hz"]
-    return MeasuredModes(comparable(doc.modes, band), f"identified on all of the data (antid.identification, "
-                         f"{band[0]:.3g}-{band[1]:.3g} Hz)", ok=True)

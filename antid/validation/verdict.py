@@ -1306,7 +1306,7 @@ def validate(model: ModelDocument, recordings: Sequence, input: str | Sequence[s
     ``recordings`` trains; otherwise ``split`` of the data trains, by ``split_mode``: ``tail``,
     ``interleaved``, or ``auto`` (:func:`antid.records.auto_split_mode`). ``measured_modes``
     are the modes the model's are compared with: those identified on the validation data
-    (:func:`antid.identification.pipeline.measure_modes` on ``validation_recordings`` if
+    (:func:`antid.identification.multichannel.measure_modes` on ``validation_recordings`` if
     given, else on ``recordings``: an identified model checked on its own log then meets its
     own modes, error ~0; for an independent check of the modes give a second log). None
     compares none.
