@@ -435,3 +435,27 @@ def test_a_many_mode_structure_over_seeds_none_spurious_intervals_cover():
             cover_z += m.ci95["damping"][0] <= z <= m.ci95["damping"][1]
     assert found == 200 and spurious == 0
     assert cover_f >= 0.9 * found and cover_z >= 0.9 * found
+
+
+def test_a_response_without_dynamics_in_the_band_is_a_one_line_error(tmp_path, capsys):
+    # y a delayed FIR of u (poles at z = 0): the fit keeps no mode, real pole or integrator,
+    # for one channel and for 2 x 2 alike: a clear error, exit 2, never a traceback from a
+    # model of no states further down
+    import antid
+    from antid_cli import main
+    from fieldlogs import Recording, write_log
+    rng = np.random.default_rng(0)
+    u = rng.standard_normal((6000, 2))
+    y = np.column_stack([np.convolve(u[:, 0], [0.0, 0.5, 0.3])[:6000] + 0.2 * u[:, 1],
+                         np.convolve(u[:, 1], [0.0, 0.4, -0.2])[:6000]]) + 1e-3 * rng.standard_normal((6000, 2))
+    sig = {"u0": u[:, 0], "u1": u[:, 1], "y0": y[:, 0], "y1": y[:, 1]}
+    rec = Recording("fir", 100.0, 0, sig, [(0, 6000)], {}, [])
+    for i, o in [("u0", "y0"), (["u0", "u1"], ["y0", "y1"])]:
+        with pytest.raises(IdentificationError, match="^no mode, real pole or integrator found in .* Hz: "):
+            antid.identify([rec], i, o)
+    write_log(tmp_path / "fir.mcap", {f"/{k}": (0, 10_000_000, v) for k, v in sig.items()})
+    assert main(["identify", str(tmp_path / "fir.mcap"), "--input", "/u0", "--output", "/y0",
+                 "-o", str(tmp_path / "m.json")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "static gain or a delay" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "m.json").exists()

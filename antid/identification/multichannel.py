@@ -47,6 +47,7 @@ from antid.identification.pipeline import (
     drifts,
     fit_band,
     min_samples,
+    no_dynamics,
     pole_distance,
 )
 from antid.identification.refine import output_error, thin_lines
@@ -348,6 +349,8 @@ def identify_multichannel(recordings: Sequence, inputs: Sequence[str], outputs: 
         if order is not None and len(fit.freq_hz) < order:
             raise IdentificationError(f"the data support only {len(fit.freq_hz)} modes in "
                                       f"{band[0]:.3g}–{band[1]:.3g} Hz, not the {order} asked for")
+        if not (len(fit.freq_hz) or len(fit.real_rates) or any(nI)):
+            raise IdentificationError(no_dynamics(band))
         chosen, scores = _choose(fit, est, val, fs, nI)
         report(progress, 0.8, "refine: all data")
         selection = fit.history

@@ -583,7 +583,15 @@ def _select(lines: list, cands: list, data: _Data, order: int | None, progress: 
     if order is not None and len(fit.freq_hz) < order:
         raise IdentificationError(f"the data support only {len(fit.freq_hz)} modes in "
                                   f"{band[0]:.3g}–{band[1]:.3g} Hz, not the {order} asked for")
+    if not (len(fit.freq_hz) or len(fit.real_rates) or fit.integrators):
+        raise IdentificationError(no_dynamics(band))
     return fit, thinned_some
+
+
+def no_dynamics(band: tuple[float, float]) -> str:
+    """The error of a fit that kept no mode, real pole or integrator: nothing a modal model holds."""
+    return (f"no mode, real pole or integrator found in {band[0]:.3g}–{band[1]:.3g} Hz: the output follows "
+            f"the input as a static gain or a delay there, which a modal model does not describe")
 
 
 def _choose(fit: ModalFit, sub: SubspaceResult, data: _Data, order: int | None) -> _Choice:
