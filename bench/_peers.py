@@ -39,6 +39,10 @@ Fitter = Callable[[np.ndarray, np.ndarray, float, Sequence[int], int | None], li
 VALIDATION = 0.3           # the last fraction of the data a peer is given, to choose its order on
 DECIMATION_TRIM = 30       # decimated samples dropped at each end (the filter's edge transients)
 OCTAVE_TIMEOUT_S = 600
+#: seconds each octave_n4sid call spent inside Octave on n4sid itself (tic/toc round the order
+#: loop): the SLICOT time a user of a warm Octave or MATLAB session would see, without the
+#: interpreter's start-up, ``pkg load control`` and the .mat round trip
+OCTAVE_SECONDS: list[float] = []
 
 
 def _channels(x: np.ndarray) -> np.ndarray:
@@ -60,6 +64,7 @@ def octave_n4sid(u: np.ndarray, y: np.ndarray, dt: float, orders: Sequence[int],
         d = load(infile);
         dat = iddata(d.y, d.u, d.dt);
         out = struct();
+        t0 = tic;
         for n = d.orders(:)'
           key = sprintf("n%d", n);
           try
@@ -74,6 +79,7 @@ def octave_n4sid(u: np.ndarray, y: np.ndarray, dt: float, orders: Sequence[int],
             out.([key "_error"]) = err.message;
           end_try_catch
         endfor
+        out.seconds = toc(t0);
         save("-v7", outfile, "-struct", "out");
     """
     with tempfile.TemporaryDirectory(prefix="antid-octave-") as tmp:
@@ -87,6 +93,7 @@ def octave_n4sid(u: np.ndarray, y: np.ndarray, dt: float, orders: Sequence[int],
         if not outfile.exists():
             raise RuntimeError(f"octave failed: {(run.stderr or run.stdout).strip()[-200:]}")
         out = scipy.io.loadmat(outfile)
+    OCTAVE_SECONDS.append(float(np.squeeze(out["seconds"])))
     models: list = []
     for n in orders:
         if f"n{n}_error" in out:

@@ -6,7 +6,9 @@
 Every peer is given (u, y) arrays (N × m, N × p) and a rate, and chooses its order as a user
 without the truth must (bench/_peers.py): orders scanned, the one whose simulation (initial
 state by least squares) best fits the last 30 % of the data it was given kept, refitted on all
-of it. The time is the wall time of all that (SLICOT's includes starting Octave, ~0.2 s).
+of it. The time is the wall time of all that after one untimed warm-up call of each in-process method (:func:`warm_up`);
+SLICOT's includes starting Octave twice (the scan, the refit), and its time inside Octave
+(n4sid alone, tic/toc) is printed beside it.
 antid gets the same data as recordings and its own defaults (``antid_identify``).
 
 Cases:
@@ -67,7 +69,7 @@ from _metrics import (  # noqa: E402
     score_modes,
     vaf,
 )
-from _peers import Peer, decimate_records  # noqa: E402
+from _peers import OCTAVE_SECONDS, Peer, decimate_records  # noqa: E402
 from _twoaxis import make_two_axis_case  # noqa: E402
 
 SHARED = Path(os.environ.get("ANTID_SHARED", BENCH.parents[1] / "shared"))
@@ -235,8 +237,10 @@ def _print_ratios(rows: list[Row], truth_modes: bool) -> None:
         if truth_modes and ours.modes.found and r.modes.found:
             parts += [f"worst df {ours.modes.worst_df_pct / r.modes.worst_df_pct:.2f}",
                       f"worst dζ {ours.modes.worst_dz_pct / r.modes.worst_dz_pct:.2f}"]
-        parts += [f"FRF {ours.frf_db / r.frf_db:.2f}", f"time {ours.seconds / r.seconds:.2f}",
-                  f"VAF {np.mean(ours.vaf) - np.mean(r.vaf):+.2f} points"]
+        parts += [f"FRF {ours.frf_db / r.frf_db:.2f}", f"time {ours.seconds / r.seconds:.2f}"]
+        if "octave_s" in r.extra:
+            parts.append(f"time in Octave {ours.seconds / r.extra['octave_s']:.2f}")
+        parts.append(f"VAF {np.mean(ours.vaf) - np.mean(r.vaf):+.2f} points")
         print(f"    {r.name:<14} " + ", ".join(parts))
 
 
@@ -271,11 +275,15 @@ def run_peers(judge: Judge, u: np.ndarray, y: np.ndarray, fs: float, orders, q: 
     for name in peers:
         peer = Peer(name, orders, q)
         t = time.perf_counter()
+        inside = len(OCTAVE_SECONDS)
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 model = peer(u, y, fs)
             row = judge.row(name, model, q / fs, time.perf_counter() - t)
+            if len(OCTAVE_SECONDS) > inside:
+                row.extra["octave_s"] = sum(OCTAVE_SECONDS[inside:])
+                row.note = f"in Octave {row.extra['octave_s']:.2f} s"
         except Exception as exc:  # noqa: BLE001 — a peer failing is a result
             row = Row(name, time.perf_counter() - t, note=f"failed: {type(exc).__name__}: {str(exc)[:80]} "
                                                           f"({time.perf_counter() - t:.1f} s)")
@@ -314,7 +322,7 @@ def bench_cdplayer(sensitivity: bool = False) -> None:
     judge = Judge(fs, [(u[ne:], y[ne:])], frf.f, frf.H, frf.coherence >= COHERENT, (0.0, fs / 2))
     rows = run_peers(judge, u[:ne], y[:ne], fs, CD_ORDERS, 1)
     for r in rows:
-        r.note = r.note or f"mean VAF {np.mean(r.vaf):.2f} %"
+        r.note = ", ".join(x for x in (r.note, f"mean VAF {np.mean(r.vaf):.2f} %") if x)
     rows.append(run_antid(judge, [u[:ne]], [y[:ne]], fs))
     print_table(f"CD player arm (DaISy 96-007, 2 x 2, {len(u)} samples): first {ne} estimate, orders "
                 f"{CD_ORDERS.start}-{CD_ORDERS.stop - 1}; README: SLICOT 92.7 % (order 8), SIPPY 88.5 %, "
@@ -365,12 +373,31 @@ def bench_two_axis(variant: str, seconds: float, orders, peers: Sequence[str] = 
                 f"{orders.start}-{orders.stop - 1} step {orders.step}", rows, truth_modes=True)
 
 
+def warm_up() -> None:
+    """One untimed antid identification of a small 2 × 2 system, and one SIPPY and nfoursid fit:
+    every method's first call pays for its imports (antid's lazy scipy modules, the peers'
+    first numba/BLAS calls), which no later call does; Octave starts afresh in every call."""
+    import scipy.signal
+    rng = np.random.default_rng(0)
+    u = rng.standard_normal((6000, 2))
+    w, z = 2 * np.pi * 5.0, 0.02                                    # one 5 Hz mode seen by both outputs
+    A, B = np.array([[0, 1], [-w * w, -2 * z * w]]), np.array([[0, 0], [w * w, 0.5 * w * w]])
+    plant = scipy.signal.cont2discrete((A, B, np.array([[1, 0], [-0.4, 0]]), np.zeros((2, 2))), 0.01)
+    y = scipy.signal.dlsim(plant, u)[1] + 1e-3 * rng.standard_normal((6000, 2))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        antid_identify([u], [y], 100.0)
+        for name in ("sippy-n4sid", "nfoursid"):
+            Peer(name, (2, 4))(u[:2000], y[:2000], 100.0)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true",
                     help=f"the two-axis cases for seed {SIM_SEEDS_QUICK[0]} only, not {SIM_SEEDS} (under ~2 min)")
     ap.add_argument("--sensitivity", action="store_true", help="the CD player protocol over each peer's horizon")
     args = ap.parse_args()
+    warm_up()
     bench_cdplayer(args.sensitivity)
     for seed in SIM_SEEDS_QUICK if args.quick else SIM_SEEDS:
         for variant in ("both", "merged"):
