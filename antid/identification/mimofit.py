@@ -30,7 +30,7 @@ direct term D; ``rank_one_loss`` says how much of the numerators that drops.
 """
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
@@ -117,6 +117,11 @@ class MimoFit:
         (real poles, p, m): likewise for the real poles' coefficients (:meth:`real_parts`).
     rigid_var : list, optional
         Per output, (n_I,o, m): likewise for the integrator coefficients (:meth:`rigid_parts`).
+    lines : list of MimoLines, optional
+        The lines fitted, for the cost of leaving a residue's part out of the realisation
+        (:meth:`mode_parts` with ``realise``).
+    s2 : float, optional
+        σ̂², the fit's residual variance (cost / degrees of freedom) that scales that cost.
     """
 
     dt: float
@@ -135,6 +140,8 @@ class MimoFit:
     residue_var: np.ndarray | None = None
     real_var: np.ndarray | None = None
     rigid_var: list | None = None
+    lines: list | None = field(default=None, repr=False)
+    s2: float | None = None
 
     def coefficients(self, o: int) -> np.ndarray:
         """Output o's G coefficients as (basis columns, inputs)."""
@@ -166,9 +173,24 @@ class MimoFit:
             R[:, o, :] = (b1 * lam[:, None] + b0) / (lam - lam.conj())[:, None]
         return R
 
-    def mode_parts(self) -> list[list[tuple[np.ndarray, np.ndarray]]]:
+    def mode_parts(self, realise: bool = False) -> list[list[tuple[np.ndarray, np.ndarray]]]:
         """Each mode's residue as a sum of r rank-one parts ψ Lᵀ (ψ's largest entry 1), r the
         smallest rank the residue's noise allows (:func:`rank_parts`).
+
+        Two questions, two measures of what a left-out part costs. The mode table asks which
+        shapes the data resolve, each part on its own: the remainder against its entries'
+        variances. The realisation (``realise``) asks which parts the response needs: the rise
+        of the fitted cost if the remainder is left out of the model as it stands (Σ over the
+        lines of |ΔG U|²/σ², over σ̂²), with the other poles' residues held. Heavily damped
+        poles close together have residues whose variances are large only because they trade
+        off against each other; their second parts look like noise one at a time, yet left
+        out they move the response far above its noise where it is small (the two-axis
+        loop's cross-couplings at 15–20 Hz, 5 dB off).
+
+        Parameters
+        ----------
+        realise : bool
+            Rank by the cost in the response (needs ``lines``), not by the residue's variance.
 
         Returns
         -------
@@ -176,17 +198,37 @@ class MimoFit:
             Per mode, its parts (ψ (p,), L (m,)) at the discrete pole, largest first.
         """
         var = self.residue_var
-        return [rank_parts(R, None if var is None else var[j], True, self.n_lines)
+        lam = _discrete_poles(self.freq_hz, self.damping, self.dt)
+        return [rank_parts(R, None if var is None else var[j], True, self.n_lines,
+                           cost=self._left_out_cost(lam[j], True) if realise else None)
                 for j, R in enumerate(self.residues())]
 
-    def real_parts(self) -> list[list[tuple[np.ndarray, np.ndarray]]]:
+    def real_parts(self, realise: bool = False) -> list[list[tuple[np.ndarray, np.ndarray]]]:
         """Each real pole's (real) residue matrix in rank-one parts, as :meth:`mode_parts`."""
         M = len(self.freq_hz)
         out = []
-        for r in range(len(self.real_rates)):
+        for r, pr in enumerate(np.exp(-self.real_rates * self.dt)):
             R = np.array([self.coefficients(o)[1 + nI + 2 * M + r] for o, nI in enumerate(self.integrators)])
-            out.append(rank_parts(R, None if self.real_var is None else self.real_var[r], False, self.n_lines))
+            out.append(rank_parts(R, None if self.real_var is None else self.real_var[r], False, self.n_lines,
+                                  cost=self._left_out_cost(pr, False) if realise else None))
         return out
+
+    def _left_out_cost(self, pole: complex, pair: bool):
+        """left ↦ Σ_lines Σ_o |(ΔG U)_o / σ_o|² / σ̂², ΔG = left/(z − λ) (+ its conjugate pole's
+        term for a pair): the cost of the model without the residue part ``left``; None
+        without the lines (:meth:`mode_parts`)."""
+        if self.lines is None or not self.s2:
+            return None
+
+        def cost(left: np.ndarray) -> float:
+            total = 0.0
+            for d in self.lines:
+                zc = d.z[:, None, None]
+                G = left / (zc - pole) + (np.conj(left) / (zc - np.conj(pole)) if pair else 0.0)
+                dY = np.einsum("lpm,lm->lp", G, d.U) / d.sigma
+                total += float(np.sum(dY.real ** 2 + dY.imag ** 2))
+            return total / self.s2
+        return cost
 
     def rigid_parts(self) -> list[tuple[int, list[tuple[np.ndarray, np.ndarray]]]]:
         """The rigid body: for the outputs of each integrator count n_I, the coefficients
@@ -211,7 +253,8 @@ class MimoFit:
 
     def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
         """Discrete (A, B, C, D): the rigid body's chains (:meth:`rigid_parts`), each mode's rank-one parts
-        (:meth:`mode_parts`, two states each), the real poles (rank one), D; and the loss.
+        (:meth:`mode_parts` with ``realise``: those the response needs, two states each), the real
+        poles' (likewise), D; and the loss.
 
         Returns
         -------
@@ -221,10 +264,11 @@ class MimoFit:
         p, m = len(self.integrators), self.n_inputs
         lam = _discrete_poles(self.freq_hz, self.damping, self.dt)
         rates = np.exp(-self.real_rates * self.dt)
-        parts = self.mode_parts()
+        parts = self.mode_parts(realise=True)
+        real_parts = self.real_parts(realise=True)
         rigid = self.rigid_parts()
         n = (sum(k * len(pt) for k, pt in rigid) + 2 * sum(len(pt) for pt in parts)
-             + sum(len(pt) for pt in self.real_parts()))
+             + sum(len(pt) for pt in real_parts))
         A, B, C, D = np.zeros((n, n)), np.zeros((n, m)), np.zeros((p, n)), np.zeros((p, m))
         for o in range(p):
             D[o] = self.coefficients(o)[0]
@@ -251,15 +295,15 @@ class MimoFit:
                 B[s] = [L.real, L.imag]
                 C[:, s] = np.column_stack([2 * psi.real, -2 * psi.imag])
                 k += 2
-        for pr, pt in zip(rates, self.real_parts()):
+        for pr, pt in zip(rates, real_parts):
             for psi, L in pt:
                 A[k, k], B[k], C[:, k] = pr, L, psi
                 k += 1
         return A, B, C, D, float(np.sqrt(num / den)) if den else 0.0
 
 
-def rank_parts(R: np.ndarray, var: np.ndarray | None, complex_: bool = True, n_lines: int = 1
-               ) -> list[tuple[np.ndarray, np.ndarray]]:
+def rank_parts(R: np.ndarray, var: np.ndarray | None, complex_: bool = True, n_lines: int = 1,
+               cost: Callable[[np.ndarray], float] | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
     """R as Σ_k ψ_k L_kᵀ over its leading singular pairs, as many as the data support.
 
     Rank r is kept when the remainder's χ² = Σ |R − R_r|²/var(R) (R_r the SVD truncated to r)
@@ -281,6 +325,8 @@ def rank_parts(R: np.ndarray, var: np.ndarray | None, complex_: bool = True, n_l
         Whether R is complex (a mode) or real (a real pole).
     n_lines : int
         L, the complex lines fitted (for the BIC's ln 2L).
+    cost : callable, optional
+        remainder ↦ its χ², in place of Σ |R − R_r|²/var (``MimoFit.mode_parts``).
 
     Returns
     -------
@@ -302,14 +348,15 @@ def rank_parts(R: np.ndarray, var: np.ndarray | None, complex_: bool = True, n_l
 
     u, sv, vh = linalg.svd(R, full_matrices=False)
     r = 1
-    if var is not None:
-        var = np.maximum(var, 1e-300)
+    if var is not None or cost is not None:
+        if cost is None:
+            cost = _variance_cost(np.maximum(var, 1e-300))
         k = 2 if complex_ else 1
         while r < len(sv):
             left = R - (u[:, :r] * sv[:r]) @ vh[:r]
             p, m = R.shape[0] - r, R.shape[1] - r
             need = max(chi2.ppf(0.999, k * p * m), k * (p + m - 1) * np.log(2 * n_lines))
-            if np.sum(np.abs(left) ** 2 / var) <= need:
+            if cost(left) <= need:
                 break
             r += 1
     parts = []
@@ -319,6 +366,11 @@ def rank_parts(R: np.ndarray, var: np.ndarray | None, complex_: bool = True, n_l
         psi[i] = 1.0
         parts.append((psi, sv[k] * big * vh[k]))
     return parts
+
+
+def _variance_cost(var: np.ndarray) -> Callable[[np.ndarray], float]:
+    """remainder ↦ Σ |remainder|² / var: its χ² with independent entries (:func:`rank_parts`)."""
+    return lambda left: float(np.sum(np.abs(left) ** 2 / var))
 
 
 def _discrete_poles(f: np.ndarray, zeta: np.ndarray, dt: float) -> np.ndarray:
@@ -779,4 +831,4 @@ def _result(prob: MimoProblem, st: _State, history: list[str]) -> MimoFit:
             rvar[r, o] = np.diag(cov)[ix]
         gvar.append(np.array([np.diag(cov)[[lev * prob.m + i for i in range(prob.m)]] for lev in range(1, nI + 1)]))
     return MimoFit(prob.dt, st.f[order], st.z[order], st.a, list(prob.nI), thetas, ci_f, ci_z, st.cost,
-                   prob.L, P, prob.m, history, var, rvar, gvar)
+                   prob.L, P, prob.m, history, var, rvar, gvar, prob.data, s2)
