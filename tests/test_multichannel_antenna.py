@@ -71,6 +71,14 @@ def test_both_axes_excited_together_beats_slicot(antenna, tmp_path, validate_mod
     assert df < min(0.01, SLICOT_BOTH["df"]) and dz < min(0.3, SLICOT_BOTH["dz"]), (df, dz)
     assert least >= 0.95 and frf_db <= SLICOT_BOTH["frf_db"], (least, frf_db)
     assert [c.integrators for c in doc.outputs] == [1, 1]
+    # up to the band's top too, where the cross-couplings are 100 dB down and the heavily
+    # damped loop poles' residues all matter (a realisation that dropped their second parts
+    # was 4.9 dB off at 20 Hz, and its held-out verdict NOT consistent in 6.7-20 Hz)
+    f = np.linspace(10.0, doc.provenance["band_hz"][1], 50)
+    dt = doc.sample_time_s
+    Ht = np.moveaxis(discretize(truth, dt)(np.exp(2j * np.pi * f * dt)), -1, 0)
+    assert np.max(np.abs(20 * np.log10(np.abs(doc.response_matrix(f) / Ht)))) < 1.5
+    assert doc.validation["verdict"] == "consistent", doc.validation.get("checks")
 
 
 def test_two_one_axis_tests_merged_beat_slicot(antenna, tmp_path):
