@@ -119,3 +119,45 @@ def test_bad_requests_are_one_line_errors(nominal):
         fit_drive(frf, nominal, ("k_g", "k_x"))
     with pytest.raises(IdentificationError, match="too few"):
         fit_drive(frf, nominal, ("k_g",), f_range=(1.0, 1.01))
+
+
+def test_tachometer_and_current_pin_the_drive_better_than_the_encoder_alone(nominal):
+    # one rate command, its encoder, tachometer and current FRFs fitted at once: the motor side
+    # the current sees pins R_a and J_m, which the encoder alone gets 57 % and 2 % wrong here;
+    # every interval at least halves
+    truth = with_parameters(nominal, {"k_g": nominal.drive.k_g * 0.75, "J_m": nominal.drive.J_m * 1.2,
+                                      "R_a": nominal.drive.R_a * 1.15})
+    test = simulate_test(truth, duration_s=300.0, rate_hz=RATE, seed=7)
+    outs = ["encoder", "tachometer", "current"]
+    frfs = [estimate_frf(test.signals["rate_cmd"], test.signals[o], RATE) for o in outs]
+    names = ("k_g", "J_m", "R_a")
+    alone = fit_drive(frfs[0], nominal, names)
+    every = fit_drive(frfs, nominal, names, outputs=outs)
+    for n in names:
+        true = getattr(truth.drive, n)
+        a, b = alone.params[n], every.params[n]
+        assert b.identifiable and b.value == pytest.approx(true, rel=0.002), n
+        assert abs(b.value / true - 1) <= abs(a.value / true - 1), n
+        assert (b.ci95[1] - b.ci95[0]) < 0.5 * (a.ci95[1] - a.ci95[0]), n
+    assert abs(alone.params["R_a"].value / truth.drive.R_a - 1) > 0.1
+    assert set(every.f_hz) >= set(frfs[0].f[(frfs[0].f >= frfs[0].band[0]) & (frfs[0].f <= frfs[0].band[1])])
+
+
+def test_identify_fits_the_drive_to_every_output_of_one_rate_command(nominal, tmp_path):
+    # antid.identify with a drive and one input, three outputs: a 1 x 3 model and the drive fit of
+    # all three FRFs; outputs named for none of the loop's are refused, as are several inputs
+    import antid
+    from fieldlogs import Recording
+    truth = _moved(nominal, 0.75, 1.2)
+    test = simulate_test(truth, duration_s=300.0, rate_hz=RATE, seed=3)
+    sig = {k: test.signals[k] for k in ("rate_cmd", "encoder", "tachometer", "current")}
+    rec = Recording("dss", RATE, 0, sig, [(0, len(sig["rate_cmd"]))], {}, [])
+    doc = antid.identify([rec], "rate_cmd", ["encoder", "tachometer", "current"], drive=nominal, holdout=None).model
+    assert doc.drive["k_g"].value == pytest.approx(truth.drive.k_g, rel=0.005)
+    assert doc.drive["J_m"].value == pytest.approx(truth.drive.J_m, rel=0.005)
+    sig["wheel"] = sig["current"]
+    rec = Recording("dss", RATE, 0, sig, [(0, len(sig["rate_cmd"]))], {}, [])
+    with pytest.raises(IdentificationError, match="wheel names none of them"):
+        antid.identify([rec], "rate_cmd", ["encoder", "wheel"], drive=nominal, holdout=None)
+    with pytest.raises(IdentificationError, match="takes one input"):
+        antid.identify([rec], ["rate_cmd", "current"], ["encoder", "tachometer"], drive=nominal)

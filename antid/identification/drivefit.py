@@ -28,7 +28,9 @@ import scipy.signal
 
 from antid.analytical.antennas import AntennaConfig
 from antid.analytical.drive import UNITS as DRIVE_UNITS
-from antid.analytical.loop import rate_to_encoder
+from antid.analytical.loop import INPUTS as LOOP_INPUTS
+from antid.analytical.loop import OUTPUTS as LOOP_OUTPUTS
+from antid.analytical.loop import rate_to_encoder, velocity_loop
 from antid.errors import IdentificationError
 from antid.identification.frf import FRF
 from antid.identification.greybox import GreyBoxFit, fit_log_parameters, frf_weight
@@ -157,37 +159,107 @@ def with_parameters(cfg: AntennaConfig, values: Mapping[str, float]) -> AntennaC
     return dataclasses.replace(cfg, **changes)
 
 
-def loop_response(cfg: AntennaConfig, f_hz: np.ndarray, dt: float) -> np.ndarray:
-    """G(e^{j2πf dt}) = C (zI − A_d)⁻¹ B_d + D: ``cfg``'s rate_cmd -> encoder response after a ZOH at ``dt``.
+def loop_response(cfg: AntennaConfig, f_hz: np.ndarray, dt: float, outputs: Sequence[str] | None = None
+                  ) -> np.ndarray:
+    """G(e^{j2πf dt}) = C (zI − A_d)⁻¹ B_d + D: ``cfg``'s rate_cmd -> encoder response after a ZOH at ``dt``,
+    or rate_cmd -> each of ``outputs``.
 
     Parameters
     ----------
     cfg : AntennaConfig
-        The configuration (:func:`antid.analytical.loop.rate_to_encoder`).
+        The configuration (:func:`antid.analytical.loop.velocity_loop`).
     f_hz : numpy.ndarray
         Frequencies, Hz.
     dt : float
         Sample time, s (exact ZOH, 2.33-2.36).
+    outputs : sequence of str, optional
+        Names of ``antid.analytical.loop.OUTPUTS`` (``"encoder"``, ``"tachometer"``,
+        ``"current"``); None for the encoder alone.
 
     Returns
     -------
     numpy.ndarray
-        Complex response, rad per rad/s.
+        Complex response: (F,) for the encoder alone (rad per rad/s), else (F, len(outputs)).
     """
-    siso = rate_to_encoder(cfg)
-    Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((siso.A, siso.B, siso.C, siso.D), dt, method="zoh")
-    return StateSpaceMatrices(Ad, Bd, Cd, Dd).frequency_response(f_hz, dt)
+    if outputs is None:
+        sys = rate_to_encoder(cfg)
+    else:
+        sys = velocity_loop(cfg)[[LOOP_OUTPUTS.index(o) for o in outputs], LOOP_INPUTS.index("rate_cmd")]
+    Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((sys.A, sys.B, sys.C, sys.D), dt, method="zoh")
+    H = StateSpaceMatrices(Ad, Bd, Cd, Dd).response_matrix(f_hz, dt)[:, :, 0]
+    return H[:, 0] if outputs is None else H
 
 
-def fit_drive(frf: FRF, cfg: AntennaConfig, parameters: Sequence[str] = DEFAULT_PARAMETERS, *,
-              f_range: tuple[float, float] | None = None, min_coherence: float = 0.0,
-              progress: Callable[[float, str], None] | None = None) -> DriveFit:
-    """Minimise the weighted log-ratio of :func:`loop_response` to ``frf`` over the named parameters of ``cfg``.
+def loop_output(selector: str) -> str:
+    """The velocity-loop output (``antid.analytical.loop.OUTPUTS``) a log's signal records: its
+    name's last word (``/az/encoder``, ``az_tachometer``, ``current`` …).
 
     Parameters
     ----------
-    frf : FRF
-        Measured rate_cmd -> encoder response (:func:`antid.identification.frf.estimate_frf`).
+    selector : str
+        A signal selector or name.
+
+    Returns
+    -------
+    str
+        ``"encoder"``, ``"tachometer"`` or ``"current"``.
+
+    Raises
+    ------
+    IdentificationError
+        When the name ends in none of them.
+    """
+    word = re.split(r"[/_.\[\]]", selector.strip("/[]"))[-1].lower()
+    if word not in LOOP_OUTPUTS:
+        raise IdentificationError(f"the drive fit's outputs are the loop's {', '.join(LOOP_OUTPUTS)}: "
+                                  f"{selector} names none of them")
+    return word
+
+
+def drive_outputs(selectors: Sequence[str]) -> list[str]:
+    """The loop output each of a model's output signals records (:func:`loop_output`); a single
+    output whose name says none of them is the encoder, the drive fit's one-output default.
+
+    Parameters
+    ----------
+    selectors : sequence of str
+        The model's output selectors.
+
+    Returns
+    -------
+    list of str
+
+    Raises
+    ------
+    IdentificationError
+        With several outputs, for one whose name ends in no loop output.
+    """
+    if len(selectors) == 1:
+        try:
+            return [loop_output(selectors[0])]
+        except IdentificationError:
+            return ["encoder"]
+    return [loop_output(s) for s in selectors]
+
+
+def fit_drive(frf: FRF | Sequence[FRF], cfg: AntennaConfig, parameters: Sequence[str] = DEFAULT_PARAMETERS, *,
+              outputs: Sequence[str] | None = None, f_range: tuple[float, float] | None = None,
+              min_coherence: float = 0.0, progress: Callable[[float, str], None] | None = None) -> DriveFit:
+    """Minimise the weighted log-ratio of :func:`loop_response` to ``frf`` over the named parameters of ``cfg``.
+
+    Several measured outputs of one rate command (encoder, tachometer, current) are fitted at
+    once: their log-ratio residuals, each weighted by its own FRF's noise, are one least-squares
+    problem. A parameter one output cannot see (the tachometer gain ``k_f`` from the encoder)
+    another may, and parameters all of them see are pinned by more independent lines.
+
+    Parameters
+    ----------
+    frf : FRF or sequence of FRF
+        Measured rate_cmd -> encoder response (:func:`antid.identification.frf.estimate_frf`),
+        or rate_cmd -> each of ``outputs``.
+    outputs : sequence of str, optional
+        The loop output of each FRF (``antid.analytical.loop.OUTPUTS``); None for one
+        encoder FRF.
     cfg : AntennaConfig
         The analytical configuration: the start, and the value kept for any parameter the
         data cannot identify.
@@ -216,17 +288,34 @@ def fit_drive(frf: FRF, cfg: AntennaConfig, parameters: Sequence[str] = DEFAULT_
         raise IdentificationError(f"cannot fit {unknown[0]!r}: not a parameter of {cfg.name} "
                                   f"(drive: {', '.join(cfg.drive.as_dict())}; structure: inertia, "
                                   f"mode<i>.frequency_hz|damping|modal_mass for i = 1..{len(cfg.modes)})")
-    lo, hi = f_range if f_range is not None else frf.band
-    keep = (frf.f >= lo) & (frf.f <= hi) & (frf.coherence >= min_coherence) & np.isfinite(frf.H)
-    f, H = frf.f[keep], frf.H[keep]
-    if f.size <= len(parameters):
-        raise IdentificationError(f"only {f.size} FRF lines in {lo:g}-{hi:g} Hz with coherence >= "
+    frfs = [frf] if isinstance(frf, FRF) else list(frf)
+    names = list(outputs) if outputs is not None else ["encoder"] * len(frfs)
+    if len(names) != len(frfs) or (outputs is not None and any(o not in LOOP_OUTPUTS for o in names)):
+        raise IdentificationError(f"one FRF per output, outputs among {', '.join(LOOP_OUTPUTS)}: "
+                                  f"{len(frfs)} FRFs for outputs {names}")
+    keeps = []
+    for one in frfs:
+        lo, hi = f_range if f_range is not None else one.band
+        keeps.append((one.f >= lo) & (one.f <= hi) & (one.coherence >= min_coherence) & np.isfinite(one.H))
+    n_lines = sum(int(k.sum()) for k in keeps)
+    if n_lines <= len(parameters):
+        raise IdentificationError(f"only {n_lines} FRF lines in {lo:g}-{hi:g} Hz with coherence >= "
                                   f"{min_coherence:g}: too few for {len(parameters)} parameters")
-    dt = 1.0 / frf.fs
+    f = np.unique(np.concatenate([one.f[k] for one, k in zip(frfs, keeps)]))
+    at = [np.searchsorted(f, one.f[k]) for one, k in zip(frfs, keeps)]
+    H = np.concatenate([one.H[k] for one, k in zip(frfs, keeps)])
+    weight = np.concatenate([frf_weight(one.H[k], one.H_std[k]) for one, k in zip(frfs, keeps)])
+    dt = 1.0 / frfs[0].fs
+    loop_outs = sorted(set(names), key=LOOP_OUTPUTS.index)
+    col = [loop_outs.index(o) for o in names]
+
+    def model(theta: Mapping[str, float]) -> np.ndarray:
+        G = loop_response(with_parameters(cfg, theta), f, dt, loop_outs)
+        return np.concatenate([G[ix, c] for ix, c in zip(at, col)])
+
     if progress:
         progress(0.0, "drive fit")
-    fit = fit_log_parameters(lambda t: loop_response(with_parameters(cfg, t), f, dt), H,
-                             frf_weight(H, frf.H_std[keep]), prior, parameters)
+    fit = fit_log_parameters(model, H, weight, prior, parameters)
     params = {n: Param(fit.values[n], [float(x) for x in fit.ci95[n]] if fit.ci95[n] else None, prior[n],
                        fit.identifiable[n], unit(n)) for n in parameters}
     fitted = with_parameters(cfg, {n: fit.values[n] for n in fit.free})

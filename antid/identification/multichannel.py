@@ -286,7 +286,7 @@ def _modes(fit: MimoFit, nI: list[int], band: tuple[float, float]) -> list[Mode]
 
 def identify_multichannel(recordings: Sequence, inputs: Sequence[str], outputs: Sequence[str], *,
                           order: int | None = None, holdout: float | None = 0.3,
-                          integrators: Sequence[int] | None = None,
+                          integrators: Sequence[int] | None = None, drive: AntennaConfig | None = None,
                           progress: Progress | None = None) -> MultiIdentification:
     """Identify the m inputs → p outputs modal model of one antenna from one or more logs (module docstring).
 
@@ -302,6 +302,10 @@ def identify_multichannel(recordings: Sequence, inputs: Sequence[str], outputs: 
         Fraction of each log held out to validate the model; None for none.
     integrators : sequence of int, optional
         z = 1 integrators of each output; None detects them.
+    drive : AntennaConfig, optional
+        One input (the rate command): also fit the drive parameters of this axis to the FRFs of
+        every output (``pipeline.attach_drive_fit``; encoder, tachometer and current together pin
+        what the encoder alone cannot).
     progress : callable, optional
         ``progress(fraction, stage)``.
 
@@ -320,6 +324,13 @@ def identify_multichannel(recordings: Sequence, inputs: Sequence[str], outputs: 
     See ``tests/test_multichannel.py``: a coupled two-axis simulated antenna.
     """
     inputs, outputs = _selector_lists(list(inputs), list(outputs))
+    if drive is not None and len(inputs) > 1:
+        raise IdentificationError("the drive fit takes one input, the rate command: name it (--input) and the "
+                                  "outputs it drives (--output encoder, tachometer, current)")
+    if drive is not None:
+        from antid.identification.drivefit import drive_outputs
+
+        drive_outputs(outputs)          # before the work: outputs the drive model has
     if not recordings:
         raise IdentificationError("no recordings to identify")
     fs = float(recordings[0].rate_hz)
@@ -371,6 +382,9 @@ def identify_multichannel(recordings: Sequence, inputs: Sequence[str], outputs: 
             ss = StateSpaceMatrices(*(chosen[1].matrices if drifts(oe[0], sum(nI)) else oe))
         doc = _document(recordings, inputs, outputs, fit, ss, chosen[0], frf, band, nI, validation, split)
         doc.provenance["rank_one_loss"] = loss
+        if drive is not None:
+            report(progress, 0.97, "drive fit")
+            pipeline.attach_drive_fit(doc, [_element_frf(records, fs, 0, o) for o in range(len(outputs))], drive)
         doc.provenance["chosen"] = {"model": chosen[0], "scores": scores,
                                     "judged": "held-out simulation fit" if len(scores) > 1 else "only candidate"}
         report(progress, 1.0, "done")
@@ -544,7 +558,8 @@ def identify(recordings: Sequence, input: str | Sequence[str], output: str | Seq
     order : int, optional
         Oscillatory modes to force; None chooses by BIC.
     drive : AntennaConfig, optional
-        Also fit the drive parameters (one input and one output only).
+        Also fit the drive parameters: one input (the rate command), one or several of its outputs
+        (encoder, tachometer, current).
     holdout : float or None
         Fraction held out to validate; None for none.
     progress : callable, optional
@@ -587,12 +602,10 @@ def identify(recordings: Sequence, input: str | Sequence[str], output: str | Seq
             integrators = list(integrators)[0]
         return pipeline.identify(recordings, ins[0], outs[0], order=order, drive=drive, holdout=holdout,
                                  progress=progress, integrators=integrators)
-    if drive is not None:
-        raise IdentificationError("the drive fit takes one input and one output: name them (--input/--output)")
     if isinstance(integrators, int):
         integrators = [integrators] * len(outs)
     return identify_multichannel(recordings, ins, outs, order=order, holdout=holdout, integrators=integrators,
-                                 progress=progress)
+                                 drive=drive, progress=progress)
 
 
 def identify_logs(paths: Sequence[str | Path], input: str | Sequence[str] | None = None,

@@ -479,7 +479,7 @@ def identify(recordings: Sequence, input: str, output: str, *, order: int | None
         mf = modal_form(*choice.matrices, dt=1 / fs)
         doc = _document(recordings, input, output, data, mf, fit, sub, choice, validation)
         if drive is not None:
-            _fit_drive(doc, data.frf, drive)
+            attach_drive_fit(doc, [data.frf], drive)
         report(progress, 1.0, "done")
         return Identification(doc, data.frf, sub.stabilisation, fit)
 
@@ -808,11 +808,16 @@ def _attach_ci(modes, fit: ModalFit) -> None:
         m.ci95 = {"frequency_hz": fit.ci_freq[k].tolist(), "damping": fit.ci_damping[k].tolist()}
 
 
-def _fit_drive(doc: ModelDocument, frf: FRF, cfg: AntennaConfig) -> None:
+def attach_drive_fit(doc: ModelDocument, frfs: Sequence[FRF], cfg: AntennaConfig) -> None:
+    """``doc.drive``: the drive parameters of ``cfg`` fitted to the rate command's FRF to each of
+    the document's outputs (``drivefit.fit_drive``), with a warning in the provenance when the
+    log is of another axis than ``cfg``'s. Each output is the loop output its name ends in
+    (``drivefit.drive_outputs``)."""
     # the drive model is python-control's (and with it matplotlib's): paid for only by a drive fit
-    from antid.identification.drivefit import fit_drive
+    from antid.identification.drivefit import drive_outputs, fit_drive
 
-    doc.drive = fit_drive(frf, cfg).params
+    outputs = drive_outputs([c.selector for c in doc.outputs])
+    doc.drive = fit_drive(list(frfs), cfg, outputs=outputs).params
     if doc.axis and cfg.axis and doc.axis != cfg.axis:
         # fitted all the same (the user may mean it), but not silently: another axis's drive and
         # structure can bend to a log they do not describe
