@@ -38,7 +38,6 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 import scipy.optimize
-import scipy.signal
 
 from antid.errors import AntidError
 from antid.lru import CacheInfo, LRUCache
