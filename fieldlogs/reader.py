@@ -61,6 +61,7 @@ import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
+from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
@@ -646,8 +647,11 @@ def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
 def read_metadata(path: str | os.PathLike) -> dict[str, str]:
     """The ``antid.test`` metadata record of a log (``{}`` when it has none).
 
-    One pass over the file that decodes no signal (chunks are not decompressed): what a
-    caller reads first to learn the test's input and output selectors and its sample rate.
+    What a caller reads first to learn the test's input and output selectors and its sample
+    rate. A log with a summary that indexes its metadata is read there: the footer, the
+    summary and the one record (a seek each), not the whole file — the reading of the signals
+    that follows checks every byte. Without such an index, one pass over the file that
+    decodes no signal (chunks are not decompressed).
 
     Parameters
     ----------
@@ -675,4 +679,33 @@ def read_metadata(path: str | os.PathLike) -> dict[str, str]:
     >>> read_metadata(path)
     {'antenna': 'bench', 'input': '/az/rate_cmd', 'sample_rate_hz': '200'}
     """
-    return scan_log(path, []).metadata
+    path = os.fspath(path)
+    try:
+        f = open(path, "rb")
+    except OSError as exc:
+        raise FieldLogError(f"{path}: cannot open: {exc.strerror or exc}") from None
+    with f:
+        indexed = _indexed_metadata(f, _check_frame(path, f))
+    return indexed if indexed is not None else scan_log(path, []).metadata
+
+
+def _indexed_metadata(f, size: int) -> dict[str, str] | None:
+    """The ``antid.test`` metadata through the summary's metadata index; None when the file has
+    no summary, a summary that indexes no metadata (a writer may leave it out), or anything
+    that does not read cleanly: the full pass then decides, and names what is wrong."""
+    try:
+        summary = SeekingReader(f, validate_crcs=True, record_size_limit=size).get_summary()
+        if summary is None or not summary.metadata_indexes:
+            return None
+        out: dict[str, str] = {}
+        for index in summary.metadata_indexes:
+            if index.name != METADATA_NAME:
+                continue
+            f.seek(index.offset)
+            record = next(StreamReader(f, skip_magic=True, record_size_limit=size).records)
+            if type(record) is not Metadata or record.name != METADATA_NAME:
+                return None
+            out.update({str(k): str(v) for k, v in record.metadata.items()})
+        return out
+    except Exception:  # noqa: BLE001 — any failure here is decided by the full pass
+        return None

@@ -112,6 +112,32 @@ def test_metadata(tmp_path):
     assert read_metadata(tmp_path / "none.mcap") == {}
 
 
+def test_metadata_through_the_summary_index_or_one_pass(tmp_path):
+    # a log whose summary indexes its metadata is read there (footer, summary, one record): a
+    # byte flipped in a chunk does not stop read_metadata (nor did the one-pass read, which
+    # decompresses no chunk), and read_signals, which checks every chunk, refuses the file; a
+    # summary without a metadata index (its writer left it out) falls back to the full pass
+    from mcap.writer import IndexType
+    meta = {"antenna": "DSS-26", "input": "/fast", "output": "/slow"}
+    path = tmp_path / "indexed.mcap"
+    write_json_log(path, metadata=meta)
+    data = bytearray(path.read_bytes())
+    data[len(data) // 3] ^= 0xFF
+    path.write_bytes(bytes(data))
+    assert read_metadata(path) == meta
+    with pytest.raises(FieldLogError):
+        read_signals(path, ["/fast"])
+    path = tmp_path / "unindexed.mcap"
+    with open(path, "wb") as f:
+        w = mcap_writer(f, index_types=IndexType.CHUNK | IndexType.MESSAGE)
+        w.add_metadata("antid.test", meta)
+        w.finish()
+    from mcap.reader import make_reader
+    with open(path, "rb") as f:
+        assert not make_reader(f).get_summary().metadata_indexes
+    assert read_metadata(path) == meta
+
+
 def write_ros2_log(path, compression="zstd"):
     """Float64 at 500 Hz (time = log_time) and JointState at 200 Hz whose header.stamp is
     not its log_time and whose joint order flips halfway."""
