@@ -541,6 +541,20 @@ def _decompress(path: str, chunk: Chunk, where: str) -> bytes:
     return data
 
 
+class _IndexSkippingReader(StreamReader):
+    """mcap's StreamReader with the data section's MessageIndex records read as bytes, not parsed.
+
+    A scan never uses them (it reads every chunk in order), and parsing one reads each of its
+    entries' two integers separately: 2 × 10⁵ calls a pass over a 1 kHz × 1 h log. Their bytes
+    are still read, so the data section's CRC still covers them."""
+
+    def _read_record(self, opcode: int, length: int):
+        if opcode == Opcode.MESSAGE_INDEX:
+            self._stream.read(length)
+            return None
+        return super()._read_record(opcode, length)
+
+
 def _check_frame(path: str, f) -> int:
     """Size of a file that starts and ends with the MCAP magic; else a FieldLogError saying why."""
     size = os.fstat(f.fileno()).st_size
@@ -614,7 +628,7 @@ def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
     with f:
         size = _check_frame(path, f)
         scan = _Scan(path, size, selectors, limits, f.tell)
-        reader = StreamReader(f, emit_chunks=True, validate_crcs=True, record_size_limit=size)
+        reader = _IndexSkippingReader(f, emit_chunks=True, validate_crcs=True, record_size_limit=size)
 
         def records():
             for record in reader.records:
