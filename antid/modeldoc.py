@@ -60,6 +60,9 @@ class Mode:
     resolved : bool, optional
         False when the data cannot pin the mode (its frequency interval wider than its own
         half-power bandwidth 2ζf).
+    shape_ci95 : tuple of (float, float), optional
+        Over the outputs: 95 % interval of each |shape| entry of an identified mode (the
+        reference entry, 1 by the normalisation, [1, 1]).
 
     Examples
     --------
@@ -80,6 +83,7 @@ class Mode:
     shape: tuple[complex, ...] | None = None
     participation: tuple[complex, ...] | None = None
     resolved: bool | None = None
+    shape_ci95: tuple[tuple[float, float], ...] | None = None
 
     def to_dict(self, schema: str = SCHEMA) -> dict[str, Any]:
         d: dict[str, Any] = {"frequency_hz": float(self.frequency_hz), "damping": float(self.damping),
@@ -95,6 +99,8 @@ class Mode:
                 v = getattr(self, name)
                 if v is not None:
                     d[name] = {"re": [float(x.real) for x in v], "im": [float(x.imag) for x in v]}
+            if self.shape_ci95 is not None:
+                d["shape_ci95"] = [[float(lo), float(hi)] for lo, hi in self.shape_ci95]
         return d
 
     @classmethod
@@ -107,9 +113,10 @@ class Mode:
                 raise ValueError(f"mode {name}: re and im of different lengths")
             return tuple(complex(float(a), float(b)) for a, b in zip(v["re"], v["im"]))
 
+        ci = d.get("shape_ci95")
         return cls(float(d["frequency_hz"]), float(d["damping"]), d.get("kind", "flexible"),
                    d.get("hankel_singular_value"), d.get("ci95"), vec("shape"), vec("participation"),
-                   d.get("resolved"))
+                   d.get("resolved"), None if ci is None else tuple((float(a), float(b)) for a, b in ci))
 
 
 @dataclass
@@ -530,7 +537,8 @@ class ModelDocument:
                 raise AntidError(f"bad {schema} document: {name} D is {ss.D.shape[0]} x {ss.D.shape[1]} but the "
                                  f"document has {len(self.outputs)} outputs and {len(self.inputs)} inputs")
         for k, m in enumerate(self.modes):
-            for name, n in (("shape", len(self.outputs)), ("participation", len(self.inputs))):
+            for name, n in (("shape", len(self.outputs)), ("participation", len(self.inputs)),
+                            ("shape_ci95", len(self.outputs))):
                 v = getattr(m, name)
                 if v is not None and len(v) != n:
                     raise AntidError(f"bad {schema} document: modes[{k}].{name} has {len(v)} entries, not {n}")

@@ -98,3 +98,28 @@ def test_real_poles_and_integrators_are_not_modes():
     A = np.diag([0.0, -3.0, -10.0])
     assert mode_shapes(A, np.ones((3, 1)), np.ones((1, 3))) == []
     assert mode_shapes(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0))) == []
+
+
+def test_shape_intervals_are_the_monte_carlo_spread_of_the_shape():
+    # MimoFit.shape_intervals (delta method on the normalised leading singular vector) against
+    # the spread of |ψ_o| over residues drawn with the stated variances: half-widths within 10 %
+    from antid.identification.mimofit import Z95, MimoFit
+    rng = np.random.default_rng(4)
+    psi, L = np.array([1.0, -0.6 + 0.2j, 0.3j]), np.array([0.8, 0.5 - 0.1j])
+    R = np.outer(psi, L)
+    var = np.array([[1e-4, 4e-4], [2e-4, 1e-4], [3e-4, 2e-4]])
+    fit = MimoFit.__new__(MimoFit)
+    fit.residue_var = var[None]
+    fit.residues = lambda: R[None]
+    ci = fit.shape_intervals(0)
+    assert ci[0] == [1.0, 1.0]
+    draws = []
+    for _ in range(4000):
+        noise = (rng.standard_normal(R.shape) + 1j * rng.standard_normal(R.shape)) * np.sqrt(var / 2)
+        u = np.linalg.svd(R + noise)[0][:, 0]
+        draws.append(np.abs(u / u[0]))
+    sd = np.std(draws, axis=0)
+    for o in (1, 2):
+        lo, hi = ci[o]
+        assert (lo + hi) / 2 == pytest.approx(abs(psi[o]), rel=1e-6)
+        assert (hi - lo) / 2 == pytest.approx(Z95 * sd[o], rel=0.1)

@@ -203,6 +203,47 @@ class MimoFit:
                            cost=self._left_out_cost(lam[j], True) if realise else None)
                 for j, R in enumerate(self.residues())]
 
+    def shape_intervals(self, j: int) -> list[list[float]] | None:
+        r"""95 % intervals of the magnitudes |ψ_o| of mode j's shape (its residue's leading singular
+        vector, largest entry 1), from the residue's variances; None without them.
+
+        The delta method on the map R ↦ |ψ_o|: its derivative along the real and imaginary part of
+        every entry R_oi (central differences of the normalised leading singular vector, step
+        10⁻⁶ of ‖R‖), each part carrying half of var(R_oi); the entries are taken independent.
+        |ψ_o| ± 1.96 σ, below clipped at 0; the reference entry is [1, 1] by the normalisation.
+
+        Parameters
+        ----------
+        j : int
+            The mode (the order of ``freq_hz``).
+
+        Returns
+        -------
+        list of [float, float] or None
+            Per output.
+        """
+        if self.residue_var is None:
+            return None
+        R = self.residues()[j]
+        ref = int(np.argmax(np.abs(linalg.svd(R)[0][:, 0])))
+
+        def magnitudes(X: np.ndarray) -> np.ndarray:
+            u = linalg.svd(X)[0][:, 0]
+            return np.abs(u / u[ref])
+
+        h = 1e-6 * linalg.norm(R)
+        var = np.zeros(R.shape[0])
+        for (o, i), v in np.ndenumerate(self.residue_var[j]):
+            for step in (h, 1j * h):
+                E = np.zeros_like(R)
+                E[o, i] = step
+                d = (magnitudes(R + E) - magnitudes(R - E)) / (2 * h)
+                var += d ** 2 * v / 2
+        psi = magnitudes(R)
+        var[ref] = 0.0                  # 1 by the normalisation (what remains is rounding)
+        half = Z95 * np.sqrt(var)
+        return [[float(max(x - w, 0.0)), float(x + w)] for x, w in zip(psi, half)]
+
     def real_parts(self, realise: bool = False) -> list[list[tuple[np.ndarray, np.ndarray]]]:
         """Each real pole's (real) residue matrix in rank-one parts, as :meth:`mode_parts`."""
         M = len(self.freq_hz)

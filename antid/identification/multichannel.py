@@ -275,12 +275,14 @@ def _modes(fit: MimoFit, nI: list[int], band: tuple[float, float]) -> list[Mode]
         sc = complex(-z * w, w * np.sqrt(1 - z * z))
         zoh = sc / (np.exp(sc * fit.dt) - 1)
         ci = {"frequency_hz": fit.ci_freq[j].tolist(), "damping": fit.ci_damping[j].tolist()}
+        shape_ci = fit.shape_intervals(j)
         # resolved: one shape, inside the fitted band, its frequency interval within its half-power bandwidth
         resolved = bool(len(parts) == 1 and f <= band[1] and np.isfinite(fit.ci_freq[j]).all()
                         and fit.ci_freq[j][1] - fit.ci_freq[j][0] <= 2 * z * f)
         psi, L = parts[0]
         modes.append(Mode(f, z, ci95=ci, resolved=resolved, shape=tuple(complex(x) for x in psi),
-                          participation=tuple(complex(x) for x in L * zoh)))
+                          participation=tuple(complex(x) for x in L * zoh),
+                          shape_ci95=None if shape_ci is None else tuple(map(tuple, shape_ci))))
     return modes
 
 
