@@ -30,6 +30,7 @@ SCHEMA_V1 = "antid.model/1"     # one input, one output: read everywhere, writte
 MAX_MODES = 30
 MAX_ZOH_MISMATCH = 1e-4   # _check: relative response error between the ZOH of ``continuous`` and ``discrete``
 MAX_ZERO_DAMPING = 0.3    # anti_resonances: a zero pair this damped makes no dip a drive engineer reads
+DECOUPLING_TOL = 1e-6     # anti_resonances: a zero this close to a pole (relative, in z) is a state the element misses
 
 
 @dataclass
@@ -177,15 +178,35 @@ def anti_resonances(ss: StateSpaceMatrices, dt: float, f_max: float) -> list[Zer
     """
     from antid.lti import continuous_poles, pole_frequency_damping, transmission_zeros
 
+    poles = np.linalg.eigvals(ss.A) if ss.A.size else np.zeros(0, complex)
     out = []
     for o in range(ss.C.shape[0]):
         for i in range(ss.B.shape[1]):
             z = transmission_zeros(ss.A, ss.B[:, i:i + 1], ss.C[o:o + 1], ss.D[o:o + 1, i:i + 1])
+            z = _without_decoupling_zeros(z, poles)
             z = z[(z.imag > 1e-9 * np.maximum(1.0, np.abs(z))) & (np.abs(z) > 1e-12)]
             f, zeta = pole_frequency_damping(continuous_poles(z, dt))
             out += [Zero(float(f[k]), float(zeta[k]), i, o) for k in np.argsort(f)
                     if 0 < f[k] <= f_max and zeta[k] < MAX_ZERO_DAMPING]
     return out
+
+
+def _without_decoupling_zeros(z: np.ndarray, poles: np.ndarray, tol: float = DECOUPLING_TOL) -> np.ndarray:
+    """The zeros of one element less those that are poles of the model (to ``tol``, relative),
+    each pole cancelling one zero: a realisation of several inputs and outputs holds states
+    one element neither reaches nor sees (a mode's second residue part, the other axis's
+    drive), and those states' poles are invariant zeros of the element's non-minimal
+    realisation, not dips in its response."""
+    left = list(poles)
+    keep = []
+    for zk in z:
+        d = np.abs(np.asarray(left) - zk) if left else np.zeros(0)
+        k = int(np.argmin(d)) if len(d) else -1
+        if k >= 0 and d[k] <= tol * max(1.0, abs(zk)):
+            left.pop(k)
+        else:
+            keep.append(zk)
+    return np.asarray(keep, complex)
 
 
 def shaped_modes(A: np.ndarray, B: np.ndarray, C: np.ndarray, f_max: float = np.inf) -> list[Mode]:

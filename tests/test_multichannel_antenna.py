@@ -79,6 +79,17 @@ def test_both_axes_excited_together_beats_slicot(antenna, tmp_path, validate_mod
     Ht = np.moveaxis(discretize(truth, dt)(np.exp(2j * np.pi * f * dt)), -1, 0)
     assert np.max(np.abs(20 * np.log10(np.abs(doc.response_matrix(f) / Ht)))) < 1.5
     assert doc.validation["verdict"] == "consistent", doc.validation.get("checks")
+    # each axis's anti-resonances (its direct element) are the true ones, one for one, and no
+    # pole of a state that element misses is reported as one (decoupling zeros of the realisation)
+    from antid.lti import StateSpaceMatrices, c2d
+    from antid.modeldoc import anti_resonances
+    true_zeros = anti_resonances(StateSpaceMatrices(*c2d(truth.A, truth.B, truth.C, truth.D, dt)), dt, 6.0)
+    for el in (0, 1):
+        want = [(q.frequency_hz, q.damping) for q in true_zeros if q.input == q.output == el]
+        got = [(q.frequency_hz, q.damping) for q in doc.zeros if q.input == q.output == el and q.frequency_hz <= 6.0]
+        assert len(got) == len(want) >= 8, (el, got, want)
+        np.testing.assert_allclose([f for f, _ in got], [f for f, _ in want], rtol=0.005)
+        np.testing.assert_allclose([z for _, z in got], [z for _, z in want], rtol=0.15)
 
 
 def test_two_one_axis_tests_merged_beat_slicot(antenna, tmp_path):
