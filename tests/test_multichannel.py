@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -59,7 +60,9 @@ def test_both_axes_excited_together(validate_model_document):
 def test_two_one_axis_tests_merged():
     az = recording(seed=2, excite=(0,), name="az")
     el = recording(seed=3, excite=(1,), name="el")
-    found = identify([az, el], ",".join(INPUTS), ",".join(OUTPUTS))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")          # an ill-conditioned covariance here once reached stderr
+        found = identify([az, el], ",".join(INPUTS), ",".join(OUTPUTS))
     _check_against_truth(found.model, 200.0)
     assert "split" in found.model.provenance
 
