@@ -9,6 +9,7 @@ filter is itself an LTI system in (u, y) — and validation).
 """
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -88,6 +89,7 @@ def simulate_discrete(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray
     return y if batched else y[0]
 
 
+LOGM_TOL = 1e-8             # d2c: largest ‖expm(logm M) − M‖ / ‖M‖ accepted
 LIFTED_CACHE = 16            # systems whose lifted operators are kept: validation simulates one model on many records
 LIFTED_MAX_BYTES = 8 << 20   # and only those whose operators are smaller than this
 _LIFTED: LRUCache[tuple] = LRUCache(LIFTED_CACHE)
@@ -381,7 +383,14 @@ def d2c(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, dt: float
     n, m = B.shape
     M = np.zeros((n + m, n + m))
     M[:n, :n], M[:n, n:], M[n:, n:] = A, B, np.eye(m)
-    L = linalg.logm(M)
+    with warnings.catch_warnings():
+        # scipy prints "logm result may be inaccurate" above ~1000 eps of its own error
+        # estimate (4e-13 on a dsn70 loop); the check below is against the data instead
+        warnings.simplefilter("ignore", RuntimeWarning)
+        L = linalg.logm(M)
+    if linalg.norm(linalg.expm(L) - M) > LOGM_TOL * linalg.norm(M):
+        raise IdentificationError("the discrete model has no accurate continuous equivalent (matrix logarithm "
+                                  "inexact): a pole too near z = 0 or a defective block")
     if np.max(np.abs(np.imag(L))) > 1e-8 * max(1.0, np.max(np.abs(L))):
         raise IdentificationError("the discrete model has a pole on the negative real axis: no continuous equivalent")
     L = np.real(L) / dt
