@@ -155,6 +155,49 @@ def test_output_error_recovers_a_known_system_from_a_poor_start():
     assert np.linalg.norm(y - ys) < 1e-6 * np.linalg.norm(y)
 
 
+@pytest.mark.parametrize("n", [400, 401])
+def test_output_error_covariance_of_white_noise_is_sigma2_inverse_gram(monkeypatch, n):
+    # a flat noise spectrum E|V(k)|² = N σ² makes the DFT-domain sandwich σ² (JᵀJ)⁻¹: the N⁻²
+    # and the one-sided lines' weights (0 and N/2 once) of refine.output_error_fit's docstring
+    from antid.identification import refine
+    rng = np.random.default_rng(0)
+    J = rng.standard_normal((n, 4))
+    monkeypatch.setattr(refine, "lpm_noise_var", lambda U, Y, **kw: np.full(Y.shape, n * 0.3))
+    a, th, cols = np.array([-0.05]), np.array([0.4]), np.array([0])
+    sd = refine._oe_log_sd(J, [(np.zeros(n), np.zeros(n))], a, th, cols)
+    cov = 0.3 * np.linalg.inv(J.T @ J)
+    rho2 = a[0] ** 2 + th[0] ** 2
+    g = np.array([[a[0] / rho2 / np.exp(a[0]), th[0] / rho2, 0, 0],
+                  [(1 / a[0] - a[0] / rho2) / np.exp(a[0]), -th[0] / rho2, 0, 0]])
+    np.testing.assert_allclose(sd[0], np.sqrt(np.diag(g @ cov @ g.T)), rtol=1e-10)
+
+
+@pytest.mark.slow
+def test_output_error_intervals_cover_under_coloured_noise():
+    # one lightly damped pair, AR(1) output noise (pole 0.95: most of its power at low
+    # frequencies, as wind's): over 40 seeds the stated σ of ln f and ln ζ is the spread of the
+    # errors (a white-noise σ̂² (JᵀJ)⁻¹ gave 1.33 σ in ζ and 80 % coverage here)
+    from scipy import signal as ss
+
+    from antid.identification.refine import output_error_fit
+    dt, pz = 0.05, 0.97 * np.exp(0.4j)
+    true = ss.tf2ss([0.1, 0.05], np.real(np.poly([pz, np.conj(pz)])))
+    s0 = np.log(pz) / dt
+    f0, z0 = abs(s0) / (2 * np.pi), -s0.real / abs(s0)
+    err = []
+    for seed in range(40):
+        rng = np.random.default_rng(seed)
+        u = rng.standard_normal(3000)
+        y = ss.dlsim((*true, dt), u)[1][:, 0] + 0.05 * ss.lfilter([1], [1, -0.95], rng.standard_normal(3000))
+        fit = output_error_fit(*true, [(u - u.mean(), y - y.mean())], dt, intervals=True)
+        sd = np.log(fit.ci_freq[0, 1] / fit.freq_hz[0]) / 1.96, np.log(fit.ci_damping[0, 1] / fit.damping[0]) / 1.96
+        err.append((np.log(fit.freq_hz[0] / f0) / sd[0], np.log(fit.damping[0] / z0) / sd[1]))
+    err = np.abs(np.array(err))
+    rms = np.sqrt(np.mean(err ** 2, axis=0))
+    assert np.all((rms > 0.8) & (rms < 1.25)), rms
+    assert np.all(np.mean(err < 1.96, axis=0) >= 0.85)
+
+
 def _full_least_squares_cost(prob, f, z, a) -> float:
     """numpy's least squares on the whole design of ``prob``'s records: shared G columns times
     U, one block of transient columns per record (the weights pooled as ``prob.data``)."""

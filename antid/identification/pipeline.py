@@ -14,7 +14,8 @@
    at most SELECT_LINES lines (every k-th line, spaced at most SELECT_SPACING_HZ:
    ``refine.thin_lines``, each a valid data set of its own): that model is the one step 4
    judges and validates; the delivered one is its structure refitted on every line (step 4);
-   95 % CIs from the Jacobian covariance of that last fit.
+   95 % CIs from the Jacobian covariance of that last fit (of a kept output-error model, from
+   its own Jacobian and the noise spectrum: ``refine.output_error_fit``).
 4. Held-out data (``holdout``, default the last 30 %; interleaved blocks for a chirp test,
    ``antid.records.split_records``): steps 2–3 run on the estimation part only; the subspace
    model and the refined one are compared on the held-out part's H1 FRF (coherence-weighted
@@ -50,7 +51,7 @@ from antid import __version__
 from antid.errors import AntidError, IdentificationError
 from antid.identification.frf import FRF, estimate_frf
 from antid.identification.modalform import ModalForm, modal_form
-from antid.identification.refine import ModalFit, line_data, output_error, refine_modal, thin_lines
+from antid.identification.refine import ModalFit, OutputErrorFit, line_data, output_error_fit, refine_modal, thin_lines
 from antid.identification.subspace import (
     SAMPLES_PER_BLOCK_ROW,
     StabilisationDiagram,
@@ -412,6 +413,7 @@ class _Choice:
     scores: dict[str, float]
     criterion: str
     judged: str
+    intervals: tuple | None = None   # an output-error model's (f, ci_f, ci_ζ): ``refine.OutputErrorFit``
 
 
 def identify(recordings: Sequence, input: str, output: str, *, order: int | None = None,
@@ -588,14 +590,14 @@ def _select(lines: list, cands: list, data: _Data, order: int | None, progress: 
 
 def _choose(fit: ModalFit, sub: SubspaceResult, data: _Data, order: int | None) -> _Choice:
     """Step 4: whichever candidate fits the held-out data better (in-sample without a split)."""
-    cands = _candidates(fit, sub, data.est, data.fs, order)
+    cands, intervals = _candidates(fit, sub, data.est, data.fs, order)
     judged = "in-sample" if data.val is None else f"held-out ({data.split})"
     if data.val is None:
         scores, criterion = _scores(cands, data.est, data.fs, data.band, data.frf)
     else:
         scores, criterion = _scores(cands, data.val, data.fs, data.band, None)
     name = min(scores, key=scores.get)
-    return _Choice(name, cands[name], scores, criterion, judged)
+    return _Choice(name, cands[name], scores, criterion, judged, intervals.get(name))
 
 
 def _start_validation(side: ThreadPoolExecutor, choice: _Choice, data: _Data, progress: Progress | None):
@@ -612,12 +614,12 @@ def _refit_output_error(choice: _Choice, fit: ModalFit, data: _Data, progress: P
     if not choice.name.startswith("output-error"):
         return
     report(progress, 0.85, "output error: all data")
-    oe = output_error(*choice.matrices, centred(data.records), 1 / data.fs)
-    if drifts(oe[0], data.integrators):
+    oe = output_error_fit(*choice.matrices, centred(data.records), 1 / data.fs, intervals=True)
+    if drifts(oe.matrices[0], data.integrators):
         fit.history.append("output-error refit on all the data put a pole at its stability bound: "
                            "the estimation part's model kept")
     else:
-        choice.matrices = oe
+        choice.matrices, choice.intervals = oe.matrices, _oe_intervals(oe)
 
 
 def _refit_all(fit: ModalFit, lines: list, data: _Data, progress: Progress | None) -> ModalFit:
@@ -636,7 +638,9 @@ def _document(recordings: Sequence, input: str, output: str, data: _Data, mf: Mo
     fs = data.fs
     Ac, Bc, Cc, Dc = d2c(mf.A, mf.B, mf.C, mf.D, 1 / fs)
     if choice.name == "refined":
-        _attach_ci(mf.modes, fit)
+        _attach_ci(mf.modes, fit.freq_hz, fit.ci_freq, fit.ci_damping)
+    elif choice.intervals is not None:
+        _attach_ci(mf.modes, *choice.intervals)
     meta = recordings[0].metadata or {}
     doc = ModelDocument(
         kind="identified", inputs=[Channel(input, meta.get(f"unit:{input}"))],
@@ -706,14 +710,14 @@ def centred(records: Records) -> Records:
     return [(u - np.mean(u, axis=0), y - np.mean(y, axis=0)) for u, y in records]
 
 
-def _candidates(fit: ModalFit, sub: SubspaceResult, est, fs: float, order: int | None) -> dict:
+def _candidates(fit: ModalFit, sub: SubspaceResult, est, fs: float, order: int | None) -> tuple[dict, dict]:
     """Models (A, B, C, D at 1/fs) to choose from: the refined one; the subspace one (not with
     a forced order: it has its own; not with a pole on the negative real axis: no continuous
-    form); on short records (≤ OE_MAX_SAMPLES) each of these polished by ``refine.output_error``
+    form); on short records (≤ OE_MAX_SAMPLES) each of these polished by ``refine.output_error_fit``
     (the minimum of the simulation error, where few DFT lines and few Welch averages leave the
     frequency-domain fit and its judge noisy), kept if it has a continuous form and no pole
-    but the integrators at its stability bound."""
-    cands = {"refined": fit.state_space()}
+    but the integrators at its stability bound. Also the output-error models' (f, ci_f, ci_ζ)."""
+    cands, intervals = {"refined": fit.state_space()}, {}
     if order is None:
         try:
             cands["subspace"] = c2d(*d2c(*sub.matrices, sub.dt), 1 / fs)
@@ -722,15 +726,21 @@ def _candidates(fit: ModalFit, sub: SubspaceResult, est, fs: float, order: int |
     if sum(len(u) for u, _ in est) <= OE_MAX_SAMPLES:
         data = centred(est)
         for name, m in list(cands.items()):
-            oe = output_error(*m, data, 1 / fs)
-            if drifts(oe[0], fit.integrators):
+            oe = output_error_fit(*m, data, 1 / fs, intervals=True)
+            if drifts(oe.matrices[0], fit.integrators):
                 continue
             try:
-                d2c(*oe, 1 / fs)
+                d2c(*oe.matrices, 1 / fs)
             except IdentificationError:
                 continue
-            cands[f"output-error (from {name})"] = oe
-    return cands
+            cands[f"output-error (from {name})"] = oe.matrices
+            intervals[f"output-error (from {name})"] = _oe_intervals(oe)
+    return cands, intervals
+
+
+def _oe_intervals(oe: OutputErrorFit) -> tuple | None:
+    """(f, ci_f, ci_ζ) of an output-error fit, None when it has none (it stopped short of its optimum)."""
+    return (oe.freq_hz, oe.ci_freq, oe.ci_damping) if len(oe.ci_freq) else None
 
 
 def drifts(A: np.ndarray, integrators: int) -> bool:
@@ -792,12 +802,15 @@ def _held_out_validation(mf: ModalForm, fs: float, est, val, split: str, chosen:
     return section
 
 
-def _attach_ci(modes, fit: ModalFit) -> None:
+def _attach_ci(modes, freq_hz: np.ndarray, ci_freq: np.ndarray, ci_damping: np.ndarray) -> None:
+    """Each flexible mode the intervals of the fitted pair nearest in frequency."""
+    if not len(freq_hz):
+        return
     for m in modes:
         if m.kind != "flexible":
             continue
-        k = int(np.argmin(np.abs(fit.freq_hz - m.frequency_hz)))
-        m.ci95 = {"frequency_hz": fit.ci_freq[k].tolist(), "damping": fit.ci_damping[k].tolist()}
+        k = int(np.argmin(np.abs(freq_hz - m.frequency_hz)))
+        m.ci95 = {"frequency_hz": ci_freq[k].tolist(), "damping": ci_damping[k].tolist()}
 
 
 def _fit_drive(doc: ModelDocument, frf: FRF, cfg: AntennaConfig) -> None:
@@ -849,7 +862,8 @@ def _provenance(recordings: Sequence, data: _Data, fit: ModalFit, choice: _Choic
                    f"{'H1 FRF' if choice.criterion.startswith('coherence') else 'data'}: "
                    + ", ".join(f"{k} {v:.4f}" for k, v in choice.scores.items()) + "); "
                    + ("ci95 from the NLS Jacobian covariance s^2 (J'J)^-1" if choice.name == "refined"
-                      else "no ci95")),
+                      else "ci95 from the output-error Jacobian with the local-polynomial noise spectrum"
+                      if choice.intervals is not None else "no ci95")),
         "band_hz": list(band),
         "selection": fit.history,
         "software": f"antid {__version__}",

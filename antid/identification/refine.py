@@ -1120,9 +1120,57 @@ def _largest_excess(prob: ModalProblem, alpha: np.ndarray, m: int, threshold: fl
     return best[1]
 
 
+@dataclass
+class OutputErrorFit:
+    """The model of :func:`output_error_fit` and, for one output, its modes' 95 % intervals.
+
+    Attributes
+    ----------
+    matrices : tuple of numpy.ndarray
+        (A, B, C, D) in modal form.
+    freq_hz, damping : numpy.ndarray
+        The pole pairs' f and ζ (of s = ln z/Δt), in the order of A's blocks.
+    ci_freq, ci_damping : numpy.ndarray
+        (pairs, 2): 95 % Wald intervals in ln f and ln ζ; empty without intervals, or when the
+        fit stopped at max_nfev short of its optimum.
+    """
+
+    matrices: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+    freq_hz: np.ndarray
+    damping: np.ndarray
+    ci_freq: np.ndarray
+    ci_damping: np.ndarray
+
+
 def output_error(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
                  pieces: Sequence[tuple[np.ndarray, np.ndarray]], dt: float, *,
                  max_nfev: int = 300, ftol: float = 1e-8) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C, D) of :func:`output_error_fit`, without intervals.
+
+    Parameters
+    ----------
+    A, B, C, D : numpy.ndarray
+        The start model at ``dt``.
+    pieces : sequence of (numpy.ndarray, numpy.ndarray)
+        (u, y) records at ``dt``.
+    dt : float
+        Sample time, s.
+    max_nfev : int
+        ``least_squares``'s residual evaluations at most.
+    ftol : float
+        ``least_squares``'s relative cost change that ends the fit.
+
+    Returns
+    -------
+    (A, B, C, D) : tuple of numpy.ndarray
+        The refined model, in modal form.
+    """
+    return output_error_fit(A, B, C, D, pieces, dt, max_nfev=max_nfev, ftol=ftol).matrices
+
+
+def output_error_fit(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
+                     pieces: Sequence[tuple[np.ndarray, np.ndarray]], dt: float, *,
+                     max_nfev: int = 300, ftol: float = 1e-8, intervals: bool = False) -> OutputErrorFit:
     """Minimise Σ_s Σ_k (y_s[k] − ŷ_s[k])² over a discrete model: output-error (PEM) refinement.
 
     ŷ_s is the simulation of the model from the input u_s alone (x[k+1] = A x[k] + B u[k],
@@ -1134,6 +1182,18 @@ def output_error(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
     This is what MATLAB's ``oe``/``pem`` refine after ``n4sid``: subspace estimates are not
     the minimum of the simulation error, this is. Meant for records of up to ~10⁵ samples
     (each residual is one simulation).
+
+    Intervals (``intervals``, one output): the time-domain residual is not white — wind
+    through the structure colours it, with the modes' own resonances — so σ̂² (JᵀJ)⁻¹ is
+    not its covariance. To first order θ̂ − θ = −(JᵀJ)⁻¹Jᵀv for the output noise v, and for
+    stationary v its covariance is diagonal on the full-record DFT lines, E|V(k)|² = σ²(k):
+
+        cov θ̂ = (JᵀJ)⁻¹ [Σ_s N_s⁻² Σ_k σ_s²(k) Re(J̃_s(k)ᴴ J̃_s(k))] (JᵀJ)⁻¹,
+
+    J̃_s(k) the DFT over time of record s's rows of J (k over all N_s lines), σ_s²(k) by the
+    local polynomial method on the record's own lines (``frf.lpm_noise_var``, the noise
+    model of :func:`line_data`). Each pair's (ln f, ln ζ) by the delta method from its
+    (r, θ): with a = ln r, s = (a ± jθ)/Δt, f = √(a² + θ²)/(2πΔt), ζ = −a/√(a² + θ²).
 
     Parameters
     ----------
@@ -1147,11 +1207,12 @@ def output_error(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
         Residual evaluations at most (``least_squares``'s).
     ftol : float
         ``least_squares``'s relative cost change that ends the fit.
+    intervals : bool
+        Also the pairs' 95 % intervals (one output only).
 
     Returns
     -------
-    (A, B, C, D) : tuple of numpy.ndarray
-        The refined model, in modal form.
+    OutputErrorFit
     """
     from antid.identification.modalform import modal_form
 
@@ -1208,4 +1269,61 @@ def output_error(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
     res = optimize.least_squares(residual, theta0, bounds=(lo, hi), x_scale="jac", max_nfev=max_nfev, method="trf",
                                  ftol=ftol)
     Am, Bm, Cm, Dm, _ = unpack(res.x)
-    return Am, Bm, Cm, Dm
+    cols = _pair_columns(blocks)        # each pair's r; its θ follows
+    a, th = np.log(res.x[cols]), np.abs(res.x[cols + 1])
+    rho = np.hypot(a, th)
+    freq, zeta = rho / (2 * np.pi * dt), -a / rho
+    ci_f = ci_z = np.zeros((0, 2))
+    # a Wald interval is about the optimum: none where the fit stopped at max_nfev (status 0)
+    if intervals and len(cols) and res.status > 0:
+        if p != 1:
+            raise IdentificationError("output-error intervals are for one output")
+        # a pair the data do not pin (one at |z| → 1, say) has σ of many units: its interval is
+        # every ζ a pair can have, (0, 1), not an overflow
+        sd = np.minimum(_oe_log_sd(res.jac, pieces, a, res.x[cols + 1], cols), 100.0)
+        ci_f = freq[:, None] * np.exp(np.outer(sd[:, 0], [-Z95, Z95]))
+        ci_z = np.minimum(zeta[:, None] * np.exp(np.outer(sd[:, 1], [-Z95, Z95])), 1.0)
+    return OutputErrorFit((Am, Bm, Cm, Dm), freq, zeta, ci_f, ci_z)
+
+
+def _pair_columns(blocks) -> np.ndarray:
+    """Index of each pole pair's r in ``output_error_fit``'s parameters (pairs 2, real poles 1, fixed 0)."""
+    out, i = [], 0
+    for _, kind in blocks:
+        if kind == "pair":
+            out.append(i)
+        i += {"pair": 2, "real": 1}.get(kind, 0)
+    return np.array(out, int)
+
+
+def _oe_log_sd(J: np.ndarray, pieces, a: np.ndarray, th: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """(pairs, 2): σ of ln f and ln ζ of ``output_error_fit``'s pairs (a = ln r, θ signed), from the
+    residual Jacobian J (rows record by record) and each record's noise σ²(k) (the covariance
+    of its docstring)."""
+    H = linalg.pinv(J.T @ J)
+    meat, row = np.zeros_like(H), 0
+    for u, y in pieces:
+        n = len(y)
+        U, Y = np.fft.rfft(u, axis=0), np.fft.rfft(y, axis=0)
+        if U.ndim == 2:                       # several inputs: (m, lines) for the local polynomial
+            U = U.T
+        var = lpm_noise_var(U, Y.ravel(), half_width=5)
+        Jf = np.fft.rfft(J[row:row + n], axis=0)
+        # the two-sided sum over all n lines from the one-sided ones: 0 and n/2 once
+        w = np.full(len(var), 2.0)
+        w[0] = 1.0
+        if n % 2 == 0:
+            w[-1] = 1.0
+        meat += ((Jf.conj().T * (w * var)) @ Jf).real / n ** 2
+        row += n
+    cov = H @ meat @ H
+    rho2 = a ** 2 + th ** 2
+    # ln f = ½ ln(a² + θ²) + const, ln ζ = ln(−a) − ½ ln(a² + θ²); a = ln r, so ∂/∂r = (1/r) ∂/∂a
+    r = np.exp(a)
+    g = np.zeros((2, len(cols), J.shape[1]))
+    k = np.arange(len(cols))
+    g[0, k, cols], g[0, k, cols + 1] = a / rho2 / r, th / rho2
+    g[1, k, cols], g[1, k, cols + 1] = (1 / a - a / rho2) / r, -th / rho2
+    var_lf = np.einsum("ij,jk,ik->i", g[0], cov, g[0])
+    var_lz = np.einsum("ij,jk,ik->i", g[1], cov, g[1])
+    return np.sqrt(np.clip(np.column_stack([var_lf, var_lz]), 0, None))
