@@ -215,6 +215,43 @@ def test_default_wind_still_finds_the_modes(tmp_path):
         assert abs(f - f0) <= 0.01 * f0 and abs(z - z0) <= 0.5 * z0
 
 
+def _interval_coverage(tmp_path, excitation, seeds):
+    """(modes found within 1 %/30 %, of them with f and with ζ inside their 95 % interval) over
+    ``seeds`` of a 300-s dsn34 test at the simulator's default wind."""
+    cfg = load_antenna("dsn34")
+    found = cover_f = cover_z = 0
+    for seed in seeds:
+        test = simulate_test(cfg, excitation=excitation, duration_s=300, rate_hz=200.0, seed=seed)
+        write_test(test, tmp_path / f"{seed}.mcap")
+        flex = [m for m in identify_logs([tmp_path / f"{seed}.mcap"]).model.modes if m.kind == "flexible"]
+        for f0, z0 in _true_modes(cfg):
+            m = min(flex, key=lambda m: abs(m.frequency_hz - f0))
+            if abs(m.frequency_hz / f0 - 1) > 0.01 or abs(m.damping / z0 - 1) > 0.3 or m.ci95 is None:
+                continue
+            found += 1
+            cover_f += m.ci95["frequency_hz"][0] <= f0 <= m.ci95["frequency_hz"][1]
+            cover_z += m.ci95["damping"][0] <= z0 <= m.ci95["damping"][1]
+    return found, cover_f, cover_z
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("excitation", [
+    "white_noise",
+    pytest.param("chirp", marks=pytest.mark.xfail(strict=True, reason=(
+        "open in #19: over seeds 0-19, f covered on 87 of 98 modes found (ζ on 90); seed 2 drops the "
+        "2.93/3.20 Hz modes and the rest of its model misses by 5-30 σ"))),
+    pytest.param("multisine", marks=pytest.mark.xfail(strict=True, reason=(
+        "open in #19: over seeds 0-19, ζ covered on 86 of 100 modes: a damping bias of 0.3-0.65 σ "
+        "(noise-free refits of the same structure) where the BIC leaves out the real poles at "
+        "20.6 and 31.4 Hz, just above the band, and the pair at 173 Hz"))),
+])
+def test_intervals_cover_the_truth_over_seeds(tmp_path, excitation):
+    # the 95 % intervals of the identified modes hold the true f and ζ on 90-98 % of them (#19)
+    found, cover_f, cover_z = _interval_coverage(tmp_path, excitation, range(20))
+    assert found >= 95
+    assert 0.9 * found <= cover_f <= 0.98 * found and 0.9 * found <= cover_z <= 0.98 * found, (found, cover_f, cover_z)
+
+
 @pytest.mark.slow
 def test_drive_parameters_hook(dsn34_log, validate_model_document):
     cfg, log = dsn34_log
@@ -421,9 +458,10 @@ def test_a_many_mode_structure_without_integrator_automatically():
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
-    "open in #19: over seeds 0-19, 197 of 200 modes found within 1 %/30 % (a close pair merged "
-    "once or twice), 2 spurious modes, and the 95 % intervals cover the truth for 86 % of the "
-    "frequencies and 87 % of the dampings, short of 90 %"))
+    "open in #19: over seeds 0-19, 197 of 200 modes found within 1 %/30 %, 2 spurious, the "
+    "intervals cover 86 % of the frequencies and 87 % of the dampings. Seeds 5, 10 and 13 merge a "
+    "close pair (9 modes, cost per line 1.9-2.0 where the others have 1.05-1.08) and miss by up "
+    "to 900 sigma, which no noise model covers; the other 17 seeds cover 99 % and 95 %"))
 def test_a_many_mode_structure_over_seeds_none_spurious_intervals_cover():
     found = spurious = cover_f = cover_z = 0
     for seed in range(20):
