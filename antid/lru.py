@@ -101,6 +101,12 @@ class LRUCache(Generic[V]):
             while len(self._data) > self.maxsize:
                 self._data.popitem(last=False)
 
+    def pop(self, key: Hashable) -> V | None:
+        """Remove the value stored under ``key`` and return it, or None if there was none; neither a
+        hit nor a miss for :meth:`info`."""
+        with self._lock:
+            return self._data.pop(key, None)
+
     def clear(self) -> None:
         """Drop every value, and reset the counts of :meth:`info`."""
         with self._lock:

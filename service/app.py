@@ -34,6 +34,8 @@ from .jobs import JobRunner
 from .labels import one_line
 from .lease import acquire_lease, release_lease
 from .middleware import BoundedBodies
+from .offload import Offload
+from .plots import Plots
 from .store import DISK_FULL, BlobStore
 from .web.router import router as web_router
 
@@ -132,11 +134,13 @@ def _lifespan(settings: Settings):
                 await run_in_threadpool(db.migrate)
                 leased = leased or await run_in_threadpool(acquire_lease, settings.db_url, settings.store)
                 runner = JobRunner(db, store, settings.workers, settings.shutdown_grace_s)
-                app.state.services = Services(settings, db, store, runner)
+                offload = Offload()
+                app.state.services = Services(settings, db, store, runner, offload, Plots(offload))
                 await run_in_threadpool(runner.start)   # the first pool may start the fork server
                 try:
                     yield
                 finally:
+                    await run_in_threadpool(offload.shutdown)
                     await run_in_threadpool(runner.shutdown)
             finally:
                 if leased:

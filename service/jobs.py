@@ -37,7 +37,10 @@ __all__ = ["DIED", "MAX_ATTEMPTS", "JobRunner", "requeue_interrupted"]
 log = logging.getLogger("antid.service")
 
 MAX_ATTEMPTS = 3  # a job interrupted this often (restarts, broken pools) is failed, not retried
-PRELOAD = ["antid.identification.multichannel", "service.worker"]   # imported once, in the fork server
+# imported once, in the fork server: the science for the jobs, the plotting and the reader for the
+# helpers (service.offload), so that no worker forked from it imports them again
+PRELOAD = ["antid.identification.multichannel", "service.worker", "matplotlib.figure",
+           "matplotlib.backends.backend_agg", "antid.plots", "service.response", "fieldlogs"]
 DIED = "the worker process died while running this job (killed by a signal or out of memory)"
 
 

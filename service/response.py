@@ -98,3 +98,10 @@ def bode_png(doc: ModelDocument, model_id: str, f: np.ndarray) -> bytes:
         buf = io.BytesIO()
         bode_figure(doc, model_id, f).savefig(buf, format="png")
     return buf.getvalue()
+
+
+def render_bode(document: dict, model_id: str, fmin: float | None, fmax: float | None, n: int) -> bytes:
+    """``bode.png`` of an ``antid.model/2`` document, in a helper process (``service.offload``):
+    the arguments and the PNG are all that cross between the processes."""
+    doc = ModelDocument.from_dict(document)
+    return bode_png(doc, model_id, frequency_grid(doc, fmin, fmax, n))

@@ -28,7 +28,7 @@ from .labels import one_line, relabel
 from .store import check_blob
 from .tables import JobRow, JobState, ModelRow, new_id, utcnow
 
-__all__ = ["init_worker", "run_job", "warm"]
+__all__ = ["init_worker", "run_job", "warm", "watch_server"]
 
 PROGRESS_INTERVAL_S = 0.2  # at most this often a progress row update per job
 SERVER_POLL_S = 0.5        # how often a worker checks that its server is alive
@@ -61,11 +61,22 @@ def init_worker(db_url: str, server_pid: int) -> None:
     _db = Database(db_url)
     signal.signal(signal.SIGTERM, _on_sigterm)    # in place of pebble's, which exits at once
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C goes to the server, which stops the pool
-    threading.Thread(target=_exit_with_server, args=(server_pid,), name="server-watch", daemon=True).start()
+    watch_server(server_pid)
     try:  # a failed initializer would break the pool (pebble): leave the error to the first job
         warm()
     except Exception:
         traceback.print_exc(file=sys.stderr)
+
+
+def watch_server(server_pid: int) -> None:
+    """End this process when the server ``server_pid`` ends (a thread polls it: ``_exit_with_server``).
+
+    Parameters
+    ----------
+    server_pid : int
+        The server's pid.
+    """
+    threading.Thread(target=_exit_with_server, args=(server_pid,), name="server-watch", daemon=True).start()
 
 
 def _exit_with_server(server_pid: int) -> None:

@@ -25,6 +25,8 @@ from sqlalchemy.orm import Session
 from ..config import Settings
 from ..db import Database
 from ..jobs import JobRunner
+from ..offload import Offload
+from ..plots import Plots
 from ..schemas import ErrorOut
 from ..store import BlobStore
 from ..trend import Digest
@@ -50,6 +52,8 @@ ERRORS: dict[int | str, dict[str, Any]] = {
     404: {"model": ErrorOut, "description": "no such resource"},
     422: {"model": ErrorOut, "description": "bad log or parameters"},
     507: {"model": ErrorOut, "description": "the store's or the database's disk is full: nothing was stored"},
+    503: {"model": ErrorOut, "description": "a plot or an upload's check ran out of time, or its helper process "
+                                            "died, or the server is stopping: try again"},
 }
 
 Limit = Annotated[int, Query(ge=1, le=1000)]
@@ -72,6 +76,10 @@ class Services:
         The log store.
     runner : JobRunner
         The identification workers.
+    offload : Offload
+        The helper processes (plots, upload checks: ``service.offload``).
+    plots : Plots
+        The models' plots, kept by model (``service.plots``).
     model_json : dict[str, bytes]
         Model id -> its document serialised (a model never changes once written).
     digests : dict[str, Digest]
@@ -82,8 +90,21 @@ class Services:
     db: Database
     store: BlobStore
     runner: JobRunner
+    offload: Offload
+    plots: Plots
     model_json: dict[str, bytes] = field(default_factory=dict)
     digests: dict[str, Digest] = field(default_factory=dict)
+
+    def forget_model(self, model_id: str) -> None:
+        """Drop what is kept of a deleted model: its document and its plots.
+
+        Parameters
+        ----------
+        model_id : str
+            The model.
+        """
+        self.model_json.pop(model_id, None)
+        self.plots.forget(model_id)
 
 
 async def get_services(request: Request) -> Services:  # async: trivial dependencies skip the thread pool

@@ -164,7 +164,7 @@ def delete_log(log_id: str, svc: SvcDep, cascade: Annotated[bool, Query(
             sha = row.sha256
         svc.store.remove(sha)   # after the rows: a crash between leaves a blob without a row, not the reverse
     for model_id in models:
-        svc.model_json.pop(model_id, None)
+        svc.forget_model(model_id)
     return Response(status_code=204)
 
 

@@ -11,7 +11,7 @@ from starlette.concurrency import run_in_threadpool
 
 from antid.modeldoc import ModelDocument
 
-from ...response import bode_png, frequency_grid, frf_payload
+from ...response import frequency_grid, frf_payload
 from ...schemas import FrfMatrixOut, FrfOut, ModelSummary
 from ...tables import ModelRow
 from ..deps import ERRORS, Limit, Offset, Services, SvcDep, get_or_404
@@ -26,10 +26,13 @@ FreqQuery = Annotated[float | None, Query(gt=0, le=1e6, description="Hz")]
 PointsQuery = Annotated[int, Query(ge=2, le=20000)]
 
 
-def _model_doc(svc: Services, model_id: str) -> ModelDocument:
+def _model_document(svc: Services, model_id: str) -> dict:
     with svc.db.read() as s:
-        row = get_or_404(s, ModelRow, model_id, "model")
-        return ModelDocument.from_dict(row.document)
+        return get_or_404(s, ModelRow, model_id, "model").document
+
+
+def _model_doc(svc: Services, model_id: str) -> ModelDocument:
+    return ModelDocument.from_dict(_model_document(svc, model_id))
 
 
 @router.get("", response_model=list[ModelSummary])
@@ -64,7 +67,7 @@ def delete_model(model_id: str, svc: SvcDep) -> Response:
     """
     with svc.db.write() as s:
         s.delete(get_or_404(s, ModelRow, model_id, "model"))
-    svc.model_json.pop(model_id, None)
+    svc.forget_model(model_id)
     return Response(status_code=204)
 
 
@@ -91,11 +94,15 @@ def get_frf(model_id: str, svc: SvcDep, fmin: FreqQuery = None, fmax: FreqQuery 
 
 @router.get("/{model_id}/bode.png", response_class=Response,
             responses={200: {"content": {"image/png": {"schema": {"type": "string", "format": "binary"}}}},
-                       404: ERRORS[404], 422: ERRORS[422]})
-def get_bode(model_id: str, svc: SvcDep, fmin: FreqQuery = None, fmax: FreqQuery = None,
-             n: Annotated[int, Query(ge=2, le=5000)] = 500) -> Response:
+                       404: ERRORS[404], 422: ERRORS[422], 503: ERRORS[503]})
+async def get_bode(model_id: str, svc: SvcDep, fmin: FreqQuery = None, fmax: FreqQuery = None,
+                   n: Annotated[int, Query(ge=2, le=5000)] = 500) -> Response:
     """A Bode plot of the model (PNG), its modes marked; for several inputs or outputs a grid of
     elements, outputs down and inputs across (magnitude above phase).
     """
-    doc = _model_doc(svc, model_id)
-    return Response(bode_png(doc, model_id, frequency_grid(doc, fmin, fmax, n)), media_type="image/png")
+    async def document() -> dict:
+        return await run_in_threadpool(_model_document, svc, model_id)
+
+    # rendered in a helper process and kept (service.plots): matplotlib here would hold the GIL
+    # that every other request needs
+    return Response(await svc.plots.bode(model_id, fmin, fmax, n, document), media_type="image/png")

@@ -1,0 +1,116 @@
+"""Work the web process must not do itself, in a small pebble ``ProcessPool`` of helpers.
+
+Rendering a Bode plot (matplotlib: tens of milliseconds to seconds of pure Python) and
+checking an uploaded log (decompressing every chunk) would hold the web process's GIL, and
+with it every other request, however many threads run them; a hostile log would also grow
+the web process's memory. They run here instead, in ``HELPER_WORKERS`` processes forked
+from the jobs' fork server (``service.jobs.worker_context``, the plotting preloaded there),
+each task bounded in time (``TASK_TIMEOUT_S``: the worker is killed, the client gets 503),
+each worker replaced after ``MAX_TASKS`` tasks so that what a large log or plot made it
+allocate goes back to the system. Concurrency is bounded by the pool's size: more tasks
+wait in its queue, off the event loop.
+
+Separate from the identification pool (``service.jobs``): a plot must not wait behind an
+hour-long identification, nor an identification's worker be killed by a plot's timeout.
+"""
+from __future__ import annotations
+
+import asyncio
+import logging
+import os
+import signal
+import threading
+from collections.abc import Callable
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any, TypeVar
+
+from fastapi import HTTPException
+from pebble import ProcessExpired, ProcessPool
+
+from .jobs import worker_context
+from .worker import watch_server
+
+__all__ = ["HELPER_WORKERS", "MAX_TASKS", "TASK_TIMEOUT_S", "Offload", "init_helper"]
+
+log = logging.getLogger("antid.service")
+
+HELPER_WORKERS = 2      # a plot and an upload check at once; more wait in the queue
+TASK_TIMEOUT_S = 60.0   # a matrix model's 5000-point grid renders in seconds: far beyond is a fault
+MAX_TASKS = 200         # tasks per worker before it is replaced (memory back to the system)
+
+T = TypeVar("T")
+
+
+def init_helper(server_pid: int) -> None:
+    """Pool initializer: Ctrl-C goes to the server (which stops the pool), and the helper ends
+    with the server even if it was killed outright (``service.worker.watch_server``)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    watch_server(server_pid)
+
+
+class Offload:
+    """The helper processes; ``await run(fn, *args)`` from the event loop.
+
+    Parameters
+    ----------
+    workers : int
+        Number of helper processes.
+    """
+
+    def __init__(self, workers: int = HELPER_WORKERS) -> None:
+        self.workers = workers
+        self._lock = threading.Lock()
+        self._closed = False
+        self._pool = self._new_pool()
+
+    def _new_pool(self) -> ProcessPool:
+        return ProcessPool(max_workers=self.workers, max_tasks=MAX_TASKS, initializer=init_helper,
+                           initargs=(os.getpid(),), context=worker_context())
+
+    def _schedule(self, fn: Callable[..., T], args: tuple, timeout: float):
+        with self._lock:
+            if self._closed:
+                raise HTTPException(503, "the server is stopping")
+            if not self._pool.active:   # broken (a helper died while idle, or its channels failed)
+                broken, self._pool = self._pool, self._new_pool()
+                log.warning("the helper pool broke; replaced")
+                threading.Thread(target=broken.stop, daemon=True).start()
+            return self._pool.schedule(fn, args=args, timeout=timeout)
+
+    async def run(self, what: str, fn: Callable[..., T], *args: Any, timeout: float = TASK_TIMEOUT_S) -> T:
+        """``fn(*args)`` in a helper process; its own exceptions are raised here as they are.
+
+        Parameters
+        ----------
+        what : str
+            What the task is, for the 503 message (``the Bode plot``, ``the upload's check``).
+        fn : callable
+            A module-level function (pickled by name).
+        *args
+            Its arguments (pickled).
+        timeout : float
+            Seconds the task may run; then its helper is killed.
+
+        Raises
+        ------
+        HTTPException
+            503 when the task ran out of time, its helper died, or the server is stopping.
+        """
+        future = self._schedule(fn, args, timeout)
+        try:
+            return await asyncio.wrap_future(future)
+        except TimeoutError:
+            raise HTTPException(503, f"{what} took more than {timeout:g} s; refused") from None
+        except ProcessExpired as exc:
+            log.warning("%s: helper process %s died (exit code %s)", what, exc.pid, exc.exitcode)
+            raise HTTPException(503, f"{what}: its helper process died (out of memory?); try again") from None
+        except BrokenProcessPool:
+            raise HTTPException(503, f"{what}: the helper pool stopped; try again") from None
+
+    def shutdown(self) -> None:
+        """Stop the helpers: a task still running is abandoned (its request gets 503)."""
+        with self._lock:
+            self._closed = True
+            pool = self._pool
+        pool.stop()
+        pool.join()

@@ -1,0 +1,97 @@
+"""Plots of models, rendered in the helper processes (``service.offload``) and kept by model.
+
+A model document never changes once written, so a plot is a function of the model's id and
+the query: the PNGs are kept in an ``antid.lru.LRUCache`` (``PLOT_CACHE_SIZE`` plots, a few
+tens of kB each), and concurrent requests for a plot not yet kept share one rendering
+instead of queueing one each. A deleted model's plots are dropped (``forget``), and a
+rendering that finishes after the delete is not kept.
+"""
+from __future__ import annotations
+
+import asyncio
+import threading
+from collections.abc import Awaitable, Callable, Hashable
+
+from antid.lru import LRUCache
+
+from .offload import Offload
+from .response import render_bode
+
+__all__ = ["PLOT_CACHE_SIZE", "Plots"]
+
+PLOT_CACHE_SIZE = 256        # ~20 MB of 1 × 1 Bode plots at most; a matrix model's grid is a few times one
+FORGOTTEN_SIZE = 4096        # ids of deleted models remembered against a late rendering (ids are never reused)
+
+
+class Plots:
+    """The kept plots and the renderings in flight.
+
+    Parameters
+    ----------
+    offload : Offload
+        Where plots are rendered.
+    maxsize : int
+        Plots kept.
+    """
+
+    def __init__(self, offload: Offload, maxsize: int = PLOT_CACHE_SIZE) -> None:
+        self.offload = offload
+        self.cache: LRUCache[bytes] = LRUCache(maxsize)
+        self._forgotten: LRUCache[bool] = LRUCache(FORGOTTEN_SIZE)
+        self._lock = threading.Lock()   # forget runs in the thread pool (the delete routes), the rest on the loop
+        self._rendering: dict[Hashable, asyncio.Future[bytes]] = {}   # event loop only
+
+    async def bode(self, model_id: str, fmin: float | None, fmax: float | None, n: int,
+                   document: Callable[[], Awaitable[dict]]) -> bytes:
+        """The Bode plot's PNG, kept or rendered.
+
+        Parameters
+        ----------
+        model_id : str
+            The model.
+        fmin, fmax : float or None
+            The band (Hz), as queried.
+        n : int
+            Frequencies.
+        document : callable
+            Returns the model's document (raising 404 if there is none); called only to render.
+
+        Returns
+        -------
+        bytes
+            The PNG.
+        """
+        key = (model_id, "bode", fmin, fmax, n)
+        png = self.cache.get(key)
+        if png is not None:
+            return png
+        pending = self._rendering.get(key)
+        if pending is None:
+            pending = asyncio.ensure_future(self._render(key, document))
+            self._rendering[key] = pending
+            pending.add_done_callback(lambda _: self._rendering.pop(key, None))
+        # shielded: a waiter that goes away must not cancel the others' rendering
+        return await asyncio.shield(pending)
+
+    async def _render(self, key: tuple, document: Callable[[], Awaitable[dict]]) -> bytes:
+        model_id, _, fmin, fmax, n = key
+        doc = await document()
+        png = await self.offload.run("the Bode plot", render_bode, doc, model_id, fmin, fmax, n)
+        with self._lock:
+            if self._forgotten.get(model_id) is None:
+                self.cache.put(key, png)
+        return png
+
+    def forget(self, model_id: str) -> None:
+        """Drop the plots of a deleted model (and keep none rendered for it from now on).
+
+        Parameters
+        ----------
+        model_id : str
+            The model.
+        """
+        with self._lock:
+            self._forgotten.put(model_id, True)
+            for key in self.cache:
+                if key[0] == model_id:
+                    self.cache.pop(key)

@@ -1,0 +1,113 @@
+"""What the helper processes take off the web process (``service.offload``): plots and upload checks.
+
+A real ``antid serve`` (httpx over loopback, SQLite): while its helpers are busy rendering plots,
+the web process still answers a job lookup and ``/healthz`` at once; a plot asked for again
+is the kept one (``service.plots``), and a deleted model's plot is gone with it (in process).
+"""
+from __future__ import annotations
+
+import statistics
+import threading
+import time
+
+import httpx
+import pytest
+from _service_server import Server, make_log, wait_job
+
+pytestmark = pytest.mark.timeout(300)
+
+# generous for a loaded two-core machine: before the helpers, a job lookup took 600 ms under 40
+# clients of bode.png, and the web process was what rendered
+QUICK_S = 0.2
+
+
+@pytest.fixture(scope="module")
+def served(tmp_path_factory):
+    """(server, job id, model id): a real server with one identified model."""
+    tmp = tmp_path_factory.mktemp("offload")
+    server = Server(tmp / "store", workers=1).start()
+    try:
+        with server.client() as c:
+            log_id = c.post("/v1/logs", content=make_log(tmp / "small.mcap", seed=11).read_bytes()).json()["id"]
+            job = wait_job(c, c.post(f"/v1/logs/{log_id}/identify", json={}).json()["job"])[-1]
+            assert job["state"] == "done", job
+        yield server, job["id"], job["model"]
+    finally:
+        server.stop()
+
+
+def _timed_gets(client: httpx.Client, paths: list[str], stop: threading.Event) -> list[float]:
+    """Seconds of each GET of ``paths`` in turn, until ``stop`` is set."""
+    seconds = []
+    while not stop.is_set():
+        for path in paths:
+            t = time.perf_counter()
+            assert client.get(path).status_code == 200
+            seconds.append(time.perf_counter() - t)
+        time.sleep(0.02)
+    return seconds
+
+
+def test_plots_in_flight_do_not_slow_a_job_lookup_and_a_plot_is_kept(served):
+    server, job_id, model_id = served
+    plot = f"/v1/models/{model_id}/bode.png"
+    with server.client() as c:
+        c.get(f"/v1/jobs/{job_id}")   # connection and first-request costs out of the way
+        stop = threading.Event()
+        lookups: list[float] = []
+        watcher = threading.Thread(target=lambda: lookups.extend(
+            _timed_gets(c, [f"/v1/jobs/{job_id}", "/healthz"], stop)))
+
+        async def many_plots() -> list[httpx.Response]:
+            import asyncio
+
+            limits = httpx.Limits(max_connections=40)
+            async with httpx.AsyncClient(base_url=server.url, headers=c.headers, limits=limits, timeout=120) as ac:
+                # 8 different plots (none kept yet), 40 requests: more than the helpers render at once
+                return await asyncio.gather(*(ac.get(plot, params={"n": 300 + i % 8}) for i in range(40)))
+
+        import asyncio
+
+        watcher.start()
+        t = time.perf_counter()
+        try:
+            replies = asyncio.run(many_plots())
+        finally:
+            stop.set()
+            watcher.join()
+        rendering_s = time.perf_counter() - t
+        assert all(r.status_code == 200 and r.content.startswith(b"\x89PNG") for r in replies)
+        assert len(lookups) >= 5, (lookups, rendering_s)
+        assert max(lookups) < QUICK_S, (sorted(lookups)[-5:], statistics.median(lookups))
+
+        # the same plot again: the kept PNG, identical and without a rendering
+        again = []
+        for _ in range(5):
+            t = time.perf_counter()
+            r = c.get(plot, params={"n": 300})
+            again.append(time.perf_counter() - t)
+            assert r.content == replies[0].content
+        assert min(again) < min(rendering_s / 8, 0.05), (again, rendering_s)
+
+
+def test_a_kept_plot_is_counted_and_dropped_with_its_model(api, served, tmp_path):
+    from service.tables import ModelRow
+
+    server, _, model_id = served
+    with server.client() as c:   # a document identified there, recorded here: no identification again
+        doc = c.get(f"/v1/models/{model_id}").json()
+    log_id = api.post("/v1/logs", content=make_log(tmp_path / "kept.mcap", seed=12).read_bytes(),
+                      headers={"content-type": "application/octet-stream"}).json()["id"]
+    svc = api.app.state.services
+    with svc.db.write() as s:
+        s.add(ModelRow(id=model_id, log_id=log_id, kind=doc["kind"], document=doc))
+    plot = f"/v1/models/{model_id}/bode.png"
+    first = api.get(plot, params={"n": 100})
+    hits = svc.plots.cache.info().hits
+    second = api.get(plot, params={"n": 100})
+    assert second.status_code == 200 and second.content == first.content
+    assert svc.plots.cache.info().hits == hits + 1
+    assert api.get(plot, params={"n": 101}).content != first.content   # the query is part of the key
+    assert api.delete(f"/v1/models/{model_id}").status_code == 204
+    assert api.get(plot, params={"n": 100}).status_code == 404
+    assert not [key for key in svc.plots.cache if key[0] == model_id]
