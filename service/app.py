@@ -137,6 +137,7 @@ def _lifespan(settings: Settings):
                 offload = Offload()
                 app.state.services = Services(settings, db, store, runner, offload, Plots(offload))
                 await run_in_threadpool(runner.start)   # the first pool may start the fork server
+                offload.start()
                 try:
                     yield
                 finally:

@@ -26,16 +26,18 @@ from typing import Any, TypeVar
 
 from fastapi import HTTPException
 from pebble import ProcessExpired, ProcessPool
+from starlette.concurrency import run_in_threadpool
 
 from .jobs import worker_context
 from .worker import watch_server
 
-__all__ = ["HELPER_WORKERS", "MAX_TASKS", "TASK_TIMEOUT_S", "Offload", "init_helper"]
+__all__ = ["HELPER_NAME", "HELPER_WORKERS", "MAX_TASKS", "TASK_TIMEOUT_S", "Offload", "init_helper"]
 
 log = logging.getLogger("antid.service")
 
 HELPER_WORKERS = 2      # a plot and an upload check at once; more wait in the queue
 TASK_TIMEOUT_S = 60.0   # a matrix model's 5000-point grid renders in seconds: far beyond is a fault
+HELPER_NAME = "antid-helper"
 MAX_TASKS = 200         # tasks per worker before it is replaced (memory back to the system)
 
 T = TypeVar("T")
@@ -46,6 +48,15 @@ def init_helper(server_pid: int) -> None:
     with the server even if it was killed outright (``service.worker.watch_server``)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     watch_server(server_pid)
+    try:   # named in ps and top (and told from the jobs' workers), where Linux allows
+        with open("/proc/self/comm", "w") as f:
+            f.write(HELPER_NAME)
+    except OSError:
+        pass
+
+
+def _ready() -> None:
+    """The helpers' first task: it makes pebble start them."""
 
 
 class Offload:
@@ -62,6 +73,7 @@ class Offload:
         self._lock = threading.Lock()
         self._closed = False
         self._pool = self._new_pool()
+        self._starting: threading.Thread | None = None
 
     def _new_pool(self) -> ProcessPool:
         return ProcessPool(max_workers=self.workers, max_tasks=MAX_TASKS, initializer=init_helper,
@@ -96,7 +108,9 @@ class Offload:
         HTTPException
             503 when the task ran out of time, its helper died, or the server is stopping.
         """
-        future = self._schedule(fn, args, timeout)
+        # in a thread: a pool's first task starts its workers (and maybe the fork server, whose
+        # preload takes seconds), which pebble does inside schedule()
+        future = await run_in_threadpool(self._schedule, fn, args, timeout)
         try:
             return await asyncio.wrap_future(future)
         except TimeoutError:
@@ -107,8 +121,16 @@ class Offload:
         except BrokenProcessPool:
             raise HTTPException(503, f"{what}: the helper pool stopped; try again") from None
 
+    def start(self) -> None:
+        """Start the helpers in a thread, so that the first plot or upload need not wait for them."""
+        self._starting = threading.Thread(target=self._schedule, args=(_ready, (), TASK_TIMEOUT_S),
+                                          name="antid-helpers-start", daemon=True)
+        self._starting.start()
+
     def shutdown(self) -> None:
         """Stop the helpers: a task still running is abandoned (its request gets 503)."""
+        if self._starting is not None:
+            self._starting.join()   # a pool half started could leave a helper behind
         with self._lock:
             self._closed = True
             pool = self._pool

@@ -123,16 +123,27 @@ def _children(pid: int) -> list[tuple[int, bytes]]:
     return out
 
 
-def worker_pids(server_pid: int) -> list[int]:
+HELPER_NAME = b"antid-helper"   # the helpers' process name (service.offload.init_helper)
+
+
+def _comm(pid: int) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/comm").read_bytes().strip()
+    except OSError:
+        return b""
+
+
+def worker_pids(server_pid: int, helpers: bool = False) -> list[int]:
     """Pids of the worker processes of the server ``server_pid``: the children of its fork server
-    (``multiprocessing.forkserver``), or its own ``spawn_main`` children."""
+    (``multiprocessing.forkserver``), or its own ``spawn_main`` children; the jobs' workers only,
+    or with ``helpers`` its plot and upload helpers too (``service.offload``)."""
     pids = []
     for pid, cmdline in _children(server_pid):
         if b"multiprocessing.forkserver" in cmdline:
             pids += [p for p, _ in _children(pid)]
         elif b"spawn_main" in cmdline:
             pids.append(pid)
-    return pids
+    return pids if helpers else [p for p in pids if _comm(p) != HELPER_NAME]
 
 
 def velocity_loop(mode_hz: float, damping: float = DAMPING) -> control.StateSpace:
@@ -221,9 +232,9 @@ class Server:
     def output(self) -> str:
         return self.log_path.read_text(errors="replace")[-4000:] if self.log_path.exists() else ""
 
-    def children(self) -> list[int]:
-        """Pids of the server's worker processes."""
-        return worker_pids(self.proc.pid) if self.proc else []
+    def children(self, helpers: bool = False) -> list[int]:
+        """Pids of the server's worker processes (with ``helpers``, its helpers' too)."""
+        return worker_pids(self.proc.pid, helpers) if self.proc else []
 
     def stop(self, sig: int = signal.SIGINT, timeout: float = 60.0) -> None:
         """Stop the server (SIGINT: graceful; SIGKILL: a crash of it and its workers at once)."""

@@ -40,8 +40,8 @@ def test_killed_worker_and_crashed_server_never_leave_jobs_running(tmp_path, db_
 
             crashed = c.post(f"/v1/logs/{slow_id}/identify", json={"order": 30}).json()["job"]
             wait_running(c, crashed)
-            workers = server.children()
-        assert workers
+            workers = server.children(helpers=True)
+        assert len(workers) > len(server.children())   # the helpers end with it too
         os.kill(server.proc.pid, signal.SIGKILL)    # the server crashes mid-job (alone, not its group)...
         server.proc.wait(10)
         deadline = time.monotonic() + 10
