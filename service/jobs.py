@@ -40,7 +40,7 @@ MAX_ATTEMPTS = 3  # a job interrupted this often (restarts, broken pools) is fai
 # imported once, in the fork server: the science for the jobs, the plotting and the reader for the
 # helpers (service.offload), so that no worker forked from it imports them again
 PRELOAD = ["antid.identification.multichannel", "service.worker", "matplotlib.figure",
-           "matplotlib.backends.backend_agg", "antid.plots", "service.response", "fieldlogs"]
+           "matplotlib.backends.backend_agg", "antid.plots", "service.response", "fieldlogs.inspect"]
 DIED = "the worker process died while running this job (killed by a signal or out of memory)"
 
 

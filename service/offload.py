@@ -31,7 +31,7 @@ from starlette.concurrency import run_in_threadpool
 from .jobs import worker_context
 from .worker import watch_server
 
-__all__ = ["HELPER_NAME", "HELPER_WORKERS", "MAX_TASKS", "TASK_TIMEOUT_S", "Offload", "init_helper"]
+__all__ = ["HELPER_NAME", "HELPER_WORKERS", "MAX_TASKS", "TASK_TIMEOUT_S", "Offload", "init_helper", "log_seconds"]
 
 log = logging.getLogger("antid.service")
 
@@ -41,6 +41,12 @@ HELPER_NAME = "antid-helper"
 MAX_TASKS = 200         # tasks per worker before it is replaced (memory back to the system)
 
 T = TypeVar("T")
+
+
+def log_seconds(size: int) -> float:
+    """The time a helper may take over a log of ``size`` bytes: at 5 MB/s, slower than any log
+    decodes on a loaded core, and never less than ``TASK_TIMEOUT_S``."""
+    return TASK_TIMEOUT_S + size / 5e6
 
 
 def init_helper(server_pid: int) -> None:

@@ -1,8 +1,9 @@
 """What the helper processes take off the web process (``service.offload``): plots and upload checks.
 
-A real ``antid serve`` (httpx over loopback, SQLite): while its helpers are busy rendering plots,
-the web process still answers a job lookup and ``/healthz`` at once; a plot asked for again
-is the kept one (``service.plots``), and a deleted model's plot is gone with it (in process).
+A real ``antid serve`` (httpx over loopback, SQLite): while its helpers are busy rendering plots
+or checking compression bombs, the web process still answers a job lookup and ``/healthz`` at
+once, and its memory does not grow with the bombs; a plot asked for again is the kept one
+(``service.plots``), and a deleted model's plot is gone with it (in process).
 """
 from __future__ import annotations
 
@@ -111,3 +112,38 @@ def test_a_kept_plot_is_counted_and_dropped_with_its_model(api, served, tmp_path
     assert api.delete(f"/v1/models/{model_id}").status_code == 204
     assert api.get(plot, params={"n": 100}).status_code == 404
     assert not [key for key in svc.plots.cache if key[0] == model_id]
+
+
+def _rss_mb(pid: int) -> float:
+    with open(f"/proc/{pid}/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("VmRSS:")) / 1024
+
+
+def test_bomb_uploads_are_checked_off_the_web_process(served, tmp_path):
+    from _bombs import ATTACKS
+
+    server, _, _ = served
+    bombs = [make(tmp_path / f"{name}.mcap").read_bytes() for name, make in sorted(ATTACKS.items())]
+    with server.client() as c:
+        before = c.get("/v1/logs").json()
+        rss = _rss_mb(server.proc.pid)
+        stop = threading.Event()
+        beats: list[float] = []
+        watcher = threading.Thread(target=lambda: beats.extend(_timed_gets(c, ["/healthz"], stop)))
+        refused = []
+        with server.client() as up:
+            watcher.start()
+            try:
+                deadline = time.monotonic() + 2.0
+                while time.monotonic() < deadline:
+                    refused += [up.post("/v1/logs", content=b) for b in bombs]
+            finally:
+                stop.set()
+                watcher.join()
+        assert {r.status_code for r in refused} == {422}
+        assert all("\n" not in r.json()["detail"] and r.json()["detail"].startswith("upload: ") for r in refused)
+        assert c.get("/v1/logs").json() == before
+        assert len(beats) >= 10 and max(beats) < 0.1, (sorted(beats)[-5:], statistics.median(beats))
+        # the decoding is the helpers': the web process holds a body's 1 MiB pieces at most
+        assert _rss_mb(server.proc.pid) - rss < 40, (rss, _rss_mb(server.proc.pid))
+

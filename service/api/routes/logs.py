@@ -1,9 +1,10 @@
 """``/v1/logs``: upload, list, describe and delete field logs; start an identification of one.
 
-Uploads are streamed to the store (``service.uploads``), validated by the log reader
-(``fieldlogs.inspect_log``) and only then recorded; the same bytes give the same log, and
-restore its blob if the store lost or damaged it. A log that models or jobs refer to is
-deleted only with them (``?cascade=true``); otherwise 409 names them.
+Uploads are streamed to the store (``service.uploads``), validated by the log reader in a
+helper process (``fieldlogs.inspect_log``, ``service.offload``) and only then recorded; the
+same bytes give the same log, and restore its blob if the store lost or damaged it. A log
+that models or jobs refer to is deleted only with them (``?cascade=true``); otherwise 409
+names them.
 """
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ from starlette.requests import ClientDisconnect
 import fieldlogs
 
 from ...labels import one_line, relabel
+from ...offload import log_seconds
 from ...schemas import ConflictOut, ErrorOut, IdentifyIn, JobCreated, LogOut
 from ...store import TempBlob
 from ...tables import JobRow, LogRow, ModelRow
@@ -41,32 +43,37 @@ UPLOAD_BODY = {"requestBody": {"required": True, "content": {
 }}}
 
 
-def _inspect(path: str, name: str) -> dict[str, Any]:
-    """The reader's report on an upload, naming it ``name`` instead of its temporary path.
+async def _check(svc: Services, blob: TempBlob, name: str) -> dict[str, Any]:
+    """The reader's report on an upload (``fieldlogs.inspect_log``, in a helper process: what its
+    decoding costs is spent there, not in the web process), naming it ``name`` instead of its
+    temporary path.
 
     A bad log is the client's fault (422, the reader's one-line message); anything but
     a ValueError from the reader is a bug in it and stays a 500.
     """
+    path = str(blob.path)
     try:
-        info = fieldlogs.inspect_log(path).to_dict()
+        info = await svc.offload.run("the upload's check", fieldlogs.inspect_log, path,
+                                     timeout=log_seconds(blob.size))
     except ValueError as exc:  # FieldLogError
         raise HTTPException(422, one_line(exc, {path: name})) from None
-    return relabel(info, {path: name})
+    return relabel(info.to_dict(), {path: name})
 
 
-def _store_log(svc: Services, blob: TempBlob, filename: str | None) -> LogOut:
-    """Finish a received upload: known bytes give the known log (and restore its blob if the
-    store lost or damaged it); new ones are validated by the reader, made durable in the
-    store, and only then recorded."""
-    sha = blob.finish()
+def _known_log(svc: Services, blob: TempBlob, sha: str) -> LogOut | None:
+    """Known bytes give the known log (and restore its blob if the store lost or damaged it)."""
     with svc.db.read() as s:
         existing = s.scalar(select(LogRow).where(LogRow.sha256 == sha))
-    if existing is not None:
-        with svc.store.mutex:
-            if svc.store.check(sha, existing.size).state != "ok":
-                blob.commit(replace=True)   # the upload's bytes are the right ones: their hash is the id
-        return LogOut.from_row(existing, stored="ok")
-    info = _inspect(str(blob.path), filename or "upload")
+    if existing is None:
+        return None
+    with svc.store.mutex:
+        if svc.store.check(sha, existing.size).state != "ok":
+            blob.commit(replace=True)   # the upload's bytes are the right ones: their hash is the id
+    return LogOut.from_row(existing, stored="ok")
+
+
+def _record_log(svc: Services, blob: TempBlob, sha: str, info: dict[str, Any], filename: str | None) -> LogOut:
+    """Make a checked upload durable in the store, and only then record it."""
     row = LogRow(id=sha[:32], sha256=sha, size=blob.size, channels=info.get("channels") or [],
                  duration_s=info.get("duration_s"), meta=info.get("metadata") or {}, info=info, filename=filename)
     with svc.store.mutex:   # a delete of the same bytes cannot unlink the blob between commit and row
@@ -88,7 +95,7 @@ def _store_log(svc: Services, blob: TempBlob, filename: str | None) -> LogOut:
 @router.post("", status_code=201, response_model=LogOut, openapi_extra=UPLOAD_BODY,
              responses={408: {"model": ErrorOut, "description": "the body stalled (nothing for 30 s)"},
                         413: {"model": ErrorOut, "description": "larger than --max-upload"}, 422: ERRORS[422],
-                        507: ERRORS[507]})
+                        503: ERRORS[503], 507: ERRORS[507]})
 async def upload_log(request: Request, svc: SvcDep) -> LogOut:
     """Store a field log (raw body or multipart field ``file``); the same bytes give the same id.
     """
@@ -103,9 +110,15 @@ async def upload_log(request: Request, svc: SvcDep) -> LogOut:
         except ClientDisconnect:   # the client went away mid-upload: nothing to answer, nothing stored
             log.info("upload aborted by the client after %d bytes", blob.size)
             raise HTTPException(400, "the upload was aborted by the client") from None
-        return await run_in_threadpool(_store_log, svc, blob, filename)
+        sha = await run_in_threadpool(blob.finish)
+        out = await run_in_threadpool(_known_log, svc, blob, sha)
+        if out is not None:
+            return out
+        info = await _check(svc, blob, filename or "upload")
+        out = await run_in_threadpool(_record_log, svc, blob, sha, info, filename)
     finally:
         await run_in_threadpool(blob.discard)  # no-op once committed
+    return out
 
 
 @router.get("", response_model=list[LogOut])
