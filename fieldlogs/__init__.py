@@ -14,7 +14,8 @@ from fieldlogs.lazy import lazy_exports
 _WHERE = {
     "DecodeLimits": "fieldlogs.reader",
     "Recording": "fieldlogs.align", "read_signals": "fieldlogs.align", "FieldLogError": "fieldlogs.errors",
-    "LogInfo": "fieldlogs.inspect", "inspect_log": "fieldlogs.inspect", "import_legacy": "fieldlogs.legacy",
+    "LogInfo": "fieldlogs.inspect", "inspect_log": "fieldlogs.inspect", "check_log": "fieldlogs.inspect",
+    "import_legacy": "fieldlogs.legacy",
     "load_table": "fieldlogs.legacy", "read_metadata": "fieldlogs.reader", "Selector": "fieldlogs.selectors",
     "parse_selector": "fieldlogs.selectors", "parse_selectors": "fieldlogs.selectors",
     "atomic_output": "fieldlogs.writer", "write_log": "fieldlogs.writer",

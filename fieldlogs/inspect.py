@@ -8,7 +8,7 @@ import numpy as np
 
 from fieldlogs.align import series_issues, spacing
 from fieldlogs.progress import Progress
-from fieldlogs.reader import DecodeLimits, scan_log
+from fieldlogs.reader import DecodeLimits, LogScan, scan_log
 
 
 @dataclass
@@ -75,14 +75,36 @@ def inspect_log(path: str | os.PathLike, progress: Progress | None = None, *,
         For an empty, truncated, corrupt or non-MCAP file, and chunks beyond ``limits``.
         Gaps, NaN and channels it cannot decode are reported, not raised.
     """
-    scan = scan_log(path, None, progress, limits=limits)
+    return _describe(scan_log(path, None, progress, limits=limits), signals=True)
+
+
+def check_log(path: str | os.PathLike, *, limits: DecodeLimits | None = None) -> LogInfo:
+    """What :func:`inspect_log` says of a log's structure, without decoding every message.
+
+    Every chunk is decompressed within ``limits`` and CRC-checked, and its records walked, so
+    a file refused by its structure or its chunks (empty, truncated, corrupt, non-MCAP,
+    compression bombs) is refused as :func:`inspect_log` refuses it, with the same message;
+    of each channel only the first and the last message are decoded, for the log's time span.
+    ``signals`` is empty and ``issues`` names only the channels fieldlogs cannot decode: a
+    message's own damage (bad JSON, non-numeric values) is found by :func:`inspect_log`.
+
+    Raises
+    ------
+    FieldLogError
+        As :func:`inspect_log` for the file's structure and chunks.
+    """
+    return _describe(scan_log(path, None, limits=limits, decode=False), signals=False)
+
+
+def _describe(scan: LogScan, signals: bool) -> LogInfo:
+    """The ``LogInfo`` of a scan; with ``signals``, each series' samples, rate, gaps and issues."""
     starts = [int(s.t_ns[0]) for s in scan.series.values() if s.t_ns.size]
     ends = [int(s.t_ns[-1]) for s in scan.series.values() if s.t_ns.size]
     t0 = min(starts) if starts else None
-    signals, issues = [], []
-    for name, s in scan.series.items():
+    found, issues = [], []
+    for name, s in scan.series.items() if signals else ():
         period, gaps = spacing(s.t_ns)
-        signals.append(SignalInfo(
+        found.append(SignalInfo(
             selector=name, samples=int(s.values.size),
             rate_hz=1e9 / period if period > 0 else None,
             start_ns=int(s.t_ns[0]) if s.t_ns.size else None, end_ns=int(s.t_ns[-1]) if s.t_ns.size else None,
@@ -95,5 +117,5 @@ def inspect_log(path: str | os.PathLike, progress: Progress | None = None, *,
                                c.topic not in scan.undecoded) for c in scan.channels.values()]
     return LogInfo(path=scan.path, size_bytes=scan.size, has_summary=scan.has_summary,
                    compression=sorted(scan.compressions), start_ns=t0, end_ns=max(ends) if ends else None,
-                   duration_s=(max(ends) - t0) / 1e9 if starts else 0.0, channels=channels, signals=signals,
+                   duration_s=(max(ends) - t0) / 1e9 if starts else 0.0, channels=channels, signals=found,
                    metadata=scan.metadata, issues=issues)

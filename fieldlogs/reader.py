@@ -379,8 +379,10 @@ class _Scan:
     """State of one pass: channels, sinks, metadata."""
 
     def __init__(self, path: str, size: int, selectors: Sequence[Selector] | None, limits: DecodeLimits,
-                 tell: Callable[[], int]) -> None:
+                 tell: Callable[[], int], decode: bool = True) -> None:
         self.path, self.size = path, size
+        self.decode = decode
+        self.ends: dict[int, list] = {}   # not decoding: channel id -> [first time, data, last time, data]
         self.limits, self.budget, self.decoded = limits, limits.budget(size), 0
         self.tell = tell  # the file's position: just past the record being handled
         self.all = selectors is None
@@ -433,8 +435,28 @@ class _Scan:
             raise FieldLogError(f"{self.path}: message for unknown channel id {channel_id} at log_time {log_time} ns")
         info.message_count += 1
         sink = self.sinks.get(channel_id)
-        if sink is not None:
+        if sink is None:
+            return
+        if self.decode:
             sink.add(log_time, data)
+            return
+        ends = self.ends.get(channel_id)
+        if ends is None:
+            self.ends[channel_id] = [log_time, data, log_time, data]
+        elif log_time < ends[0]:
+            ends[0:2] = log_time, data
+        elif log_time >= ends[2]:
+            ends[2:4] = log_time, data
+
+    def decode_ends(self) -> None:
+        """Not decoding every message: decode each channel's first and last (by log time), which
+        give its time span."""
+        for channel_id, (t_first, first, t_last, last) in self.ends.items():
+            sink = self.sinks[channel_id]
+            sink.add(t_first, first)
+            if last is not first:
+                sink.add(t_last, last)
+            sink.flush()
 
     def chunk(self, chunk: Chunk) -> None:
         """The records of one chunk.
@@ -583,7 +605,8 @@ def _collect(scan: _Scan) -> dict[str, Series]:
 
 
 def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
-             progress: Progress | None = None, *, limits: DecodeLimits | None = None) -> LogScan:
+             progress: Progress | None = None, *, limits: DecodeLimits | None = None,
+             decode: bool = True) -> LogScan:
     """Read a field log in one pass.
 
     Parameters
@@ -597,6 +620,11 @@ def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
         Called with (fraction of the file read, "reading") after each chunk.
     limits
         How much the chunks may decompress to; None: :meth:`DecodeLimits.from_env`.
+    decode
+        False: every chunk is still decompressed (within ``limits``) and its records walked and
+        counted, but of the selected signals only each channel's first and last message is
+        decoded, so the series hold those alone: the structure and the time span of the log
+        at a fraction of the cost of decoding every message.
 
     Raises
     ------
@@ -612,7 +640,7 @@ def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
         raise FieldLogError(f"{path}: cannot open: {exc.strerror or exc}") from None
     with f:
         size = _check_frame(path, f)
-        scan = _Scan(path, size, selectors, limits, f.tell)
+        scan = _Scan(path, size, selectors, limits, f.tell, decode)
         reader = StreamReader(f, emit_chunks=True, validate_crcs=True, record_size_limit=size)
 
         def records():
@@ -624,6 +652,7 @@ def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
         try:
             scan.records(records())
             end = f.tell()
+            scan.decode_ends()
         except FieldLogError:
             raise
         except _DAMAGE as exc:

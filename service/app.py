@@ -30,6 +30,7 @@ from .api.main import api_router
 from .api.routes import health
 from .config import Settings
 from .db import Database
+from .descriptions import Descriptions
 from .jobs import JobRunner
 from .labels import one_line
 from .lease import acquire_lease, release_lease
@@ -135,12 +136,15 @@ def _lifespan(settings: Settings):
                 leased = leased or await run_in_threadpool(acquire_lease, settings.db_url, settings.store)
                 runner = JobRunner(db, store, settings.workers, settings.shutdown_grace_s)
                 offload = Offload()
-                app.state.services = Services(settings, db, store, runner, offload, Plots(offload))
+                svc = Services(settings, db, store, runner, offload, Plots(offload), Descriptions(db, store, offload))
+                app.state.services = svc
                 await run_in_threadpool(runner.start)   # the first pool may start the fork server
                 offload.start()
                 try:
                     yield
                 finally:
+                    svc.plots.cancel()
+                    svc.descriptions.cancel()
                     await run_in_threadpool(offload.shutdown)
                     await run_in_threadpool(runner.shutdown)
             finally:

@@ -20,9 +20,9 @@ import logging
 import os
 import signal
 import threading
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable, Hashable
 from concurrent.futures.process import BrokenProcessPool
-from typing import Any, TypeVar
+from typing import Any, Generic, TypeVar
 
 from fastapi import HTTPException
 from pebble import ProcessExpired, ProcessPool
@@ -31,7 +31,8 @@ from starlette.concurrency import run_in_threadpool
 from .jobs import worker_context
 from .worker import watch_server
 
-__all__ = ["HELPER_NAME", "HELPER_WORKERS", "MAX_TASKS", "TASK_TIMEOUT_S", "Offload", "init_helper", "log_seconds"]
+__all__ = ["HELPER_NAME", "HELPER_WORKERS", "MAX_TASKS", "TASK_TIMEOUT_S", "Offload", "Shared", "init_helper",
+           "log_seconds"]
 
 log = logging.getLogger("antid.service")
 
@@ -142,3 +143,29 @@ class Offload:
             pool = self._pool
         pool.stop()
         pool.join()
+
+
+class Shared(Generic[T]):
+    """Concurrent requests for one key share one computation (use from the event loop only)."""
+
+    def __init__(self) -> None:
+        self._running: dict[Hashable, asyncio.Future[T]] = {}
+
+    def start(self, key: Hashable, make: Callable[[], Awaitable[T]]) -> asyncio.Future[T]:
+        """The computation of ``key`` running, or ``make()`` started now as a task."""
+        task = self._running.get(key)
+        if task is None:
+            task = asyncio.ensure_future(make())
+            self._running[key] = task
+            task.add_done_callback(lambda _: self._running.pop(key, None))
+        return task
+
+    async def run(self, key: Hashable, make: Callable[[], Awaitable[T]]) -> T:
+        """The result of the computation of ``key`` (``start``)."""
+        # shielded: a waiter that goes away must not cancel the others' computation
+        return await asyncio.shield(self.start(key, make))
+
+    def cancel(self) -> None:
+        """Cancel what is running (at a stop)."""
+        for task in list(self._running.values()):
+            task.cancel()

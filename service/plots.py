@@ -8,13 +8,12 @@ rendering that finishes after the delete is not kept.
 """
 from __future__ import annotations
 
-import asyncio
 import threading
-from collections.abc import Awaitable, Callable, Hashable
+from collections.abc import Awaitable, Callable
 
 from antid.lru import LRUCache
 
-from .offload import Offload
+from .offload import Offload, Shared
 from .response import render_bode
 
 __all__ = ["PLOT_CACHE_SIZE", "Plots"]
@@ -39,7 +38,7 @@ class Plots:
         self.cache: LRUCache[bytes] = LRUCache(maxsize)
         self._forgotten: LRUCache[bool] = LRUCache(FORGOTTEN_SIZE)
         self._lock = threading.Lock()   # forget runs in the thread pool (the delete routes), the rest on the loop
-        self._rendering: dict[Hashable, asyncio.Future[bytes]] = {}   # event loop only
+        self._rendering: Shared[bytes] = Shared()
 
     async def bode(self, model_id: str, fmin: float | None, fmax: float | None, n: int,
                    document: Callable[[], Awaitable[dict]]) -> bytes:
@@ -65,13 +64,7 @@ class Plots:
         png = self.cache.get(key)
         if png is not None:
             return png
-        pending = self._rendering.get(key)
-        if pending is None:
-            pending = asyncio.ensure_future(self._render(key, document))
-            self._rendering[key] = pending
-            pending.add_done_callback(lambda _: self._rendering.pop(key, None))
-        # shielded: a waiter that goes away must not cancel the others' rendering
-        return await asyncio.shield(pending)
+        return await self._rendering.run(key, lambda: self._render(key, document))
 
     async def _render(self, key: tuple, document: Callable[[], Awaitable[dict]]) -> bytes:
         model_id, _, fmin, fmax, n = key
@@ -95,3 +88,7 @@ class Plots:
             for key in self.cache:
                 if key[0] == model_id:
                     self.cache.pop(key)
+
+    def cancel(self) -> None:
+        """Cancel the renderings in flight (at a stop)."""
+        self._rendering.cancel()

@@ -20,7 +20,7 @@ import pytest
 import zstandard
 from _bombs import ATTACKS, TOPIC, block_message, chunk, json_bomb, write_bomb, zstd_zeros
 
-from fieldlogs import DecodeLimits, FieldLogError, inspect_log, read_signals, write_log
+from fieldlogs import DecodeLimits, FieldLogError, check_log, inspect_log, read_signals, write_log
 from fieldlogs.reader import MAX_CHUNK_BYTES, MIN_DECODE_BUDGET
 
 REPO = Path(__file__).resolve().parents[1]
@@ -53,7 +53,7 @@ def _check_message(text: str, path: Path, name: str) -> None:
 @pytest.mark.parametrize("name", sorted(ATTACKS))
 def test_reader_refuses(bombs, name):
     path = bombs[name]
-    for read in (lambda: inspect_log(path), lambda: read_signals(path, [TOPIC])):
+    for read in (lambda: inspect_log(path), lambda: read_signals(path, [TOPIC]), lambda: check_log(path)):
         with pytest.raises(FieldLogError) as exc:
             read()
         _check_message(str(exc.value), path, name)
@@ -145,7 +145,7 @@ def test_honest_lz4_and_multiframe_zstd_chunks_still_read(tmp_path):
 
 @pytest.mark.parametrize("name", ["zstd-lie", "zstd-zeros", "json-1mib-chunks", "json-big-chunks"])
 def test_service_refuses_a_bomb_upload(api, bombs, name):
-    # the upload route validates with inspect_log, so it inherits the limits: 422, one line, nothing stored
+    # the upload route checks with check_log, so it inherits the limits: 422, one line, nothing stored
     before = api.get("/v1/logs").json()
     r = api.post("/v1/logs", content=bombs[name].read_bytes(), headers={"Content-Type": "application/octet-stream"})
     assert r.status_code == 422, r.text

@@ -8,10 +8,16 @@ import pytest
 from mcap.writer import Writer
 from mcap_ros2.writer import Writer as Ros2Writer
 
-from fieldlogs import FieldLogError, inspect_log, read_signals
+from fieldlogs import FieldLogError, check_log, inspect_log, read_signals
 from fieldlogs.ros2 import JOINT_STATE
 
 T0 = 1_700_000_000_000_000_000
+
+
+def _same_but_signals(checked, info) -> None:
+    """``check_log`` says what ``inspect_log`` says, but for the signals, which it does not decode."""
+    assert checked.signals == []
+    assert {**checked.to_dict(), "signals": None} == {**info.to_dict(), "signals": None}
 
 
 def test_inspect_ros2_log(tmp_path):
@@ -38,6 +44,7 @@ def test_inspect_ros2_log(tmp_path):
     assert sig["/cmd"].rate_hz == 400 and sig["/joint_states:position[el]"].rate_hz == 200
     assert sig["/joint_states:velocity[el]"].samples == 200 and info.issues == []
     assert info.duration_s == pytest.approx(399 * 2.5e-3) and info.has_summary
+    _same_but_signals(check_log(path), info)
     rec = read_signals(path, ["/joint_states:velocity[el]", "/joint_states:position[az]"])
     np.testing.assert_array_equal(rec.signals["/joint_states:position[az]"], np.arange(0, 400, 2.0))
 
@@ -62,5 +69,9 @@ def test_inspect_reports_undecodable_channel_and_gaps(tmp_path):
     assert any("/pb: not decoded: message encoding 'protobuf'" in i for i in info.issues)
     assert any("/y: gap of 0.501 s" in i for i in info.issues)
     json.dumps(info.to_dict())  # JSON-serialisable as the CLI prints it
+    checked = check_log(path)
+    assert [i for i in checked.issues if "/pb: not decoded" in i] == checked.issues and checked.issues
+    checked.issues = info.issues
+    _same_but_signals(checked, info)
     with pytest.raises(FieldLogError, match=r"selector '/pb' names no signal: message encoding 'protobuf'"):
         read_signals(path, ["/y", "/pb"])

@@ -1,9 +1,8 @@
 """What the helper processes take off the web process (``service.offload``): plots and upload checks.
 
-A real ``antid serve`` (httpx over loopback, SQLite): while its helpers are busy rendering plots
-or checking compression bombs, the web process still answers a job lookup and ``/healthz`` at
-once, and its memory does not grow with the bombs; a plot asked for again is the kept one
-(``service.plots``), and a deleted model's plot is gone with it (in process).
+A real ``antid serve`` (httpx over loopback, SQLite): while its helpers are busy rendering plots,
+the web process still answers a job lookup and ``/healthz`` at once; a plot asked for again
+is the kept one (``service.plots``), and a deleted model's plot is gone with it (in process).
 """
 from __future__ import annotations
 
@@ -147,3 +146,33 @@ def test_bomb_uploads_are_checked_off_the_web_process(served, tmp_path):
         # the decoding is the helpers': the web process holds a body's 1 MiB pieces at most
         assert _rss_mb(server.proc.pid) - rss < 40, (rss, _rss_mb(server.proc.pid))
 
+
+def test_an_upload_is_described_after_its_check(api, tmp_path):
+    from _bombs import block_message, chunk, write_bomb
+    from mcap.data_stream import RecordBuilder
+    from mcap.records import Message
+
+    r = api.post("/v1/logs", content=make_log(tmp_path / "d.mcap", seed=13).read_bytes(),
+                 headers={"content-type": "application/octet-stream"})
+    assert r.status_code == 201, r.text
+    checked = r.json()
+    described = api.get(f"/v1/logs/{checked['id']}").json()   # waits for the description
+    assert {s["selector"] for s in described["signals"]} == {c["topic"] for c in checked["channels"]}
+    assert all(s["samples"] == 12000 for s in described["signals"]), described["signals"]
+    for key in ("channels", "duration_s", "metadata", "sha256", "size"):
+        assert described[key] == checked[key], key   # the check saw what the description sees
+    assert described["duration_s"] == pytest.approx(60, abs=0.01)
+
+    # a message the check does not decode is damaged: stored, described as such, not identified
+    bad = RecordBuilder()
+    Message(channel_id=1, log_time=10**9, data=b'{"t0_ns": 1000000000, "period', publish_time=10**9,
+            sequence=1).write(bad)
+    records = block_message(100) + bad.end() + block_message(100, t0_ns=2 * 10**9)
+    body = write_bomb(tmp_path / "damaged.mcap", [chunk("", records, len(records))]).read_bytes()
+    r = api.post("/v1/logs", content=body, headers={"content-type": "application/octet-stream"})
+    assert r.status_code == 201, r.text
+    log_id = r.json()["id"]
+    issues = api.get(f"/v1/logs/{log_id}").json()["issues"]
+    assert any("bad antid.SampleBlock message at log_time 1000000000 ns" in i for i in issues), issues
+    r = api.post(f"/v1/logs/{log_id}/identify", json={})
+    assert r.status_code == 422 and f"log {log_id} cannot be read: upload: " in r.json()["detail"], r.text

@@ -24,6 +24,7 @@ from sqlalchemy.orm import Session
 
 from ..config import Settings
 from ..db import Database
+from ..descriptions import Descriptions
 from ..jobs import JobRunner
 from ..offload import Offload
 from ..plots import Plots
@@ -80,6 +81,8 @@ class Services:
         The helper processes (plots, upload checks: ``service.offload``).
     plots : Plots
         The models' plots, kept by model (``service.plots``).
+    descriptions : Descriptions
+        The logs' full descriptions, made after their uploads (``service.descriptions``).
     model_json : dict[str, bytes]
         Model id -> its document serialised (a model never changes once written).
     digests : dict[str, Digest]
@@ -92,6 +95,7 @@ class Services:
     runner: JobRunner
     offload: Offload
     plots: Plots
+    descriptions: Descriptions
     model_json: dict[str, bytes] = field(default_factory=dict)
     digests: dict[str, Digest] = field(default_factory=dict)
 

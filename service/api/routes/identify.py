@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from fastapi import APIRouter, HTTPException
+from starlette.concurrency import run_in_threadpool
 
 import fieldlogs
 
@@ -137,6 +138,9 @@ def queue_identification(svc: Services, log_ids: Sequence[str], params: dict[str
         params = {**params, "logs": list(log_ids)}
     with svc.db.write() as s:
         rows = [get_or_404(s, LogRow, log_id, "log") for log_id in log_ids]
+        for row in rows:   # its messages are damaged (service.descriptions): no job could read it
+            if (row.info or {}).get("error"):
+                raise HTTPException(422, f"log {row.id} cannot be read: {row.info['error']}")
         _check_topics(rows, params)
         _check_data(rows, params)
         job = JobRow(log_id=log_ids[0], params=params, state=JobState.QUEUED, progress=0.0, attempt=1)
@@ -149,9 +153,11 @@ def queue_identification(svc: Services, log_ids: Sequence[str], params: dict[str
 
 @router.post("/identify", status_code=202, response_model=JobCreated,
              responses={404: ERRORS[404], 422: ERRORS[422], 507: ERRORS[507]})
-def identify_logs(body: IdentifyLogsIn, svc: SvcDep) -> JobCreated:
+async def identify_logs(body: IdentifyLogsIn, svc: SvcDep) -> JobCreated:
     """Start identification of one model from several stored logs, each one experiment of it
     (an input a log does not excite is allowed); poll ``GET /v1/jobs/{job}``.
     """
     params = body.model_dump(exclude_none=True)
-    return queue_identification(svc, params.pop("logs"), params)
+    log_ids = params.pop("logs")
+    await svc.descriptions.ready(log_ids)   # their signals tell what is refused at once
+    return await run_in_threadpool(queue_identification, svc, log_ids, params)

@@ -1,10 +1,10 @@
 """``/v1/logs``: upload, list, describe and delete field logs; start an identification of one.
 
-Uploads are streamed to the store (``service.uploads``), validated by the log reader in a
-helper process (``fieldlogs.inspect_log``, ``service.offload``) and only then recorded; the
-same bytes give the same log, and restore its blob if the store lost or damaged it. A log
-that models or jobs refer to is deleted only with them (``?cascade=true``); otherwise 409
-names them.
+Uploads are streamed to the store (``service.uploads``), checked by the log reader in a
+helper process (``fieldlogs.check_log``: every chunk, not every message) and only then
+recorded, their signals described just after (``service.descriptions``); the same bytes give
+the same log, and restore its blob if the store lost or damaged it. A log that models or jobs
+refer to is deleted only with them (``?cascade=true``); otherwise 409 names them.
 """
 from __future__ import annotations
 
@@ -21,6 +21,7 @@ from starlette.requests import ClientDisconnect
 
 import fieldlogs
 
+from ...descriptions import PENDING
 from ...labels import one_line, relabel
 from ...offload import log_seconds
 from ...schemas import ConflictOut, ErrorOut, IdentifyIn, JobCreated, LogOut
@@ -44,20 +45,18 @@ UPLOAD_BODY = {"requestBody": {"required": True, "content": {
 
 
 async def _check(svc: Services, blob: TempBlob, name: str) -> dict[str, Any]:
-    """The reader's report on an upload (``fieldlogs.inspect_log``, in a helper process: what its
-    decoding costs is spent there, not in the web process), naming it ``name`` instead of its
-    temporary path.
+    """The reader's check of an upload (``fieldlogs.check_log``, in a helper process: decoding
+    limits hold there, not in the web process), naming it ``name`` instead of its temporary path.
 
     A bad log is the client's fault (422, the reader's one-line message); anything but
     a ValueError from the reader is a bug in it and stays a 500.
     """
     path = str(blob.path)
     try:
-        info = await svc.offload.run("the upload's check", fieldlogs.inspect_log, path,
-                                     timeout=log_seconds(blob.size))
+        info = await svc.offload.run("the upload's check", fieldlogs.check_log, path, timeout=log_seconds(blob.size))
     except ValueError as exc:  # FieldLogError
         raise HTTPException(422, one_line(exc, {path: name})) from None
-    return relabel(info.to_dict(), {path: name})
+    return {**relabel(info.to_dict(), {path: name}), PENDING: False}
 
 
 def _known_log(svc: Services, blob: TempBlob, sha: str) -> LogOut | None:
@@ -98,6 +97,7 @@ def _record_log(svc: Services, blob: TempBlob, sha: str, info: dict[str, Any], f
                         503: ERRORS[503], 507: ERRORS[507]})
 async def upload_log(request: Request, svc: SvcDep) -> LogOut:
     """Store a field log (raw body or multipart field ``file``); the same bytes give the same id.
+    Its ``signals`` are described just after (``GET /v1/logs/{id}`` waits for them).
     """
     blob = await run_in_threadpool(svc.store.temp)
     try:
@@ -118,6 +118,7 @@ async def upload_log(request: Request, svc: SvcDep) -> LogOut:
         out = await run_in_threadpool(_record_log, svc, blob, sha, info, filename)
     finally:
         await run_in_threadpool(blob.discard)  # no-op once committed
+    svc.descriptions.start(out.id)
     return out
 
 
@@ -131,10 +132,15 @@ def list_logs(svc: SvcDep, limit: Limit = 100, offset: Offset = 0) -> list[LogOu
 
 
 @router.get("/{log_id}", response_model=LogOut, responses={404: ERRORS[404]})
-def get_log(log_id: str, svc: SvcDep) -> LogOut:
+async def get_log(log_id: str, svc: SvcDep) -> LogOut:
     """One stored log, described as ``antid inspect --json`` does, and whether the store holds its bytes
     (``stored``; ``store_error`` says what is wrong: upload the same log again to restore them).
     """
+    await svc.descriptions.ready([log_id])
+    return await run_in_threadpool(_log_out, svc, log_id)
+
+
+def _log_out(svc: Services, log_id: str) -> LogOut:
     with svc.db.read() as s:
         row = get_or_404(s, LogRow, log_id, "log")
     found = svc.store.check(row.sha256, row.size)
@@ -183,7 +189,9 @@ def delete_log(log_id: str, svc: SvcDep, cascade: Annotated[bool, Query(
 
 @router.post("/{log_id}/identify", status_code=202, response_model=JobCreated,
              responses={404: ERRORS[404], 422: ERRORS[422], 507: ERRORS[507]})
-def identify(log_id: str, svc: SvcDep, body: Annotated[IdentifyIn | None, Body()] = None) -> JobCreated:
+async def identify(log_id: str, svc: SvcDep, body: Annotated[IdentifyIn | None, Body()] = None) -> JobCreated:
     """Start identification of a model from the log; poll ``GET /v1/jobs/{job}``.
     """
-    return queue_identification(svc, [log_id], (body or IdentifyIn()).model_dump(exclude_none=True))
+    await svc.descriptions.ready([log_id])   # its signals tell what is refused at once
+    return await run_in_threadpool(queue_identification, svc, [log_id],
+                                   (body or IdentifyIn()).model_dump(exclude_none=True))
