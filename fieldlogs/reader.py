@@ -530,6 +530,18 @@ class _Scan:
                 self.has_summary = record.summary_start != 0
 
 
+class _Reader(StreamReader):
+    """mcap's ``StreamReader`` that passes over message index records unparsed (their bytes
+    still count in the data section's CRC): nothing here reads them, and mcap parses their
+    entries one ``read8`` at a time, a third of a structural pass over a block log."""
+
+    def _read_record(self, opcode: int, length: int):
+        if opcode == Opcode.MESSAGE_INDEX:
+            self._stream.read(length)
+            return None
+        return super()._read_record(opcode, length)
+
+
 def _decompress(path: str, chunk: Chunk, where: str) -> bytes:
     """A chunk's records, CRC-checked (as mcap's ``get_chunk_data_stream``, returning bytes),
     never more than its declared size + 1 bytes of them."""
@@ -641,7 +653,7 @@ def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
     with f:
         size = _check_frame(path, f)
         scan = _Scan(path, size, selectors, limits, f.tell, decode)
-        reader = StreamReader(f, emit_chunks=True, validate_crcs=True, record_size_limit=size)
+        reader = _Reader(f, emit_chunks=True, validate_crcs=True, record_size_limit=size)
 
         def records():
             for record in reader.records:
