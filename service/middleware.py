@@ -24,8 +24,9 @@ def _timed(receive):
         if done:
             return await receive()
         try:
-            message = await asyncio.wait_for(receive(), BODY_IDLE_TIMEOUT_S)
-        except asyncio.TimeoutError:
+            async with asyncio.timeout(BODY_IDLE_TIMEOUT_S):   # a timer, not wait_for's task per chunk
+                message = await receive()
+        except TimeoutError:
             raise HTTPException(408, f"request body: nothing received for {BODY_IDLE_TIMEOUT_S:g} s") from None
         if message["type"] != "http.request" or not message.get("more_body", False):
             done = True

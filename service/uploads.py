@@ -1,13 +1,16 @@
 """Receiving a log upload: raw body or multipart field ``file``, streamed to the store.
 
 Memory stays bounded whatever the size: the body is read chunk by chunk
-(``request.stream()``), gathered into at most ``FLUSH_BYTES`` and handed to a thread
-that hashes and writes it. The size limit is checked against ``Content-Length`` up
-front and against the bytes actually received (a chunked body has no length).
+(``request.stream()``), gathered into blocks of ``FLUSH_BYTES`` and handed to a thread
+that hashes and writes each while the next one arrives (two blocks held at most). The
+size limit is checked against ``Content-Length`` up front and against the bytes actually
+received (a chunked body has no length).
 Multipart bodies go through python-multipart's streaming parser, so the file part is
 written straight to the store instead of being spooled by the form parser first.
 """
 from __future__ import annotations
+
+import asyncio
 
 from python_multipart.exceptions import MultipartParseError
 from python_multipart.multipart import MultipartParser, parse_options_header
@@ -16,7 +19,7 @@ from starlette.requests import Request
 
 from service.store import TempBlob
 
-FLUSH_BYTES = 1 << 20
+FLUSH_BYTES = 4 << 20   # hashed and written in blocks of this size, in a thread, while the next one arrives
 MULTIPART_OVERHEAD = 1 << 16  # headers, boundaries and small extra fields around the file
 
 
@@ -118,16 +121,27 @@ async def receive_upload(request: Request, blob: TempBlob, limit: int) -> str | 
     declared = request.headers.get("content-length", "")
     if declared.isdigit() and int(declared) > body_limit:
         raise UploadTooLarge
-    buf = bytearray()
-    total = 0
-    async for chunk in request.stream():
-        total += len(chunk)
-        if total > body_limit:
-            raise UploadTooLarge
-        buf += chunk
-        if len(buf) >= FLUSH_BYTES:
-            await run_in_threadpool(sink.feed, bytes(buf))
-            buf.clear()
-    if buf:
-        await run_in_threadpool(sink.feed, bytes(buf))
-    return await run_in_threadpool(sink.close)
+    feeding: asyncio.Future | None = None   # the block being hashed and written, while the next arrives
+    try:
+        parts: list[bytes] = []
+        held = total = 0
+        async for chunk in request.stream():
+            total += len(chunk)
+            if total > body_limit:
+                raise UploadTooLarge
+            parts.append(chunk)
+            held += len(chunk)
+            if held >= FLUSH_BYTES:
+                block, parts, held = b"".join(parts), [], 0
+                if feeding is not None:
+                    await feeding   # one block at a time: in order, and at most two blocks held
+                feeding = asyncio.ensure_future(run_in_threadpool(sink.feed, block))
+        if feeding is not None:
+            await feeding
+            feeding = None
+        if parts:
+            await run_in_threadpool(sink.feed, b"".join(parts))
+        return await run_in_threadpool(sink.close)
+    finally:
+        if feeding is not None:   # refused or aborted meanwhile: the blob is not touched after this
+            await asyncio.gather(feeding, return_exceptions=True)
