@@ -26,7 +26,7 @@ from antid import __version__
 from antid.errors import AntidError
 
 from .api.deps import LOOPBACK_NAMES, Services
-from .api.main import api_router
+from .api.main import include_api
 from .api.routes import health
 from .config import Settings
 from .db import Database
@@ -163,7 +163,16 @@ def _add_docs(app: FastAPI) -> None:
     from fastapi import Depends
     from fastapi.openapi.docs import get_swagger_ui_html
 
-    from service.api.deps import require_token
+    from service.api.deps import document_auth, require_token
+
+    generate = app.openapi
+
+    def openapi() -> dict:
+        if app.openapi_schema is None:   # FastAPI's, made once, with what require_token reads
+            app.openapi_schema = document_auth(generate())
+        return app.openapi_schema
+
+    app.openapi = openapi
 
     @app.get("/openapi.json", include_in_schema=False, dependencies=[Depends(require_token)])
     async def openapi_document() -> JSONResponse:
@@ -203,6 +212,6 @@ def create_app(settings: Settings, host: str = "127.0.0.1") -> FastAPI:
     app.add_middleware(BoundedBodies)
     _add_error_handlers(app)
     app.include_router(health.router)
-    app.include_router(api_router)
+    include_api(app)
     app.include_router(web_router)   # the page at /: service.web
     return app

@@ -11,6 +11,7 @@ __all__ = ["BODY_IDLE_TIMEOUT_S", "MAX_JSON_BODY", "BoundedBodies"]
 
 MAX_JSON_BODY = 1 << 16  # bytes of any request body but a log upload: the identify options are a few hundred
 BODY_IDLE_TIMEOUT_S = 30.0  # a body that sends nothing for this long is cut off (408): no socket held for ever
+_NO_BODY = frozenset({"GET", "HEAD", "OPTIONS"})
 _TOO_LARGE = {"detail": f"request body larger than {MAX_JSON_BODY} bytes"}
 
 
@@ -39,7 +40,8 @@ class BoundedBodies:
     """A body other than a log upload (``POST /v1/logs``, bounded by ``--max-upload`` in
     ``service.uploads``) is refused with 413 above ``MAX_JSON_BODY``, by its Content-Length
     up front or, chunked, as its bytes arrive: never read whole first. Any body that stalls
-    for ``BODY_IDLE_TIMEOUT_S`` is answered 408.
+    for ``BODY_IDLE_TIMEOUT_S`` is answered 408. GET, HEAD and OPTIONS requests pass untouched:
+    no route reads their body, which is never received then.
 
     Parameters
     ----------
@@ -51,8 +53,8 @@ class BoundedBodies:
         self.app = app
 
     async def __call__(self, scope, receive, send) -> None:
-        if scope["type"] != "http":
-            return await self.app(scope, receive, send)
+        if scope["type"] != "http" or scope["method"] in _NO_BODY:
+            return await self.app(scope, receive, send)   # no route reads the body of these
         receive = _timed(receive)
         if scope["method"] == "POST" and scope["path"].rstrip("/") == "/v1/logs":
             return await self.app(scope, receive, send)

@@ -18,8 +18,7 @@ import re
 from dataclasses import dataclass, field
 from typing import Annotated, Any, TypeVar
 
-from fastapi import Depends, Header, HTTPException, Query, Request
-from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from fastapi import Depends, HTTPException, Query, Request
 from sqlalchemy.orm import Session
 
 from ..config import Settings
@@ -34,7 +33,7 @@ from ..trend import Digest
 from ..web.session import COOKIE, check_cookie_request, valid_session
 
 __all__ = ["ERRORS", "LOOPBACK_NAMES", "MAX_OFFSET", "WRITE_CONTENT_TYPES", "Limit", "Offset", "Services",
-           "SvcDep", "get_or_404", "get_services", "require_token"]
+           "SvcDep", "document_auth", "get_or_404", "get_services", "require_token"]
 
 MAX_OFFSET = 2**53       # list offsets: the databases' integers overflow far above, and no store is near it
 
@@ -128,7 +127,36 @@ async def get_services(request: Request) -> Services:  # async: trivial dependen
 
 
 SvcDep = Annotated[Services, Depends(get_services)]
-_bearer = HTTPBearer(auto_error=False, description="the server's token (ANTID_TOKEN or --token-file)")
+
+# what require_token reads, as FastAPI documented it when they were its parameters
+_BEARER_SCHEME = {"type": "http", "scheme": "bearer", "description": "the server's token (ANTID_TOKEN or --token-file)"}
+_MARK = "any value: marks a write as not from a web page (a multipart upload to a server without a token needs it)"
+_MARK_HEADER = {"name": "x-antid-request", "in": "header", "required": False, "description": _MARK,
+                "schema": {"anyOf": [{"type": "string"}, {"type": "null"}], "description": _MARK,
+                           "title": "X-Antid-Request"}}
+
+
+def document_auth(schema: dict[str, Any]) -> dict[str, Any]:
+    """Add to an OpenAPI document what :func:`require_token` reads on every ``/v1`` route: the
+    bearer token (security scheme ``HTTPBearer``) and the ``X-Antid-Request`` header.
+
+    Parameters
+    ----------
+    schema : dict
+        The document FastAPI made, changed in place.
+
+    Returns
+    -------
+    dict
+        ``schema``.
+    """
+    schema.setdefault("components", {}).setdefault("securitySchemes", {})["HTTPBearer"] = _BEARER_SCHEME
+    for path, item in schema.get("paths", {}).items():
+        if path.startswith("/v1/"):
+            for operation in item.values():
+                operation["security"] = [{"HTTPBearer": []}]
+                operation.setdefault("parameters", []).append(dict(_MARK_HEADER))
+    return schema
 
 
 def _host_name(host: str) -> str:
@@ -157,24 +185,19 @@ def _check_unauthenticated(request: Request, marked: bool) -> None:
                                      f"(got {mime or 'none'!r})")
 
 
-async def require_token(request: Request,
-                        credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
-                        x_antid_request: Annotated[str | None, Header(
-                            description="any value: marks a write as not from a web page (a multipart upload "
-                                        "to a server without a token needs it)")] = None) -> None:
+async def require_token(request: Request) -> None:
     """Refuse the request unless it carries the server's bearer token (if it has one) or the
     page's session cookie (``service.web.session``: then also from this server's own page), or,
     without a token, unless it passes the checks against cross-origin and rebound requests.
+
+    It reads the headers itself (``Authorization`` strictly: ``Bearer``, one space, the token;
+    ``X-Antid-Request``): as FastAPI parameters they cost a fifth of a model fetch. The OpenAPI
+    document says what it reads (:func:`document_auth`).
 
     Parameters
     ----------
     request : Request
         The request.
-    credentials : HTTPAuthorizationCredentials or None
-        Its ``Authorization`` header as FastAPI parses it (for the OpenAPI document; the header
-        itself is parsed strictly here: ``Bearer``, one space, the token).
-    x_antid_request : str or None
-        The ``X-Antid-Request`` header.
 
     Raises
     ------
@@ -184,7 +207,7 @@ async def require_token(request: Request,
     """
     token = request.app.state.services.settings.token
     if token is None:
-        _check_unauthenticated(request, x_antid_request is not None)
+        _check_unauthenticated(request, "x-antid-request" in request.headers)
         return
     header = request.headers.get("authorization")
     if header is None and valid_session(token, request.cookies.get(COOKIE)):   # the page (service.web)
