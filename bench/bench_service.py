@@ -1,52 +1,41 @@
-"""Service benchmark: model fetch latency under 50 concurrent clients, upload throughput.
+"""Service benchmark: model fetch against the framework's floor, plots under load, upload throughput.
 
-    .venv/bin/python bench/bench_service.py [--clients 50] [--requests 2000] [--minutes 60] [--db URL]
+    .venv/bin/python bench/bench_service.py [--only models,plots,upload] [--rounds 3] [--seconds 10]
+                                            [--minutes 60] [--db URL]
 
 Starts a real ``antid serve`` (loopback, free port, temp store) with the tests' helper
-(tests/_service_server.py), then
-1. ``GET /v1/models/{id}``: ``--clients`` httpx async clients, ``--requests`` requests in
-   all (bounded); prints p50 / p90 / p99 latency and requests/s.
-2. ``POST /v1/logs`` of a ``--minutes`` long simulated log (distinct bytes each round):
-   MB/s of the upload (stream to the store, SHA-256, fsync, reader validation, commit)
-   against a plain file copy of the same bytes (``shutil.copyfile``, with and without
-   fsync) and prints the ratios.
+(tests/_service_server.py) and identifies one model, then
+1. ``models``: ``GET /v1/models/{id}`` under wrk (C, one thread, ``--connections``), against a
+   bare FastAPI app serving the same bytes under uvicorn with the same options (bench/_wrk.py),
+   the two measured back to back ``--rounds`` times (the machine is shared): each figure's best,
+   antid's ratios to the floor from those, and the median of the rounds' paired ratios.
+2. ``plots``: ``GET /v1/models/{id}/bode.png`` under wrk with ``--plot-clients`` connections,
+   the same plot (kept after its first rendering) and 200 different ones (``?n=`` cycling:
+   rendered in the helpers until kept), while a thread times ``GET /v1/jobs/{id}`` every 50 ms.
+3. ``upload``: ``POST /v1/logs`` of a ``--minutes`` long simulated log (distinct bytes each round;
+   each round waits for the log's description, which a helper makes after the upload): MB/s of
+   the upload (stream to the store, SHA-256, fsync, check, commit) against a plain file copy of
+   the same bytes (``shutil.copyfile``, with and without fsync), best of the rounds, and the ratios.
+Needs wrk (Debian package; bench/setup.sh installs it).
 """
 from __future__ import annotations
 
 import argparse
-import asyncio
 import os
 import shutil
 import statistics
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
 import httpx
 import numpy as np
+from _wrk import BareApp, WrkResult, wrk_run
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from _service_server import Server, velocity_loop, wait_job  # noqa: E402
-
-
-async def _latencies(url: str, path: str, clients: int, total: int) -> tuple[np.ndarray, float]:
-    per_client = total // clients
-    lat: list[float] = []
-    limits = httpx.Limits(max_connections=clients, max_keepalive_connections=clients)
-    async with httpx.AsyncClient(base_url=url, limits=limits, timeout=60) as c:
-        async def one_client() -> None:
-            for _ in range(per_client):
-                t = time.perf_counter()
-                r = await c.get(path)
-                lat.append(time.perf_counter() - t)
-                assert r.status_code == 200, r.text
-
-        await c.get(path)  # warm the connection pool path once
-        t0 = time.perf_counter()
-        await asyncio.gather(*(one_client() for _ in range(clients)))
-        wall = time.perf_counter() - t0
-    return np.array(lat), wall
+from _service_server import Server, free_port, velocity_loop, wait_job  # noqa: E402
 
 
 def _copy_mb_s(src: Path, dst: Path, fsync: bool) -> float:
@@ -61,26 +50,113 @@ def _copy_mb_s(src: Path, dst: Path, fsync: bool) -> float:
     return src.stat().st_size / dt / 1e6
 
 
+def _best(runs: list[WrkResult]) -> WrkResult:
+    """Each figure's best over the rounds: the least disturbed by the machine's other work."""
+    return WrkResult(max(r.rps for r in runs), min(r.p50_ms for r in runs), min(r.p90_ms for r in runs),
+                     min(r.p99_ms for r in runs), min(r.max_ms for r in runs), max(r.bad for r in runs))
+
+
+def bench_models(server: Server, model_path: str, args) -> None:
+    body = httpx.get(server.url + model_path).content
+    mine, floor = [], []
+    with BareApp(body, free_port()) as bare:
+        assert httpx.get(bare.url + model_path).content == body
+        for _ in range(args.rounds):   # back to back: a pair sees the same load of the machine
+            mine.append(wrk_run(server.url + model_path, args.connections, args.seconds))
+            floor.append(wrk_run(bare.url + model_path, args.connections, args.seconds))
+    a, b = _best(mine), _best(floor)
+    print(f"GET /v1/models/{{id}} ({len(body)} B), wrk 1 thread {args.connections} connections "
+          f"{args.seconds:g} s, {args.rounds} rounds, each figure's best:")
+    print(f"  antid     {a.line()}")
+    print(f"  bare app  {b.line()}")
+    med = statistics.median
+    print(f"  antid/bare, best: p50 {a.p50_ms / b.p50_ms:.2f}   p99 {a.p99_ms / b.p99_ms:.2f}   "
+          f"requests/s {a.rps / b.rps:.2f}   (targets: p99 <= 1.5, requests/s >= 0.67)")
+    print(f"  antid/bare, median of the rounds' pairs: p50 {med(x.p50_ms / y.p50_ms for x, y in zip(mine, floor)):.2f}"
+          f"   p99 {med(x.p99_ms / y.p99_ms for x, y in zip(mine, floor)):.2f}"
+          f"   requests/s {med(x.rps / y.rps for x, y in zip(mine, floor)):.2f}")
+
+
+def _lookups(url: str, paths: list[str], stop: threading.Event, out: dict[str, list[float]]) -> None:
+    with httpx.Client(base_url=url, timeout=120) as c:
+        for path in paths:
+            c.get(path)
+        while not stop.is_set():
+            for path in paths:
+                t = time.perf_counter()
+                assert c.get(path).status_code == 200
+                out.setdefault(path, []).append(time.perf_counter() - t)
+            time.sleep(0.05)
+
+
+def bench_plots(server: Server, model_path: str, job_path: str, args) -> None:
+    print(f"GET /v1/models/{{id}}/bode.png, wrk {args.plot_clients} connections {args.seconds:g} s, "
+          f"GET /v1/jobs/{{id}} and /healthz timed in turn every 50 ms meanwhile:")
+    for label, cycle in (("the same plot", 0), ("200 different plots", 200)):
+        stop, seconds = threading.Event(), {}
+        watcher = threading.Thread(target=_lookups, args=(server.url, [job_path, "/healthz"], stop, seconds))
+        watcher.start()
+        try:
+            r = wrk_run(f"{server.url}{model_path}/bode.png", args.plot_clients, args.seconds, cycle=cycle)
+        finally:
+            stop.set()
+            watcher.join()
+        print(f"  {label:20s} {r.rps:7.1f} responses/s (p50 {r.p50_ms:.0f} ms)"
+              + (f"   {r.bad} errors" if r.bad else ""))
+        for path, what in ((job_path, "job lookup"), ("/healthz", "/healthz")):
+            ms = np.percentile(seconds[path], [50, 99]) * 1e3
+            print(f"      {what:10s} p50 {ms[0]:6.1f} ms  p99 {ms[1]:6.1f} ms  max {max(seconds[path]) * 1e3:6.1f} ms  "
+                  f"({len(seconds[path])})")
+
+
+def bench_upload(server: Server, logs: list[Path], tmp: Path, args) -> None:
+    up, cp, cps = [], [], []
+    with server.client(timeout=600) as c:
+        for path in logs:
+            data = path.read_bytes()
+            t = time.perf_counter()
+            r = c.post("/v1/logs", content=data)
+            up.append(len(data) / (time.perf_counter() - t) / 1e6)
+            assert r.status_code == 201, r.text
+            c.get(f"/v1/logs/{r.json()['id']}")   # its description done: not running during the next upload
+            cp.append(_copy_mb_s(path, tmp / "copy.mcap", fsync=False))
+            cps.append(_copy_mb_s(path, tmp / "copy.mcap", fsync=True))
+        t = time.perf_counter()
+        c.post("/v1/logs", content=logs[0].read_bytes())
+        dedup = len(data) / (time.perf_counter() - t) / 1e6
+    print(f"POST /v1/logs of a {args.minutes:g} min log ({len(data) / 1e6:.1f} MB), best of {len(logs)} "
+          f"(median in brackets):")
+    for what, x in (("upload", up), ("copy", cp), ("copy+fsync", cps)):
+        print(f"  {what:10s} {max(x):6.0f} MB/s ({statistics.median(x):.0f})")
+    print(f"  upload/copy {max(up) / max(cp):.3f}   upload/(copy+fsync) {max(up) / max(cps):.3f}   (target >= 0.20)")
+    print(f"  the same bytes again (hash only, deduplicated): {dedup:.0f} MB/s")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--clients", type=int, default=50)
-    ap.add_argument("--requests", type=int, default=2000)
+    ap.add_argument("--only", default="models,plots,upload", help="sections, comma-separated")
+    ap.add_argument("--connections", type=int, default=50, help="wrk connections on the model route")
+    ap.add_argument("--plot-clients", type=int, default=40, help="wrk connections on bode.png")
+    ap.add_argument("--seconds", type=float, default=10.0, help="each wrk run")
     ap.add_argument("--minutes", type=float, default=60.0, help="length of the uploaded log")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--db", default=None, help="database URL (default SQLite in the store)")
     args = ap.parse_args()
+    only = set(args.only.split(","))
 
     from antid.simulate import simulate_loop, write_test
 
     tmp = Path(tempfile.mkdtemp(prefix="antid-bench-"))
     small = simulate_loop(velocity_loop(2.5), antenna="DSS-BENCH", axis="azimuth", duration_s=60, seed=1)
     write_test(small, tmp / "small.mcap")
-    big = simulate_loop(velocity_loop(2.5), antenna="DSS-BENCH", axis="azimuth", duration_s=args.minutes * 60, seed=2)
     logs = []
-    for i in range(args.rounds):  # distinct bytes each round, or the upload is deduplicated
-        big.metadata["bench_round"] = str(i)
-        write_test(big, tmp / f"big{i}.mcap")
-        logs.append(tmp / f"big{i}.mcap")
+    if "upload" in only:
+        big = simulate_loop(velocity_loop(2.5), antenna="DSS-BENCH", axis="azimuth", duration_s=args.minutes * 60,
+                            seed=2)
+        for i in range(args.rounds):  # distinct bytes each round, or the upload is deduplicated
+            big.metadata["bench_round"] = str(i)
+            write_test(big, tmp / f"big{i}.mcap")
+            logs.append(tmp / f"big{i}.mcap")
 
     server = Server(tmp / "store", args.db, workers=2).start()
     try:
@@ -88,32 +164,13 @@ def main() -> None:
             log_id = c.post("/v1/logs", content=(tmp / "small.mcap").read_bytes()).json()["id"]
             job = wait_job(c, c.post(f"/v1/logs/{log_id}/identify", json={}).json()["job"], timeout=600)[-1]
             assert job["state"] == "done", job
-            model_path = f"/v1/models/{job['model']}"
-            size = len(c.get(model_path).content)
-
-        lat, wall = asyncio.run(_latencies(server.url, model_path, args.clients, args.requests))
-        ms = np.percentile(lat, [50, 90, 99]) * 1e3
-        print(f"GET /v1/models/{{id}} ({size} B document), {args.clients} concurrent clients, {lat.size} requests:")
-        print(f"  p50 {ms[0]:.1f} ms   p90 {ms[1]:.1f} ms   p99 {ms[2]:.1f} ms   {lat.size / wall:.0f} requests/s")
-
-        up, cp, cps = [], [], []
-        with server.client(timeout=600) as c:
-            for path in logs:
-                data = path.read_bytes()
-                t = time.perf_counter()
-                r = c.post("/v1/logs", content=data)
-                up.append(len(data) / (time.perf_counter() - t) / 1e6)
-                assert r.status_code == 201, r.text
-                cp.append(_copy_mb_s(path, tmp / "copy.mcap", fsync=False))
-                cps.append(_copy_mb_s(path, tmp / "copy.mcap", fsync=True))
-            t = time.perf_counter()
-            c.post("/v1/logs", content=logs[0].read_bytes())
-            dedup = len(data) / (time.perf_counter() - t) / 1e6
-        med = statistics.median
-        print(f"POST /v1/logs of a {args.minutes:g} min log ({len(data) / 1e6:.1f} MB), median of {args.rounds}:")
-        print(f"  upload {med(up):.0f} MB/s   copy {med(cp):.0f} MB/s   copy+fsync {med(cps):.0f} MB/s   "
-              f"upload/copy {med(up) / med(cp):.2f}   upload/(copy+fsync) {med(up) / med(cps):.2f}")
-        print(f"  the same bytes again (hash only, deduplicated): {dedup:.0f} MB/s")
+        model_path, job_path = f"/v1/models/{job['model']}", f"/v1/jobs/{job['id']}"
+        if "models" in only:
+            bench_models(server, model_path, args)
+        if "plots" in only:
+            bench_plots(server, model_path, job_path, args)
+        if "upload" in only:
+            bench_upload(server, logs, tmp, args)
     finally:
         server.stop()
         shutil.rmtree(tmp, ignore_errors=True)
