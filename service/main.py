@@ -10,6 +10,7 @@ from __future__ import annotations
 import ipaddress
 import os
 import socket
+import sys
 
 from sqlalchemy.exc import SQLAlchemyError
 
@@ -20,7 +21,12 @@ from .db import Database
 from .lease import acquire_lease, release_lease
 from .store import BlobStore
 
-__all__ = ["check_port", "is_loopback", "migrate_database", "serve"]
+__all__ = ["SWITCH_INTERVAL_S", "check_port", "is_loopback", "migrate_database", "serve"]
+
+# How long the event loop's thread may keep the GIL while a handler's thread waits for it
+# (Python's default: 5 ms). A database read in the thread pool gives the GIL up and takes it
+# back dozens of times, and with the loop busy each take can wait the whole interval.
+SWITCH_INTERVAL_S = 0.0005
 
 
 def is_loopback(host: str) -> bool:
@@ -137,6 +143,7 @@ def serve(settings: Settings, host: str = "127.0.0.1", port: int = 8000, log_lev
         migrate_database(settings)
         leased = leased or _take_lease(settings)
         check_port(host, port)
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
         uvicorn.run(create_app(settings, host=host), host=host, port=port, log_level=log_level)
     finally:
         if leased:
