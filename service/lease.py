@@ -14,7 +14,9 @@ A server takes the lease at start, before it recovers or runs any job; renews it
 is free when it has expired (its server stopped renewing ``LEASE_TTL_S`` ago: killed,
 frozen, cut off), or at once when its holder ran on this machine (same machine key) and its
 pid is gone: a crashed server restarted here is not kept waiting. A server that finds its
-lease taken over at a renewal (it was frozen past the TTL) logs it as an error.
+lease taken over at a renewal (it was frozen past the TTL) logs it as an error, and
+``antid serve`` then stops (``on_lost``): another server runs the jobs and writes the
+database now.
 
 Times are the servers' clocks (UTC): servers on different machines sharing a PostgreSQL
 database need clocks within a small part of ``LEASE_TTL_S`` (NTP gives milliseconds).
@@ -25,6 +27,7 @@ import logging
 import os
 import socket
 import threading
+from collections.abc import Callable
 from datetime import timedelta
 from pathlib import Path
 
@@ -37,7 +40,7 @@ from antid.errors import AntidError
 from .db import Database
 from .tables import LeaseRow, new_id, utcnow
 
-__all__ = ["LEASE_TTL_S", "RENEW_S", "DatabaseInUse", "ServerLease", "acquire_lease", "machine_key",
+__all__ = ["LEASE_TTL_S", "RENEW_S", "DatabaseInUse", "ServerLease", "acquire_lease", "lease_lost", "machine_key",
            "release_lease"]
 
 log = logging.getLogger("antid.service")
@@ -104,8 +107,9 @@ class ServerLease:
         This server's store (named to a second server that is refused).
     """
 
-    def __init__(self, url: str, store: Path) -> None:
+    def __init__(self, url: str, store: Path, on_lost: Callable[[], None] | None = None) -> None:
         self.url = url
+        self.on_lost = on_lost
         self.store = str(Path(store).resolve())
         self.holder = new_id()
         self.machine = machine_key()
@@ -170,7 +174,9 @@ class ServerLease:
             if renewed != 1:
                 self.lost = True
                 log.error("the database lease was taken over by another server (this one did not renew it "
-                          "for %.0f s): stop this server", LEASE_TTL_S)
+                          "for %.0f s): %s", LEASE_TTL_S, "stopping" if self.on_lost else "stop this server")
+                if self.on_lost is not None:
+                    self.on_lost()
                 return
 
     def release(self) -> None:
@@ -187,7 +193,8 @@ class ServerLease:
             self._db.dispose()
 
 
-def acquire_lease(url: str, store: Path, *, if_table: bool = False) -> bool:
+def acquire_lease(url: str, store: Path, *, if_table: bool = False,
+                  on_lost: Callable[[], None] | None = None) -> bool:
     """Take the database ``url`` for this process (``ServerLease.acquire``), once per process.
 
     Parameters
@@ -199,6 +206,9 @@ def acquire_lease(url: str, store: Path, *, if_table: bool = False) -> bool:
     if_table : bool
         Only if the lease table exists (before migrating: a database not yet migrated to it
         is taken after the migration).
+    on_lost : callable or None
+        Called (from the renewing thread) when the lease is found taken over: ``antid serve``
+        stops then.
 
     Returns
     -------
@@ -214,7 +224,7 @@ def acquire_lease(url: str, store: Path, *, if_table: bool = False) -> bool:
     with _HELD_LOCK:
         if url in _HELD:
             return False
-        lease = ServerLease(url, store)
+        lease = ServerLease(url, store, on_lost)
         try:
             if if_table and not lease.table_exists():
                 lease._db.dispose()
@@ -225,6 +235,24 @@ def acquire_lease(url: str, store: Path, *, if_table: bool = False) -> bool:
             raise
         _HELD[url] = lease
         return True
+
+
+def lease_lost(url: str) -> bool:
+    """Whether this process's lease on ``url`` was taken over by another server.
+
+    Parameters
+    ----------
+    url : str
+        The database URL.
+
+    Returns
+    -------
+    bool
+        False too when this process holds no lease on it.
+    """
+    with _HELD_LOCK:
+        lease = _HELD.get(url)
+    return lease is not None and lease.lost
 
 
 def release_lease(url: str) -> None:

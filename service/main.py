@@ -11,6 +11,7 @@ import ipaddress
 import os
 import socket
 import sys
+from collections.abc import Callable
 
 from sqlalchemy.exc import SQLAlchemyError
 
@@ -18,7 +19,7 @@ from antid.errors import AntidError
 
 from .config import Settings
 from .db import Database
-from .lease import acquire_lease, release_lease
+from .lease import LEASE_TTL_S, acquire_lease, lease_lost, release_lease
 from .store import BlobStore
 
 __all__ = ["SWITCH_INTERVAL_S", "check_port", "is_loopback", "migrate_database", "serve"]
@@ -27,6 +28,7 @@ __all__ = ["SWITCH_INTERVAL_S", "check_port", "is_loopback", "migrate_database",
 # (Python's default: 5 ms). A database read in the thread pool gives the GIL up and takes it
 # back dozens of times, and with the loop busy each take can wait the whole interval.
 SWITCH_INTERVAL_S = 0.0005
+STARTUP_FAILURE = 3   # uvicorn's exit status when the app does not start
 
 
 def is_loopback(host: str) -> bool:
@@ -124,7 +126,9 @@ def serve(settings: Settings, host: str = "127.0.0.1", port: int = 8000, log_lev
     ------
     AntidError
         A non-loopback ``host`` without a token, another server holds the store or the
-        database, the database cannot be opened, the port is taken.
+        database, the database cannot be opened, the port is taken; or, after serving, another
+        server took the database over (this one's lease had expired: frozen, cut off), which
+        stopped this one.
     """
     import uvicorn
 
@@ -136,24 +140,37 @@ def serve(settings: Settings, host: str = "127.0.0.1", port: int = 8000, log_lev
     settings.store.mkdir(parents=True, exist_ok=True)
     store = BlobStore(settings.store)
     store.lock()   # held while serving: the app's startup finds it taken by this process
+    server = uvicorn.Server(uvicorn.Config(create_app(settings, host=host), host=host, port=port,
+                                           log_level=log_level))
+
+    def stop() -> None:
+        # as Ctrl-C: no new connections, requests in progress finished, the workers stopped
+        # (their writes are fenced by their jobs' attempts)
+        server.should_exit = True
+
     leased = False
     try:
         # so is the database's lease: before a migration, which a second server must not run
-        leased = _take_lease(settings, if_table=True)
+        leased = _take_lease(settings, stop, if_table=True)
         migrate_database(settings)
-        leased = leased or _take_lease(settings)
+        leased = leased or _take_lease(settings, stop)
         check_port(host, port)
         sys.setswitchinterval(SWITCH_INTERVAL_S)
-        uvicorn.run(create_app(settings, host=host), host=host, port=port, log_level=log_level)
+        server.run()
+        if lease_lost(settings.db_url):
+            raise AntidError(f"--db: another antid serve took the database over while this one did not renew its "
+                             f"lease (frozen or cut off for {LEASE_TTL_S:g} s); stopped")
+        if not server.started:
+            sys.exit(STARTUP_FAILURE)   # as uvicorn.run: the app's startup failed, and uvicorn said why
     finally:
         if leased:
             release_lease(settings.db_url)
         store.unlock()
 
 
-def _take_lease(settings: Settings, if_table: bool = False) -> bool:
+def _take_lease(settings: Settings, on_lost: Callable[[], None], if_table: bool = False) -> bool:
     try:
-        return acquire_lease(settings.db_url, settings.store, if_table=if_table)
+        return acquire_lease(settings.db_url, settings.store, if_table=if_table, on_lost=on_lost)
     except SQLAlchemyError as exc:
         reason = str(getattr(exc, "orig", None) or exc).strip().splitlines()[0]
         raise AntidError(f"--db: cannot open the database: {reason}") from None

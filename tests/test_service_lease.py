@@ -137,11 +137,12 @@ def test_a_crashed_servers_lease_on_this_machine_is_taken_at_once(lease_db, tmp_
 
 def test_a_frozen_server_that_lost_its_lease_says_so(lease_db, tmp_path, monkeypatch, caplog):
     monkeypatch.setattr(lease_mod, "RENEW_S", 0.05)
-    first = ServerLease(lease_db, tmp_path / "a")
+    stopped = threading.Event()
+    first = ServerLease(lease_db, tmp_path / "a", on_lost=stopped.set)
     first.acquire()
     _set(lease_db, holder="someone-else")   # taken over while it was frozen past the TTL
     first._thread.join(5)
-    assert first.lost and "taken over by another server" in caplog.text
+    assert first.lost and stopped.is_set() and "taken over by another server" in caplog.text
     first.release()
     assert _row(lease_db).holder == "someone-else"   # not deleted: not its lease
 
@@ -186,3 +187,23 @@ def test_lease_table_is_in_the_schema(lease_db):
     finally:
         db.dispose()
     assert Path(lease_mod.__file__).name == "lease.py"
+
+
+@pytest.mark.slow
+def test_a_server_whose_database_is_taken_over_stops(tmp_path):
+    from _service_server import Server, alive
+
+    from service.config import database_url
+
+    server = Server(tmp_path / "store", workers=1).start()
+    try:
+        helpers = server.children(helpers=True)
+        _set(database_url(None, server.store), holder="someone-else")   # as if it had been frozen past the TTL
+        server.proc.wait(lease_mod.RENEW_S + 30)
+        assert server.proc.returncode != 0
+        out = server.output()
+        assert "taken over by another server" in out and "error: --db: another antid serve took the database" in out
+        assert not alive(helpers)
+        assert _row(database_url(None, server.store)).holder == "someone-else"   # not deleted: not its lease
+    finally:
+        server.stop()
