@@ -20,6 +20,7 @@ from antid.errors import AntidError
 from .config import Settings
 from .db import Database
 from .lease import LEASE_TTL_S, acquire_lease, lease_lost, release_lease
+from .protocol import HeadTimeoutProtocol
 from .store import BlobStore
 
 __all__ = ["SWITCH_INTERVAL_S", "check_port", "is_loopback", "migrate_database", "serve"]
@@ -141,7 +142,7 @@ def serve(settings: Settings, host: str = "127.0.0.1", port: int = 8000, log_lev
     store = BlobStore(settings.store)
     store.lock()   # held while serving: the app's startup finds it taken by this process
     server = uvicorn.Server(uvicorn.Config(create_app(settings, host=host), host=host, port=port,
-                                           log_level=log_level))
+                                           log_level=log_level, http=HeadTimeoutProtocol))
 
     def stop() -> None:
         # as Ctrl-C: no new connections, requests in progress finished, the workers stopped
