@@ -380,8 +380,10 @@ class _Scan:
     """State of one pass: channels, sinks, metadata."""
 
     def __init__(self, path: str, size: int, selectors: Sequence[Selector] | None, limits: DecodeLimits,
-                 tell: Callable[[], int]) -> None:
+                 tell: Callable[[], int], decode: bool = True) -> None:
         self.path, self.size = path, size
+        self.decode = decode
+        self.ends: dict[int, list] = {}   # not decoding: channel id -> [first time, data, last time, data]
         self.limits, self.budget, self.decoded = limits, limits.budget(size), 0
         self.tell = tell  # the file's position: just past the record being handled
         self.all = selectors is None
@@ -434,8 +436,28 @@ class _Scan:
             raise FieldLogError(f"{self.path}: message for unknown channel id {channel_id} at log_time {log_time} ns")
         info.message_count += 1
         sink = self.sinks.get(channel_id)
-        if sink is not None:
+        if sink is None:
+            return
+        if self.decode:
             sink.add(log_time, data)
+            return
+        ends = self.ends.get(channel_id)
+        if ends is None:
+            self.ends[channel_id] = [log_time, data, log_time, data]
+        elif log_time < ends[0]:
+            ends[0:2] = log_time, data
+        elif log_time >= ends[2]:
+            ends[2:4] = log_time, data
+
+    def decode_ends(self) -> None:
+        """Not decoding every message: decode each channel's first and last (by log time), which
+        give its time span."""
+        for channel_id, (t_first, first, t_last, last) in self.ends.items():
+            sink = self.sinks[channel_id]
+            sink.add(t_first, first)
+            if last is not first:
+                sink.add(t_last, last)
+            sink.flush()
 
     def chunk(self, chunk: Chunk) -> None:
         """The records of one chunk.
@@ -509,6 +531,18 @@ class _Scan:
                 self.has_summary = record.summary_start != 0
 
 
+class _Reader(StreamReader):
+    """mcap's ``StreamReader`` that passes over message index records unparsed (their bytes
+    still count in the data section's CRC): nothing here reads them, and mcap parses their
+    entries one ``read8`` at a time, a third of a structural pass over a block log."""
+
+    def _read_record(self, opcode: int, length: int):
+        if opcode == Opcode.MESSAGE_INDEX:
+            self._stream.read(length)
+            return None
+        return super()._read_record(opcode, length)
+
+
 def _decompress(path: str, chunk: Chunk, where: str) -> bytes:
     """A chunk's records, CRC-checked (as mcap's ``get_chunk_data_stream``, returning bytes),
     never more than its declared size + 1 bytes of them."""
@@ -539,20 +573,6 @@ def _decompress(path: str, chunk: Chunk, where: str) -> bytes:
         raise FieldLogError(f"{path}: corrupt chunk (size or CRC mismatch) with messages from "
                             f"log_time {chunk.message_start_time} ns")
     return data
-
-
-class _IndexSkippingReader(StreamReader):
-    """mcap's StreamReader with the data section's MessageIndex records read as bytes, not parsed.
-
-    A scan never uses them (it reads every chunk in order), and parsing one reads each of its
-    entries' two integers separately: 2 × 10⁵ calls a pass over a 1 kHz × 1 h log. Their bytes
-    are still read, so the data section's CRC still covers them."""
-
-    def _read_record(self, opcode: int, length: int):
-        if opcode == Opcode.MESSAGE_INDEX:
-            self._stream.read(length)
-            return None
-        return super()._read_record(opcode, length)
 
 
 def _check_frame(path: str, f) -> int:
@@ -598,7 +618,8 @@ def _collect(scan: _Scan) -> dict[str, Series]:
 
 
 def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
-             progress: Progress | None = None, *, limits: DecodeLimits | None = None) -> LogScan:
+             progress: Progress | None = None, *, limits: DecodeLimits | None = None,
+             decode: bool = True) -> LogScan:
     """Read a field log in one pass.
 
     Parameters
@@ -612,6 +633,11 @@ def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
         Called with (fraction of the file read, "reading") after each chunk.
     limits
         How much the chunks may decompress to; None: :meth:`DecodeLimits.from_env`.
+    decode
+        False: every chunk is still decompressed (within ``limits``) and its records walked and
+        counted, but of the selected signals only each channel's first and last message is
+        decoded, so the series hold those alone: the structure and the time span of the log
+        at a fraction of the cost of decoding every message.
 
     Raises
     ------
@@ -627,8 +653,8 @@ def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
         raise FieldLogError(f"{path}: cannot open: {exc.strerror or exc}") from None
     with f:
         size = _check_frame(path, f)
-        scan = _Scan(path, size, selectors, limits, f.tell)
-        reader = _IndexSkippingReader(f, emit_chunks=True, validate_crcs=True, record_size_limit=size)
+        scan = _Scan(path, size, selectors, limits, f.tell, decode)
+        reader = _Reader(f, emit_chunks=True, validate_crcs=True, record_size_limit=size)
 
         def records():
             for record in reader.records:
@@ -639,6 +665,7 @@ def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
         try:
             scan.records(records())
             end = f.tell()
+            scan.decode_ends()
         except FieldLogError:
             raise
         except _DAMAGE as exc:

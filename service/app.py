@@ -26,14 +26,17 @@ from antid import __version__
 from antid.errors import AntidError
 
 from .api.deps import LOOPBACK_NAMES, Services
-from .api.main import api_router
+from .api.main import include_api
 from .api.routes import health
 from .config import Settings
 from .db import Database
+from .descriptions import Descriptions
 from .jobs import JobRunner
 from .labels import one_line
 from .lease import acquire_lease, release_lease
 from .middleware import BoundedBodies
+from .offload import Offload
+from .plots import Plots
 from .store import DISK_FULL, BlobStore
 from .web.router import router as web_router
 
@@ -132,11 +135,17 @@ def _lifespan(settings: Settings):
                 await run_in_threadpool(db.migrate)
                 leased = leased or await run_in_threadpool(acquire_lease, settings.db_url, settings.store)
                 runner = JobRunner(db, store, settings.workers, settings.shutdown_grace_s)
-                app.state.services = Services(settings, db, store, runner)
+                offload = Offload()
+                svc = Services(settings, db, store, runner, offload, Plots(offload), Descriptions(db, store, offload))
+                app.state.services = svc
                 await run_in_threadpool(runner.start)   # the first pool may start the fork server
+                offload.start()
                 try:
                     yield
                 finally:
+                    svc.plots.cancel()
+                    svc.descriptions.cancel()
+                    await run_in_threadpool(offload.shutdown)
                     await run_in_threadpool(runner.shutdown)
             finally:
                 if leased:
@@ -154,7 +163,16 @@ def _add_docs(app: FastAPI) -> None:
     from fastapi import Depends
     from fastapi.openapi.docs import get_swagger_ui_html
 
-    from service.api.deps import require_token
+    from service.api.deps import document_auth, require_token
+
+    generate = app.openapi
+
+    def openapi() -> dict:
+        if app.openapi_schema is None:   # FastAPI's, made once, with what require_token reads
+            app.openapi_schema = document_auth(generate())
+        return app.openapi_schema
+
+    app.openapi = openapi
 
     @app.get("/openapi.json", include_in_schema=False, dependencies=[Depends(require_token)])
     async def openapi_document() -> JSONResponse:
@@ -194,6 +212,6 @@ def create_app(settings: Settings, host: str = "127.0.0.1") -> FastAPI:
     app.add_middleware(BoundedBodies)
     _add_error_handlers(app)
     app.include_router(health.router)
-    app.include_router(api_router)
+    include_api(app)
     app.include_router(web_router)   # the page at /: service.web
     return app

@@ -10,6 +10,8 @@ from __future__ import annotations
 import ipaddress
 import os
 import socket
+import sys
+from collections.abc import Callable
 
 from sqlalchemy.exc import SQLAlchemyError
 
@@ -17,10 +19,17 @@ from antid.errors import AntidError
 
 from .config import Settings
 from .db import Database
-from .lease import acquire_lease, release_lease
+from .lease import LEASE_TTL_S, acquire_lease, lease_lost, release_lease
+from .protocol import HeadTimeoutProtocol
 from .store import BlobStore
 
-__all__ = ["check_port", "is_loopback", "migrate_database", "serve"]
+__all__ = ["SWITCH_INTERVAL_S", "check_port", "is_loopback", "migrate_database", "serve"]
+
+# How long the event loop's thread may keep the GIL while a handler's thread waits for it
+# (Python's default: 5 ms). A database read in the thread pool gives the GIL up and takes it
+# back dozens of times, and with the loop busy each take can wait the whole interval.
+SWITCH_INTERVAL_S = 0.0005
+STARTUP_FAILURE = 3   # uvicorn's exit status when the app does not start
 
 
 def is_loopback(host: str) -> bool:
@@ -118,7 +127,9 @@ def serve(settings: Settings, host: str = "127.0.0.1", port: int = 8000, log_lev
     ------
     AntidError
         A non-loopback ``host`` without a token, another server holds the store or the
-        database, the database cannot be opened, the port is taken.
+        database, the database cannot be opened, the port is taken; or, after serving, another
+        server took the database over (this one's lease had expired: frozen, cut off), which
+        stopped this one.
     """
     import uvicorn
 
@@ -130,23 +141,37 @@ def serve(settings: Settings, host: str = "127.0.0.1", port: int = 8000, log_lev
     settings.store.mkdir(parents=True, exist_ok=True)
     store = BlobStore(settings.store)
     store.lock()   # held while serving: the app's startup finds it taken by this process
+    server = uvicorn.Server(uvicorn.Config(create_app(settings, host=host), host=host, port=port,
+                                           log_level=log_level, http=HeadTimeoutProtocol))
+
+    def stop() -> None:
+        # as Ctrl-C: no new connections, requests in progress finished, the workers stopped
+        # (their writes are fenced by their jobs' attempts)
+        server.should_exit = True
+
     leased = False
     try:
         # so is the database's lease: before a migration, which a second server must not run
-        leased = _take_lease(settings, if_table=True)
+        leased = _take_lease(settings, stop, if_table=True)
         migrate_database(settings)
-        leased = leased or _take_lease(settings)
+        leased = leased or _take_lease(settings, stop)
         check_port(host, port)
-        uvicorn.run(create_app(settings, host=host), host=host, port=port, log_level=log_level)
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
+        server.run()
+        if lease_lost(settings.db_url):
+            raise AntidError(f"--db: another antid serve took the database over while this one did not renew its "
+                             f"lease (frozen or cut off for {LEASE_TTL_S:g} s); stopped")
+        if not server.started:
+            sys.exit(STARTUP_FAILURE)   # as uvicorn.run: the app's startup failed, and uvicorn said why
     finally:
         if leased:
             release_lease(settings.db_url)
         store.unlock()
 
 
-def _take_lease(settings: Settings, if_table: bool = False) -> bool:
+def _take_lease(settings: Settings, on_lost: Callable[[], None], if_table: bool = False) -> bool:
     try:
-        return acquire_lease(settings.db_url, settings.store, if_table=if_table)
+        return acquire_lease(settings.db_url, settings.store, if_table=if_table, on_lost=on_lost)
     except SQLAlchemyError as exc:
         reason = str(getattr(exc, "orig", None) or exc).strip().splitlines()[0]
         raise AntidError(f"--db: cannot open the database: {reason}") from None

@@ -18,20 +18,22 @@ import re
 from dataclasses import dataclass, field
 from typing import Annotated, Any, TypeVar
 
-from fastapi import Depends, Header, HTTPException, Query, Request
-from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from fastapi import Depends, HTTPException, Query, Request
 from sqlalchemy.orm import Session
 
 from ..config import Settings
 from ..db import Database
+from ..descriptions import Descriptions
 from ..jobs import JobRunner
+from ..offload import Offload
+from ..plots import Plots
 from ..schemas import ErrorOut
 from ..store import BlobStore
 from ..trend import Digest
 from ..web.session import COOKIE, check_cookie_request, valid_session
 
 __all__ = ["ERRORS", "LOOPBACK_NAMES", "MAX_OFFSET", "WRITE_CONTENT_TYPES", "Limit", "Offset", "Services",
-           "SvcDep", "get_or_404", "get_services", "require_token"]
+           "SvcDep", "document_auth", "get_or_404", "get_services", "require_token"]
 
 MAX_OFFSET = 2**53       # list offsets: the databases' integers overflow far above, and no store is near it
 
@@ -50,6 +52,8 @@ ERRORS: dict[int | str, dict[str, Any]] = {
     404: {"model": ErrorOut, "description": "no such resource"},
     422: {"model": ErrorOut, "description": "bad log or parameters"},
     507: {"model": ErrorOut, "description": "the store's or the database's disk is full: nothing was stored"},
+    503: {"model": ErrorOut, "description": "a plot or an upload's check ran out of time, or its helper process "
+                                            "died, or the server is stopping: try again"},
 }
 
 Limit = Annotated[int, Query(ge=1, le=1000)]
@@ -72,6 +76,12 @@ class Services:
         The log store.
     runner : JobRunner
         The identification workers.
+    offload : Offload
+        The helper processes (plots, upload checks: ``service.offload``).
+    plots : Plots
+        The models' plots, kept by model (``service.plots``).
+    descriptions : Descriptions
+        The logs' full descriptions, made after their uploads (``service.descriptions``).
     model_json : dict[str, bytes]
         Model id -> its document serialised (a model never changes once written).
     digests : dict[str, Digest]
@@ -82,8 +92,22 @@ class Services:
     db: Database
     store: BlobStore
     runner: JobRunner
+    offload: Offload
+    plots: Plots
+    descriptions: Descriptions
     model_json: dict[str, bytes] = field(default_factory=dict)
     digests: dict[str, Digest] = field(default_factory=dict)
+
+    def forget_model(self, model_id: str) -> None:
+        """Drop what is kept of a deleted model: its document and its plots.
+
+        Parameters
+        ----------
+        model_id : str
+            The model.
+        """
+        self.model_json.pop(model_id, None)
+        self.plots.forget(model_id)
 
 
 async def get_services(request: Request) -> Services:  # async: trivial dependencies skip the thread pool
@@ -103,7 +127,36 @@ async def get_services(request: Request) -> Services:  # async: trivial dependen
 
 
 SvcDep = Annotated[Services, Depends(get_services)]
-_bearer = HTTPBearer(auto_error=False, description="the server's token (ANTID_TOKEN or --token-file)")
+
+# what require_token reads, as FastAPI documented it when they were its parameters
+_BEARER_SCHEME = {"type": "http", "scheme": "bearer", "description": "the server's token (ANTID_TOKEN or --token-file)"}
+_MARK = "any value: marks a write as not from a web page (a multipart upload to a server without a token needs it)"
+_MARK_HEADER = {"name": "x-antid-request", "in": "header", "required": False, "description": _MARK,
+                "schema": {"anyOf": [{"type": "string"}, {"type": "null"}], "description": _MARK,
+                           "title": "X-Antid-Request"}}
+
+
+def document_auth(schema: dict[str, Any]) -> dict[str, Any]:
+    """Add to an OpenAPI document what :func:`require_token` reads on every ``/v1`` route: the
+    bearer token (security scheme ``HTTPBearer``) and the ``X-Antid-Request`` header.
+
+    Parameters
+    ----------
+    schema : dict
+        The document FastAPI made, changed in place.
+
+    Returns
+    -------
+    dict
+        ``schema``.
+    """
+    schema.setdefault("components", {}).setdefault("securitySchemes", {})["HTTPBearer"] = _BEARER_SCHEME
+    for path, item in schema.get("paths", {}).items():
+        if path.startswith("/v1/"):
+            for operation in item.values():
+                operation["security"] = [{"HTTPBearer": []}]
+                operation.setdefault("parameters", []).append(dict(_MARK_HEADER))
+    return schema
 
 
 def _host_name(host: str) -> str:
@@ -132,24 +185,19 @@ def _check_unauthenticated(request: Request, marked: bool) -> None:
                                      f"(got {mime or 'none'!r})")
 
 
-async def require_token(request: Request,
-                        credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
-                        x_antid_request: Annotated[str | None, Header(
-                            description="any value: marks a write as not from a web page (a multipart upload "
-                                        "to a server without a token needs it)")] = None) -> None:
+async def require_token(request: Request) -> None:
     """Refuse the request unless it carries the server's bearer token (if it has one) or the
     page's session cookie (``service.web.session``: then also from this server's own page), or,
     without a token, unless it passes the checks against cross-origin and rebound requests.
+
+    It reads the headers itself (``Authorization`` strictly: ``Bearer``, one space, the token;
+    ``X-Antid-Request``): as FastAPI parameters they cost a fifth of a model fetch. The OpenAPI
+    document says what it reads (:func:`document_auth`).
 
     Parameters
     ----------
     request : Request
         The request.
-    credentials : HTTPAuthorizationCredentials or None
-        Its ``Authorization`` header as FastAPI parses it (for the OpenAPI document; the header
-        itself is parsed strictly here: ``Bearer``, one space, the token).
-    x_antid_request : str or None
-        The ``X-Antid-Request`` header.
 
     Raises
     ------
@@ -159,7 +207,7 @@ async def require_token(request: Request,
     """
     token = request.app.state.services.settings.token
     if token is None:
-        _check_unauthenticated(request, x_antid_request is not None)
+        _check_unauthenticated(request, "x-antid-request" in request.headers)
         return
     header = request.headers.get("authorization")
     if header is None and valid_session(token, request.cookies.get(COOKIE)):   # the page (service.web)

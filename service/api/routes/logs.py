@@ -1,9 +1,10 @@
 """``/v1/logs``: upload, list, describe and delete field logs; start an identification of one.
 
-Uploads are streamed to the store (``service.uploads``), validated by the log reader
-(``fieldlogs.inspect_log``) and only then recorded; the same bytes give the same log, and
-restore its blob if the store lost or damaged it. A log that models or jobs refer to is
-deleted only with them (``?cascade=true``); otherwise 409 names them.
+Uploads are streamed to the store (``service.uploads``), checked by the log reader in a
+helper process (``fieldlogs.check_log``: every chunk, not every message) and only then
+recorded, their signals described just after (``service.descriptions``); the same bytes give
+the same log, and restore its blob if the store lost or damaged it. A log that models or jobs
+refer to is deleted only with them (``?cascade=true``); otherwise 409 names them.
 """
 from __future__ import annotations
 
@@ -20,7 +21,9 @@ from starlette.requests import ClientDisconnect
 
 import fieldlogs
 
+from ...descriptions import PENDING
 from ...labels import one_line, relabel
+from ...offload import log_seconds
 from ...schemas import ConflictOut, ErrorOut, IdentifyIn, JobCreated, LogOut
 from ...store import TempBlob
 from ...tables import JobRow, LogRow, ModelRow
@@ -41,32 +44,35 @@ UPLOAD_BODY = {"requestBody": {"required": True, "content": {
 }}}
 
 
-def _inspect(path: str, name: str) -> dict[str, Any]:
-    """The reader's report on an upload, naming it ``name`` instead of its temporary path.
+async def _check(svc: Services, blob: TempBlob, name: str) -> dict[str, Any]:
+    """The reader's check of an upload (``fieldlogs.check_log``, in a helper process: decoding
+    limits hold there, not in the web process), naming it ``name`` instead of its temporary path.
 
     A bad log is the client's fault (422, the reader's one-line message); anything but
     a ValueError from the reader is a bug in it and stays a 500.
     """
+    path = str(blob.path)
     try:
-        info = fieldlogs.inspect_log(path).to_dict()
+        info = await svc.offload.run("the upload's check", fieldlogs.check_log, path, timeout=log_seconds(blob.size))
     except ValueError as exc:  # FieldLogError
         raise HTTPException(422, one_line(exc, {path: name})) from None
-    return relabel(info, {path: name})
+    return {**relabel(info.to_dict(), {path: name}), PENDING: False}
 
 
-def _store_log(svc: Services, blob: TempBlob, filename: str | None) -> LogOut:
-    """Finish a received upload: known bytes give the known log (and restore its blob if the
-    store lost or damaged it); new ones are validated by the reader, made durable in the
-    store, and only then recorded."""
-    sha = blob.finish()
+def _known_log(svc: Services, blob: TempBlob, sha: str) -> LogOut | None:
+    """Known bytes give the known log (and restore its blob if the store lost or damaged it)."""
     with svc.db.read() as s:
         existing = s.scalar(select(LogRow).where(LogRow.sha256 == sha))
-    if existing is not None:
-        with svc.store.mutex:
-            if svc.store.check(sha, existing.size).state != "ok":
-                blob.commit(replace=True)   # the upload's bytes are the right ones: their hash is the id
-        return LogOut.from_row(existing, stored="ok")
-    info = _inspect(str(blob.path), filename or "upload")
+    if existing is None:
+        return None
+    with svc.store.mutex:
+        if svc.store.check(sha, existing.size).state != "ok":
+            blob.commit(replace=True)   # the upload's bytes are the right ones: their hash is the id
+    return LogOut.from_row(existing, stored="ok")
+
+
+def _record_log(svc: Services, blob: TempBlob, sha: str, info: dict[str, Any], filename: str | None) -> LogOut:
+    """Make a checked upload durable in the store, and only then record it."""
     row = LogRow(id=sha[:32], sha256=sha, size=blob.size, channels=info.get("channels") or [],
                  duration_s=info.get("duration_s"), meta=info.get("metadata") or {}, info=info, filename=filename)
     with svc.store.mutex:   # a delete of the same bytes cannot unlink the blob between commit and row
@@ -88,9 +94,10 @@ def _store_log(svc: Services, blob: TempBlob, filename: str | None) -> LogOut:
 @router.post("", status_code=201, response_model=LogOut, openapi_extra=UPLOAD_BODY,
              responses={408: {"model": ErrorOut, "description": "the body stalled (nothing for 30 s)"},
                         413: {"model": ErrorOut, "description": "larger than --max-upload"}, 422: ERRORS[422],
-                        507: ERRORS[507]})
+                        503: ERRORS[503], 507: ERRORS[507]})
 async def upload_log(request: Request, svc: SvcDep) -> LogOut:
     """Store a field log (raw body or multipart field ``file``); the same bytes give the same id.
+    Its ``signals`` are described just after (``GET /v1/logs/{id}`` waits for them).
     """
     blob = await run_in_threadpool(svc.store.temp)
     try:
@@ -103,9 +110,16 @@ async def upload_log(request: Request, svc: SvcDep) -> LogOut:
         except ClientDisconnect:   # the client went away mid-upload: nothing to answer, nothing stored
             log.info("upload aborted by the client after %d bytes", blob.size)
             raise HTTPException(400, "the upload was aborted by the client") from None
-        return await run_in_threadpool(_store_log, svc, blob, filename)
+        sha = await run_in_threadpool(blob.finish)
+        out = await run_in_threadpool(_known_log, svc, blob, sha)
+        if out is not None:
+            return out
+        info = await _check(svc, blob, filename or "upload")
+        out = await run_in_threadpool(_record_log, svc, blob, sha, info, filename)
     finally:
         await run_in_threadpool(blob.discard)  # no-op once committed
+    svc.descriptions.start(out.id)
+    return out
 
 
 @router.get("", response_model=list[LogOut])
@@ -118,10 +132,15 @@ def list_logs(svc: SvcDep, limit: Limit = 100, offset: Offset = 0) -> list[LogOu
 
 
 @router.get("/{log_id}", response_model=LogOut, responses={404: ERRORS[404]})
-def get_log(log_id: str, svc: SvcDep) -> LogOut:
+async def get_log(log_id: str, svc: SvcDep) -> LogOut:
     """One stored log, described as ``antid inspect --json`` does, and whether the store holds its bytes
     (``stored``; ``store_error`` says what is wrong: upload the same log again to restore them).
     """
+    await svc.descriptions.ready([log_id])
+    return await run_in_threadpool(_log_out, svc, log_id)
+
+
+def _log_out(svc: Services, log_id: str) -> LogOut:
     with svc.db.read() as s:
         row = get_or_404(s, LogRow, log_id, "log")
     found = svc.store.check(row.sha256, row.size)
@@ -164,13 +183,15 @@ def delete_log(log_id: str, svc: SvcDep, cascade: Annotated[bool, Query(
             sha = row.sha256
         svc.store.remove(sha)   # after the rows: a crash between leaves a blob without a row, not the reverse
     for model_id in models:
-        svc.model_json.pop(model_id, None)
+        svc.forget_model(model_id)
     return Response(status_code=204)
 
 
 @router.post("/{log_id}/identify", status_code=202, response_model=JobCreated,
              responses={404: ERRORS[404], 422: ERRORS[422], 507: ERRORS[507]})
-def identify(log_id: str, svc: SvcDep, body: Annotated[IdentifyIn | None, Body()] = None) -> JobCreated:
+async def identify(log_id: str, svc: SvcDep, body: Annotated[IdentifyIn | None, Body()] = None) -> JobCreated:
     """Start identification of a model from the log; poll ``GET /v1/jobs/{job}``.
     """
-    return queue_identification(svc, [log_id], (body or IdentifyIn()).model_dump(exclude_none=True))
+    await svc.descriptions.ready([log_id])   # its signals tell what is refused at once
+    return await run_in_threadpool(queue_identification, svc, [log_id],
+                                   (body or IdentifyIn()).model_dump(exclude_none=True))
