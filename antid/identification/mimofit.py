@@ -852,8 +852,9 @@ def _result(prob: MimoProblem, st: _State, history: list[str]) -> MimoFit:
     except linalg.LinAlgError:
         sd = np.full(len(alpha), np.inf)
     order = np.argsort(st.f)
-    ci_f = np.column_stack([st.f * np.exp(-Z95 * sd[:M]), st.f * np.exp(Z95 * sd[:M])])[order]
-    ci_z = np.column_stack([st.z * np.exp(-Z95 * sd[M:2 * M]), st.z * np.exp(Z95 * sd[M:2 * M])])[order]
+    with np.errstate(over="ignore"):    # a σ of hundreds: an unbounded interval, inf, said by the value
+        ci_f = np.column_stack([st.f * np.exp(-Z95 * sd[:M]), st.f * np.exp(Z95 * sd[:M])])[order]
+        ci_z = np.column_stack([st.z * np.exp(-Z95 * sd[M:2 * M]), st.z * np.exp(Z95 * sd[M:2 * M])])[order]
     # coefficients reordered with the modes
     thetas = []
     lam = _discrete_poles(st.f[order], st.z[order], prob.dt)
