@@ -78,7 +78,12 @@ def test_plots_in_flight_do_not_slow_a_job_lookup_and_a_plot_is_kept(served):
         rendering_s = time.perf_counter() - t
         assert all(r.status_code == 200 and r.content.startswith(b"\x89PNG") for r in replies)
         assert len(lookups) >= 5, (lookups, rendering_s)
-        assert max(lookups) < QUICK_S, (sorted(lookups)[-5:], statistics.median(lookups))
+        # the median and the most of them, not the largest: the test's neighbours on a loaded CI
+        # machine take the core for a moment now and then; a stalled API (311 ms median before
+        # the plots left the web process) fails both
+        slow = sum(x >= QUICK_S for x in lookups)
+        assert statistics.median(lookups) < QUICK_S / 4 and slow <= max(1, len(lookups) // 10), (
+            sorted(lookups)[-5:], statistics.median(lookups))
 
         # the same plot again: the kept PNG, identical and without a rendering
         again = []
