@@ -17,7 +17,6 @@ import numpy as np
 
 import fieldlogs
 from antid.errors import AntidError
-from antid.identification.frf import estimate_frf
 from antid.lru import LRUCache
 
 __all__ = ["MIN_SEGMENT", "measured_frf", "thin_log"]
@@ -93,6 +92,9 @@ def measured_frf(path: str | Path, sha256: str, inputs: Sequence[str], outputs: 
     hit = _cache.get(key)
     if hit is not None:
         return hit
+    # the FRF estimator's scipy.signal is half the web process's start-up: loaded when first asked
+    from antid.identification.frf import estimate_frf
+
     if not inputs or not outputs:
         raise AntidError("the model names no input or output signal")
     rec = fieldlogs.read_signals(str(path), list(dict.fromkeys([*inputs, *outputs])))

@@ -37,8 +37,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
 from antid.errors import AntidError
@@ -49,6 +49,9 @@ UNITS = {
     "N": "1", "k_c": "V/A", "tau_1": "s", "tau_2": "s", "tau_3": "s", "tau_4": "s",
     "tau_5": "s", "tau_6": "s",
 }
+
+if TYPE_CHECKING:
+    import control
 
 
 @dataclass(frozen=True)
@@ -102,6 +105,8 @@ def drive_system(p: DriveParams) -> control.StateSpace:
 
     Inputs ``["rate_cmd", "pinion_rate"]``, outputs ``["gear_torque", "tachometer", "current"]``.
     """
+    import control  # python-control (and matplotlib) only when a model is built
+
     tf = control.tf
     blocks = [
         control.summing_junction(["rate_cmd", "-tachometer"], "rate_error", name="rate_sum"),
@@ -129,6 +134,8 @@ def drive_system(p: DriveParams) -> control.StateSpace:
 
 def current_loop(p: DriveParams) -> control.TransferFunction:
     """Closed current loop, current reference (V, after k_s) to current (A), motor shaft held."""
+    import control  # python-control (and matplotlib) only when a model is built
+
     amp = p.k_r * control.tf([p.tau_4, 1.0], [p.tau_3, 1.0]) * control.tf([1.0], [p.tau_5, 1.0])
     armature = control.tf([1.0], [p.L_a, p.R_a])
     return control.feedback(amp * armature, p.k_c)

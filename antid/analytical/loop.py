@@ -15,7 +15,8 @@ so its column of A is exactly zero: the loop's rate_cmd -> encoder integrator is
 """
 from __future__ import annotations
 
-import control
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from antid import __version__
@@ -28,6 +29,9 @@ from antid.modeldoc import Channel, Mode, ModelDocument, Param, anti_resonances
 
 INPUTS = ["rate_cmd", "wind_torque"]
 OUTPUTS = ["encoder", "tachometer", "current"]
+
+if TYPE_CHECKING:
+    import control
 
 
 def velocity_loop(cfg: AntennaConfig) -> control.StateSpace:
@@ -67,6 +71,8 @@ def velocity_loop(cfg: AntennaConfig) -> control.StateSpace:
     >>> int(np.sum(poles == 0)), bool(np.all(poles[poles != 0].real < 0))      # one integrator, the rest stable
     (1, True)
     """
+    import control  # python-control (and matplotlib) only when a model is built
+
     structure = modal_state_space(cfg.structure_model(), name="structure")
     return control.interconnect([drive_system(cfg.drive), structure], inputs=INPUTS,
                                 outputs=OUTPUTS, name=f"{cfg.name}_{cfg.prefix}_velocity_loop")

@@ -17,12 +17,15 @@ from __future__ import annotations
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
 from antid.errors import AntidError
 from antid.lti import c2d
+
+if TYPE_CHECKING:
+    import control
 
 
 @dataclass
@@ -81,6 +84,8 @@ def modal_state_space(model: ModalModel, name: str | None = None) -> control.Sta
 
     rigid mode, state ``[q_i, q_i']``: ``A_i = [[0, 1], [0, 0]]``, ``C_i = [c_qi, c_vi]`` (2.32).
     """
+    import control  # python-control (and matplotlib) only when a model is built
+
     n = model.omega.size
     A = np.zeros((2 * n, 2 * n))
     B = np.zeros((2 * n, model.Bm.shape[1]))
@@ -136,6 +141,8 @@ def check_sampling(omega: np.ndarray | Sequence[float], dt: float, *, warn: bool
 def discretize(sys: control.StateSpace, dt: float) -> control.StateSpace:
     """Exact zero-order-hold discretisation A_d = e^{A dt}, B_d = int_0^dt e^{A t} B dt (2.33-2.36)
     of a python-control system (:func:`antid.lti.c2d`), its signal names kept."""
+    import control  # python-control (and matplotlib) only when a model is built
+
     return control.ss(*c2d(sys.A, sys.B, sys.C, sys.D, dt), dt, inputs=sys.input_labels, outputs=sys.output_labels,
                       name=sys.name)
 
@@ -153,6 +160,8 @@ def discretize_closed_form(model: ModalModel, dt: float) -> control.StateSpace:
     against the matrix exponential). Rigid mode: A_d = [[1, dt], [0, 1]],
     B_d = [dt^2/2, dt]^T b (exact).
     """
+    import control  # python-control (and matplotlib) only when a model is built
+
     check_sampling(model.omega, dt)
     ct = modal_state_space(model)
     A = np.zeros_like(ct.A)
