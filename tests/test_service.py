@@ -19,7 +19,18 @@ import control
 import numpy as np
 import pytest
 import scipy.signal
-from _service_server import LIMIT, REPO, TOKEN, TOPICS, make_log, nearest_mode, store_files, velocity_loop, wait_job
+from _service_server import (
+    LIMIT,
+    REPO,
+    SERVICE_BACKENDS_PG_SLOW,
+    TOKEN,
+    TOPICS,
+    make_log,
+    nearest_mode,
+    store_files,
+    velocity_loop,
+    wait_job,
+)
 from fastapi.testclient import TestClient
 
 pytestmark = pytest.mark.timeout(300)
@@ -102,6 +113,7 @@ def test_upload_identify_fetch(tmp_path, api, validate_model_document):
     assert r.status_code == 422 and "Nyquist" in r.json()["detail"]
 
 
+@pytest.mark.parametrize("service_db", SERVICE_BACKENDS_PG_SLOW, indirect=True)
 def test_concurrent_uploads_and_identifications(tmp_path, api):
     # requests in flight at once on the app's event loop (TestClient's portal is thread-safe):
     # identical bytes racing give one log, 20 jobs on 2 workers all finish with their own answer
@@ -224,6 +236,7 @@ def test_selectors_neither_given_nor_in_the_log_are_refused_at_once(tmp_path, ap
     assert r.status_code == 202, r.text
 
 
+@pytest.mark.parametrize("service_db", SERVICE_BACKENDS_PG_SLOW, indirect=True)
 def test_a_second_server_on_the_same_store_touches_nothing(api):
     # its startup would clean the live server's uploads in progress and re-queue its jobs; the
     # live one here is the app in this process, the second a real `antid serve`

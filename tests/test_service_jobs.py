@@ -12,7 +12,7 @@ import signal
 import time
 
 import pytest
-from _service_server import alive, make_log, nearest_mode, wait_job, wait_running
+from _service_server import SERVICE_BACKENDS_PG_SLOW, alive, make_log, nearest_mode, wait_job, wait_running
 from fastapi.testclient import TestClient
 from sqlalchemy import update
 
@@ -83,6 +83,7 @@ def test_an_idle_worker_killed_breaks_nothing(tmp_path, one_worker, caplog):
     assert "the worker pool broke; replaced" in caplog.text
 
 
+@pytest.mark.parametrize("db_url", SERVICE_BACKENDS_PG_SLOW, indirect=True)
 def test_jobs_a_dead_server_left_running_are_requeued_at_most_three_times(tmp_path, db_url):
     settings = Settings(store=tmp_path / "store", db=db_url, token=None, workers=1, shutdown_grace_s=0.0)
     log = make_log(tmp_path / "r.mcap", mode_hz=2.4, seed=10).read_bytes()

@@ -12,9 +12,10 @@ import io
 import control
 import numpy as np
 import pytest
-from _service_server import wait_job
+from _service_server import SERVICE_BACKENDS_PG_SLOW, wait_job
 
-pytestmark = pytest.mark.timeout(300)
+# the PostgreSQL variant is in the slow run: the rest of the service suite runs on both backends
+pytestmark = [pytest.mark.timeout(300), pytest.mark.parametrize("service_db", SERVICE_BACKENDS_PG_SLOW, indirect=True)]
 
 AZ, EL = ("/az/rate_cmd", "/az/encoder"), ("/el/rate_cmd", "/el/encoder")
 INPUTS, OUTPUTS = [AZ[0], EL[0]], [AZ[1], EL[1]]

@@ -12,7 +12,7 @@ import time
 
 import httpx
 import pytest
-from _service_server import Server, make_log, wait_job
+from _service_server import SERVICE_BACKENDS_PG_SLOW, Server, make_log, wait_job
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -95,6 +95,7 @@ def test_plots_in_flight_do_not_slow_a_job_lookup_and_a_plot_is_kept(served):
         assert min(again) < min(rendering_s / 8, 0.05), (again, rendering_s)
 
 
+@pytest.mark.parametrize("service_db", SERVICE_BACKENDS_PG_SLOW, indirect=True)
 def test_a_kept_plot_is_counted_and_dropped_with_its_model(api, served, tmp_path):
     from service.tables import ModelRow
 

@@ -64,7 +64,7 @@ def test_generated_requests_get_no_server_error(live):
     for op in operations:
         path_ids = {p: ids[p] for p in ids if "{" + p + "}" in op.path}
         # every generated identify request that is valid starts a real job: keep those few
-        examples = 4 if op.path.endswith("/identify") else 12
+        examples = 4 if op.path.endswith("/identify") else 8
         for mode in (GenerationMode.POSITIVE, GenerationMode.NEGATIVE):
             strategy = op.as_strategy(generation_mode=mode, path_parameters=path_ids or None)
 

@@ -113,6 +113,7 @@ def test_trend_follows_the_gearbox_and_flags_it(api, drifted):
         assert all(abs(b - a) <= service.trend.MODE_TOLERANCE * a for a, b in zip([p["analytical"], *hz], hz))
 
 
+@pytest.mark.parametrize("service_db", SERVICE_BACKENDS_PG_SLOW, indirect=True)
 def test_fleet_lists_the_axis_with_its_latest_model(api, drifted):
     r = api.get("/v1/antennas")
     assert r.status_code == 200, r.text
