@@ -288,6 +288,8 @@ def _loop_log(tmp_path, integrators: int, seed: int = 11):
     return path, G
 
 
+# nothing for the terminal: a double integrator's Kalman design once printed a LinAlgWarning
+@pytest.mark.filterwarnings("error::scipy.linalg.LinAlgWarning")
 @pytest.mark.parametrize("integrators", [0, 1, 2])
 def test_integrator_count_detected_and_modes_accurate(tmp_path, integrators):
     path, G = _loop_log(tmp_path, integrators)

@@ -32,6 +32,7 @@ the numbers in the docstrings refer to the equations written there.
 """
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -620,7 +621,11 @@ def estimate_noise(ss: StateSpaceMatrices, u: np.ndarray | Sequence[np.ndarray],
             else:
                 Rpart[i - g, i - g] = 1.0
                 M = L @ Rpart @ L.T
-            Pi = scipy.linalg.solve_discrete_lyapunov(Abar, M)
+            with warnings.catch_warnings():
+                # Ā of a double integrator's predictor is close to singular in I − Ā⊗Ā: the
+                # solution still enters a least-squares design, scaled below; no terminal line
+                warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+                Pi = scipy.linalg.solve_discrete_lyapunov(Abar, M)
             col = [CAj[0] @ Pi @ C.T + Rpart]
             col += [CAj[j] @ Pi @ C.T - CAj[j - 1] @ L @ Rpart for j in range(1, n_lags)]
             cols.append(np.stack(col).reshape(-1))
