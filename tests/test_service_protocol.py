@@ -51,9 +51,25 @@ def _closed(sock: socket.socket, within: float) -> bool:
 
 
 def _get(sock: socket.socket) -> bytes:
+    """One whole response to a GET: its head, then as many body bytes as it declares (a recv may
+    return the head alone, and the body would be read as the next response's start)."""
     sock.sendall(b"GET / HTTP/1.1\r\nHost: x\r\n\r\n")
     sock.settimeout(5)
-    return sock.recv(1024)
+    data = b""
+    while b"\r\n\r\n" not in data:
+        chunk = sock.recv(1024)
+        if not chunk:
+            return data
+        data += chunk
+    head, body = data.split(b"\r\n\r\n", 1)
+    length = next((int(line.split(b":", 1)[1]) for line in head.split(b"\r\n")
+                   if line.lower().startswith(b"content-length:")), 0)
+    while len(body) < length:
+        chunk = sock.recv(1024)
+        if not chunk:
+            break
+        body += chunk
+    return head + b"\r\n\r\n" + body
 
 
 def test_slow_request_heads_are_cut_off_and_others_served(server):
