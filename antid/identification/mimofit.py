@@ -30,7 +30,6 @@ direct term D; ``rank_one_loss`` says how much of the numerators that drops.
 """
 from __future__ import annotations
 
-import warnings
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -843,11 +842,10 @@ def _result(prob: MimoProblem, st: _State, history: list[str]) -> MimoFit:
     P = prob.n_params(M, len(st.a))
     s2 = st.cost / max(2 * prob.L - P, 1)
     try:
-        # an ill-conditioned JᵀJ is news the intervals tell (a direction the data do not pin
-        # gets a wide one), not a warning for the terminal
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", linalg.LinAlgWarning)
-            cov = s2 * linalg.inv(J.T @ J)
+        # numpy's inverse: an ill-conditioned JᵀJ is news the intervals tell (a direction the
+        # data do not pin gets a wide one), where scipy's prints a LinAlgWarning; silencing that
+        # with warnings.catch_warnings would race the validation running on the other thread
+        cov = s2 * np.linalg.inv(J.T @ J)
         sd = np.sqrt(np.clip(np.diag(cov), 0, None))
     except linalg.LinAlgError:
         sd = np.full(len(alpha), np.inf)
