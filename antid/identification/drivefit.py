@@ -6,7 +6,7 @@ entries (``k_g``, ``J_m``, ...), the structure's rigid-body ``inertia`` and, per
 mode i = 1, 2, ..., ``mode<i>.frequency_hz``, ``mode<i>.damping``, ``mode<i>.modal_mass``.
 For a parameter vector the configuration is rebuilt with ``dataclasses.replace`` and its
 rate_cmd -> encoder response evaluated as the measurement sees it: exact zero-order
-hold at the log's sample time (2.33-2.36, ``scipy.signal.cont2discrete``), then
+hold at the log's sample time (2.33-2.36, ``antid.lti.c2d``), then
 ``C (zI - A_d)^-1 B_d + D`` at z = e^{j 2 pi f dt} on all lines at once
 (:meth:`antid.modeldoc.StateSpaceMatrices.frequency_response`).
 
@@ -24,16 +24,16 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal
 
 from antid.analytical.antennas import AntennaConfig
 from antid.analytical.drive import UNITS as DRIVE_UNITS
 from antid.analytical.loop import INPUTS as LOOP_INPUTS
 from antid.analytical.loop import OUTPUTS as LOOP_OUTPUTS
-from antid.analytical.loop import rate_to_encoder, velocity_loop
+from antid.analytical.loop import velocity_loop
 from antid.errors import IdentificationError
 from antid.identification.frf import FRF
 from antid.identification.greybox import GreyBoxFit, fit_log_parameters, frf_weight
+from antid.lti import c2d
 from antid.modeldoc import Param, StateSpaceMatrices
 
 DEFAULT_PARAMETERS = ("k_g", "J_m")
@@ -181,12 +181,9 @@ def loop_response(cfg: AntennaConfig, f_hz: np.ndarray, dt: float, outputs: Sequ
     numpy.ndarray
         Complex response: (F,) for the encoder alone (rad per rad/s), else (F, len(outputs)).
     """
-    if outputs is None:
-        sys = rate_to_encoder(cfg)
-    else:
-        sys = velocity_loop(cfg)[[LOOP_OUTPUTS.index(o) for o in outputs], LOOP_INPUTS.index("rate_cmd")]
-    Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((sys.A, sys.B, sys.C, sys.D), dt, method="zoh")
-    H = StateSpaceMatrices(Ad, Bd, Cd, Dd).response_matrix(f_hz, dt)[:, :, 0]
+    names = ["encoder"] if outputs is None else list(outputs)
+    sys = velocity_loop(cfg)[[LOOP_OUTPUTS.index(o) for o in names], LOOP_INPUTS.index("rate_cmd")]
+    H = StateSpaceMatrices(*c2d(sys.A, sys.B, sys.C, sys.D, dt)).response_matrix(f_hz, dt)[:, :, 0]
     return H[:, 0] if outputs is None else H
 
 
@@ -299,7 +296,8 @@ def fit_drive(frf: FRF | Sequence[FRF], cfg: AntennaConfig, parameters: Sequence
         keeps.append((one.f >= lo) & (one.f <= hi) & (one.coherence >= min_coherence) & np.isfinite(one.H))
     n_lines = sum(int(k.sum()) for k in keeps)
     if n_lines <= len(parameters):
-        raise IdentificationError(f"only {n_lines} FRF lines in {lo:g}-{hi:g} Hz with coherence >= "
+        where = f"{lo:g}-{hi:g} Hz" if len(frfs) == 1 else "the FRFs' bands"
+        raise IdentificationError(f"only {n_lines} FRF lines in {where} with coherence >= "
                                   f"{min_coherence:g}: too few for {len(parameters)} parameters")
     f = np.unique(np.concatenate([one.f[k] for one, k in zip(frfs, keeps)]))
     at = [np.searchsorted(f, one.f[k]) for one, k in zip(frfs, keeps)]
