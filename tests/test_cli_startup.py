@@ -44,3 +44,17 @@ def test_help_imports_nothing_heavy():
 def test_command_help_imports_nothing_heavy(command):
     result = _run(command, "--help")
     assert result == {"status": 0, "heavy": []}
+
+
+def test_identify_imports_only_what_it_uses(tmp_path):
+    # scipy.signal and scipy.stats cost 0.7 s of scipy 1.17's import (its docstring decorators),
+    # python-control and matplotlib more: identify and its held-out verdict need none of them
+    log = tmp_path / "t.mcap"
+    assert _run("simulate", "dsn34", "-o", str(log), "--duration", "60", "--rate", "100")["status"] == 0
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
+    child = ("import json, sys\nfrom antid_cli import main\nstatus = main(sys.argv[1:])\n"
+             "print(json.dumps({'status': status, 'loaded': sorted(m for m in sys.modules if m in "
+             "('scipy.signal', 'scipy.stats', 'scipy.interpolate', 'control', 'matplotlib'))}))")
+    out = subprocess.run([sys.executable, "-c", child, "identify", str(log), "-o", str(tmp_path / "m.json")],
+                         capture_output=True, text=True, check=True, env=env, cwd=REPO).stdout
+    assert json.loads(out.splitlines()[-1]) == {"status": 0, "loaded": []}

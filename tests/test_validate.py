@@ -17,10 +17,13 @@ from antid.modeldoc import Mode, ModelDocument, channels
 from antid.records import split_records
 from antid.simulate import SensorNoise, simulate_test, write_test
 from antid.validation.verdict import (
+    BAND_FILTER_ORDER,
     CONSISTENT,
     INCONCLUSIVE,
     NOT_CONSISTENT,
     MeasuredModes,
+    band_gain,
+    band_pass,
     comparable,
     ljung_box,
     nrmse_fit,
@@ -173,6 +176,29 @@ def test_nrmse_fit_closed_form_and_ljung_box_on_known_sequences():
     for k in range(1, 5000):             # AR(1), clearly coloured
         ar[k] = 0.5 * ar[k - 1] + e[k]
     assert ljung_box([ar]) < 1e-10
+
+
+@pytest.mark.parametrize("fs, band", [(200.0, (0.05, 20.0)), (10.0, (0.1, 2.0)), (10_000.0, (50.0, 3000.0)),
+                                      (2000.0, (5.0, 999.9))])
+def test_band_pass_is_scipys_butterworth_forward_and_backward(fs, band):
+    # the gain is butter's |H|² (sosfreqz); inside the record the filtered signal is sosfiltfilt's
+    # (they differ only where sosfiltfilt's 27-sample padding leaves its edge transients)
+    from scipy import signal
+    if band[1] < 0.99 * fs / 2:
+        sos = signal.butter(BAND_FILTER_ORDER, band, "bandpass", fs=fs, output="sos")
+    else:
+        sos = signal.butter(BAND_FILTER_ORDER, band[0], "highpass", fs=fs, output="sos")
+    f = np.linspace(0, fs / 2, 1001)
+    np.testing.assert_allclose(band_gain(f, fs, band), np.abs(signal.sosfreqz(sos, f, fs=fs)[1]) ** 2,
+                               rtol=0, atol=1e-9)
+    rng = np.random.default_rng(3)
+    n = 120_000
+    x = 0.01 * np.cumsum(rng.standard_normal(n)) + rng.standard_normal(n)     # a drift and noise
+    inside = slice(n // 4, 3 * n // 4)
+    ref = signal.sosfiltfilt(sos, x)
+    got = band_pass([x, x[: n // 2]], fs, band)
+    assert np.max(np.abs(got[0] - ref)[inside]) < 1e-6 * np.std(ref)
+    assert got[1].shape == (n // 2,)
 
 
 def test_report_goes_into_a_model_document(validate_model_document):

@@ -24,12 +24,24 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
-from scipy import signal
 from scipy.ndimage import median_filter
 
 from antid.errors import IdentificationError
 
 ArrayOrList = np.ndarray | Sequence[np.ndarray]
+
+
+def welch_window(name: str, n: int) -> np.ndarray:
+    """The periodic window ``scipy.signal.get_window(name, n)`` of Welch's segments.
+
+    Hann, the default, is its closed form w[k] = ½ − ½ cos(2πk/n), k = 0..n−1, so the FRF
+    does not import ``scipy.signal`` (half a second of start-up); any other name is scipy's.
+    """
+    if name == "hann":
+        return 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n) / n)
+    import scipy.signal
+
+    return scipy.signal.get_window(name, n)
 
 
 @dataclass
@@ -199,7 +211,7 @@ def welch_spectra(pieces: Sequence[tuple[np.ndarray, np.ndarray]], fs: float, np
         raise IdentificationError(f"records too short for the FRF: need {nperseg + 1} samples, "
                                   f"longest has {max(len(u) for u, _ in pieces)}")
     step = nperseg - int(round(overlap * nperseg))
-    win = signal.get_window(window, nperseg)
+    win = welch_window(window, nperseg)
     # every record's segments in one batch, one FFT of u and one of Δy (scipy's welch and csd
     # would take one each per spectrum and record): scipy's "density" scaling, mean detrend
     U, Y = (np.fft.rfft(win * _detrended_segments(x, nperseg, step), axis=1)

@@ -34,7 +34,6 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.optimize
 
 from antid.errors import IdentificationError
 
@@ -214,6 +213,8 @@ def _cost(model, H, weight, theta) -> float:
 
 
 def _solve(model, H, weight, theta, free, bounds_factor):
+    import scipy.optimize  # here, not at import: start-up
+
     p0 = np.log([theta[n] for n in free])
     span = np.log(bounds_factor)
     fun = _residual(model, H, weight, theta, free)

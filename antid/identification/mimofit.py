@@ -35,7 +35,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import linalg
+from scipy import linalg, special
 from scipy.ndimage import uniform_filter1d
 
 from antid.errors import IdentificationError
@@ -385,8 +385,6 @@ def rank_parts(R: np.ndarray, var: np.ndarray | None, complex_: bool = True, n_l
     >>> len(rank_parts(np.eye(2) + 0j, np.full((2, 2), 1e-6)))          # two independent modes at one pole
     2
     """
-    from scipy.stats import chi2
-
     u, sv, vh = linalg.svd(R, full_matrices=False)
     r = 1
     if var is not None or cost is not None:
@@ -396,7 +394,7 @@ def rank_parts(R: np.ndarray, var: np.ndarray | None, complex_: bool = True, n_l
         while r < len(sv):
             left = R - (u[:, :r] * sv[:r]) @ vh[:r]
             p, m = R.shape[0] - r, R.shape[1] - r
-            need = max(chi2.ppf(0.999, k * p * m), k * (p + m - 1) * np.log(2 * n_lines))
+            need = max(special.chdtri(k * p * m, 0.001), k * (p + m - 1) * np.log(2 * n_lines))
             if cost(left) <= need:
                 break
             r += 1

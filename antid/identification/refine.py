@@ -56,7 +56,7 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import linalg, optimize
+from scipy import linalg
 from scipy.ndimage import uniform_filter1d
 
 from antid.errors import IdentificationError
@@ -1214,6 +1214,8 @@ def output_error_fit(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
     -------
     OutputErrorFit
     """
+    from scipy import optimize  # here, not at import: a fifth of a second of start-up
+
     prob = OutputErrorProblem(A, B, C, D, pieces, dt)
     res = optimize.least_squares(prob.residual, prob.theta0, jac=prob.jacobian, bounds=(prob.lo, prob.hi),
                                  x_scale="jac", max_nfev=max_nfev, method="trf", ftol=ftol)

@@ -35,7 +35,7 @@ from functools import lru_cache
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
-from scipy import linalg, signal
+from scipy import linalg
 
 from antid.errors import IdentificationError
 from antid.lti import StateSpaceMatrices, simulate_discrete
@@ -163,16 +163,45 @@ def decimation_factor(fs: float, f_top: float, ratio: float = 5.0) -> int:
 
 @lru_cache(maxsize=16)
 def _decimation_filter(q: int) -> np.ndarray:
-    """``scipy.signal.decimate``'s FIR filter for factor q (order 20 q, Hamming window)."""
-    return signal.firwin(20 * q + 1, 1.0 / q, window="hamming")
+    """``scipy.signal.decimate``'s FIR filter for factor q: ``firwin(20 q + 1, 1/q, window="hamming")``.
+
+    The windowed sinc h[j] = sinc((j − 10 q)/q) w[j] / q, w the symmetric Hamming window,
+    scaled to unit gain at DC (``firwin``'s ``scale``).
+    """
+    j = np.arange(20 * q + 1) - 10 * q
+    h = np.sinc(j / q) * np.hamming(20 * q + 1)
+    return h / h.sum()
+
+
+def _fir_decimate(x: np.ndarray, h: np.ndarray, q: int) -> np.ndarray:
+    """y[k] = Σ_j h[j] x[q k + c − j], c = (len(h) − 1)/2, x zero outside: the centred filter kept every q-th sample.
+
+    ``scipy.signal.resample_poly(x, 1, q, window=h)``, by its q polyphase branches: with
+    h_r[m] = h[q m + r] and x_b[n] = x[q n + b], y[k] = Σ_r (h_r ∗ x_{b_r})[k + a_r] where
+    c − r = q a_r + b_r, so every product computed is one that is kept.
+    """
+    n = x.shape[-1]
+    n_out = -(-n // q)
+    c = (len(h) - 1) // 2
+    lead = -(-c // q) * q                        # zeros before x, a multiple of q: x_b[n] = x[q n + b − lead]
+    width = lead // q + n_out + (c + q) // q + 1  # branch samples that reach y[0..n_out)
+    xp = np.zeros(x.shape[:-1] + (q * width,))
+    xp[..., lead:lead + n] = x
+    branches = np.ascontiguousarray(xp.reshape(-1, width, q).transpose(0, 2, 1))
+    y = np.zeros((len(branches), n_out))
+    for r in range(min(q, len(h))):
+        a, b = divmod(c - r + lead, q)
+        for row, xb in zip(y, branches[:, b]):
+            row += np.convolve(xb, h[r::q])[a:a + n_out]
+    return y.reshape(x.shape[:-1] + (n_out,))
 
 
 def decimate(x: np.ndarray, q: int) -> np.ndarray:
     """x_d[k] = (h * x)[q k]: the rows of x low-pass filtered (FIR h, zero phase) and kept every q-th sample.
 
     ``scipy.signal.decimate(x, q, ftype="fir", zero_phase=True)`` (h: order 20 q, Hamming),
-    in stages of at most 10 where q factors so (scipy's advice for large factors), by
-    ``scipy.signal.resample_poly`` with each stage's filter designed once per factor.
+    in stages of at most 10 where q factors so (scipy's advice for large factors), each
+    stage's filter designed once per factor.
 
     Parameters
     ----------
@@ -186,9 +215,10 @@ def decimate(x: np.ndarray, q: int) -> np.ndarray:
     numpy.ndarray
         ⌈N/q⌉ samples along the last axis.
     """
+    x = np.asarray(x, float)
     while q > 1:
         step = next((s for s in range(10, 1, -1) if q % s == 0), q)
-        x = signal.resample_poly(x, 1, step, axis=-1, window=_decimation_filter(step))
+        x = _fir_decimate(x, _decimation_filter(step), step)
         q //= step
     return x
 

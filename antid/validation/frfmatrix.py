@@ -31,10 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
-from scipy import signal
 
 from antid.errors import AntidError
-from antid.identification.frf import FRF
+from antid.identification.frf import FRF, welch_window
 
 #: A line where input i keeps less than this fraction of its power once the other inputs are
 #: conditioned out (S_ii·r / S_ii) cannot separate its column: its partial coherence is set to 0.
@@ -177,7 +176,7 @@ def estimate_frf_matrix(u: Sequence[np.ndarray], y: Sequence[np.ndarray], fs: fl
     if not excited.any():
         raise AntidError("no input is excited: every input is constant")
     step = nperseg - int(round(overlap * nperseg))
-    win = signal.get_window("hann", nperseg)
+    win = welch_window("hann", nperseg)
     # one FFT of every window of every channel: u[1:] and Δy as antid.identification.frf
     U, Y = (np.fft.rfft(win * _windows(xs, nperseg, step), axis=-1)
             for xs in ([us[k][1:] for k in used], [np.diff(ys[k], axis=0) for k in used]))

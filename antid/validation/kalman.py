@@ -38,7 +38,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-import scipy.optimize
 
 from antid.errors import AntidError
 from antid.lru import CacheInfo, LRUCache
@@ -583,6 +582,8 @@ def estimate_noise(ss: StateSpaceMatrices, u: np.ndarray | Sequence[np.ndarray],
     B. J. Odelson, M. R. Rajamani, J. B. Rawlings, "A new autocovariance least-squares method
     for estimating noise covariances", Automatica 42 (2006) 303-308.
     """
+    from scipy.optimize import nnls  # here, not at import: start-up
+
     us, ys = _records(u, y)
     A, C = ss.A, ss.C
     n, p = A.shape[0], C.shape[0]
@@ -633,7 +634,7 @@ def estimate_noise(ss: StateSpaceMatrices, u: np.ndarray | Sequence[np.ndarray],
         # columns differ by many orders of magnitude (state vs output units): scale for nnls
         scale = np.linalg.norm(X, axis=0)
         scale[scale == 0] = 1.0
-        theta, _ = scipy.optimize.nnls(X / scale, chat.reshape(-1))
+        theta, _ = nnls(X / scale, chat.reshape(-1))
         theta /= scale
         q, r = theta[:g], np.maximum(theta[g:], np.finfo(float).tiny)
     return NoiseCovariance(G=G, Q_w=np.diag(q + q_floor), R=np.diag(r),
@@ -661,3 +662,4 @@ def kalman_from_data(ss: StateSpaceMatrices, u: np.ndarray | Sequence[np.ndarray
     """
     noise = estimate_noise(ss, u, y, G)
     return SteadyStateKalman.design(ss, noise.Q, noise.R), noise
+

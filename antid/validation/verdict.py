@@ -24,7 +24,7 @@ and a held-out validation part on which every metric is computed:
   sensible model; it is reported for comparison with MATLAB, not judged.
 - innovation whiteness: normalised autocorrelation r_ee(τ), τ = 1..M (M = 25, as MATLAB
   ``resid``), its ±1.96/√N band and the Ljung–Box statistic Q = N(N+2) Σ r_ee(τ)²/(N-τ),
-  p = P(χ²_M > Q) (``scipy.stats.chi2``).
+  p = P(χ²_M > Q) (``scipy.special.chdtrc``).
 - input–innovation cross-correlation r_ue(τ), τ = -M..M, with the ±2.58/√N (99 %) band of
   ``resid``; the test statistic uses τ = 0..M (a model error shows at τ ≥ 0) and the input's
   own autocorrelation Toeplitz matrix R_uu, as lags are correlated when u is coloured
@@ -79,10 +79,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import scipy.fft
 import scipy.linalg
 import scipy.ndimage
-import scipy.signal
-import scipy.stats
+import scipy.special
 
 from antid.errors import AntidError
 from antid.identification.frf import FRF, estimate_frf
@@ -507,7 +507,7 @@ def _rate_label(k: int) -> str:
 
 
 def _p_text(p: float) -> str:
-    return "p < 1e-300" if p == 0 else f"p = {p:.3g}"   # chi2.sf underflows to exactly 0
+    return "p < 1e-300" if p == 0 else f"p = {p:.3g}"   # chdtrc underflows to exactly 0
 
 
 def _num(x: float | None, width: int, digits: int) -> str:
@@ -545,25 +545,52 @@ def simulate_compare(ss: StateSpaceMatrices, u: np.ndarray, y: np.ndarray
 
 
 def band_fit(y: Sequence[np.ndarray], yhat: Sequence[np.ndarray], fs: float, band: tuple[float, float]) -> float:
-    """:func:`nrmse_fit` of y and ŷ both band-passed to ``band`` (Hz), per record.
-
-    Butterworth of order ``BAND_FILTER_ORDER`` run forward and backward (zero phase,
-    ``scipy.signal.sosfiltfilt``); a high-pass where ``band`` reaches the Nyquist frequency.
-    Its s^(2·order) zeros at DC remove a polynomial drift (an integrator's) of lower degree.
-    """
-    lo, hi = band
-    if hi < 0.99 * fs / 2:
-        sos = scipy.signal.butter(BAND_FILTER_ORDER, [lo, hi], btype="bandpass", fs=fs, output="sos")
-    else:
-        sos = scipy.signal.butter(BAND_FILTER_ORDER, lo, btype="highpass", fs=fs, output="sos")
-    filtered = _filtfilt(sos, list(y) + list(yhat))
+    """:func:`nrmse_fit` of y and ŷ both band-passed to ``band`` (Hz), per record (:func:`band_pass`)."""
+    filtered = band_pass(list(y) + list(yhat), fs, band)
     return nrmse_fit(filtered[:len(y)], filtered[len(y):])
 
 
-def _filtfilt(sos: np.ndarray, xs: Sequence[np.ndarray]) -> list[np.ndarray]:
-    """``scipy.signal.sosfiltfilt`` of each record, those of one length in one call (the blocks
-    of a split: one filter pass over all of them instead of a call each)."""
-    return map_by_length(lambda x: scipy.signal.sosfiltfilt(sos, x, axis=-1), xs)
+def band_gain(f: np.ndarray, fs: float, band: tuple[float, float]) -> np.ndarray:
+    """|H(e^{j2πf/fs})|² of the Butterworth band-pass of order ``BAND_FILTER_ORDER`` (``scipy.signal.butter``).
+
+    With Ω = tan(πf/fs) (the bilinear transform's warping), Ω₀² = Ω_lo Ω_hi and B = Ω_hi − Ω_lo::
+
+        |H|² = 1 / (1 + ((Ω² − Ω₀²) / (B Ω))^(2 N))
+
+    and the high-pass 1 / (1 + (Ω_lo/Ω)^(2 N)) where ``band`` reaches the Nyquist frequency.
+    Run forward and backward, the filter's gain is this squared magnitude and its phase zero.
+    """
+    lo, hi = band
+    with np.errstate(divide="ignore"):
+        w = np.tan(np.pi * np.minimum(np.asarray(f, float), fs / 2 * (1 - 1e-12)) / fs)
+        if hi < 0.99 * fs / 2:
+            wl, wh = np.tan(np.pi * lo / fs), np.tan(np.pi * hi / fs)
+            r = (w ** 2 - wl * wh) / ((wh - wl) * w)
+        else:
+            r = np.tan(np.pi * lo / fs) / w
+    return 1.0 / (1.0 + r ** (2 * BAND_FILTER_ORDER))
+
+
+def band_pass(xs: Sequence[np.ndarray], fs: float, band: tuple[float, float]) -> list[np.ndarray]:
+    """Each record filtered by :func:`band_gain` applied forward and backward (zero phase).
+
+    ``scipy.signal.sosfiltfilt`` of the same filter, by FFT: each record is extended at both
+    ends by its odd reflection about the end sample (filtfilt's padding: value and slope
+    continue, so a drift does not step), by 3 fs / f_lo samples — the time the filter's
+    slowest pole takes to decay 1000-fold, so the ends do not wrap round — and zero beyond.
+    Its s^(2·order) zeros at DC remove a polynomial drift (an integrator's) of lower degree.
+    Records of one length go through in one batch.
+    """
+    def run(x: np.ndarray) -> np.ndarray:
+        n = x.shape[-1]
+        pad = int(min(n - 1, np.ceil(3 * fs / band[0])))
+        ext = np.concatenate([2 * x[..., :1] - x[..., pad:0:-1], x,
+                              2 * x[..., -1:] - x[..., -2:-pad - 2:-1]], axis=-1)
+        nfft = scipy.fft.next_fast_len(ext.shape[-1] + pad, real=True)
+        X = scipy.fft.rfft(ext, nfft, axis=-1) * band_gain(np.fft.rfftfreq(nfft, 1 / fs), fs, band)
+        return scipy.fft.irfft(X, nfft, axis=-1)[..., pad:pad + n]
+
+    return map_by_length(run, xs)
 
 
 def _xcov(a: Sequence[np.ndarray], b: Sequence[np.ndarray], lags: np.ndarray) -> np.ndarray:
@@ -589,7 +616,7 @@ def _ljung_box_p(r: np.ndarray, N: int) -> float:
     """Ljung–Box p-value from the autocorrelation r(τ), τ = 0..n_lags, of N samples."""
     n_lags = len(r) - 1
     Q = N * (N + 2) * np.sum(r[1:] ** 2 / (N - np.arange(1, n_lags + 1)))
-    return float(scipy.stats.chi2.sf(Q, n_lags))
+    return float(scipy.special.chdtrc(n_lags, Q))
 
 
 def hosking(e: Sequence[np.ndarray], n_lags: int = N_LAGS) -> float:
@@ -640,7 +667,7 @@ def hosking(e: Sequence[np.ndarray], n_lags: int = N_LAGS) -> float:
     tau = np.arange(1, n_lags + 1)
     terms = np.einsum("tji,jk,tkl,li->t", C[1:], C0inv, C[1:], C0inv)
     Q = N ** 2 * float(np.sum(terms / (N - tau)))
-    return float(scipy.stats.chi2.sf(Q, p * p * n_lags))
+    return float(scipy.special.chdtrc(p * p * n_lags, Q))
 
 
 def mac(a: Sequence[complex], b: Sequence[complex]) -> float:
@@ -682,13 +709,13 @@ def cross_correlation_test(u: Sequence[np.ndarray], e: Sequence[np.ndarray], n_l
     Ruu = scipy.linalg.toeplitz(cu / cu[0])
     rp = r[n_lags:]
     stat = N * rp @ np.linalg.lstsq(Ruu, rp, rcond=1e-10)[0]
-    return r, float(scipy.stats.chi2.sf(stat, n_lags + 1))
+    return r, float(scipy.special.chdtrc(n_lags + 1, stat))
 
 
 def nis_test(nis: np.ndarray, p: int) -> tuple[float, float]:
     """Mean NIS and the two-sided p-value of Σ NIS ~ χ²_{N p}."""
     total, dof = float(np.sum(nis)), len(nis) * p
-    return total / len(nis), float(2 * min(scipy.stats.chi2.cdf(total, dof), scipy.stats.chi2.sf(total, dof)))
+    return total / len(nis), float(2 * min(scipy.special.chdtr(dof, total), scipy.special.chdtrc(dof, total)))
 
 
 def excited_band(frf: FRF, floor_db: float = 20.0) -> tuple[float, float]:
@@ -878,7 +905,7 @@ def _misfit_p(residual: FRF, f: np.ndarray) -> float:
     each line (Bendat & Piersol 9.3), −2 (n_d − 1) ln(1 − γ²) ~ χ²₂; summed over the M lines, χ²_{2M}."""
     g2 = np.clip(np.interp(f, residual.f, residual.coherence), 0, 1 - 1e-15)
     stat = float(np.sum(-2 * (residual.n_averages - 1) * np.log1p(-g2)))
-    return float(scipy.stats.chi2.sf(stat, 2 * f.size))
+    return float(scipy.special.chdtrc(2 * f.size, stat))
 
 
 def _merge_thin(spans: list[tuple[float, float]], count) -> list[tuple[float, float]]:
