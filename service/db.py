@@ -37,13 +37,15 @@ LEGACY_TABLES = frozenset({"logs", "jobs", "models"})   # ...which were these
 MIGRATION_LOCK = 0x616E746964      # PostgreSQL advisory lock key ("antid"): one migrator at a time
 
 
-def make_engine(url: str) -> Engine:
+def make_engine(url: str, pool_size: int = 10, max_overflow: int = 30) -> Engine:
     """An engine for ``url``; SQLite gets WAL, a busy timeout and explicit BEGINs.
 
     Parameters
     ----------
     url : str
         A SQLAlchemy URL (``service.config.database_url``).
+    pool_size, max_overflow : int
+        Connections kept, and opened beyond those when all are in use.
 
     Returns
     -------
@@ -52,8 +54,8 @@ def make_engine(url: str) -> Engine:
         SQLite transactions with ``BEGIN IMMEDIATE``.
     """
     if not url.startswith("sqlite"):
-        return create_engine(url, pool_size=10, max_overflow=30, pool_pre_ping=True)
-    engine = create_engine(url, pool_size=10, max_overflow=30,
+        return create_engine(url, pool_size=pool_size, max_overflow=max_overflow, pool_pre_ping=True)
+    engine = create_engine(url, pool_size=pool_size, max_overflow=max_overflow,
                            connect_args={"timeout": SQLITE_BUSY_TIMEOUT_S, "check_same_thread": False})
 
     @event.listens_for(engine, "connect")
@@ -122,6 +124,7 @@ class Database:
         self.engine = make_engine(url)
         self._read = sessionmaker(self.engine, expire_on_commit=False)
         self._write = sessionmaker(self.engine.execution_options(antid_write=True), expire_on_commit=False)
+        self._loop_engine: Engine | None = None
 
     def migrate(self) -> str:
         """Bring the schema to the newest migration, in one transaction.
@@ -183,6 +186,25 @@ class Database:
             yield session
 
     @contextmanager
+    def loop_read(self) -> Iterator[Session]:
+        """A session for a point read made on the event loop itself, not in the thread pool.
+
+        Under load a trip to the pool waits twice for the loop's turn (the call, then its
+        result), each a round of every busy connection; a primary-key read is shorter than
+        one such wait. Its connection is its own (one, kept), so it never waits for the
+        pool's; use it only from the loop's thread, with no ``await`` inside.
+
+        Returns
+        -------
+        Iterator[Session]
+            A context manager giving the session.
+        """
+        if self._loop_engine is None:
+            self._loop_engine = make_engine(self.url, pool_size=1, max_overflow=0)
+        with Session(self._loop_engine, expire_on_commit=False) as session:
+            yield session
+
+    @contextmanager
     def write(self) -> Iterator[Session]:
         """A session in a write transaction, committed on exit (rolled back on an exception).
 
@@ -195,5 +217,7 @@ class Database:
             yield session
 
     def dispose(self) -> None:
-        """Close the engine's pooled connections."""
+        """Close the engines' pooled connections."""
         self.engine.dispose()
+        if self._loop_engine is not None:
+            self._loop_engine.dispose()

@@ -141,3 +141,26 @@ def test_migrations_ship_with_the_package():
         assert any(fnmatch(f, pat) for pat in patterns), f
     assert INITIAL_REVISION in {s.revision for s in ScriptDirectory(str(MIGRATIONS)).walk_revisions()}
     assert Path(MIGRATIONS).is_dir()
+
+
+def test_loop_read_has_its_own_connection_when_the_pool_is_exhausted(tmp_path, db_url):
+    # the job poll reads on the event loop: it must never wait for the pool the threads hold
+    import time
+
+    from service.tables import JobRow
+
+    (tmp_path / "store").mkdir()
+    db = Database(_settings(tmp_path, db_url).db_url)
+    db.migrate()
+    try:
+        held = [db.engine.connect() for _ in range(db.engine.pool.size() + db.engine.pool._max_overflow)]
+        try:
+            t = time.perf_counter()
+            with db.loop_read() as s:
+                assert s.get(JobRow, "no-such-job") is None
+            assert time.perf_counter() - t < 5.0        # not the pool's 30 s wait
+        finally:
+            for conn in held:
+                conn.close()
+    finally:
+        db.dispose()

@@ -2,11 +2,10 @@
 from __future__ import annotations
 
 from fastapi import APIRouter
-from starlette.concurrency import run_in_threadpool
 
 from ...schemas import JobOut
 from ...tables import JobRow
-from ..deps import ERRORS, Services, SvcDep, get_or_404
+from ..deps import ERRORS, SvcDep, get_or_404
 
 __all__ = ["router"]
 
@@ -17,11 +16,7 @@ router = APIRouter(prefix="/jobs")
 async def get_job(job_id: str, svc: SvcDep) -> JobOut:
     """A job's state, progress and outcome (its model's id once ``done``).
     """
-    # the read alone in the thread pool: a sync route would go there twice (the handler, then the
-    # response's validation), each time waiting for the event loop's turn, which is long under load
-    return await run_in_threadpool(_job, svc, job_id)
-
-
-def _job(svc: Services, job_id: str) -> JobOut:
-    with svc.db.read() as s:
+    # the route clients poll: read on the loop (Database.loop_read), as a sync route or a trip to
+    # the thread pool would wait for the loop's turn, which is long under load
+    with svc.db.loop_read() as s:
         return JobOut.from_row(get_or_404(s, JobRow, job_id, "job"))
