@@ -80,6 +80,7 @@ class Offload:
         self._lock = threading.Lock()
         self._closed = False
         self._pool = self._new_pool()
+        self._started: ProcessPool | None = None    # the pool once a task went in: its workers run
         self._starting: threading.Thread | None = None
 
     def _new_pool(self) -> ProcessPool:
@@ -94,7 +95,21 @@ class Offload:
                 broken, self._pool = self._pool, self._new_pool()
                 log.warning("the helper pool broke; replaced")
                 threading.Thread(target=broken.stop, daemon=True).start()
+            future = self._pool.schedule(fn, args=args, timeout=timeout)
+            self._started = self._pool
+            return future
+
+    def _schedule_started(self, fn: Callable[..., T], args: tuple, timeout: float):
+        """``_schedule`` where it only queues the task (the pool started, not broken, not being
+        replaced by another thread), else None."""
+        if not self._lock.acquire(blocking=False):
+            return None
+        try:
+            if self._closed or self._pool is not self._started or not self._pool.active:
+                return None
             return self._pool.schedule(fn, args=args, timeout=timeout)
+        finally:
+            self._lock.release()
 
     async def run(self, what: str, fn: Callable[..., T], *args: Any, timeout: float = TASK_TIMEOUT_S) -> T:
         """``fn(*args)`` in a helper process; its own exceptions are raised here as they are.
@@ -115,9 +130,12 @@ class Offload:
         HTTPException
             503 when the task ran out of time, its helper died, or the server is stopping.
         """
-        # in a thread: a pool's first task starts its workers (and maybe the fork server, whose
-        # preload takes seconds), which pebble does inside schedule()
-        future = await run_in_threadpool(self._schedule, fn, args, timeout)
+        # on the loop once the pool runs: a trip to the thread pool can wait for a new thread to
+        # start, which holds the loop (46-126 ms under 40 plot requests on the loaded 2 cores)
+        future = self._schedule_started(fn, args, timeout)
+        if future is None:   # in a thread: a pool's first task starts its workers (and maybe the
+            # fork server, whose preload takes seconds), which pebble does inside schedule()
+            future = await run_in_threadpool(self._schedule, fn, args, timeout)
         try:
             return await asyncio.wrap_future(future)
         except TimeoutError:

@@ -41,7 +41,7 @@ class Plots:
         self._rendering: Shared[bytes] = Shared()
 
     async def bode(self, model_id: str, fmin: float | None, fmax: float | None, n: int,
-                   document: Callable[[], Awaitable[dict]]) -> bytes:
+                   document: Callable[[], Awaitable[bytes]]) -> bytes:
         """The Bode plot's PNG, kept or rendered.
 
         Parameters
@@ -53,7 +53,7 @@ class Plots:
         n : int
             Frequencies.
         document : callable
-            Returns the model's document (raising 404 if there is none); called only to render.
+            Returns the model's document as JSON (raising 404 if there is none); called only to render.
 
         Returns
         -------
@@ -66,7 +66,7 @@ class Plots:
             return png
         return await self._rendering.run(key, lambda: self._render(key, document))
 
-    async def _render(self, key: tuple, document: Callable[[], Awaitable[dict]]) -> bytes:
+    async def _render(self, key: tuple, document: Callable[[], Awaitable[bytes]]) -> bytes:
         model_id, _, fmin, fmax, n = key
         doc = await document()
         png = await self.offload.run("the Bode plot", render_bode, doc, model_id, fmin, fmax, n)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import io
+import json
 import threading
 
 import numpy as np
@@ -100,8 +101,8 @@ def bode_png(doc: ModelDocument, model_id: str, f: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
-def render_bode(document: dict, model_id: str, fmin: float | None, fmax: float | None, n: int) -> bytes:
-    """``bode.png`` of an ``antid.model/2`` document, in a helper process (``service.offload``):
-    the arguments and the PNG are all that cross between the processes."""
-    doc = ModelDocument.from_dict(document)
+def render_bode(document: bytes, model_id: str, fmin: float | None, fmax: float | None, n: int) -> bytes:
+    """``bode.png`` of an ``antid.model/2`` document (its JSON), in a helper process
+    (``service.offload``): the arguments and the PNG are all that cross between the processes."""
+    doc = ModelDocument.from_dict(json.loads(document))
     return bode_png(doc, model_id, frequency_grid(doc, fmin, fmax, n))

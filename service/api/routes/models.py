@@ -54,10 +54,7 @@ def list_models(svc: SvcDep, antenna: str | None = None, axis: str | None = None
 async def get_model(model_id: str, svc: SvcDep) -> Response:
     """One model's ``antid.model/2`` document.
     """
-    body = svc.model_json.get(model_id)
-    if body is None:
-        body = await run_in_threadpool(_load_model_json, svc, model_id)
-    return Response(body, media_type="application/json")
+    return Response(await _model_json(svc, model_id), media_type="application/json")
 
 
 @router.delete("/{model_id}", status_code=204, response_class=Response,
@@ -69,6 +66,12 @@ def delete_model(model_id: str, svc: SvcDep) -> Response:
         s.delete(get_or_404(s, ModelRow, model_id, "model"))
     svc.forget_model(model_id)
     return Response(status_code=204)
+
+
+async def _model_json(svc: Services, model_id: str) -> bytes:
+    """The model's document as JSON, kept by id (a model never changes): the pool only on a miss."""
+    body = svc.model_json.get(model_id)
+    return body if body is not None else await run_in_threadpool(_load_model_json, svc, model_id)
 
 
 def _load_model_json(svc: Services, model_id: str) -> bytes:
@@ -100,9 +103,7 @@ async def get_bode(model_id: str, svc: SvcDep, fmin: FreqQuery = None, fmax: Fre
     """A Bode plot of the model (PNG), its modes marked; for several inputs or outputs a grid of
     elements, outputs down and inputs across (magnitude above phase).
     """
-    async def document() -> dict:
-        return await run_in_threadpool(_model_document, svc, model_id)
-
     # rendered in a helper process and kept (service.plots): matplotlib here would hold the GIL
-    # that every other request needs
-    return Response(await svc.plots.bode(model_id, fmin, fmax, n, document), media_type="image/png")
+    # that every other request needs; the document goes there as the JSON kept for GET
+    return Response(await svc.plots.bode(model_id, fmin, fmax, n, lambda: _model_json(svc, model_id)),
+                    media_type="image/png")
