@@ -7,6 +7,7 @@ taken (one server per store), the database's lease too (one server per database,
 """
 from __future__ import annotations
 
+import gc
 import ipaddress
 import os
 import socket
@@ -143,6 +144,10 @@ def serve(settings: Settings, host: str = "127.0.0.1", port: int = 8000, log_lev
     store.lock()   # held while serving: the app's startup finds it taken by this process
     server = uvicorn.Server(uvicorn.Config(create_app(settings, host=host), host=host, port=port,
                                            log_level=log_level, http=HeadTimeoutProtocol))
+    # what the imports made lives as long as the server: out of the full collections, which
+    # would otherwise walk it all, holding every request (gc.freeze, as CPython's docs advise
+    # for long-lived servers)
+    gc.freeze()
 
     def stop() -> None:
         # as Ctrl-C: no new connections, requests in progress finished, the workers stopped
