@@ -49,8 +49,17 @@ def test_command_help_imports_nothing_heavy(command):
 def test_identify_imports_only_what_it_uses(tmp_path):
     # scipy.signal and scipy.stats cost 0.7 s of scipy 1.17's import (its docstring decorators),
     # python-control and matplotlib more: identify and its held-out verdict need none of them
+    import numpy as np
+    from scipy import signal
+
+    from fieldlogs import write_log
+    rng = np.random.default_rng(0)
+    u = rng.standard_normal(6000)
+    b, a = signal.cont2discrete(([40.0], [1, 0.4, 40.0, 0]), 0.01)[:2]   # a 1 Hz mode and an integrator
+    y = signal.lfilter(b.ravel(), a, u) + 1e-4 * rng.standard_normal(6000)
     log = tmp_path / "t.mcap"
-    assert _run("simulate", "dsn34", "-o", str(log), "--duration", "60", "--rate", "100")["status"] == 0
+    write_log(log, {"/u": (0, 10_000_000, u), "/y": (0, 10_000_000, y)},
+              metadata={"input": "/u", "output": "/y", "sample_rate_hz": "100"})
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
     child = ("import json, sys\nfrom antid_cli import main\nstatus = main(sys.argv[1:])\n"
              "print(json.dumps({'status': status, 'loaded': sorted(m for m in sys.modules if m in "
