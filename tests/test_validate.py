@@ -307,11 +307,14 @@ def test_twomass_double_integrator_held_out_validation(twomass_split):
     from antid.validation.kalman import estimate_initial_state
     doc, train, val, fs = twomass_split
     assert doc.provenance["integrators"] == 2
-    # judged on the multisine's band (11-250 Hz) only: there the model holds; its 265 Hz mode
-    # lies outside the bands asked for, so the verdict says it could not judge that one
-    report = validate_arrays(doc, train, val, fs, split="periods 12-20", bands=[(11.0, 250.0)])
-    assert report.integrators == 2 and report.checks == {"frf 11-250 Hz": True}, report.table()
-    assert report.verdict == INCONCLUSIVE and [round(f) for f in report.unjudged_modes] == [265]
+    # the model is fitted where the multisine excites (11-250 Hz), not where the current holds
+    # only its own loop's content (250-400 Hz, lines 18-27 dB down): judged on the log's own
+    # excited band, in the bands its modes call for, it holds, and no mode is left unjudged
+    # (fitted to 397 Hz it had a 265 Hz mode there, 6-8 dB off the loop-biased FRF: NOT consistent)
+    report = validate_arrays(doc, train, val, fs, split="periods 12-20")
+    assert report.integrators == 2 and report.verdict == CONSISTENT, report.table()
+    assert 245 < report.bands[-1].f_hi < 260 and not report.unjudged_modes, report.table()
+    assert max(m.frequency_hz for m in doc.modes) < 250
     # in the excited band (11-250 Hz) the model follows the held-out motor angle
     assert report.band_fit_percent > 70, report.table()
     # x0 alone leaves the t² drift of the current offset: offsets make the fit far better
@@ -322,6 +325,48 @@ def test_twomass_double_integrator_held_out_validation(twomass_split):
     assert report.fit_percent > x0_only + 1000
     assert report.offsets["input"][0] == pytest.approx(-np.mean(u), rel=0.2)   # the current's offset
     assert "Δ^2 y" in report.table()
+
+
+def _pair_moved(doc, f_hz: float, factor: float = 1.05):
+    """``doc`` with the pole pair of its mode at ``f_hz`` moved in frequency by ``factor``, ζ and the
+    residues kept: s → factor·s in the pair's own 2 × 2 block of the modal A (z = e^{sΔt})."""
+    A, dt = doc.discrete.A.copy(), doc.sample_time_s
+    for i in range(len(A) - 1):
+        rows, cols = np.abs(A[i:i + 2]).sum(), np.abs(A[:, i:i + 2]).sum()
+        z, T = np.linalg.eig(A[i:i + 2, i:i + 2])
+        alone = rows + cols == 2 * np.abs(A[i:i + 2, i:i + 2]).sum()
+        s = np.log(z.astype(complex)) / dt
+        if alone and z[0].imag != 0 and abs(abs(s[0]) / (2 * np.pi) / f_hz - 1) < 1e-3:
+            A[i:i + 2, i:i + 2] = (T @ np.diag(np.exp(factor * s * dt)) @ np.linalg.inv(T)).real
+            modes = [dataclasses.replace(m, frequency_hz=factor * m.frequency_hz) if m.frequency_hz == f_hz else m
+                     for m in doc.modes]
+            return dataclasses.replace(doc, discrete=dataclasses.replace(doc.discrete, A=A), modes=modes,
+                                       continuous=None)
+    raise AssertionError(f"no 2 x 2 block of its own holds the mode at {f_hz} Hz")
+
+
+def test_twomass_verdicts_true_moved_other_and_unexcited(twomass_split):
+    # the four answers on real data (#19): the bench's identified model on its held-out periods
+    # consistent (0); its resonance moved 5 % not (1), and so another system's model (1); the
+    # same bench log band-passed to 11-30 Hz (u and y alike: the same input-output relation, but
+    # no evidence about any mode) inconclusive (4)
+    from scipy import signal
+    doc, train, val, fs = twomass_split
+    light = min((m for m in doc.modes if m.kind == "flexible"), key=lambda m: m.damping)
+    assert 75 < light.frequency_hz < 77                       # the published 75-77 Hz resonance
+    models = {"true": doc, "moved": _pair_moved(doc, light.frequency_hz),
+              "other": analytical_document(load_antenna("dsn34"), 1 / fs)}
+    got = {k: validate_arrays(m, train, val, fs, split="periods 12-20") for k, m in models.items()}
+    assert got["true"].verdict == CONSISTENT, got["true"].table()
+    assert got["moved"].verdict == NOT_CONSISTENT, got["moved"].table()
+    failed = [b for b in got["moved"].bands if b.judged and not b.passed]
+    assert any(b.f_lo <= light.frequency_hz * 1.05 and b.f_hi >= light.frequency_hz for b in failed)
+    assert got["other"].verdict == NOT_CONSISTENT, got["other"].table()
+    sos = signal.butter(4, [11.0, 30.0], "bandpass", fs=fs, output="sos")
+    narrow = [[(signal.sosfiltfilt(sos, u), signal.sosfiltfilt(sos, y)) for u, y in recs] for recs in (train, val)]
+    unexcited = validate_arrays(doc, *narrow, fs, split="periods 12-20, 11-30 Hz")
+    assert unexcited.verdict == INCONCLUSIVE and unexcited.excited[1] < 40, unexcited.table()
+    assert light.frequency_hz in unexcited.unjudged_modes and "no evidence" in unexcited.table()
 
 
 @pytest.mark.parametrize("rate", [20.0, 200.0, 2000.0])

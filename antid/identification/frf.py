@@ -29,6 +29,8 @@ from scipy.ndimage import median_filter
 from antid.errors import IdentificationError
 
 ArrayOrList = np.ndarray | Sequence[np.ndarray]
+#: Lines whose mean input PSD an excited line must share (``excited_lines``).
+EXCITED_SPAN = 9
 
 
 def welch_window(name: str, n: int) -> np.ndarray:
@@ -136,10 +138,40 @@ def _check_signal(u: np.ndarray, y: np.ndarray) -> None:
 def _band(f: np.ndarray, Suu: np.ndarray, floor_db: float) -> tuple[float, float]:
     """Excited band: lines whose input PSD is within ``floor_db`` of the typical excited level."""
     level = np.percentile(Suu, 95)
-    on = Suu >= level * 10 ** (-floor_db / 10)
+    on = excited_lines(Suu, level, floor_db)
     if not np.any(on) or level <= 0:
         raise IdentificationError("no excitation: the input has no power at any frequency")
     return float(f[on][0]), float(f[on][-1])
+
+
+def excited_lines(Suu: np.ndarray, level: float, floor_db: float) -> np.ndarray:
+    """The lines an excitation of input PSD ``level`` excites: within ``floor_db`` of it, the
+    line itself and the mean of the ``EXCITED_SPAN`` lines around it.
+
+    The mean sets apart lines that stand above the floor alone — a multisine's leakage, the
+    input a feedback loop adds beyond the excitation (the two-mass bench's current above its
+    11–250 Hz multisine: lines at −18 dB among lines at −23 to −27 dB) — while a multisine
+    exciting one line in k keeps its lines (their mean is 10 log k dB down); the line's own
+    test keeps the band's edges where the excited lines end.
+
+    Parameters
+    ----------
+    Suu : numpy.ndarray
+        Input PSD per line.
+    level : float
+        The excitation's level (same units).
+    floor_db : float
+        How far below ``level`` a line still counts as excited.
+
+    Returns
+    -------
+    numpy.ndarray
+        True on the excited lines.
+    """
+    thr = level * 10 ** (-floor_db / 10)
+    k = min(EXCITED_SPAN, len(Suu))
+    mean = np.convolve(Suu, np.ones(k) / k, mode="same") if k > 1 else Suu
+    return (Suu >= thr) & (mean >= thr)
 
 
 def _ranges_below(f: np.ndarray, x: np.ndarray, thr: float, band: tuple[float, float]) -> list[tuple[float, float]]:

@@ -85,7 +85,7 @@ import scipy.ndimage
 import scipy.special
 
 from antid.errors import AntidError
-from antid.identification.frf import FRF, estimate_frf
+from antid.identification.frf import FRF, estimate_frf, excited_lines
 from antid.identification.subspace import first_samples
 from antid.lti import StateSpaceMatrices, c2d, simulate_discrete
 from antid.modeldoc import Mode, ModelDocument
@@ -719,8 +719,8 @@ def nis_test(nis: np.ndarray, p: int) -> tuple[float, float]:
 
 
 def excited_band(frf: FRF, floor_db: float = 20.0) -> tuple[float, float]:
-    """The band the data excite: from the first to the last line whose input PSD is within
-    ``floor_db`` of the input's peak level.
+    """The band the data excite: from the first to the last line within ``floor_db`` of the
+    input's peak level (``antid.identification.frf.excited_lines``: the line and its neighbours).
 
     The peak level is the largest value of a 3-line running median of S_uu (a single-line
     spike set aside), not a percentile of all lines: an excitation that fills a few percent
@@ -754,7 +754,9 @@ def excited_band(frf: FRF, floor_db: float = 20.0) -> tuple[float, float]:
     """
     S = frf.Suu
     level = float(np.max(scipy.ndimage.median_filter(S, size=3, mode="nearest"))) if len(S) >= 3 else float(np.max(S))
-    on = np.flatnonzero(S >= level * 10 ** (-floor_db / 10))
+    on = np.flatnonzero(excited_lines(S, level, floor_db))
+    if not on.size:   # a narrow excitation whose peak the mean of its lines does not reach
+        on = np.flatnonzero(S >= level * 10 ** (-floor_db / 10))
     return float(frf.f[on[0]]), float(frf.f[on[-1]])
 
 
