@@ -140,6 +140,29 @@ def test_emps_inverse_dynamic_model(realdata_dir, tmp_path):
     assert fit.relative_error_on(qv, tauv) == pytest.approx(0.0598, abs=0.003)
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")
+def test_emps_modal_model_reports_no_undamped_ringing(realdata_dir, tmp_path):
+    # the EMPS's position holds a line near 19.4 Hz that a pole pair can only follow undamped:
+    # the fit pins its ζ at the bound, and it was reported as a flexible mode with ζ = 1e-5 and
+    # a ζ interval of [2e-67, 4e56] (and an overflow warning); such ringing is dropped, and the
+    # model then simulates the held-out pulses run far better (it was at -74 %)
+    import dataclasses as dc
+
+    from antid.identification.refine import ZETA_MIN
+    from antid.validation.verdict import validate_arrays
+    rec, vir, qm = _imported(realdata_dir / "emps" / "DATA_EMPS.mat", tmp_path, 1000.0, "vir", "qm")
+    doc = identify([rec], "/vir", "/qm").model
+    assert any("undamped ringing" in h for h in doc.provenance["selection"]), doc.provenance["selection"]
+    for m in (m for m in doc.modes if m.kind == "flexible"):
+        assert m.damping > 10 * ZETA_MIN and m.ci95 is not None, m
+        (f_lo, f_hi), (z_lo, z_hi) = m.ci95["frequency_hz"], m.ci95["damping"]
+        assert 0 < f_lo <= m.frequency_hz <= f_hi < 2 * m.frequency_hz
+        assert 0 < z_lo <= m.damping <= z_hi <= 1 and z_hi / z_lo < 100, m
+    _, vir_v, qm_v = _imported(realdata_dir / "emps" / "DATA_EMPS_PULSES.mat", tmp_path, 1000.0, "vir", "qm")
+    report = validate_arrays(dc.replace(doc), [(vir, qm)], [(vir_v, qm_v)], 1000.0, split="DATA_EMPS_PULSES")
+    assert report.fit_percent > 70, report.table()
+
+
 # --- DaISy 96-009 flexible robot arm ----------------------------------------------------------
 
 def test_daisy_robot_arm_low_order_model_validates(realdata_dir, tmp_path):

@@ -41,14 +41,13 @@ from scipy.ndimage import uniform_filter1d
 from antid.errors import IdentificationError
 from antid.identification.greybox import Z95
 from antid.identification.levmar import levenberg_marquardt
-from antid.identification.refine import FTOL, RATE_MAX_DT, RATE_MIN, TRIAL_NFEV, modal_basis, pole_derivatives
+from antid.identification.refine import FTOL, RATE_MAX_DT, RATE_MIN, TRIAL_NFEV, ZETA_MIN, modal_basis, pole_derivatives
 from antid.threads import one_blas_thread
 from fieldlogs.progress import Progress, report
 
 OUTPUT_THREADS = 2     # threads over the outputs' least squares (the machines antid runs on have 2+ cores)
 MAX_ADD = 3            # modes added at residual excesses, at most
 F_MAX_NYQUIST = 0.9     # MimoProblem.f_max
-ZETA_MIN = 1e-5         # damping bound: a mode pinned at it is undamped ringing, not identified
 RIDGE = 1e-13          # _OutputSolve: on the unit-diagonal Grams, below any direction the data carry
 # relative cost change that ends a fit inside the selection: the cost is χ²-scaled over ~10⁴ lines,
 # so 10⁻⁴ of it is about one cost unit, below the BIC's ln(2L) per parameter; the chosen model is polished to FTOL
@@ -850,7 +849,8 @@ def _result(prob: MimoProblem, st: _State, history: list[str]) -> MimoFit:
     order = np.argsort(st.f)
     with np.errstate(over="ignore"):    # a σ of hundreds: an unbounded interval, inf, said by the value
         ci_f = np.column_stack([st.f * np.exp(-Z95 * sd[:M]), st.f * np.exp(Z95 * sd[:M])])[order]
-        ci_z = np.column_stack([st.z * np.exp(-Z95 * sd[M:2 * M]), st.z * np.exp(Z95 * sd[M:2 * M])])[order]
+        ci_z = np.minimum(np.column_stack([st.z * np.exp(-Z95 * sd[M:2 * M]), st.z * np.exp(Z95 * sd[M:2 * M])]),
+                          1.0)[order]   # a pair: ζ ≤ 1
     # coefficients reordered with the modes
     thetas = []
     lam = _discrete_poles(st.f[order], st.z[order], prob.dt)

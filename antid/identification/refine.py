@@ -83,6 +83,7 @@ START_UNITS = 10.0
 # parameter's 1-σ interval is a cost change of 1, and 10⁻⁶ of a cost of ~10⁴ lines is 0.01
 FTOL = 1e-6
 RATE_MIN, RATE_MAX_DT = 1e-3, 20.0   # bounds of a real pole's rate a: 1/s, and × 1/Δt
+ZETA_MIN = 1e-5                      # damping bound: a mode pinned at it is undamped ringing, not identified
 CHOLQR_MAX_DRIFT = 0.1               # ``_qr``: largest |Q₁ᵀQ₁ − I| entry for which CholeskyQR2 is kept
 NORMAL_MAX_COND = 1e5                # ``_Projection``: largest bound of a scaled design's cond for the normal equations
 # ``ModalProblem.removal_costs``: most records for which it forms a pole's held covariance (its
@@ -752,7 +753,8 @@ def fit_poles(prob: ModalProblem, f0, z0, a0, max_nfev: int = 60, give_up_above:
     """
     m = len(f0)
     alpha0 = np.log(np.concatenate([f0, np.clip(z0, 1e-4, 0.9), a0]))
-    lo = np.concatenate([np.full(m, np.log(prob.f_lo)), np.full(m, np.log(1e-5)), np.full(len(a0), np.log(RATE_MIN))])
+    lo = np.concatenate([np.full(m, np.log(prob.f_lo)), np.full(m, np.log(ZETA_MIN)),
+                         np.full(len(a0), np.log(RATE_MIN))])
     hi = np.concatenate([np.full(m, np.log(prob.f_hi)), np.full(m, np.log(0.95)),
                          np.full(len(a0), np.log(RATE_MAX_DT / prob.dt))])
     alpha0 = np.clip(alpha0, lo + 1e-9, hi - 1e-9)
@@ -1005,22 +1007,27 @@ def _polish(sel: _Selection, *, ftol: float, drop: bool) -> None:
     """Fit the selected model to convergence (to ``ftol``), and with ``drop`` remove what it cannot
     identify and fit again, at most twice.
 
-    A mode pinned at the band edge is not identified, nor a real pole pinned at a rate bound: at
-    RATE_MIN it is a third integrator in disguise, 1/(z − p) − 1/(z − 1) ≈ (p − 1)/(z − 1)² (the
-    two-mass bench's friction below its 10 Hz band), which leaves a pole at z = 1 the output
-    barely sees. The last attempt's model is kept as fitted: a drop needs a refit."""
+    A mode pinned at the band edge is not identified, nor one pinned at ZETA_MIN (undamped
+    ringing: a line in the data, such as the EMPS's 19.4 Hz, whose ζ interval spans a hundred
+    decades), nor a real pole pinned at a rate bound: at RATE_MIN it is a third integrator in
+    disguise, 1/(z − p) − 1/(z − 1) ≈ (p − 1)/(z − 1)² (the two-mass bench's friction below its
+    10 Hz band), which leaves a pole at z = 1 the output barely sees. The last attempt's model
+    is kept as fitted: a drop needs a refit."""
     prob = sel.prob
     for attempt in range(3):
         if not sel.done:
             fit = fit_poles(prob, *sel.poles, max_nfev=200, ftol=ftol)
             sel.accept(fit, sel.m, done=fit.converged)
-        f, _, a = sel.poles
-        edge = (f > prob.f_hi * 0.98) | (f < prob.f_lo * 1.02)
+        f, z, a = sel.poles
+        ringing = z < ZETA_MIN * 1.05
+        edge = (f > prob.f_hi * 0.98) | (f < prob.f_lo * 1.02) | ringing
         pinned = (a < RATE_MIN * 1.05) | (a > RATE_MAX_DT / prob.dt / 1.05)
         if not (np.any(edge) or np.any(pinned)) or not drop or attempt == 2:
             return
-        if np.any(edge):
-            sel.history.append("dropped mode(s) at the band edge: " + ", ".join(f"{x:.3f} Hz" for x in f[edge]))
+        for what, which in (("mode(s) at the band edge", edge & ~ringing),
+                            ("undamped ringing (ζ at its bound)", ringing)):
+            if np.any(which):
+                sel.history.append(f"dropped {what}: " + ", ".join(f"{x:.3f} Hz" for x in f[which]))
         if np.any(pinned):
             sel.history.append("dropped real pole(s) at a rate bound: " + ", ".join(f"{x:.3g}/s" for x in a[pinned]))
         kept = np.flatnonzero(~edge)
@@ -1044,7 +1051,7 @@ def _modal_fit(sel: _Selection) -> ModalFit:
     idx = np.argsort(f)
     # in the parameters fitted, ln f and ln ζ: positive, and asymmetric where σ is not small
     ci_f = (f[:, None] * np.exp(np.outer(sd[:m], [-Z95, Z95])))[idx]
-    ci_z = (z[:, None] * np.exp(np.outer(sd[m:2 * m], [-Z95, Z95])))[idx]
+    ci_z = np.minimum(z[:, None] * np.exp(np.outer(sd[m:2 * m], [-Z95, Z95])), 1.0)[idx]   # a pair: ζ ≤ 1
     # θ for a sorted modal order
     c0 = 1 + prob.nI
     perm = np.concatenate([np.arange(c0), np.ravel([[c0 + 2 * i, c0 + 1 + 2 * i] for i in idx]).astype(int),
@@ -1233,7 +1240,7 @@ def output_error_fit(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
         # every ζ a pair can have, (0, 1), not an overflow
         sd = np.minimum(_oe_log_sd(res.jac, pieces, a, res.x[cols + 1], cols), 100.0)
         ci_f = freq[:, None] * np.exp(np.outer(sd[:, 0], [-Z95, Z95]))
-        ci_z = np.minimum(zeta[:, None] * np.exp(np.outer(sd[:, 1], [-Z95, Z95])), 1.0)
+        ci_z = np.minimum(zeta[:, None] * np.exp(np.outer(sd[:, 1], [-Z95, Z95])), 1.0)   # a pair: ζ ≤ 1
     return OutputErrorFit((Am, Bm, Cm, Dm), freq, zeta, ci_f, ci_z)
 
 
