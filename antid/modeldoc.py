@@ -60,7 +60,8 @@ class Mode:
         is shape × participationᵀ.
     resolved : bool, optional
         False when the data cannot pin the mode (its frequency interval wider than its own
-        half-power bandwidth 2ζf).
+        half-power bandwidth 2ζf, or its damping interval beyond a factor of 2 of ζ:
+        ``antid.identification.refine.mode_resolved``).
     shape_ci95 : tuple of (float, float), optional
         Over the outputs: 95 % interval of each |shape| entry of an identified mode (the
         reference entry, 1 by the normalisation, [1, 1]).

@@ -63,7 +63,7 @@ def format_summary(doc, fit_percent: float | None) -> str:
         ci = m.ci95 or {}
         fci = ci.get("frequency_hz")
         zci = ci.get("damping")
-        rows.append([m.kind, f"{m.frequency_hz:.4f}",
+        rows.append(["unresolved" if m.resolved is False else m.kind, f"{m.frequency_hz:.4f}",
                      f"[{fci[0]:.4f}, {fci[1]:.4f}]" if fci else "-", f"{m.damping:.4f}",
                      f"[{zci[0]:.4f}, {zci[1]:.4f}]" if zci else "-",
                      "-" if m.hankel_singular_value is None else f"{m.hankel_singular_value:.4g}"]
@@ -76,6 +76,9 @@ def format_summary(doc, fit_percent: float | None) -> str:
     names = ",".join(map(str, doc.selectors("inputs"))) + " -> " + ",".join(map(str, doc.selectors("outputs")))
     lines = [f"model {names}, dt {doc.sample_time_s:g} s, {doc.discrete.A.shape[0]} states"]
     lines += ["  " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows]
+    if any(m.resolved is False for m in doc.modes):
+        lines.append("unresolved: pole pairs the data do not pin to one mode (frequency interval wider than the "
+                     "half-power bandwidth, damping known to worse than a factor of 2, or two shapes at one pole)")
     if fit_percent is not None:
         band = doc.provenance.get("band_hz", [0, 0])
         lines.append(f"fit to the measured FRF {band[0]:.3g}-{band[1]:.3g} Hz: {fit_percent:.1f} %")

@@ -459,6 +459,33 @@ def test_a_many_mode_structure_without_integrator_automatically():
 
 
 @pytest.mark.slow
+def test_a_forced_order_above_the_structure_s_reports_the_surplus_unresolved():
+    # the F-16 case of #19: asked for 16 or 24 modes on a 10-mode structure, the fit puts the
+    # surplus on noise (ζ at its bound, fillers near the band's top at 80 Hz, narrow pairs
+    # between the modes); those are reported resolved: false and printed "unresolved", and the
+    # ten modes of the structure are the resolved ones, each within 1 % / 30 %
+    from _identsys import MANY_DAMPING, MANY_MODES_HZ, many_mode_structure, match_modes
+
+    from antid_cli.identify import format_summary
+    from fieldlogs import Recording
+    u, y = many_mode_structure(0)
+    rec = Recording("gvt", 200.0, 0, {"u": u, "y": y}, [(0, len(u))], {}, [])
+    for order in (16, 24):
+        doc = identify([rec], "u", "y", order=order).model
+        flex = [m for m in doc.modes if m.kind == "flexible"]
+        resolved = [m for m in flex if m.resolved]
+        assert len(flex) == order and len(resolved) == len(MANY_MODES_HZ), [(m.frequency_hz, m.resolved) for m in flex]
+        pairs = match_modes(MANY_MODES_HZ, [m.frequency_hz for m in resolved])
+        assert len(pairs) == len(MANY_MODES_HZ)
+        for i, j in pairs:
+            assert abs(resolved[j].frequency_hz / MANY_MODES_HZ[i] - 1) < 0.01
+            assert abs(resolved[j].damping / MANY_DAMPING[i] - 1) < 0.3
+        table = format_summary(doc, None)
+        assert sum(line.lstrip().startswith("unresolved ") for line in table.splitlines()) == order - 10
+        assert "unresolved: pole pairs the data do not pin" in table
+
+
+@pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
     "open in #19: over seeds 0-19, 197 of 200 modes found within 1 %/30 %, 2 spurious, the "
     "intervals cover 86 % of the frequencies and 87 % of the dampings. Seeds 5, 10 and 13 merge a "

@@ -50,7 +50,7 @@ from antid.identification.pipeline import (
     no_dynamics,
     pole_distance,
 )
-from antid.identification.refine import output_error, thin_lines
+from antid.identification.refine import mode_resolved, output_error, thin_lines
 from antid.identification.subspace import decimation_factor
 from antid.lti import StateSpaceMatrices, d2c
 from antid.modeldoc import Channel, Mode, ModelDocument, anti_resonances, shaped_modes
@@ -276,9 +276,7 @@ def _modes(fit: MimoFit, nI: list[int], band: tuple[float, float]) -> list[Mode]
         zoh = sc / (np.exp(sc * fit.dt) - 1)
         ci = {"frequency_hz": fit.ci_freq[j].tolist(), "damping": fit.ci_damping[j].tolist()}
         shape_ci = fit.shape_intervals(j)
-        # resolved: one shape, inside the fitted band, its frequency interval within its half-power bandwidth
-        resolved = bool(len(parts) == 1 and f <= band[1] and np.isfinite(fit.ci_freq[j]).all()
-                        and fit.ci_freq[j][1] - fit.ci_freq[j][0] <= 2 * z * f)
+        resolved = len(parts) == 1 and mode_resolved(f, z, fit.ci_freq[j], fit.ci_damping[j], band[1])
         psi, L = parts[0]
         modes.append(Mode(f, z, ci95=ci, resolved=resolved, shape=tuple(complex(x) for x in psi),
                           participation=tuple(complex(x) for x in L * zoh),

@@ -51,7 +51,15 @@ from antid import __version__
 from antid.errors import AntidError, IdentificationError
 from antid.identification.frf import FRF, estimate_frf
 from antid.identification.modalform import ModalForm, modal_form
-from antid.identification.refine import ModalFit, OutputErrorFit, line_data, output_error_fit, refine_modal, thin_lines
+from antid.identification.refine import (
+    ModalFit,
+    OutputErrorFit,
+    line_data,
+    mode_resolved,
+    output_error_fit,
+    refine_modal,
+    thin_lines,
+)
 from antid.identification.subspace import (
     SAMPLES_PER_BLOCK_ROW,
     StabilisationDiagram,
@@ -646,9 +654,9 @@ def _document(recordings: Sequence, input: str, output: str, data: _Data, mf: Mo
     fs = data.fs
     Ac, Bc, Cc, Dc = d2c(mf.A, mf.B, mf.C, mf.D, 1 / fs)
     if choice.name == "refined":
-        _attach_ci(mf.modes, fit.freq_hz, fit.ci_freq, fit.ci_damping)
+        _attach_ci(mf.modes, data.band, fit.freq_hz, fit.ci_freq, fit.ci_damping)
     elif choice.intervals is not None:
-        _attach_ci(mf.modes, *choice.intervals)
+        _attach_ci(mf.modes, data.band, *choice.intervals)
     meta = recordings[0].metadata or {}
     doc = ModelDocument(
         kind="identified", inputs=[Channel(input, meta.get(f"unit:{input}"))],
@@ -810,8 +818,10 @@ def _held_out_validation(mf: ModalForm, fs: float, est, val, split: str, chosen:
     return section
 
 
-def _attach_ci(modes, freq_hz: np.ndarray, ci_freq: np.ndarray, ci_damping: np.ndarray) -> None:
-    """Each flexible mode the intervals of the fitted pair nearest in frequency."""
+def _attach_ci(modes, band: tuple[float, float], freq_hz: np.ndarray, ci_freq: np.ndarray,
+               ci_damping: np.ndarray) -> None:
+    """Each flexible mode the intervals of the fitted pair nearest in frequency, and whether the
+    data pin it (``refine.mode_resolved``)."""
     if not len(freq_hz):
         return
     for m in modes:
@@ -819,6 +829,7 @@ def _attach_ci(modes, freq_hz: np.ndarray, ci_freq: np.ndarray, ci_damping: np.n
             continue
         k = int(np.argmin(np.abs(freq_hz - m.frequency_hz)))
         m.ci95 = {"frequency_hz": ci_freq[k].tolist(), "damping": ci_damping[k].tolist()}
+        m.resolved = mode_resolved(m.frequency_hz, m.damping, ci_freq[k], ci_damping[k], band[1])
 
 
 def attach_drive_fit(doc: ModelDocument, frfs: Sequence[FRF], cfg: AntennaConfig) -> None:

@@ -778,6 +778,22 @@ def _bic_cost(bic: float, sigma0: float, p: int, L: int) -> float:
     return (bic - p * np.log(2 * L)) * sigma0
 
 
+def mode_resolved(f_hz: float, damping: float, ci_freq: Sequence[float], ci_damping: Sequence[float],
+                  f_top: float) -> bool:
+    """Whether the data pin a mode: inside the fitted band (up to ``f_top``, Hz), its 95 %
+    frequency interval ``ci_freq`` within its own half-power bandwidth 2ζf, and its damping
+    interval ``ci_damping`` within a factor of 2 of ζ either way.
+
+    A pair the fit put on noise (undamped ringing at ZETA_MIN, a filler at the band's edge, the
+    surplus of a forced order: on a 10-mode structure fitted with 16 or 24, ζ intervals 6-7 times
+    wide or more) fails it: it is then reported ``resolved: false``, not as a mode.
+    """
+    (f_lo, f_hi), (z_lo, z_hi) = ci_freq, ci_damping
+    finite = bool(np.all(np.isfinite([f_lo, f_hi, z_lo, z_hi])))
+    return bool(finite and f_hz <= f_top and f_hi - f_lo <= 2 * damping * f_hz
+                and z_lo >= damping / 2 and z_hi <= 2 * damping)
+
+
 def _n_params(prob: ModalProblem, m: int, r: int) -> int:
     """Real parameters of a model of m modes and r real poles: the poles, and the linear
     coefficients of G and of every record's transient."""
