@@ -335,7 +335,10 @@ function modesTable(doc) {
   const multi = outs.length > 1;
   const head = ["#", "kind", "f [Hz]", "f 95 %", "ζ", "ζ 95 %", "HSV"].concat(multi ? outs.map((o) => `shape ${o.selector}`) : []);
   const rows = (doc.modes || []).map((m, i) => el("tr", {dataset: {mode: i}},
-    el("td", {class: "num", text: i + 1}), el("td", {text: m.kind}),
+    el("td", {class: "num", text: i + 1}),
+    el("td", m.resolved === false ? {class: "unresolved", text: "unresolved",
+      title: "the data do not pin this pole pair to one mode (interval wider than its bandwidth, damping beyond a factor of 2, or two shapes)"}
+      : {text: m.kind}),
     el("td", {class: "num mode-frequency", "data-value": m.frequency_hz, title: String(m.frequency_hz), text: fmtHz(m.frequency_hz)}),
     el("td", {class: "num", text: m.ci95 ? fmtCi(m.ci95.frequency_hz, fmtHz) : "—"}),
     el("td", {class: "num mode-damping", "data-value": m.damping, text: fmt(m.damping, 4)}),
