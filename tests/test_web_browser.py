@@ -108,6 +108,9 @@ def test_the_page_end_to_end(chromium, server, shots, tmp_path):
         if page.get_attribute("body", "data-job"):
             break
         page.wait_for_timeout(100)
+    # the state shown once the page says done (the poll that ends sets both at once: the loop
+    # above may have read the state just before it)
+    states.add(page.inner_text("#job-state"))
     assert page.get_attribute("body", "data-job") == "done", page.inner_text("#jobs")
     assert "done" in states and page.get_attribute("#job-progress", "value") == "1"
     page.screenshot(path=shots / "web-logs.png", full_page=True)
