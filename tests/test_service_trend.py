@@ -128,6 +128,7 @@ def test_fleet_lists_the_axis_with_its_latest_model(api, drifted):
     assert api.get("/v1/antennas/nowhere/axes/azimuth/trend").status_code == 404
 
 
+@pytest.mark.parametrize("service_db", SERVICE_BACKENDS_PG_SLOW, indirect=True)
 def test_reference_is_the_design_and_its_response_python_controls(api, drifted):
     r = api.get(f"/v1/models/{drifted[0]}/reference")
     assert r.status_code == 200, r.text
@@ -145,6 +146,7 @@ def test_reference_is_the_design_and_its_response_python_controls(api, drifted):
     assert api.get("/v1/designs/nosuch").status_code == 404
 
 
+@pytest.mark.parametrize("service_db", SERVICE_BACKENDS_PG_SLOW, indirect=True)
 def test_measured_frf_is_near_the_true_response(api, drifted, tmp_path):
     r = api.get(f"/v1/models/{drifted[1]}/measured", params={"n": 300})
     assert r.status_code == 200, r.text
