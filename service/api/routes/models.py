@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 from typing import Annotated
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Query, Request
 from fastapi.responses import Response
 from sqlalchemy import select
 from starlette.concurrency import run_in_threadpool
@@ -51,10 +51,12 @@ def list_models(svc: SvcDep, antenna: str | None = None, axis: str | None = None
 @router.get("/{model_id}", responses={200: {"description": "the antid.model/2 document",
                                             "content": {"application/json": {"schema": {"type": "object"}}}},
                                       404: ERRORS[404]})
-async def get_model(model_id: str, svc: SvcDep) -> Response:
+async def get_model(model_id: str, request: Request) -> Response:
     """One model's ``antid.model/2`` document.
     """
-    return Response(await _model_json(svc, model_id), media_type="application/json")
+    # the services from the request, not SvcDep: a dependency less to solve is an eighth of the
+    # app's time on the route asked for most (bench_service.py's model fetch)
+    return Response(await _model_json(request.app.state.services, model_id), media_type="application/json")
 
 
 @router.delete("/{model_id}", status_code=204, response_class=Response,
