@@ -34,7 +34,7 @@ from .descriptions import Descriptions
 from .jobs import JobRunner
 from .labels import one_line
 from .lease import acquire_lease, release_lease
-from .middleware import BoundedBodies
+from .middleware import BoundedBodies, TokenGate
 from .offload import Offload
 from .plots import Plots
 from .store import DISK_FULL, BlobStore
@@ -159,11 +159,10 @@ def _lifespan(settings: Settings):
 
 
 def _add_docs(app: FastAPI) -> None:
-    """``/openapi.json`` and ``/docs`` (Swagger UI) behind :func:`service.api.deps.require_token`."""
-    from fastapi import Depends
+    """``/openapi.json`` and ``/docs`` (Swagger UI), behind the token (``service.middleware.TokenGate``)."""
     from fastapi.openapi.docs import get_swagger_ui_html
 
-    from service.api.deps import document_auth, require_token
+    from service.api.deps import document_auth
 
     generate = app.openapi
 
@@ -174,11 +173,11 @@ def _add_docs(app: FastAPI) -> None:
 
     app.openapi = openapi
 
-    @app.get("/openapi.json", include_in_schema=False, dependencies=[Depends(require_token)])
+    @app.get("/openapi.json", include_in_schema=False)
     async def openapi_document() -> JSONResponse:
         return JSONResponse(app.openapi())
 
-    @app.get("/docs", include_in_schema=False, dependencies=[Depends(require_token)])
+    @app.get("/docs", include_in_schema=False)
     async def docs_page():
         return get_swagger_ui_html(openapi_url="/openapi.json", title="antid API")
 
@@ -210,6 +209,7 @@ def create_app(settings: Settings, host: str = "127.0.0.1") -> FastAPI:
     _add_docs(app)
     app.state.host_names = LOOPBACK_NAMES | {host.strip("[]").lower()}
     app.add_middleware(BoundedBodies)
+    app.add_middleware(TokenGate)   # outermost: the token before any body is looked at
     _add_error_handlers(app)
     app.include_router(health.router)
     include_api(app)

@@ -143,3 +143,19 @@ def test_the_openapi_document_and_docs_need_the_token(api):
     for path in ("/openapi.json", "/docs"):
         assert bare.get(path).status_code == 401, path
         assert api.get(path).status_code == 200, path
+
+
+def test_the_token_is_checked_before_routing_and_before_any_body(api):
+    # the gate stands in front of the routes (service.middleware.TokenGate): without the token a
+    # path under /v1 that names no route, or a body over the JSON limit, is a 401 like any other,
+    # saying nothing of what exists or is accepted; with it, 404 and 413 as before
+    from service.middleware import MAX_JSON_BODY
+    bare = TestClient(api.app)
+    big = b"{" + b" " * (MAX_JSON_BODY + 10) + b"}"
+    for r in (bare.get("/v1/nosuch"), bare.get("/v1"),
+              bare.post("/v1/identify", content=big, headers={"content-type": "application/json"})):
+        assert r.status_code == 401 and r.headers["www-authenticate"] == "Bearer", r.text
+        assert r.json() == {"detail": "missing or invalid bearer token"}
+    assert api.get("/v1/nosuch").status_code == 404
+    assert api.post("/v1/identify", content=big, headers={"content-type": "application/json"}).status_code == 413
+    assert bare.get("/healthz").status_code == 200        # outside /v1: no token needed

@@ -1,7 +1,8 @@
 """What the route handlers depend on: the service's parts, the bearer token, row lookups.
 
 ``Services`` is built by ``create_app``'s lifespan and kept in ``app.state``; handlers take
-it as ``SvcDep``. Every ``/v1`` router depends on ``require_token``: with a token, the
+it as ``SvcDep``. Every ``/v1`` request passes ``require_token`` (``service.middleware.TokenGate``,
+in front of the routes): with a token, the
 request must carry exactly ``Authorization: Bearer <token>``; without one (a loopback-only
 server), the request must be one a web page cannot make from another origin or through a
 rebound DNS name: its ``Host`` one of the server's names, its ``Origin`` (if any) that host,

@@ -1,9 +1,9 @@
-"""The ``/v1`` routes: the resource routers behind the bearer token."""
+"""The ``/v1`` routes: the resource routers (behind the bearer token: ``service.middleware.TokenGate``)."""
 from __future__ import annotations
 
-from fastapi import Depends, FastAPI
+from fastapi import FastAPI
 
-from .deps import ERRORS, require_token
+from .deps import ERRORS
 from .routes import fleet, identify, jobs, logs, models, references
 
 __all__ = ["include_api"]
@@ -14,11 +14,12 @@ ROUTERS = (models.router, jobs.router, logs.router, identify.router, references.
 
 
 def include_api(app: FastAPI) -> None:
-    """Add the ``/v1`` routes to ``app``, each resource's router included once, behind the token.
+    """Add the ``/v1`` routes to ``app``, each resource's router included once (the token is
+    checked in front of them, ``service.middleware.TokenGate``).
 
     Not through one ``/v1`` router including them: FastAPI matches an included router's routes
     again at each level of inclusion, and the second level was a tenth of a model fetch's cost.
     """
     for router in ROUTERS:
-        app.include_router(router, prefix="/v1", dependencies=[Depends(require_token)],
+        app.include_router(router, prefix="/v1",
                            responses={code: ERRORS[code] for code in (400, 401, 403, 415, 422)})   # 422: ErrorOut
