@@ -62,6 +62,9 @@ def main() -> None:
     floor, _ = best([sys.executable, "-c", "pass"], args.n)
     imports, _ = best([sys.executable, "-c", "import antid.identification.multichannel"], args.n)
     print(f"python -c pass {floor:.3f} s; import of the identify path {imports:.3f} s (best of {args.n})")
+    if os.environ.get("PYTHONDONTWRITEBYTECODE"):
+        # then antid's own modules are compiled from source in every process: ~0.1 s more each run
+        print("  note: PYTHONDONTWRITEBYTECODE is set: no bytecode cache, unlike an installed antid")
     base = 0.0
     with tempfile.TemporaryDirectory() as tmp:
         cases = [("10 min at 200 Hz", 200.0, 600.0, args.n, 1.0, None)]
