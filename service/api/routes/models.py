@@ -100,12 +100,14 @@ def get_frf(model_id: str, svc: SvcDep, fmin: FreqQuery = None, fmax: FreqQuery 
 @router.get("/{model_id}/bode.png", response_class=Response,
             responses={200: {"content": {"image/png": {"schema": {"type": "string", "format": "binary"}}}},
                        404: ERRORS[404], 422: ERRORS[422], 503: ERRORS[503]})
-async def get_bode(model_id: str, svc: SvcDep, fmin: FreqQuery = None, fmax: FreqQuery = None,
+async def get_bode(model_id: str, request: Request, fmin: FreqQuery = None, fmax: FreqQuery = None,
                    n: Annotated[int, Query(ge=2, le=5000)] = 500) -> Response:
     """A Bode plot of the model (PNG), its modes marked; for several inputs or outputs a grid of
     elements, outputs down and inputs across (magnitude above phase).
     """
     # rendered in a helper process and kept (service.plots): matplotlib here would hold the GIL
-    # that every other request needs; the document goes there as the JSON kept for GET
+    # that every other request needs; the document goes there as the JSON kept for GET. The
+    # services from the request, not SvcDep, as GET /v1/models/{id}: the web page asks for it often
+    svc = request.app.state.services
     return Response(await svc.plots.bode(model_id, fmin, fmax, n, lambda: _model_json(svc, model_id)),
                     media_type="image/png")
