@@ -89,7 +89,10 @@ class TokenGate(_Layer):
     """
 
     async def __call__(self, scope, receive, send) -> None:
-        if scope["type"] == "http" and scope["path"].startswith(GATED):
+        path, root = scope.get("path", ""), scope.get("root_path", "")
+        if root and path.startswith(root):   # behind a proxy's prefix, the routes see the rest
+            path = path[len(root):]
+        if scope["type"] == "http" and path.startswith(GATED):
             try:
                 await require_token(Request(scope))
             except HTTPException as exc:

@@ -149,6 +149,8 @@ def test_the_token_is_checked_before_routing_and_before_any_body(api):
     # the gate stands in front of the routes (service.middleware.TokenGate): without the token a
     # path under /v1 that names no route, or a body over the JSON limit, is a 401 like any other,
     # saying nothing of what exists or is accepted; with it, 404 and 413 as before
+    from _service_server import TOKEN
+
     from service.middleware import MAX_JSON_BODY
     bare = TestClient(api.app)
     big = b"{" + b" " * (MAX_JSON_BODY + 10) + b"}"
@@ -159,3 +161,7 @@ def test_the_token_is_checked_before_routing_and_before_any_body(api):
     assert api.get("/v1/nosuch").status_code == 404
     assert api.post("/v1/identify", content=big, headers={"content-type": "application/json"}).status_code == 413
     assert bare.get("/healthz").status_code == 200        # outside /v1: no token needed
+    # behind a proxy's prefix (ASGI root_path) the same routes are gated the same
+    proxied = TestClient(api.app, root_path="/antid")
+    assert proxied.get("/antid/v1/logs").status_code == 401
+    assert proxied.get("/antid/v1/logs", headers={"authorization": f"Bearer {TOKEN}"}).status_code == 200
