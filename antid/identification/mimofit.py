@@ -41,7 +41,16 @@ from scipy.ndimage import uniform_filter1d
 from antid.errors import IdentificationError
 from antid.identification.greybox import Z95
 from antid.identification.levmar import levenberg_marquardt
-from antid.identification.refine import FTOL, RATE_MAX_DT, RATE_MIN, TRIAL_NFEV, ZETA_MIN, modal_basis, pole_derivatives
+from antid.identification.refine import (
+    FTOL,
+    RATE_MAX_DT,
+    RATE_MIN,
+    TRIAL_NFEV,
+    ZETA_MIN,
+    modal_basis,
+    mode_intervals,
+    pole_derivatives,
+)
 from antid.threads import one_blas_thread
 from fieldlogs.progress import Progress, report
 
@@ -847,10 +856,7 @@ def _result(prob: MimoProblem, st: _State, history: list[str]) -> MimoFit:
     except linalg.LinAlgError:
         sd = np.full(len(alpha), np.inf)
     order = np.argsort(st.f)
-    with np.errstate(over="ignore"):    # a σ of hundreds: an unbounded interval, inf, said by the value
-        ci_f = np.column_stack([st.f * np.exp(-Z95 * sd[:M]), st.f * np.exp(Z95 * sd[:M])])[order]
-        ci_z = np.minimum(np.column_stack([st.z * np.exp(-Z95 * sd[M:2 * M]), st.z * np.exp(Z95 * sd[M:2 * M])]),
-                          1.0)[order]   # a pair: ζ ≤ 1
+    ci_f, ci_z = (ci[order] for ci in mode_intervals(st.f, st.z, sd[:M], sd[M:2 * M]))
     # coefficients reordered with the modes
     thetas = []
     lam = _discrete_poles(st.f[order], st.z[order], prob.dt)

@@ -778,6 +778,19 @@ def _bic_cost(bic: float, sigma0: float, p: int, L: int) -> float:
     return (bic - p * np.log(2 * L)) * sigma0
 
 
+def mode_intervals(f_hz: np.ndarray, damping: np.ndarray, sd_ln_f: np.ndarray, sd_ln_zeta: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """95 % Wald intervals of the modes' f and ζ, (modes, 2) each, from the standard errors of
+    ln f and ln ζ, the parameters fitted: positive, asymmetric where σ is not small, ζ's cut
+    at 1 (a pole pair has ζ ≤ 1). A σ of hundreds gives an unbounded interval, inf, said by
+    the value rather than by an overflow warning.
+    """
+    with np.errstate(over="ignore"):
+        ci_f = np.asarray(f_hz, float)[:, None] * np.exp(np.outer(sd_ln_f, [-Z95, Z95]))
+        ci_z = np.minimum(np.asarray(damping, float)[:, None] * np.exp(np.outer(sd_ln_zeta, [-Z95, Z95])), 1.0)
+    return ci_f, ci_z
+
+
 def mode_resolved(f_hz: float, damping: float, ci_freq: Sequence[float], ci_damping: Sequence[float],
                   f_top: float) -> bool:
     """Whether the data pin a mode: inside the fitted band (up to ``f_top``, Hz), its 95 %
@@ -1065,9 +1078,7 @@ def _modal_fit(sel: _Selection) -> ModalFit:
     cov = s2 * linalg.pinv(J.T @ J) if len(sel.alpha) else np.zeros((0, 0))
     sd = np.sqrt(np.clip(np.diag(cov), 0, None))
     idx = np.argsort(f)
-    # in the parameters fitted, ln f and ln ζ: positive, and asymmetric where σ is not small
-    ci_f = (f[:, None] * np.exp(np.outer(sd[:m], [-Z95, Z95])))[idx]
-    ci_z = np.minimum(z[:, None] * np.exp(np.outer(sd[m:2 * m], [-Z95, Z95])), 1.0)[idx]   # a pair: ζ ≤ 1
+    ci_f, ci_z = (ci[idx] for ci in mode_intervals(f, z, sd[:m], sd[m:2 * m]))
     # θ for a sorted modal order
     c0 = 1 + prob.nI
     perm = np.concatenate([np.arange(c0), np.ravel([[c0 + 2 * i, c0 + 1 + 2 * i] for i in idx]).astype(int),
@@ -1255,8 +1266,7 @@ def output_error_fit(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
         # a pair the data do not pin (one at |z| → 1, say) has σ of many units: its interval is
         # every ζ a pair can have, (0, 1), not an overflow
         sd = np.minimum(_oe_log_sd(res.jac, pieces, a, res.x[cols + 1], cols), 100.0)
-        ci_f = freq[:, None] * np.exp(np.outer(sd[:, 0], [-Z95, Z95]))
-        ci_z = np.minimum(zeta[:, None] * np.exp(np.outer(sd[:, 1], [-Z95, Z95])), 1.0)   # a pair: ζ ≤ 1
+        ci_f, ci_z = mode_intervals(freq, zeta, sd[:, 0], sd[:, 1])
     return OutputErrorFit((Am, Bm, Cm, Dm), freq, zeta, ci_f, ci_z)
 
 
