@@ -152,7 +152,8 @@ def excited_lines(Suu: np.ndarray, level: float, floor_db: float) -> np.ndarray:
     input a feedback loop adds beyond the excitation (the two-mass bench's current above its
     11–250 Hz multisine: lines at −18 dB among lines at −23 to −27 dB) — while a multisine
     exciting one line in k keeps its lines (their mean is 10 log k dB down); the line's own
-    test keeps the band's edges where the excited lines end.
+    test keeps the band's edges where the excited lines end. An excitation too narrow for any
+    mean to reach the floor (a few lines) is the lines within it alone.
 
     Parameters
     ----------
@@ -171,7 +172,9 @@ def excited_lines(Suu: np.ndarray, level: float, floor_db: float) -> np.ndarray:
     thr = level * 10 ** (-floor_db / 10)
     k = min(EXCITED_SPAN, len(Suu))
     mean = np.convolve(Suu, np.ones(k) / k, mode="same") if k > 1 else Suu
-    return (Suu >= thr) & (mean >= thr)
+    alone = Suu >= thr
+    on = alone & (mean >= thr)
+    return on if on.any() else alone
 
 
 def _ranges_below(f: np.ndarray, x: np.ndarray, thr: float, band: tuple[float, float]) -> list[tuple[float, float]]:

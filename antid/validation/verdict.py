@@ -755,8 +755,6 @@ def excited_band(frf: FRF, floor_db: float = 20.0) -> tuple[float, float]:
     S = frf.Suu
     level = float(np.max(scipy.ndimage.median_filter(S, size=3, mode="nearest"))) if len(S) >= 3 else float(np.max(S))
     on = np.flatnonzero(excited_lines(S, level, floor_db))
-    if not on.size:   # a narrow excitation whose peak the mean of its lines does not reach
-        on = np.flatnonzero(S >= level * 10 ** (-floor_db / 10))
     return float(frf.f[on[0]]), float(frf.f[on[-1]])
 
 
