@@ -662,4 +662,3 @@ def kalman_from_data(ss: StateSpaceMatrices, u: np.ndarray | Sequence[np.ndarray
     """
     noise = estimate_noise(ss, u, y, G)
     return SteadyStateKalman.design(ss, noise.Q, noise.R), noise
-
