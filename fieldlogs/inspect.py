@@ -81,17 +81,22 @@ def inspect_log(path: str | os.PathLike, progress: Progress | None = None, *,
 def check_log(path: str | os.PathLike, *, limits: DecodeLimits | None = None) -> LogInfo:
     """What :func:`inspect_log` says of a log's structure, without decoding every message.
 
-    Every chunk is decompressed within ``limits`` and CRC-checked, and its records walked, so
-    a file refused by its structure or its chunks (empty, truncated, corrupt, non-MCAP,
-    compression bombs) is refused as :func:`inspect_log` refuses it, with the same message;
-    of each channel only the first and the last message are decoded, for the log's time span.
-    ``signals`` is empty and ``issues`` names only the channels fieldlogs cannot decode: a
-    message's own damage (bad JSON, non-numeric values) is found by :func:`inspect_log`.
+    Every record outside chunks is read, every byte counted in the data section's CRC, every
+    chunk held to ``limits`` on its declared size, and decompressed, CRC-checked and walked
+    unless its message index, the data section's CRC and its compressed frame vouch for it
+    (``scan_log``: of a log written with those, only the chunks holding a channel's first or
+    last message are decompressed, for the log's time span). So a file refused by its
+    structure, its bytes or its chunks' sizes (empty, truncated, corrupt, non-MCAP,
+    compression bombs) is refused as :func:`inspect_log` refuses it, with the same message.
+    ``signals`` is empty and ``issues`` names only the channels fieldlogs cannot decode.
+    What only decoding shows is found by :func:`inspect_log`: a message's own damage (bad
+    JSON, non-numeric values), and a chunk left compressed whose content contradicts its
+    own header although the file's CRC vouches that it is as written.
 
     Raises
     ------
     FieldLogError
-        As :func:`inspect_log` for the file's structure and chunks.
+        As :func:`inspect_log` for the file's structure, bytes and chunk sizes.
     """
     return _describe(scan_log(path, None, limits=limits, decode=False), signals=False)
 

@@ -62,7 +62,7 @@ from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
+from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -376,16 +376,34 @@ def _stamp(fields: dict[str, Any], log_time: int) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
+@dataclass
+class _Skim:
+    """What a pass that does not decode keeps of the chunks it leaves compressed."""
+
+    held: tuple[Chunk, int] | None = None   # the last chunk and its record's offset, until its indexes are read
+    indexed: set[int] = field(default_factory=set)      # chunks (by that offset) with a message index
+    skipped: list[int] = field(default_factory=list)    # those left compressed
+    counts: dict[int, int] = field(default_factory=dict)   # channel id -> messages, by the indexes
+    spans: dict[int, tuple[tuple[int, int], tuple[int, int]]] = field(default_factory=dict)  # id -> (t, chunk) x 2
+    data_crc: int = 0
+
+    def index(self, channel_id: int, t_min: int, t_max: int, n: int, offset: int) -> None:
+        self.indexed.add(offset)
+        self.counts[channel_id] = self.counts.get(channel_id, 0) + n
+        first, last = self.spans.get(channel_id, ((t_min, offset), (t_max, offset)))
+        self.spans[channel_id] = (min(first, (t_min, offset)), max(last, (t_max, offset)))
+
+
 class _Scan:
     """State of one pass: channels, sinks, metadata."""
 
     def __init__(self, path: str, size: int, selectors: Sequence[Selector] | None, limits: DecodeLimits,
-                 tell: Callable[[], int], decode: bool = True) -> None:
+                 start: Callable[[], int], decode: bool = True) -> None:
         self.path, self.size = path, size
         self.decode = decode
         self.ends: dict[int, list] = {}   # not decoding: channel id -> [first time, data, last time, data]
         self.limits, self.budget, self.decoded = limits, limits.budget(size), 0
-        self.tell = tell  # the file's position: just past the record being handled
+        self.start = start  # the byte offset of the record being handled
         self.all = selectors is None
         self.by_topic: dict[str, list[Selector]] = {}
         for sel in selectors or ():
@@ -398,6 +416,8 @@ class _Scan:
         self.compressions: set[str] = set()
         self.has_summary = False
         self.ros2 = DecoderFactory()
+        self.counting = True    # messages walked count (not those of a chunk its index counted)
+        self.skim = _Skim() if not decode and selectors is None else None
 
     def channel(self, ch: Channel) -> None:
         if ch.id in self.channels:
@@ -434,7 +454,7 @@ class _Scan:
         info = self.channels.get(channel_id)
         if info is None:
             raise FieldLogError(f"{self.path}: message for unknown channel id {channel_id} at log_time {log_time} ns")
-        info.message_count += 1
+        info.message_count += self.counting
         sink = self.sinks.get(channel_id)
         if sink is None:
             return
@@ -459,15 +479,15 @@ class _Scan:
                 sink.add(t_last, last)
             sink.flush()
 
-    def chunk(self, chunk: Chunk) -> None:
-        """The records of one chunk.
+    def chunk(self, chunk: Chunk, offset: int | None = None, admitted: bool = False) -> None:
+        """The records of one chunk (its record at byte ``offset``: by default the one read).
 
         Message records are unpacked here rather than by ``mcap.stream_reader.breakup_chunk``,
         which builds a record object per message of every channel: this skips unwanted
         messages by channel id and took a block log's scan from 5.9 to 7.0 M samples/s.
         Other records in chunks (schemas, channels) go through mcap's record classes.
         """
-        data = self.decompress(chunk)
+        data = self.decompress(chunk, self.start() if offset is None else offset, admitted)
         pos, end = 0, len(data)
         while pos < end:
             opcode, length = _RECORD.unpack_from(data, pos)
@@ -492,13 +512,10 @@ class _Scan:
     def schema(self, schema: Schema) -> None:
         self.schemas.setdefault(schema.id, schema)
 
-    def decompress(self, chunk: Chunk) -> bytes:
-        """A chunk's records within the limits (module docstring), which are checked on its declared
-        size before any decompression."""
+    def admit(self, chunk: Chunk, where: str) -> None:
+        """Refuse a chunk beyond the limits (module docstring) on its declared size, before any
+        decompression; else count it in the log's budget."""
         declared = chunk.uncompressed_size
-        # the chunk record: opcode, length, 3 x u64 + u32, compression string, u64 data length, data
-        offset = self.tell() - (49 + len(chunk.compression.encode()) + len(chunk.data))
-        where = f"{self.path}: {chunk.compression or 'uncompressed'} chunk at byte offset {offset}"
         if declared > self.limits.max_chunk_bytes:
             raise FieldLogError(f"{where} declares {declared} bytes uncompressed, above the limit of "
                                 f"{self.limits.max_chunk_bytes} bytes a chunk (ANTID_MAX_CHUNK_BYTES)")
@@ -507,16 +524,30 @@ class _Scan:
                                 f"data to {self.decoded + declared} bytes, above the log's budget of {self.budget} "
                                 f"({self.limits.max_ratio:g} x its {self.size} bytes, at least "
                                 f"{self.limits.min_budget}; ANTID_MAX_DECODE_RATIO, ANTID_MIN_DECODE_BUDGET)")
-        data = _decompress(self.path, chunk, where)
-        self.decoded += len(data)
-        return data
+        self.decoded += declared
+
+    def where(self, chunk: Chunk, offset: int) -> str:
+        """A chunk's name in messages, from the byte ``offset`` of its record."""
+        return f"{self.path}: {chunk.compression or 'uncompressed'} chunk at byte offset {offset}"
+
+    def decompress(self, chunk: Chunk, offset: int, admitted: bool = False) -> bytes:
+        """A chunk's records within the limits, which are checked on its declared size first
+        (unless ``admitted`` already)."""
+        where = self.where(chunk, offset)
+        if not admitted:
+            self.admit(chunk, where)
+        return _decompress(self.path, chunk, where)
 
     def records(self, records) -> None:
         for record in records:
             kind = type(record)
+            if self.skim is not None and self.skim.held is not None:
+                self.skim_held()
             if kind is Chunk:
                 self.compressions.add(record.compression or "none")
-                if self.sinks or self.all or self.by_topic:
+                if self.skim is not None:
+                    self.skim_chunk(record)
+                elif self.sinks or self.all or self.by_topic:
                     self.chunk(record)
             elif kind is Message:
                 self.message(record.channel_id, record.log_time, record.data)
@@ -529,18 +560,101 @@ class _Scan:
                     self.metadata.update({str(k): str(v) for k, v in record.metadata.items()})
             elif kind is Footer:
                 self.has_summary = record.summary_start != 0
+            elif kind is DataEnd and self.skim is not None:
+                self.skim.data_crc = record.data_section_crc
+
+    def skim_chunk(self, chunk: Chunk) -> None:
+        """Not decoding: a chunk is admitted on its declared size, and decompressed now only when
+        its compressed frame does not say the size the chunk says; otherwise held until the
+        records after it tell whether it has a message index (``skim_held``)."""
+        offset = self.start()
+        self.admit(chunk, self.where(chunk, offset))
+        if _frame_vouches(chunk):
+            self.skim.held = (chunk, offset)
+        else:
+            self.chunk(chunk, offset, admitted=True)
+
+    def skim_held(self) -> None:
+        """The chunk held, now that its message indexes (if any) were read: indexed, it is left
+        compressed (its bytes are in the data section's CRC, its messages counted by the index);
+        without an index, walked as every chunk is when decoding."""
+        chunk, offset = self.skim.held
+        self.skim.held = None
+        if offset in self.skim.indexed:
+            self.skim.skipped.append(offset)
+        else:
+            self.chunk(chunk, offset, admitted=True)
+
+    def message_index(self, data: bytes) -> None:
+        """A message index record (read by ``_Reader``), of the chunk held: its messages' count and
+        time span by channel."""
+        if self.skim is None or self.skim.held is None:
+            return   # the index of a chunk walked: its messages were counted there
+        channel_id, length = struct.unpack_from("<HI", data)
+        if length % 16 or 6 + length > len(data):
+            raise FieldLogError(f"{self.path}: corrupt message index (records of {length} bytes) of the "
+                                f"chunk at byte offset {self.skim.held[1]}")
+        times = np.frombuffer(data, "<u8", length // 16 * 2, 6)[::2]
+        if times.size:
+            self.skim.index(channel_id, int(times.min()), int(times.max()), times.size, self.skim.held[1])
+
+    def skim_finish(self, read_chunk: Callable[[int], Chunk]) -> None:
+        """After the pass: walk the chunks left compressed that hold a channel's first or last message
+        (for the log's time span), every one of them when the data section has no CRC to vouch for
+        their bytes, or when a channel they index is defined nowhere else; then the index's counts."""
+        skim = self.skim
+        if skim.held is not None:
+            self.skim_held()
+        todo = set(skim.skipped) if not skim.data_crc else \
+            {off for first, last in skim.spans.values() for off in (first[1], last[1])}
+        self.counting = False
+        for offset in sorted(todo & set(skim.skipped)):
+            self.chunk(read_chunk(offset), offset, admitted=True)
+        if any(cid not in self.channels for cid in skim.counts):
+            for offset in sorted(set(skim.skipped) - todo):
+                self.chunk(read_chunk(offset), offset, admitted=True)
+        self.counting = True
+        for cid, n in skim.counts.items():
+            if cid not in self.channels:
+                raise FieldLogError(f"{self.path}: message index for unknown channel id {cid}")
+            self.channels[cid].message_count += n
 
 
 class _Reader(StreamReader):
-    """mcap's ``StreamReader`` that passes over message index records unparsed (their bytes
-    still count in the data section's CRC): nothing here reads them, and mcap parses their
-    entries one ``read8`` at a time, a third of a structural pass over a block log."""
+    """mcap's ``StreamReader`` that hands message index records to ``on_index`` as bytes (still
+    counted in the data section's CRC) instead of parsing them: mcap parses their entries one
+    ``read8`` at a time, a third of a structural pass over a block log."""
+
+    on_index: Callable[[bytes], None] | None = None   # given each message index record's bytes
+    record_start = 0   # byte offset of the record read last (the stream counts from the file's start)
 
     def _read_record(self, opcode: int, length: int):
+        self.record_start = self._stream.count - 9
         if opcode == Opcode.MESSAGE_INDEX:
-            self._stream.read(length)
+            data = self._stream.read(length)
+            if self.on_index is not None:
+                self.on_index(data)
             return None
         return super()._read_record(opcode, length)
+
+
+def _frame_vouches(chunk: Chunk) -> bool:
+    """Whether a chunk's compressed frame says it holds the size the chunk declares, in no more
+    compressed bytes than any compressor spends on incompressible data: as every writer's one-shot
+    compression makes them. Else only decompressing it tells (``_decompress``)."""
+    declared, n = chunk.uncompressed_size, len(chunk.data)
+    if chunk.compression == "":
+        return True
+    if n > declared + declared // 64 + 4096:
+        return False
+    try:
+        if chunk.compression == "zstd":
+            return zstandard.frame_content_size(chunk.data) == declared
+        if chunk.compression == "lz4":
+            return lz4.frame.get_frame_info(chunk.data)["content_size"] == declared
+    except (zstandard.ZstdError, RuntimeError):
+        pass
+    return False
 
 
 def _decompress(path: str, chunk: Chunk, where: str) -> bytes:
@@ -617,6 +731,12 @@ def _collect(scan: _Scan) -> dict[str, Series]:
     return series
 
 
+def _chunk_at(f, offset: int) -> Chunk:
+    """The chunk record at byte ``offset`` of ``f``, read again."""
+    f.seek(offset + 9)
+    return Chunk.read(ReadDataStream(f))
+
+
 def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
              progress: Progress | None = None, *, limits: DecodeLimits | None = None,
              decode: bool = True) -> LogScan:
@@ -634,10 +754,14 @@ def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
     limits
         How much the chunks may decompress to; None: :meth:`DecodeLimits.from_env`.
     decode
-        False: every chunk is still decompressed (within ``limits``) and its records walked and
-        counted, but of the selected signals only each channel's first and last message is
-        decoded, so the series hold those alone: the structure and the time span of the log
-        at a fraction of the cost of decoding every message.
+        False: of the selected signals only each channel's first and last message is decoded,
+        so the series hold those alone: the structure and the time span of the log at a
+        fraction of the cost of decoding every message. Every chunk is admitted on its declared
+        size (``limits``), and its records walked and counted, except, with ``selectors`` None,
+        a chunk that all of these vouch for, which is left compressed: a message index follows
+        it (its messages are counted from it), the data section's CRC covers its bytes, its
+        compressed frame declares the chunk's size, and it holds no channel's first or last
+        message. 138 MB of a 1 kHz x 1 h log: 0.49 s with every chunk, 0.04 s so.
 
     Raises
     ------
@@ -653,8 +777,9 @@ def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
         raise FieldLogError(f"{path}: cannot open: {exc.strerror or exc}") from None
     with f:
         size = _check_frame(path, f)
-        scan = _Scan(path, size, selectors, limits, f.tell, decode)
         reader = _Reader(f, emit_chunks=True, validate_crcs=True, record_size_limit=size)
+        scan = _Scan(path, size, selectors, limits, lambda: reader.record_start, decode)
+        reader.on_index = scan.message_index
 
         def records():
             for record in reader.records:
@@ -665,6 +790,8 @@ def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
         try:
             scan.records(records())
             end = f.tell()
+            if scan.skim is not None:
+                scan.skim_finish(lambda offset: _chunk_at(f, offset))
             scan.decode_ends()
         except FieldLogError:
             raise

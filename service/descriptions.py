@@ -1,15 +1,17 @@
 """A stored log's full description, made by a helper after its upload was answered.
 
 An upload is checked without decoding every message (``fieldlogs.check_log`` in a helper,
-``service.api.routes.logs``): its structure and every chunk, with the limits against
-compression bombs, and its time span; the log is recorded with that report, marked
-``"described": false``. Its signals (samples, rate, gaps, non-finite samples, constant) and
-their issues take decoding every message (``fieldlogs.inspect_log``: ~30 MB/s), which a
-helper does right after the upload (``start``); what needs them waits for it (``ready``:
+``service.api.routes.logs``): its structure, its bytes by the data section's CRC, every
+chunk's size against the limits on compression bombs, and its time span; the log is
+recorded with that report, marked ``"described": false``. Its signals (samples, rate, gaps,
+non-finite samples, constant) and their issues take decoding every message
+(``fieldlogs.inspect_log``: ~30 MB/s), which a helper does right after the upload
+(``start``); what needs them waits for it (``ready``:
 ``GET /v1/logs/{id}``, and identifications, which refuse an unexcited input or mixed rates
 from them), and a log whose description a stop interrupted is described when it is next
-needed. A log whose messages turn out damaged keeps the reader's line as ``error`` (and
-among its issues): identifications of it are refused with it.
+needed. A log whose messages turn out damaged (or a chunk the check left compressed, whose
+content belies its header) keeps the reader's line as ``error`` (and among its issues):
+identifications of it are refused with it.
 """
 from __future__ import annotations
 

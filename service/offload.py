@@ -1,7 +1,7 @@
 """Work the web process must not do itself, in a small pebble ``ProcessPool`` of helpers.
 
 Rendering a Bode plot (matplotlib: tens of milliseconds to seconds of pure Python) and
-checking an uploaded log (decompressing every chunk) would hold the web process's GIL, and
+checking an uploaded log (decompressing chunks) would hold the web process's GIL, and
 with it every other request, however many threads run them; a hostile log would also grow
 the web process's memory. They run here instead, in ``HELPER_WORKERS`` processes forked
 from the jobs' fork server (``service.jobs.worker_context``, the plotting preloaded there),

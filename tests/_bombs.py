@@ -8,13 +8,14 @@ zeros is a 128 KB frame, the issue's "122 KB zstd chunk") or streamed through lz
 from __future__ import annotations
 
 import struct
+import zlib
 from collections.abc import Iterable
 from pathlib import Path
 
 import lz4.frame
 import zstandard
 from mcap.data_stream import RecordBuilder
-from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, Schema
+from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, MessageIndex, Schema
 
 MAGIC = b"\x89MCAP0\r\n"
 TOPIC = "/az/encoder"
@@ -59,43 +60,58 @@ def chunk(compression: str, data: bytes, declared: int) -> Chunk:
                  uncompressed_crc=0, uncompressed_size=declared)
 
 
-def write_bomb(path: str | Path, chunks: Iterable[Chunk]) -> Path:
-    """An MCAP file without summary: header, the schema and channel of TOPIC, ``chunks``, footer."""
+def write_bomb(path: str | Path, chunks: Iterable[Chunk], index: bool = False) -> Path:
+    """An MCAP file without summary: header, the schema and channel of TOPIC, ``chunks``, footer.
+    With ``index``, each chunk is followed by a message index (one message at log time 0), the data
+    section carries its CRC, as an indexing writer's file does, and an honest chunk comes before
+    and after ``chunks``: a reader that decompresses only a channel's first and last chunks by the
+    index must still see through these."""
     b = RecordBuilder()
     Header(profile="", library="bomb").write(b)
     _SCHEMA.write(b)
     _CHANNEL.write(b)
+    if index:
+        honest = block_message(10)
+        honest = chunk("zstd", zstandard.ZstdCompressor().compress(honest), len(honest))
+        chunks = [honest, *chunks, honest]
     for c in chunks:
         c.write(b)
-    DataEnd(data_section_crc=0).write(b)
+        if index:
+            MessageIndex(channel_id=1, records=[(0, 0)]).write(b)
+    data = MAGIC + b.end()
+    b = RecordBuilder()
+    DataEnd(data_section_crc=zlib.crc32(data) if index else 0).write(b)
     Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(b)
     path = Path(path)
-    path.write_bytes(MAGIC + b.end() + MAGIC)
+    path.write_bytes(data + b.end() + MAGIC)
     return path
 
 
-def json_bomb(path: str | Path, chunk_bytes: int, n_chunks: int) -> Path:
+def json_bomb(path: str | Path, chunk_bytes: int, n_chunks: int, index: bool = False) -> Path:
     """zstd chunks, each one ``antid.SampleBlock`` message of zeros of about ``chunk_bytes``, honestly declared."""
     records = block_message(chunk_bytes // 2)
     data = zstandard.ZstdCompressor(level=19).compress(records)
-    return write_bomb(path, [chunk("zstd", data, len(records)) for _ in range(n_chunks)])
+    return write_bomb(path, [chunk("zstd", data, len(records)) for _ in range(n_chunks)], index)
 
 
+# each maker takes the path, and whether the file is indexed (write_bomb)
 ATTACKS = {
     # a chunk declaring 1 KiB whose zstd frame (declaring 4 GiB itself) holds 4 GiB of zeros
-    "zstd-lie": lambda p: write_bomb(p, [chunk("zstd", zstd_zeros(4 * 2**30), 1024)]),
+    "zstd-lie": lambda p, i=False: write_bomb(p, [chunk("zstd", zstd_zeros(4 * 2**30), 1024)], i),
     # the same, its zstd frame declaring 1 KiB too
-    "zstd-lie-frame": lambda p: write_bomb(p, [chunk("zstd", zstd_zeros(4 * 2**30, content_size=1024), 1024)]),
+    "zstd-lie-frame": lambda p, i=False: write_bomb(
+        p, [chunk("zstd", zstd_zeros(4 * 2**30, content_size=1024), 1024)], i),
     # the same, the frame not saying its size at all
-    "zstd-lie-nosize": lambda p: write_bomb(p, [chunk("zstd", zstd_zeros(4 * 2**30, content_size=False), 1024)]),
+    "zstd-lie-nosize": lambda p, i=False: write_bomb(
+        p, [chunk("zstd", zstd_zeros(4 * 2**30, content_size=False), 1024)], i),
     # 4 GiB of zeros, declared as such
-    "zstd-zeros": lambda p: write_bomb(p, [chunk("zstd", zstd_zeros(4 * 2**30), 4 * 2**30)]),
+    "zstd-zeros": lambda p, i=False: write_bomb(p, [chunk("zstd", zstd_zeros(4 * 2**30), 4 * 2**30)], i),
     # 2 GiB of zeros in an 8 MB lz4 chunk, declared as 1 KiB
-    "lz4-lie": lambda p: write_bomb(p, [chunk("lz4", lz4_zeros(2 * 2**30), 1024)]),
+    "lz4-lie": lambda p, i=False: write_bomb(p, [chunk("lz4", lz4_zeros(2 * 2**30), 1024)], i),
     # the same, declared honestly
-    "lz4-zeros": lambda p: write_bomb(p, [chunk("lz4", lz4_zeros(2 * 2**30), 2 * 2**30)]),
+    "lz4-zeros": lambda p, i=False: write_bomb(p, [chunk("lz4", lz4_zeros(2 * 2**30), 2 * 2**30)], i),
     # 400 MB of JSON zeros in 1 MiB chunks (the mcap writer's default size), each honestly declared
-    "json-1mib-chunks": lambda p: json_bomb(p, 2**20, 400),
+    "json-1mib-chunks": lambda p, i=False: json_bomb(p, 2**20, 400, i),
     # 400 MB of JSON zeros in 16 chunks of 25 MB
-    "json-big-chunks": lambda p: json_bomb(p, 25 * 2**20, 16),
+    "json-big-chunks": lambda p, i=False: json_bomb(p, 25 * 2**20, 16, i),
 }

@@ -59,6 +59,16 @@ def test_reader_refuses(bombs, name):
         _check_message(str(exc.value), path, name)
 
 
+@pytest.mark.parametrize("name", sorted(ATTACKS))
+def test_check_refuses_bombs_in_an_indexed_file(tmp_path, name):
+    """``check_log`` leaves compressed the chunks a data-section CRC and a message index vouch for,
+    except where the compressed frame does not bear out the chunk's size: every attack still is."""
+    path = ATTACKS[name](tmp_path / f"{name}.mcap", True)
+    with pytest.raises(FieldLogError) as exc:
+        check_log(path)
+    assert WHY[name] in str(exc.value)
+
+
 _CHILD = """
 import json, sys
 def hwm_kib():  # VmHWM, not ru_maxrss: that one keeps the parent's peak across fork + exec

@@ -2,13 +2,16 @@
 from __future__ import annotations
 
 import json
+import struct
+import zlib
 
 import numpy as np
 import pytest
-from mcap.writer import Writer
+from mcap.opcode import Opcode
+from mcap.writer import IndexType, Writer
 from mcap_ros2.writer import Writer as Ros2Writer
 
-from fieldlogs import FieldLogError, check_log, inspect_log, read_signals
+from fieldlogs import FieldLogError, check_log, inspect_log, read_signals, reader
 from fieldlogs.ros2 import JOINT_STATE
 
 T0 = 1_700_000_000_000_000_000
@@ -75,3 +78,81 @@ def test_inspect_reports_undecodable_channel_and_gaps(tmp_path):
     _same_but_signals(checked, info)
     with pytest.raises(FieldLogError, match=r"selector '/pb' names no signal: message encoding 'protobuf'"):
         read_signals(path, ["/y", "/pb"])
+
+
+def _records(data: bytes) -> list[tuple[int, int, int]]:
+    """(opcode, offset, length) of each record of an MCAP file, from its framing alone."""
+    out, pos = [], 8
+    while pos < len(data) - 8:
+        opcode, length = struct.unpack_from("<BQ", data, pos)
+        out.append((opcode, pos, length))
+        pos += 9 + length
+    return out
+
+
+def _chunked_log(path, data_crc: bool = True, indexed: bool = True) -> tuple[int, dict[str, int]]:
+    """Three interleaved JSON channels in small zstd chunks; returns the number of chunks and the
+    messages written per topic."""
+    options = {} if indexed else dict(index_types=IndexType.NONE, repeat_channels=False, repeat_schemas=False,
+                                      use_statistics=False, use_summary_offsets=False)
+    counts = {"/a": 0, "/b": 0, "/c": 0}
+    with open(path, "wb") as f:
+        w = Writer(f, chunk_size=4096, enable_data_crcs=data_crc, **options)
+        w.start()
+        sb = w.register_schema("antid.SampleBlock", "jsonschema", b"{}")
+        ids = {topic: w.register_channel(topic, "json", sb) for topic in counts}
+        for k in range(300):
+            topic = "/a" if k % 2 else ("/b" if k % 4 else "/c")
+            t0 = T0 + k * 10_000_000
+            w.add_message(ids[topic], log_time=t0, publish_time=t0, data=json.dumps(
+                {"t0_ns": t0, "period_ns": 2_000_000 if topic == "/a" else 4_000_000,  # blocks that tile
+                 "values": [float(k + i) for i in range(10)]}).encode())
+            counts[topic] += 1
+        w.finish()
+    return sum(op == Opcode.CHUNK for op, _, _ in _records(path.read_bytes())), counts
+
+
+@pytest.mark.parametrize("data_crc,indexed", [(True, True), (False, True), (True, False)])
+def test_check_decompresses_only_what_the_crc_and_index_cannot_vouch_for(tmp_path, monkeypatch, data_crc, indexed):
+    """With a data-section CRC and message indexes, the check decompresses the chunks holding some
+    channel's first or last message (here the first and the last chunk); without either, every chunk.
+    It says what inspect says either way."""
+    path = tmp_path / "log.mcap"
+    n_chunks, counts = _chunked_log(path, data_crc, indexed)
+    assert n_chunks >= 10
+    calls = []
+    real = reader._decompress
+    monkeypatch.setattr(reader, "_decompress", lambda *a: calls.append(a) or real(*a))
+    checked = check_log(path)
+    assert len(calls) == (2 if data_crc and indexed else n_chunks)
+    info = inspect_log(path)
+    assert {c.topic: c.message_count for c in info.channels} == counts
+    _same_but_signals(checked, info)
+
+
+def test_check_refuses_bytes_changed_in_a_chunk_it_leaves_compressed(tmp_path):
+    path = tmp_path / "log.mcap"
+    _chunked_log(path)
+    data = bytearray(path.read_bytes())
+    _, offset, length = [r for r in _records(data) if r[0] == Opcode.CHUNK][10]
+    data[offset + length // 2] ^= 0x40
+    path.write_bytes(data)
+    with pytest.raises(FieldLogError, match="crc validation failed in DataEnd"):
+        check_log(path)
+
+
+def test_check_leaves_a_chunk_that_lies_consistently_to_the_full_read(tmp_path):
+    """A middle chunk whose own CRC is wrong, in a file whose data-section CRC vouches for its bytes
+    as written: only decompressing finds it, which the log's full read does (the service's
+    description of an upload: its error then refuses identifications)."""
+    path = tmp_path / "log.mcap"
+    _chunked_log(path)
+    data = bytearray(path.read_bytes())
+    _, offset, _ = [r for r in _records(data) if r[0] == Opcode.CHUNK][10]
+    data[offset + 9 + 24] ^= 0x01    # the chunk's uncompressed_crc
+    _, end, _ = next(r for r in _records(data) if r[0] == Opcode.DATA_END)
+    struct.pack_into("<I", data, end + 9, zlib.crc32(data[:end]))
+    path.write_bytes(data)
+    assert check_log(path).duration_s == pytest.approx(2.98 + 9 * 4e-3)   # /b at k = 298
+    with pytest.raises(FieldLogError, match=r"corrupt chunk \(size or CRC mismatch\)"):
+        inspect_log(path)

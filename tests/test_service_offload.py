@@ -9,9 +9,11 @@ from __future__ import annotations
 import statistics
 import threading
 import time
+import zlib
 
 import httpx
 import pytest
+import zstandard
 from _service_server import SERVICE_BACKENDS_PG_SLOW, Server, make_log, wait_job
 
 pytestmark = pytest.mark.timeout(300)
@@ -179,11 +181,26 @@ def test_an_upload_is_described_after_its_check(api, tmp_path):
     Message(channel_id=1, log_time=10**9, data=b'{"t0_ns": 1000000000, "period', publish_time=10**9,
             sequence=1).write(bad)
     records = block_message(100) + bad.end() + block_message(100, t0_ns=2 * 10**9)
-    body = write_bomb(tmp_path / "damaged.mcap", [chunk("", records, len(records))]).read_bytes()
-    r = api.post("/v1/logs", content=body, headers={"content-type": "application/octet-stream"})
+    _stored_but_refused(api, write_bomb(tmp_path / "damaged.mcap", [chunk("", records, len(records))]),
+                        "bad antid.SampleBlock message at log_time 1000000000 ns")
+
+    # a chunk whose content belies its CRC, in a file whose own CRC vouches it is as written:
+    # the check leaves it compressed (fieldlogs.check_log); the description finds it
+    records = block_message(100, t0_ns=10**9)
+    lying = chunk("zstd", zstandard.ZstdCompressor().compress(records), len(records))
+    lying.uncompressed_crc = zlib.crc32(records) ^ 1
+    _stored_but_refused(api, write_bomb(tmp_path / "lying.mcap", [lying], index=True),
+                        "corrupt chunk (size or CRC mismatch)")
+
+
+def _stored_but_refused(api, path, why: str) -> str:
+    """Upload ``path``: stored (201), its description names ``why``, identifying it is refused with it."""
+    r = api.post("/v1/logs", content=path.read_bytes(), headers={"content-type": "application/octet-stream"})
     assert r.status_code == 201, r.text
     log_id = r.json()["id"]
     issues = api.get(f"/v1/logs/{log_id}").json()["issues"]
-    assert any("bad antid.SampleBlock message at log_time 1000000000 ns" in i for i in issues), issues
+    assert any(why in i for i in issues), issues
     r = api.post(f"/v1/logs/{log_id}/identify", json={})
     assert r.status_code == 422 and f"log {log_id} cannot be read: upload: " in r.json()["detail"], r.text
+    assert why in r.json()["detail"], r.text
+    return log_id
