@@ -12,18 +12,22 @@ Starts a real ``antid serve`` (loopback, free port, temp store) with the tests' 
 2. ``plots``: ``GET /v1/models/{id}/bode.png`` under wrk with ``--plot-clients`` connections,
    the same plot (kept after its first rendering) and 200 different ones (``?n=`` cycling:
    rendered in the helpers until kept), while a thread times ``GET /v1/jobs/{id}`` every 50 ms.
-3. ``upload``: ``POST /v1/logs`` of a ``--minutes`` long simulated log (distinct bytes each round;
-   each round waits for the log's description, which a helper makes after the upload): MB/s of
-   the upload (stream to the store, SHA-256, fsync, check, commit) against a plain file copy of
-   the same bytes (``shutil.copyfile``, with and without fsync), best of the rounds, and the ratios.
-Needs wrk (Debian package; bench/setup.sh installs it).
+3. ``upload``: ``POST /v1/logs`` by curl (C, as wrk: the file read into memory before its
+   clock starts, ``time_total``) of a ``--minutes`` long simulated log at ``--rate`` (distinct
+   bytes each round; each round waits for the log's description, which a helper makes after the
+   upload): MB/s of the upload (stream to the store, SHA-256, fsync, check, commit) against a
+   plain file copy of the same bytes (``shutil.copyfile``, with and without fsync), best of the
+   rounds (median in brackets), and the ratios.
+Needs wrk and curl (Debian packages; bench/setup.sh installs them).
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import statistics
+import subprocess
 import sys
 import tempfile
 import threading
@@ -109,23 +113,32 @@ def bench_plots(server: Server, model_path: str, job_path: str, args) -> None:
                   f"({len(seconds[path])})")
 
 
+def _curl_post(server: Server, path: Path, out: Path) -> tuple[int, float]:
+    """``POST /v1/logs`` of ``path`` by curl: the status and the transfer's seconds."""
+    head = ["-H", f"Authorization: Bearer {server.token}"] if server.token else ["-H", "X-Antid-Request: 1"]
+    done = subprocess.run(["curl", "-s", "-o", str(out), "-w", "%{http_code} %{time_total}", *head,
+                           "-H", "Content-Type: application/octet-stream", "--data-binary", f"@{path}",
+                           f"{server.url}/v1/logs"], capture_output=True, text=True, check=True).stdout
+    code, seconds = done.split()
+    return int(code), float(seconds)
+
+
 def bench_upload(server: Server, logs: list[Path], tmp: Path, args) -> None:
     up, cp, cps = [], [], []
+    answer = tmp / "answer.json"
     with server.client(timeout=600) as c:
         for path in logs:
-            data = path.read_bytes()
-            t = time.perf_counter()
-            r = c.post("/v1/logs", content=data)
-            up.append(len(data) / (time.perf_counter() - t) / 1e6)
-            assert r.status_code == 201, r.text
-            c.get(f"/v1/logs/{r.json()['id']}")   # its description done: not running during the next upload
+            code, seconds = _curl_post(server, path, answer)
+            assert code == 201, answer.read_text()
+            up.append(path.stat().st_size / seconds / 1e6)
+            c.get(f"/v1/logs/{json.loads(answer.read_text())['id']}")   # described: not running during the next
             cp.append(_copy_mb_s(path, tmp / "copy.mcap", fsync=False))
             cps.append(_copy_mb_s(path, tmp / "copy.mcap", fsync=True))
-        t = time.perf_counter()
-        c.post("/v1/logs", content=logs[0].read_bytes())
-        dedup = len(data) / (time.perf_counter() - t) / 1e6
-    print(f"POST /v1/logs of a {args.minutes:g} min log ({len(data) / 1e6:.1f} MB), best of {len(logs)} "
-          f"(median in brackets):")
+    code, seconds = _curl_post(server, logs[0], answer)
+    dedup = logs[0].stat().st_size / seconds / 1e6
+    size = logs[0].stat().st_size
+    print(f"POST /v1/logs of a {args.minutes:g} min log at {args.rate:g} Hz ({size / 1e6:.1f} MB), "
+          f"best of {len(logs)} (median in brackets):")
     for what, x in (("upload", up), ("copy", cp), ("copy+fsync", cps)):
         print(f"  {what:10s} {max(x):6.0f} MB/s ({statistics.median(x):.0f})")
     print(f"  upload/copy {max(up) / max(cp):.3f}   upload/(copy+fsync) {max(up) / max(cps):.3f}   (target >= 0.20)")
@@ -139,6 +152,7 @@ def main() -> None:
     ap.add_argument("--plot-clients", type=int, default=40, help="wrk connections on bode.png")
     ap.add_argument("--seconds", type=float, default=10.0, help="each wrk run")
     ap.add_argument("--minutes", type=float, default=60.0, help="length of the uploaded log")
+    ap.add_argument("--rate", type=float, default=1000.0, help="its sample rate (1 h at 1 kHz: 138 MB)")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--db", default=None, help="database URL (default SQLite in the store)")
     args = ap.parse_args()
@@ -152,7 +166,7 @@ def main() -> None:
     logs = []
     if "upload" in only:
         big = simulate_loop(velocity_loop(2.5), antenna="DSS-BENCH", axis="azimuth", duration_s=args.minutes * 60,
-                            seed=2)
+                            rate_hz=args.rate, seed=2)
         for i in range(args.rounds):  # distinct bytes each round, or the upload is deduplicated
             big.metadata["bench_round"] = str(i)
             write_test(big, tmp / f"big{i}.mcap")

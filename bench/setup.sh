@@ -1,7 +1,7 @@
 #!/bin/sh
 # What the benches need besides the project: the peers bench/bench_mimo.py runs besides antid
 # (SLICOT's n4sid through GNU Octave's control package: Debian packages; SIPPY, the dev extra;
-# nfoursid, the bench extra), and wrk, the C load generator of bench/bench_service.py.
+# nfoursid, the bench extra), and wrk and curl, the C clients of bench/bench_service.py.
 #   sudo bench/setup.sh [PYTHON]        # PYTHON: the project's interpreter, default .venv/bin/python
 set -eu
 cd "$(dirname "$0")/.."
@@ -11,6 +11,7 @@ if ! command -v octave-cli >/dev/null 2>&1 || ! octave-cli --quiet --eval 'pkg l
     missing="octave octave-control"
 fi
 command -v wrk >/dev/null 2>&1 || missing="$missing wrk"
+command -v curl >/dev/null 2>&1 || missing="$missing curl"
 if [ -n "$missing" ]; then
     if [ "$(id -u)" -eq 0 ]; then SUDO=; else SUDO=sudo; fi
     $SUDO apt-get update

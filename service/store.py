@@ -83,7 +83,8 @@ def _fsync_dir(path: Path) -> None:
 
 
 class TempBlob:
-    """A blob being written: ``write`` chunks, then ``commit`` or ``discard``."""
+    """A blob being written: ``write`` chunks, ``digest``, then ``commit`` (after ``sync``,
+    which it calls if need be) or ``discard``."""
 
     def __init__(self, store: "BlobStore") -> None:
         self._store = store
@@ -93,22 +94,28 @@ class TempBlob:
         self._hash = hashlib.sha256()
         self.size = 0
 
-    def write(self, data: bytes) -> None:
+    def write(self, data: bytes | memoryview) -> None:
         self._file.write(data)
         self._hash.update(data)
         self.size += len(data)
 
-    def finish(self) -> str:
-        """Flush the bytes to disk; returns their SHA-256 (hex)."""
+    def digest(self) -> str:
+        """Flush the bytes to the file (to disk: ``sync``); returns their SHA-256 (hex)."""
         self._file.flush()
-        os.fsync(self._file.fileno())
-        self._file.close()
         return self._hash.hexdigest()
+
+    def sync(self) -> None:
+        """Make the bytes durable (fsync) and close the file; nothing the second time."""
+        if not self._file.closed:
+            self._file.flush()
+            os.fsync(self._file.fileno())
+            self._file.close()
 
     def commit(self, replace: bool = False) -> Path:
         """Move the finished bytes to their content address (idempotent for equal bytes).
 
         ``replace``: put them there even if a file is there (a broken blob being restored)."""
+        self.sync()
         final = self._store.path(self._hash.hexdigest())
         if final.exists() and not replace:  # the same bytes were stored before, or by a concurrent upload
             self.path.unlink(missing_ok=True)

@@ -1,8 +1,10 @@
 """Receiving a log upload: raw body or multipart field ``file``, streamed to the store.
 
 Memory stays bounded whatever the size: the body is read chunk by chunk
-(``request.stream()``), gathered into blocks of ``FLUSH_BYTES`` and handed to a thread
-that hashes and writes each while the next one arrives (two blocks held at most). The
+(``request.stream()``), copied into one of two blocks of ``FLUSH_BYTES`` and each full block
+handed to a thread that hashes and writes it while the other fills. The two blocks are
+reused: gathering the body into new ones made the process fault in fresh pages for every
+byte, which took 4x the time uvicorn takes to receive it. The
 size limit is checked against ``Content-Length`` up front and against the bytes actually
 received (a chunked body has no length).
 Multipart bodies go through python-multipart's streaming parser, so the file part is
@@ -35,7 +37,7 @@ class _RawSink:
     def __init__(self, blob: TempBlob) -> None:
         self.blob = blob
 
-    def feed(self, data: bytes) -> None:
+    def feed(self, data: memoryview) -> None:
         self.blob.write(data)
 
     def close(self) -> str | None:
@@ -89,9 +91,9 @@ class _MultipartSink:
     def _part_end(self) -> None:
         self._in_file = False
 
-    def feed(self, data: bytes) -> None:
+    def feed(self, data: memoryview) -> None:
         try:
-            self._parser.write(data)
+            self._parser.write(bytes(data))
         except MultipartParseError as exc:
             raise BadUpload(f"malformed multipart body: {str(exc).splitlines()[0]}") from None
 
@@ -122,25 +124,28 @@ async def receive_upload(request: Request, blob: TempBlob, limit: int) -> str | 
     if declared.isdigit() and int(declared) > body_limit:
         raise UploadTooLarge
     feeding: asyncio.Future | None = None   # the block being hashed and written, while the next arrives
+    blocks, fill, total = [bytearray(FLUSH_BYTES), bytearray(FLUSH_BYTES)], 0, 0
     try:
-        parts: list[bytes] = []
-        held = total = 0
         async for chunk in request.stream():
             total += len(chunk)
             if total > body_limit:
                 raise UploadTooLarge
-            parts.append(chunk)
-            held += len(chunk)
-            if held >= FLUSH_BYTES:
-                block, parts, held = b"".join(parts), [], 0
-                if feeding is not None:
-                    await feeding   # one block at a time: in order, and at most two blocks held
-                feeding = asyncio.ensure_future(run_in_threadpool(sink.feed, block))
+            view = memoryview(chunk)
+            while view:
+                n = min(len(view), FLUSH_BYTES - fill)
+                blocks[0][fill:fill + n] = view[:n]
+                fill, view = fill + n, view[n:]
+                if fill == FLUSH_BYTES:
+                    if feeding is not None:
+                        await feeding   # in order; and the other block is free again
+                    feeding = asyncio.ensure_future(run_in_threadpool(sink.feed, memoryview(blocks[0])))
+                    blocks.reverse()
+                    fill = 0
         if feeding is not None:
             await feeding
             feeding = None
-        if parts:
-            await run_in_threadpool(sink.feed, b"".join(parts))
+        if fill:
+            await run_in_threadpool(sink.feed, memoryview(blocks[0])[:fill])
         return await run_in_threadpool(sink.close)
     finally:
         if feeding is not None:   # refused or aborted meanwhile: the blob is not touched after this

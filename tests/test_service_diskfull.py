@@ -107,7 +107,7 @@ def test_enospc_on_any_write_gives_507_and_nothing_half_written(tmp_path, api, m
     def no_space(*_args, **_kw):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    for target in ("write", "finish"):   # mid-stream, or at the fsync (delayed allocation)
+    for target in ("write", "digest", "sync"):   # mid-stream, at the flush, or at the fsync (delayed allocation)
         with monkeypatch.context() as m:
             m.setattr(TempBlob, target, no_space)
             _assert_507(api.post("/v1/logs", content=data))

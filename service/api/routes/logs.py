@@ -1,13 +1,14 @@
 """``/v1/logs``: upload, list, describe and delete field logs; start an identification of one.
 
 Uploads are streamed to the store (``service.uploads``), checked by the log reader in a
-helper process (``fieldlogs.check_log``: every chunk, not every message) and only then
+helper process (``fieldlogs.check_log``: its structure, not every message) and only then
 recorded, their signals described just after (``service.descriptions``); the same bytes give
 the same log, and restore its blob if the store lost or damaged it. A log that models or jobs
 refer to is deleted only with them (``?cascade=true``); otherwise 409 names them.
 """
 from __future__ import annotations
 
+import asyncio
 import logging
 from typing import Annotated, Any
 
@@ -110,11 +111,18 @@ async def upload_log(request: Request, svc: SvcDep) -> LogOut:
         except ClientDisconnect:   # the client went away mid-upload: nothing to answer, nothing stored
             log.info("upload aborted by the client after %d bytes", blob.size)
             raise HTTPException(400, "the upload was aborted by the client") from None
-        sha = await run_in_threadpool(blob.finish)
+        sha = await run_in_threadpool(blob.digest)
         out = await run_in_threadpool(_known_log, svc, blob, sha)
         if out is not None:
             return out
-        info = await _check(svc, blob, filename or "upload")
+        # to disk while the helper checks the bytes (in the page cache): 25 ms of 138 MB
+        syncing = asyncio.ensure_future(run_in_threadpool(blob.sync))
+        try:
+            info = await _check(svc, blob, filename or "upload")
+        finally:
+            synced = await asyncio.gather(syncing, return_exceptions=True)   # the blob is left alone after
+        if isinstance(synced[0], Exception):
+            raise synced[0]
         out = await run_in_threadpool(_record_log, svc, blob, sha, info, filename)
     finally:
         await run_in_threadpool(blob.discard)  # no-op once committed
