@@ -34,7 +34,7 @@ from .descriptions import Descriptions
 from .jobs import JobRunner
 from .labels import one_line
 from .lease import acquire_lease, release_lease
-from .middleware import BoundedBodies, TokenGate
+from .middleware import BoundedBodies, KeptPlots, TokenGate
 from .offload import Offload
 from .plots import Plots
 from .store import DISK_FULL, BlobStore
@@ -208,6 +208,7 @@ def create_app(settings: Settings, host: str = "127.0.0.1") -> FastAPI:
                               "run identification jobs, fetch antid.model/2 documents.")
     _add_docs(app)
     app.state.host_names = LOOPBACK_NAMES | {host.strip("[]").lower()}
+    app.add_middleware(KeptPlots)
     app.add_middleware(BoundedBodies)
     app.add_middleware(TokenGate)   # outermost: the token before any body is looked at
     _add_error_handlers(app)

@@ -1,16 +1,18 @@
-"""ASGI middleware: the token gate in front of the API, and request bodies other than a log
+"""ASGI middleware: the token gate in front of the API, request bodies other than a log
 upload bounded before they are read, every body kept arriving (``BODY_IDLE_TIMEOUT_S`` at most
-between its chunks)."""
+between its chunks), and Bode plots already kept answered before routing."""
 from __future__ import annotations
 
 import asyncio
+import re
+from urllib.parse import parse_qsl
 
 from fastapi import HTTPException, Request
 from fastapi.responses import JSONResponse
 
 from .api.deps import require_token
 
-__all__ = ["BODY_IDLE_TIMEOUT_S", "GATED", "MAX_JSON_BODY", "BoundedBodies", "TokenGate"]
+__all__ = ["BODY_IDLE_TIMEOUT_S", "GATED", "MAX_JSON_BODY", "BoundedBodies", "KeptPlots", "TokenGate"]
 
 GATED = ("/v1", "/openapi.json", "/docs")   # path prefixes behind the token (service.api.deps.require_token)
 
@@ -78,6 +80,60 @@ class BoundedBodies(_Layer):
         await self.app(scope, bounded, send)
 
 
+def _route_path(scope) -> str:
+    """The path the routes see: behind a proxy's prefix (``root_path``), the rest."""
+    path, root = scope.get("path", ""), scope.get("root_path", "")
+    return path[len(root):] if root and path.startswith(root) else path
+
+
+_BODE = re.compile(r"/v1/models/([^/]+)/bode\.png")
+_FREQ = re.compile(r"[0-9]+(\.[0-9]*)?([eE][+-]?[0-9]+)?")   # a plain decimal: float() reads it as pydantic does
+
+
+def _bode_key(model_id: str, query: bytes) -> tuple | None:
+    """The key ``service.plots.Plots.bode`` keeps a plot under, for a query the route would take
+    as is (``fmin``, ``fmax``, ``n``, each once, plainly written); None for any other query, which
+    the route then validates."""
+    args: dict[str, float | int | None] = {"fmin": None, "fmax": None, "n": 500}
+    given = parse_qsl(query.decode("latin-1"), keep_blank_values=True)
+    if len({name for name, _ in given}) < len(given):
+        return None
+    for name, value in given:
+        if name not in args:
+            return None
+        if name == "n":
+            if not value.isdigit() or not 2 <= int(value) <= 5000:
+                return None
+            args[name] = int(value)
+        else:
+            if not _FREQ.fullmatch(value) or not 0 < float(value) <= 1e6:
+                return None
+            args[name] = float(value)
+    return (model_id, "bode", args["fmin"], args["fmax"], args["n"])
+
+
+class KeptPlots(_Layer):
+    """``GET /v1/models/{id}/bode.png`` of a plot already kept (``service.plots``) is answered here,
+    with the bytes and headers the route gives, before FastAPI routes it: a page of plots, or a
+    client polling one, then costs the event loop what a static file would. Inside the token gate.
+    Anything else, a plot not kept or a query written otherwise, goes to the route.
+
+    Under 40 clients fetching one kept plot, the route's own time (routing, query validation,
+    the response object) made a job lookup wait behind each of them: 13-14 ms p50, p99 18.5-26.8.
+    """
+
+    async def __call__(self, scope, receive, send) -> None:
+        if scope["type"] == "http" and scope["method"] == "GET":
+            match = _BODE.fullmatch(_route_path(scope))
+            key = match and _bode_key(match.group(1), scope.get("query_string", b""))
+            png = key and scope["app"].state.services.plots.cache.get(key)
+            if png:
+                await send({"type": "http.response.start", "status": 200,
+                            "headers": [(b"content-length", str(len(png)).encode()), (b"content-type", b"image/png")]})
+                return await send({"type": "http.response.body", "body": png})
+        await self.app(scope, receive, send)
+
+
 class TokenGate(_Layer):
     """Every request under ``GATED`` — the ``/v1`` routes, the OpenAPI document and its page —
     passes :func:`service.api.deps.require_token` before it is routed, or gets its error
@@ -89,10 +145,7 @@ class TokenGate(_Layer):
     """
 
     async def __call__(self, scope, receive, send) -> None:
-        path, root = scope.get("path", ""), scope.get("root_path", "")
-        if root and path.startswith(root):   # behind a proxy's prefix, the routes see the rest
-            path = path[len(root):]
-        if scope["type"] == "http" and path.startswith(GATED):
+        if scope["type"] == "http" and _route_path(scope).startswith(GATED):
             try:
                 await require_token(Request(scope))
             except HTTPException as exc:

@@ -165,3 +165,28 @@ def test_the_token_is_checked_before_routing_and_before_any_body(api):
     proxied = TestClient(api.app, root_path="/antid")
     assert proxied.get("/antid/v1/logs").status_code == 401
     assert proxied.get("/antid/v1/logs", headers={"authorization": f"Bearer {TOKEN}"}).status_code == 200
+
+
+def test_a_kept_plot_is_answered_before_routing_behind_the_token(api, monkeypatch):
+    # service.middleware.KeptPlots answers a plot the cache holds, inside the gate; any query the
+    # route would read otherwise goes to the route (which validates it)
+    plots = api.app.state.services.plots
+    png = b"\x89PNG kept"
+    plots.cache.put(("m1", "bode", None, None, 500), png)
+    plots.cache.put(("m1", "bode", 10.0, None, 120), png)
+
+    async def routed(*_args, **_kw):
+        return b"routed"
+
+    monkeypatch.setattr(plots, "bode", routed)
+    assert TestClient(api.app).get("/v1/models/m1/bode.png").status_code == 401
+    for query in ("", "?n=500", "?fmin=10&n=120", "?n=120&fmin=1e1", "?fmin=10.0&n=0120"):
+        r = api.get(f"/v1/models/m1/bode.png{query}")
+        assert r.status_code == 200 and r.content == png, query
+        assert r.headers["content-type"] == "image/png" and r.headers["content-length"] == str(len(png))
+    for query in ("?n=500&n=500", "?n=500&x=1", "?fmin=20", "?fmax=10&fmin=10&n=120"):
+        assert api.get(f"/v1/models/m1/bode.png{query}").content == b"routed", query
+    for query in ("?n=1", "?n=5001", "?fmin=-1", "?fmin=abc", "?n=1e3"):
+        assert api.get(f"/v1/models/m1/bode.png{query}").status_code == 422, query
+    assert TestClient(api.app, root_path="/antid").get(
+        "/antid/v1/models/m1/bode.png", headers={"authorization": api.headers["authorization"]}).content == png
