@@ -11,7 +11,8 @@ Starts a real ``antid serve`` (loopback, free port, temp store) with the tests' 
    antid's ratios to the floor from those, and the median of the rounds' paired ratios.
 2. ``plots``: ``GET /v1/models/{id}/bode.png`` under wrk with ``--plot-clients`` connections,
    the same plot (kept after its first rendering) and 200 different ones (``?n=`` cycling:
-   rendered in the helpers until kept), while a thread times ``GET /v1/jobs/{id}`` every 50 ms.
+   rendered in the helpers until kept), while curl times ``GET /v1/jobs/{id}`` and ``/healthz``
+   20 times a second each.
 3. ``upload``: ``POST /v1/logs`` by curl (C, as wrk: the file read into memory before its
    clock starts, ``time_total``) of a ``--minutes`` long simulated log at ``--rate`` (distinct
    bytes each round; each round waits for the log's description, which a helper makes after the
@@ -30,7 +31,6 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -81,30 +81,29 @@ def bench_models(server: Server, model_path: str, args) -> None:
           f"   requests/s {med(x.rps / y.rps for x, y in zip(mine, floor)):.2f}")
 
 
-def _lookups(url: str, paths: list[str], stop: threading.Event, out: dict[str, list[float]]) -> None:
-    with httpx.Client(base_url=url, timeout=120) as c:
-        for path in paths:
-            c.get(path)
-        while not stop.is_set():
-            for path in paths:
-                t = time.perf_counter()
-                assert c.get(path).status_code == 200
-                out.setdefault(path, []).append(time.perf_counter() - t)
-            time.sleep(0.05)
+def _lookups(url: str, path: str, seconds: float) -> subprocess.Popen:
+    """curl fetching ``path`` 20 times a second for ``seconds`` on one connection, each request's
+    status and ``time_total`` a line of its output: a C client, as wrk, whose own pauses
+    (a Python client's collections and thread switches on the loaded cores) are not measured."""
+    n = int(seconds * 20)
+    return subprocess.Popen(["curl", "-s", "--rate", "20/s", "-o", "/dev/null", "-w", "%{http_code} %{time_total}\n",
+                             f"{url}{path}?round=[1-{n}]"], stdout=subprocess.PIPE, text=True)
+
+
+def _lookup_seconds(proc: subprocess.Popen) -> list[float]:
+    out, _ = proc.communicate(timeout=120)
+    replies = [line.split() for line in out.splitlines()]
+    assert replies and all(code == "200" for code, _ in replies), out[-300:]
+    return [float(s) for _, s in replies]
 
 
 def bench_plots(server: Server, model_path: str, job_path: str, args) -> None:
     print(f"GET /v1/models/{{id}}/bode.png, wrk {args.plot_clients} connections {args.seconds:g} s, "
-          f"GET /v1/jobs/{{id}} and /healthz timed in turn every 50 ms meanwhile:")
+          f"GET /v1/jobs/{{id}} and /healthz timed by curl 20 times a second each meanwhile:")
     for label, cycle in (("the same plot", 0), ("200 different plots", 200)):
-        stop, seconds = threading.Event(), {}
-        watcher = threading.Thread(target=_lookups, args=(server.url, [job_path, "/healthz"], stop, seconds))
-        watcher.start()
-        try:
-            r = wrk_run(f"{server.url}{model_path}/bode.png", args.plot_clients, args.seconds, cycle=cycle)
-        finally:
-            stop.set()
-            watcher.join()
+        watchers = {path: _lookups(server.url, path, args.seconds) for path in (job_path, "/healthz")}
+        r = wrk_run(f"{server.url}{model_path}/bode.png", args.plot_clients, args.seconds, cycle=cycle)
+        seconds = {path: _lookup_seconds(proc) for path, proc in watchers.items()}
         print(f"  {label:20s} {r.rps:7.1f} responses/s (p50 {r.p50_ms:.0f} ms)"
               + (f"   {r.bad} errors" if r.bad else ""))
         for path, what in ((job_path, "job lookup"), ("/healthz", "/healthz")):
