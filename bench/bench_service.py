@@ -17,13 +17,15 @@ Starts a real ``antid serve`` (loopback, free port, temp store) with the tests' 
    clock starts, ``time_total``) of a ``--minutes`` long simulated log at ``--rate`` (distinct
    bytes each round; each round waits for the log's description, which a helper makes after the
    upload): MB/s of the upload (stream to the store, SHA-256, fsync, check, commit) against a
-   plain file copy of the same bytes (``shutil.copyfile``, with and without fsync), best of the
-   rounds (median in brackets), and the ratios.
+   plain file copy of the same bytes (``shutil.copyfile``, with and without fsync) and against
+   what an upload must do at least ("hash+store": SHA-256 and write of the bytes, fsync, in
+   this process), best of the rounds (median in brackets), and the ratios.
 Needs wrk and curl (Debian packages; bench/setup.sh installs them).
 """
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import shutil
@@ -52,6 +54,23 @@ def _copy_mb_s(src: Path, dst: Path, fsync: bool) -> float:
     dt = time.perf_counter() - t
     dst.unlink()
     return src.stat().st_size / dt / 1e6
+
+
+def _hash_store_mb_s(data: bytes, dst: Path) -> float:
+    """What the upload must do at least, in this process without HTTP: SHA-256 of the bytes and
+    their write in 4 MiB blocks, then fsync."""
+    block = 4 << 20
+    t = time.perf_counter()
+    h = hashlib.sha256()
+    with open(dst, "wb") as f:
+        for i in range(0, len(data), block):
+            f.write(data[i:i + block])
+            h.update(data[i:i + block])
+        f.flush()
+        os.fsync(f.fileno())
+    dt = time.perf_counter() - t
+    dst.unlink()
+    return len(data) / dt / 1e6
 
 
 def _best(runs: list[WrkResult]) -> WrkResult:
@@ -123,7 +142,7 @@ def _curl_post(server: Server, path: Path, out: Path) -> tuple[int, float]:
 
 
 def bench_upload(server: Server, logs: list[Path], tmp: Path, args) -> None:
-    up, cp, cps = [], [], []
+    up, cp, cps, hs = [], [], [], []
     answer = tmp / "answer.json"
     with server.client(timeout=600) as c:
         for path in logs:
@@ -133,14 +152,16 @@ def bench_upload(server: Server, logs: list[Path], tmp: Path, args) -> None:
             c.get(f"/v1/logs/{json.loads(answer.read_text())['id']}")   # described: not running during the next
             cp.append(_copy_mb_s(path, tmp / "copy.mcap", fsync=False))
             cps.append(_copy_mb_s(path, tmp / "copy.mcap", fsync=True))
+            hs.append(_hash_store_mb_s(path.read_bytes(), tmp / "copy.mcap"))
     code, seconds = _curl_post(server, logs[0], answer)
     dedup = logs[0].stat().st_size / seconds / 1e6
     size = logs[0].stat().st_size
     print(f"POST /v1/logs of a {args.minutes:g} min log at {args.rate:g} Hz ({size / 1e6:.1f} MB), "
           f"best of {len(logs)} (median in brackets):")
-    for what, x in (("upload", up), ("copy", cp), ("copy+fsync", cps)):
+    for what, x in (("upload", up), ("copy", cp), ("copy+fsync", cps), ("hash+store", hs)):
         print(f"  {what:10s} {max(x):6.0f} MB/s ({statistics.median(x):.0f})")
-    print(f"  upload/copy {max(up) / max(cp):.3f}   upload/(copy+fsync) {max(up) / max(cps):.3f}   (target >= 0.20)")
+    print(f"  upload/copy {max(up) / max(cp):.3f}   upload/(copy+fsync) {max(up) / max(cps):.3f}   (target >= 0.20)"
+          f"   upload/(hash+store) {max(up) / max(hs):.3f}")
     print(f"  the same bytes again (hash only, deduplicated): {dedup:.0f} MB/s")
 
 
