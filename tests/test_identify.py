@@ -237,9 +237,7 @@ def _interval_coverage(tmp_path, excitation, seeds):
 @pytest.mark.slow
 @pytest.mark.parametrize("excitation", [
     "white_noise",
-    pytest.param("chirp", marks=pytest.mark.xfail(strict=True, reason=(
-        "open in #19: over seeds 0-19, f covered on 87 of 98 modes found (ζ on 90); seed 2 drops the "
-        "2.93/3.20 Hz modes and the rest of its model misses by 5-30 σ"))),
+    "chirp",
     pytest.param("multisine", marks=pytest.mark.xfail(strict=True, reason=(
         "open in #19: over seeds 0-19, ζ covered on 86 of 100 modes: a damping bias of 0.3-0.65 σ "
         "(noise-free refits of the same structure) where the BIC leaves out the real poles at "
@@ -487,10 +485,9 @@ def test_a_forced_order_above_the_structure_s_reports_the_surplus_unresolved():
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
-    "open in #19: over seeds 0-19, 197 of 200 modes found within 1 %/30 %, 2 spurious, the "
-    "intervals cover 86 % of the frequencies and 87 % of the dampings. Seeds 5, 10 and 13 merge a "
-    "close pair (9 modes, cost per line 1.9-2.0 where the others have 1.05-1.08) and miss by up "
-    "to 900 sigma, which no noise model covers; the other 17 seeds cover 99 % and 95 %"))
+    "open in #19: over seeds 0-19, 199 of 200 modes found within 1 %/30 % (seed 10 merges the "
+    "5.2 Hz pair), 2 pole pairs more, both reported resolved: false (seeds 8 and 18, at the close "
+    "pairs); the intervals cover 188 of the 199 frequencies and 185 of the dampings"))
 def test_a_many_mode_structure_over_seeds_none_spurious_intervals_cover():
     found = spurious = cover_f = cover_z = 0
     for seed in range(20):

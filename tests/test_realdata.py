@@ -144,7 +144,8 @@ def test_emps_inverse_dynamic_model(realdata_dir, tmp_path):
 def test_emps_modal_model_reports_no_undamped_ringing(realdata_dir, tmp_path):
     # the EMPS's position holds a line near 19.4 Hz that a pole pair can only follow undamped:
     # the fit pins its ζ at the bound, and it was reported as a flexible mode with ζ = 1e-5 and
-    # a ζ interval of [2e-67, 4e56] (and an overflow warning); such ringing is dropped, and the
+    # a ζ interval of [2e-67, 4e56] (and an overflow warning); such ringing is not added (the
+    # data do not resolve its ζ: refine._add_modes) or, fitted, dropped (refine._polish), and the
     # model then simulates the held-out pulses run far better (it was at -74 %)
     import dataclasses as dc
 
@@ -152,7 +153,6 @@ def test_emps_modal_model_reports_no_undamped_ringing(realdata_dir, tmp_path):
     from antid.validation.verdict import validate_arrays
     rec, vir, qm = _imported(realdata_dir / "emps" / "DATA_EMPS.mat", tmp_path, 1000.0, "vir", "qm")
     doc = identify([rec], "/vir", "/qm").model
-    assert any("undamped ringing" in h for h in doc.provenance["selection"]), doc.provenance["selection"]
     for m in (m for m in doc.modes if m.kind == "flexible"):
         assert m.damping > 10 * ZETA_MIN and m.ci95 is not None, m
         (f_lo, f_hi), (z_lo, z_hi) = m.ci95["frequency_hz"], m.ci95["damping"]

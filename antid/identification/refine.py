@@ -38,9 +38,10 @@ parameters fitted, so never below zero (where σ is small, f ± 1.96 f σ_ln f, 
 Order: modes and real poles are chosen by the Bayesian information criterion,
 BIC = ‖r‖²/σ̂₀² + p ln(2L): candidates from subspace are pruned one at a time while BIC
 falls, and a mode is added at the frequency of the largest excess of smoothed residual
-power (over 3× its median) while that lowers BIC. Written by hand here (no library does
-variable projection on this basis); so is the optimiser (``antid.identification.levmar``);
-scipy does the linear algebra.
+power (over 3× its median) while that lowers BIC (σ̂₀ lowered to the current model's cost per
+degree of freedom once that is less) and the data resolve the mode added. Written by hand
+here (no library does variable projection on this basis); so is the optimiser
+(``antid.identification.levmar``); scipy does the linear algebra.
 
 References
 ----------
@@ -881,7 +882,7 @@ class _Selection:
     start: tuple[np.ndarray, np.ndarray, np.ndarray]   # the start poles (f, ζ, a), modes sorted
     loose: bool = False
     left: float = 0.0               # the start fit's Gauss–Newton predicted reduction left (cost units)
-    sigma0: float = 1.0             # the start's cost per degree of freedom: the BIC's noise level
+    sigma0: float = 1.0             # the BIC's noise level: the start's cost per dof, or less (_add_modes)
     bic: float = 0.0                # BIC of the current model
     history: list[str] = field(default_factory=list)
 
@@ -996,22 +997,49 @@ def _remove_poles(sel: _Selection, *, first: int) -> None:
 
 def _add_modes(sel: _Selection, max_add: int) -> None:
     """Add up to ``max_add`` modes, each at the frequency of the largest excess of smoothed residual
-    power (``_largest_excess``), while a trial of TRIAL_NFEV evaluations lowers the BIC."""
+    power (``_largest_excess``), while a trial of TRIAL_NFEV evaluations lowers the BIC and the
+    data resolve its new mode (``mode_resolved``).
+
+    The BIC's noise level σ₀ is the start's cost per degree of freedom, or the current model's
+    where that is less, as for Mallows' C_p the richest model's: the start's overstates the noise
+    when it misses modes (a chirp test of dsn34 whose start merged the 2.93 and 3.20 Hz modes:
+    σ₀ 2.62, where the model with one mode more has 0.47; the BIC at 2.62 refused the second of
+    the pair, and the merged model's other modes missed by 5-30 σ). A mode the data do not pin
+    is not added: at the noise level of a richer model the residual structure around a close
+    pair would take a third mode (11 over 20 seeds of the many-mode structure; so 2, both
+    reported unresolved). Only the new mode is judged: the start's fillers (ζ 0.95 at the
+    band's edge, which the polish drops) are unresolved whatever is added."""
     prob = sel.prob
     for _ in range(max_add):
         fa = _largest_excess(prob, sel.alpha, sel.m)
         if fa is None:
             return
         f, z, a = sel.poles
-        p_trial = _n_params(prob, sel.m + 1, len(a))
+        p_now, p_trial = _n_params(prob, sel.m, len(a)), _n_params(prob, sel.m + 1, len(a))
+        sigma0 = min(sel.sigma0, sel.cost / max(2 * prob.L - p_now, 1))
+        now = _bic(sel.cost, sigma0, p_now, prob.L)
         trial = fit_poles(prob, np.append(f, fa), np.append(z, 0.02), a, max_nfev=TRIAL_NFEV,
-                     give_up_above=_bic_cost(sel.bic, sel.sigma0, p_trial, prob.L), ftol=sel.ftol)
-        b = _bic(trial.cost, sel.sigma0, p_trial, prob.L)
-        if b >= sel.bic:
+                          give_up_above=_bic_cost(now, sigma0, p_trial, prob.L), ftol=sel.ftol)
+        b = _bic(trial.cost, sigma0, p_trial, prob.L)
+        if b >= now:
+            return
+        ft, zt, _ = prob.split(trial.x, sel.m + 1)
+        ci_f, ci_z = _wald(prob, ft, zt, trial.cost, trial.jac, p_trial)
+        if not mode_resolved(ft[-1], zt[-1], ci_f[-1], ci_z[-1], prob.f_hi):
             return
         sel.accept(trial, sel.m + 1, done=trial.converged and not sel.polish)
-        sel.bic = b
+        sel.sigma0, sel.bic = sigma0, b
         sel.history.append(f"added mode near {fa:.3f} Hz: BIC {sel.bic:.1f}")
+
+
+def _wald(prob: ModalProblem, f: np.ndarray, z: np.ndarray, cost: float, jac: np.ndarray, n_par: int
+          ) -> tuple[np.ndarray, np.ndarray]:
+    """The modes' 95 % intervals (``mode_intervals``) of a fit of cost ``cost`` and Jacobian ``jac``
+    in its log-poles, with n_par parameters in all: cov = σ̂² (JᵀJ)⁺, σ̂² = cost/(2L − n_par)."""
+    m = len(f)
+    cov = cost / max(2 * prob.L - n_par, 1) * linalg.pinv(jac.T @ jac) if jac.size else np.zeros((0, 0))
+    sd = np.sqrt(np.clip(np.diag(cov), 0, None))
+    return mode_intervals(f, z, sd[:m], sd[m:2 * m])
 
 
 def _force_modes(sel: _Selection, n_modes: int) -> None:
@@ -1072,13 +1100,9 @@ def _modal_fit(sel: _Selection) -> ModalFit:
     sol = prob.solve(sel.alpha, m)
     r = sol.residual
     n_par = _n_params(prob, m, len(a))
-    dof = max(2 * prob.L - n_par, 1)
-    s2 = float(r @ r) / dof
-    J = sel.jac          # the last fit's Jacobian is at alpha (levmar returns it at its x)
-    cov = s2 * linalg.pinv(J.T @ J) if len(sel.alpha) else np.zeros((0, 0))
-    sd = np.sqrt(np.clip(np.diag(cov), 0, None))
     idx = np.argsort(f)
-    ci_f, ci_z = (ci[idx] for ci in mode_intervals(f, z, sd[:m], sd[m:2 * m]))
+    # the last fit's Jacobian is at alpha (levmar returns it at its x)
+    ci_f, ci_z = (ci[idx] for ci in _wald(prob, f, z, float(r @ r), sel.jac, n_par))
     # θ for a sorted modal order
     c0 = 1 + prob.nI
     perm = np.concatenate([np.arange(c0), np.ravel([[c0 + 2 * i, c0 + 1 + 2 * i] for i in idx]).astype(int),
