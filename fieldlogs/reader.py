@@ -761,7 +761,7 @@ def scan_log(path: str | os.PathLike, selectors: Sequence[Selector] | None,
         a chunk that all of these vouch for, which is left compressed: a message index follows
         it (its messages are counted from it), the data section's CRC covers its bytes, its
         compressed frame declares the chunk's size, and it holds no channel's first or last
-        message. 138 MB of a 1 kHz x 1 h log: 0.49 s with every chunk, 0.04 s so.
+        message.
 
     Raises
     ------

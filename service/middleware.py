@@ -118,8 +118,8 @@ class KeptPlots(_Layer):
     client polling one, then costs the event loop what a static file would. Inside the token gate.
     Anything else, a plot not kept or a query written otherwise, goes to the route.
 
-    Under 40 clients fetching one kept plot, the route's own time (routing, query validation,
-    the response object) made a job lookup wait behind each of them: 13-14 ms p50, p99 18.5-26.8.
+    When many clients poll plots, the route's own time per request (routing, query validation,
+    the response object) is what every other request, a job lookup among them, waits behind.
     """
 
     async def __call__(self, scope, receive, send) -> None:

@@ -3,8 +3,8 @@
 Memory stays bounded whatever the size: the body is read chunk by chunk
 (``request.stream()``), copied into one of two blocks of ``FLUSH_BYTES`` and each full block
 handed to a thread that hashes and writes it while the other fills. The two blocks are
-reused: gathering the body into new ones made the process fault in fresh pages for every
-byte, which took 4x the time uvicorn takes to receive it. The
+reused, so the body lands in memory already mapped: a fresh block per 4 MiB would have the
+process fault in every page of the body again. The
 size limit is checked against ``Content-Length`` up front and against the bytes actually
 received (a chunked body has no length).
 Multipart bodies go through python-multipart's streaming parser, so the file part is

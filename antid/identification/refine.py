@@ -1002,13 +1002,12 @@ def _add_modes(sel: _Selection, max_add: int) -> None:
 
     The BIC's noise level σ₀ is the start's cost per degree of freedom, or the current model's
     where that is less, as for Mallows' C_p the richest model's: the start's overstates the noise
-    when it misses modes (a chirp test of dsn34 whose start merged the 2.93 and 3.20 Hz modes:
-    σ₀ 2.62, where the model with one mode more has 0.47; the BIC at 2.62 refused the second of
-    the pair, and the merged model's other modes missed by 5-30 σ). A mode the data do not pin
-    is not added: at the noise level of a richer model the residual structure around a close
-    pair would take a third mode (11 over 20 seeds of the many-mode structure; so 2, both
-    reported unresolved). Only the new mode is judged: the start's fillers (ζ 0.95 at the
-    band's edge, which the polish drops) are unresolved whatever is added."""
+    when the start misses modes (a close pair merged into one), and at that level the BIC refuses
+    the mode that would separate them, leaving the merged model's other modes biased too. A mode
+    the data do not pin is not added: at a richer model's noise level the residual structure
+    around a close pair would otherwise take a third mode. Only the new mode is judged: the
+    start's fillers (ζ 0.95 at the band's edge, which the polish drops) are unresolved whatever
+    is added."""
     prob = sel.prob
     for _ in range(max_add):
         fa = _largest_excess(prob, sel.alpha, sel.m)

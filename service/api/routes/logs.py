@@ -115,7 +115,7 @@ async def upload_log(request: Request, svc: SvcDep) -> LogOut:
         out = await run_in_threadpool(_known_log, svc, blob, sha)
         if out is not None:
             return out
-        # to disk while the helper checks the bytes (in the page cache): 25 ms of 138 MB
+        # to disk while the helper checks the bytes, which it reads from the page cache
         syncing = asyncio.ensure_future(run_in_threadpool(blob.sync))
         try:
             info = await _check(svc, blob, filename or "upload")
