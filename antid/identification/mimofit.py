@@ -49,7 +49,9 @@ from antid.identification.refine import (
     ZETA_MIN,
     modal_basis,
     mode_intervals,
+    mode_resolved,
     pole_derivatives,
+    wald_intervals,
 )
 from antid.threads import one_blas_thread
 from fieldlogs.progress import Progress, report
@@ -729,7 +731,7 @@ def _refine(prob: MimoProblem, freq0, damp0, rates0, *, select: bool, n_modes: i
     if select or n_modes is not None:
         st = _prune(prob, st, sigma0, history, n_modes, progress)
         if select and n_modes is None:
-            st = _add(prob, st, sigma0, history, progress)
+            st, sigma0 = _add(prob, st, sigma0, history, progress)
             st = _split_modes(prob, st, sigma0, history)
     report(progress, 0.95, "refine: polish")
     st = _polish(prob, st, history)
@@ -800,8 +802,11 @@ def _prune(prob: MimoProblem, st: _State, sigma0: float, history: list[str], n_m
     return st
 
 
-def _add(prob: MimoProblem, st: _State, sigma0: float, history: list[str], progress: Progress | None) -> _State:
-    """Add a mode at the largest excess of smoothed residual power while that lowers BIC."""
+def _add(prob: MimoProblem, st: _State, sigma0: float, history: list[str], progress: Progress | None
+         ) -> tuple[_State, float]:
+    """Add a mode at the largest excess of smoothed residual power while that lowers BIC and the
+    data resolve it: the rule of ``refine._add_modes``, σ₀ lowered to the current model's cost
+    per degree of freedom once that is less (returned with the model, for the splits)."""
     for _ in range(MAX_ADD):
         alpha = np.concatenate([np.log(st.f), np.log(st.z), np.log(st.a)])
         f, pw = prob.lines_residual_power(alpha, len(st.f))
@@ -809,14 +814,19 @@ def _add(prob: MimoProblem, st: _State, sigma0: float, history: list[str], progr
         k = int(np.argmax(sm))
         if not sm[k] > EXCESS * np.median(sm):
             break
+        s0 = min(sigma0, st.cost / max(2 * prob.L - prob.n_params(len(st.f), len(st.a)), 1))
+        now = _bic(prob, st, s0)
         t = _fit(prob, np.append(st.f, f[k]), np.append(st.z, 0.02), st.a, 30, SELECT_FTOL)
-        t.bic = _bic(prob, t, sigma0)
-        if t.bic >= st.bic or _pinned(prob, t)[0].any():
+        t.bic = _bic(prob, t, s0)
+        if t.bic >= now or _pinned(prob, t)[0].any():
+            break
+        ci_f, ci_z = wald_intervals(t.f, t.z, t.cost, t.jac, 2 * prob.L - prob.n_params(len(t.f), len(t.a)))
+        if not mode_resolved(t.f[-1], t.z[-1], ci_f[-1], ci_z[-1], prob.f_max):
             break
         history.append(f"added mode at {f[k]:.4g} Hz → {t.f[-1]:.4g} Hz: BIC {t.bic:.6g}")
-        st = t
+        st, sigma0 = t, s0
         report(progress, 0.8, f"refine: {len(st.f)} modes")
-    return st
+    return st, sigma0
 
 
 def _split_modes(prob: MimoProblem, st: _State, sigma0: float, history: list[str]) -> _State:

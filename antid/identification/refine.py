@@ -1023,7 +1023,7 @@ def _add_modes(sel: _Selection, max_add: int) -> None:
         if b >= now:
             return
         ft, zt, _ = prob.split(trial.x, sel.m + 1)
-        ci_f, ci_z = _wald(prob, ft, zt, trial.cost, trial.jac, p_trial)
+        ci_f, ci_z = wald_intervals(ft, zt, trial.cost, trial.jac, 2 * prob.L - p_trial)
         if not mode_resolved(ft[-1], zt[-1], ci_f[-1], ci_z[-1], prob.f_hi):
             return
         sel.accept(trial, sel.m + 1, done=trial.converged and not sel.polish)
@@ -1031,14 +1031,34 @@ def _add_modes(sel: _Selection, max_add: int) -> None:
         sel.history.append(f"added mode near {fa:.3f} Hz: BIC {sel.bic:.1f}")
 
 
-def _wald(prob: ModalProblem, f: np.ndarray, z: np.ndarray, cost: float, jac: np.ndarray, n_par: int
-          ) -> tuple[np.ndarray, np.ndarray]:
-    """The modes' 95 % intervals (``mode_intervals``) of a fit of cost ``cost`` and Jacobian ``jac``
-    in its log-poles, with n_par parameters in all: cov = σ̂² (JᵀJ)⁺, σ̂² = cost/(2L − n_par)."""
-    m = len(f)
-    cov = cost / max(2 * prob.L - n_par, 1) * linalg.pinv(jac.T @ jac) if jac.size else np.zeros((0, 0))
+def wald_intervals(f_hz: np.ndarray, damping: np.ndarray, cost: float, jac: np.ndarray, dof: int
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The modes' 95 % intervals (:func:`mode_intervals`) of a fit in its log-poles (ln f of the
+    modes, ln ζ, then the real poles' ln a).
+
+    cov = σ̂² (JᵀJ)⁺ with σ̂² = cost/dof: the covariance of the poles at the fit's point, the
+    linear coefficients projected out (variable projection's Jacobian).
+
+    Parameters
+    ----------
+    f_hz, damping : numpy.ndarray
+        The modes, in the order of the log-poles.
+    cost : float
+        ‖r‖², weighted.
+    jac : numpy.ndarray
+        ∂r/∂(log-poles) at the fit's point, (residuals, log-poles).
+    dof : int
+        Degrees of freedom of the residual, 2L − p.
+
+    Returns
+    -------
+    ci_freq, ci_damping : numpy.ndarray
+        (modes, 2) each.
+    """
+    m = len(f_hz)
+    cov = cost / max(dof, 1) * linalg.pinv(jac.T @ jac) if jac.size else np.zeros((0, 0))
     sd = np.sqrt(np.clip(np.diag(cov), 0, None))
-    return mode_intervals(f, z, sd[:m], sd[m:2 * m])
+    return mode_intervals(f_hz, damping, sd[:m], sd[m:2 * m])
 
 
 def _force_modes(sel: _Selection, n_modes: int) -> None:
@@ -1101,7 +1121,7 @@ def _modal_fit(sel: _Selection) -> ModalFit:
     n_par = _n_params(prob, m, len(a))
     idx = np.argsort(f)
     # the last fit's Jacobian is at alpha (levmar returns it at its x)
-    ci_f, ci_z = (ci[idx] for ci in _wald(prob, f, z, float(r @ r), sel.jac, n_par))
+    ci_f, ci_z = (ci[idx] for ci in wald_intervals(f, z, float(r @ r), sel.jac, 2 * prob.L - n_par))
     # θ for a sorted modal order
     c0 = 1 + prob.nI
     perm = np.concatenate([np.arange(c0), np.ravel([[c0 + 2 * i, c0 + 1 + 2 * i] for i in idx]).astype(int),
