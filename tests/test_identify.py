@@ -485,9 +485,10 @@ def test_a_forced_order_above_the_structure_s_reports_the_surplus_unresolved():
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
-    "open in #19: over seeds 0-19, 199 of 200 modes found within 1 %/30 % (seed 10 merges the "
-    "5.2 Hz pair), 2 pole pairs more, both reported resolved: false (seeds 8 and 18, at the close "
-    "pairs); the intervals cover 188 of the 199 frequencies and 185 of the dampings"))
+    "open in #19: over seeds 0-19, 199 of 200 modes found within 1 %/30 % (seed 10 keeps one mode "
+    "for the 12.4/12.52 Hz pair: its start has 5 modes and the 4 additions allowed go elsewhere), "
+    "2 pole pairs more, both reported resolved: false (seeds 8 and 18, at the close pairs); the "
+    "intervals cover 188 of the 199 frequencies and 185 of the dampings"))
 def test_a_many_mode_structure_over_seeds_none_spurious_intervals_cover():
     found = spurious = cover_f = cover_z = 0
     for seed in range(20):
