@@ -134,12 +134,18 @@ def test_limits_are_configurable(tmp_path, monkeypatch):
 
 
 def test_a_larger_budget_reads_what_the_default_refuses(tmp_path):
-    # 17 honest 1 MiB chunks of JSON: past the 16 MiB a small file gets, fine with 32 MiB
+    # 17 honest 1 MiB chunks of JSON: past the 16 MiB a small file gets, fine with 32 MiB (checked
+    # without decoding their messages); a larger budget reads what a smaller one refuses, decoded,
+    # on 3 such chunks
     path = json_bomb(tmp_path / "zeros.mcap", 2**20, 17)
     with pytest.raises(FieldLogError, match="budget"):
-        inspect_log(path)
-    info = inspect_log(path, limits=DecodeLimits(min_budget=32 * 2**20))
-    assert info.signals[0].samples == 17 * (2**20 // 2)
+        check_log(path)
+    assert check_log(path, limits=DecodeLimits(min_budget=32 * 2**20)).channels[0].message_count == 17
+    small = json_bomb(tmp_path / "three.mcap", 2**20, 3)
+    with pytest.raises(FieldLogError, match="budget"):
+        inspect_log(small, limits=DecodeLimits(min_budget=2 * 2**20))
+    info = inspect_log(small, limits=DecodeLimits(min_budget=4 * 2**20))
+    assert info.signals[0].samples == 3 * (2**20 // 2)
 
 
 def test_honest_lz4_and_multiframe_zstd_chunks_still_read(tmp_path):
