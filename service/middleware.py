@@ -11,6 +11,7 @@ from fastapi import HTTPException, Request
 from fastapi.responses import JSONResponse
 
 from .api.deps import require_token
+from .plots import BODE_POINTS, bode_key
 
 __all__ = ["BODY_IDLE_TIMEOUT_S", "GATED", "MAX_JSON_BODY", "BoundedBodies", "KeptPlots", "TokenGate"]
 
@@ -91,25 +92,18 @@ _FREQ = re.compile(r"[0-9]+(\.[0-9]*)?([eE][+-]?[0-9]+)?")   # a plain decimal: 
 
 
 def _bode_key(model_id: str, query: bytes) -> tuple | None:
-    """The key ``service.plots.Plots.bode`` keeps a plot under, for a query the route would take
-    as is (``fmin``, ``fmax``, ``n``, each once, plainly written); None for any other query, which
-    the route then validates."""
-    args: dict[str, float | int | None] = {"fmin": None, "fmax": None, "n": 500}
+    """``service.plots.bode_key`` of a query the route would read as is (``fmin``, ``fmax``,
+    ``n``, each once, plainly written); None for any other query, which the route then reads.
+    Its bounds are not checked here: only a query the route took has a plot kept."""
+    args: dict[str, float | int | None] = {"fmin": None, "fmax": None, "n": BODE_POINTS}
     given = parse_qsl(query.decode("latin-1"), keep_blank_values=True)
     if len({name for name, _ in given}) < len(given):
         return None
     for name, value in given:
-        if name not in args:
+        if name not in args or not (value.isdigit() if name == "n" else _FREQ.fullmatch(value)):
             return None
-        if name == "n":
-            if not value.isdigit() or not 2 <= int(value) <= 5000:
-                return None
-            args[name] = int(value)
-        else:
-            if not _FREQ.fullmatch(value) or not 0 < float(value) <= 1e6:
-                return None
-            args[name] = float(value)
-    return (model_id, "bode", args["fmin"], args["fmax"], args["n"])
+        args[name] = int(value) if name == "n" else float(value)
+    return bode_key(model_id, args["fmin"], args["fmax"], args["n"])
 
 
 class KeptPlots(_Layer):

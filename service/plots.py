@@ -16,10 +16,16 @@ from antid.lru import LRUCache
 from .offload import Offload, Shared
 from .response import render_bode
 
-__all__ = ["PLOT_CACHE_SIZE", "Plots"]
+__all__ = ["BODE_POINTS", "PLOT_CACHE_SIZE", "Plots", "bode_key"]
 
 PLOT_CACHE_SIZE = 256        # ~20 MB of 1 × 1 Bode plots at most; a matrix model's grid is a few times one
 FORGOTTEN_SIZE = 4096        # ids of deleted models remembered against a late rendering (ids are never reused)
+BODE_POINTS = 500            # frequencies of a Bode plot unless the query says (``n``)
+
+
+def bode_key(model_id: str, fmin: float | None, fmax: float | None, n: int) -> tuple:
+    """What a Bode plot is kept under: the model and the query (band in Hz, frequencies)."""
+    return (model_id, "bode", fmin, fmax, n)
 
 
 class Plots:
@@ -60,7 +66,7 @@ class Plots:
         bytes
             The PNG.
         """
-        key = (model_id, "bode", fmin, fmax, n)
+        key = bode_key(model_id, fmin, fmax, n)
         png = self.cache.get(key)
         if png is not None:
             return png

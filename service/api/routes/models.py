@@ -11,6 +11,7 @@ from starlette.concurrency import run_in_threadpool
 
 from antid.modeldoc import ModelDocument
 
+from ...plots import BODE_POINTS
 from ...response import frequency_grid, frf_payload
 from ...schemas import FrfMatrixOut, FrfOut, ModelSummary
 from ...tables import ModelRow
@@ -101,7 +102,7 @@ def get_frf(model_id: str, svc: SvcDep, fmin: FreqQuery = None, fmax: FreqQuery 
             responses={200: {"content": {"image/png": {"schema": {"type": "string", "format": "binary"}}}},
                        404: ERRORS[404], 422: ERRORS[422], 503: ERRORS[503]})
 async def get_bode(model_id: str, request: Request, fmin: FreqQuery = None, fmax: FreqQuery = None,
-                   n: Annotated[int, Query(ge=2, le=5000)] = 500) -> Response:
+                   n: Annotated[int, Query(ge=2, le=5000)] = BODE_POINTS) -> Response:
     """A Bode plot of the model (PNG), its modes marked; for several inputs or outputs a grid of
     elements, outputs down and inputs across (magnitude above phase).
     """
