@@ -2,13 +2,13 @@
 
 ``Services`` is built by ``create_app``'s lifespan and kept in ``app.state``; handlers take
 it as ``SvcDep``. Every ``/v1`` request passes ``require_token`` (``service.middleware.TokenGate``,
-in front of the routes): with a token, the
-request must carry exactly ``Authorization: Bearer <token>``; without one (a loopback-only
-server), the request must be one a web page cannot make from another origin or through a
-rebound DNS name: its ``Host`` one of the server's names, its ``Origin`` (if any) that host,
-and a write (POST, DELETE) of a content type a browser cannot send cross-origin without a
-CORS preflight (``application/json``, ``application/octet-stream``), or with the custom
-header ``X-Antid-Request`` (which no simple request can carry): a multipart upload needs it.
+in front of the routes): with a token, the request must carry exactly ``Authorization: Bearer
+<token>``; without one (a loopback-only server), the request must be one a web page cannot make
+from another origin or through a rebound DNS name: its ``Host`` one of the server's names, its
+``Origin`` (if any) that host, and a write (POST, DELETE) of a content type a browser cannot
+send cross-origin without a CORS preflight (``application/json``, ``application/octet-stream``),
+or with the custom header ``X-Antid-Request`` (which no simple request can carry): a multipart
+upload needs it.
 With a token, the page's session cookie stands for it (``service.web.session``), with its own
 rules against other sites' requests.
 """
