@@ -45,8 +45,14 @@ def live(service_db, tmp_path_factory):
                                              headers={"Authorization": f"Bearer {TOKEN}"}), ids
 
 
+# examples per operation and generation mode: (identify, the others); the default run's few catch a
+# route that breaks its document, the slow run's many the rarer inputs
+EXAMPLES = [pytest.param((2, 5), id="few"), pytest.param((10, 40), id="many", marks=pytest.mark.slow)]
+
+
 @pytest.mark.parametrize("service_db", SERVICE_BACKENDS_PG_SLOW, indirect=True)
-def test_generated_requests_get_no_server_error(live):
+@pytest.mark.parametrize("examples", EXAMPLES)
+def test_generated_requests_get_no_server_error(live, examples):
     schema, ids = live
     headers = {"Authorization": f"Bearer {TOKEN}"}
     # the deletes last: a generated ?cascade=true removes the fixed log and model
@@ -63,12 +69,12 @@ def test_generated_requests_get_no_server_error(live):
         "GET /v1/models/{model_id}/reference/frf", "GET /v1/models/{model_id}/measured", "GET /v1/compare"}
     for op in operations:
         path_ids = {p: ids[p] for p in ids if "{" + p + "}" in op.path}
-        # every generated identify request that is valid starts a real job: keep those few
-        examples = 4 if op.path.endswith("/identify") else 8
+        # every generated identify request that is valid starts a real job: fewer of those
+        n = examples[0] if op.path.endswith("/identify") else examples[1]
         for mode in (GenerationMode.POSITIVE, GenerationMode.NEGATIVE):
             strategy = op.as_strategy(generation_mode=mode, path_parameters=path_ids or None)
 
-            @settings(max_examples=examples, deadline=None, derandomize=True, database=None,
+            @settings(max_examples=n, deadline=None, derandomize=True, database=None,
                       suppress_health_check=list(HealthCheck))
             @given(case=strategy)
             def check(case):
