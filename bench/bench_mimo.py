@@ -16,8 +16,9 @@ a. DaISy CD player arm (2 × 2, ../shared/realdata/daisy-cdplayer), the protocol
    ../shared/realdata/README.md (:func:`cdplayer_protocol`): the first 70 % to the identifier,
    orders 8–32, judged on the last 30 % by VAF per output with x₀ by least squares; nominal
    rate 1 kHz (antid's frequency floors are in Hz; the discrete peers do not see the rate). FRF
-   error against the H1 estimate of the whole record, lines where the output's
-   multiple coherence γ² ≥ 0.5. ``--sensitivity`` repeats it over each peer's horizon.
+   error against the H1 estimate of the whole record, lines in the band every input excites
+   (:func:`cd_excited_band`) where the output's multiple coherence γ² ≥ 0.5; the error on every
+   coherent line is in each row's note. ``--sensitivity`` repeats it over each peer's horizon.
 b. The coupled two-axis antenna of the project's simulator (bench/_twoaxis.py, ``dsn34-2axis``):
    structural modes 1.3–5.1 Hz seen by both encoders, 300 s at 200 Hz, both rate commands
    excited at once, or two one-axis tests of half the length merged (the peers get them
@@ -257,6 +258,7 @@ class Judge:
     lines: np.ndarray                # (F, p) lines used
     band: tuple[float, float]
     truth: Modes | None = None
+    wide_lines: np.ndarray | None = None   # (F, p) a second set of lines, its error in the row's note
 
     def row(self, name: str, model: tuple, dt: float, seconds: float, modes: Modes | None = None) -> Row:
         A, B, C, D = (np.atleast_2d(np.asarray(M, float)) for M in model)
@@ -266,7 +268,11 @@ class Judge:
         score = None
         if self.truth is not None:
             score = score_modes(modes if modes is not None else model_modes(A, C, dt, self.band), self.truth)
-        return Row(name, seconds, score, err, per, vaf(A, B, C, D, held), A.shape[0])
+        row = Row(name, seconds, score, err, per, vaf(A, B, C, D, held), A.shape[0])
+        if self.wide_lines is not None:
+            wide, _ = frf_error_db(frf_matrix(A, B, C, D, self.f, dt), self.H_ref, self.wide_lines)
+            row.note = f"FRF {wide:.2f} dB on every coherent line"
+        return row
 
 
 def run_peers(judge: Judge, u: np.ndarray, y: np.ndarray, fs: float, orders, q: int,
@@ -283,7 +289,7 @@ def run_peers(judge: Judge, u: np.ndarray, y: np.ndarray, fs: float, orders, q: 
             row = judge.row(name, model, q / fs, time.perf_counter() - t)
             if len(OCTAVE_SECONDS) > inside:
                 row.extra["octave_s"] = sum(OCTAVE_SECONDS[inside:])
-                row.note = f"in Octave {row.extra['octave_s']:.2f} s"
+                row.note = ", ".join(x for x in (f"in Octave {row.extra['octave_s']:.2f} s", row.note) if x)
         except Exception as exc:  # noqa: BLE001 — a peer failing is a result
             row = Row(name, time.perf_counter() - t, note=f"failed: {type(exc).__name__}: {str(exc)[:80]} "
                                                           f"({time.perf_counter() - t:.1f} s)")
@@ -314,19 +320,37 @@ def run_antid(judge: Judge, u_list: list, y_list: list, fs: float) -> Row:
 
 # --- the cases ------------------------------------------------------------------------------------
 
+def cd_excited_band(u: np.ndarray, y: np.ndarray, fs: float) -> tuple[float, float]:
+    """The band every input of the CD player excites (Hz): ``antid.validation.verdict.excited_band``
+    of each input, intersected.
+
+    Above it the inputs fall 20 to 90 dB below their peak while the outputs stay coherent with
+    them and H1 rises by 40 dB: what relates u and y there is not the arm's response to its
+    actuators (a feedback loop would give exactly this), so the FRF error is judged inside it.
+    """
+    from antid import estimate_frf
+    from antid.validation.verdict import excited_band
+
+    bands = [excited_band(estimate_frf(u[:, i], y[:, 0], fs)) for i in range(u.shape[1])]
+    return max(b[0] for b in bands), min(b[1] for b in bands)
+
+
 def bench_cdplayer(sensitivity: bool = False) -> None:
     u, y = load_cdplayer()
     fs = CD_FS
     ne = int(round(ESTIMATION * len(u)))
     frf = h1_matrix([(u, y)], fs, 256)
-    judge = Judge(fs, [(u[ne:], y[ne:])], frf.f, frf.H, frf.coherence >= COHERENT, (0.0, fs / 2))
+    lo, hi = cd_excited_band(u, y, fs)
+    coherent = frf.coherence >= COHERENT
+    excited = ((frf.f >= lo) & (frf.f <= hi))[:, None] & coherent
+    judge = Judge(fs, [(u[ne:], y[ne:])], frf.f, frf.H, excited, (0.0, fs / 2), wide_lines=coherent)
     rows = run_peers(judge, u[:ne], y[:ne], fs, CD_ORDERS, 1)
-    for r in rows:
-        r.note = ", ".join(x for x in (r.note, f"mean VAF {np.mean(r.vaf):.2f} %") if x)
     rows.append(run_antid(judge, [u[:ne]], [y[:ne]], fs))
+    for r in rows:
+        r.note = ", ".join(x for x in (r.note, f"mean VAF {np.mean(r.vaf):.2f} %" if r.vaf is not None else "") if x)
     print_table(f"CD player arm (DaISy 96-007, 2 x 2, {len(u)} samples): first {ne} estimate, orders "
-                f"{CD_ORDERS.start}-{CD_ORDERS.stop - 1}; README: SLICOT 92.7 % (order 8), SIPPY 88.5 %, "
-                f"nfoursid 86.4 %", rows, truth_modes=False)
+                f"{CD_ORDERS.start}-{CD_ORDERS.stop - 1}, FRF on {lo:.1f}-{hi:.1f} Hz; README: SLICOT 92.7 % "
+                f"(order 8), SIPPY 88.5 %, nfoursid 86.4 %", rows, truth_modes=False)
     if sensitivity:
         print("  held-out mean VAF % (order chosen) over each peer's horizon (None: its default):")
         for name, hs in HORIZONS.items():
