@@ -45,6 +45,7 @@ from antid.identification.refine import (
     FTOL,
     RATE_MAX_DT,
     RATE_MIN,
+    TRIAL_HOPELESS,
     TRIAL_NFEV,
     ZETA_MIN,
     modal_basis,
@@ -635,7 +636,12 @@ class _State:
     jac: np.ndarray | None = None
 
 
-def _fit(prob: MimoProblem, f0, z0, a0, max_nfev: int, ftol: float) -> _State:
+def _fit(prob: MimoProblem, f0, z0, a0, max_nfev: int, ftol: float, beat: float | None = None,
+         sigma0: float = 1.0) -> _State:
+    """The poles fitted from (f0, z0, a0). With ``beat``, a trial that only counts if its BIC
+    (σ₀ ``sigma0``) falls below ``beat``: given up, from its first evaluation on, once even
+    TRIAL_HOPELESS × the reduction its Gauss–Newton step predicts would leave it above (as
+    ``refine.fit_poles``' give_up_above): a trial can then only be refused wrongly, never accepted."""
     f0, z0, a0 = (np.atleast_1d(np.asarray(v, float)) for v in (f0, z0, a0))
     M = len(f0)
     x0 = np.concatenate([np.log(f0), np.log(np.clip(z0, 1e-4, 0.9)), np.log(a0)])
@@ -644,8 +650,12 @@ def _fit(prob: MimoProblem, f0, z0, a0, max_nfev: int, ftol: float) -> _State:
     hi = np.concatenate([np.full(M, np.log(prob.f_max)), np.full(M, np.log(0.95)),
                          np.full(len(a0), np.log(RATE_MAX_DT / prob.dt))])
     x0 = np.clip(x0, lo, hi)
+    hopeless = None
+    if beat is not None:
+        above = (beat - prob.n_params(M, len(a0)) * np.log(2 * prob.L)) * sigma0   # _bic solved for the cost
+        hopeless = lambda F, gain, _nfev: F - TRIAL_HOPELESS * gain > above   # noqa: E731
     res = levenberg_marquardt(lambda a: prob.residual(a, M), lambda a: prob.jac(a, M), x0, lo, hi,
-                              max_nfev=max_nfev, ftol=ftol)
+                              max_nfev=max_nfev, ftol=ftol, hopeless=hopeless)
     f, z, a = prob.split(res.x, M)
     return _State(f, z, a, float(res.cost), np.nan, res.jac)
 
@@ -785,10 +795,13 @@ def _prune(prob: MimoProblem, st: _State, sigma0: float, history: list[str], n_m
             f, z, a = _removed(st, k)
             alpha = np.concatenate([np.log(f), np.log(z), np.log(a)])
             held.append((float(np.sum(prob.residual(alpha, len(f)) ** 2)), k))
-        trials = []
+        # a forced removal takes the best trial whatever its BIC: none is given up then
+        forcing = n_modes is not None and M > n_modes
+        trials, best = [], st.bic
         for _, k in sorted(held)[:PRUNE_TRIALS]:
-            t = _fit(prob, *_removed(st, k), TRIAL_NFEV, FTOL)
+            t = _fit(prob, *_removed(st, k), TRIAL_NFEV, FTOL, beat=None if forcing else best, sigma0=sigma0)
             t.bic = _bic(prob, t, sigma0)
+            best = min(best, t.bic)
             trials.append((t.bic, k, t))
         bic, k, t = min(trials, key=lambda x: x[0])
         forced = n_modes is not None and M > n_modes and k < M
@@ -816,6 +829,8 @@ def _add(prob: MimoProblem, st: _State, sigma0: float, history: list[str], progr
             break
         s0 = min(sigma0, st.cost / max(2 * prob.L - prob.n_params(len(st.f), len(st.a)), 1))
         now = _bic(prob, st, s0)
+        # not given up early: the new mode starts at a guess and moves far (the CD player arm's
+        # Gauss–Newton steps predict a fifth of the fall its trial makes)
         t = _fit(prob, np.append(st.f, f[k]), np.append(st.z, 0.02), st.a, 30, SELECT_FTOL)
         t.bic = _bic(prob, t, s0)
         if t.bic >= now or _pinned(prob, t)[0].any():
@@ -841,7 +856,8 @@ def _split_modes(prob: MimoProblem, st: _State, sigma0: float, history: list[str
             break
         j = max(wide, key=lambda j: np.linalg.svd(fit.residues()[j], compute_uv=False)[1])
         f, z = fit.freq_hz[j], fit.damping[j]
-        t = _fit(prob, np.append(fit.freq_hz, f * 1.005), np.append(fit.damping, z), st.a, 30, SELECT_FTOL)
+        t = _fit(prob, np.append(fit.freq_hz, f * 1.005), np.append(fit.damping, z), st.a, 30, SELECT_FTOL,
+                 beat=st.bic, sigma0=sigma0)
         t.bic = _bic(prob, t, sigma0)
         if t.bic >= st.bic or _pinned(prob, t)[0].any():
             break
