@@ -835,7 +835,9 @@ def refine_modal(data: list[LineData], dt: float, freq0: Sequence[float], damp0:
         Run the BIC pruning/adding described in the module docstring; otherwise the given
         poles are kept.
     max_add : int
-        Modes the BIC may add at most.
+        Modes the BIC may add at most, or as many as the model holds after the removals when
+        that is more (a start from a subspace stage that merged close pairs misses modes in
+        proportion to how many it has).
     n_modes : int, optional
         Force the number of modes (the BIC then chooses the real poles only): missing ones are
         added at the largest residual excess, surplus ones dropped (each time the one whose
@@ -924,7 +926,7 @@ def _refine(prob: ModalProblem, freq0, damp0, rates0, *, select: bool, max_add: 
             # sets the modes, and would have to undo a mode the BIC removed or added
             _remove_poles(sel, first=0 if n_modes is None else sel.m)
             if n_modes is None:
-                _add_modes(sel, max_add)
+                _add_modes(sel, max(max_add, sel.m))
         if n_modes is not None:
             _force_modes(sel, n_modes)
         _polish(sel, ftol=FTOL if polish else sel.ftol, drop=n_modes is None)
