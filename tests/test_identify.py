@@ -456,6 +456,17 @@ def test_a_many_mode_structure_without_integrator_automatically():
         assert 0 <= m.ci95["damping"][0] <= m.damping <= m.ci95["damping"][1] <= 1
 
 
+def test_a_pole_the_thinned_lines_resolve_and_all_lines_do_not_is_removed():
+    # seed 8 of the many-mode structure: the selection, on the thinned lines, adds a third pole
+    # by the 12.4/12.52 Hz pair; refitted on all the lines neither it nor its neighbour is
+    # resolved, and the BIC of all the lines removes it: the ten modes, each resolved
+    doc, flex, rows = _many_mode_fit(8)
+    assert any("not resolved by all the lines" in h for h in doc.provenance["selection"])
+    assert len(rows) == len(flex) == 10 and all(m.resolved for m in flex)
+    for f, z, m in rows:
+        assert abs(m.frequency_hz / f - 1) < 0.01 and abs(m.damping / z - 1) < 0.3, (f, z, m)
+
+
 @pytest.mark.slow
 def test_a_forced_order_above_the_structure_s_reports_the_surplus_unresolved():
     # the F-16 case of #19: asked for 16 or 24 modes on a 10-mode structure, the fit puts the
@@ -484,31 +495,19 @@ def test_a_forced_order_above_the_structure_s_reports_the_surplus_unresolved():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "open in #19: over seeds 0-19, 200 of 200 modes within 1 %/30 % but seed 8 reports its 12.4 Hz "
-    "mode as two unresolved poles (12.396, 12.425 Hz: the selection's third addition near the "
-    "12.4/12.52 pair, resolved on the thinned lines, is not on all of them), so 199 found; seeds 18 "
-    "and 19 carry one unresolved pole pair more each"))
 def test_a_many_mode_structure_over_seeds_none_spurious_intervals_cover():
-    # over 20 seeds every mode is found, resolved, within 1 % / 30 % and no other mode is
-    # reported as one: a pole pair beyond the ten is spurious unless it is reported resolved:
-    # false (printed "unresolved", what #19 asks of the poles the data do not pin)
-    from _identsys import MANY_MODES_HZ
+    # over 20 seeds every mode is found within 1 % / 30 % and reported resolved, no other pole
+    # pair with ζ < 0.3 is reported (not even as unresolved), and the intervals cover the truth
     found = spurious = cover_f = cover_z = 0
-    unresolved = []
     for seed in range(20):
         _, flex, rows = _many_mode_fit(seed)
-        matched = [id(m) for _, _, m in rows]
-        extra = [m for m in flex if id(m) not in matched]
-        spurious += sum(bool(m.resolved) for m in extra)
-        unresolved += [m.frequency_hz for m in extra if not m.resolved]
+        spurious += len(flex) - len(rows)
         for f, z, m in rows:
             found += bool(m.resolved) and abs(m.frequency_hz / f - 1) < 0.01 and abs(m.damping / z - 1) < 0.3
             cover_f += m.ci95["frequency_hz"][0] <= f <= m.ci95["frequency_hz"][1]
             cover_z += m.ci95["damping"][0] <= z <= m.ci95["damping"][1]
     assert found == 200 and spurious == 0, (found, spurious)
     assert cover_f >= 0.9 * found and cover_z >= 0.9 * found, (cover_f, cover_z)
-    assert all(min(abs(f / t - 1) for t in MANY_MODES_HZ) < 0.02 for f in unresolved), unresolved
 
 
 def test_a_response_without_dynamics_in_the_band_is_a_one_line_error(tmp_path, capsys):

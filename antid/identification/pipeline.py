@@ -569,7 +569,7 @@ def _estimate(data: _Data, order: int | None, progress: Progress | None, where: 
         if val is None and data.holdout is not None:
             validation = {"skipped": f"no held-out validation: split {data.split}"}
         if choice.name == "refined" and (val is not None or thinned_some):
-            fit = _refit_all(fit, lines if val is None else all_lines.result(), data, progress)
+            fit = _refit_all(fit, lines if val is None else all_lines.result(), data, order, progress)
             choice.matrices = fit.state_space()
         if checking is not None:
             validation = checking.result()
@@ -638,14 +638,53 @@ def _refit_output_error(choice: _Choice, fit: ModalFit, data: _Data, progress: P
         choice.matrices, choice.intervals = oe.matrices, _oe_intervals(oe)
 
 
-def _refit_all(fit: ModalFit, lines: list, data: _Data, progress: Progress | None) -> ModalFit:
-    """The selected structure refitted on every line of all the data (module docstring, steps 3–4)."""
+def _refit_all(fit: ModalFit, lines: list, data: _Data, order: int | None, progress: Progress | None) -> ModalFit:
+    """The selected structure refitted on every line of all the data (module docstring, steps 3–4),
+    then without the modes those lines do not resolve where the BIC on them says so
+    (:func:`_drop_unresolved`; not with a forced ``order``, whose surplus is reported unresolved)."""
     report(progress, 0.85, "refine: all data")
     selection = fit.history
     fit = refine_modal(lines, 1 / data.fs, fit.freq_hz, fit.damping, fit.real_rates, select=False,
                        integrators=data.integrators, progress=scaled(progress, 0.85, 0.95))
-    fit.history = selection + [f"refitted on all the data: {fit.n_lines} lines"]
+    history = selection + [f"refitted on all the data: {fit.n_lines} lines"]
+    if order is None:
+        fit = _drop_unresolved(fit, lines, data, history)
+    fit.history = history
     return fit
+
+
+def _unresolved_in_band(fit: ModalFit, band: tuple[float, float]) -> list[int]:
+    return [i for i, (f, z, cf, cz) in enumerate(zip(fit.freq_hz, fit.damping, fit.ci_freq, fit.ci_damping))
+            if f <= band[1] and not mode_resolved(f, z, cf, cz, band[1])]
+
+
+def _drop_unresolved(fit: ModalFit, lines: list, data: _Data, history: list[str]) -> ModalFit:
+    """Remove, one at a time, the in-band mode that all the lines do not resolve whose removal
+    lowers their BIC most, while one does.
+
+    The selection adds a mode when the thinned lines resolve it and their BIC falls; on all the
+    lines a third pole by a close pair can lose both: two poles where the data hold one mode,
+    neither pinned (the 12.4/12.52 Hz pair of the many-mode structure). The BIC of all the
+    lines, at the noise level σ₀ of the model they were refitted with, decides as the
+    selection's did; a mode above the band (a skirt the band's top holds) is left as it is."""
+    L = fit.n_lines
+    sigma0 = fit.cost / max(2 * L - fit.n_params, 1)
+
+    def bic(f: ModalFit) -> float:
+        return f.cost / sigma0 + f.n_params * np.log(2 * L)
+
+    while True:
+        best = None
+        for i in _unresolved_in_band(fit, data.band):
+            keep = np.arange(len(fit.freq_hz)) != i
+            trial = refine_modal(lines, 1 / data.fs, fit.freq_hz[keep], fit.damping[keep], fit.real_rates,
+                                 select=False, integrators=data.integrators)
+            if bic(trial) < bic(fit) and (best is None or bic(trial) < bic(best[1])):
+                best = (fit.freq_hz[i], trial)
+        if best is None:
+            return fit
+        history.append(f"removed mode at {best[0]:.3f} Hz, not resolved by all the lines: BIC {bic(best[1]):.1f}")
+        fit = best[1]
 
 
 def _document(recordings: Sequence, input: str, output: str, data: _Data, mf: ModalForm, fit: ModalFit,
