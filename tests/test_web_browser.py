@@ -138,11 +138,15 @@ def test_the_page_end_to_end(chromium, server, shots, tmp_path):
     page.screenshot(path=shots / "web-model.png", full_page=True)
 
     # two more tests of the axis, a year apart each, the gearbox softer: through the API
-    models = [model_id]
+    # (both at once: the server's two workers run them side by side)
+    jobs = []
     for path in logs[1:]:
         lid = api.post("/v1/logs", content=path.read_bytes(),
                        headers={"content-type": "application/octet-stream"}).json()["id"]
-        job = wait_job(api, api.post(f"/v1/logs/{lid}/identify", json={"drive": "dsn34"}).json()["job"])[-1]
+        jobs.append(api.post(f"/v1/logs/{lid}/identify", json={"drive": "dsn34"}).json()["job"])
+    models = [model_id]
+    for job_id in jobs:
+        job = wait_job(api, job_id)[-1]
         assert job["state"] == "done", job
         models.append(job["model"])
 
