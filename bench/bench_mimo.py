@@ -32,8 +32,8 @@ b. The coupled two-axis antenna of the project's simulator (bench/_twoaxis.py, `
    shape; FRF error against the true response on the lines of 1–6 Hz where the estimation
    data's γ² ≥ 0.5, over all four elements and for the cross-couplings (1,2) (output 1 from
    input 2) and (2,1).
-c. antid: ``antid.identify(recordings, input=[...], output=[...])``; skipped with a note while
-   that raises TypeError (the multichannel path is not on main yet).
+c. antid: ``antid.identify(recordings, input=[...], output=[...])`` with its defaults; a failure
+   is a row with its error, as for the peers.
 
 Every method runs on one BLAS thread (below). Printed per case: one row per method, and the
 ratios antid/peer (below 1: antid's error or time is the smaller).
@@ -303,9 +303,7 @@ def run_antid(judge: Judge, u_list: list, y_list: list, fs: float) -> Row:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             doc = antid_identify(u_list, y_list, fs)
-    except TypeError as exc:
-        return Row("antid", note=f"skipped: identify() takes no lists of selectors yet (TypeError: {str(exc)[:70]})")
-    except Exception as exc:  # noqa: BLE001
+    except Exception as exc:  # noqa: BLE001 — a failure is a result, as for the peers
         return Row("antid", note=f"failed: {type(exc).__name__}: {str(exc)[:80]}")
     seconds = time.perf_counter() - t
     modes = None
