@@ -48,6 +48,8 @@ from antid.identification.refine import (
     TRIAL_HOPELESS,
     TRIAL_NFEV,
     ZETA_MIN,
+    bic,
+    bic_cost,
     modal_basis,
     mode_intervals,
     mode_resolved,
@@ -652,7 +654,7 @@ def _fit(prob: MimoProblem, f0, z0, a0, max_nfev: int, ftol: float, beat: float 
     x0 = np.clip(x0, lo, hi)
     hopeless = None
     if beat is not None:
-        above = (beat - prob.n_params(M, len(a0)) * np.log(2 * prob.L)) * sigma0   # _bic solved for the cost
+        above = bic_cost(beat, sigma0, prob.n_params(M, len(a0)), prob.L)
         hopeless = lambda F, gain, _nfev: F - TRIAL_HOPELESS * gain > above   # noqa: E731
     res = levenberg_marquardt(lambda a: prob.residual(a, M), lambda a: prob.jac(a, M), x0, lo, hi,
                               max_nfev=max_nfev, ftol=ftol, hopeless=hopeless)
@@ -661,8 +663,7 @@ def _fit(prob: MimoProblem, f0, z0, a0, max_nfev: int, ftol: float, beat: float 
 
 
 def _bic(prob: MimoProblem, st: _State, sigma0: float) -> float:
-    P = prob.n_params(len(st.f), len(st.a))
-    return st.cost / sigma0 + P * np.log(2 * prob.L)
+    return bic(st.cost, sigma0, prob.n_params(len(st.f), len(st.a)), prob.L)
 
 
 def refine_mimo(data: list[MimoLines], dt: float, freq0: Sequence[float], damp0: Sequence[float],
@@ -803,9 +804,9 @@ def _prune(prob: MimoProblem, st: _State, sigma0: float, history: list[str], n_m
             t.bic = _bic(prob, t, sigma0)
             best = min(best, t.bic)
             trials.append((t.bic, k, t))
-        bic, k, t = min(trials, key=lambda x: x[0])
+        best_bic, k, t = min(trials, key=lambda x: x[0])
         forced = n_modes is not None and M > n_modes and k < M
-        if bic >= st.bic and not forced:
+        if best_bic >= st.bic and not forced:
             break
         what = f"mode {st.f[k]:.4g} Hz" if k < M else f"real pole {st.a[k - M]:.3g}/s"
         st = _fit(prob, t.f, t.z, t.a, 20, SELECT_FTOL)

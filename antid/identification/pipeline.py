@@ -54,6 +54,7 @@ from antid.identification.modalform import ModalForm, modal_form
 from antid.identification.refine import (
     ModalFit,
     OutputErrorFit,
+    bic,
     line_data,
     mode_resolved,
     output_error_fit,
@@ -669,22 +670,20 @@ def _drop_unresolved(fit: ModalFit, lines: list, data: _Data, history: list[str]
     selection's did; a mode above the band (a skirt the band's top holds) is left as it is."""
     L = fit.n_lines
     sigma0 = fit.cost / max(2 * L - fit.n_params, 1)
-
-    def bic(f: ModalFit) -> float:
-        return f.cost / sigma0 + f.n_params * np.log(2 * L)
-
+    now = bic(fit.cost, sigma0, fit.n_params, L)
     while True:
-        best = None
+        best = None   # (BIC, frequency removed, fit)
         for i in _unresolved_in_band(fit, data.band):
             keep = np.arange(len(fit.freq_hz)) != i
             trial = refine_modal(lines, 1 / data.fs, fit.freq_hz[keep], fit.damping[keep], fit.real_rates,
                                  select=False, integrators=data.integrators)
-            if bic(trial) < bic(fit) and (best is None or bic(trial) < bic(best[1])):
-                best = (fit.freq_hz[i], trial)
+            b = bic(trial.cost, sigma0, trial.n_params, L)
+            if b < now and (best is None or b < best[0]):
+                best = (b, fit.freq_hz[i], trial)
         if best is None:
             return fit
-        history.append(f"removed mode at {best[0]:.3f} Hz, not resolved by all the lines: BIC {bic(best[1]):.1f}")
-        fit = best[1]
+        now, removed, fit = best
+        history.append(f"removed mode at {removed:.3f} Hz, not resolved by all the lines: BIC {now:.1f}")
 
 
 def _document(recordings: Sequence, input: str, output: str, data: _Data, mf: ModalForm, fit: ModalFit,

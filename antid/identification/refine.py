@@ -769,14 +769,47 @@ def fit_poles(prob: ModalProblem, f0, z0, a0, max_nfev: int = 60, give_up_above:
                                max_nfev=max_nfev, ftol=ftol, hopeless=hopeless)
 
 
-def _bic(cost: float, sigma0: float, p: int, L: int) -> float:
-    """BIC = cost/σ₀ + p ln(2L) of a model of p parameters on L complex lines (module docstring)."""
+def bic(cost: float, sigma0: float, p: int, L: int) -> float:
+    """BIC = cost/σ₀ + p ln(2L) of a model of p parameters on L complex lines (module docstring).
+
+    Parameters
+    ----------
+    cost : float
+        ‖r‖², weighted.
+    sigma0 : float
+        The noise level the cost is compared at (a cost per degree of freedom).
+    p : int
+        Real parameters of the model.
+    L : int
+        Complex lines fitted (2L real residuals).
+
+    Returns
+    -------
+    float
+    """
     return cost / sigma0 + p * np.log(2 * L)
 
 
-def _bic_cost(bic: float, sigma0: float, p: int, L: int) -> float:
-    """The cost at which a model of p parameters has BIC ``bic`` (``_bic`` solved for the cost)."""
-    return (bic - p * np.log(2 * L)) * sigma0
+def bic_cost(value: float, sigma0: float, p: int, L: int) -> float:
+    """The cost at which a model of p parameters on L lines has BIC ``value``: :func:`bic`
+    solved for the cost.
+
+    Parameters
+    ----------
+    value : float
+        The BIC.
+    sigma0 : float
+        The noise level, as for :func:`bic`.
+    p : int
+        Real parameters of the model.
+    L : int
+        Complex lines fitted.
+
+    Returns
+    -------
+    float
+    """
+    return (value - p * np.log(2 * L)) * sigma0
 
 
 def mode_intervals(f_hz: np.ndarray, damping: np.ndarray, sd_ln_f: np.ndarray, sd_ln_zeta: np.ndarray
@@ -905,7 +938,7 @@ class _Selection:
         """σ₀ and the BIC from the current model, the start of the selection."""
         p = _n_params(self.prob, self.m, self.n_real)
         self.sigma0 = self.cost / max(2 * self.prob.L - p, 1)
-        self.bic = _bic(self.cost, self.sigma0, p, self.prob.L)
+        self.bic = bic(self.cost, self.sigma0, p, self.prob.L)
 
     def start_entry(self) -> str:
         return f"start: {self.m} modes, {self.n_real} real poles, BIC {self.bic:.1f}"
@@ -977,8 +1010,8 @@ def _remove_poles(sel: _Selection, *, first: int) -> None:
             p_trial = _n_params(prob, mm, len(keep) - 2 * mm)
             target = sel.bic - (TRIAL_HOPELESS * sel.left / sel.sigma0 if sel.loose else 0.0)
             trial = fit_poles(prob, *prob.split(sel.alpha[keep], mm), max_nfev=TRIAL_NFEV,
-                         give_up_above=_bic_cost(target, sel.sigma0, p_trial, prob.L), ftol=sel.ftol)
-            b = _bic(trial.cost, sel.sigma0, p_trial, prob.L)
+                         give_up_above=bic_cost(target, sel.sigma0, p_trial, prob.L), ftol=sel.ftol)
+            b = bic(trial.cost, sel.sigma0, p_trial, prob.L)
             if b < target:
                 accepted = trial
         if accepted is None:
@@ -1018,10 +1051,10 @@ def _add_modes(sel: _Selection, max_add: int) -> None:
         f, z, a = sel.poles
         p_now, p_trial = _n_params(prob, sel.m, len(a)), _n_params(prob, sel.m + 1, len(a))
         sigma0 = min(sel.sigma0, sel.cost / max(2 * prob.L - p_now, 1))
-        now = _bic(sel.cost, sigma0, p_now, prob.L)
+        now = bic(sel.cost, sigma0, p_now, prob.L)
         trial = fit_poles(prob, np.append(f, fa), np.append(z, 0.02), a, max_nfev=TRIAL_NFEV,
-                          give_up_above=_bic_cost(now, sigma0, p_trial, prob.L), ftol=sel.ftol)
-        b = _bic(trial.cost, sigma0, p_trial, prob.L)
+                          give_up_above=bic_cost(now, sigma0, p_trial, prob.L), ftol=sel.ftol)
+        b = bic(trial.cost, sigma0, p_trial, prob.L)
         if b >= now:
             return
         ft, zt, _ = prob.split(trial.x, sel.m + 1)
