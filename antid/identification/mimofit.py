@@ -805,7 +805,7 @@ def _prune(prob: MimoProblem, st: _State, sigma0: float, history: list[str], n_m
             best = min(best, t.bic)
             trials.append((t.bic, k, t))
         best_bic, k, t = min(trials, key=lambda x: x[0])
-        forced = n_modes is not None and M > n_modes and k < M
+        forced = forcing and k < M
         if best_bic >= st.bic and not forced:
             break
         what = f"mode {st.f[k]:.4g} Hz" if k < M else f"real pole {st.a[k - M]:.3g}/s"
